@@ -1,0 +1,288 @@
+"""Aircraft parameter files: loading and validation.
+
+An aircraft lives in ``aircraft/<name>/aircraft.toml``.  This module reads that
+file into an :class:`AircraftParams` and checks every field at the boundary, so
+that the dynamics back-ends can trust what they get.
+
+Example
+-------
+>>> from uav_fdi.aircraft.params import load_aircraft
+>>> ac = load_aircraft("aerosonde")
+>>> ac.mass_kg
+11.0
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from uav_fdi.errors import UserInputError
+
+__all__ = [
+    "ACTUATOR_NAMES",
+    "SURFACE_NAMES",
+    "ActuatorLimits",
+    "AircraftParams",
+    "aircraft_root",
+    "aircraft_dir",
+    "load_aircraft",
+    "DEFAULT_AIRCRAFT",
+]
+
+#: The six actuators, in the order of the input vector U.
+ACTUATOR_NAMES = (
+    "throttle",
+    "aileron_right",
+    "aileron_left",
+    "elevator_right",
+    "elevator_left",
+    "rudder",
+)
+#: The five control surfaces (all actuators but the throttle).
+SURFACE_NAMES = ACTUATOR_NAMES[1:]
+
+DEFAULT_AIRCRAFT = "aerosonde"
+
+_AERO_KEYS = (
+    "CL0 CL_alpha CL_q CD_q CD_p Cm0 Cm_alpha Cm_q stall_blend_M stall_alpha0_rad "
+    "CY0 CY_beta CY_p CY_r Cl0 Cl_beta Cl_p Cl_r Cn0 Cn_beta Cn_p Cn_r"
+).split()
+_CONTROL_KEYS = (
+    "CL_delta_e CD_delta_e Cm_delta_e CY_delta_a Cl_delta_a Cn_delta_a "
+    "CY_delta_r Cl_delta_r Cn_delta_r"
+).split()
+
+
+@dataclass(frozen=True)
+class ActuatorLimits:
+    """Position limits, rate limit and first-order lag of one actuator (SI)."""
+
+    name: str
+    min: float
+    max: float
+    rate_limit: float
+    time_constant_s: float
+
+
+@dataclass(frozen=True)
+class AircraftParams:
+    """Everything the dynamics back-ends need about one aircraft, in SI units."""
+
+    name: str
+    description: str
+    folder: Path
+    mass_kg: float
+    inertia_kgm2: np.ndarray  # 3x3 body inertia matrix
+    wing_area_m2: float
+    wing_span_m: float
+    mean_chord_m: float
+    oswald_efficiency: float
+    wing_ac_aft_of_cg_m: float
+    aero: dict
+    published_controls: dict
+    aileron_y_centroid_m: float
+    aileron_lift_centre_aft_of_ac_m: float
+    elevator_y_centroid_m: float
+    max_thrust_N: float
+    actuators: tuple[ActuatorLimits, ...]
+    raw: dict = field(repr=False, default_factory=dict)
+
+    @property
+    def aspect_ratio(self) -> float:
+        return self.wing_span_m**2 / self.wing_area_m2
+
+    @property
+    def u_min(self) -> np.ndarray:
+        return np.array([a.min for a in self.actuators])
+
+    @property
+    def u_max(self) -> np.ndarray:
+        return np.array([a.max for a in self.actuators])
+
+    @property
+    def rate_limits(self) -> np.ndarray:
+        return np.array([a.rate_limit for a in self.actuators])
+
+    @property
+    def time_constants_s(self) -> np.ndarray:
+        return np.array([a.time_constant_s for a in self.actuators])
+
+
+def aircraft_root() -> Path:
+    """The default aircraft search folder.
+
+    ``$UAV_FDI_AIRCRAFT_PATH`` if set; else the repository's ``aircraft/``
+    folder when running from a checkout; else the copy installed with the
+    package (``uav_fdi/aircraft_data``).
+    """
+    env = os.environ.get("UAV_FDI_AIRCRAFT_PATH")
+    if env:
+        return Path(env)
+    repo = Path(__file__).resolve().parents[2] / "aircraft"
+    if (repo / DEFAULT_AIRCRAFT / "aircraft.toml").is_file():
+        return repo
+    return Path(__file__).resolve().parents[1] / "aircraft_data"
+
+
+def aircraft_dir(name_or_path: str | Path) -> Path:
+    """Resolve an aircraft name (folder under ``aircraft/``) or a folder path."""
+    p = Path(name_or_path)
+    if p.is_dir():
+        return p.resolve()
+    candidate = aircraft_root() / str(name_or_path)
+    if candidate.is_dir():
+        return candidate
+    raise UserInputError(
+        f"aircraft: no aircraft folder {str(name_or_path)!r} (looked for {p} and {candidate}); "
+        f"pass the name of a folder under {aircraft_root()} (e.g. {DEFAULT_AIRCRAFT!r}) or a path "
+        "to a folder that holds aircraft.toml"
+    )
+
+
+def _number(table: dict, key: str, where: str, *, positive=False, nonneg=False) -> float:
+    if key not in table:
+        raise UserInputError(f"{where}.{key}: missing; add `{key} = <number>` to [{where}]")
+    v = table[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise UserInputError(f"{where}.{key}: expected a number, got {v!r}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise UserInputError(f"{where}.{key}: must be finite, got {v!r}")
+    if positive and v <= 0:
+        raise UserInputError(f"{where}.{key}: must be > 0, got {v!r}")
+    if nonneg and v < 0:
+        raise UserInputError(f"{where}.{key}: must be >= 0, got {v!r}")
+    return v
+
+
+def _table(doc: dict, key: str, where: str = "") -> dict:
+    full = f"{where}.{key}" if where else key
+    t = doc.get(key)
+    if not isinstance(t, dict):
+        raise UserInputError(f"[{full}]: missing table; the aircraft file needs a [{full}] section")
+    return t
+
+
+def _check_unknown(table: dict, allowed, where: str) -> None:
+    extra = sorted(set(table) - set(allowed))
+    if extra:
+        raise UserInputError(
+            f"[{where}]: unknown key(s) {', '.join(extra)}; allowed keys are {', '.join(sorted(allowed))}"
+        )
+
+
+def _actuator(tables: dict, name: str) -> ActuatorLimits:
+    where = f"actuators.{name}"
+    if name not in tables:
+        raise UserInputError(f"[{where}]: missing; every one of {', '.join(ACTUATOR_NAMES)} needs a table")
+    t = tables[name]
+    if name == "throttle":
+        _check_unknown(t, {"min", "max", "rate_limit_per_s", "time_constant_s"}, where)
+        lo, hi = _number(t, "min", where), _number(t, "max", where)
+        rate = _number(t, "rate_limit_per_s", where, positive=True)
+    else:
+        _check_unknown(t, {"min_deg", "max_deg", "rate_limit_deg_s", "time_constant_s"}, where)
+        lo = math.radians(_number(t, "min_deg", where))
+        hi = math.radians(_number(t, "max_deg", where))
+        rate = math.radians(_number(t, "rate_limit_deg_s", where, positive=True))
+    if not lo < hi:
+        raise UserInputError(f"[{where}]: min must be below max (got {lo} >= {hi})")
+    tau = _number(t, "time_constant_s", where, positive=True)
+    return ActuatorLimits(name, lo, hi, rate, tau)
+
+
+def load_aircraft(name_or_path: str | Path = DEFAULT_AIRCRAFT) -> AircraftParams:
+    """Load and validate ``aircraft.toml`` from an aircraft folder.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        Folder name under the repository's ``aircraft/`` folder, or a path to a
+        folder holding ``aircraft.toml``.
+
+    Raises
+    ------
+    UserInputError
+        Missing folder or file, TOML syntax error, missing or ill-typed field;
+        the message names the field.
+    """
+    folder = aircraft_dir(name_or_path)
+    path = folder / "aircraft.toml"
+    if not path.is_file():
+        raise UserInputError(f"aircraft: {path} does not exist; every aircraft folder needs an aircraft.toml")
+    try:
+        doc = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise UserInputError(f"{path}: malformed TOML ({exc}); fix the syntax at that line") from None
+
+    _check_unknown(
+        doc, {"name", "description", "mass", "geometry", "aero", "surfaces", "propulsion", "actuators"}, "top level"
+    )
+    name = doc.get("name")
+    if not isinstance(name, str) or not name:
+        raise UserInputError(f"{path}: `name` missing or not a string; add name = \"{folder.name}\"")
+
+    mass = _table(doc, "mass")
+    _check_unknown(mass, {"mass_kg", "Jx_kgm2", "Jy_kgm2", "Jz_kgm2", "Jxz_kgm2"}, "mass")
+    m = _number(mass, "mass_kg", "mass", positive=True)
+    jx = _number(mass, "Jx_kgm2", "mass", positive=True)
+    jy = _number(mass, "Jy_kgm2", "mass", positive=True)
+    jz = _number(mass, "Jz_kgm2", "mass", positive=True)
+    jxz = _number(mass, "Jxz_kgm2", "mass")
+    inertia = np.array([[jx, 0.0, -jxz], [0.0, jy, 0.0], [-jxz, 0.0, jz]])
+    if np.any(np.linalg.eigvalsh(inertia) <= 0):
+        raise UserInputError("[mass]: the inertia matrix is not positive definite; check Jxz_kgm2")
+
+    geo = _table(doc, "geometry")
+    gkeys = {"wing_area_m2", "wing_span_m", "mean_chord_m", "oswald_efficiency", "wing_ac_aft_of_cg_m"}
+    _check_unknown(geo, gkeys, "geometry")
+    aero_t = _table(doc, "aero")
+    _check_unknown(aero_t, set(_AERO_KEYS) | {"published_controls"}, "aero")
+    aero = {k: _number(aero_t, k, "aero") for k in _AERO_KEYS}
+    pc_t = _table(aero_t, "published_controls", "aero")
+    _check_unknown(pc_t, set(_CONTROL_KEYS), "aero.published_controls")
+    pc = {k: _number(pc_t, k, "aero.published_controls") for k in _CONTROL_KEYS}
+
+    surf = _table(doc, "surfaces")
+    _check_unknown(surf, {"aileron", "elevator"}, "surfaces")
+    ail = _table(surf, "aileron", "surfaces")
+    _check_unknown(ail, {"y_centroid_m", "lift_centre_aft_of_ac_m"}, "surfaces.aileron")
+    elev = _table(surf, "elevator", "surfaces")
+    _check_unknown(elev, {"y_centroid_m"}, "surfaces.elevator")
+    span = _number(geo, "wing_span_m", "geometry", positive=True)
+    y_a = _number(ail, "y_centroid_m", "surfaces.aileron", positive=True)
+    if y_a >= span / 2:
+        raise UserInputError(f"surfaces.aileron.y_centroid_m: {y_a} m lies outside the semispan {span / 2} m")
+
+    prop = _table(doc, "propulsion")
+    _check_unknown(prop, {"max_thrust_N"}, "propulsion")
+    act_t = _table(doc, "actuators")
+    _check_unknown(act_t, set(ACTUATOR_NAMES), "actuators")
+    actuators = tuple(_actuator(act_t, n) for n in ACTUATOR_NAMES)
+
+    return AircraftParams(
+        name=name,
+        description=str(doc.get("description", "")),
+        folder=folder,
+        mass_kg=m,
+        inertia_kgm2=inertia,
+        wing_area_m2=_number(geo, "wing_area_m2", "geometry", positive=True),
+        wing_span_m=span,
+        mean_chord_m=_number(geo, "mean_chord_m", "geometry", positive=True),
+        oswald_efficiency=_number(geo, "oswald_efficiency", "geometry", positive=True),
+        wing_ac_aft_of_cg_m=_number(geo, "wing_ac_aft_of_cg_m", "geometry"),
+        aero=aero,
+        published_controls=pc,
+        aileron_y_centroid_m=y_a,
+        aileron_lift_centre_aft_of_ac_m=_number(ail, "lift_centre_aft_of_ac_m", "surfaces.aileron"),
+        elevator_y_centroid_m=_number(elev, "y_centroid_m", "surfaces.elevator", positive=True),
+        max_thrust_N=_number(prop, "max_thrust_N", "propulsion", positive=True),
+        actuators=actuators,
+        raw=doc,
+    )

@@ -1,0 +1,205 @@
+"""The ``uav-fdi`` command line.
+
+Sub-commands register themselves from their own modules; this module only
+wires them and turns boundary errors into a one-line message and exit code 2.
+
+Example
+-------
+>>> main(["trim", "--backend", "builtin", "--airspeed-mps", "-3", "--altitude-m", "100"])
+2
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+from uav_fdi import __version__
+from uav_fdi.errors import UserInputError
+
+__all__ = ["main", "build_parser"]
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's own usage errors: exit 2, no traceback
+        self.print_usage(sys.stderr)
+        raise UserInputError(message)
+
+
+def _trim_payload(lm, backend_name: str) -> dict:
+    from uav_fdi.linear.isolability import isolability_report
+    from uav_fdi.linear.modes import named_modes
+
+    d = lm.to_dict()
+    return {
+        "aircraft": d["aircraft"],
+        "backend": backend_name,
+        "package_version": d["package_version"],
+        "flight_condition": d["flight_condition"],
+        "trim_method": d["trim_method"],
+        "state_names": d["state_names"],
+        "state_units": d["state_units"],
+        "input_names": d["input_names"],
+        "input_units": d["input_units"],
+        "x": d["x"],
+        "u": d["u"],
+        "A": d["A"],
+        "B": d["B"],
+        "residual": d["residual"],
+        "modes": named_modes(lm.A),
+        "isolability": isolability_report(lm.A, lm.B),
+    }
+
+
+def _print_trim_text(payload: dict, out) -> None:
+    fc = payload["flight_condition"]
+    w = out.write
+    w(f"{payload['aircraft']} on {payload['backend']}: {fc['airspeed_mps']:g} m/s, {fc['altitude_m']:g} m, "
+      f"bank {fc['bank_deg']:g} deg (trim: {payload['trim_method']})\n\n")
+    w("trim state\n")
+    for n, u, v in zip(payload["state_names"], payload["state_units"], payload["x"]):
+        shown = f"{math.degrees(v):10.4f} deg" if u == "rad" else (
+            f"{math.degrees(v):10.4f} deg/s" if u == "rad/s" else f"{v:10.4f} {u}")
+        w(f"  {n:>6} {shown}\n")
+    w("trim inputs\n")
+    for n, u, v in zip(payload["input_names"], payload["input_units"], payload["u"]):
+        shown = f"{math.degrees(v):10.4f} deg" if u == "rad" else f"{v:10.4f}"
+        w(f"  {n:>15} {shown}\n")
+    w("residual accelerations: " + ", ".join(f"{k} {v:.2e}" for k, v in payload["residual"].items()) + "\n\n")
+    with np.printoptions(precision=4, suppress=True, linewidth=150):
+        w("A =\n" + str(np.array(payload["A"])) + "\n")
+        w("B =\n" + str(np.array(payload["B"])) + "\n\n")
+    w("modes\n")
+    for name, m in payload["modes"].items():
+        ev = ", ".join(f"{re:.4f}{im:+.4f}j" for re, im in m["eigenvalues"])
+        w(f"  {name:>12}: {ev}   wn {m['natural_frequency_rad_s']:.3f} rad/s, damping {m['damping']:.3f}\n")
+    iso = payload["isolability"]
+    w(f"\nisolability: rank(B) {iso['rank_B']}, cond(B) {iso['cond_B']:.3g}, smallest column angle "
+      f"{iso['min_column_angle_deg']:.2f} deg ({iso['min_pair']})\n")
+    for pair, ang in iso["column_angles_deg"].items():
+        w(f"  {pair:<30} {ang:7.2f} deg\n")
+    for g in iso["groups"]:
+        z = g["invariant_zeros"]
+        w(f"  group {{{', '.join(g['inputs'])}}}: rank(C B) {g['rank_CB']}, invariant zeros "
+          f"{'none' if not z else z}\n")
+
+
+def _cmd_trim(args) -> int:
+    from uav_fdi.linear.linearize import trim_and_linearize
+
+    lm = trim_and_linearize(args.backend, args.airspeed_mps, args.altitude_m, math.radians(args.bank_deg),
+                            aircraft=args.aircraft)
+    if args.out:
+        from pathlib import Path
+
+        out = Path(args.out)
+        if not out.parent.is_dir():
+            raise UserInputError(f"--out: folder {out.parent} does not exist; create it or choose another path")
+        lm.save(out)
+    payload = _trim_payload(lm, args.backend)
+    if args.json:
+        sys.stdout.write(json.dumps(payload) + "\n")
+    else:
+        _print_trim_text(payload, sys.stdout)
+        if args.out:
+            sys.stdout.write(f"\nwrote {args.out}\n")
+    return 0
+
+
+def _cmd_demo(args) -> int:
+    from uav_fdi.linear.linearize import trim_and_linearize
+
+    lm = trim_and_linearize("builtin", 25.0, 100.0, 0.0, aircraft=args.aircraft)
+    _print_trim_text(_trim_payload(lm, "builtin"), sys.stdout)
+    return 0
+
+
+def _cmd_aircraft(args) -> int:
+    from uav_fdi.aircraft.jsbsim_xml import check_generated, generate_jsbsim_model
+    from uav_fdi.aircraft.params import load_aircraft
+
+    ac = load_aircraft(args.aircraft)
+    if args.action == "generate":
+        for p in generate_jsbsim_model(ac, ac.folder / "jsbsim"):
+            print(f"wrote {p}")
+        return 0
+    stale = check_generated(ac)
+    if stale:
+        print("out of date: " + ", ".join(map(str, stale)) + "; run `uav-fdi aircraft generate`", file=sys.stderr)
+        return 1
+    print(f"{ac.name}: generated JSBSim files are up to date")
+    return 0
+
+
+def _positive(name):
+    def conv(text):
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: expected a number, got {text!r}") from None
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{name}: must be finite, got {text!r}")
+        return v
+    return conv
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="uav-fdi", description="Actuator fault detection, isolation and estimation for fixed-wing UAVs.")
+    parser.add_argument("--version", action="version", version=f"uav-fdi {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("demo", help="trim the default aircraft and print its linear model, modes and isolability",
+                       description="Trim the default aircraft (built-in 6-DOF, 25 m/s, 100 m) and print its "
+                                   "linear model, named modes and actuator isolability.")
+    p.add_argument("--aircraft", default="aerosonde", help="aircraft folder name or path (default: aerosonde)")
+    p.set_defaults(func=_cmd_demo)
+
+    p = sub.add_parser("trim", help="trim and linearise at a flight condition",
+                       description="Trim at an airspeed, altitude and bank angle, linearise (A 9x9, B 9x6 by "
+                                   "central differences) and report modes and isolability.")
+    p.add_argument("--backend", choices=["builtin", "jsbsim"], default="builtin",
+                   help="dynamics back-end (default: builtin)")
+    p.add_argument("--airspeed-mps", type=_positive("--airspeed-mps"), required=True, help="true airspeed, m/s")
+    p.add_argument("--altitude-m", type=_positive("--altitude-m"), required=True, help="altitude above sea level, m")
+    p.add_argument("--bank-deg", type=_positive("--bank-deg"), default=0.0,
+                   help="bank angle of a steady level turn, deg (default 0: straight and level)")
+    p.add_argument("--aircraft", default="aerosonde", help="aircraft folder name or path (default: aerosonde)")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object instead of text")
+    p.add_argument("--out", help="also write the trim point and linear model to this JSON file")
+    p.set_defaults(func=_cmd_trim)
+
+    p = sub.add_parser("aircraft", help="generate or check the JSBSim XML from aircraft.toml",
+                       description="Generate the JSBSim model files from the aircraft's parameter file, or check "
+                                   "that the committed files are up to date.")
+    p.add_argument("action", choices=["generate", "check"], help="generate: write the XML; check: compare only")
+    p.add_argument("--aircraft", default="aerosonde", help="aircraft folder name or path (default: aerosonde)")
+    p.set_defaults(func=_cmd_aircraft)
+
+    try:
+        from uav_fdi.observers.design_cli import register as register_design
+    except ImportError:  # observers not installed in this build
+        register_design = None
+    if register_design is not None:
+        register_design(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+        return int(args.func(args) or 0)
+    except UserInputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,100 @@
+"""The interface every dynamics back-end offers, and the state conventions.
+
+State vector X (the paper's nine states, SI, radians)::
+
+    X = [phi, theta, V, alpha, beta, p, q, r, Z]
+
+``Z`` is the down position (``Z = -altitude``), as in the paper's appendix C.
+The full state adds heading ``psi`` and the north/east position.  The input
+vector U holds the six actuator positions in the order of
+:data:`uav_fdi.aircraft.params.ACTUATOR_NAMES` (throttle 0..1, surfaces in rad,
+trailing edge down positive; rudder trailing edge left positive).
+
+Example
+-------
+>>> STATE_NAMES[2], STATE_UNITS[2]
+('V', 'm/s')
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from uav_fdi.aircraft.params import ACTUATOR_NAMES
+
+__all__ = [
+    "STATE_NAMES",
+    "STATE_UNITS",
+    "STATE_DESCRIPTIONS",
+    "INPUT_NAMES",
+    "INPUT_UNITS",
+    "FULL_STATE_NAMES",
+    "FlightCondition",
+    "Backend",
+    "ix",
+]
+
+STATE_NAMES = ("phi", "theta", "V", "alpha", "beta", "p", "q", "r", "Z")
+STATE_UNITS = ("rad", "rad", "m/s", "rad", "rad", "rad/s", "rad/s", "rad/s", "m")
+STATE_DESCRIPTIONS = (
+    "bank angle",
+    "pitch angle",
+    "true airspeed",
+    "angle of attack",
+    "sideslip angle",
+    "roll rate",
+    "pitch rate",
+    "yaw rate",
+    "down position (-altitude)",
+)
+INPUT_NAMES = ACTUATOR_NAMES
+INPUT_UNITS = ("1", "rad", "rad", "rad", "rad", "rad")
+#: Full state: X followed by heading and north/east position.
+FULL_STATE_NAMES = STATE_NAMES + ("psi", "north", "east")
+
+#: Index of each state name in X.
+ix = {n: i for i, n in enumerate(STATE_NAMES)}
+
+
+@dataclass(frozen=True)
+class FlightCondition:
+    """A requested steady flight condition (SI; bank in rad)."""
+
+    airspeed_mps: float
+    altitude_m: float
+    bank_rad: float = 0.0
+
+
+class Backend(Protocol):
+    """What the runtime loop, the trimmer and the lineariser need of a plant.
+
+    Back-ends: :class:`uav_fdi.dynamics.builtin.BuiltinBackend` and
+    :class:`uav_fdi.dynamics.jsbsim_backend.JSBSimBackend`.
+    """
+
+    name: str
+    dt: float
+
+    def reset(self, x: np.ndarray, u: np.ndarray, psi: float = 0.0) -> None:
+        """Set the nine-state X, heading, and actuator positions (= commands)."""
+
+    def set_commands(self, u: np.ndarray) -> None:
+        """Set the six actuator commands (throttle 0..1, surfaces rad)."""
+
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` fixed steps of ``dt``."""
+
+    def state(self) -> np.ndarray:
+        """The nine-state vector X."""
+
+    def full_state(self) -> np.ndarray:
+        """X followed by psi, north, east."""
+
+    def actuator_positions(self) -> np.ndarray:
+        """True actuator positions (after lag, rate and position limits)."""
+
+    def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """dX/dt at state X with actuator positions u (actuators bypassed)."""

@@ -1,0 +1,1 @@
+"""Trim, linearisation and the analyses of the linear model (modes, isolability)."""
