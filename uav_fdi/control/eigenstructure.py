@@ -1,0 +1,906 @@
+"""Eigenstructure assignment by state feedback, in real arithmetic.
+
+For ``u = -K x`` the closed loop ``A - B K`` has eigenvalue ``lam`` with
+eigenvector ``v`` exactly when ``(A - lam I) v = B w`` with ``w = K v``.
+The pairs ``(v, w)`` therefore span the *allowable subspace* of ``lam``,
+the null space of ``[A - lam I, -B]`` (Moore 1976).  Desired eigenvectors
+are projected onto that subspace by least squares on the entries that
+matter (Andry, Shapiro & Chung 1983), and the gain follows from
+``K V = W``.  A complex pair ``lam = s +/- j w`` is handled through the
+real and imaginary parts of its eigenvector, so ``V``, ``W`` and ``K`` are
+real.
+
+References
+----------
+B. C. Moore, "On the flexibility offered by state feedback in multivariable
+systems beyond closed loop eigenvalue assignment", IEEE Trans. Automatic
+Control 21(5), 689-692, 1976.
+
+A. N. Andry, E. Y. Shapiro and J. C. Chung, "Eigenstructure assignment for
+linear systems", IEEE Trans. Aerospace and Electronic Systems 19(5),
+711-729, 1983.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+from scipy.optimize import linear_sum_assignment
+
+from uav_fdi.errors import DesignError
+
+__all__ = [
+    "EigenstructureResult",
+    "assign_eigenstructure",
+    "allowable_subspace",
+    "uncontrollable_eigenvalues",
+    "eigenvector_angle_deg",
+    "augment_with_integrators",
+    "split_augmented_gain",
+]
+
+# Relative tolerance under which two requested eigenvalues count as repeated
+# (or as a conjugate pair).
+_SAME_EIG_RTOL = 1e-9
+# Relative tolerance matching a requested eigenvalue to an uncontrollable one.
+_UNCONTROLLABLE_MATCH_RTOL = 1e-6
+# Column-normalised V with sigma_min/sigma_max below this is singular.
+_SINGULAR_RCOND = 1e-12
+# Post-design check of the closed-loop eigenvalues (relative to max(1, |lam|)).
+_VERIFY_RTOL = 1e-6
+
+
+@dataclass
+class EigenstructureResult:
+    """Outcome of :func:`assign_eigenstructure`.
+
+    Attributes
+    ----------
+    K : ndarray, shape (m, n)
+        State-feedback gain for ``u = -K x``.
+    eigenvalues : ndarray, shape (n,), complex
+        Assigned eigenvalues, in the order requested (conjugate pairs are made
+        exactly conjugate; a requested value matching an uncontrollable
+        open-loop eigenvalue is snapped to it).
+    closed_loop_eigenvalues : ndarray, shape (n,), complex
+        Eigenvalues of ``A - B K``, matched one-to-one to ``eigenvalues``.
+    eigenvectors : ndarray, shape (n, n), complex
+        Achieved closed-loop eigenvectors, column ``i`` for ``eigenvalues[i]``.
+        Specified vectors keep the least-squares scale (closest to the desired
+        vector); free vectors have unit norm.
+    desired_eigenvectors : ndarray, shape (n, n), complex
+        Desired vectors as given (``nan`` where not given or masked out).
+    masks : ndarray, shape (n, n), bool
+        Entries of each desired vector that were matched.
+    specified : ndarray, shape (n,), bool
+        Whether a desired vector was used for each eigenvalue.
+    angles_deg : ndarray, shape (n,)
+        Angle between achieved and desired vector on the masked entries, deg
+        (``nan`` for free vectors).  Phase/sign invariant.
+    angles_full_deg : ndarray, shape (n,)
+        Same angle over all entries, with unspecified desired entries taken as
+        zero (``nan`` for free vectors).
+    V, W : ndarray, shape (n, n) and (m, n)
+        Real modal matrices with ``K V = W``: a real eigenvalue contributes
+        ``v``, a pair contributes ``Re v`` then ``Im v`` (of the member with
+        positive imaginary part, wherever it sits in the list).
+    allowable_v, allowable_w : list of ndarray
+        Per eigenvalue, complex bases ``N_v`` (orthonormal columns, n x d) and
+        ``N_w`` (m x d) of the allowable subspace: every achievable vector is
+        ``N_v z`` with ``K N_v z = N_w z``.
+    condition_number : float
+        2-norm condition number of ``V`` with unit columns.
+    """
+
+    K: np.ndarray
+    eigenvalues: np.ndarray
+    closed_loop_eigenvalues: np.ndarray
+    eigenvectors: np.ndarray
+    desired_eigenvectors: np.ndarray
+    masks: np.ndarray
+    specified: np.ndarray
+    angles_deg: np.ndarray
+    angles_full_deg: np.ndarray
+    V: np.ndarray
+    W: np.ndarray
+    allowable_v: list = field(repr=False)
+    allowable_w: list = field(repr=False)
+    condition_number: float = float("nan")
+
+    @property
+    def max_angle_deg(self) -> float:
+        """Largest masked-entry angle over the specified vectors (deg)."""
+        a = self.angles_deg[np.isfinite(self.angles_deg)]
+        return float(a.max()) if a.size else 0.0
+
+    def summary(self) -> str:
+        """Plain-text table of eigenvalues and eigenvector angles."""
+        lines = ["  #  eigenvalue                 angle_masked_deg  angle_all_deg"]
+        for i, lam in enumerate(self.eigenvalues):
+            if self.specified[i]:
+                a = f"{self.angles_deg[i]:16.4f}  {self.angles_full_deg[i]:13.4f}"
+            else:
+                a = f"{'free':>16}  {'free':>13}"
+            lines.append(f"{i:3d}  {lam.real:+11.5f}{lam.imag:+11.5f}j  {a}")
+        lines.append(f"cond(V) = {self.condition_number:.3g}")
+        return "\n".join(lines)
+
+
+# ----------------------------------------------------------------- helpers
+
+
+def _as_system(A, B):
+    A = np.asarray(A, dtype=float)
+    B = np.asarray(B, dtype=float)
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
+        raise DesignError(
+            f"A must be a square 2-D matrix, got shape {A.shape}; "
+            "pass the n x n state matrix."
+        )
+    n = A.shape[0]
+    if B.ndim == 1:
+        B = B.reshape(-1, 1)
+    if B.ndim != 2 or B.shape[0] != n or B.shape[1] == 0:
+        raise DesignError(
+            f"B must have n = {n} rows (one per state) and at least one column, "
+            f"got shape {B.shape}; pass the n x m input matrix."
+        )
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
+        raise DesignError("A and B must be finite; remove nan/inf entries.")
+    return A, B
+
+
+def _scale(A, B):
+    return max(1.0, float(np.linalg.norm(np.hstack([A, B]), 2)))
+
+
+def _real_pencil(A, B, lam):
+    """Real form of ``[A - lam I, -B]`` acting on ``[v; w]`` (stacked Re/Im)."""
+    n, m = B.shape
+    if lam.imag == 0.0:
+        return np.hstack([A - lam.real * np.eye(n), -B])
+    s, w = lam.real, lam.imag
+    I = np.eye(n)
+    Z = np.zeros((n, m))
+    # (A - lam I)(vr + j vi) = B (wr + j wi), split into real and imaginary.
+    return np.block(
+        [[A - s * I, w * I, -B, Z], [-w * I, A - s * I, Z, -B]]
+    )
+
+
+def _real_subspace(A, B, lam, tol):
+    """Real basis of the allowable subspace of ``lam``.
+
+    Returns ``(Sv, Sw)``: ``Sv`` has orthonormal columns (``n`` rows for real
+    ``lam``, ``2n`` stacked Re/Im rows for complex) and ``Sw`` the matching
+    inputs, with gain components in the null space of ``B`` removed.
+    """
+    n, m = B.shape
+    k = 1 if lam.imag == 0.0 else 2
+    M = _real_pencil(A, B, lam)
+    _, s, Vh = np.linalg.svd(M)
+    rank = int(np.sum(s > tol))
+    N = Vh[rank:].T
+    Nv, Nw = N[: k * n], N[k * n :]
+    U, sv, Zh = np.linalg.svd(Nv, full_matrices=False)
+    r = int(np.sum(sv > 1e-10 * max(1.0, sv[0] if sv.size else 1.0)))
+    Sv = U[:, :r]
+    Sw = Nw @ Zh[:r].T / sv[:r]
+    # Drop input directions B cannot feel: they change K, not A - B K.
+    sb = np.linalg.svd(B, compute_uv=False)
+    if int(np.sum(sb > 1e-12 * max(1.0, sb[0]))) < m:
+        Pb = np.linalg.pinv(B) @ B
+        Sw = np.vstack([Pb @ Sw[i * m : (i + 1) * m] for i in range(k)])
+    return Sv, Sw
+
+
+def _complex_basis(Sv, Sw, n, m, lam):
+    """Complex allowable-subspace basis from the real (Re/Im stacked) one."""
+    if lam.imag == 0.0:
+        return Sv.astype(complex), Sw.astype(complex)
+    Cv = Sv[:n] + 1j * Sv[n:]
+    Cw = Sw[:m] + 1j * Sw[m:]
+    # The real basis spans a complex space of half its dimension; orthonormalise.
+    U, s, Zh = np.linalg.svd(Cv, full_matrices=False)
+    d = Sv.shape[1] // 2
+    return U[:, :d], Cw @ Zh[:d].conj().T / s[:d]
+
+
+def _rotate_pair(Sv, z, n):
+    """Rotate the phase of ``v = Sv z`` (Re/Im stacked) so Re v is orthogonal to Im v."""
+    vr, vi = Sv[:n] @ z, Sv[n:] @ z
+    th = 0.5 * np.arctan2(2 * vr @ vi, vr @ vr - vi @ vi)
+    c, s = np.cos(th), np.sin(th)
+    # v exp(-j th) stays in the (complex-linear) subspace; Sv is orthonormal.
+    return Sv.T @ np.concatenate([c * vr + s * vi, -s * vr + c * vi])
+
+
+def eigenvector_angle_deg(v, v_desired, mask=None) -> float:
+    """Angle between two (complex) vectors in degrees, phase invariant.
+
+    Parameters
+    ----------
+    v, v_desired : array_like, shape (n,)
+        Vectors to compare; only the direction matters.
+    mask : array_like of bool, shape (n,), optional
+        Entries compared; all by default.
+
+    Returns
+    -------
+    float
+        ``arccos(|v^H d| / (|v| |d|))`` in degrees, in ``[0, 90]``;
+        ``nan`` if either vector is zero on the mask.
+
+    Example
+    -------
+    >>> round(eigenvector_angle_deg([1, 0], [1, 1]), 6)
+    45.0
+    """
+    v = np.asarray(v, dtype=complex)
+    d = np.asarray(v_desired, dtype=complex)
+    if mask is not None:
+        mask = np.asarray(mask, dtype=bool)
+        v, d = v[mask], d[mask]
+    nv, nd = np.linalg.norm(v), np.linalg.norm(d)
+    if nv == 0.0 or nd == 0.0:
+        return float("nan")
+    c = min(1.0, abs(np.vdot(d, v)) / (nv * nd))
+    # arctan2 form keeps accuracy for tiny angles, where arccos loses digits.
+    s = np.linalg.norm(v / nv - d * (np.vdot(d, v) / (nd * nd * nv)))
+    return float(np.degrees(np.arctan2(s, c)))
+
+
+def allowable_subspace(A, B, lam, tol=None):
+    """Basis of the allowable eigenvector subspace of ``lam`` for ``A - B K``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n, m)
+    lam : complex
+        Closed-loop eigenvalue.
+    tol : float, optional
+        Singular-value threshold for the rank of ``[A - lam I, B]``; default
+        ``1e-9 * max(1, ||[A, B]||)``.
+
+    Returns
+    -------
+    Nv : ndarray, shape (n, d), complex
+        Orthonormal basis of the achievable eigenvectors.
+    Nw : ndarray, shape (m, d), complex
+        Matching inputs: ``(A - lam I) Nv = B Nw`` and ``K Nv z = Nw z``.
+
+    Example
+    -------
+    >>> A = np.array([[0.0, 1.0], [0.0, 0.0]]); B = np.array([[0.0], [1.0]])
+    >>> Nv, Nw = allowable_subspace(A, B, -2.0)
+    >>> bool(np.allclose((A + 2 * np.eye(2)) @ Nv, B @ Nw))
+    True
+    """
+    A, B = _as_system(A, B)
+    n, m = B.shape
+    lam = complex(lam)
+    if tol is None:
+        tol = 1e-9 * _scale(A, B)
+    Sv, Sw = _real_subspace(A, B, lam, tol)
+    return _complex_basis(Sv, Sw, n, m, lam)
+
+
+def uncontrollable_eigenvalues(A, B, tol=None):
+    """Open-loop eigenvalues that fail the PBH rank test.
+
+    ``lam`` is uncontrollable when ``rank [A - lam I, B] < n``; it is then an
+    eigenvalue of ``A - B K`` for every ``K``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n, m)
+    tol : float, optional
+        Threshold on the smallest singular value of ``[A - lam I, B]``;
+        default ``1e-9 * max(1, ||[A, B]||)``.
+
+    Returns
+    -------
+    lams : ndarray, complex
+        Uncontrollable eigenvalues, each listed ``n - rank [A - lam I, B]``
+        times (its number of uncontrollable directions).
+
+    Example
+    -------
+    >>> uncontrollable_eigenvalues(np.diag([-1.0, -2.0]), [[1.0], [0.0]])
+    array([-2.+0.j])
+    """
+    A, B = _as_system(A, B)
+    n = A.shape[0]
+    if tol is None:
+        tol = 1e-9 * _scale(A, B)
+    out = []
+    seen = []
+    for lam in np.linalg.eigvals(A):
+        if any(abs(lam - s) <= _UNCONTROLLABLE_MATCH_RTOL * max(1.0, abs(s)) for s in seen):
+            continue
+        seen.append(lam)
+        sv = np.linalg.svd(np.hstack([A - lam * np.eye(n), B.astype(complex)]),
+                           compute_uv=False)
+        deficit = n - int(np.sum(sv > tol))
+        out.extend([lam] * deficit)
+    return np.array(out, dtype=complex)
+
+
+# --------------------------------------------------------- input parsing
+
+
+def _parse_eigenvalues(eigenvalues, n):
+    lams = np.atleast_1d(np.asarray(eigenvalues, dtype=complex))
+    if lams.ndim != 1 or lams.size != n:
+        raise DesignError(
+            f"eigenvalues must be a 1-D list of n = {n} values (one per state), "
+            f"got shape {np.shape(eigenvalues)}; list every closed-loop eigenvalue, "
+            "both members of each complex pair."
+        )
+    if not np.all(np.isfinite(lams)):
+        raise DesignError("eigenvalues must be finite; remove nan/inf entries.")
+    lams = lams.copy()
+    is_cplx = np.abs(lams.imag) > _SAME_EIG_RTOL * np.maximum(1.0, np.abs(lams))
+    lams[~is_cplx] = lams[~is_cplx].real
+    # partner[i] = index of the conjugate of a complex eigenvalue i.
+    partner = -np.ones(n, dtype=int)
+    for i in np.flatnonzero(is_cplx & (lams.imag > 0)):
+        cands = [
+            j for j in np.flatnonzero(is_cplx & (lams.imag < 0))
+            if partner[j] < 0
+            and abs(lams[j] - np.conj(lams[i])) <= _SAME_EIG_RTOL * max(1.0, abs(lams[i]))
+        ]
+        if cands:
+            j = cands[0]
+            partner[i], partner[j] = j, i
+            lams[j] = np.conj(lams[i])
+    missing = np.flatnonzero(is_cplx & (partner < 0))
+    if missing.size:
+        i = missing[0]
+        raise DesignError(
+            f"complex eigenvalue #{i} ({lams[i]:.6g}) has no complex-conjugate "
+            f"partner in the list; add {np.conj(lams[i]):.6g} so that K is real."
+        )
+    return lams, partner
+
+
+def _parse_vectors(vectors, masks, n):
+    """Return (desired complex (n,n) with nan, mask (n,n) bool, given (n,))."""
+    D = np.full((n, n), np.nan, dtype=complex)
+    M = np.zeros((n, n), dtype=bool)
+    given = np.zeros(n, dtype=bool)
+    if vectors is None:
+        if masks is not None:
+            raise DesignError(
+                "masks were given without desired_eigenvectors; pass the desired "
+                "vectors too, or drop the masks."
+            )
+        return D, M, given
+    if isinstance(vectors, np.ndarray) and vectors.ndim == 2:
+        if vectors.shape != (n, n):
+            raise DesignError(
+                f"desired_eigenvectors as a 2-D array must be n x n = {n} x {n} "
+                f"(one column per eigenvalue), got shape {vectors.shape}."
+            )
+        vec_list = [vectors[:, i] for i in range(n)]
+    else:
+        vec_list = list(vectors)
+        if len(vec_list) != n:
+            raise DesignError(
+                f"desired_eigenvectors must have one entry per eigenvalue (n = {n}), "
+                f"got {len(vec_list)}; use None for eigenvalues whose vector is free."
+            )
+    if masks is None:
+        mask_list = [None] * n
+    elif isinstance(masks, np.ndarray) and masks.ndim == 2:
+        if masks.shape != (n, n):
+            raise DesignError(
+                f"masks as a 2-D array must be n x n = {n} x {n} (one column per "
+                f"eigenvalue), got shape {masks.shape}."
+            )
+        mask_list = [masks[:, i] for i in range(n)]
+    else:
+        mask_list = list(masks)
+        if len(mask_list) != n:
+            raise DesignError(
+                f"masks must have one entry per eigenvalue (n = {n}), got "
+                f"{len(mask_list)}; use None to match every finite entry."
+            )
+    for i, (v, mk) in enumerate(zip(vec_list, mask_list)):
+        if v is None:
+            continue
+        v = np.asarray(v, dtype=complex)
+        if v.shape != (n,):
+            raise DesignError(
+                f"desired eigenvector #{i} must have n = {n} entries, got shape "
+                f"{v.shape}; give one entry per state (nan for don't-care)."
+            )
+        if np.all(np.isnan(v)) and mk is None:
+            continue
+        if mk is None:
+            mk = np.isfinite(v)
+        else:
+            mk = np.asarray(mk)
+            if mk.shape != (n,):
+                raise DesignError(
+                    f"mask #{i} must have n = {n} entries, got shape {mk.shape}; "
+                    "give one True/False per state."
+                )
+            mk = mk.astype(bool)
+        if not np.all(np.isfinite(v[mk])):
+            raise DesignError(
+                f"desired eigenvector #{i} has nan/inf on masked entries "
+                f"{np.flatnonzero(mk & ~np.isfinite(v)).tolist()}; give values "
+                "there or set the mask False."
+            )
+        if not mk.any():
+            continue  # nothing to match: the vector is free
+        if np.all(v[mk] == 0):
+            raise DesignError(
+                f"desired eigenvector #{i} is zero on all masked entries; an "
+                "eigenvector needs a nonzero entry: set one, or pass None."
+            )
+        D[:, i] = v
+        M[:, i] = mk
+        given[i] = True
+    return D, M, given
+
+
+# -------------------------------------------------------------- main API
+
+
+def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
+                          masks=None, *, tol=None, free_sweeps=4):
+    """State feedback ``u = -K x`` assigning eigenvalues and eigenvectors.
+
+    ``A - B K`` gets exactly the requested eigenvalues; each desired
+    eigenvector is replaced by the achievable vector closest to it in least
+    squares on its masked entries (projection onto the allowable subspace,
+    Moore 1976; Andry, Shapiro & Chung 1983).  Everything is real: a complex
+    pair uses the real and imaginary parts of its eigenvector.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    B : array_like, shape (n, m)
+        Input matrix (a 1-D array is one input).
+    eigenvalues : array_like, shape (n,)
+        Closed-loop eigenvalues (rad/s), real or complex-conjugate pairs.
+        An eigenvalue may repeat at most ``rank B`` times (``m`` for a full
+        rank ``B``); uncontrollable open-loop eigenvalues must be listed.
+    desired_eigenvectors : sequence or ndarray, optional
+        One entry per eigenvalue: a length-``n`` vector or ``None`` (free).
+        A 2-D ``(n, n)`` array gives them as columns (an all-nan column is
+        free).  ``nan`` entries are don't-care.  For a complex pair give the
+        vector of either member; the other member may be ``None`` or the
+        conjugate vector.
+    masks : sequence or ndarray, optional
+        Per eigenvalue, a boolean length-``n`` array of the entries to match
+        (``None``: every finite entry).  An all-False mask makes it free.
+    tol : float, optional
+        Rank threshold for the PBH tests and allowable subspaces; default
+        ``1e-9 * max(1, ||[A, B]||)``.
+    free_sweeps : int, optional
+        Sweeps of the conditioning heuristic: each free vector is re-chosen
+        as the direction of its allowable subspace farthest from the span of
+        all other eigenvectors; a desired vector whose masked fit leaves
+        freedom (fewer masked entries than subspace dimensions) uses that
+        freedom to minimise its projection onto the other eigenvectors,
+        without changing its masked-entry error.
+
+    Returns
+    -------
+    EigenstructureResult
+        Gain, achieved eigenvalues and eigenvectors, angles to the desired
+        vectors and the allowable-subspace bases.
+
+    Raises
+    ------
+    DesignError
+        Wrong sizes, a complex eigenvalue without its conjugate, an
+        uncontrollable eigenvalue missing from the list, an eigenvalue
+        repeated more often than the inputs allow, or linearly dependent
+        achieved eigenvectors (singular ``V``).
+
+    Example
+    -------
+    >>> A = np.array([[0.0, 1.0], [-2.0, -0.5]]); B = np.array([[0.0], [1.0]])
+    >>> res = assign_eigenstructure(A, B, [-3.0, -4.0])
+    >>> np.sort(np.linalg.eigvals(A - B @ res.K).real).round(8)
+    array([-4., -3.])
+    """
+    A, B = _as_system(A, B)
+    n, m = B.shape
+    if tol is None:
+        tol = 1e-9 * _scale(A, B)
+    lams, partner = _parse_eigenvalues(eigenvalues, n)
+    D, Mk, given = _parse_vectors(desired_eigenvectors, masks, n)
+
+    # Uncontrollable modes stay in A - B K whatever K is (PBH).
+    unc = uncontrollable_eigenvalues(A, B, tol)
+    used = np.zeros(n, dtype=bool)
+    for lu in unc:
+        lu = complex(lu)
+        if lu.imag < 0:
+            continue  # handled with its positive-imaginary conjugate
+        d = np.abs(lams - lu)
+        d[used] = np.inf
+        j = int(np.argmin(d))
+        if d[j] > _UNCONTROLLABLE_MATCH_RTOL * max(1.0, abs(lu)):
+            raise DesignError(
+                f"(A, B) has an uncontrollable eigenvalue {lu:.6g} (PBH test: "
+                f"rank [A - lam I, B] < n = {n}) that is not in the requested list; "
+                "no state feedback can move it. Fix: include it among the "
+                "eigenvalues, or add/rearrange inputs so that the mode is "
+                "controllable."
+            )
+        used[j] = True
+        lams[j] = lu if lu.imag > 0 else lu.real
+        if partner[j] >= 0:
+            lams[partner[j]] = np.conj(lams[j])
+            used[partner[j]] = True
+
+    # Representative index per mode: real eigenvalues and the +imag member.
+    reps = [i for i in range(n) if partner[i] < 0 or lams[i].imag > 0]
+
+    # Conjugate members: fold their desired vector onto the representative.
+    for i in range(n):
+        j = partner[i]
+        if j >= 0 and lams[i].imag < 0 and given[i]:
+            if not given[j]:
+                D[:, j], Mk[:, j], given[j] = np.conj(D[:, i]), Mk[:, i], True
+            else:
+                same = (np.array_equal(Mk[:, i], Mk[:, j])
+                        and eigenvector_angle_deg(np.conj(D[Mk[:, i], i]),
+                                                  D[Mk[:, j], j]) < 1e-6)
+                if not same:
+                    raise DesignError(
+                        f"desired eigenvectors #{i} and #{j} belong to the conjugate "
+                        f"pair {lams[j]:.6g} / {lams[i]:.6g} but are not complex "
+                        "conjugates (with the same mask); give one of them and "
+                        "None for the other."
+                    )
+    for i in reps:
+        j = partner[i]
+        if j >= 0 and given[i]:
+            D[:, j], Mk[:, j], given[j] = np.conj(D[:, i]), Mk[:, i], True
+
+    groups = []
+    for i in reps:
+        for g in groups:
+            if abs(lams[g[0]] - lams[i]) <= _SAME_EIG_RTOL * max(1.0, abs(lams[g[0]])):
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+    for g in groups:
+        for j in g[1:]:
+            lams[j] = lams[g[0]]
+            if partner[j] >= 0:
+                lams[partner[j]] = np.conj(lams[j])
+
+    subspaces = {}
+    for i in reps:
+        Sv, Sw = _real_subspace(A, B, lams[i], tol)
+        k = 1 if partner[i] < 0 else 2
+        subspaces[i] = (Sv, Sw, k)
+
+    # Repetition limit: each copy needs its own independent eigenvector.
+    for g in groups:
+        i = g[0]
+        dim = subspaces[i][0].shape[1] // subspaces[i][2]
+        if len(g) > dim:
+            raise DesignError(
+                f"eigenvalue {lams[i]:.6g} is requested {len(g)} times but only "
+                f"{dim} independent closed-loop eigenvectors exist for it "
+                f"(number of inputs m = {m}, rank B = {np.linalg.matrix_rank(B)}); "
+                "state feedback can repeat an eigenvalue at most that many times. "
+                "Fix: separate the repeated values slightly or add inputs."
+            )
+
+    # Real column slots in V for each representative.
+    slots, c = {}, 0
+    for i in reps:
+        k = subspaces[i][2]
+        slots[i] = list(range(c, c + k))
+        c += k
+    Vr = np.zeros((n, n))
+    Wr = np.zeros((m, n))
+    Z = {}
+    flex = {}
+    Z0 = {}
+
+    for i in reps:
+        if not given[i]:
+            continue
+        Sv, Sw, k = subspaces[i]
+        d = D[:, i]
+        mk = Mk[:, i]
+        if k == 1:
+            target = d.real if np.all(np.abs(d[mk].imag) == 0) else None
+            if target is None:
+                raise DesignError(
+                    f"desired eigenvector #{i} for the real eigenvalue {lams[i]:.6g} "
+                    "has complex entries; give a real vector."
+                )
+            rows, tgt = np.flatnonzero(mk), target[mk]
+        else:
+            rows = np.concatenate([np.flatnonzero(mk), n + np.flatnonzero(mk)])
+            tgt = np.concatenate([d[mk].real, d[mk].imag])
+        L = Sv[rows]
+        z, _, rank, _ = np.linalg.lstsq(L, tgt, rcond=None)
+        if rank < L.shape[1]:
+            # Underdetermined: every z + Nf y fits equally well; the sweeps
+            # below use y to keep V well conditioned.
+            flex[i] = sla.null_space(L)
+        v = Sv @ z
+        if np.linalg.norm(v) <= 1e-12 * np.linalg.norm(tgt):
+            raise DesignError(
+                f"desired eigenvector #{i} ({lams[i]:.6g}) has no component in the "
+                "allowable subspace on its masked entries, so the closest "
+                "achievable vector is zero. Fix: change the desired entries or "
+                "the mask, or pass None."
+            )
+        Z[i] = Z0[i] = z
+
+    free = [i for i in reps if not given[i]]
+
+    def fill(i):
+        Sv, Sw, k = subspaces[i]
+        z = Z[i]
+        v, w = Sv @ z, Sw @ z
+        Vr[:, slots[i]] = v.reshape(k, n).T
+        Wr[:, slots[i]] = w.reshape(k, m).T
+
+    for i in Z:
+        fill(i)
+
+    def choose_free(i, placed):
+        Sv, Sw, k = subspaces[i]
+        others = [s for j in placed if j != i for s in slots[j]]
+        if others:
+            Q = sla.orth(Vr[:, others])
+            P = np.eye(n) - Q @ Q.T
+        else:
+            P = np.eye(n)
+        PS = np.vstack([P @ Sv[b * n:(b + 1) * n] for b in range(k)])
+        _, _, Zh = np.linalg.svd(PS, full_matrices=False)
+        z = Zh[0]
+        if k == 2:
+            z = _rotate_pair(Sv, z, n)
+        z = z / np.linalg.norm(Sv @ z)
+        if Z.get(i) is not None and z @ Z[i] < 0:
+            z = -z
+        Z[i] = z
+        fill(i)
+
+    def choose_flexible(i):
+        Sv, Sw, k = subspaces[i]
+        Q = sla.orth(Vr[:, [s for j in reps if j != i for s in slots[j]]])
+        # Minimise the component of v inside the span of the others; the
+        # ridge term stops the free entries from growing without bound.
+        QS = np.vstack([Q.T @ Sv[b * n:(b + 1) * n] for b in range(k)])
+        nf = flex[i].shape[1]
+        y = np.linalg.lstsq(np.vstack([QS @ flex[i], 0.3 * np.eye(nf)]),
+                            np.concatenate([-QS @ Z0[i], np.zeros(nf)]),
+                            rcond=None)[0]
+        z = Z0[i] + flex[i] @ y
+        Vi = (Sv @ z).reshape(k, n).T
+        sep = np.linalg.svd(Vi - Q @ (Q.T @ Vi), compute_uv=False)[-1]
+        if sep < 0.2 * np.linalg.norm(Vi):
+            # Still nearly dependent on the others (or Re v nearly parallel
+            # to Im v): add, on the unmasked entries, the free direction
+            # farthest from all of them, as large as the fitted part.
+            Q2 = sla.orth(np.hstack([Q, Vi]))
+            P2 = np.eye(n) - Q2 @ Q2.T
+            PS = np.vstack([P2 @ Sv[b * n:(b + 1) * n] for b in range(k)])
+            _, sv2, Yh = np.linalg.svd(PS @ flex[i], full_matrices=False)
+            if sv2.size and sv2[0] > 1e-8:
+                zu = flex[i] @ Yh[0]
+                if k == 2:
+                    zu = _rotate_pair(Sv, zu, n)
+                z = z + zu * (np.linalg.norm(Vi) / np.linalg.norm(Sv @ zu))
+        Z[i] = z
+        fill(i)
+
+    placed = [i for i in reps if given[i]]
+    for i in free:
+        choose_free(i, placed)
+        placed.append(i)
+    if (free or flex) and len(reps) > 1:
+        for _ in range(int(free_sweeps)):
+            for i in reps:
+                if i in flex:
+                    choose_flexible(i)
+                elif not given[i]:
+                    choose_free(i, placed)
+
+    # Singularity check on unit-column V.
+    colnorm = np.linalg.norm(Vr, axis=0)
+    Vn = Vr / colnorm
+    _, sv, Xh = np.linalg.svd(Vn)
+    rcond = sv[-1] / sv[0]
+    if rcond < _SINGULAR_RCOND:
+        x = np.abs(Xh[-1])
+        cols = np.flatnonzero(x > 0.1 * x.max())
+        involved = sorted({i for i in reps for s in slots[i] if s in cols})
+        desc = ", ".join(f"#{i} ({lams[i]:.6g}, {'given' if given[i] else 'free'})"
+                         for i in involved)
+        if any(partner[i] >= 0 and given[i] and Mk[:, i].sum() < 2 for i in involved):
+            desc += (" (a complex eigenvector matched on a single entry is real up "
+                     "to a phase, so its Re and Im parts are parallel: mask at least "
+                     "two entries)")
+        raise DesignError(
+            f"the achievable eigenvectors are linearly dependent (V singular, "
+            f"cond = {1 / max(rcond, 1e-300):.3g}): eigenvectors {desc}. Fix: give "
+            "these eigenvalues different desired eigenvectors (or masks), leave one "
+            "of them free (None), or move the eigenvalues apart."
+        )
+
+    K = np.linalg.solve(Vr.T, Wr.T).T
+
+    # Complex eigenvectors for every eigenvalue in the requested order.
+    Vc = np.zeros((n, n), dtype=complex)
+    for i in reps:
+        s = slots[i]
+        if len(s) == 1:
+            Vc[:, i] = Vr[:, s[0]]
+        else:
+            v = Vr[:, s[0]] + 1j * Vr[:, s[1]]
+            Vc[:, i] = v
+            Vc[:, partner[i]] = np.conj(v)
+
+    cl = np.linalg.eigvals(A - B @ K)
+    r, cidx = linear_sum_assignment(np.abs(lams[:, None] - cl[None, :]))
+    cl_matched = np.empty(n, dtype=complex)
+    cl_matched[r] = cl[cidx]
+    err = np.abs(cl_matched - lams) / np.maximum(1.0, np.abs(lams))
+    if np.max(err) > _VERIFY_RTOL:
+        j = int(np.argmax(err))
+        raise DesignError(
+            f"the closed-loop eigenvalue for #{j} came out {cl_matched[j]:.8g} instead "
+            f"of {lams[j]:.8g} (cond(V) = {1 / rcond:.3g}): the eigenstructure is "
+            "too ill-conditioned (or an uncontrollable mode is defective). Fix: "
+            "relax the desired eigenvectors/masks or move eigenvalues apart."
+        )
+
+    angles = np.full(n, np.nan)
+    angles_full = np.full(n, np.nan)
+    for i in range(n):
+        if given[i]:
+            angles[i] = eigenvector_angle_deg(Vc[:, i], D[:, i], Mk[:, i])
+            dfull = np.where(np.isfinite(D[:, i]), D[:, i], 0.0)
+            angles_full[i] = eigenvector_angle_deg(Vc[:, i], dfull)
+
+    Nv_list, Nw_list = [], []
+    for i in range(n):
+        rep = i if i in subspaces else partner[i]
+        Sv, Sw, _ = subspaces[rep]
+        Cv, Cw = _complex_basis(Sv, Sw, n, m, lams[rep])
+        if rep != i:
+            Cv, Cw = Cv.conj(), Cw.conj()
+        Nv_list.append(Cv)
+        Nw_list.append(Cw)
+
+    return EigenstructureResult(
+        K=K,
+        eigenvalues=lams,
+        closed_loop_eigenvalues=cl_matched,
+        eigenvectors=Vc,
+        desired_eigenvectors=D,
+        masks=Mk,
+        specified=given.copy(),
+        angles_deg=angles,
+        angles_full_deg=angles_full,
+        V=Vr,
+        W=Wr,
+        allowable_v=Nv_list,
+        allowable_w=Nw_list,
+        condition_number=float(1 / rcond),
+    )
+
+
+# ------------------------------------------------------ PI augmentation
+
+
+def augment_with_integrators(A, B, C_track, *, check=True):
+    """Augment ``(A, B)`` with integrals of the tracking errors.
+
+    The augmented state is ``[x; xi]`` with ``d xi/dt = r - C_track x``, so
+
+    ``A_aug = [[A, 0], [-C_track, 0]]``, ``B_aug = [[B], [0]]``
+
+    and the reference enters through ``[[0], [I]]``.  Designing
+    ``u = -K_aug [x; xi]`` on the augmented pair gives a PI law
+    ``u = -K_x x - K_i xi`` (split with :func:`split_augmented_gain`).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n, m)
+    C_track : array_like, shape (p, n) or (n,)
+        Rows select the tracked outputs (e.g. airspeed in m/s, height in m).
+    check : bool, optional
+        Raise :class:`DesignError` if the augmented pair cannot be
+        controllable: ``p > m`` or ``[[A, B], [C_track, 0]]`` rank deficient
+        (a transmission zero at ``s = 0``).
+
+    Returns
+    -------
+    A_aug : ndarray, shape (n + p, n + p)
+    B_aug : ndarray, shape (n + p, m)
+
+    Example
+    -------
+    >>> Aa, Ba = augment_with_integrators([[-1.0]], [[1.0]], [[1.0]])
+    >>> Aa
+    array([[-1.,  0.],
+           [-1.,  0.]])
+    """
+    A, B = _as_system(A, B)
+    n, m = B.shape
+    C = np.asarray(C_track, dtype=float)
+    if C.ndim == 1:
+        C = C.reshape(1, -1)
+    if C.ndim != 2 or C.shape[1] != n or C.shape[0] == 0:
+        raise DesignError(
+            f"C_track must be p x n with n = {n} columns (one per state), got "
+            f"shape {np.shape(C_track)}; give one row per tracked output."
+        )
+    p = C.shape[0]
+    if check:
+        if p > m:
+            raise DesignError(
+                f"cannot integrate {p} tracking errors with only m = {m} inputs: "
+                "the augmented system is uncontrollable. Fix: track at most m outputs."
+            )
+        R = np.block([[A, B], [C, np.zeros((p, m))]])
+        if np.linalg.matrix_rank(R) < n + p:
+            raise DesignError(
+                "the integral-augmented system is uncontrollable: [[A, B], "
+                "[C_track, 0]] is rank deficient (the tracked outputs have a "
+                "transmission zero at s = 0, or C_track rows are dependent). "
+                "Fix: choose other tracked outputs."
+            )
+    A_aug = np.block([[A, np.zeros((n, p))], [-C, np.zeros((p, p))]])
+    B_aug = np.vstack([B, np.zeros((p, m))])
+    return A_aug, B_aug
+
+
+def split_augmented_gain(K_aug, n_states):
+    """Split an augmented gain into state and integral parts.
+
+    Parameters
+    ----------
+    K_aug : array_like, shape (m, n + p)
+        Gain for ``u = -K_aug [x; xi]`` from the augmented design.
+    n_states : int
+        Number ``n`` of plant states.
+
+    Returns
+    -------
+    K_x : ndarray, shape (m, n)
+    K_i : ndarray, shape (m, p)
+        ``u = -K_x x - K_i xi`` with ``xi = integral of (r - C_track x)``.
+
+    Example
+    -------
+    >>> Kx, Ki = split_augmented_gain([[1.0, 2.0, 3.0]], 2)
+    >>> Kx, Ki
+    (array([[1., 2.]]), array([[3.]]))
+    """
+    K = np.asarray(K_aug, dtype=float)
+    if K.ndim == 1:
+        K = K.reshape(1, -1)
+    n = int(n_states)
+    if K.ndim != 2 or not (0 < n < K.shape[1]):
+        raise DesignError(
+            f"K_aug of shape {np.shape(K_aug)} cannot be split at n_states = "
+            f"{n_states}; need 0 < n_states < number of columns."
+        )
+    return K[:, :n].copy(), K[:, n:].copy()
