@@ -50,23 +50,34 @@ def x_to_body(x: np.ndarray, psi=None) -> np.ndarray:
     return s
 
 
-def body_to_x(s: np.ndarray) -> np.ndarray:
-    """Internal 12-state (N, 12) -> nine-state X (N, 9)."""
+def body_to_x(s: np.ndarray, wind_body=None) -> np.ndarray:
+    """Internal 12-state (N, 12) -> nine-state X (N, 9), V/alpha/beta relative to the air."""
     u, v, w = s[:, 3], s[:, 4], s[:, 5]
+    if wind_body is not None:
+        u, v, w = u - wind_body[:, 0], v - wind_body[:, 1], w - wind_body[:, 2]
     V = np.sqrt(u * u + v * v + w * w)
     return np.stack(
         [s[:, 0], s[:, 1], V, np.arctan2(w, u), np.arcsin(v / V), s[:, 6], s[:, 7], s[:, 8], s[:, 11]], axis=1
     )
 
 
-def body_derivatives(s: np.ndarray, delta: np.ndarray, ac: AircraftParams, aero: AeroModel) -> np.ndarray:
-    """d/dt of the internal 12-state for actuator positions ``delta`` (N, 6)."""
+def body_derivatives(s: np.ndarray, delta: np.ndarray, ac: AircraftParams, aero: AeroModel,
+                     wind_body=None) -> np.ndarray:
+    """d/dt of the internal 12-state for actuator positions ``delta`` (N, 6).
+
+    ``wind_body`` (N, 3), optional: air-mass velocity in body axes (m/s), e.g.
+    turbulence; forces and moments then see the velocity relative to the air.
+    """
     phi, theta, psi = s[:, 0], s[:, 1], s[:, 2]
     u, v, w = s[:, 3], s[:, 4], s[:, 5]
     p, q, r = s[:, 6], s[:, 7], s[:, 8]
-    V = np.sqrt(u * u + v * v + w * w)
-    alpha = np.arctan2(w, u)
-    beta = np.arcsin(v / V)
+    if wind_body is None:
+        ua, va, wa = u, v, w
+    else:
+        ua, va, wa = u - wind_body[:, 0], v - wind_body[:, 1], w - wind_body[:, 2]
+    V = np.sqrt(ua * ua + va * va + wa * wa)
+    alpha = np.arctan2(wa, ua)
+    beta = np.arcsin(va / V)
     rho = isa_density(-s[:, 11])
     pqr = s[:, 6:9]
     force, moment = aero.forces_moments(V, alpha, beta, pqr, delta, rho)
@@ -139,6 +150,11 @@ class BuiltinBackend:
         self._max_step = self.ac.rate_limits * self.dt
         # fault hooks used by the diagnosis layer: positions frozen where True
         self.frozen = np.zeros((n, 6), dtype=bool)
+        self.wind_body = None  # (n, 3) air-mass velocity in body axes, m/s; None = still air
+
+    def set_wind_body(self, wind) -> None:
+        """Air-mass velocity in body axes (n, 3) in m/s, held over the next steps."""
+        self.wind_body = None if wind is None else self._batch(wind, 3)
 
     def _batch(self, a, width):
         a = np.asarray(a, dtype=float)
@@ -168,7 +184,7 @@ class BuiltinBackend:
         self._delta = np.where(self.frozen, self._delta, new)
 
     def _f(self, s):
-        return body_derivatives(s, self._delta, self.ac, self.aero)
+        return body_derivatives(s, self._delta, self.ac, self.aero, self.wind_body)
 
     def step(self, n: int = 1) -> None:
         dt = self.dt
@@ -183,12 +199,13 @@ class BuiltinBackend:
             self.time_s += dt
 
     def state(self) -> np.ndarray:
-        x = body_to_x(self._s)
+        """X, with V, alpha and beta relative to the air mass."""
+        x = body_to_x(self._s, self.wind_body)
         return x[0] if self.n == 1 else x
 
     def full_state(self) -> np.ndarray:
         s = self._s
-        x = np.concatenate([body_to_x(s), s[:, [2, 9, 10]]], axis=1)
+        x = np.concatenate([body_to_x(s, self.wind_body), s[:, [2, 9, 10]]], axis=1)
         return x[0] if self.n == 1 else x
 
     def actuator_positions(self) -> np.ndarray:
