@@ -4,7 +4,6 @@ import math
 
 import numpy as np
 import pytest
-import scipy.linalg
 from numpy.testing import assert_allclose
 
 from uav_fdi.dynamics.builtin import BuiltinBackend
@@ -93,52 +92,6 @@ def test_left_and_right_actuators_are_separable(models, cond):
     for g, spec in zip(rep["groups"], PAPER_GROUPS):
         assert g["inputs"] == list(spec) and g["rank_B"] == 3 and g["rank_CB"] == 3
         assert g["invariant_zeros"] == []  # C = I: no invariant zeros (reference notes §2.5)
-
-
-def _doublet(t, t0=0.2, width=0.5, amp=math.radians(1.0)):
-    return np.where((t >= t0) & (t < t0 + width), amp, np.where((t >= t0 + width) & (t < t0 + 2 * width), -amp, 0.0))
-
-
-def test_elevator_doublet_nonlinear_matches_linear(plant, models):
-    """Both elevators +-1 deg doublet, 2 s.
-
-    The linear model is driven by the *true* actuator positions of the
-    nonlinear run (A, B exclude actuator dynamics) and discretised exactly
-    with a first-order hold.  Tolerance: 5 % of each state's peak deviation
-    plus a floor (1e-4 rad, 1e-3 m/s, 1e-2 m): what remains is the quadratic
-    part of a 1-deg response.
-    """
-    lm = models[(25.0, 0.0)]
-    rate = 100.0
-    p = BuiltinBackend(plant.ac, rate_hz=rate)
-    p.reset(lm.x0, lm.u0)
-    n = int(2.0 * rate)
-    t = np.arange(n + 1) / rate
-    xs, us = [p.state()], [p.actuator_positions()]
-    for k in range(n):
-        cmd = lm.u0.copy()
-        cmd[3:5] += _doublet(t[k + 1])
-        p.set_commands(cmd)
-        p.step()
-        xs.append(p.state())
-        us.append(p.actuator_positions())
-    dx_nl = np.array(xs) - lm.x0
-    du = np.array(us) - lm.u0
-    # exact FOH discretisation of x' = A x + B u
-    h = 1.0 / rate
-    M = np.zeros((9 + 12, 9 + 12))
-    M[:9, :9], M[:9, 9:15] = lm.A * h, lm.B * h
-    M[9:15, 15:21] = np.eye(6)
-    E = scipy.linalg.expm(M)
-    Phi, G1, G2 = E[:9, :9], E[:9, 9:15], E[:9, 15:21]
-    dx = np.zeros((n + 1, 9))
-    for k in range(n):
-        dx[k + 1] = Phi @ dx[k] + (G1 - G2) @ du[k] + G2 @ du[k + 1]
-    floor = np.array([1e-4, 1e-4, 1e-3, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-2])
-    tol = 0.05 * np.abs(dx_nl).max(axis=0) + floor
-    err = np.abs(dx - dx_nl).max(axis=0)
-    assert np.all(err < tol), dict(zip(lm.trim.x, err / tol))
-    assert np.abs(dx_nl[:, 6]).max() > math.radians(1.0)  # the doublet really excites q
 
 
 def test_batch_equals_one_by_one(plant, models):

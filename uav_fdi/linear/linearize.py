@@ -199,7 +199,11 @@ def trim_and_linearize(backend="builtin", airspeed_mps=25.0, altitude_m=100.0, b
     if plant.name == "jsbsim":
         from uav_fdi.linear.jsbsim_trim import trim_jsbsim
 
-        tp = trim_jsbsim(plant, airspeed_mps, altitude_m, bank_rad)
+        x, u, info = trim_jsbsim(plant, airspeed_mps, altitude_m, bank_rad)
+        tp = TrimPoint(aircraft=plant.ac.name, backend="jsbsim", airspeed_mps=float(airspeed_mps),
+                       altitude_m=float(altitude_m), bank_rad=float(bank_rad), x=x, u=u,
+                       psi_dot_rad_s=float(info["psi_dot_rad_s"]), residual=info["residual"],
+                       method=info["method"])
     else:
         tp = trim(plant, airspeed_mps, altitude_m, bank_rad)
     return linearize(plant, tp)

@@ -31,7 +31,7 @@ from uav_fdi.dynamics.aero import lift_coefficient
 from uav_fdi.dynamics.atmosphere import G0, isa_density
 from uav_fdi.errors import TrimError, UserInputError
 
-__all__ = ["TrimPoint", "trim", "validate_condition", "surface_vector", "stall_speed_mps", "make_backend"]
+__all__ = ["TrimPoint", "trim", "validate_condition", "surface_vector", "stall_speed_mps", "make_backend", "trim_vectors", "RESIDUAL_NAMES"]
 
 RESIDUAL_NAMES = ("udot_mps2", "vdot_mps2", "wdot_mps2", "pdot_rads2", "qdot_rads2", "rdot_rads2")
 
@@ -85,7 +85,8 @@ def stall_speed_mps(ac, altitude_m: float, bank_rad: float = 0.0) -> tuple[float
     return v, float(cl[k]), float(a[k])
 
 
-def _build(z, V, Z, phi):
+def trim_vectors(z, V, Z, phi):
+    """X and U of the trim unknowns z = (alpha, theta, turn rate, throttle, elevator, aileron, rudder)."""
     alpha, theta, psi_dot, dt, de, da, dr = z
     p = -psi_dot * math.sin(theta)
     q = psi_dot * math.sin(phi) * math.cos(theta)
@@ -112,7 +113,7 @@ def trim(backend, airspeed_mps: float, altitude_m: float, bank_rad: float = 0.0)
     elev_lo, elev_hi = max(lo[3], lo[4]), min(hi[3], hi[4])
 
     def residual(z):
-        x, u = _build(z, V, Z, phi)
+        x, u = trim_vectors(z, V, Z, phi)
         acc = backend.body_accelerations(x, u)
         zdot = backend.derivatives(x, u)[8]
         return np.concatenate([acc, [zdot]])
@@ -122,7 +123,7 @@ def trim(backend, airspeed_mps: float, altitude_m: float, bank_rad: float = 0.0)
     lb = [-0.3, -0.6, -2.0, lo[0], elev_lo, -ail_lim, lo[5]]
     ub = [a_clmax, 0.8, 2.0, hi[0], elev_hi, ail_lim, hi[5]]
     sol = least_squares(residual, z0, bounds=(lb, ub), xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
-    x, u = _build(sol.x, V, Z, phi)
+    x, u = trim_vectors(sol.x, V, Z, phi)
     acc = backend.body_accelerations(x, u)
     res = dict(zip(RESIDUAL_NAMES, map(float, acc)))
     res["zdot_mps"] = float(backend.derivatives(x, u)[8])
