@@ -1,0 +1,1 @@
+"""Aircraft data: parameter files, per-surface derivatives, JSBSim XML generation."""
