@@ -1,0 +1,1 @@
+"""Closed-loop runtime: plant, sensors, controllers (and later observers and diagnosis)."""
