@@ -63,6 +63,7 @@ class AeroModel:
         self.ac = ac
         self.aero = ac.aero
         self.controls = control_derivatives(ac)
+        self.inertia_inv = np.linalg.inv(ac.inertia_kgm2)
         self._ctrl = np.stack([self.controls[k] for k in ("CL", "CD", "CY", "Cl", "Cm", "Cn")])  # (6, 6)
 
     def coefficients(self, V, alpha, beta, pqr, delta):

@@ -93,9 +93,12 @@ def body_derivatives(s: np.ndarray, delta: np.ndarray, ac: AircraftParams, aero:
     ds[:, 3] = r * v - q * w + force[:, 0] / m - G0 * sth
     ds[:, 4] = p * w - r * u + force[:, 1] / m + G0 * sph * cth
     ds[:, 5] = q * u - p * v + force[:, 2] / m + G0 * cph * cth
-    J = ac.inertia_kgm2
-    Jw = pqr @ J.T
-    ds[:, 6:9] = (moment - np.cross(pqr, Jw)) @ np.linalg.inv(J).T
+    Jw = pqr @ ac.inertia_kgm2.T
+    gyro = np.empty_like(moment)  # omega x (J omega), written out: np.cross is slow on small arrays
+    gyro[:, 0] = q * Jw[:, 2] - r * Jw[:, 1]
+    gyro[:, 1] = r * Jw[:, 0] - p * Jw[:, 2]
+    gyro[:, 2] = p * Jw[:, 1] - q * Jw[:, 0]
+    ds[:, 6:9] = (moment - gyro) @ aero.inertia_inv.T
     # body -> NED rotation applied to (u, v, w)
     ds[:, 9] = cth * cps * u + (sph * sth * cps - cph * sps) * v + (cph * sth * cps + sph * sps) * w
     ds[:, 10] = cth * sps * u + (sph * sth * sps + cph * cps) * v + (cph * sth * sps - sph * cps) * w
