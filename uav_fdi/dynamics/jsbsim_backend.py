@@ -17,9 +17,9 @@ Differences from the flat-earth built-in model (see also jsbsim_xml):
   its own gas constant, and altitude taken as geometric and converted to
   geopotential) rather than :func:`uav_fdi.dynamics.atmosphere.isa_density`:
   density 2.9e-6 higher at 100 m, 6.5e-5 at 2000 m;
-* JSBSim integrates with its default schemes (Adams-Bashforth for rates and
-  velocities, trapezoidal for position) rather than RK4, and its actuator lag is
-  discretised with Tustin's rule;
+* JSBSim integrates with third-order Adams-Bashforth (set here for all four
+  integrators; its defaults use rectangular Euler for the body rates) rather
+  than RK4, and its actuator lag is discretised with Tustin's rule;
 * with turbulence, V, alpha, beta and the aerodynamic rates are relative to the
   moving air mass.
 
