@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from models import committed_model
+
 from uav_fdi.errors import UserInputError
 from uav_fdi.observers import (DiscreteUIDFO, aerosonde_like_linear_model, design_two_observers,
                                design_uidfo, hold_matrices, run_discrete_uidfo)
@@ -12,9 +14,10 @@ OBS1, OBS2 = [0, 1, 3], [2, 4, 5]
 D2 = np.deg2rad(2.0)
 
 
-@pytest.fixture(scope="module")
-def aircraft():
-    A, B = aerosonde_like_linear_model()
+@pytest.fixture(scope="module", params=["ours", "noise-study"])
+def aircraft(request):
+    """Our committed trim (built-in, 25 m/s) and the noise study's printed model."""
+    A, B = committed_model() if request.param == "ours" else aerosonde_like_linear_model()
     return A, B, design_two_observers(A, B, bandwidth_rad_s=1000.0)
 
 

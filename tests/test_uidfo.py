@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from models import committed_model
+
 from uav_fdi.errors import DesignError, UserInputError
 from uav_fdi.observers import (DEFAULT_FREE_POLE, STATE_NAMES, aerosonde_like_linear_model,
                                closed_form_tuning, design_two_observers, design_uidfo,
@@ -237,9 +239,10 @@ def aircraft_test_inputs(t):
     return U
 
 
+@pytest.mark.parametrize("model", ["ours", "noise-study"])
 @pytest.mark.parametrize("sensors", ["all", "no_beta", "no_V"])
-def test_continuous_simulation_estimates_within_one_percent(sensors):
-    A, B = aerosonde_like_linear_model()
+def test_continuous_simulation_estimates_within_one_percent(sensors, model):
+    A, B = committed_model() if model == "ours" else aerosonde_like_linear_model()
     drop = {"all": None, "no_beta": "beta", "no_V": "V"}[sensors]
     C = sensor_matrix([s for s in STATE_NAMES if s != drop])
     lam = 1000.0
@@ -328,19 +331,15 @@ def test_aircraft_tuning_beats_the_paper(backend):
     cost (10) below the paper's Delta-H term alone.  The paper's own parametrisation
     is reported as what it is (worse), not asserted to converge.
     """
-    from pathlib import Path
-
-    from uav_fdi.linear.linearize import load_linear_model
-
-    lm = load_linear_model(Path(__file__).resolve().parents[1] / "trim" / f"{backend}_25mps_100m.json")
-    cf = design_uidfo(lm.A, lm.B[:, OBS1], np.eye(9), lm.B[:, OBS2], bandwidth_rad_s=1000.0)
+    A, B = committed_model(backend)
+    cf = design_uidfo(A, B[:, OBS1], np.eye(9), B[:, OBS2], bandwidth_rad_s=1000.0)
     assert_allclose(cf.tuning.eigenvalues, -1000.0, rtol=1e-6)
     assert np.linalg.norm(cf.H0 - np.eye(3)) < 1e-3
-    assert_identities(cf, lm.A)
-    fm = design_uidfo(lm.A, lm.B[:, OBS1], np.eye(9), lm.B[:, OBS2], bandwidth_rad_s=1000.0, tuning="fmincon")
+    assert_identities(cf, A)
+    fm = design_uidfo(A, B[:, OBS1], np.eye(9), B[:, OBS2], bandwidth_rad_s=1000.0, tuning="fmincon")
     assert fm.tuning.info["parametrization"] == "congruent"
     assert np.max(fm.tuning.eigenvalue_errors) < 1.0
     assert fm.tuning.J < PAPER_DH_TERM
     assert np.all(np.diag(fm.H0) > 0.967)  # every diagonal entry at least the paper's worst
     assert cf.J < fm.tuning.J
-    assert_identities(fm, lm.A)
+    assert_identities(fm, A)
