@@ -179,12 +179,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--aircraft", default="aerosonde", help="aircraft folder name or path (default: aerosonde)")
     p.set_defaults(func=_cmd_aircraft)
 
-    try:
-        from uav_fdi.observers.design_cli import register as register_design
-    except ImportError:  # observers not installed in this build
-        register_design = None
-    if register_design is not None:
-        register_design(sub)
+    from uav_fdi.observers.design_cli import register as register_design
+    from uav_fdi.runtime.fly_cli import register as register_fly
+
+    register_fly(sub)
+    register_design(sub)
     return parser
 
 

@@ -1,0 +1,299 @@
+"""The autopilot: both PI loops together, gain-scheduled in airspeed, saturated.
+
+Structure (per control step ``dt``, SI and radians inside)::
+
+    r_f, r_f'  = reference prefilter(r)          # airspeed, height, bank
+    sigma      = clip(V_ref_f, schedule range)    # scheduling variable
+    x0, u0     = trim(sigma) + climb/turn feed-forward(r_f, r_f')
+    x0[V] = V_ref_f,  x0[Z] = -h_ref_f
+    u_lon      = u0_lon - K_lon(sigma) (y_lon - x0_lon) - Ki_lon(sigma) xi_lon
+    u_lat      = u0_lat - K_lat(sigma) (y_lat - x0_lat) - Ki_lat(sigma) xi_lat
+    xi'        = r_f - y     (frozen while a loop's actuator saturates)
+    u_bar      = clip(u, u_min, u_max)
+
+* The gains come from :func:`~uav_fdi.control.longitudinal.design_longitudinal`
+  and :func:`~uav_fdi.control.lateral.design_lateral` at each trim point of
+  the schedule (the committed ``trim/<backend>_<V>mps_100m.json`` files, or
+  trims computed on the scenario's back-end); gains, trim states and inputs
+  are interpolated linearly in the prefiltered airspeed reference.
+* The prefilter is a critically damped second-order filter per channel
+  (natural frequencies :data:`PREFILTER_RAD_S`), discretised exactly; it
+  keeps the commands well inside the actuator limits on reference steps.
+* Feed-forward from the linear model: the steady coordinated turn per radian
+  of bank (:func:`~uav_fdi.control.lateral.coordinated_turn_offsets`) and the
+  alpha, theta, throttle and elevator that give the prefiltered airspeed
+  and height rates (:func:`rate_feedforward`).
+* ``u_bar`` (the saturated command) is what is sent to the actuators and what
+  the diagnosis compares with; the unsaturated ``u`` is kept too.
+
+Example
+-------
+>>> ap = Autopilot.from_trim_files("builtin")  # doctest: +SKIP
+>>> ap.reset(x_trim, airspeed_mps=25.0, altitude_m=100.0)  # doctest: +SKIP
+>>> u_bar = ap.update(y)  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import scipy.linalg as sla
+
+from uav_fdi.control.lateral import LAT_INPUT_INDEX, LAT_STATE_INDEX, coordinated_turn_offsets, design_lateral
+from uav_fdi.control.longitudinal import (
+    LON_INPUT_INDEX,
+    LON_STATE_INDEX,
+    LoopDesign,
+    design_longitudinal,
+)
+from uav_fdi.errors import UserInputError
+
+__all__ = ["Autopilot", "SchedulePoint", "ReferenceFilter", "rate_feedforward", "PREFILTER_RAD_S",
+           "SCHEDULE_AIRSPEEDS_MPS", "TRIM_DIR"]
+
+#: Natural frequency (rad/s) of the reference prefilter: airspeed, height, bank.
+PREFILTER_RAD_S = (1.2, 0.5, 3.0)
+#: Airspeeds of the default gain schedule (the committed trim points).
+SCHEDULE_AIRSPEEDS_MPS = (20.0, 25.0, 30.0)
+TRIM_DIR = Path(__file__).resolve().parents[2] / "trim"
+
+
+def rate_feedforward(lm) -> np.ndarray:
+    """Offsets giving prescribed airspeed and down-position rates (linear model).
+
+    Solves the V, alpha, q and Z rows of ``A dx + B du = [V', 0, 0, Z']``
+    for ``dx = (alpha, theta)`` and ``du = (throttle, symmetric elevator)``.
+
+    Returns
+    -------
+    F : ndarray (4, 2)
+        ``[d alpha, d theta, d throttle, d elevator] = F @ [V', Z']``.
+    """
+    A, B = np.asarray(lm.A, float), np.asarray(lm.B, float)
+    rows = [2, 3, 6, 8]
+    M = np.column_stack([A[rows, 3], A[rows, 1], B[rows, 0], B[rows, 3] + B[rows, 4]])
+    R = np.zeros((4, 2))
+    R[0, 0] = 1.0
+    R[3, 1] = 1.0
+    return np.linalg.solve(M, R)
+
+
+@dataclass
+class SchedulePoint:
+    """Designs and feed-forward at one trim of the gain schedule."""
+
+    airspeed_mps: float
+    lon: LoopDesign
+    lat: LoopDesign
+    x0: np.ndarray
+    u0: np.ndarray
+    turn_dx: np.ndarray
+    turn_du: np.ndarray
+    rate_ff: np.ndarray
+
+    @classmethod
+    def from_linear_model(cls, lm, lon_eigenvalues=None, lat_eigenvalues=None) -> "SchedulePoint":
+        lon = design_longitudinal(lm, lon_eigenvalues)
+        lat = design_lateral(lm, lat_eigenvalues)
+        dx, du = coordinated_turn_offsets(lm)
+        return cls(float(lm.trim.airspeed_mps), lon, lat, np.array(lm.trim.x, float), np.array(lm.trim.u, float),
+                   dx, du, rate_feedforward(lm))
+
+
+class ReferenceFilter:
+    """Critically damped second-order prefilter per channel, exact discretisation.
+
+    ``r_f'' = w^2 (r - r_f) - 2 w r_f'``; the step is the exact zero-order-hold
+    discretisation (``expm``) at ``dt``.
+    """
+
+    def __init__(self, omegas, dt: float):
+        self.omegas = np.asarray(omegas, float)
+        self.dt = float(dt)
+        k = len(self.omegas)
+        self._Ad = np.zeros((k, 2, 2))
+        self._Bd = np.zeros((k, 2))
+        for i, w in enumerate(self.omegas):
+            Ac = np.array([[0.0, 1.0], [-w * w, -2.0 * w]])
+            Bc = np.array([0.0, w * w])
+            M = sla.expm(np.block([[Ac, Bc[:, None]], [np.zeros((1, 3))]]) * self.dt)
+            self._Ad[i], self._Bd[i] = M[:2, :2], M[:2, 2]
+        self.state = np.zeros((k, 2))
+
+    def reset(self, values) -> None:
+        self.state = np.column_stack([np.asarray(values, float), np.zeros(len(self.omegas))])
+
+    def step(self, targets) -> None:
+        t = np.asarray(targets, float)
+        self.state = np.einsum("kij,kj->ki", self._Ad, self.state) + self._Bd * t[:, None]
+
+    @property
+    def value(self) -> np.ndarray:
+        return self.state[:, 0]
+
+    @property
+    def rate(self) -> np.ndarray:
+        return self.state[:, 1]
+
+
+class Autopilot:
+    """Longitudinal + lateral PI autopilot with airspeed gain scheduling.
+
+    Parameters
+    ----------
+    points : list of SchedulePoint
+        Designs at one or more trim airspeeds.
+    u_min, u_max : array_like (6,)
+        Actuator limits (saturation of the commands).
+    dt : float
+        Control period, s.
+    prefilter_rad_s : tuple of 3 floats, optional
+        Prefilter natural frequencies (airspeed, height, bank); ``None``
+        entries or 0 disable that channel's prefilter (steps pass through).
+    """
+
+    def __init__(self, points, u_min, u_max, dt: float, prefilter_rad_s=PREFILTER_RAD_S):
+        if not points:
+            raise UserInputError("gain schedule: needs at least one design point")
+        self.points = sorted(points, key=lambda p: p.airspeed_mps)
+        self.speeds = np.array([p.airspeed_mps for p in self.points])
+        self.u_min = np.asarray(u_min, float)
+        self.u_max = np.asarray(u_max, float)
+        self.dt = float(dt)
+        self.prefilter = ReferenceFilter(prefilter_rad_s, dt)
+        self._lon_x, self._lon_u = list(LON_STATE_INDEX), list(LON_INPUT_INDEX)
+        self._lat_x, self._lat_u = list(LAT_STATE_INDEX), list(LAT_INPUT_INDEX)
+        self.xi_lon = np.zeros(2)
+        self.xi_lat = np.zeros(1)
+        self.target = np.array([self.speeds[0], 100.0, 0.0])
+        self.u = np.zeros(6)
+        self.u_bar = np.zeros(6)
+
+    # ------------------------------------------------------------ builders
+
+    @classmethod
+    def from_linear_models(cls, models, aircraft, dt, lon_eigenvalues=None, lat_eigenvalues=None,
+                           **kw) -> "Autopilot":
+        """Design at each linear model (list of LinearModel); eigenvalue dicts as in the loop designers."""
+        pts = [SchedulePoint.from_linear_model(lm, lon_eigenvalues, lat_eigenvalues) for lm in models]
+        return cls(pts, aircraft.u_min, aircraft.u_max, dt, **kw)
+
+    @classmethod
+    def from_trim_files(cls, backend="builtin", airspeeds=SCHEDULE_AIRSPEEDS_MPS, altitude_m=100.0, dt=0.01,
+                        aircraft=None, trim_dir=TRIM_DIR, **kw) -> "Autopilot":
+        """Design from the committed trim files ``trim/<backend>_<V>mps_<h>m.json``."""
+        from uav_fdi.aircraft.params import load_aircraft
+        from uav_fdi.linear.linearize import load_linear_model, trim_file_name
+
+        models = [load_linear_model(Path(trim_dir) / trim_file_name(backend, v, altitude_m)) for v in airspeeds]
+        ac = aircraft if aircraft is not None else load_aircraft(models[0].trim.aircraft)
+        return cls.from_linear_models(models, ac, dt, **kw)
+
+    @classmethod
+    def for_backend(cls, backend, altitude_m, airspeeds=SCHEDULE_AIRSPEEDS_MPS, dt=None, **kw) -> "Autopilot":
+        """Design at trims computed on ``backend`` itself at ``altitude_m`` (its own dynamics)."""
+        from uav_fdi.linear.linearize import linearize
+        from uav_fdi.linear.trim import TrimPoint, trim
+
+        models = []
+        for v in airspeeds:
+            if backend.name == "jsbsim":
+                from uav_fdi.linear.jsbsim_trim import trim_jsbsim
+
+                out = trim_jsbsim(backend, v, altitude_m, 0.0)
+                if isinstance(out, tuple):
+                    x, u, info = out
+                    tp = TrimPoint(aircraft=backend.ac.name, backend="jsbsim", airspeed_mps=float(v),
+                                   altitude_m=float(altitude_m), bank_rad=0.0, x=x, u=u,
+                                   psi_dot_rad_s=info.get("psi_dot_rad_s", 0.0), residual=info.get("residual", {}),
+                                   method=info.get("method", "jsbsim"))
+                else:
+                    tp = out
+            else:
+                tp = trim(backend, v, altitude_m, 0.0)
+            models.append(linearize(backend, tp))
+        return cls.from_linear_models(models, backend.ac, backend.dt if dt is None else dt, **kw)
+
+    # ------------------------------------------------------------ schedule
+
+    def _interp(self, sigma):
+        s = self.speeds
+        if len(s) == 1 or sigma <= s[0]:
+            return [(1.0, self.points[0])]
+        if sigma >= s[-1]:
+            return [(1.0, self.points[-1])]
+        j = int(np.searchsorted(s, sigma)) - 1
+        w = (sigma - s[j]) / (s[j + 1] - s[j])
+        return [(1.0 - w, self.points[j]), (w, self.points[j + 1])]
+
+    def scheduled(self, airspeed_mps):
+        """Interpolated (K_lon, Ki_lon, K_lat, Ki_lat, x0, u0, turn_dx, turn_du, rate_ff) at an airspeed."""
+        parts = self._interp(float(airspeed_mps))
+        names = ("K_lon", "Ki_lon", "K_lat", "Ki_lat", "x0", "u0", "turn_dx", "turn_du", "rate_ff")
+        out = {n: 0.0 for n in names}
+        for w, p in parts:
+            vals = (p.lon.K, p.lon.Ki, p.lat.K, p.lat.Ki, p.x0, p.u0, p.turn_dx, p.turn_du, p.rate_ff)
+            for n, v in zip(names, vals):
+                out[n] = out[n] + w * v
+        return out
+
+    # ------------------------------------------------------------ running
+
+    def set_reference(self, airspeed_mps=None, altitude_m=None, bank_rad=None) -> None:
+        """Change the references (None keeps a channel); they pass the prefilter."""
+        for i, v in enumerate((airspeed_mps, altitude_m, bank_rad)):
+            if v is not None:
+                self.target[i] = float(v)
+
+    def reset(self, airspeed_mps, altitude_m, bank_rad=0.0) -> None:
+        """Start at steady references (prefilter at rest, integrators zero)."""
+        self.target = np.array([airspeed_mps, altitude_m, bank_rad], float)
+        self.prefilter.reset(self.target)
+        self.xi_lon[:] = 0.0
+        self.xi_lat[:] = 0.0
+        g = self.scheduled(airspeed_mps)
+        self.u = g["u0"] + bank_rad * g["turn_du"]
+        self.u_bar = np.clip(self.u, self.u_min, self.u_max)
+
+    @property
+    def reference(self) -> np.ndarray:
+        """Prefiltered references (airspeed m/s, altitude m, bank rad)."""
+        return self.prefilter.value.copy()
+
+    def update(self, y) -> np.ndarray:
+        """One control step from the measured nine-state ``y``; returns ``u_bar``.
+
+        The reference prefilter advances by one step first.
+        """
+        y = np.asarray(y, float)
+        self.prefilter.step(self.target)
+        (V_r, h_r, phi_r), (dV_r, dh_r, _) = self.prefilter.value, self.prefilter.rate
+        g = self.scheduled(V_r)
+        x0 = g["x0"] + phi_r * g["turn_dx"]
+        u0 = g["u0"] + phi_r * g["turn_du"]
+        ff = g["rate_ff"] @ np.array([dV_r, -dh_r])
+        x0[3] += ff[0]
+        x0[1] += ff[1]
+        u0[0] += ff[2]
+        u0[3] += ff[3]
+        u0[4] += ff[3]
+        x0[2] = V_r
+        x0[8] = -h_r
+        e = y - x0
+        u = u0.copy()
+        u[self._lon_u] = u0[self._lon_u] - g["K_lon"] @ e[self._lon_x] - g["Ki_lon"] @ self.xi_lon
+        u[self._lat_u] = u0[self._lat_u] - g["K_lat"] @ e[self._lat_x] - g["Ki_lat"] @ self.xi_lat
+        u_bar = np.clip(u, self.u_min, self.u_max)
+        sat = u_bar != u
+        # conditional integration (anti-windup): hold a loop's integrators while it saturates
+        if not sat[self._lon_u].any():
+            self.xi_lon += self.dt * np.array([V_r - y[2], -h_r - y[8]])
+        if not sat[self._lat_u].any():
+            self.xi_lat += self.dt * np.array([phi_r - y[0]])
+        self.u, self.u_bar = u, u_bar
+        return u_bar.copy()
+
+    def summary(self) -> str:
+        return "\n\n".join(p.lon.summary() + "\n" + p.lat.summary() for p in self.points)

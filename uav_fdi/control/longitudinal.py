@@ -1,0 +1,263 @@
+"""Longitudinal autopilot: PI on airspeed and height by eigenstructure assignment.
+
+Plant states ``[V, alpha, theta, q, Z]`` and inputs ``[throttle,
+elevator_right, elevator_left]`` are cut out of the nine-state linear model;
+two integrators ``xi_V = int(V_ref - V)`` and ``xi_Z = int(Z_ref - Z)`` are
+appended (:func:`~uav_fdi.control.eigenstructure.augment_with_integrators`)
+and the seven closed-loop eigenvalues and eigenvectors are assigned on the
+augmented pair (the paper's Fig. 2).
+
+Decoupling.  The desired eigenvectors put a zero on the ``Z`` entry of the
+two airspeed modes and a zero on the ``V`` entry of the three height modes
+(for a real eigenvalue ``lam`` the integrator entry follows as
+``xi = -y / lam``, so those zeros carry over to the integrators).  The
+short-period pair is asked for ``V = 0`` with ``alpha = 1`` (its ``Z``
+entry, ``25 (alpha - theta) / lam``, is left free: the two-dimensional
+allowable subspaces cannot also zero it).  Every allowable subspace has
+dimension two (the effective inputs), so two masked entries per vector are
+met exactly and the reported angles are zero.
+
+Split surfaces.  In the longitudinal subsystem the right and left elevator
+columns of ``B`` are equal: the differential elevator moves no longitudinal
+state.  The design is therefore made on the effective input directions
+(right singular vectors of ``B`` above a relative threshold of 1e-6) and
+mapped back, so the gain has no component along the differential elevator
+(equal rows for the two halves) instead of a huge, noise-driven one.
+
+Example
+-------
+>>> from uav_fdi.linear.linearize import load_linear_model
+>>> from uav_fdi.linear.trim import trim  # doctest: +SKIP
+>>> d = design_longitudinal(load_linear_model("trim/builtin_25mps_100m.json"))  # doctest: +SKIP
+>>> d.K.shape, d.Ki.shape  # doctest: +SKIP
+((3, 5), (3, 2))
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from uav_fdi.control.eigenstructure import (
+    EigenstructureResult,
+    assign_eigenstructure,
+    augment_with_integrators,
+    split_augmented_gain,
+)
+from uav_fdi.errors import DesignError
+
+__all__ = [
+    "LoopDesign",
+    "design_pi_loop",
+    "design_longitudinal",
+    "LON_STATES",
+    "LON_STATE_INDEX",
+    "LON_INPUTS",
+    "LON_INPUT_INDEX",
+    "LON_EIGENVALUES",
+    "effective_input_basis",
+]
+
+LON_STATES = ("V", "alpha", "theta", "q", "Z")
+#: Positions of LON_STATES in the nine-state X.
+LON_STATE_INDEX = (2, 3, 1, 6, 8)
+LON_INPUTS = ("throttle", "elevator_right", "elevator_left")
+#: Positions of LON_INPUTS in the six-input U.
+LON_INPUT_INDEX = (0, 3, 4)
+
+#: Default closed-loop eigenvalues (rad/s) of the augmented longitudinal loop.
+LON_EIGENVALUES = {
+    "short_period": (-7.0 + 7.0j, -7.0 - 7.0j),
+    "airspeed": (-0.5, -0.8),
+    "height": (-1.5, -2.0, -2.5),
+}
+
+#: Relative singular-value threshold below which an input direction counts as absent.
+INPUT_RANK_RTOL = 1e-6
+
+
+def effective_input_basis(B, rtol=INPUT_RANK_RTOL):
+    """Orthonormal basis (m x r) of the input directions that ``B`` feels.
+
+    Right singular vectors of ``B`` with singular value above ``rtol`` times
+    the largest.  For the split surfaces of a decoupled loop (equal or
+    opposite columns) it drops the left/right split direction.
+    """
+    B = np.asarray(B, dtype=float)
+    _, s, Vh = np.linalg.svd(B)
+    r = int(np.sum(s > rtol * s[0]))
+    if r == 0:
+        raise DesignError("B is zero: the loop's inputs move none of its states; check the linear model.")
+    return Vh[:r].T
+
+
+@dataclass
+class LoopDesign:
+    """A PI state-feedback loop designed by eigenstructure assignment.
+
+    The control law (deviations from the design trim, SI, radians) is::
+
+        u_loop = u0_loop - K (x_loop - x0_loop) - Ki xi,   d xi/dt = r - C x_loop
+
+    Attributes
+    ----------
+    name : str
+        "longitudinal" or "lateral".
+    states, inputs, tracked : tuple of str
+        Loop states, loop inputs, tracked outputs (one integrator each).
+    state_index, input_index, tracked_index : tuple of int
+        Positions in X (nine states), U (six inputs) and in ``states``.
+    K : ndarray (m, n)
+        State gain.
+    Ki : ndarray (m, p)
+        Integral gain (``xi = int(r - y)``).
+    A_aug, B_aug : ndarray
+        Augmented plant the assignment was made on.
+    result : EigenstructureResult
+        Eigenvalues, eigenvectors and angles (desired vs achieved).
+    mode_names : tuple of str
+        A name per assigned eigenvalue.
+    airspeed_mps : float
+        Airspeed of the design trim.
+    x0, u0 : ndarray (9,), (6,)
+        Design trim.
+    input_basis : ndarray (m, r)
+        Effective input directions the design used.
+    """
+
+    name: str
+    states: tuple
+    inputs: tuple
+    tracked: tuple
+    state_index: tuple
+    input_index: tuple
+    tracked_index: tuple
+    K: np.ndarray
+    Ki: np.ndarray
+    A_aug: np.ndarray
+    B_aug: np.ndarray
+    result: EigenstructureResult = field(repr=False)
+    mode_names: tuple
+    airspeed_mps: float
+    x0: np.ndarray
+    u0: np.ndarray
+    input_basis: np.ndarray = field(repr=False)
+
+    @property
+    def K_aug(self) -> np.ndarray:
+        return np.hstack([self.K, self.Ki])
+
+    @property
+    def eigenvalues(self) -> np.ndarray:
+        return self.result.eigenvalues
+
+    @property
+    def closed_loop_matrix(self) -> np.ndarray:
+        return self.A_aug - self.B_aug @ self.K_aug
+
+    def table(self) -> list[dict]:
+        """Per eigenvalue: mode name, assigned, achieved, eigenvector angle (deg)."""
+        r = self.result
+        return [
+            {
+                "mode": self.mode_names[i],
+                "assigned": complex(r.eigenvalues[i]),
+                "achieved": complex(r.closed_loop_eigenvalues[i]),
+                "angle_deg": float(r.angles_deg[i]),
+            }
+            for i in range(len(r.eigenvalues))
+        ]
+
+    def summary(self) -> str:
+        lines = [f"{self.name} loop at {self.airspeed_mps:g} m/s: states {list(self.states)}, "
+                 f"integrators on {list(self.tracked)}, inputs {list(self.inputs)}"]
+        for row in self.table():
+            lam = row["assigned"]
+            lines.append(f"  {row['mode']:>14}: {lam.real:+8.3f}{lam.imag:+8.3f}j   eigenvector angle "
+                         f"{row['angle_deg']:6.2f} deg")
+        with np.printoptions(precision=4, suppress=True, linewidth=140):
+            lines.append("  K  =\n" + str(self.K))
+            lines.append("  Ki =\n" + str(self.Ki))
+        return "\n".join(lines)
+
+
+def design_pi_loop(name, A, B, states, inputs, tracked, state_index, input_index, eigenvalues, vectors,
+                   masks, mode_names, airspeed_mps, x0, u0) -> LoopDesign:
+    """Cut a loop out of (A 9x9, B 9x6), augment it with integrators, assign.
+
+    ``eigenvalues``, ``vectors`` and ``masks`` refer to the augmented state
+    (loop states followed by one integrator per tracked output).
+    """
+    A = np.asarray(A, float)
+    B = np.asarray(B, float)
+    si, ui = list(state_index), list(input_index)
+    Al, Bl = A[np.ix_(si, si)], B[np.ix_(si, ui)]
+    ti = tuple(states.index(t) for t in tracked)
+    C = np.zeros((len(tracked), len(states)))
+    for k, j in enumerate(ti):
+        C[k, j] = 1.0
+    T = effective_input_basis(Bl)
+    A_aug, B_aug = augment_with_integrators(Al, Bl @ T, C)
+    res = assign_eigenstructure(A_aug, B_aug, eigenvalues, vectors, masks)
+    K_aug = T @ res.K
+    K, Ki = split_augmented_gain(K_aug, len(states))
+    return LoopDesign(
+        name=name, states=tuple(states), inputs=tuple(inputs), tracked=tuple(tracked),
+        state_index=tuple(state_index), input_index=tuple(input_index), tracked_index=ti,
+        K=K, Ki=Ki, A_aug=A_aug, B_aug=np.vstack([Bl, np.zeros((len(tracked), len(ui)))]),
+        result=res, mode_names=tuple(mode_names), airspeed_mps=float(airspeed_mps),
+        x0=np.asarray(x0, float).copy(), u0=np.asarray(u0, float).copy(), input_basis=T,
+    )
+
+
+def _eigs(spec, default):
+    spec = dict(default if spec is None else spec)
+    unknown = set(spec) - set(default)
+    if unknown:
+        raise DesignError(f"eigenvalues: unknown mode(s) {sorted(unknown)}; use {sorted(default)}")
+    return {k: tuple(complex(v) for v in spec.get(k, default[k])) for k in default}
+
+
+def design_longitudinal(lm, eigenvalues=None) -> LoopDesign:
+    """Longitudinal PI loop (airspeed and height) for a linear model.
+
+    Parameters
+    ----------
+    lm : LinearModel
+        Nine-state model about a trim (``lm.A``, ``lm.B``, ``lm.trim``).
+    eigenvalues : dict, optional
+        ``{"short_period": (pair), "airspeed": (2 values), "height": (3
+        values)}`` in rad/s; defaults :data:`LON_EIGENVALUES`.
+
+    Returns
+    -------
+    LoopDesign
+        Gains for states ``[V, alpha, theta, q, Z]``, integrators on ``V``
+        and ``Z``, inputs ``[throttle, elevator_right, elevator_left]``.
+    """
+    ev = _eigs(eigenvalues, LON_EIGENVALUES)
+    if len(ev["short_period"]) != 2 or len(ev["airspeed"]) != 2 or len(ev["height"]) != 3:
+        raise DesignError("eigenvalues: give 2 short_period (a pair), 2 airspeed and 3 height values")
+    nan = np.nan
+    # augmented state: V, alpha, theta, q, Z, xi_V, xi_Z
+    lams, vecs, masks, names = [], [], [], []
+    for lam in ev["short_period"]:
+        lams.append(lam)
+        vecs.append(np.array([0, 1, nan, nan, 0, nan, nan], dtype=complex))
+        masks.append(np.array([1, 1, 0, 0, 0, 0, 0], bool))
+        names.append("short_period")
+    for lam in ev["airspeed"]:
+        lams.append(lam)
+        vecs.append(np.array([1, nan, nan, nan, 0, nan, nan], dtype=complex))
+        masks.append(np.array([1, 0, 0, 0, 1, 0, 0], bool))
+        names.append("airspeed")
+    for lam in ev["height"]:
+        lams.append(lam)
+        vecs.append(np.array([0, nan, nan, nan, 1, nan, nan], dtype=complex))
+        masks.append(np.array([1, 0, 0, 0, 1, 0, 0], bool))
+        names.append("height")
+    return design_pi_loop(
+        "longitudinal", lm.A, lm.B, LON_STATES, LON_INPUTS, ("V", "Z"), LON_STATE_INDEX, LON_INPUT_INDEX,
+        lams, vecs, masks, names, lm.trim.airspeed_mps, lm.trim.x, lm.trim.u,
+    )

@@ -1,0 +1,157 @@
+"""Dryden turbulence (MIL-F-8785C) for the built-in back-end, batched and seeded.
+
+Translational gusts ``(u_g, v_g, w_g)`` in body axes (m/s), from the
+MIL-F-8785C Dryden forms, low-altitude model (below 1000 ft), driven by
+unit-intensity white noise::
+
+    H_u(s) = sigma_u sqrt(2 L_u / V) / (1 + (L_u / V) s)
+    H_v(s) = sigma_v sqrt(L_v / V) (1 + sqrt(3) (L_v / V) s) / (1 + (L_v / V) s)^2
+    H_w(s) = sigma_w sqrt(L_w / V) (1 + sqrt(3) (L_w / V) s) / (1 + (L_w / V) s)^2
+
+(the spectra ``Phi(omega)`` of MIL-F-8785C, one-sided, integrate to
+``sigma^2``), with, for altitude ``h`` in ft (clamped to 10..1000 ft)::
+
+    L_w = h,   L_u = L_v = h / (0.177 + 0.000823 h)^1.2          (ft)
+    sigma_w = 0.1 W20,  sigma_u = sigma_v = sigma_w / (0.177 + 0.000823 h)^0.4
+
+and ``W20`` the wind speed at 20 ft: light 15 kt, moderate 30 kt, severe
+45 kt (25, 50, 75 ft/s, the values the JSBSim back-end gives JSBSim's own
+Milspec model).
+
+Exact discretisation: each filter's state-space form ``(A, B, C)`` is
+sampled with Van Loan's method, ``x[k+1] = Ad x[k] + w[k]`` with
+``w ~ N(0, Qd)``, ``Qd = int_0^dt e^{A t} B B^T e^{A^T t} dt``, so the
+samples have exactly the continuous process's covariance at any ``dt``.
+The filters start in their stationary distribution (no warm-up transient).
+Rotational gust components are not modelled (the built-in back-end takes a
+translational air-mass velocity only).
+
+Example
+-------
+>>> g = DrydenTurbulence("moderate", airspeed_mps=25.0, altitude_m=100.0, dt=0.01, n=2, seed=1)
+>>> g.step().shape
+(2, 3)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg as sla
+
+from uav_fdi.errors import UserInputError
+
+__all__ = ["DrydenTurbulence", "TURBULENCE_W20_MPS", "dryden_parameters"]
+
+FT = 0.3048
+KT = 0.514444
+#: Wind speed at 20 ft (m/s) per MIL-F-8785C low-altitude severity.
+TURBULENCE_W20_MPS = {"none": 0.0, "light": 15.0 * KT, "moderate": 30.0 * KT, "severe": 45.0 * KT}
+
+
+def dryden_parameters(level: str, altitude_m: float):
+    """(sigma_u, sigma_v, sigma_w) in m/s and (L_u, L_v, L_w) in m, low-altitude model."""
+    if level not in TURBULENCE_W20_MPS:
+        raise UserInputError(
+            f"turbulence: unknown level {level!r}; choose one of {', '.join(TURBULENCE_W20_MPS)}"
+        )
+    h = min(max(float(altitude_m) / FT, 10.0), 1000.0)
+    k = 0.177 + 0.000823 * h
+    Lw = h * FT
+    Lu = Lv = h / k**1.2 * FT
+    sw = 0.1 * TURBULENCE_W20_MPS[level]
+    su = sv = sw / k**0.4
+    return np.array([su, sv, sw]), np.array([Lu, Lv, Lw])
+
+
+def _first_order(sigma, L, V):
+    T = L / V
+    return np.array([[-1.0 / T]]), np.array([[1.0]]), np.array([[sigma * math.sqrt(2.0 * L / V) / T]])
+
+
+def _second_order(sigma, L, V):
+    # sigma sqrt(L/V) (1 + sqrt3 T s) / (1 + T s)^2, controllable canonical form
+    T = L / V
+    g = sigma * math.sqrt(L / V)
+    A = np.array([[0.0, 1.0], [-1.0 / T**2, -2.0 / T]])
+    B = np.array([[0.0], [1.0]])
+    C = np.array([[g / T**2, g * math.sqrt(3.0) / T]])
+    return A, B, C
+
+
+def _van_loan(A, B, dt):
+    n = A.shape[0]
+    M = np.block([[-A, B @ B.T], [np.zeros((n, n)), A.T]]) * dt
+    E = sla.expm(M)
+    Ad = E[n:, n:].T
+    Qd = Ad @ E[:n, n:]
+    return Ad, 0.5 * (Qd + Qd.T)
+
+
+def _sqrtm_psd(Q):
+    w, U = np.linalg.eigh(Q)
+    return U * np.sqrt(np.clip(w, 0.0, None))
+
+
+class DrydenTurbulence:
+    """Batched Dryden gust generator.
+
+    Parameters
+    ----------
+    level : {"none", "light", "moderate", "severe"}
+    airspeed_mps, altitude_m : float
+        Flight condition that sets the length scales and time constants.
+    dt : float
+        Sample period, s.
+    n : int
+        Batch size (independent gust histories).
+    seed : int or numpy.random.Generator
+    """
+
+    def __init__(self, level, airspeed_mps, altitude_m, dt, n=1, seed=0):
+        if not (isinstance(airspeed_mps, (int, float)) and airspeed_mps > 0):
+            raise UserInputError(f"airspeed_mps: must be positive for the turbulence model, got {airspeed_mps!r}")
+        self.level = level
+        self.sigma, self.L = dryden_parameters(level, altitude_m)
+        self.n = int(n)
+        self.dt = float(dt)
+        self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        V = float(airspeed_mps)
+        self._filters = []
+        for i in range(3):
+            if self.sigma[i] == 0.0:
+                self._filters.append(None)
+                continue
+            A, B, C = (_first_order if i == 0 else _second_order)(self.sigma[i], self.L[i], V)
+            Ad, Qd = _van_loan(A, B, self.dt)
+            P = sla.solve_continuous_lyapunov(A, -B @ B.T)  # stationary covariance
+            self._filters.append((Ad, _sqrtm_psd(Qd), C, _sqrtm_psd(P)))
+        self.reset()
+
+    def reset(self) -> None:
+        """Draw the filter states from their stationary distribution."""
+        self._x = []
+        for f in self._filters:
+            if f is None:
+                self._x.append(None)
+            else:
+                Ad, Sq, C, Sp = f
+                self._x.append(self.rng.standard_normal((self.n, Sp.shape[1])) @ Sp.T)
+
+    def value(self) -> np.ndarray:
+        """Current gust velocities (n, 3), m/s, body axes."""
+        out = np.zeros((self.n, 3))
+        for i, f in enumerate(self._filters):
+            if f is not None:
+                out[:, i] = self._x[i] @ f[2][0]
+        return out
+
+    def step(self) -> np.ndarray:
+        """Advance one sample; return the gust velocities (n, 3) in m/s."""
+        for i, f in enumerate(self._filters):
+            if f is None:
+                continue
+            Ad, Sq, C, Sp = f
+            self._x[i] = self._x[i] @ Ad.T + self.rng.standard_normal((self.n, Sq.shape[1])) @ Sq.T
+        return self.value()

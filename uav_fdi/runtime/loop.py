@@ -1,0 +1,311 @@
+"""Closed-loop runtime: plant back-end + sensors + autopilot at a fixed rate.
+
+Per step ``k`` (period ``dt = 1 / rate_hz``, default 100 Hz)::
+
+    commands due at t_k  -> autopilot references
+    (built-in back-end)     Dryden gust -> set_wind_body
+    x_k   = plant.state()                      true state
+    y_k   = sensors.measure(x_k, t_k)          measured state
+    u_bar = autopilot.update(y_k)              saturated command (u: unsaturated)
+    plant.set_commands(u_bar); record; plant.step(1)
+
+Recorded (one row per step, SI, radians): ``t``, ``x_true``, ``x_meas``,
+``u_cmd`` (unsaturated), ``u_bar`` (saturated, sent), ``u_pos`` (true
+actuator positions at ``t_k``), ``reference`` (commanded airspeed m/s,
+altitude m, bank rad), ``reference_filtered`` (after the prefilter) and
+``wind_body`` (built-in gusts, m/s; NaN on JSBSim, whose turbulence is
+internal).
+
+Tracking figures use the true state against the commanded (step)
+reference, only at times when the last command (or the start) is at least
+:data:`SETTLE_S` old -- except at the start, which is trimmed: the window
+before the first command counts from t = 0.
+
+Logs: ``<log_dir>/<name>-<backend>-<UTC time>[-k].npz`` (arrays + their
+names and units) and a ``.json`` summary beside it; an existing file is
+never overwritten (exclusive create, then a numeric suffix).
+
+Example
+-------
+>>> from uav_fdi.runtime.scenario import parse_scenario
+>>> s = parse_scenario({"name": "doc", "duration_s": 1.0, "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0}})
+>>> r = fly(s, write_log=False)
+>>> r.x_true.shape
+(100, 9)
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from uav_fdi.aircraft.params import ACTUATOR_NAMES
+from uav_fdi.dynamics.interface import INPUT_UNITS, STATE_NAMES, STATE_UNITS
+from uav_fdi.errors import UserInputError
+from uav_fdi.runtime.scenario import BIAS_KEYS, Scenario
+
+__all__ = ["FlightResult", "fly", "build_plant", "trim_plant", "build_autopilot", "SETTLE_S", "tracking_errors"]
+
+#: Settling allowance after each command before tracking errors count, s.
+SETTLE_S = 15.0
+_BIAS_SCALE = np.array([math.pi / 180] * 2 + [1.0] + [math.pi / 180] * 5 + [1.0])
+_BIAS_SCALE[8] = -1.0  # Z_m bias given as a height bias: Z = -h
+
+
+@dataclass
+class FlightResult:
+    """A flown scenario: recorded arrays, summary, log paths."""
+
+    scenario: Scenario
+    backend: str
+    t: np.ndarray
+    x_true: np.ndarray
+    x_meas: np.ndarray
+    u_cmd: np.ndarray
+    u_bar: np.ndarray
+    u_pos: np.ndarray
+    reference: np.ndarray
+    reference_filtered: np.ndarray
+    wind_body: np.ndarray
+    summary: dict = field(default_factory=dict)
+    log_path: Path | None = None
+    summary_path: Path | None = None
+    autopilot: object = field(default=None, repr=False)
+
+    @property
+    def altitude_m(self) -> np.ndarray:
+        return -self.x_true[:, 8]
+
+
+def build_plant(sc: Scenario, backend: str):
+    """(plant, gust generator or None) for a scenario on a back-end."""
+    if backend == "builtin":
+        from uav_fdi.dynamics.builtin import BuiltinBackend
+        from uav_fdi.dynamics.turbulence import DrydenTurbulence
+
+        plant = BuiltinBackend(sc.aircraft, rate_hz=sc.rate_hz)
+        gust = None
+        if sc.turbulence != "none":
+            gust = DrydenTurbulence(sc.turbulence, sc.airspeed_mps, sc.altitude_m, plant.dt, n=1,
+                                    seed=np.random.default_rng([sc.seed, 1]))
+        return plant, gust
+    if backend == "jsbsim":
+        try:
+            from uav_fdi.dynamics.jsbsim_backend import JSBSimBackend
+        except ImportError as exc:
+            raise UserInputError(f"backend: the JSBSim back-end is not available ({exc}); use --backend builtin") \
+                from None
+        return JSBSimBackend(sc.aircraft, rate_hz=sc.rate_hz, turbulence=sc.turbulence, seed=sc.seed), None
+    raise UserInputError(f"backend: unknown back-end {backend!r}; choose 'builtin' or 'jsbsim'")
+
+
+def trim_plant(plant, airspeed_mps, altitude_m):
+    """Trim (x, u) of the plant, straight and level."""
+    if plant.name == "jsbsim":
+        from uav_fdi.linear.jsbsim_trim import trim_jsbsim
+
+        out = trim_jsbsim(plant, airspeed_mps, altitude_m, 0.0)
+        return (out[0], out[1]) if isinstance(out, tuple) else (out.x, out.u)
+    from uav_fdi.linear.trim import trim
+
+    tp = trim(plant, airspeed_mps, altitude_m, 0.0)
+    return tp.x, tp.u
+
+
+def _schedule_speeds(sc: Scenario):
+    return sorted({sc.airspeed_mps, *(c.airspeed_mps for c in sc.commands if c.airspeed_mps is not None)})
+
+
+def build_autopilot(sc: Scenario, plant):
+    """Autopilot for the scenario; returns (autopilot, schedule description)."""
+    from uav_fdi.control.autopilot import SCHEDULE_AIRSPEEDS_MPS, TRIM_DIR, Autopilot
+    from uav_fdi.linear.linearize import trim_file_name
+
+    files = [TRIM_DIR / trim_file_name(plant.name, v, 100.0) for v in SCHEDULE_AIRSPEEDS_MPS]
+    speeds = _schedule_speeds(sc)
+    in_range = SCHEDULE_AIRSPEEDS_MPS[0] <= speeds[0] and speeds[-1] <= SCHEDULE_AIRSPEEDS_MPS[-1]
+    usable = all(f.is_file() for f in files) and sc.altitude_m == 100.0 and sc.aircraft == "aerosonde"
+    mode = sc.schedule
+    if mode == "trim-files" and not usable:
+        raise UserInputError(
+            f"controller.schedule: 'trim-files' needs trim/{plant.name}_{{20,25,30}}mps_100m.json, aircraft "
+            "'aerosonde' and trim.altitude_m = 100; use schedule = \"backend\" (or \"auto\")"
+        )
+    if mode == "trim-files" or (mode == "auto" and usable and in_range):
+        ap = Autopilot.from_trim_files(plant.name, dt=plant.dt, aircraft=plant.ac)
+        return ap, {"source": "trim-files", "airspeeds_mps": list(SCHEDULE_AIRSPEEDS_MPS),
+                    "files": [f.name for f in files]}
+    ap = Autopilot.for_backend(plant, sc.altitude_m, airspeeds=speeds, dt=plant.dt)
+    return ap, {"source": "backend", "airspeeds_mps": speeds, "altitude_m": sc.altitude_m}
+
+
+def tracking_errors(t, x_true, reference, command_times, settle_s=SETTLE_S) -> dict:
+    """Max |true - commanded| per channel over the settled windows (None if no window)."""
+    age = np.full(t.shape, np.inf)
+    for tc in command_times:
+        age = np.where(t >= tc - 1e-12, t - tc, age)
+    ok = age >= settle_s - 1e-9
+    if command_times:
+        ok |= t < min(command_times) - 1e-12
+    else:
+        ok[:] = True
+
+    def mx(a):
+        return float(np.max(np.abs(a[ok]))) if ok.any() else None
+
+    bank = mx(np.degrees(x_true[:, 0] - reference[:, 2]))
+    return {
+        "airspeed_mps": mx(x_true[:, 2] - reference[:, 0]),
+        "altitude_m": mx(-x_true[:, 8] - reference[:, 1]),
+        "bank_deg": bank,
+    }
+
+
+def _unique_stem(log_dir: Path, base: str) -> tuple[Path, Path]:
+    k = 0
+    while True:
+        stem = base if k == 0 else f"{base}-{k}"
+        npz, js = log_dir / f"{stem}.npz", log_dir / f"{stem}.json"
+        try:
+            fh = open(npz, "xb")  # exclusive: never overwrite
+        except FileExistsError:
+            k += 1
+            continue
+        if js.exists():
+            fh.close()
+            npz.unlink()
+            k += 1
+            continue
+        fh.close()
+        return npz, js
+
+
+def _write_log(res: FlightResult, log_dir) -> None:
+    log_dir = Path("logs") if log_dir is None else Path(log_dir)
+    if log_dir.exists() and not log_dir.is_dir():
+        raise UserInputError(f"--log-dir: {log_dir} is a file, not a folder; give a folder path")
+    try:
+        log_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserInputError(f"--log-dir: cannot create {log_dir} ({exc.strerror}); give a writable folder") \
+            from None
+    stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
+    safe = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in res.scenario.name) or "flight"
+    npz, js = _unique_stem(log_dir, f"{safe}-{res.backend}-{stamp}")
+    columns = {
+        "t": ["t (s)"],
+        "x_true": [f"{n} ({u})" for n, u in zip(STATE_NAMES, STATE_UNITS)],
+        "x_meas": [f"{n} ({u})" for n, u in zip(STATE_NAMES, STATE_UNITS)],
+        "u_cmd": [f"{n} ({u})" for n, u in zip(ACTUATOR_NAMES, INPUT_UNITS)],
+        "u_bar": [f"{n} ({u})" for n, u in zip(ACTUATOR_NAMES, INPUT_UNITS)],
+        "u_pos": [f"{n} ({u})" for n, u in zip(ACTUATOR_NAMES, INPUT_UNITS)],
+        "reference": ["airspeed (m/s)", "altitude (m)", "bank (rad)"],
+        "reference_filtered": ["airspeed (m/s)", "altitude (m)", "bank (rad)"],
+        "wind_body": ["u_gust (m/s)", "v_gust (m/s)", "w_gust (m/s)"],
+    }
+    with open(npz, "wb") as fh:
+        np.savez_compressed(
+            fh, t=res.t, x_true=res.x_true, x_meas=res.x_meas, u_cmd=res.u_cmd, u_bar=res.u_bar, u_pos=res.u_pos,
+            reference=res.reference, reference_filtered=res.reference_filtered, wind_body=res.wind_body,
+            columns=np.array(json.dumps(columns)),
+        )
+    res.log_path, res.summary_path = npz, js
+    res.summary["log"] = str(npz)
+    res.summary["summary_file"] = str(js)
+    with open(js, "x") as fh:
+        fh.write(json.dumps(res.summary, indent=2) + "\n")
+
+
+def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool = True) -> FlightResult:
+    """Fly a scenario; returns the :class:`FlightResult` (log written unless ``write_log`` is False)."""
+    from uav_fdi.runtime.sensors import Sensors
+
+    backend = backend or sc.backend
+    wall0 = time.perf_counter()
+    plant, gust = build_plant(sc, backend)
+    ap, sched = build_autopilot(sc, plant)
+    x0, u0 = trim_plant(plant, sc.airspeed_mps, sc.altitude_m)
+    plant.reset(x0, u0)
+    dt = plant.dt
+    bias = np.zeros(9)
+    for k, v in sc.sensor_bias.items():
+        i = BIAS_KEYS.index(k)
+        bias[i] = v * _BIAS_SCALE[i]
+    sensors = Sensors(noise=sc.sensor_noise, rate_hz=sc.sensor_rate_hz or sc.rate_hz, dt=dt,
+                      seed=np.random.default_rng([sc.seed, 2]), bias=bias)
+    ap.reset(sc.airspeed_mps, sc.altitude_m, 0.0)
+    n = int(round(sc.duration_s / dt))
+    rec = {k: np.full((n, w), np.nan) for k, w in (("x_true", 9), ("x_meas", 9), ("u_cmd", 6), ("u_bar", 6),
+                                                     ("u_pos", 6), ("reference", 3), ("reference_filtered", 3),
+                                                     ("wind_body", 3))}
+    t = np.arange(n) * dt
+    cmds = list(sc.commands)
+    ci = 0
+    ref = np.array([sc.airspeed_mps, sc.altitude_m, 0.0])
+    aborted = None
+    for k in range(n):
+        tk = t[k]
+        while ci < len(cmds) and cmds[ci].t_s <= tk + 1e-9:
+            c = cmds[ci]
+            ap.set_reference(c.airspeed_mps, c.altitude_m, None if c.bank_deg is None else math.radians(c.bank_deg))
+            ref = ap.target.copy()
+            ci += 1
+        if gust is not None:
+            w = gust.step()
+            plant.set_wind_body(w)
+            rec["wind_body"][k] = w[0]
+        elif backend == "builtin":
+            rec["wind_body"][k] = 0.0
+        x = np.asarray(plant.state(), float)
+        if not np.all(np.isfinite(x)) or x[2] <= 1.0 or abs(x[0]) > math.radians(90):
+            aborted = f"departure at t = {tk:.2f} s (state {x.round(3).tolist()})"
+            n = k
+            break
+        y = sensors.measure(x, tk)
+        u_bar = ap.update(y)
+        plant.set_commands(u_bar)
+        rec["x_true"][k], rec["x_meas"][k] = x, y
+        rec["u_cmd"][k], rec["u_bar"][k] = ap.u, u_bar
+        rec["u_pos"][k] = plant.actuator_positions()
+        rec["reference"][k] = ref
+        rec["reference_filtered"][k] = ap.reference
+        plant.step(1)
+    rec = {k: v[:n] for k, v in rec.items()}
+    t = t[:n]
+    res = FlightResult(scenario=sc, backend=backend, t=t, autopilot=ap, **rec)
+    sat = np.abs(res.u_cmd - res.u_bar) > 0
+    res.summary = {
+        "scenario": sc.name,
+        "scenario_file": None if sc.path is None else str(sc.path),
+        "backend": backend,
+        "aircraft": sc.aircraft,
+        "duration_s": float(n * dt),
+        "rate_hz": sc.rate_hz,
+        "seed": sc.seed,
+        "turbulence": sc.turbulence,
+        "sensor_noise": sc.sensor_noise,
+        "settle_window_s": SETTLE_S,
+        "max_abs_tracking_error": tracking_errors(t, res.x_true, res.reference, [c.t_s for c in cmds]),
+        "saturated_fraction": {a: float(sat[:, i].mean()) if n else 0.0 for i, a in enumerate(ACTUATOR_NAMES)},
+        "command_range": {
+            a: ([float(res.u_bar[:, i].min()), float(res.u_bar[:, i].max())] if i == 0 else
+                [math.degrees(res.u_bar[:, i].min()), math.degrees(res.u_bar[:, i].max())]) if n else None
+            for i, a in enumerate(ACTUATOR_NAMES)
+        },
+        "command_range_units": "throttle 0..1, surfaces deg",
+        "gain_schedule": sched,
+        "aborted": aborted,
+        "wall_time_s": None,
+    }
+    res.summary["wall_time_s"] = round(time.perf_counter() - wall0, 3)
+    if write_log:
+        _write_log(res, log_dir)
+    else:
+        res.summary["log"] = None
+    return res

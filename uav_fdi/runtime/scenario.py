@@ -1,0 +1,288 @@
+"""Scenario files (TOML): the flight contract that later issues extend.
+
+::
+
+    name = "climb-and-turn"
+    backend = "jsbsim"            # or "builtin"
+    aircraft = "aerosonde"        # optional (default aerosonde)
+    duration_s = 60.0
+    rate_hz = 100.0               # optional (default 100)
+    seed = 1                      # optional (default 0)
+    [trim]
+    airspeed_mps = 25.0
+    altitude_m = 100.0
+    [environment]                 # optional
+    turbulence = "light"          # none | light | moderate | severe
+    sensor_noise = true           # default false
+    [sensors]                     # optional
+    rate_hz = 50.0                # sample rate, at most the loop rate
+    bias = { Z_m = 0.5 }          # fixed biases, keys as in NOISE_SIGMA_USER
+    [controller]                  # optional
+    schedule = "auto"             # auto | trim-files | backend
+    [[command]]                   # reference changes, time-ordered
+    t_s = 10.0
+    airspeed_mps = 27.0           # any of airspeed_mps, altitude_m, bank_deg
+
+Validation is strict: an unknown key, a wrong type, an unknown back-end, a
+command after ``duration_s``, a non-positive airspeed ... raise
+:class:`~uav_fdi.errors.UserInputError` naming the key and the fix.
+
+Extending: a later module registers its own top-level table with
+:func:`register_table` (e.g. ``register_table("fault", parse_fault,
+array=True)`` for ``[[fault]]``); its parsed value appears in
+``Scenario.extensions["fault"]``.
+
+Example
+-------
+>>> s = parse_scenario({"name": "x", "duration_s": 5.0, "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0}})
+>>> s.backend, s.rate_hz, s.commands
+('builtin', 100.0, [])
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from uav_fdi.errors import UserInputError
+
+__all__ = ["Scenario", "Command", "load_scenario", "parse_scenario", "register_table", "BACKENDS",
+           "TURBULENCE_LEVELS", "SCHEDULES"]
+
+BACKENDS = ("builtin", "jsbsim")
+TURBULENCE_LEVELS = ("none", "light", "moderate", "severe")
+SCHEDULES = ("auto", "trim-files", "backend")
+BIAS_KEYS = ("phi_deg", "theta_deg", "V_mps", "alpha_deg", "beta_deg", "p_deg_s", "q_deg_s", "r_deg_s", "Z_m")
+MAX_BANK_DEG = 60.0
+
+_TOP_KEYS = ("name", "backend", "aircraft", "duration_s", "rate_hz", "seed", "trim", "environment", "sensors",
+             "controller", "command")
+# name -> (parser(value, where) -> object, array)
+_EXTENSIONS: dict[str, tuple[Callable, bool]] = {}
+
+
+def register_table(name: str, parser: Callable, array: bool = False) -> None:
+    """Accept a new top-level table ``[name]`` (or ``[[name]]`` if ``array``).
+
+    ``parser(value, where)`` gets the raw TOML value (a dict, or a list of
+    dicts) and a location string for messages; it returns the parsed object
+    (stored in ``Scenario.extensions[name]``) or raises UserInputError.
+    """
+    if name in _TOP_KEYS:
+        raise ValueError(f"{name!r} is a built-in scenario key")
+    _EXTENSIONS[name] = (parser, bool(array))
+
+
+@dataclass
+class Command:
+    """A reference change at ``t_s`` (None: channel unchanged). Bank in degrees."""
+
+    t_s: float
+    airspeed_mps: float | None = None
+    altitude_m: float | None = None
+    bank_deg: float | None = None
+
+
+@dataclass
+class Scenario:
+    name: str
+    duration_s: float
+    airspeed_mps: float
+    altitude_m: float
+    backend: str = "builtin"
+    aircraft: str = "aerosonde"
+    rate_hz: float = 100.0
+    seed: int = 0
+    turbulence: str = "none"
+    sensor_noise: bool = False
+    sensor_rate_hz: float | None = None
+    sensor_bias: dict = field(default_factory=dict)
+    schedule: str = "auto"
+    commands: list = field(default_factory=list)
+    extensions: dict = field(default_factory=dict)
+    path: Path | None = None
+
+    def reference_at(self, t: float) -> tuple[float, float, float]:
+        """Commanded (airspeed m/s, altitude m, bank deg) in force at time t."""
+        v, h, b = self.airspeed_mps, self.altitude_m, 0.0
+        for c in self.commands:
+            if c.t_s <= t + 1e-12:
+                v = c.airspeed_mps if c.airspeed_mps is not None else v
+                h = c.altitude_m if c.altitude_m is not None else h
+                b = c.bank_deg if c.bank_deg is not None else b
+        return v, h, b
+
+
+# ------------------------------------------------------------------ checks
+
+
+class _Ctx:
+    def __init__(self, source):
+        self.source = source
+
+    def fail(self, key, msg):
+        raise UserInputError(f"scenario {self.source}: {key}: {msg}")
+
+    def unknown(self, table: dict, allowed, where):
+        if not where:
+            place = "at the top level"
+        elif where.startswith("command["):
+            place = "in a [[command]] section"
+        else:
+            place = f"in [{where[:-1]}]"
+        for k in table:
+            if k not in allowed:
+                close = [a for a in allowed if a.lower()[:3] == str(k).lower()[:3]]
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                self.fail(f"{where}{k}", f"unknown key{hint}; remove it or use one of the keys allowed {place}: "
+                                         f"{', '.join(allowed)}")
+
+    def number(self, table, key, where, *, required=False, default=None, positive=False, nonneg=False, unit=""):
+        full = f"{where}{key}"
+        if key not in table:
+            if required:
+                self.fail(full, f"missing; add `{key} = <number>`{' in ' + unit if unit else ''}")
+            return default
+        v = table[key]
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            self.fail(full, f"must be a number{' (' + unit + ')' if unit else ''}, got {type(v).__name__} {v!r}; "
+                            f"write e.g. `{key} = {default if default is not None else 1.0}` without quotes")
+        v = float(v)
+        if not math.isfinite(v):
+            self.fail(full, f"must be finite, got {v!r}")
+        if positive and v <= 0:
+            self.fail(full, f"must be positive, got {v:g}; give a value > 0{' ' + unit if unit else ''}")
+        if nonneg and v < 0:
+            self.fail(full, f"must not be negative, got {v:g}")
+        return v
+
+    def string(self, table, key, where, *, choices=None, default=None, required=False):
+        full = f"{where}{key}"
+        if key not in table:
+            if required:
+                self.fail(full, f"missing; add `{key} = \"...\"`")
+            return default
+        v = table[key]
+        if not isinstance(v, str):
+            self.fail(full, f"must be a string, got {type(v).__name__} {v!r}; write it in quotes")
+        if choices is not None and v not in choices:
+            self.fail(full, f"unknown value {v!r}; choose one of {', '.join(repr(c) for c in choices)}")
+        return v
+
+    def table(self, doc, key, where="", required=False):
+        full = f"{where}{key}"
+        if key not in doc:
+            if required:
+                self.fail(full, f"missing table; add a [{key}] section")
+            return {}
+        v = doc[key]
+        if not isinstance(v, dict):
+            self.fail(full, f"must be a table ([{key}] section), got {type(v).__name__} {v!r}")
+        return v
+
+
+def parse_scenario(doc: dict, source="<dict>") -> Scenario:
+    """Validate a parsed TOML document and build the :class:`Scenario`."""
+    c = _Ctx(source)
+    allowed = _TOP_KEYS + tuple(_EXTENSIONS)
+    c.unknown(doc, allowed, "")
+    name = c.string(doc, "name", "", required=True)
+    backend = c.string(doc, "backend", "", choices=BACKENDS, default="builtin")
+    aircraft = c.string(doc, "aircraft", "", default="aerosonde")
+    duration = c.number(doc, "duration_s", "", required=True, positive=True, unit="s")
+    rate = c.number(doc, "rate_hz", "", default=100.0, positive=True, unit="Hz")
+    if duration * rate > 1e8:
+        c.fail("duration_s", f"{duration:g} s at {rate:g} Hz is more than 1e8 steps; shorten the flight")
+    seed = doc.get("seed", 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        c.fail("seed", f"must be a non-negative integer, got {seed!r}; write e.g. `seed = 1`")
+
+    trim = c.table(doc, "trim", required=True)
+    c.unknown(trim, ("airspeed_mps", "altitude_m"), "trim.")
+    v0 = c.number(trim, "airspeed_mps", "trim.", required=True, positive=True, unit="m/s")
+    h0 = c.number(trim, "altitude_m", "trim.", required=True, nonneg=True, unit="m")
+    if h0 > 10000:
+        c.fail("trim.altitude_m", f"{h0:g} m is above the 10000 m the atmosphere model covers; give 0..10000")
+
+    env = c.table(doc, "environment")
+    c.unknown(env, ("turbulence", "sensor_noise"), "environment.")
+    turb = c.string(env, "turbulence", "environment.", choices=TURBULENCE_LEVELS, default="none")
+    noise = env.get("sensor_noise", False)
+    if not isinstance(noise, bool):
+        c.fail("environment.sensor_noise", f"must be true or false, got {noise!r}")
+
+    sens = c.table(doc, "sensors")
+    c.unknown(sens, ("rate_hz", "bias"), "sensors.")
+    srate = c.number(sens, "rate_hz", "sensors.", positive=True, unit="Hz")
+    if srate is not None and srate > rate + 1e-9:
+        c.fail("sensors.rate_hz", f"{srate:g} Hz exceeds the loop rate_hz {rate:g}; give at most {rate:g}")
+    bias = c.table(sens, "bias", "sensors.")
+    c.unknown(bias, BIAS_KEYS, "sensors.bias.")
+    bias = {k: c.number(bias, k, "sensors.bias.") for k in bias}
+
+    ctl = c.table(doc, "controller")
+    c.unknown(ctl, ("schedule",), "controller.")
+    schedule = c.string(ctl, "schedule", "controller.", choices=SCHEDULES, default="auto")
+
+    cmds_raw = doc.get("command", [])
+    if not isinstance(cmds_raw, list) or not all(isinstance(x, dict) for x in cmds_raw):
+        c.fail("command", "must be an array of tables: write each reference change as a [[command]] section")
+    commands = []
+    last = -math.inf
+    for i, cm in enumerate(cmds_raw, 1):
+        w = f"command[{i}]."
+        c.unknown(cm, ("t_s", "airspeed_mps", "altitude_m", "bank_deg"), w)
+        t = c.number(cm, "t_s", w, required=True, nonneg=True, unit="s")
+        if t > duration:
+            c.fail(f"{w}t_s", f"{t:g} s is beyond duration_s = {duration:g} s; give a time within 0..{duration:g} "
+                              "or lengthen duration_s")
+        if t < last:
+            c.fail(f"{w}t_s", f"{t:g} s is earlier than the previous command ({last:g} s); list [[command]] "
+                              "sections in time order")
+        last = t
+        v = c.number(cm, "airspeed_mps", w, positive=True, unit="m/s")
+        h = c.number(cm, "altitude_m", w, nonneg=True, unit="m")
+        b = c.number(cm, "bank_deg", w, unit="deg")
+        if v is None and h is None and b is None:
+            c.fail(w[:-1], "sets no reference; give at least one of airspeed_mps, altitude_m, bank_deg")
+        if h is not None and h > 10000:
+            c.fail(f"{w}altitude_m", f"{h:g} m is above 10000 m; give 0..10000")
+        if b is not None and abs(b) > MAX_BANK_DEG:
+            c.fail(f"{w}bank_deg", f"|{b:g}| deg exceeds the autopilot's {MAX_BANK_DEG:g} deg; give a smaller bank")
+        commands.append(Command(t, v, h, b))
+
+    ext = {}
+    for key, (parser, array) in _EXTENSIONS.items():
+        if key in doc:
+            val = doc[key]
+            if array and not (isinstance(val, list) and all(isinstance(x, dict) for x in val)):
+                c.fail(key, f"must be an array of tables: write [[{key}]] sections")
+            if not array and not isinstance(val, dict):
+                c.fail(key, f"must be a table: write a [{key}] section")
+            ext[key] = parser(val, f"scenario {source}: {key}")
+
+    return Scenario(
+        name=name, duration_s=duration, airspeed_mps=v0, altitude_m=h0, backend=backend, aircraft=aircraft,
+        rate_hz=rate, seed=seed, turbulence=turb, sensor_noise=noise, sensor_rate_hz=srate, sensor_bias=bias,
+        schedule=schedule, commands=commands, extensions=ext,
+    )
+
+
+def load_scenario(path) -> Scenario:
+    """Read and validate a scenario TOML file."""
+    p = Path(path)
+    if not p.is_file():
+        raise UserInputError(f"scenario {p}: file not found; give the path of a .toml scenario file "
+                             "(examples in scenarios/)")
+    try:
+        doc = tomllib.loads(p.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise UserInputError(f"scenario {p}: not valid TOML ({exc}); fix the syntax at that line") from None
+    except UnicodeDecodeError:
+        raise UserInputError(f"scenario {p}: not a text file; give a UTF-8 TOML scenario file") from None
+    s = parse_scenario(doc, source=str(p))
+    s.path = p
+    return s

@@ -1,0 +1,132 @@
+"""Sensor model: the nine-state X measured with white noise, biases, sample-and-hold.
+
+``y = x + bias + sigma * n``, ``n ~ N(0, I)`` drawn from a seeded
+:class:`numpy.random.Generator` at the sensor sample rate and held between
+samples.  Standard deviations (SI; the table in ``docs/sensors.md``):
+
+=========  ==========  =================================================
+state      sigma       source
+=========  ==========  =================================================
+phi        0.2 deg     attitude estimate of a MEMS AHRS / EKF (e.g. ArduPilot
+theta      0.2 deg     EKF, VectorNav VN-100 class: 0.1-0.5 deg RMS pitch/roll);
+                       white-noise part, taken mid-range
+V          0.2 m/s     pitot-static differential pressure: Beard & McLain's
+                       sigma = 2 Pa gives 2 / (rho V) = 0.07 m/s at 25 m/s; 0.2
+                       allows for the MS4525DO-class sensor and installation
+alpha      0.5 deg     air-data vanes / multi-hole probes on small UAVs
+beta       0.5 deg     (potentiometer vane resolution and flow noise; assumed)
+p, q, r    0.13 deg/s  MEMS rate gyro, Beard & McLain, *Small Unmanned
+                       Aircraft* (2012), sec. 7.5 (sigma_gyro = 0.13 deg/s)
+Z          0.5 m       barometric height: Beard & McLain sigma = 10 Pa is
+                       0.85 m; MS5611 datasheet 0.012 mbar RMS is 0.1 m;
+                       0.5 m taken between the two
+=========  ==========  =================================================
+
+Biases are optional (zero by default): give them per state, or draw them
+once per flight from ``N(0, bias_sigma^2)``.
+
+Example
+-------
+>>> s = Sensors(noise=True, rate_hz=100.0, dt=0.01, seed=1)
+>>> s.measure(np.zeros(9), 0.0).shape
+(9,)
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from uav_fdi.dynamics.interface import STATE_NAMES
+from uav_fdi.errors import UserInputError
+
+__all__ = ["Sensors", "NOISE_SIGMA", "NOISE_SIGMA_USER", "noise_table"]
+
+_D = math.pi / 180.0
+#: Default white-noise standard deviations of X, SI (rad, m/s, rad/s, m).
+NOISE_SIGMA = np.array([0.2 * _D, 0.2 * _D, 0.2, 0.5 * _D, 0.5 * _D, 0.13 * _D, 0.13 * _D, 0.13 * _D, 0.5])
+#: Same in user units (deg, m/s, deg/s, m), for documentation and reports.
+NOISE_SIGMA_USER = {
+    "phi_deg": 0.2, "theta_deg": 0.2, "V_mps": 0.2, "alpha_deg": 0.5, "beta_deg": 0.5,
+    "p_deg_s": 0.13, "q_deg_s": 0.13, "r_deg_s": 0.13, "Z_m": 0.5,
+}
+_SOURCES = {
+    "phi": "MEMS AHRS/EKF attitude estimate, 0.1-0.5 deg RMS class",
+    "theta": "MEMS AHRS/EKF attitude estimate, 0.1-0.5 deg RMS class",
+    "V": "pitot-static: Beard & McLain sigma 2 Pa (0.07 m/s at 25 m/s), raised for MS4525DO-class sensor",
+    "alpha": "vane/probe, assumed",
+    "beta": "vane/probe, assumed",
+    "p": "Beard & McLain (2012) sec. 7.5 gyro sigma 0.13 deg/s",
+    "q": "Beard & McLain (2012) sec. 7.5 gyro sigma 0.13 deg/s",
+    "r": "Beard & McLain (2012) sec. 7.5 gyro sigma 0.13 deg/s",
+    "Z": "baro: Beard & McLain 10 Pa (0.85 m), MS5611 0.012 mbar (0.1 m)",
+}
+
+
+def noise_table() -> list[dict]:
+    """Rows (state, sigma in user units, unit, source) of the default noise."""
+    units = ("deg", "deg", "m/s", "deg", "deg", "deg/s", "deg/s", "deg/s", "m")
+    vals = list(NOISE_SIGMA_USER.values())
+    return [{"state": n, "sigma": v, "unit": u, "source": _SOURCES[n]} for n, v, u in zip(STATE_NAMES, vals, units)]
+
+
+class Sensors:
+    """Measured X from true X: noise, biases, sample rate.
+
+    Parameters
+    ----------
+    noise : bool
+        Add white noise with standard deviations ``sigma``.
+    rate_hz : float
+        Sensor sample rate; between samples the last sample is held.  Must
+        not exceed the loop rate ``1 / dt``.
+    dt : float
+        Loop period, s.
+    seed : int or Generator
+    sigma : array_like (9,), optional
+        Standard deviations (SI), default :data:`NOISE_SIGMA`.
+    bias : array_like (9,), optional
+        Fixed biases (SI), default zero.
+    bias_sigma : array_like (9,), optional
+        If given, a random bias ``N(0, bias_sigma^2)`` is drawn once and added.
+    """
+
+    def __init__(self, noise=True, rate_hz=100.0, dt=0.01, seed=0, sigma=None, bias=None, bias_sigma=None):
+        if isinstance(rate_hz, bool) or not isinstance(rate_hz, (int, float)) or not rate_hz > 0:
+            raise UserInputError(f"sensor rate_hz: must be a positive number, got {rate_hz!r}")
+        if rate_hz * dt > 1.0 + 1e-9:
+            raise UserInputError(
+                f"sensor rate_hz: {rate_hz:g} Hz is faster than the loop rate {1.0 / dt:g} Hz; "
+                "give a sensor rate at or below the loop rate"
+            )
+        self.noise = bool(noise)
+        self.rate_hz = float(rate_hz)
+        self.dt = float(dt)
+        self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        self.sigma = NOISE_SIGMA.copy() if sigma is None else self._vec(sigma, "sigma")
+        self.bias = np.zeros(9) if bias is None else self._vec(bias, "bias")
+        if bias_sigma is not None:
+            self.bias = self.bias + self._vec(bias_sigma, "bias_sigma") * self.rng.standard_normal(9)
+        self._period = 1.0 / self.rate_hz
+        self._next_t = -np.inf
+        self._held = None
+
+    @staticmethod
+    def _vec(v, name):
+        a = np.asarray(v, float)
+        if a.shape != (9,) or not np.all(np.isfinite(a)):
+            raise UserInputError(f"sensor {name}: expected 9 finite values (one per state), got {v!r}")
+        return a
+
+    def measure(self, x, t: float) -> np.ndarray:
+        """Measurement at time ``t`` of the true nine-state ``x``."""
+        if self._held is None or t >= self._next_t - 1e-9:
+            y = np.asarray(x, float) + self.bias
+            if self.noise:
+                y = y + self.sigma * self.rng.standard_normal(9)
+            self._held = y
+            self._next_t = (t if not np.isfinite(self._next_t) else self._next_t) + self._period
+            if self._next_t <= t:
+                self._next_t = t + self._period
+        return self._held.copy()
