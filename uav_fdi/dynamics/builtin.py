@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from uav_fdi.aircraft.params import AircraftParams, load_aircraft
+from uav_fdi.dynamics.actuators import ServoModel
 from uav_fdi.dynamics.aero import AeroModel
 from uav_fdi.dynamics.atmosphere import G0, isa_density
 from uav_fdi.errors import UserInputError
@@ -148,9 +149,8 @@ class BuiltinBackend:
         self._s[:, 3] = 25.0
         self._delta = np.zeros((n, 6))
         self._cmd = np.zeros((n, 6))
-        self._lag = np.exp(-self.dt / self.ac.time_constants_s)
+        self._servo = ServoModel(self.ac, self.dt)
         self._umin, self._umax = self.ac.u_min, self.ac.u_max
-        self._max_step = self.ac.rate_limits * self.dt
         # fault hooks used by the diagnosis layer: positions frozen where True
         self.frozen = np.zeros((n, 6), dtype=bool)
         self.wind_body = None  # (n, 3) air-mass velocity in body axes, m/s; None = still air
@@ -180,10 +180,7 @@ class BuiltinBackend:
         self._cmd = self._batch(u, 6)
 
     def _step_actuators(self) -> None:
-        target = np.clip(self._cmd, self._umin, self._umax)
-        change = (target - self._delta) * (1.0 - self._lag)
-        change = np.clip(change, -self._max_step, self._max_step)
-        new = np.clip(self._delta + change, self._umin, self._umax)
+        new = self._servo.next_position(self._delta, self._cmd)
         self._delta = np.where(self.frozen, self._delta, new)
 
     def _f(self, s):
