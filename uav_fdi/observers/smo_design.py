@@ -1,0 +1,620 @@
+"""LMI design of the Edwards-Spurgeon sliding mode observer (Tan's thesis, ch. 4 and 6).
+
+Observer (notes §0)::
+
+    xhat' = A xhat + B u - G_l e_y + G_n nu,   e_y = C xhat - y,
+    nu    = -rho P0 e_y / (||P0 e_y|| + delta)
+
+:func:`design_smo` is the chapter 4 design (Tan & Edwards 2001): in the
+canonical coordinates of :mod:`.smo_canonical` find a Lyapunov matrix with the
+structure (4.41) ``P = [P11 [P121 0]; [P121 0]^T P22] > 0`` and ``X`` that
+
+* minimise ``trace(X)`` subject to ``X > P^{-1}`` (4.40) and
+* (4.39) ``[PA + A^TP - C^T V^{-1} C, P; P, -W^{-1}] < 0``, whose optimum is
+  a structure-constrained Kalman filter (``G_l = P^{-1} C^T V^{-1}``), or
+* with ``modified=True`` the §4.8 modification: ``Y = P G_l`` free and (4.60)
+  ``[PA + A^TP - YC - (YC)^T, P, Y; P, -W^{-1}, 0; Y^T, 0, -V^{-1}] < 0``,
+
+optionally with pole regions (Chilali-Gahinet LMIs (4.57)-(4.59) on the
+sliding motion ``A11 + L^o A211`` and (4.62)-(4.64) on ``A - G_l C``).
+:func:`design_smo_robust` is the chapter 6 design (robust actuator fault
+reconstruction, L2 gain gamma from an uncertainty ``Q xi`` to the
+reconstruction error, LMIs (6.41) and (6.46)).
+
+The strict LMIs are imposed as ``<= -margin I``.  After solving, every LMI is
+rebuilt in numpy from the returned variables and its largest eigenvalue
+recomputed (:attr:`SMODesign.lmi_max_eig`); the defining Lyapunov inequality
+``P(A - G_l C) + (A - G_l C)^T P < 0`` and the structure ``P G_n = C^T`` are
+checked in the original coordinates.  A solution that fails these checks
+raises :class:`~uav_fdi.errors.DesignError` whatever the solver reported.
+
+Example
+-------
+>>> import numpy as np
+>>> A = np.array([[-1.0, 1.0, 0.0], [0.0, -2.0, 1.0], [0.0, 0.0, -3.0]])
+>>> M = np.array([[0.0], [0.0], [1.0]])
+>>> C = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+>>> d = design_smo(A, M, C)
+>>> d.status, bool(np.all(d.error_poles.real < 0)), bool(d.lyapunov_max_eig < 0)
+('optimal', True, True)
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import cvxpy as cp
+import numpy as np
+
+from uav_fdi.errors import DesignError
+from uav_fdi.observers.smo_canonical import CanonicalForm, canonical_form
+
+__all__ = ["Disc", "Strip", "Sector", "SMODesign", "design_smo", "design_smo_robust",
+           "region_lmis", "in_region"]
+
+
+@dataclass(frozen=True)
+class Disc:
+    """Disc of centre ``(center, 0)`` and radius ``radius`` (LMIs (4.58)/(4.63))."""
+
+    center: float
+    radius: float
+
+
+@dataclass(frozen=True)
+class Strip:
+    """Vertical strip ``lower < Re(s) < upper``; either side may be infinite (4.59)/(4.64)."""
+
+    lower: float = -np.inf
+    upper: float = np.inf
+
+
+@dataclass(frozen=True)
+class Sector:
+    """Conic sector with apex 0 about the negative real axis, half inner angle in degrees."""
+
+    half_angle_deg: float
+
+
+def _is_num(*xs):
+    return all(isinstance(x, np.ndarray) for x in xs)
+
+
+def _bmat(rows):
+    flat = [b for r in rows for b in r]
+    if _is_num(*flat):
+        return np.block(rows)
+    return cp.bmat(rows)
+
+
+def _sym(Z):
+    return Z + Z.T
+
+
+def region_lmis(region, P, PA):
+    """LMI matrices (each must be negative definite) placing eig(A) in a region.
+
+    ``P`` is the Lyapunov matrix and ``PA`` the product ``P A`` (affine in the
+    design variables); both may be numpy arrays or cvxpy expressions.
+
+    Example
+    -------
+    >>> P, A = np.eye(1), np.array([[-3.0]])
+    >>> [float(np.linalg.eigvalsh(L).max()) for L in region_lmis(Strip(-5.0, -2.0), P, P @ A)]
+    [-2.0, -4.0]
+    """
+    out = []
+    if isinstance(region, Strip):
+        if np.isfinite(region.upper):
+            out.append(_sym(PA) - 2.0 * region.upper * P)
+        if np.isfinite(region.lower):
+            out.append(-_sym(PA) + 2.0 * region.lower * P)
+    elif isinstance(region, Disc):
+        out.append(_bmat([[-region.radius * P, PA - region.center * P],
+                          [PA.T - region.center * P, -region.radius * P]]))
+    elif isinstance(region, Sector):
+        th = np.radians(region.half_angle_deg)
+        s, c = np.sin(th), np.cos(th)
+        out.append(_bmat([[s * _sym(PA), c * (PA - PA.T)],
+                          [c * (PA.T - PA), s * _sym(PA)]]))
+    else:
+        raise DesignError(f"unknown pole region {region!r}: use Disc, Strip or Sector")
+    return out
+
+
+def in_region(eigs, region, tol=0.0):
+    """Whether every eigenvalue lies in the region (closed up to ``tol``).
+
+    Example
+    -------
+    >>> in_region(np.array([-2.5 + 0.5j]), Disc(-2.0, 1.0))
+    True
+    """
+    e = np.asarray(eigs, dtype=complex)
+    if isinstance(region, Strip):
+        return bool(np.all((e.real < region.upper + tol) & (e.real > region.lower - tol)))
+    if isinstance(region, Disc):
+        return bool(np.all(np.abs(e - region.center) < region.radius + tol))
+    th = np.radians(region.half_angle_deg)
+    return bool(np.all(np.abs(e.imag) * np.cos(th) <= -e.real * np.sin(th) + tol))
+
+
+@dataclass
+class SMODesign:
+    """Result of an LMI sliding mode observer design.
+
+    Matrices without suffix are in the original coordinates; the suffix
+    ``_c`` marks canonical coordinates (``x_c = T0 x``).
+
+    Attributes
+    ----------
+    A, M, C : ndarray
+        The design triple; ``B`` the known-input matrix (may have 0 columns).
+    canonical : CanonicalForm
+    G_l, G_n : ndarray
+        Linear and nonlinear output injection gains (n x p).
+    P0 : (p, p) ndarray
+        Lyapunov matrix of the output error (``nu = -rho P0 e_y / ||P0 e_y||``).
+    P : (n, n) ndarray
+        Lyapunov matrix of the error, ``V = e^T P e``; ``P G_n = C^T``.
+    P_c, X_c, Y_c, G_l_c, G_n_c : ndarray
+        The canonical-coordinate LMI variables and gains (``Y_c`` only in
+        the modified design).
+    P1, Lo, L : ndarray
+        ``P11``, ``L^o = P11^{-1} P121`` and ``L = [L^o 0]``.
+    A11s : ndarray
+        Sliding-motion matrix ``A11 + L^o A211``.
+    sliding_poles, error_poles : ndarray
+        ``eig(A11s)`` and ``eig(A - G_l C)`` (sorted by real part).
+    reconstruction : (q, p) ndarray
+        ``f_hat = reconstruction @ P0^{-1} @ nu_eq``: ``(CM)^+`` (5.18) or
+        ``W_sc T^T`` (6.31).
+    objective : float
+        ``trace(X)`` (chapter 4) or ``gamma`` (chapter 6).
+    status : str
+        cvxpy status.
+    solve_time : float
+        Wall time of ``problem.solve`` (s); ``solver_time`` the solver's own.
+    lmi_max_eig : dict
+        Largest eigenvalue of every LMI matrix (all negative), re-evaluated
+        in numpy after solving.
+    lyapunov_max_eig : float
+        Largest eigenvalue of ``P(A - G_l C) + (.)^T`` (original coordinates).
+    margin : float
+        Strictness margin finally used (larger than requested only when the
+        numerical re-check forced a re-solve).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    M: np.ndarray
+    C: np.ndarray
+    canonical: CanonicalForm
+    W: np.ndarray
+    V: np.ndarray
+    P_c: np.ndarray
+    X_c: np.ndarray | None
+    Y_c: np.ndarray | None
+    P1: np.ndarray
+    Lo: np.ndarray
+    L: np.ndarray
+    P0: np.ndarray
+    P: np.ndarray
+    G_l_c: np.ndarray
+    G_n_c: np.ndarray
+    G_l: np.ndarray
+    G_n: np.ndarray
+    A11s: np.ndarray
+    sliding_poles: np.ndarray
+    error_poles: np.ndarray
+    reconstruction: np.ndarray
+    objective: float
+    status: str
+    solve_time: float
+    solver_time: float | None
+    lmi_max_eig: dict
+    lyapunov_max_eig: float
+    method: str = "ch4"
+    margin: float = 0.0
+    regions: dict = field(default_factory=dict)
+    W_sc: np.ndarray | None = None
+
+    def rho_bound(self, alpha, eta0=0.0):
+        """Gain ``||P0 C M|| alpha + eta0`` that guarantees sliding (3.81).
+
+        Example
+        -------
+        >>> A = np.diag([-1.0, -2.0])
+        >>> d = design_smo(A, [[1.0], [0.0]], np.eye(2))
+        >>> d.rho_bound(0.0, 1.0)
+        1.0
+        """
+        return float(np.linalg.norm(self.P0 @ self.C @ self.M, 2) * alpha + eta0)
+
+
+def _sort(e):
+    e = np.asarray(e, dtype=complex)
+    return e[np.lexsort((e.imag, e.real))]
+
+
+def _check_weight(name, Wt, size):
+    Wt = np.atleast_2d(np.asarray(Wt, dtype=float))
+    if Wt.shape != (size, size) or not np.allclose(Wt, Wt.T):
+        raise DesignError(f"{name} must be a symmetric {size}x{size} matrix, got shape {Wt.shape}")
+    if np.linalg.eigvalsh(Wt).min() <= 0:
+        raise DesignError(f"{name} must be positive definite")
+    return Wt
+
+
+def _solve(prob):
+    t0 = time.perf_counter()
+    try:
+        with warnings.catch_warnings():
+            # "solution may be inaccurate": the solution is re-checked numerically anyway
+            warnings.simplefilter("ignore", UserWarning)
+            prob.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError:
+        pass                  # reported by _infeasible through status None
+    wall = time.perf_counter() - t0
+    st = getattr(prob, "solver_stats", None)
+    return wall, (None if st is None else st.solve_time)
+
+
+def _infeasible(prob, what):
+    if prob.status is None:
+        raise DesignError(
+            f"the {what} LMIs are probably infeasible: Clarabel failed to converge. Fix: relax "
+            "or remove the pole regions, loosen W/V, or check the existence conditions "
+            "(rank(CM) = q, stable invariant zeros).")
+    raise DesignError(
+        f"the {what} LMIs are infeasible (Clarabel status {prob.status!r}). Fix: relax or "
+        "remove the pole regions, loosen W/V, or check the existence conditions "
+        "(rank(CM) = q, stable invariant zeros).")
+
+
+def _max_eigs(named):
+    """Largest eigenvalue of each named LMI matrix, evaluated in numpy."""
+    out = {}
+    for name, Lm in named:
+        Lm = np.asarray(Lm, dtype=float)
+        out[name] = float(np.linalg.eigvalsh(0.5 * (Lm + Lm.T)).max())
+    return out
+
+
+def _solve_verified(build, values, what, margin, retries=4):
+    """Solve, rebuild every LMI in numpy from the solution and check it.
+
+    ``build(margins) -> (problem, named_expressions)`` with one strictness
+    margin per LMI; ``values(named) -> named numpy matrices`` from the solved
+    variables.  The solver's feasibility tolerance is relative to the size of
+    the solution, so on badly conditioned problems (e.g. a large optimal
+    trace) the returned point can violate an active LMI by more than its
+    margin.  Then the problem is solved again with the margins of the violated
+    LMIs raised to ten times the violation (up to ``retries`` times); if the
+    check still fails a DesignError is raised.
+    """
+    wall_total, margins = 0.0, None
+    for attempt in range(retries + 1):
+        prob, named = build(margins or (lambda k: [float(margin)] * k))
+        if margins is None:
+            margins = [float(margin)] * len(named)
+        wall, solver_time = _solve(prob)
+        wall_total += wall
+        if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+            _infeasible(prob, what)
+        eigs = _max_eigs(values(named))
+        if max(eigs.values()) < 0:
+            return prob, eigs, wall_total, solver_time, max(margins)
+        margins = [max(10.0 * m, 10.0 * e) if e >= 0 else m
+                   for m, e in zip(margins, eigs.values())]
+    bad = {k: v for k, v in eigs.items() if not v < 0}
+    raise DesignError(
+        "the LMI solution fails the numerical check (largest eigenvalues "
+        + ", ".join(f"{k}: {v:.3g}" for k, v in bad.items())
+        + f") even with strictness margins up to {max(margins) / 10:.3g}. The problem is "
+        "badly conditioned: rescale states/outputs, or choose larger W / smaller V.")
+
+
+def _prepare(A, M, C, B, canonical):
+    A = np.atleast_2d(np.asarray(A, dtype=float))
+    n = A.shape[0]
+    M = np.asarray(M, dtype=float).reshape(n, -1)
+    C = np.atleast_2d(np.asarray(C, dtype=float))
+    B = np.zeros((n, 0)) if B is None else np.asarray(B, dtype=float).reshape(n, -1)
+    cf = canonical_form(A, M, C, B) if canonical is None else canonical
+    if cf.A_c.shape != A.shape or cf.C_c.shape != C.shape or cf.M_c.shape != M.shape:
+        raise DesignError("canonical form does not match the shapes of (A, M, C)")
+    return A, M, C, B, cf
+
+
+def _finish(A, M, C, B, cf, Pn, V_inv_Y_c, P0_c_tag=None):
+    """Common recovery (4.42)-(4.44), (4.31)/(4.61), (4.14)."""
+    n, p, q = cf.n, cf.p, cf.q
+    k, pq = n - p, p - q
+    P11 = Pn[:k, :k]
+    P12 = Pn[:k, k:]
+    P22 = Pn[k:, k:]
+    Lo = np.linalg.solve(P11, P12[:, :pq]) if k else np.zeros((0, pq))
+    L = np.hstack([Lo, np.zeros((k, q))])
+    P0c = P22 - (P12.T @ np.linalg.solve(P11, P12) if k else 0.0)
+    T = cf.T
+    P0 = T @ P0c @ T.T
+    P0 = 0.5 * (P0 + P0.T)
+    G_l_c = np.linalg.solve(Pn, V_inv_Y_c)
+    G_n_c = np.vstack([-L @ T.T, T.T]) @ np.linalg.inv(P0)
+    G_l = cf.T0_inv @ G_l_c
+    G_n = cf.T0_inv @ G_n_c
+    A11s = cf.A11 + Lo @ cf.A211 if k else np.zeros((0, 0))
+    P_orig = cf.T0.T @ Pn @ cf.T0
+    A0 = A - G_l @ C
+    lyap = float(np.linalg.eigvalsh(_sym(P_orig @ A0)).max())
+    if not lyap < 0:
+        raise DesignError(f"numerical check failed: P(A - G_l C) + (.)^T has eigenvalue {lyap:.3g}")
+    struct = np.abs(P_orig @ G_n - C.T).max() / max(1.0, np.abs(C).max())
+    if struct > 1e-6 * max(1.0, np.linalg.cond(P_orig)) ** 0.5:
+        raise DesignError(f"numerical check failed: P G_n != C^T (error {struct:.3g})")
+    return dict(P1=P11, Lo=Lo, L=L, P0=P0, P=P_orig, G_l_c=G_l_c, G_n_c=G_n_c, G_l=G_l,
+                G_n=G_n, A11s=A11s, sliding_poles=_sort(np.linalg.eigvals(A11s)),
+                error_poles=_sort(np.linalg.eigvals(A0)), lyapunov_max_eig=lyap)
+
+
+def design_smo(A, M, C, B=None, *, W=None, V=None, w_coordinates="canonical", modified=False,
+               sliding_regions=(), error_regions=(), margin=1e-7, canonical=None):
+    """Chapter 4 LMI design of the sliding mode observer gains (notes §1.4).
+
+    Parameters
+    ----------
+    A : (n, n) array_like
+    M : (n, q) array_like
+        Unknown-input (actuator fault) distribution; rank(CM) = q required.
+    C : (p, n) array_like
+    B : (n, m) array_like, optional
+        Known inputs (stored for the observer runtime; not used by the LMIs).
+    W : (n, n) array_like, optional
+        "Performance" weight, default ``0.08 I``.  In canonical coordinates
+        (as in the thesis) unless ``w_coordinates="original"``, where it is
+        mapped by ``T0 W T0^T``.  Keep it block-scalar to make the design
+        independent of the freedom in the canonical basis.
+    V : (p, p) array_like, optional
+        "Sensor noise" weight on the original outputs, default ``0.2 I``.
+    modified : bool
+        Use the §4.8 modification (``Y = P G_l`` a free variable); required
+        for ``error_regions``.
+    sliding_regions : sequence of Disc / Strip / Sector
+        Pole regions for the sliding motion ``A11 + L^o A211`` (4.57)-(4.59).
+    error_regions : sequence of Disc / Strip / Sector
+        Pole regions for ``A - G_l C`` (4.62)-(4.64), with ``modified=True``.
+    margin : float
+        Strictness margin of the LMIs (notes: 1e-7 to 1e-8 reproduce the thesis).
+    canonical : CanonicalForm, optional
+        Use this canonical form (e.g. the thesis' printed matrices via
+        :meth:`CanonicalForm.from_canonical`) instead of computing it.
+
+    Returns
+    -------
+    SMODesign
+
+    Raises
+    ------
+    DesignError
+        Failed existence condition, infeasible LMIs, solver failure, or a
+        solution that fails the numerical re-check.
+
+    Example
+    -------
+    >>> A = np.array([[-2.0, -3.0], [1.0, 3.0]])
+    >>> d = design_smo(A, [[0.0], [1.0]], [[0.0, 1.0]], W=np.eye(2), V=np.eye(1))
+    >>> d.sliding_poles.real.round(4).tolist()
+    [-2.0]
+    """
+    A, M, C, B, cf = _prepare(A, M, C, B, canonical)
+    n, p, q = cf.n, cf.p, cf.q
+    k, pq = n - p, p - q
+    W = 0.08 * np.eye(n) if W is None else _check_weight("W", W, n)
+    V = 0.2 * np.eye(p) if V is None else _check_weight("V", V, p)
+    if w_coordinates == "original":
+        W = cf.T0 @ W @ cf.T0.T
+        W = 0.5 * (W + W.T)
+    elif w_coordinates != "canonical":
+        raise DesignError(f"w_coordinates must be 'canonical' or 'original', got {w_coordinates!r}")
+    if error_regions and not modified:
+        raise DesignError("error_regions need the §4.8 modification: pass modified=True")
+    Ac, Cc = cf.A_c, cf.C_c
+    Vinv, Winv = np.linalg.inv(V), np.linalg.inv(W)
+    Winv = 0.5 * (Winv + Winv.T)
+    I = np.eye(n)
+
+    P11 = cp.Variable((k, k), symmetric=True) if k else None
+    P121 = cp.Variable((k, pq)) if k and pq else None
+    P22 = cp.Variable((p, p), symmetric=True)
+    X = cp.Variable((n, n), symmetric=True)
+    Y = cp.Variable((n, p)) if modified else None
+
+    def lmis(P11v, P121v, P22v, Xv, Yv):
+        num = _is_num(P22v)
+        if k:
+            if pq:
+                P12 = (np.hstack([P121v, np.zeros((k, q))]) if num
+                       else cp.hstack([P121v, np.zeros((k, q))]))
+            else:
+                P12 = np.zeros((k, p))
+            P = _bmat([[P11v, P12], [P12.T, P22v]])
+        else:
+            P = P22v
+        PA = P @ Ac
+        named = [("P>0", -P)]
+        if modified:
+            YC = Yv @ Cc
+            named.append(("(4.60)", _bmat([[PA + PA.T - YC - YC.T, P, Yv],
+                                           [P, -Winv, np.zeros((n, p))],
+                                           [Yv.T, np.zeros((p, n)), -Vinv]])))
+            PA0 = PA - YC
+        else:
+            named.append(("(4.39)", _bmat([[PA + PA.T - Cc.T @ Vinv @ Cc, P], [P, -Winv]])))
+            PA0 = None
+        named.append(("(4.40)", _bmat([[-P, I], [I, -Xv]])))
+        for j, reg in enumerate(sliding_regions):
+            if not k:
+                raise DesignError("sliding_regions need n > p (there is no sliding motion design)")
+            P1A11 = P11v @ cf.A11 + (P121v @ cf.A211 if pq else 0.0)
+            for i, Lm in enumerate(region_lmis(reg, P11v, P1A11)):
+                named.append((f"sliding {type(reg).__name__} {j}.{i}", Lm))
+        for j, reg in enumerate(error_regions):
+            for i, Lm in enumerate(region_lmis(reg, P, PA0)):
+                named.append((f"error {type(reg).__name__} {j}.{i}", Lm))
+        return P, named
+
+    def build(margins):
+        _, named = lmis(P11, P121, P22, X, Y)
+        ms = margins(len(named)) if callable(margins) else margins
+        cons = [0.5 * (Lm + Lm.T) << -m * np.eye(Lm.shape[0]) for m, (_, Lm) in zip(ms, named)]
+        return cp.Problem(cp.Minimize(cp.trace(X)), cons), named
+
+    def values(_named):
+        vals = [None if v is None else np.asarray(v.value, dtype=float)
+                for v in (P11, P121, P22, X, Y)]
+        for i in (0, 2, 3):
+            if vals[i] is not None:
+                vals[i] = 0.5 * (vals[i] + vals[i].T)
+        Pn, _ = lmis(*vals)
+        # X is only the epigraph of trace(P^{-1}); when the solver's X falls short of
+        # P^{-1} by rounding (large traces), lift it to P^{-1} + eps I so that (4.40) holds
+        # verifiably; trace(X) changes by a relative 1e-6 at most.
+        Pinv = np.linalg.inv(Pn)
+        gap = np.linalg.eigvalsh(vals[3] - Pinv).min()
+        eps = 1e-6 * np.linalg.norm(Pinv, 2)
+        if gap < eps:
+            vals[3] = vals[3] + (eps - gap) * np.eye(n)
+        values.vals = vals
+        values.P, named_num = lmis(*vals)
+        return named_num
+
+    prob, lmi_eigs, wall, solver_time, used = _solve_verified(
+        build, values, "chapter 4 sliding mode observer", margin)
+    vals, Pn = values.vals, values.P
+    inj = vals[4] if modified else Cc.T @ Vinv
+    rec = _finish(A, M, C, B, cf, Pn, inj)
+    for reg in sliding_regions:
+        if not in_region(rec["sliding_poles"], reg, 1e-6):
+            raise DesignError(f"numerical check failed: sliding poles outside {reg}")
+    for reg in error_regions:
+        if not in_region(rec["error_poles"], reg, 1e-6):
+            raise DesignError(f"numerical check failed: error poles outside {reg}")
+    return SMODesign(A=A, B=B, M=M, C=C, canonical=cf, W=W, V=V, P_c=Pn, X_c=vals[3],
+                     Y_c=vals[4], reconstruction=np.linalg.pinv(C @ M),
+                     objective=float(np.trace(vals[3])), status=prob.status, solve_time=wall,
+                     solver_time=solver_time, lmi_max_eig=lmi_eigs,
+                     method="ch4-modified" if modified else "ch4", margin=used,
+                     regions={"sliding": tuple(sliding_regions), "error": tuple(error_regions)},
+                     **rec)
+
+
+def design_smo_robust(A, M, C, Q, B=None, *, D1=None, gamma0=1.0, margin=1e-8, canonical=None):
+    """Chapter 6 design: robust actuator fault reconstruction (notes §1.10).
+
+    Minimises the L2 gain gamma from the uncertainty ``xi`` (entering as
+    ``Q xi``) to the reconstruction error ``f_hat - f`` over
+    ``(P11, P121, P22, W_1, gamma)`` subject to (6.37) ``P > 0``, (6.46) with
+    ``gamma0`` fixed and ``E_2 = 0`` (the choice that reproduces the thesis),
+    and the bounded real lemma (6.41).  Then ``G_l = gamma0 P^{-1} C^T
+    (D1 D1^T)^{-1}`` (6.47), ``W_sc = [W_1  M0^{-1}]`` and
+    ``f_hat = W_sc T^T P0^{-1} nu_eq`` (:attr:`SMODesign.reconstruction`).
+
+    Needs p > q.  The problem is often unbounded towards gamma = 0 (the VTOL
+    example: gains grow without bound as gamma falls), so the returned point is
+    where the interior-point solver stops, like the thesis' ``mincx``.
+
+    Parameters
+    ----------
+    A, M, C, B
+        As for :func:`design_smo`.
+    Q : (n, k) array_like
+        Uncertainty distribution.
+    D1 : (p, p) array_like, optional
+        Nonsingular tuning matrix, default identity.
+    gamma0 : float
+        The fixed gain of (6.42).
+    margin : float
+        Strictness margin.
+    canonical : CanonicalForm, optional
+
+    Returns
+    -------
+    SMODesign
+        With ``objective = gamma`` and ``W_sc`` set.
+
+    Example
+    -------
+    >>> A = np.array([[-1.0, 0.0, 0.0], [1.0, -2.0, 0.0], [0.0, 1.0, -3.0]])
+    >>> d = design_smo_robust(A, [[0.0], [0.0], [1.0]], [[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+    ...                       [[1.0], [0.0], [0.0]])
+    >>> d.method, d.W_sc.shape
+    ('ch6', (1, 2))
+    """
+    A, M, C, B, cf = _prepare(A, M, C, B, canonical)
+    n, p, q = cf.n, cf.p, cf.q
+    k, pq = n - p, p - q
+    if pq == 0 or k == 0:
+        raise DesignError("the robust (chapter 6) design needs n > p > q: with p = q there is "
+                          "no freedom in W_sc. Fix: use design_smo.")
+    Qm = np.asarray(Q, dtype=float).reshape(n, -1)
+    kk = Qm.shape[1]
+    Qc = cf.T0 @ Qm
+    Q1, Q2 = Qc[:k], Qc[k:]
+    D1 = np.eye(p) if D1 is None else np.asarray(D1, dtype=float)
+    DDinv = np.linalg.inv(D1 @ D1.T)
+    Ac, Cc = cf.A_c, cf.C_c
+    A11, A21 = cf.A11, cf.A21
+    M0inv = np.linalg.inv(cf.M0)
+
+    P11 = cp.Variable((k, k), symmetric=True)
+    P121 = cp.Variable((k, pq))
+    P22 = cp.Variable((p, p), symmetric=True)
+    W1 = cp.Variable((q, pq))
+    gam = cp.Variable()
+
+    def lmis(P11v, P121v, P22v, W1v, gv):
+        num = _is_num(P22v)
+        hs = np.hstack if num else cp.hstack
+        P12 = hs([P121v, np.zeros((k, q))])
+        P = _bmat([[P11v, P12], [P12.T, P22v]])
+        Wsc = hs([W1v, M0inv])
+        E = hs([-Wsc @ A21, np.zeros((q, p))])
+        H = hs([np.zeros((q, p)), Wsc @ Q2])
+        Bd = np.hstack([np.zeros((n, p)), Qc])
+        PA = P @ Ac
+        L646 = _bmat([[PA + PA.T - gamma0 * Cc.T @ DDinv @ Cc, -P @ Bd, E.T],
+                      [-(P @ Bd).T, -gamma0 * np.eye(p + kk), H.T],
+                      [E, H, -gamma0 * np.eye(q)]])
+        S = P11v @ A11 + P12 @ A21
+        R = P11v @ Q1 + P12 @ Q2
+        gI = (gv * np.eye(kk), gv * np.eye(q))
+        L641 = _bmat([[S + S.T, -R, -(Wsc @ A21).T],
+                      [-R.T, -gI[0], (Wsc @ Q2).T],
+                      [-Wsc @ A21, Wsc @ Q2, -gI[1]]])
+        return P, Wsc, [("P>0", -P), ("(6.46)", L646), ("(6.41)", L641)]
+
+    def build(margins):
+        _, _, named = lmis(P11, P121, P22, W1, gam)
+        ms = margins(len(named)) if callable(margins) else margins
+        cons = [0.5 * (Lm + Lm.T) << -m * np.eye(Lm.shape[0]) for m, (_, Lm) in zip(ms, named)]
+        return cp.Problem(cp.Minimize(gam), cons), named
+
+    def values(_named):
+        vals = [np.asarray(v.value, dtype=float) for v in (P11, P121, P22, W1)]
+        vals[0] = 0.5 * (vals[0] + vals[0].T)
+        vals[2] = 0.5 * (vals[2] + vals[2].T)
+        values.g = float(gam.value)
+        values.P, values.Wsc, named_num = lmis(*vals, values.g)
+        return named_num
+
+    prob, lmi_eigs, wall, solver_time, used = _solve_verified(
+        build, values, "chapter 6 robust reconstruction", margin)
+    Pn, Wsc, g = values.P, values.Wsc, values.g
+    rec = _finish(A, M, C, B, cf, Pn, gamma0 * Cc.T @ DDinv)
+    return SMODesign(A=A, B=B, M=M, C=C, canonical=cf, W=np.zeros((n, n)), V=D1 @ D1.T,
+                     P_c=Pn, X_c=None, Y_c=None, reconstruction=Wsc @ cf.T.T, objective=g,
+                     status=prob.status, solve_time=wall, solver_time=solver_time,
+                     lmi_max_eig=lmi_eigs, method="ch6", W_sc=Wsc, margin=used, **rec)
