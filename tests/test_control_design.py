@@ -47,6 +47,11 @@ def test_decoupling_eigenvectors_and_split_surfaces(designs):
     assert np.allclose(lon.K[1], lon.K[2], atol=1e-9 * np.abs(lon.K).max())
     assert np.allclose(lat.K[0], -lat.K[1], atol=1e-9 * np.abs(lat.K).max())
     assert np.abs(lon.K_aug).max() < 15 and np.abs(lat.K_aug).max() < 5
+    # gains on the noisy measurements (baro height, alpha vane) stay moderate: at 25 m/s the elevator
+    # per metre of Z is 0.125 rad/m (0.36 in the earlier design, 10 deg RMS from 0.5 m baro noise unfiltered);
+    # at 20 m/s (lower dynamic pressure) 0.30 (was 0.88)
+    assert 0 < lon.K[1, 4] < (0.15 if lon.airspeed_mps >= 25 else 0.35)
+    assert abs(lon.K[1, 1]) < (3.5 if lon.airspeed_mps >= 25 else 4.5) and abs(lon.K[0, 4]) < 0.02
     assert lon.result.condition_number < 1e4 and lat.result.condition_number < 1e3
 
 
@@ -135,3 +140,65 @@ def test_dryden_statistics_and_levels():
     a = DrydenTurbulence("light", 25.0, 100.0, 0.01, seed=5).step()
     b = DrydenTurbulence("light", 25.0, 100.0, 0.01, seed=5).step()
     assert np.array_equal(a, b)
+
+
+def test_measurement_filter_exact_and_unbiased():
+    from scipy.linalg import expm
+
+    from uav_fdi.control.measurement_filter import (FILTER_STATE_INDEX, FilterModel, MeasurementFilter,
+                                                    alpha_from_climb, climb_rate, kinematics)
+
+    lm = load_linear_model(TRIM_DIR / trim_file_name("builtin", 25, 100))
+    x0, u0 = np.asarray(lm.trim.x, float), np.asarray(lm.trim.u, float)
+    fm = FilterModel(lm.A, lm.B, x0, u0)
+    zi = list(FILTER_STATE_INDEX)
+    # linear part of the filter is the model restricted to z, minus the injection; stable
+    assert np.allclose(fm.F + fm.L, lm.A[np.ix_(zi, zi)])
+    assert np.all(np.linalg.eigvals(fm.F).real < 0)
+    # model derivative: zero at the trim, equal to the linear model for small offsets
+    assert np.allclose(fm.derivative(x0, u0), 0.0, atol=1e-9)
+    d = 1e-5 * np.array([1, 1, 100, 1, 1, 1, 1, 1, 100])
+    assert np.allclose(fm.derivative(x0 + d, u0), lm.A[zi] @ d, rtol=1e-3, atol=1e-9)
+    f = MeasurementFilter(0.01)
+    f.reset(x0)
+    f.step(x0, u0, fm)  # builds the discretisation
+    M = expm(np.block([[fm.F, np.eye(5)], [np.zeros((5, 10))]]) * 0.01)
+    assert np.allclose(f._Phi, M[:5, :5], atol=1e-14) and np.allclose(f._Gam, M[:5, 5:], atol=1e-14)
+    # at the trim with exact measurements the filter stays at the trim
+    f.reset(x0)
+    for _ in range(200):
+        f.step(x0, u0, fm)
+    assert np.allclose(f.estimate(x0), x0, atol=1e-9)
+    # a constant measurement offset is followed without bias (height: exactly, third order)
+    y = x0.copy()
+    y[8] -= 2.0
+    y[0] += 0.01
+    for _ in range(6000):
+        f.step(y, u0, fm)
+    assert f.estimate(y)[8] == pytest.approx(y[8], abs=1e-3)
+    # kinematics: climb-rate inversion, Euler rates
+    x = x0.copy()
+    x[[0, 1, 3, 4]] = [0.3, 0.1, 0.05, 0.02]
+    assert alpha_from_climb(climb_rate(x)[0], x) == pytest.approx(0.05, abs=1e-12)
+    assert kinematics(x)[1] == pytest.approx(x[6] * np.cos(0.3) - x[7] * np.sin(0.3))
+
+
+def test_filter_attenuates_sensor_noise():
+    """Steady white noise at the sensor sigmas: the fed-back estimate is 10-30 times quieter."""
+    from uav_fdi.control.measurement_filter import MeasurementFilter
+    from uav_fdi.runtime.sensors import NOISE_SIGMA
+
+    ap = Autopilot.from_trim_files("builtin")
+    fm = ap.filter_model(25.0)
+    p = ap.points[1]
+    f = MeasurementFilter(0.01)
+    f.reset(p.x0)
+    rng = np.random.default_rng(0)
+    est = []
+    for _ in range(3000):
+        y = p.x0 + NOISE_SIGMA * rng.standard_normal(9)
+        est.append(f.estimate(y))
+        f.step(y, p.u0, fm)
+    err = np.array(est[500:]) - p.x0
+    ratio = err.std(axis=0) / NOISE_SIGMA
+    assert np.all(ratio[[0, 1, 2, 3, 8]] < 0.2) and ratio[4] < 0.3, ratio

@@ -103,10 +103,41 @@ def test_moderate_turbulence_height_within_3m(turbulent):
 
 
 @pytest.mark.xfail(reason="MIL-F-8785C moderate u-gusts (sigma 2.1 m/s, first-order spectrum) alone leave "
-                          "more than 1.5 m/s above 2 rad/s; the throttle (0..1, 40 N) cannot follow them",
+                          "more than 1.5 m/s above 2 rad/s; the throttle (0..1, 40 N) cannot follow them. "
+                          "Measured (seed 1, filtered design): max |V - 25| 2.5 m/s built-in, 3.1 m/s JSBSim, "
+                          "RMS 0.96 m/s on both (unfiltered raw-feedback design: 2.7 / 2.8 m/s)",
                    strict=False)
 def test_moderate_turbulence_airspeed_within_1p5(turbulent):
     assert np.abs(turbulent.x_true[:, 2] - 25.0).max() < 1.5
+
+
+def _noise_figures(u, deg):
+    """(sample-to-sample std, std about the 1-s moving mean) of one command, deg or throttle fraction."""
+    u = np.degrees(u) if deg else u
+    n = 100  # 1 s at 100 Hz
+    mean = np.convolve(u, np.ones(n) / n, mode="valid")
+    lo = n // 2
+    return float(np.diff(u).std()), float((u[lo:lo + mean.size] - mean).std())
+
+
+@pytest.fixture(scope="module", params=BACKENDS)
+def noisy_level(request):
+    return fly(_scenario(60.0, noise=True, seed=1), request.param, write_log=False)
+
+
+def test_command_noise_with_sensor_noise(noisy_level):
+    """Sensor noise on, no turbulence, 60 s level at 25 m/s: the commands do not chatter."""
+    r = noisy_level
+    assert r.summary["aborted"] is None and r.t.size == 6000
+    assert all(v == 0.0 for v in r.summary["saturated_fraction"].values())
+    for i in (1, 2, 3, 4, 5):  # surfaces, deg
+        d, m = _noise_figures(r.u_bar[:, i], True)
+        assert d < 0.3 and m < 0.3, (i, d, m)
+    d, m = _noise_figures(r.u_bar[:, 0], False)  # throttle, 0..1
+    assert d < 0.01 and m < 0.01, (d, m)
+    # the sensors really were noisy (0.5 m baro, 0.5 deg vanes) and the flight stayed level
+    assert np.std(r.x_meas[:, 8] - r.x_true[:, 8]) > 0.4
+    assert np.abs(r.altitude_m - 100.0).max() < 0.5 and np.abs(r.x_true[:, 2] - 25.0).max() < 0.3
 
 
 def test_log_written_never_overwritten(tmp_path):

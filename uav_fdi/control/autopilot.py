@@ -6,10 +6,17 @@ Structure (per control step ``dt``, SI and radians inside)::
     sigma      = clip(V_ref_f, schedule range)    # scheduling variable
     x0, u0     = trim(sigma) + climb/turn feed-forward(r_f, r_f')
     x0[V] = V_ref_f,  x0[Z] = -h_ref_f
-    u_lon      = u0_lon - K_lon(sigma) (y_lon - x0_lon) - Ki_lon(sigma) xi_lon
-    u_lat      = u0_lat - K_lat(sigma) (y_lat - x0_lat) - Ki_lat(sigma) xi_lat
-    xi'        = r_f - y     (frozen while a loop's actuator saturates)
+    x_hat      = measurement filter estimate at t_k (gyros raw, the rest filtered)
+    u_lon      = u0_lon - K_lon(sigma) (x_hat_lon - x0_lon) - Ki_lon(sigma) xi_lon
+    u_lat      = u0_lat - K_lat(sigma) (x_hat_lat - x0_lat) - Ki_lat(sigma) xi_lat
+    xi'        = r_f - [V_meas, Z_hat, phi_meas]  (frozen while a loop's actuator saturates)
     u_bar      = clip(u, u_min, u_max)
+    filter step (y_k, u_bar held over the step)
+
+* The measurement filter (:mod:`uav_fdi.control.measurement_filter`) is a
+  model-aided complementary filter on the scheduled linear model; without
+  it the state feedback turns the sensor noise into servo chatter (10 deg
+  RMS on the elevator).  ``measurement_filter=False`` restores raw feedback.
 
 * The gains come from :func:`~uav_fdi.control.longitudinal.design_longitudinal`
   and :func:`~uav_fdi.control.lateral.design_lateral` at each trim point of
@@ -48,6 +55,7 @@ from uav_fdi.control.longitudinal import (
     LoopDesign,
     design_longitudinal,
 )
+from uav_fdi.control.measurement_filter import FilterModel, MeasurementFilter
 from uav_fdi.errors import UserInputError
 
 __all__ = ["Autopilot", "SchedulePoint", "ReferenceFilter", "rate_feedforward", "PREFILTER_RAD_S",
@@ -55,6 +63,8 @@ __all__ = ["Autopilot", "SchedulePoint", "ReferenceFilter", "rate_feedforward", 
 
 #: Natural frequency (rad/s) of the reference prefilter: airspeed, height, bank.
 PREFILTER_RAD_S = (1.2, 0.5, 3.0)
+#: Feed back the inertial angle of attack (from the filtered climb rate) instead of the vane's.
+INERTIAL_ALPHA = False
 #: Airspeeds of the default gain schedule (the committed trim points).
 SCHEDULE_AIRSPEEDS_MPS = (20.0, 25.0, 30.0)
 TRIM_DIR = Path(__file__).resolve().parents[2] / "trim"
@@ -92,14 +102,17 @@ class SchedulePoint:
     turn_dx: np.ndarray
     turn_du: np.ndarray
     rate_ff: np.ndarray
+    filter_model: FilterModel
 
     @classmethod
-    def from_linear_model(cls, lm, lon_eigenvalues=None, lat_eigenvalues=None) -> "SchedulePoint":
+    def from_linear_model(cls, lm, lon_eigenvalues=None, lat_eigenvalues=None,
+                          filter_gains=None) -> "SchedulePoint":
         lon = design_longitudinal(lm, lon_eigenvalues)
         lat = design_lateral(lm, lat_eigenvalues)
         dx, du = coordinated_turn_offsets(lm)
-        return cls(float(lm.trim.airspeed_mps), lon, lat, np.array(lm.trim.x, float), np.array(lm.trim.u, float),
-                   dx, du, rate_feedforward(lm))
+        x0, u0 = np.array(lm.trim.x, float), np.array(lm.trim.u, float)
+        return cls(float(lm.trim.airspeed_mps), lon, lat, x0, u0, dx, du, rate_feedforward(lm),
+                   FilterModel(lm.A, lm.B, x0, u0, filter_gains))
 
 
 class ReferenceFilter:
@@ -152,9 +165,13 @@ class Autopilot:
     prefilter_rad_s : tuple of 3 floats, optional
         Prefilter natural frequencies (airspeed, height, bank); ``None``
         entries or 0 disable that channel's prefilter (steps pass through).
+    measurement_filter : bool, optional
+        Feed back the :class:`~uav_fdi.control.measurement_filter.MeasurementFilter`
+        estimate (default) instead of the raw measurement (``False``: the
+        unfiltered design, kept for comparison; it chatters under sensor noise).
     """
 
-    def __init__(self, points, u_min, u_max, dt: float, prefilter_rad_s=PREFILTER_RAD_S):
+    def __init__(self, points, u_min, u_max, dt: float, prefilter_rad_s=PREFILTER_RAD_S, measurement_filter=True):
         if not points:
             raise UserInputError("gain schedule: needs at least one design point")
         self.points = sorted(points, key=lambda p: p.airspeed_mps)
@@ -170,14 +187,21 @@ class Autopilot:
         self.target = np.array([self.speeds[0], 100.0, 0.0])
         self.u = np.zeros(6)
         self.u_bar = np.zeros(6)
+        self.use_filter = bool(measurement_filter)
+        self.inertial_alpha = INERTIAL_ALPHA
+        self.filter = MeasurementFilter(dt)
+        self._fm_key = None
+        self._fm = None
+        #: last state estimate fed back (nine-state X)
+        self.x_hat = np.full(9, np.nan)
 
     # ------------------------------------------------------------ builders
 
     @classmethod
     def from_linear_models(cls, models, aircraft, dt, lon_eigenvalues=None, lat_eigenvalues=None,
-                           **kw) -> "Autopilot":
+                           filter_gains=None, **kw) -> "Autopilot":
         """Design at each linear model (list of LinearModel); eigenvalue dicts as in the loop designers."""
-        pts = [SchedulePoint.from_linear_model(lm, lon_eigenvalues, lat_eigenvalues) for lm in models]
+        pts = [SchedulePoint.from_linear_model(lm, lon_eigenvalues, lat_eigenvalues, filter_gains) for lm in models]
         return cls(pts, aircraft.u_min, aircraft.u_max, dt, **kw)
 
     @classmethod
@@ -239,6 +263,17 @@ class Autopilot:
                 out[n] = out[n] + w * v
         return out
 
+    def filter_model(self, airspeed_mps) -> FilterModel:
+        """Measurement-filter model interpolated at an airspeed (cached while the airspeed is unchanged)."""
+        key = float(airspeed_mps)
+        if self._fm is None or key != self._fm_key:
+            parts = self._interp(key)
+            fm = parts[0][1].filter_model
+            if len(parts) == 2 and parts[1][0] > 0.0:
+                fm = fm.interpolate(parts[1][1].filter_model, parts[1][0])
+            self._fm, self._fm_key = fm, key
+        return self._fm
+
     # ------------------------------------------------------------ running
 
     def set_reference(self, airspeed_mps=None, altitude_m=None, bank_rad=None) -> None:
@@ -256,6 +291,9 @@ class Autopilot:
         g = self.scheduled(airspeed_mps)
         self.u = g["u0"] + bank_rad * g["turn_du"]
         self.u_bar = np.clip(self.u, self.u_min, self.u_max)
+        x0 = g["x0"] + bank_rad * g["turn_dx"]
+        x0[2], x0[8] = airspeed_mps, -altitude_m
+        self.filter.reset(x0)
 
     @property
     def reference(self) -> np.ndarray:
@@ -281,7 +319,9 @@ class Autopilot:
         u0[4] += ff[3]
         x0[2] = V_r
         x0[8] = -h_r
-        e = y - x0
+        x_hat = (self.filter.feedback_estimate(y) if self.inertial_alpha else self.filter.estimate(y)) \
+            if self.use_filter else y
+        e = x_hat - x0
         u = u0.copy()
         u[self._lon_u] = u0[self._lon_u] - g["K_lon"] @ e[self._lon_x] - g["Ki_lon"] @ self.xi_lon
         u[self._lat_u] = u0[self._lat_u] - g["K_lat"] @ e[self._lat_x] - g["Ki_lat"] @ self.xi_lat
@@ -289,10 +329,12 @@ class Autopilot:
         sat = u_bar != u
         # conditional integration (anti-windup): hold a loop's integrators while it saturates
         if not sat[self._lon_u].any():
-            self.xi_lon += self.dt * np.array([V_r - y[2], -h_r - y[8]])
+            self.xi_lon += self.dt * np.array([V_r - y[2], -h_r - x_hat[8]])
         if not sat[self._lat_u].any():
             self.xi_lat += self.dt * np.array([phi_r - y[0]])
-        self.u, self.u_bar = u, u_bar
+        self.u, self.u_bar, self.x_hat = u, u_bar, x_hat
+        if self.use_filter:
+            self.filter.step(y, u_bar, self.filter_model(V_r))
         return u_bar.copy()
 
     def summary(self) -> str:

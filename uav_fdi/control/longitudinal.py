@@ -66,11 +66,15 @@ LON_INPUTS = ("throttle", "elevator_right", "elevator_left")
 #: Positions of LON_INPUTS in the six-input U.
 LON_INPUT_INDEX = (0, 3, 4)
 
-#: Default closed-loop eigenvalues (rad/s) of the augmented longitudinal loop.
+#: Default closed-loop eigenvalues (rad/s) of the augmented longitudinal loop.  Chosen for sensor
+#: noise: the short period at -5 +/- 5j (open loop about -4.7 +/- 9.7j) and height poles at
+#: -1.3, -1.6, -2.0 give, at 25 m/s, 0.125 rad/m of elevator per metre of Z and 3.3 per rad of alpha
+#: (0.36 and 4.5 with -7 +/- 7j and -1.5, -2, -2.5); slower height poles (-0.6 .. -1.2) were quieter
+#: still but let moderate turbulence move the height by more than 3 m (measured 4.1-4.4 m).
 LON_EIGENVALUES = {
-    "short_period": (-7.0 + 7.0j, -7.0 - 7.0j),
+    "short_period": (-5.0 + 5.0j, -5.0 - 5.0j),
     "airspeed": (-0.5, -0.8),
-    "height": (-1.5, -2.0, -2.5),
+    "height": (-1.3, -1.6, -2.0),
 }
 
 #: Relative singular-value threshold below which an input direction counts as absent.

@@ -1,0 +1,269 @@
+"""Measurement conditioning for the autopilot: a model-aided complementary filter.
+
+Why.  The PI loops are full state feedback on ``[V, alpha, theta, q, Z]``
+and ``[phi, beta, p, r]``.  Fed the raw sensor outputs (white noise at
+100 Hz: attitude 0.2 deg, airspeed 0.2 m/s, alpha/beta vanes 0.5 deg,
+baro 0.5 m; ``docs/sensors.md``), the earlier gain of 0.36 rad/m on the baro
+height alone put 10 deg RMS of noise on the elevator command, which hit both
+limits.  Only the rate gyros (0.13 deg/s) are clean enough to be fed back
+directly.  This filter turns the noisy, but unbiased, attitude, air-data and
+baro measurements into smooth estimates, using the gyros, the commanded
+inputs and the trim linear model for the fast part of each signal and the
+measurements only at low frequency.
+
+Attitude and air data.  State ``z = [phi, theta, V, alpha, beta]``
+(positions ``[0, 1, 2, 3, 4]`` of X); the gyros ``[p, q, r]`` and the
+saturated command ``u`` held over the step are inputs::
+
+    z' = f_kin(x) + A_aero dx + B_z du  +  L (y_z - z)
+
+* ``f_kin`` (:func:`kinematics`) are the exact rigid-body terms: Euler rates
+  ``phi' = p + (q sin phi + r cos phi) tan theta``, ``theta' = q cos phi -
+  r sin phi``; gravity along the wind axes in ``V'``, ``alpha'``,
+  ``beta'``; ``alpha' = q - tan beta (p cos alpha + r sin alpha) + ...``,
+  ``beta' = p sin alpha - r cos alpha + ...``.
+* ``A_aero = A - J_kin`` is the aerodynamic/propulsive part of the trim
+  Jacobian (``J_kin`` the Jacobian of ``f_kin`` at the trim), so at the trim
+  the sum is exactly the linear model and in a 20 deg bank the kinematics
+  stay exact.
+* ``L = diag(1, 1, 1, 1, 10)`` rad/s (:data:`FILTER_GAINS_RAD_S`).  phi and
+  theta are complementary filters (gyro integration, attitude correction)
+  with crossover 1 rad/s, near the optimum ``sigma_gyro / sigma_att = 0.65
+  rad/s`` and a decade below the short period.  V, alpha and beta are
+  model-aided: the estimation error decays at ``L`` plus that state's
+  aerodynamic damping (``Z_alpha``: 4.3 rad/s, so alpha follows the vane up
+  to about 5.3 rad/s with the vane noise scaled by ``1 / 5.3``; beta 0.74
+  rad/s, so beta needs ``L = 10`` to follow lateral gusts -- with
+  ``L = 1.5`` the bank in JSBSim moderate turbulence reached 10.9 deg).
+
+Height.  A third-order complementary filter ``[h, h', b]``::
+
+    h'  = h_dot + 3w (h_m - h)
+    h_dot' = a + b + 3w^2 (h_m - h),   b' = w^3 (h_m - h),   w = 0.5 rad/s
+
+where ``a`` is the inertial vertical acceleration, the derivative of the
+kinematic climb rate ``h' = V (cos a cos b sin th - sin b sin ph cos th -
+sin a cos b cos ph cos th)`` along the model derivative above, evaluated
+with the raw airspeed and vanes (the forces respond to the air-relative
+angles at once; the vane white noise is integrated twice) and the filtered
+attitude; ``b`` absorbs the model's acceleration error, so ``h`` is
+unbiased.  Why not the first-order filter integrating the kinematic climb
+rate: that rate is air-relative, and in moderate turbulence the vertical
+gust (1.7 m/s RMS) made the height estimate wrong by 0.6-0.8 m RMS and the
+height excursion exceeded 4 m; the acceleration form sees the gust's effect
+through the lift.  ``w = 0.5 rad/s`` is the measured compromise: 1 rad/s
+doubled the elevator noise, 0.3-0.4 rad/s let model error through.
+:meth:`MeasurementFilter.feedback_estimate` also offers the inertial angle
+of attack from this climb rate (not used by default: it was noisier and no
+better in turbulence).
+
+Discretisation.  With the nonlinear residue held over a step (zero-order
+hold, like the inputs and measurements) each filter is linear, ``z' = F z +
+w``, and is stepped exactly, ``z+ = Phi z + Gamma w`` with ``Phi =
+expm(F dt)``, ``Gamma = int_0^dt expm(F s) ds`` from one ``scipy.linalg.expm``
+of ``[[F, I], [0, 0]] dt`` (``F = A_zz - L`` for the attitude/air data,
+recomputed when the scheduled model changes; the constant companion matrix
+of the height filter once).  No forward Euler: the fastest pole (beta,
+about -10.7 rad/s) is exact at any rate.
+
+Bias.  A model error ``delta`` in a model-aided derivative gives a steady
+error ``delta / (L + damping)``; the autopilot's airspeed and bank
+integrators act on the raw measurements, the height integrator on the
+(unbiased) filtered height.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sla
+
+__all__ = ["MeasurementFilter", "FilterModel", "FILTER_STATE_INDEX", "GYRO_INDEX", "FILTER_GAINS_RAD_S",
+           "HEIGHT_FILTER_RAD_S", "kinematics", "climb_rate", "alpha_from_climb", "GRAVITY"]
+
+#: Positions in X of the filtered states phi, theta, V, alpha, beta (Z has its own filter).
+FILTER_STATE_INDEX = (0, 1, 2, 3, 4)
+#: Positions in X of the gyro rates p, q, r (used directly).
+GYRO_INDEX = (5, 6, 7)
+#: Output-injection gains L (rad/s) for phi, theta, V, alpha, beta.
+FILTER_GAINS_RAD_S = (1.0, 1.0, 1.0, 1.0, 10.0)
+#: Triple pole (rad/s) of the third-order height complementary filter.
+HEIGHT_FILTER_RAD_S = 0.5
+GRAVITY = 9.80665
+
+
+def climb_rate(x):
+    """Kinematic climb rate ``h' = V S`` and the gradient of ``h'`` w.r.t. (phi, theta, V, alpha, beta)."""
+    phi, th, V, a, b = (float(v) for v in x[:5])
+    sph, cph, sth, cth = np.sin(phi), np.cos(phi), np.sin(th), np.cos(th)
+    sa, ca, sb, cb = np.sin(a), np.cos(a), np.sin(b), np.cos(b)
+    S = ca * cb * sth - sb * sph * cth - sa * cb * cph * cth
+    grad = np.array([
+        V * (-sb * cph * cth + sa * cb * sph * cth),
+        V * (ca * cb * cth + sb * sph * sth + sa * cb * cph * sth),
+        S,
+        V * (-sa * cb * sth - ca * cb * cph * cth),
+        V * (-ca * sb * sth - cb * sph * cth + sa * sb * cph * cth),
+    ])
+    return V * S, grad
+
+
+def alpha_from_climb(hdot, x) -> float:
+    """Angle of attack that gives climb rate ``hdot`` at the attitude, airspeed and sideslip of ``x``.
+
+    Inverts ``hdot = V (cos a cos b sin th - sin b sin ph cos th - sin a cos b cos ph cos th)``:
+    ``cos b (sin th cos a - cos ph cos th sin a) = hdot / V + sin b sin ph cos th``.
+    """
+    phi, th, V, _, b = (float(v) for v in x[:5])
+    c = hdot / V + np.sin(b) * np.sin(phi) * np.cos(th)
+    s_, k = np.sin(th), np.cos(phi) * np.cos(th)
+    R = np.cos(b) * np.hypot(s_, k)
+    return float(np.arctan2(s_, k) - np.arcsin(np.clip(c / R, -1.0, 1.0)))
+
+
+def kinematics(x) -> np.ndarray:
+    """Exact kinematic and gravity part of the derivatives of phi, theta, V, alpha, beta.
+
+    ``x`` is the nine-state X (SI, rad); returns five derivatives.
+    """
+    phi, th, V, a, b, p, q, r = (float(v) for v in x[:8])
+    g = GRAVITY
+    sph, cph, sth, cth = np.sin(phi), np.cos(phi), np.sin(th), np.cos(th)
+    sa, ca, sb, cb = np.sin(a), np.cos(a), np.sin(b), np.cos(b)
+    hdot, _ = climb_rate(x)
+    return np.array([
+        p + (q * sph + r * cph) * np.tan(th),
+        q * cph - r * sph,
+        -g * hdot / V,
+        q - np.tan(b) * (p * ca + r * sa) + g / (V * cb) * (ca * cph * cth + sa * sth),
+        p * sa - r * ca + g / V * (ca * sb * sth + cb * sph * cth - sa * sb * cph * cth),
+    ])
+
+
+def _kin_jacobian(x0, h=1e-6) -> np.ndarray:
+    J = np.zeros((5, 9))
+    for j in range(9):
+        d = np.zeros(9)
+        d[j] = h
+        J[:, j] = (kinematics(x0 + d) - kinematics(x0 - d)) / (2 * h)
+    return J
+
+
+def _expm_zoh(F, dt):
+    """(Phi, Gamma) of ``z' = F z + w`` with ``w`` held over ``dt``: one expm of ``[[F, I], [0, 0]] dt``."""
+    n = F.shape[0]
+    M = np.zeros((2 * n, 2 * n))
+    M[:n, :n] = F
+    M[:n, n:] = np.eye(n)
+    E = sla.expm(M * dt)
+    return E[:n, :n], E[:n, n:]
+
+
+class FilterModel:
+    """The filter's linear data at one trim: ``A_aero``, ``B_z``, ``F``, trim ``x0``, ``u0``."""
+
+    def __init__(self, A, B, x0, u0, gains=None):
+        gains = FILTER_GAINS_RAD_S if gains is None else gains
+        A, B = np.asarray(A, float), np.asarray(B, float)
+        zi = list(FILTER_STATE_INDEX)
+        self.x0 = np.asarray(x0, float).copy()
+        self.u0 = np.asarray(u0, float).copy()
+        self.J = _kin_jacobian(self.x0)
+        #: aerodynamic/propulsive Jacobian rows (model minus kinematics), (5, 9) and (5, 6)
+        self.A_aero = A[zi, :] - self.J
+        self.B_z = B[zi, :].copy()
+        self.f0 = kinematics(self.x0)  # zero at a straight-and-level trim, kept for generality
+        self.L = np.diag(np.asarray(gains, float))
+        self.F = A[np.ix_(zi, zi)] - self.L
+
+    def interpolate(self, other, w) -> "FilterModel":
+        out = FilterModel.__new__(FilterModel)
+        for k in ("x0", "u0", "J", "A_aero", "B_z", "f0", "L", "F"):
+            setattr(out, k, (1.0 - w) * getattr(self, k) + w * getattr(other, k))
+        return out
+
+    def derivative(self, x, u) -> np.ndarray:
+        """Model derivative of (phi, theta, V, alpha, beta) at the nine-state ``x`` and input ``u``."""
+        dx = np.asarray(x, float) - self.x0
+        return kinematics(x) - self.f0 + self.A_aero @ dx + self.B_z @ (np.asarray(u, float) - self.u0)
+
+
+class MeasurementFilter:
+    """Model-aided complementary filter of the nine-state measurement (see the module docstring).
+
+    Parameters
+    ----------
+    dt : float
+        Step, s (the control period).
+    height_rad_s : float, optional
+        Triple pole of the height filter, default :data:`HEIGHT_FILTER_RAD_S`.
+
+    The exact discretisation (``expm``) is recomputed whenever the scheduled
+    :class:`FilterModel` passed to :meth:`step` changes.
+    """
+
+    def __init__(self, dt: float, height_rad_s=None):
+        self.dt = float(dt)
+        w = HEIGHT_FILTER_RAD_S if height_rad_s is None else float(height_rad_s)
+        self.height_rad_s = w
+        # h' = hd + k1 e,  hd' = a + b + k2 e,  b' = k3 e,  e = h_m - h: poles (s + w)^3
+        self.k_h = np.array([3 * w, 3 * w * w, w ** 3])
+        Fh = np.array([[-self.k_h[0], 1.0, 0.0], [-self.k_h[1], 0.0, 1.0], [-self.k_h[2], 0.0, 0.0]])
+        self._Phi_h, self._Gam_h = _expm_zoh(Fh, self.dt)
+        self.z = np.zeros(5)
+        self.hz = np.zeros(3)  # height (m, up), inertial climb rate (m/s), acceleration bias (m/s^2)
+        self._model = None
+        self._Phi = self._Gam = None
+
+    def reset(self, x) -> None:
+        """Start at a known state (nine-state X), e.g. the trim."""
+        x = np.asarray(x, float)
+        self.z = x[list(FILTER_STATE_INDEX)].copy()
+        self.hz = np.array([-x[8], climb_rate(x)[0], 0.0])
+
+    def estimate(self, y) -> np.ndarray:
+        """Nine-state estimate: filtered attitude, air data and height with the measured gyro rates."""
+        x = np.asarray(y, float).copy()
+        x[list(FILTER_STATE_INDEX)] = self.z
+        x[8] = -self.hz[0]
+        return x
+
+    def feedback_estimate(self, y) -> np.ndarray:
+        """:meth:`estimate` with alpha replaced by the *inertial* angle of attack.
+
+        ``alpha_i`` is the angle of attack that gives the filtered (inertial)
+        climb rate at the filtered attitude and airspeed
+        (:func:`alpha_from_climb`).  In still air it equals alpha; in a
+        vertical gust ``w`` the vane angle is ``alpha_i + w / V``.  Feeding
+        back ``alpha_i`` makes the loop hold the inertial flight path (and
+        so the height) through gusts instead of weathervaning into them.
+        """
+        x = self.estimate(y)
+        x[3] = alpha_from_climb(self.hz[1], x)
+        return x
+
+    def step(self, y, u, model: FilterModel) -> None:
+        """Advance from ``t_k`` to ``t_k + dt`` with the measurement ``y`` (9,) taken at ``t_k`` and
+        the command ``u`` (6,) held over the step (both zero-order hold).
+
+        The autopilot feeds back :meth:`estimate` at ``t_k`` (the filter
+        state propagated up to ``t_k``, with that step's gyro rates), then
+        calls this.
+        """
+        if model is not self._model:
+            self._Phi, self._Gam = _expm_zoh(model.F, self.dt)
+            self._model = model
+        y = np.asarray(y, float)
+        x = self.estimate(y)
+        xdot = model.derivative(x, u)
+        # z' = xdot + L (y - z) = F z + w,  F = A_zz - L,  w = xdot - A_zz z + L y (held over the step)
+        zi = list(FILTER_STATE_INDEX)
+        w = xdot - (model.F + model.L) @ self.z + model.L @ y[zi]
+        # height: inertial vertical acceleration = d/dt of the kinematic climb rate along the force-driven
+        # model derivative (in a gust the wind terms cancel); raw air data, filtered attitude
+        xa = y.copy()
+        xa[:2] = self.z[:2]
+        _, grad = climb_rate(xa)
+        acc = float(grad @ model.derivative(xa, u))
+        h_m = -y[8]
+        self.hz = self._Phi_h @ self.hz + self._Gam_h @ (self.k_h * h_m + np.array([0.0, acc, 0.0]))
+        self.z = self._Phi @ self.z + self._Gam @ w
