@@ -1,1 +1,13 @@
-"""Closed-loop runtime: plant, sensors, controllers (and later observers and diagnosis)."""
+"""Closed-loop runtime: plant, sensors, controllers, fault injection and the diagnosis.
+
+Importing the package registers the scenario tables of the later layers:
+``[[fault]]`` (:mod:`uav_fdi.runtime.faults`) and ``[diagnosis]``
+(:mod:`uav_fdi.diagnosis.config`).
+"""
+
+from uav_fdi.diagnosis.config import parse_diagnosis_table
+from uav_fdi.runtime.faults import parse_faults
+from uav_fdi.runtime.scenario import register_table
+
+register_table("fault", parse_faults, array=True)
+register_table("diagnosis", parse_diagnosis_table)

@@ -73,6 +73,12 @@ class FlightResult:
     reference: np.ndarray
     reference_filtered: np.ndarray
     wind_body: np.ndarray
+    u_applied: np.ndarray = None
+    u_expected: np.ndarray = None
+    u_hat: np.ndarray = None
+    residual: np.ndarray = None
+    mu: np.ndarray = None
+    diagnosis: object = field(default=None, repr=False)
     summary: dict = field(default_factory=dict)
     log_path: Path | None = None
     summary_path: Path | None = None
@@ -103,6 +109,28 @@ def build_plant(sc: Scenario, backend: str):
                 from None
         return JSBSimBackend(sc.aircraft, rate_hz=sc.rate_hz, turbulence=sc.turbulence, seed=sc.seed), None
     raise UserInputError(f"backend: unknown back-end {backend!r}; choose 'builtin' or 'jsbsim'")
+
+
+def build_diagnosis(sc: Scenario, plant, x0, u0):
+    """The flight's :class:`~uav_fdi.diagnosis.monitor.Diagnosis` (None if disabled).
+
+    The observers are designed on the plant's own linear model at the
+    scenario's trim (finite differences about ``x0``, ``u0``).
+    """
+    from uav_fdi.diagnosis.config import load_fdi_defaults, with_overrides
+    from uav_fdi.diagnosis.monitor import Diagnosis
+    from uav_fdi.linear.linearize import linearize
+    from uav_fdi.linear.trim import TrimPoint
+
+    cfg = with_overrides(load_fdi_defaults(plant.ac.folder), sc.extensions.get("diagnosis", {}))
+    if not cfg.enabled:
+        return None
+    tp = TrimPoint(aircraft=plant.ac.name, backend=plant.name, airspeed_mps=sc.airspeed_mps,
+                   altitude_m=sc.altitude_m, bank_rad=0.0, x=np.asarray(x0, float), u=np.asarray(u0, float),
+                   psi_dot_rad_s=0.0)
+    diag = Diagnosis(linearize(plant, tp), plant.ac, sc.rate_hz, cfg)
+    diag.reset(u0)
+    return diag
 
 
 def trim_plant(plant, airspeed_mps, altitude_m):
@@ -209,12 +237,16 @@ def _write_log(res: FlightResult, log_dir) -> None:
         "reference_filtered": ["airspeed (m/s)", "altitude (m)", "bank (rad)"],
         "wind_body": ["u_gust (m/s)", "v_gust (m/s)", "w_gust (m/s)"],
     }
+    inputs = [f"{n} ({u})" for n, u in zip(ACTUATOR_NAMES, INPUT_UNITS)]
+    arrays = dict(t=res.t, x_true=res.x_true, x_meas=res.x_meas, u_cmd=res.u_cmd, u_bar=res.u_bar, u_pos=res.u_pos,
+                  reference=res.reference, reference_filtered=res.reference_filtered, wind_body=res.wind_body)
+    for key in ("u_applied", "u_expected", "u_hat", "residual"):
+        arrays[key] = getattr(res, key)
+        columns[key] = inputs
+    arrays["mu"] = res.mu
+    columns["mu"] = [f"mu_{n} (0/1)" for n in ACTUATOR_NAMES]
     with open(npz, "wb") as fh:
-        np.savez_compressed(
-            fh, t=res.t, x_true=res.x_true, x_meas=res.x_meas, u_cmd=res.u_cmd, u_bar=res.u_bar, u_pos=res.u_pos,
-            reference=res.reference, reference_filtered=res.reference_filtered, wind_body=res.wind_body,
-            columns=np.array(json.dumps(columns)),
-        )
+        np.savez_compressed(fh, columns=np.array(json.dumps(columns)), **arrays)
     res.log_path, res.summary_path = npz, js
     res.summary["log"] = str(npz)
     res.summary["summary_file"] = str(js)
@@ -224,14 +256,22 @@ def _write_log(res: FlightResult, log_dir) -> None:
 
 def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool = True) -> FlightResult:
     """Fly a scenario; returns the :class:`FlightResult` (log written unless ``write_log`` is False)."""
+    from uav_fdi.runtime.faults import FaultInjector
     from uav_fdi.runtime.sensors import Sensors
 
     backend = backend or sc.backend
+    faults = tuple(sc.extensions.get("fault", ()))
+    for k, f in enumerate(faults):
+        if f.t_s >= sc.duration_s:
+            raise UserInputError(f"fault[{k}].t_s: onset {f.t_s:g} s is not before the end of the flight "
+                                 f"(duration_s = {sc.duration_s:g}); choose an earlier onset")
     wall0 = time.perf_counter()
     plant, gust = build_plant(sc, backend)
     ap, sched = build_autopilot(sc, plant)
     x0, u0 = trim_plant(plant, sc.airspeed_mps, sc.altitude_m)
+    diag = build_diagnosis(sc, plant, x0, u0)
     plant.reset(x0, u0)
+    injector = FaultInjector(faults, plant.ac.u_min, plant.ac.u_max)
     dt = plant.dt
     bias = np.zeros(9)
     for k, v in sc.sensor_bias.items():
@@ -243,7 +283,9 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
     n = int(round(sc.duration_s / dt))
     rec = {k: np.full((n, w), np.nan) for k, w in (("x_true", 9), ("x_meas", 9), ("u_cmd", 6), ("u_bar", 6),
                                                      ("u_pos", 6), ("reference", 3), ("reference_filtered", 3),
-                                                     ("wind_body", 3))}
+                                                     ("wind_body", 3), ("u_applied", 6), ("u_expected", 6),
+                                                     ("u_hat", 6), ("residual", 6), ("mu", 6))}
+    u_prev = None
     t = np.arange(n) * dt
     cmds = list(sc.commands)
     ci = 0
@@ -268,17 +310,24 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
             n = k
             break
         y = sensors.measure(x, tk)
+        pos = plant.actuator_positions()
+        if diag is not None:
+            u_hat, r, mu = diag.step(tk, y, u_prev)
+            rec["u_expected"][k], rec["u_hat"][k], rec["residual"][k], rec["mu"][k] = \
+                diag.servo.position, u_hat, r, mu
         u_bar = ap.update(y)
-        plant.set_commands(u_bar)
+        u_applied = injector.apply(tk, u_bar, pos)
+        plant.set_commands(u_applied)
+        u_prev = u_bar
         rec["x_true"][k], rec["x_meas"][k] = x, y
-        rec["u_cmd"][k], rec["u_bar"][k] = ap.u, u_bar
-        rec["u_pos"][k] = plant.actuator_positions()
+        rec["u_cmd"][k], rec["u_bar"][k], rec["u_applied"][k] = ap.u, u_bar, u_applied
+        rec["u_pos"][k] = pos
         rec["reference"][k] = ref
         rec["reference_filtered"][k] = ap.reference
         plant.step(1)
     rec = {k: v[:n] for k, v in rec.items()}
     t = t[:n]
-    res = FlightResult(scenario=sc, backend=backend, t=t, autopilot=ap, **rec)
+    res = FlightResult(scenario=sc, backend=backend, t=t, autopilot=ap, diagnosis=diag, **rec)
     sat = np.abs(res.u_cmd - res.u_bar) > 0
     res.summary = {
         "scenario": sc.name,
@@ -303,6 +352,16 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
         "aborted": aborted,
         "wall_time_s": None,
     }
+    if diag is not None:
+        from uav_fdi.diagnosis.metrics import flight_metrics
+
+        res.summary.update(flight_metrics(t, res.u_pos, res.u_expected, res.u_hat, diag.logic, faults,
+                                          diag.config.table))
+        res.summary["correction"] = diag.config.correction
+        res.summary["corrected_at_s"] = diag.corrected_at_s
+        res.summary["thresholds"] = diag.config.thresholds.tolist()
+    elif faults:
+        res.summary["faults"] = [f.to_dict() for f in faults]
     res.summary["wall_time_s"] = round(time.perf_counter() - wall0, 3)
     if write_log:
         _write_log(res, log_dir)

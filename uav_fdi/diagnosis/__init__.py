@@ -1,0 +1,1 @@
+"""Fault diagnosis: residuals of the two UIDFOs, signature tables, isolation logic, calibration."""

@@ -1,0 +1,241 @@
+"""Calibration of the diagnosis: observer design choice and thresholds from fault-free flights.
+
+``uav-fdi calibrate`` does three things and writes ``aircraft/<name>/fdi.toml``:
+
+1. **Design choice (analytic).**  For candidate surface bandwidths and free
+   x_b poles it computes, on the linear model at 25 m/s, the residual noise
+   under the sensor noise model (:func:`~uav_fdi.diagnosis.incidence.residual_noise_std`)
+   and the DC fault signatures, and keeps the design whose smallest
+   isolation margin between two actuators (in noise-based thresholds, for the
+   reference fault) is largest, among designs whose surface residual noise
+   stays below 0.3 deg RMS.  The throttle channel runs at 1 rad/s with a
+   1 rad/s residual low-pass (its observer sees horizontal gusts and airspeed
+   noise directly).
+2. **Floors** from calm-air flights with sensor noise and manoeuvres (airspeed,
+   height and bank changes) at the scenario trims, on each back-end: the
+   persistence-filtered peak of each residual (the largest value held for
+   ``persist_s``), times ``margin``.
+3. **kappa** from flights in light and moderate turbulence: the smallest
+   factor on the running RMS that keeps every persistence-filtered residual
+   below ``max(floor, kappa s(t))`` after arming, times ``margin``.
+
+Example
+-------
+>>> choice = choose_design("aerosonde", surface_bandwidths=(10.0,), free_poles=(-5.0,))
+>>> sorted(choice)[:3]
+['bandwidths_rad_s', 'candidates', 'free_pole_rad_s']
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from uav_fdi.aircraft.params import ACTUATOR_NAMES
+from uav_fdi.diagnosis.config import DiagnosisConfig, fdi_file
+from uav_fdi.diagnosis.incidence import dc_signatures, isolation_margins, residual_noise_std
+from uav_fdi.diagnosis.residuals import ResidualGenerator
+
+__all__ = ["choose_design", "calibrate", "write_fdi_file", "persistence_peak"]
+
+_TO_USER = np.array([100.0] + [180.0 / math.pi] * 5)
+MANOEUVRES = [{"t_s": 10.0, "airspeed_mps": 2.0}, {"t_s": 25.0, "bank_deg": 20.0}, {"t_s": 38.0, "bank_deg": 0.0},
+              {"t_s": 45.0, "altitude_m": 10.0}]
+
+
+def persistence_peak(r: np.ndarray, n: int) -> np.ndarray:
+    """Per column, the largest |r| that is exceeded by n consecutive samples (running min, then max)."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    a = np.abs(r)
+    if a.shape[0] < n:
+        return np.zeros(a.shape[1])
+    return sliding_window_view(a, n, axis=0).min(axis=-1).max(axis=0)
+
+
+def _running_rms(r: np.ndarray, dt: float, tau: float, delay_s: float = 2.0) -> np.ndarray:
+    """The logic's running RMS: exponential window ``tau`` over residuals ``delay_s`` old."""
+    a = math.exp(-dt / tau)
+    d = max(1, int(round(delay_s / dt)))
+    ms = np.zeros(r.shape[1])
+    w = 0.0
+    out = np.zeros_like(r)
+    for k in range(r.shape[0]):
+        if k >= d:
+            ms = a * ms + (1 - a) * r[k - d] ** 2
+            w = a * w + (1 - a)
+        out[k] = np.sqrt(ms / w) if w > 0 else 0.0
+    return out
+
+
+def choose_design(aircraft="aerosonde", surface_bandwidths=(5.0, 10.0, 20.0), free_poles=(-1.0, -2.0, -5.0, -10.0),
+                  noise_limit_deg=0.3, backend="builtin") -> dict:
+    """Analytic choice of the surface bandwidth and free pole (step 1 of the module docstring)."""
+    from uav_fdi.linear.linearize import trim_and_linearize
+    from uav_fdi.runtime.sensors import NOISE_SIGMA
+
+    lm = trim_and_linearize(backend, 25.0, 100.0, aircraft=aircraft)
+    base = DiagnosisConfig()
+    rows = []
+    for bw in surface_bandwidths:
+        for fp in free_poles:
+            bws = (1.0,) + (bw,) * 5
+            gen = ResidualGenerator(lm, bandwidths_rad_s=bws, free_pole_rad_s=fp,
+                                    residual_lowpass_rad_s=base.residual_lowpass_rad_s)
+            noise = residual_noise_std(gen, NOISE_SIGMA)
+            G = dc_signatures(gen)
+            margins = isolation_margins(G, 5.0 * noise, base.delta_ref)
+            worst = min(margins, key=margins.get)
+            rows.append({"surface_bandwidth_rad_s": bw, "free_pole_rad_s": fp,
+                         "noise_std": dict(zip(ACTUATOR_NAMES, (noise * _TO_USER).round(4).tolist())),
+                         "min_margin": round(margins[worst], 3), "min_pair": worst,
+                         "margins": {k: round(v, 2) for k, v in margins.items()}})
+    ok = [r for r in rows if max(list(r["noise_std"].values())[1:]) < noise_limit_deg] or rows
+    best = max(ok, key=lambda r: r["min_margin"])
+    return {"bandwidths_rad_s": (1.0,) + (best["surface_bandwidth_rad_s"],) * 5,
+            "free_pole_rad_s": best["free_pole_rad_s"], "chosen": best, "candidates": rows}
+
+
+def _flight(backend, v, turbulence, seed, duration_s, manoeuvres, cfg_over):
+    from uav_fdi.runtime.loop import fly
+    from uav_fdi.runtime.scenario import parse_scenario
+
+    cmds = []
+    if manoeuvres:
+        for c in MANOEUVRES:
+            if c["t_s"] >= duration_s:
+                continue
+            d = dict(c)
+            if "airspeed_mps" in d:
+                d["airspeed_mps"] = v + d["airspeed_mps"]
+            if "altitude_m" in d:
+                d["altitude_m"] = 100.0 + d["altitude_m"]
+            cmds.append(d)
+    sc = parse_scenario({"name": "calibrate", "backend": backend, "duration_s": duration_s, "seed": seed,
+                         "trim": {"airspeed_mps": v, "altitude_m": 100.0},
+                         "environment": {"turbulence": turbulence, "sensor_noise": True},
+                         "command": cmds, "diagnosis": cfg_over})
+    return fly(sc, write_log=False)
+
+
+def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(20.0, 25.0, 30.0),
+              turbulence=("light", "moderate"), seeds=(11,), duration_s=60.0, margin=1.25, design=None,
+              progress=None) -> DiagnosisConfig:
+    """Run the calibration flights and return the calibrated :class:`DiagnosisConfig`."""
+    import dataclasses
+
+    from uav_fdi.diagnosis import config as cfgmod
+
+    t0 = time.perf_counter()
+    design = design or choose_design(aircraft)
+    base = dataclasses.replace(DiagnosisConfig(), bandwidths_rad_s=tuple(design["bandwidths_rad_s"]),
+                               free_pole_rad_s=float(design["free_pole_rad_s"]))
+    n_on = max(1, int(round(base.persist_s * 100.0)))
+    arm = 8.0
+    floors = np.zeros(6)
+    flights = []
+    # record residuals with the logic disabled (huge thresholds)
+    orig = cfgmod.load_fdi_defaults
+    cfgmod.load_fdi_defaults = lambda *_a, **_k: base  # noqa: E731 - calibrate the design being chosen
+    try:
+        calm = []
+        for be in backends:
+            for v in airspeeds:
+                for s in seeds:
+                    r = _flight(be, v, "none", s, duration_s, True, {"threshold_scale": 1e9})
+                    m = r.t >= arm
+                    peak = persistence_peak(r.residual[m], n_on)
+                    floors = np.maximum(floors, peak)
+                    calm.append(r)
+                    flights.append({"backend": be, "airspeed_mps": v, "turbulence": "none", "seed": s,
+                                    "peak": dict(zip(ACTUATOR_NAMES, (peak * _TO_USER).round(3).tolist()))})
+                    if progress:
+                        progress(flights[-1])
+        floors = margin * floors
+        kappa_needed = 0.0
+        for be in backends:
+            for turb in turbulence:
+                for s in seeds:
+                    r = _flight(be, 25.0, turb, s, duration_s, True, {"threshold_scale": 1e9})
+                    rms = _running_rms(r.residual, r.t[1] - r.t[0], base.rms_window_s)
+                    m = r.t >= arm
+                    from numpy.lib.stride_tricks import sliding_window_view
+
+                    held = sliding_window_view(np.abs(r.residual[m]), n_on, axis=0).min(axis=-1)
+                    s_at = rms[m][n_on - 1:]
+                    over = held > floors
+                    ratio = np.where(over, held / np.maximum(s_at, 1e-12), 0.0)
+                    need = float(ratio.max())
+                    kappa_needed = max(kappa_needed, need)
+                    flights.append({"backend": be, "airspeed_mps": 25.0, "turbulence": turb, "seed": s,
+                                    "kappa_needed": round(need, 3),
+                                    "peak": dict(zip(ACTUATOR_NAMES,
+                                                     (persistence_peak(r.residual[m], n_on) * _TO_USER).round(3)
+                                                     .tolist()))})
+                    if progress:
+                        progress(flights[-1])
+    finally:
+        cfgmod.load_fdi_defaults = orig
+    kappa = margin * kappa_needed if kappa_needed > 0 else 0.0
+    notes = {"margin": margin, "duration_s": duration_s, "backends": list(backends), "airspeeds_mps": list(airspeeds),
+             "turbulence": ["none", *turbulence], "seeds": list(seeds), "kappa_needed": round(kappa_needed, 3),
+             "wall_time_s": round(time.perf_counter() - t0, 1), "flights": flights,
+             "design_choice": design["chosen"]}
+    return dataclasses.replace(base, sigma=tuple(floors.tolist()), kappa=kappa, arm_after_s=arm,
+                               source="calibration", notes=notes)
+
+
+def write_fdi_file(cfg: DiagnosisConfig, path: Path) -> Path:
+    """Write the calibrated configuration as readable TOML (user units)."""
+    def per_actuator(values, user):
+        vals = [v * u for v, u in zip(values, user)]
+        return "{ " + ", ".join(f"{a} = {v:.6g}" for a, v in zip(ACTUATOR_NAMES, vals)) + " }"
+
+    one = np.ones(6)
+    notes = cfg.notes
+    lines = [
+        "# Diagnosis defaults for this aircraft, written by `uav-fdi calibrate` (see docs/diagnosis.md).",
+        "# Thresholds and reference faults: throttle in percent, surfaces in degrees.",
+        "",
+        "[observers]",
+        f"bandwidth_rad_s = {per_actuator(cfg.bandwidths_rad_s, one)}",
+        f"free_pole_rad_s = {cfg.free_pole_rad_s:g}",
+        f"gust_decoupling = {'true' if cfg.gust_decoupling else 'false'}",
+        f"gust_bandwidth_rad_s = {cfg.gust_bandwidth_rad_s:g}",
+        f"residual_lowpass_rad_s = {per_actuator(cfg.residual_lowpass_rad_s, one)}",
+        "",
+        "[logic]",
+        f"threshold = {per_actuator(cfg.sigma, _TO_USER)}",
+        f"kappa = {cfg.kappa:.4g}",
+        f"rms_window_s = {cfg.rms_window_s:g}",
+        f"arm_after_s = {cfg.arm_after_s:g}",
+        f"persist_s = {cfg.persist_s:g}",
+        f"isolate_hold_s = {cfg.isolate_hold_s:g}",
+        "",
+        "[table]",
+        f"reference_fault = {per_actuator(cfg.delta_ref, _TO_USER)}",
+        "",
+        "[calibration]",
+        f"margin = {notes.get('margin', 0):g}",
+        f"duration_s = {notes.get('duration_s', 0):g}",
+        f"backends = {list(notes.get('backends', []))!r}".replace("'", '"'),
+        f"airspeeds_mps = {list(notes.get('airspeeds_mps', []))!r}",
+        f"turbulence = {list(notes.get('turbulence', []))!r}".replace("'", '"'),
+        f"seeds = {list(notes.get('seeds', []))!r}",
+        f"kappa_needed = {notes.get('kappa_needed', 0):g}",
+        f"wall_time_s = {notes.get('wall_time_s', 0):g}",
+    ]
+    ch = notes.get("design_choice")
+    if ch:
+        lines += ["", "[calibration.design_choice]",
+                  f"surface_bandwidth_rad_s = {ch['surface_bandwidth_rad_s']:g}",
+                  f"free_pole_rad_s = {ch['free_pole_rad_s']:g}",
+                  f"min_margin = {ch['min_margin']:g}",
+                  f"min_pair = \"{ch['min_pair']}\""]
+    tmp = Path(str(path) + ".tmp")
+    tmp.write_text("\n".join(lines) + "\n")
+    tmp.replace(path)  # atomic: a half-written defaults file is never left behind
+    return path

@@ -1,0 +1,66 @@
+"""Figures of merit of one diagnosed flight (what ``uav-fdi fly --json`` reports).
+
+* ``detection_delay_s``: from the first instant a true actuator position
+  departs from where a healthy actuator would be (the command through the
+  nominal servo model) by 2 deg (10 % for the throttle), to the detection;
+* ``false_alarms``: logic states raised before the first fault's onset (all
+  of them in a fault-free flight);
+* ``estimation_rmse_deg``: RMS of estimated minus true position per actuator
+  (throttle in percent), from the first onset + 1 s (from t = 1 s without a
+  fault).
+
+Example
+-------
+>>> import numpy as np
+>>> t = np.arange(0, 3, 0.01)
+>>> dev = np.zeros((t.size, 6)); dev[t >= 1.0, 3] = np.radians(3.0)
+>>> round(departure_time(t, dev), 2)
+1.0
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from uav_fdi.aircraft.params import ACTUATOR_NAMES
+
+__all__ = ["DEPARTURE", "departure_time", "flight_metrics"]
+
+#: Deviation that counts as an actuator having departed: throttle 10 %, surfaces 2 deg.
+DEPARTURE = np.array([0.10] + [math.radians(2.0)] * 5)
+_TO_USER = np.array([100.0] + [180.0 / math.pi] * 5)
+
+
+def departure_time(t, deviation) -> float | None:
+    """First time any ``|deviation|`` reaches :data:`DEPARTURE` (None if never)."""
+    hit = np.any(np.abs(deviation) >= DEPARTURE - 1e-12, axis=1)
+    return float(t[np.argmax(hit)]) if hit.any() else None
+
+
+def flight_metrics(t, u_pos, u_expected, u_hat, logic, faults, table_name) -> dict:
+    onset = min((f.t_s for f in faults), default=None)
+    t_dep = departure_time(t, u_pos - u_expected) if faults else None
+    flags_before = [ft for ft in logic.flag_times if onset is None or ft[0] < onset]
+    start = (onset + 1.0) if onset is not None else 1.0
+    m = t >= start
+    err = (u_hat - u_pos) * _TO_USER
+    rmse = {a: (float(np.sqrt(np.mean(err[m, i] ** 2))) if m.any() else None) for i, a in enumerate(ACTUATOR_NAMES)}
+    det = logic.detection_time_s
+    return {
+        "faults": [f.to_dict() for f in faults],
+        "table": table_name,
+        "detected": det is not None and (onset is None or det >= onset),
+        "detection_time_s": det,
+        "departure_time_s": t_dep,
+        "detection_delay_s": (det - t_dep) if (det is not None and t_dep is not None and det >= t_dep) else None,
+        "first_flag": logic.first_flag,
+        "isolated": logic.isolated,
+        "isolation_time_s": logic.isolation_time_s,
+        "false_alarms": len(flags_before),
+        "false_alarm_flags": [{"t_s": ft[0], "actuator": ft[1]} for ft in flags_before[:20]],
+        "signature": None if logic.signature is None else dict(zip(ACTUATOR_NAMES, map(int, logic.signature))),
+        "estimation_rmse_deg": rmse,
+        "estimation_rmse_units": "throttle %, surfaces deg",
+    }

@@ -1,0 +1,75 @@
+"""The diagnosis as the runtime loop sees it: one object stepped once per sample.
+
+Per sample: the nominal servo model turns the last command into the expected
+actuator positions; the residual generator (two UIDFOs + H filters) gives the
+estimated positions and residuals; the isolation logic updates the logic
+states, detection and isolation; after an isolation (if enabled) the other
+observer is corrected with the isolated actuator's estimate.
+
+Example
+-------
+>>> from uav_fdi.aircraft.params import load_aircraft
+>>> from uav_fdi.linear.linearize import trim_and_linearize
+>>> lm = trim_and_linearize("builtin", 25.0, 100.0)
+>>> diag = Diagnosis(lm, load_aircraft(), rate_hz=100.0)
+>>> diag.reset()
+>>> u_hat, r, mu = diag.step(0.0, lm.x0, None)
+>>> mu.tolist()
+[0, 0, 0, 0, 0, 0]
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from uav_fdi.aircraft.params import ACTUATOR_NAMES
+from uav_fdi.diagnosis.config import DiagnosisConfig, load_fdi_defaults
+from uav_fdi.diagnosis.incidence import PAPER_TABLE_I, dc_signatures, derive_table
+from uav_fdi.diagnosis.logic import IsolationLogic
+from uav_fdi.diagnosis.residuals import ResidualGenerator
+from uav_fdi.dynamics.actuators import ServoModel
+
+__all__ = ["Diagnosis"]
+
+
+class Diagnosis:
+    """Residuals, logic and correction for one flight (see module docstring)."""
+
+    def __init__(self, lm, ac, rate_hz=100.0, config: DiagnosisConfig | None = None):
+        self.config = config or load_fdi_defaults(ac.folder)
+        c = self.config
+        self.lm = lm
+        self.dt = 1.0 / float(rate_hz)
+        self.gen = ResidualGenerator(lm, rate_hz, bandwidths_rad_s=c.bandwidths_rad_s,
+                                     free_pole_rad_s=c.free_pole_rad_s, gust_decoupling=c.gust_decoupling,
+                                     gust_bandwidth_rad_s=c.gust_bandwidth_rad_s,
+                                     residual_lowpass_rad_s=c.residual_lowpass_rad_s)
+        self.servo = ServoModel(ac, self.dt)
+        self.G = dc_signatures(self.gen)
+        self.derived_table = derive_table(self.G, c.thresholds, c.delta_ref)
+        self.table = PAPER_TABLE_I if c.table == "paper" else self.derived_table
+        self.logic = IsolationLogic(self.table, c.thresholds, self.dt, persist_s=c.persist_s,
+                                    isolate_hold_s=c.isolate_hold_s, kappa=c.kappa, tau_s=c.rms_window_s,
+                                    arm_after_s=c.arm_after_s,
+                                    G=None if c.table == "paper" else self.G)
+        self.corrected_at_s = None
+
+    def reset(self, u0=None):
+        self.gen.reset()
+        self.logic.reset()
+        self.servo.reset(self.lm.u0 if u0 is None else u0)
+        self.corrected_at_s = None
+
+    def step(self, t, y, u_bar_prev):
+        """One sample at time ``t``: measurement and the command sent at the previous sample.
+
+        ``u_bar_prev`` is None at the first sample (the actuators sit at their
+        reset positions).  Returns ``(u_hat, r, mu)``.
+        """
+        u_exp = self.servo.position if u_bar_prev is None else self.servo.step(u_bar_prev)
+        u_hat, r = self.gen.step(y, u_exp)
+        mu = self.logic.step(t, r)
+        if self.config.correction and self.logic.isolated is not None and self.corrected_at_s is None:
+            self.gen.correct(ACTUATOR_NAMES.index(self.logic.isolated))
+            self.corrected_at_s = float(t)
+        return u_hat, r, mu

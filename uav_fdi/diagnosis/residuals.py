@@ -1,0 +1,194 @@
+"""Residuals of the two-observer bank: estimate minus the expected actuator position.
+
+The paper's residual (its eq. 13) is ``r_i = u_hat_i - u_bar_i``.  Two
+refinements keep healthy manoeuvres from looking like faults:
+
+* the command ``u_bar`` is first passed through the nominal servo model
+  (:class:`uav_fdi.dynamics.actuators.ServoModel`): a healthy actuator lags
+  its command, and that lag is not a fault.  The same *expected position* is
+  what each observer is fed as its known inputs;
+* the expected position is then passed through the observer's own ``H(s)``
+  (discretised exactly like the observer: held input, estimate at the
+  interval's midpoint), so the estimate's own lag cancels.
+
+In the linear, noise-free case ``r = H(s) (u_true - u_expected)`` exactly:
+zero while healthy, the fault's deviation (through H) once faulty.  A
+throttle residual (its observer runs at ~1 rad/s on noisy measurements) can be
+low-passed further (``residual_lowpass_rad_s``).
+
+Correction (the paper's Fig. 6): :meth:`ResidualGenerator.correct` makes the
+observer that takes actuator ``j`` as a known input use the estimate of ``j``
+(from the other observer, one sample old) instead of its expected position.
+
+Example
+-------
+>>> from uav_fdi.linear.linearize import trim_and_linearize
+>>> lm = trim_and_linearize("builtin", 25.0, 100.0)
+>>> gen = ResidualGenerator(lm, rate_hz=100.0)
+>>> u_hat, r = gen.step(lm.x0, lm.u0)
+>>> float(abs(r).max()) < 1e-12
+True
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg
+
+from uav_fdi.dynamics.interface import STATE_NAMES
+from uav_fdi.errors import UserInputError
+from uav_fdi.observers.discrete import DiscreteUIDFO
+from uav_fdi.observers.two_observer import DEFAULT_GROUPS
+from uav_fdi.observers.uidfo import design_uidfo
+
+__all__ = ["ResidualGenerator", "DiscreteHFilter", "gust_states", "DEFAULT_BANDWIDTHS_RAD_S",
+           "DEFAULT_FREE_POLE_RAD_S"]
+
+#: Per-actuator observer bandwidth |lambda| (rad/s), input order (see docs/diagnosis.md for how chosen).
+DEFAULT_BANDWIDTHS_RAD_S = (1.0, 20.0, 20.0, 20.0, 20.0, 20.0)
+#: Eigenvalue of the free x_b block of both observers (rad/s).
+DEFAULT_FREE_POLE_RAD_S = -1.0
+
+
+def gust_states(estimated, input_names) -> tuple:
+    """States whose equations an observer treats as driven by unknown gusts.
+
+    With V, alpha and beta measured relative to the air (pitot, vanes), a gust
+    enters the equations of motion only as the rates of its components in the
+    V, alpha and beta equations (unit directions); every force and moment it
+    causes goes through the measured alpha, beta, V.  Adding those directions
+    to G decouples the estimates from turbulence.  The throttle acts along the
+    same V direction as a horizontal gust, so the observer that estimates the
+    throttle keeps only alpha and beta (its throttle estimate sees horizontal
+    gusts: the throttle's limit, see docs/diagnosis.md).
+    """
+    has_throttle = any(input_names[i] == "throttle" for i in estimated)
+    return ("alpha", "beta") if has_throttle else ("V", "alpha", "beta")
+
+
+class DiscreteHFilter:
+    """x' = A x + B u, y = C x with a held input, output at the interval midpoint.
+
+    The same hold and output convention as :class:`DiscreteUIDFO` with
+    ``u_hold="zoh", output="midpoint"``, so that filtering the true input
+    through ``H(s)`` reproduces the observer's estimate sample by sample.
+    """
+
+    def __init__(self, A, B, C, h):
+        n, m = B.shape
+        M = np.zeros((n + m, n + m))
+        M[:n, :n], M[:n, n:] = A * h, B * h
+        E = scipy.linalg.expm(M)
+        Eh = scipy.linalg.expm(0.5 * M)
+        self.Phi, self.Gam = E[:n, :n], E[:n, n:]
+        self.Oz, self.Ou = C @ Eh[:n, :n], C @ Eh[:n, n:]
+        self.x = np.zeros(n)
+
+    def reset(self, u0=None):
+        """Zero state, or the steady state for a constant input ``u0``."""
+        self.x = np.zeros(self.Phi.shape[0]) if u0 is None else np.linalg.solve(
+            np.eye(self.Phi.shape[0]) - self.Phi, self.Gam @ u0)
+
+    def step(self, u):
+        out = self.Oz @ self.x + self.Ou @ u
+        self.x = self.Phi @ self.x + self.Gam @ u
+        return out
+
+
+class ResidualGenerator:
+    """The two discrete UIDFOs with their H filters and the servo model's prediction.
+
+    Parameters
+    ----------
+    lm : LinearModel
+        Linear model and trim (deviation coordinates are taken about it).
+    rate_hz : float
+    bandwidths_rad_s : sequence of 6
+        Observer bandwidth per actuator (input order).
+    free_pole_rad_s : float or sequence
+        Eigenvalue(s) of the free x_b block of both observers.
+    C : (p, 9) array, optional
+        Sensor matrix (default all nine states).
+    groups : pair
+        Estimated inputs of observer 1 and observer 2.
+    residual_lowpass_rad_s : sequence of 6, optional
+        Extra first-order low-pass on each residual (0: none); default 1 rad/s
+        on the throttle only.
+    tuning : {"closed-form", "fmincon"}
+    """
+
+    def __init__(self, lm, rate_hz=100.0, bandwidths_rad_s=DEFAULT_BANDWIDTHS_RAD_S,
+                 free_pole_rad_s=DEFAULT_FREE_POLE_RAD_S, C=None, groups=DEFAULT_GROUPS,
+                 residual_lowpass_rad_s=(1.0, 0.0, 0.0, 0.0, 0.0, 0.0), tuning="closed-form",
+                 gust_decoupling=True, gust_bandwidth_rad_s=20.0):
+        self.lm = lm
+        self.h = 1.0 / float(rate_hz)
+        bw = np.asarray(bandwidths_rad_s, dtype=float)
+        self.C = np.eye(9) if C is None else np.asarray(C, float)
+        names = list(lm.input_names)
+        grp = [[names.index(a) if isinstance(a, str) else int(a) for a in g] for g in groups]
+        if sorted(grp[0] + grp[1]) != list(range(6)):
+            raise UserInputError(f"groups: must split the six actuators into two sets, got {groups}")
+        self.groups = (grp[0], grp[1])
+        self.gust_decoupling = bool(gust_decoupling)
+        self.observers_design = []
+        for k in range(2):
+            est, known = self.groups[k], self.groups[1 - k]
+            gust = gust_states(est, names) if gust_decoupling else ()
+            E = np.zeros((9, len(gust)))
+            for c, sname in enumerate(gust):
+                E[STATE_NAMES.index(sname), c] = 1.0
+            G = np.hstack([lm.B[:, est], E])
+            self.observers_design.append(design_uidfo(
+                lm.A, G, self.C, lm.B[:, known], bandwidth_rad_s=np.concatenate([bw[est], [gust_bandwidth_rad_s] * len(gust)]),
+                free_poles=free_pole_rad_s, tuning=tuning,
+                estimated_names=[names[i] for i in est] + [f"gust_{g}" for g in gust],
+                known_names=[names[i] for i in known]))
+        self.observers = [DiscreteUIDFO(o, rate_hz, y_hold="foh", u_hold="zoh", output="midpoint")
+                          for o in self.observers_design]
+        self.h_filters = []
+        for k, o in enumerate(self.observers_design):
+            q = len(self.groups[k])
+            Ao, _, _, Co, _ = o.closed_loop()
+            # the actuator block of H(s): actuator inputs -> actuator estimates
+            self.h_filters.append(DiscreteHFilter(Ao, -o.T @ o.G[:, :q], Co[:q], self.h))
+        lp = np.asarray(residual_lowpass_rad_s, float)
+        self._lp_a = np.where(lp > 0, np.exp(-lp * self.h), 0.0)
+        self.corrected = np.zeros(6, dtype=bool)
+        self.reset()
+
+    def reset(self):
+        for o in self.observers:
+            o.reset()
+        for f in self.h_filters:
+            f.reset()
+        self.u_hat = self.lm.u0.copy()
+        self.r = np.zeros(6)
+        self._r_lp = np.zeros(6)
+        self.corrected[:] = False
+
+    def correct(self, actuator: int) -> None:
+        """From now on, feed the estimate of ``actuator`` to the observer that takes it as known."""
+        self.corrected[actuator] = True
+
+    def step(self, y, u_expected):
+        """One sample: measurement ``y`` and expected positions over the interval just ended.
+
+        Returns
+        -------
+        (u_hat, r) : (ndarray, ndarray)
+            Estimated positions (absolute) and residuals, both (6,).
+        """
+        dy = self.C @ (np.asarray(y, float) - self.lm.x0)
+        du = np.asarray(u_expected, float) - self.lm.u0
+        known = np.where(self.corrected, self.u_hat - self.lm.u0, du)
+        d_hat = np.zeros(6)
+        r = np.zeros(6)
+        for k in range(2):
+            est, kn = self.groups[k], self.groups[1 - k]
+            d_hat[est] = self.observers[k].step(dy, known[kn])[:len(est)]
+            r[est] = d_hat[est] - self.h_filters[k].step(du[est])
+        self._r_lp = self._lp_a * self._r_lp + (1.0 - self._lp_a) * r
+        self.u_hat = self.lm.u0 + d_hat
+        self.r = self._r_lp
+        return self.u_hat, self.r

@@ -1,0 +1,213 @@
+"""Actuator fault models, applied between the controller's command and the actuator.
+
+Every fault acts on the command that reaches an actuator's servo model (lag,
+rate and position limits), identically on both back-ends:
+
+======================  ==================================================================
+``stuck``               lock in place: hold the true position at onset
+``stuck_at``            lock at ``value_deg`` (``value_pct`` for the throttle)
+``float``               the surface goes to zero deflection; the throttle to 0 (engine cut)
+``hardover``            to the ``side = "max"`` or ``"min"`` position limit
+``loss_of_effectiveness``  the actuator delivers ``effectiveness`` x its command (0: total)
+``bias``                command + ``value_deg`` (``value_pct``)
+``drift``               command + value (1 - exp(-rate_per_s (t - t_s))), the incipient
+                        profile of the robot paper
+======================  ==================================================================
+
+The scenario contract (``[[fault]]`` tables, registered with
+:func:`uav_fdi.runtime.scenario.register_table`)::
+
+    [[fault]]
+    actuator = "elevator_right"
+    type = "stuck_at"
+    t_s = 40.0
+    value_deg = 0.0
+
+Example
+-------
+>>> import numpy as np
+>>> f = parse_faults([{"actuator": "rudder", "type": "bias", "t_s": 1.0, "value_deg": 2.0}], "[[fault]]")
+>>> inj = FaultInjector(f)
+>>> float(np.degrees(inj.apply(2.0, np.zeros(6), np.zeros(6))[5]))
+2.0
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from uav_fdi.aircraft.params import ACTUATOR_NAMES
+from uav_fdi.errors import UserInputError
+
+__all__ = ["FAULT_TYPES", "Fault", "FaultInjector", "parse_faults"]
+
+FAULT_TYPES = ("stuck", "stuck_at", "float", "hardover", "loss_of_effectiveness", "bias", "drift")
+_NEEDS_VALUE = ("stuck_at", "bias", "drift")
+_KEYS = {"actuator", "type", "t_s", "value_deg", "value_pct", "effectiveness", "rate_per_s", "side"}
+
+
+@dataclass(frozen=True)
+class Fault:
+    """One actuator fault (SI inside: ``value`` in rad, or a throttle fraction)."""
+
+    actuator: str
+    type: str
+    t_s: float
+    value: float = 0.0
+    effectiveness: float = 1.0
+    rate_per_s: float = 0.0
+    side: str = "max"
+
+    @property
+    def index(self) -> int:
+        return ACTUATOR_NAMES.index(self.actuator)
+
+    def to_dict(self) -> dict:
+        """The fault as a user would write it (degrees / percent)."""
+        d = {"actuator": self.actuator, "type": self.type, "t_s": self.t_s}
+        if self.type in _NEEDS_VALUE:
+            if self.actuator == "throttle":
+                d["value_pct"] = 100.0 * self.value
+            else:
+                d["value_deg"] = math.degrees(self.value)
+        if self.type == "loss_of_effectiveness":
+            d["effectiveness"] = self.effectiveness
+        if self.type == "drift":
+            d["rate_per_s"] = self.rate_per_s
+        if self.type == "hardover":
+            d["side"] = self.side
+        return d
+
+
+def _num(t: dict, key: str, where: str) -> float:
+    v = t[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+        raise UserInputError(f"{where}.{key}: expected a finite number, got {v!r}")
+    return float(v)
+
+
+def parse_faults(value, where: str = "[[fault]]", duration_s: float | None = None) -> tuple[Fault, ...]:
+    """Validate ``[[fault]]`` tables; every error names the key and the fix."""
+    if not isinstance(value, list):
+        raise UserInputError(f"{where}: write faults as [[fault]] tables (an array of tables)")
+    faults = []
+    for k, t in enumerate(value):
+        w = f"{where}[{k}]"
+        if not isinstance(t, dict):
+            raise UserInputError(f"{w}: expected a table with actuator, type and t_s")
+        extra = sorted(set(t) - _KEYS)
+        if extra:
+            raise UserInputError(f"{w}: unknown key(s) {', '.join(extra)}; allowed: {', '.join(sorted(_KEYS))}")
+        for key in ("actuator", "type", "t_s"):
+            if key not in t:
+                raise UserInputError(f"{w}.{key}: missing; every fault needs actuator, type and t_s")
+        act, typ = t["actuator"], t["type"]
+        if act not in ACTUATOR_NAMES:
+            raise UserInputError(f"{w}.actuator: unknown actuator {act!r}; choose one of {', '.join(ACTUATOR_NAMES)}")
+        if typ not in FAULT_TYPES:
+            raise UserInputError(f"{w}.type: unknown fault type {typ!r}; choose one of {', '.join(FAULT_TYPES)}")
+        t_s = _num(t, "t_s", w)
+        if t_s < 0:
+            raise UserInputError(f"{w}.t_s: onset must be >= 0 s, got {t_s}")
+        if duration_s is not None and t_s >= duration_s:
+            raise UserInputError(f"{w}.t_s: onset {t_s} s is not before the end of the flight "
+                                 f"(duration_s = {duration_s}); choose an earlier onset")
+        throttle = act == "throttle"
+        unit_key, other_key = ("value_pct", "value_deg") if throttle else ("value_deg", "value_pct")
+        if other_key in t:
+            raise UserInputError(f"{w}.{other_key}: not for the {act}; give {unit_key} instead")
+        value = 0.0
+        if typ in _NEEDS_VALUE:
+            if unit_key not in t:
+                raise UserInputError(f"{w}.{unit_key}: missing; a {typ} fault needs {unit_key}")
+            raw = _num(t, unit_key, w)
+            value = raw / 100.0 if throttle else math.radians(raw)
+        elif unit_key in t:
+            raise UserInputError(f"{w}.{unit_key}: not used by a {typ} fault; remove it")
+        eff = 1.0
+        if typ == "loss_of_effectiveness":
+            if "effectiveness" not in t:
+                raise UserInputError(f"{w}.effectiveness: missing; give the remaining effectiveness 0..1")
+            eff = _num(t, "effectiveness", w)
+            if not 0.0 <= eff < 1.0:
+                raise UserInputError(f"{w}.effectiveness: must be in [0, 1), got {eff}")
+        elif "effectiveness" in t:
+            raise UserInputError(f"{w}.effectiveness: only for loss_of_effectiveness faults; remove it")
+        rate = 0.0
+        if typ == "drift":
+            if "rate_per_s" not in t:
+                raise UserInputError(f"{w}.rate_per_s: missing; a drift fault needs rate_per_s > 0")
+            rate = _num(t, "rate_per_s", w)
+            if rate <= 0:
+                raise UserInputError(f"{w}.rate_per_s: must be > 0, got {rate}")
+        elif "rate_per_s" in t:
+            raise UserInputError(f"{w}.rate_per_s: only for drift faults; remove it")
+        side = "max"
+        if typ == "hardover":
+            side = t.get("side", "max")
+            if side not in ("max", "min"):
+                raise UserInputError(f"{w}.side: must be \"max\" or \"min\", got {side!r}")
+        elif "side" in t:
+            raise UserInputError(f"{w}.side: only for hardover faults; remove it")
+        faults.append(Fault(act, typ, t_s, value, eff, rate, side))
+    seen = {}
+    for f in faults:
+        if f.actuator in seen:
+            raise UserInputError(f"{where}: two faults on {f.actuator}; give at most one fault per actuator")
+        seen[f.actuator] = f
+    return tuple(sorted(faults, key=lambda f: f.t_s))
+
+
+class FaultInjector:
+    """Turns controller commands into what the actuators receive, given the faults.
+
+    Parameters
+    ----------
+    faults : sequence of Fault
+    u_min, u_max : array (6,), optional
+        Position limits (for ``hardover``); default: the default aircraft's.
+    """
+
+    def __init__(self, faults, u_min=None, u_max=None):
+        self.faults = tuple(faults)
+        if u_min is None or u_max is None:
+            from uav_fdi.aircraft.params import load_aircraft
+
+            ac = load_aircraft()
+            u_min, u_max = ac.u_min, ac.u_max
+        self.u_min, self.u_max = np.asarray(u_min, float), np.asarray(u_max, float)
+        self._stuck_at = {}
+
+    def active(self, t: float) -> list[Fault]:
+        return [f for f in self.faults if t >= f.t_s]
+
+    def apply(self, t: float, u_cmd, positions) -> np.ndarray:
+        """Command reaching the actuators at time ``t`` (``positions``: true, for ``stuck``)."""
+        u = np.array(u_cmd, dtype=float)
+        for f in self.faults:
+            if t < f.t_s:
+                continue
+            i = f.index
+            if f.type == "stuck":
+                if f not in self._stuck_at:
+                    self._stuck_at[f] = float(np.asarray(positions)[..., i])
+                u[..., i] = self._stuck_at[f]
+            elif f.type == "stuck_at":
+                u[..., i] = f.value
+            elif f.type == "float":
+                u[..., i] = 0.0
+            elif f.type == "hardover":
+                u[..., i] = self.u_max[i] if f.side == "max" else self.u_min[i]
+            elif f.type == "loss_of_effectiveness":
+                u[..., i] = f.effectiveness * u[..., i]
+            elif f.type == "bias":
+                u[..., i] = u[..., i] + f.value
+            elif f.type == "drift":
+                u[..., i] = u[..., i] + f.value * (1.0 - math.exp(-f.rate_per_s * (t - f.t_s)))
+        return u
+
+    def reset(self) -> None:
+        self._stuck_at.clear()
