@@ -110,14 +110,6 @@ def _cmd_trim(args) -> int:
     return 0
 
 
-def _cmd_demo(args) -> int:
-    from uav_fdi.linear.linearize import trim_and_linearize
-
-    lm = trim_and_linearize("builtin", 25.0, 100.0, 0.0, aircraft=args.aircraft)
-    _print_trim_text(_trim_payload(lm, "builtin"), sys.stdout)
-    return 0
-
-
 def _cmd_aircraft(args) -> int:
     from uav_fdi.aircraft.jsbsim_xml import check_generated, generate_jsbsim_model
     from uav_fdi.aircraft.params import load_aircraft
@@ -152,12 +144,6 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"uav-fdi {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    p = sub.add_parser("demo", help="trim the default aircraft and print its linear model, modes and isolability",
-                       description="Trim the default aircraft (built-in 6-DOF, 25 m/s, 100 m) and print its "
-                                   "linear model, named modes and actuator isolability.")
-    p.add_argument("--aircraft", default="aerosonde", help="aircraft folder name or path (default: aerosonde)")
-    p.set_defaults(func=_cmd_demo)
-
     p = sub.add_parser("trim", help="trim and linearise at a flight condition",
                        description="Trim at an airspeed, altitude and bank angle, linearise (A 9x9, B 9x6 by "
                                    "central differences) and report modes and isolability.")
@@ -179,11 +165,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--aircraft", default="aerosonde", help="aircraft folder name or path (default: aerosonde)")
     p.set_defaults(func=_cmd_aircraft)
 
+    from uav_fdi.diagnosis.cli import register as register_diagnosis
     from uav_fdi.observers.design_cli import register as register_design
     from uav_fdi.runtime.fly_cli import register as register_fly
 
     register_fly(sub)
     register_design(sub)
+    register_diagnosis(sub)
     return parser
 
 

@@ -15,9 +15,10 @@
    height and bank changes) at the scenario trims, on each back-end: the
    persistence-filtered peak of each residual (the largest value held for
    ``persist_s``), times ``margin``.
-3. **kappa** from flights in light and moderate turbulence: the smallest
-   factor on the running RMS that keeps every persistence-filtered residual
-   below ``max(floor, kappa s(t))`` after arming, times ``margin``.
+3. **kappa** (per actuator) from flights in light and moderate turbulence:
+   the smallest factor on the running RMS that keeps every
+   persistence-filtered residual below ``max(floor, kappa s(t))`` after
+   arming, times ``margin``, and at least ``KAPPA_MIN``.
 
 Example
 -------
@@ -42,6 +43,8 @@ from uav_fdi.diagnosis.residuals import ResidualGenerator
 __all__ = ["choose_design", "calibrate", "write_fdi_file", "persistence_peak"]
 
 _TO_USER = np.array([100.0] + [180.0 / math.pi] * 5)
+#: Smallest kappa written (channels that turbulence never pushed above their floor).
+KAPPA_MIN = 4.0
 MANOEUVRES = [{"t_s": 10.0, "airspeed_mps": 2.0}, {"t_s": 25.0, "bank_deg": 20.0}, {"t_s": 38.0, "bank_deg": 0.0},
               {"t_s": 45.0, "altitude_m": 10.0}]
 
@@ -122,7 +125,7 @@ def _flight(backend, v, turbulence, seed, duration_s, manoeuvres, cfg_over):
 
 
 def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(20.0, 25.0, 30.0),
-              turbulence=("light", "moderate"), seeds=(11,), duration_s=60.0, margin=1.25, design=None,
+              turbulence=("light", "moderate"), seeds=(11, 12, 13), duration_s=60.0, margin=1.25, design=None,
               progress=None) -> DiagnosisConfig:
     """Run the calibration flights and return the calibrated :class:`DiagnosisConfig`."""
     import dataclasses
@@ -155,7 +158,7 @@ def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(2
                     if progress:
                         progress(flights[-1])
         floors = margin * floors
-        kappa_needed = 0.0
+        kappa_needed = np.zeros(6)
         for be in backends:
             for turb in turbulence:
                 for s in seeds:
@@ -168,10 +171,10 @@ def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(2
                     s_at = rms[m][n_on - 1:]
                     over = held > floors
                     ratio = np.where(over, held / np.maximum(s_at, 1e-12), 0.0)
-                    need = float(ratio.max())
-                    kappa_needed = max(kappa_needed, need)
+                    need = ratio.max(axis=0)
+                    kappa_needed = np.maximum(kappa_needed, need)
                     flights.append({"backend": be, "airspeed_mps": 25.0, "turbulence": turb, "seed": s,
-                                    "kappa_needed": round(need, 3),
+                                    "kappa_needed": dict(zip(ACTUATOR_NAMES, need.round(3).tolist())),
                                     "peak": dict(zip(ACTUATOR_NAMES,
                                                      (persistence_peak(r.residual[m], n_on) * _TO_USER).round(3)
                                                      .tolist()))})
@@ -179,12 +182,13 @@ def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(2
                         progress(flights[-1])
     finally:
         cfgmod.load_fdi_defaults = orig
-    kappa = margin * kappa_needed if kappa_needed > 0 else 0.0
+    kappa = np.maximum(margin * kappa_needed, KAPPA_MIN)
     notes = {"margin": margin, "duration_s": duration_s, "backends": list(backends), "airspeeds_mps": list(airspeeds),
-             "turbulence": ["none", *turbulence], "seeds": list(seeds), "kappa_needed": round(kappa_needed, 3),
+             "turbulence": ["none", *turbulence], "seeds": list(seeds),
+             "kappa_needed": dict(zip(ACTUATOR_NAMES, kappa_needed.round(3).tolist())),
              "wall_time_s": round(time.perf_counter() - t0, 1), "flights": flights,
              "design_choice": design["chosen"]}
-    return dataclasses.replace(base, sigma=tuple(floors.tolist()), kappa=kappa, arm_after_s=arm,
+    return dataclasses.replace(base, sigma=tuple(floors.tolist()), kappa=tuple(kappa.tolist()), arm_after_s=arm,
                                source="calibration", notes=notes)
 
 
@@ -209,7 +213,7 @@ def write_fdi_file(cfg: DiagnosisConfig, path: Path) -> Path:
         "",
         "[logic]",
         f"threshold = {per_actuator(cfg.sigma, _TO_USER)}",
-        f"kappa = {cfg.kappa:.4g}",
+        f"kappa = {per_actuator(cfg.kappa, one)}",
         f"rms_window_s = {cfg.rms_window_s:g}",
         f"arm_after_s = {cfg.arm_after_s:g}",
         f"persist_s = {cfg.persist_s:g}",
@@ -225,7 +229,7 @@ def write_fdi_file(cfg: DiagnosisConfig, path: Path) -> Path:
         f"airspeeds_mps = {list(notes.get('airspeeds_mps', []))!r}",
         f"turbulence = {list(notes.get('turbulence', []))!r}".replace("'", '"'),
         f"seeds = {list(notes.get('seeds', []))!r}",
-        f"kappa_needed = {notes.get('kappa_needed', 0):g}",
+        "kappa_needed = { " + ", ".join(f"{a} = {v:g}" for a, v in notes.get("kappa_needed", {}).items()) + " }",
         f"wall_time_s = {notes.get('wall_time_s', 0):g}",
     ]
     ch = notes.get("design_choice")

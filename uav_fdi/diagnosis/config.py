@@ -48,7 +48,7 @@ class DiagnosisConfig:
     sigma: tuple = (0.1,) + (math.radians(1.0),) * 5
     persist_s: float = 0.05
     isolate_hold_s: float = 0.25
-    kappa: float = 0.0
+    kappa: tuple = (0.0,) * 6
     rms_window_s: float = 5.0
     arm_after_s: float = 0.0
     delta_ref: tuple = (0.2,) + (math.radians(5.0),) * 5
@@ -102,7 +102,8 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
             sigma=_vec6(logic, "threshold", "logic", deg=True),
             persist_s=float(logic["persist_s"]),
             isolate_hold_s=float(logic["isolate_hold_s"]),
-            kappa=float(logic["kappa"]),
+            kappa=((float(logic["kappa"]),) * 6 if isinstance(logic.get("kappa"), (int, float))
+                   else _vec6(logic, "kappa", "logic", deg=False)),
             rms_window_s=float(logic["rms_window_s"]),
             arm_after_s=float(logic["arm_after_s"]),
             delta_ref=_vec6(table, "reference_fault", "table", deg=True),

@@ -30,6 +30,16 @@ only be right for one fault size: the leak entries that tell a right-side
 fault from a left-side one are a tenth of the fault, below threshold for a
 3 deg fault and far above it for a 30 deg one.
 
+When several columns remain consistent (mirrored surfaces whose separating
+leak entries sit between the thresholds), the residual vector itself decides:
+for each remaining candidate ``j`` the least-squares fault size ``Delta_j``
+and the weighted misfit ``J_j = sum_i ((rbar_i - G_ij Delta_j) / w_i)^2`` are
+computed from the residuals averaged since detection (``rbar``, exponential
+window ``average_s``), with ``w_i`` the threshold over ``max(kappa_i, 5)`` (a
+noise-level scale).  The best candidate wins when the next one's misfit is
+larger by ``chi2_margin`` -- the signed entries carry the information that the
+logic states' magnitudes lose.
+
 Example
 -------
 >>> import numpy as np
@@ -73,17 +83,20 @@ class IsolationLogic:
     """Persistence, latching detection and table matching (see module docstring)."""
 
     def __init__(self, table, sigma, dt, persist_s=0.05, isolate_hold_s=0.25, names=ACTUATOR_NAMES,
-                 kappa=0.0, tau_s=5.0, arm_after_s=0.0, G=None, rms_delay_s=2.0):
+                 kappa=0.0, tau_s=5.0, arm_after_s=0.0, G=None, rms_delay_s=2.0, average_s=0.2,
+                 chi2_margin=9.0):
         self.table = np.asarray(table, int)
         self.G = None if G is None else np.asarray(G, float)
         self.floor = np.asarray(sigma, float)
         self.names = tuple(names)
         self.n_on = max(1, int(round(persist_s / dt)))
         self.n_hold = max(1, int(round(isolate_hold_s / dt)))
-        self.kappa = float(kappa)
+        self.kappa = np.broadcast_to(np.asarray(kappa, float), self.floor.shape).copy()
         self._a = float(np.exp(-dt / tau_s))
         self.arm_after_s = float(arm_after_s)
         self.n_delay = max(1, int(round(rms_delay_s / dt)))
+        self._b = float(np.exp(-dt / average_s))
+        self.chi2_margin = float(chi2_margin)
         self.reset()
 
     def reset(self):
@@ -92,6 +105,9 @@ class IsolationLogic:
         self._ms = np.zeros(n)  # running mean square of the (delayed) residuals
         self._hist = np.zeros((self.n_delay, n))
         self._w = 0.0
+        self._r_avg = np.zeros(n)
+        self._avg_w = 0.0
+        self.misfit = None
         self._k = 0
         self.mu = np.zeros(n, dtype=int)
         self._above = np.zeros(n, dtype=int)
@@ -111,7 +127,7 @@ class IsolationLogic:
 
     def step(self, t, r):
         """Update with the residual vector at time ``t``; returns mu (int array)."""
-        if self.kappa > 0:
+        if np.any(self.kappa > 0):
             slot = self._k % self.n_delay
             old = self._hist[slot].copy()
             self._hist[slot] = r
@@ -134,8 +150,12 @@ class IsolationLogic:
             self.detection_time_s = float(t)
             self.first_flag = self.names[int(np.flatnonzero(rise)[0])]
         if self.isolated is None and self.mu.any():
+            self._r_avg = self._b * self._r_avg + (1.0 - self._b) * np.asarray(r, float)
+            self._avg_w = self._b * self._avg_w + (1.0 - self._b)
             table = self.table if self.G is None else scaled_table(self.G, r, self.sigma)
             cols = [j for j in consistent_columns(table, self.mu) if self.mu[j]]
+            if len(cols) > 1 and self.G is not None:
+                cols = self._least_squares_choice(cols)
             cand = cols[0] if len(cols) == 1 else None
             if cand is not None and cand == self._candidate:
                 self._candidate_count += 1
@@ -146,3 +166,17 @@ class IsolationLogic:
                 self.isolation_time_s = float(t)
                 self.signature = self.mu.copy()
         return self.mu
+
+    def _least_squares_choice(self, cols):
+        rbar = self._r_avg / self._avg_w
+        w = self.sigma / np.maximum(self.kappa, 5.0)
+        misfit = {}
+        for j in cols:
+            g = self.G[:, j] / w
+            delta = float(g @ (rbar / w) / (g @ g))
+            misfit[j] = float(np.sum(((rbar - self.G[:, j] * delta) / w) ** 2))
+        order = sorted(misfit, key=misfit.get)
+        self.misfit = {self.names[j]: misfit[j] for j in order}
+        if misfit[order[1]] - misfit[order[0]] > self.chi2_margin:
+            return [order[0]]
+        return cols

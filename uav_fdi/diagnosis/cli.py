@@ -1,0 +1,100 @@
+"""CLI of the diagnosis layer: ``uav-fdi calibrate`` and ``uav-fdi demo``."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+from uav_fdi.errors import UserInputError
+
+__all__ = ["register"]
+
+
+def _csv(conv, name):
+    def parse(text):
+        try:
+            vals = [conv(t) for t in text.split(",") if t.strip()]
+        except ValueError:
+            raise UserInputError(f"{name}: expected a comma-separated list, got {text!r}") from None
+        if not vals:
+            raise UserInputError(f"{name}: give at least one value")
+        return vals
+    return parse
+
+
+def _run_calibrate(args) -> int:
+    from uav_fdi.diagnosis.calibrate import calibrate, write_fdi_file
+    from uav_fdi.diagnosis.config import fdi_file
+
+    backends = _csv(str, "--backends")(args.backends)
+    bad = [b for b in backends if b not in ("builtin", "jsbsim")]
+    if bad:
+        raise UserInputError(f"--backends: unknown back-end(s) {', '.join(bad)}; choose from builtin, jsbsim")
+    seeds = _csv(int, "--seeds")(args.seeds)
+    speeds = _csv(float, "--airspeeds-mps")(args.airspeeds_mps)
+    if not (math.isfinite(args.duration_s) and args.duration_s >= 15.0):
+        raise UserInputError(f"--duration-s: give at least 15 s (the logic arms at 8 s), got {args.duration_s}")
+    if not args.margin >= 1.0:
+        raise UserInputError(f"--margin: must be >= 1, got {args.margin}")
+    out = Path(args.out) if args.out else fdi_file(args.aircraft)
+    if not out.parent.is_dir():
+        raise UserInputError(f"--out: folder {out.parent} does not exist")
+
+    def progress(f):
+        if not args.json:
+            print(f"  flown: {f['backend']} {f['airspeed_mps']:g} m/s, turbulence {f['turbulence']}, seed {f['seed']}",
+                  file=sys.stderr, flush=True)
+
+    cfg = calibrate(args.aircraft, backends=tuple(backends), airspeeds=tuple(speeds), seeds=tuple(seeds),
+                    duration_s=args.duration_s, margin=args.margin, progress=progress)
+    write_fdi_file(cfg, out)
+    report = {"written": str(out), "thresholds": dict(zip(
+        ("throttle_pct", "aileron_right_deg", "aileron_left_deg", "elevator_right_deg", "elevator_left_deg",
+         "rudder_deg"), [cfg.sigma[0] * 100] + [math.degrees(v) for v in cfg.sigma[1:]])),
+        "kappa": list(cfg.kappa), "bandwidths_rad_s": list(cfg.bandwidths_rad_s),
+        "free_pole_rad_s": cfg.free_pole_rad_s, "calibration": cfg.notes}
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print(f"wrote {out}")
+        for k, v in report["thresholds"].items():
+            print(f"  threshold floor {k:<20} {v:8.3f}")
+        print("  kappa " + ", ".join(f"{v:.2f}" for v in cfg.kappa))
+    return 0
+
+
+def _run_demo(args) -> int:
+    from uav_fdi.diagnosis.demo import run_demo
+
+    out = Path(args.out_dir)
+    if out.exists() and not out.is_dir():
+        raise UserInputError(f"--out-dir: {out} exists and is not a folder")
+    run_demo(backend=args.backend, out_dir=out)
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("calibrate", help="set the diagnosis thresholds from fault-free flights",
+                       description="Choose the observer bandwidth and free pole (analytic), fly fault-free flights "
+                                   "(calm air with manoeuvres at each airspeed; light and moderate turbulence) and "
+                                   "write thresholds to aircraft/<name>/fdi.toml (or --out).")
+    p.add_argument("--aircraft", default="aerosonde", help="aircraft folder name or path (default: aerosonde)")
+    p.add_argument("--backends", default="builtin,jsbsim", help="comma-separated back-ends (default: both)")
+    p.add_argument("--airspeeds-mps", default="20,25,30", help="trim airspeeds of the calm-air flights (m/s)")
+    p.add_argument("--seeds", default="11,12,13", help="comma-separated seeds (noise and turbulence)")
+    p.add_argument("--duration-s", type=float, default=60.0, help="length of each flight, s (default 60)")
+    p.add_argument("--margin", type=float, default=1.25, help="factor on the measured peaks (default 1.25)")
+    p.add_argument("--out", help="write here instead of aircraft/<name>/fdi.toml")
+    p.add_argument("--json", action="store_true", help="print one JSON object with the result")
+    p.set_defaults(func=_run_calibrate)
+
+    p = sub.add_parser("demo", help="the paper's fault scenario without and with correction (figures in logs/demo)",
+                       description="Fly the UAV paper's scenario (right elevator locks at 0 deg at t = 40 s) "
+                                   "without and with the correction, write logs and Figs. 5-6-style plots into "
+                                   "--out-dir and print the summary.")
+    p.add_argument("--backend", choices=["builtin", "jsbsim"], default=None,
+                   help="dynamics back-end (default: the scenario's, jsbsim)")
+    p.add_argument("--out-dir", default="logs/demo", help="output folder (default logs/demo)")
+    p.set_defaults(func=_run_demo)
