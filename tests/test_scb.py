@@ -1,6 +1,8 @@
 """Special coordinate basis: structure, rebuild, zeros against SLICOT ab08nd."""
 
 import numpy as np
+
+from models import hidden_system
 import pytest
 from numpy.testing import assert_allclose
 
@@ -13,32 +15,7 @@ from uav_fdi.observers import (aerosonde_like_linear_model, invariant_zeros_ab08
 def hidden_scb_system(rng, zeros_minus=(-2.0, -3.0), zeros_zero=(), zeros_plus=(0.7,),
                       n_b=2, p_b=1, q=3, observable_plus=False):
     """A system built in SCB form with known zeros, hidden by random transformations."""
-    zm, z0, zp = list(zeros_minus), list(zeros_zero), list(zeros_plus)
-    n_am, n_a0, n_ap = len(zm), len(z0), len(zp)
-    n_a = n_am + n_a0 + n_ap
-    n = n_a + n_b + q
-    p = q + p_b
-    Ab = np.zeros((n, n))
-    Ab[:n_a, :n_a] = np.diag(zm + z0 + zp)
-    Cb = rng.standard_normal((p_b, n_b))
-    ia, ib, idd = slice(0, n_a), slice(n_a, n_a + n_b), slice(n_a + n_b, n)
-    Ab[ia, ib] = rng.standard_normal((n_a, p_b)) @ Cb
-    Ab[ia, idd] = rng.standard_normal((n_a, q))
-    Ab[ib, ib] = rng.standard_normal((n_b, n_b))
-    Ab[ib, idd] = rng.standard_normal((n_b, q))
-    Ab[idd, :] = rng.standard_normal((q, n))
-    if not observable_plus:
-        Ab[idd, n_am:n_a] = 0.0
-    Gb = np.zeros((n, q))
-    Gb[idd] = np.eye(q)
-    Cbar = np.zeros((p, n))
-    Cbar[:q, idd] = np.eye(q)
-    Cbar[q:, ib] = Cb
-    T1 = rng.standard_normal((n, n)) + 2 * np.eye(n)
-    T2 = rng.standard_normal((p, p)) + 2 * np.eye(p)
-    T3 = rng.standard_normal((q, q)) + 2 * np.eye(q)
-    T1i = np.linalg.inv(T1)
-    return T1 @ Ab @ T1i, T1 @ Gb @ T3, T2 @ Cbar @ T1i
+    return hidden_system(rng, zeros_minus, zeros_zero, zeros_plus, n_b, p_b, q, observable_plus)
 
 
 def rel(a, b):

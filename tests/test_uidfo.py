@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from models import committed_model
+from models import committed_model, hidden_system
 
 from uav_fdi.errors import DesignError, UserInputError
 from uav_fdi.observers import (DEFAULT_FREE_POLE, STATE_NAMES, aerosonde_like_linear_model,
@@ -16,39 +16,6 @@ from uav_fdi.observers import (DEFAULT_FREE_POLE, STATE_NAMES, aerosonde_like_li
 
 OBS1 = [0, 1, 3]          # throttle, aileron_right, elevator_right
 OBS2 = [2, 4, 5]
-
-
-def random_transformation(rng, k, spread=1.0):
-    """Random nonsingular k x k matrix with condition number <= 10**spread."""
-    Q1 = np.linalg.qr(rng.standard_normal((k, k)))[0]
-    Q2 = np.linalg.qr(rng.standard_normal((k, k)))[0]
-    return Q1 @ np.diag(10.0 ** rng.uniform(-spread / 2, spread / 2, size=k)) @ Q2
-
-
-def hidden_system(rng, zm, z0, zp, n_b, p_b, q, observable_plus=False):
-    """SCB-form system with chosen zeros, hidden by random nonsingular transformations."""
-    zs = list(zm) + list(z0) + list(zp)
-    n_a, n_am = len(zs), len(zm)
-    n, p = n_a + n_b + q, q + p_b
-    Ab = np.zeros((n, n))
-    Ab[:n_a, :n_a] = np.diag(zs)
-    Cb = rng.standard_normal((p_b, n_b))
-    ia, ib, idd = slice(0, n_a), slice(n_a, n_a + n_b), slice(n_a + n_b, n)
-    Ab[ia, ib] = rng.standard_normal((n_a, p_b)) @ Cb
-    Ab[ia, idd] = rng.standard_normal((n_a, q))
-    Ab[ib, ib] = rng.standard_normal((n_b, n_b))
-    Ab[ib, idd] = rng.standard_normal((n_b, q))
-    Ab[idd, :] = rng.standard_normal((q, n))
-    if not observable_plus:
-        Ab[idd, n_am:n_a] = 0.0
-    Gb = np.zeros((n, q))
-    Gb[idd] = np.eye(q)
-    Cbar = np.zeros((p, n))
-    Cbar[:q, idd] = np.eye(q)
-    Cbar[q:, ib] = Cb
-    T1, T2, T3 = (random_transformation(rng, k) for k in (n, p, q))
-    T1i = np.linalg.inv(T1)
-    return T1 @ Ab @ T1i, T1 @ Gb @ T3, T2 @ Cbar @ T1i
 
 
 def assert_identities(d, A):
