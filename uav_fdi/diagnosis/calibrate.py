@@ -8,9 +8,10 @@
    and the DC fault signatures, and keeps the design whose smallest
    isolation margin between two actuators (in noise-based thresholds, for the
    reference fault) is largest, among designs whose surface residual noise
-   stays below 0.3 deg RMS.  The throttle channel runs at 1 rad/s with a
-   1 rad/s residual low-pass (its observer sees horizontal gusts and airspeed
-   noise directly).
+   stays below 0.3 deg RMS.  The throttle channel runs at ``throttle_bandwidth``
+   (default 3 rad/s) with a residual low-pass at the same frequency: its
+   observer sees horizontal gusts and airspeed noise directly, and a slower
+   one would take more than a second to see an engine cut.
 2. **Floors** from calm-air flights with sensor noise and manoeuvres (airspeed,
    height and bank changes) at the scenario trims, on each back-end: the
    persistence-filtered peak of each residual (the largest value held for
@@ -75,19 +76,19 @@ def _running_rms(r: np.ndarray, dt: float, tau: float, delay_s: float = 2.0) -> 
 
 
 def choose_design(aircraft="aerosonde", surface_bandwidths=(5.0, 10.0, 20.0), free_poles=(-1.0, -2.0, -5.0, -10.0),
-                  noise_limit_deg=0.3, backend="builtin") -> dict:
+                  noise_limit_deg=0.3, backend="builtin", throttle_bandwidth=3.0) -> dict:
     """Analytic choice of the surface bandwidth and free pole (step 1 of the module docstring)."""
     from uav_fdi.linear.linearize import trim_and_linearize
     from uav_fdi.runtime.sensors import NOISE_SIGMA
 
     lm = trim_and_linearize(backend, 25.0, 100.0, aircraft=aircraft)
     base = DiagnosisConfig()
+    lowpass = (throttle_bandwidth, 0.0, 0.0, 0.0, 0.0, 0.0)
     rows = []
     for bw in surface_bandwidths:
         for fp in free_poles:
-            bws = (1.0,) + (bw,) * 5
-            gen = ResidualGenerator(lm, bandwidths_rad_s=bws, free_pole_rad_s=fp,
-                                    residual_lowpass_rad_s=base.residual_lowpass_rad_s)
+            bws = (throttle_bandwidth,) + (bw,) * 5
+            gen = ResidualGenerator(lm, bandwidths_rad_s=bws, free_pole_rad_s=fp, residual_lowpass_rad_s=lowpass)
             noise = residual_noise_std(gen, NOISE_SIGMA)
             G = dc_signatures(gen)
             margins = isolation_margins(G, 5.0 * noise, base.delta_ref)
@@ -98,7 +99,8 @@ def choose_design(aircraft="aerosonde", surface_bandwidths=(5.0, 10.0, 20.0), fr
                          "margins": {k: round(v, 2) for k, v in margins.items()}})
     ok = [r for r in rows if max(list(r["noise_std"].values())[1:]) < noise_limit_deg] or rows
     best = max(ok, key=lambda r: r["min_margin"])
-    return {"bandwidths_rad_s": (1.0,) + (best["surface_bandwidth_rad_s"],) * 5,
+    return {"bandwidths_rad_s": (throttle_bandwidth,) + (best["surface_bandwidth_rad_s"],) * 5,
+            "residual_lowpass_rad_s": lowpass,
             "free_pole_rad_s": best["free_pole_rad_s"], "chosen": best, "candidates": rows}
 
 
@@ -135,6 +137,7 @@ def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(2
     t0 = time.perf_counter()
     design = design or choose_design(aircraft)
     base = dataclasses.replace(DiagnosisConfig(), bandwidths_rad_s=tuple(design["bandwidths_rad_s"]),
+                               residual_lowpass_rad_s=tuple(design["residual_lowpass_rad_s"]),
                                free_pole_rad_s=float(design["free_pole_rad_s"]))
     n_on = max(1, int(round(base.persist_s * 100.0)))
     arm = 8.0
