@@ -19,7 +19,8 @@
 3. **kappa** (per actuator) from flights in light and moderate turbulence:
    the smallest factor on the running RMS that keeps every
    persistence-filtered residual below ``max(floor, kappa s(t))`` after
-   arming, times ``margin``, and at least ``KAPPA_MIN``.
+   arming, times ``kappa_margin`` (1.5: a handful of seeds sees only part of
+   the turbulence's tail), and at least ``KAPPA_MIN``.
 
 Example
 -------
@@ -128,7 +129,7 @@ def _flight(backend, v, turbulence, seed, duration_s, manoeuvres, cfg_over):
 
 def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(20.0, 25.0, 30.0),
               turbulence=("light", "moderate"), seeds=(11, 12, 13), duration_s=60.0, margin=1.25, design=None,
-              progress=None) -> DiagnosisConfig:
+              progress=None, kappa_margin=1.5) -> DiagnosisConfig:
     """Run the calibration flights and return the calibrated :class:`DiagnosisConfig`."""
     import dataclasses
 
@@ -185,8 +186,8 @@ def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(2
                         progress(flights[-1])
     finally:
         cfgmod.load_fdi_defaults = orig
-    kappa = np.maximum(margin * kappa_needed, KAPPA_MIN)
-    notes = {"margin": margin, "duration_s": duration_s, "backends": list(backends), "airspeeds_mps": list(airspeeds),
+    kappa = np.maximum(kappa_margin * kappa_needed, KAPPA_MIN)
+    notes = {"margin": margin, "kappa_margin": kappa_margin, "duration_s": duration_s, "backends": list(backends), "airspeeds_mps": list(airspeeds),
              "turbulence": ["none", *turbulence], "seeds": list(seeds),
              "kappa_needed": dict(zip(ACTUATOR_NAMES, kappa_needed.round(3).tolist())),
              "wall_time_s": round(time.perf_counter() - t0, 1), "flights": flights,
@@ -227,6 +228,7 @@ def write_fdi_file(cfg: DiagnosisConfig, path: Path) -> Path:
         "",
         "[calibration]",
         f"margin = {notes.get('margin', 0):g}",
+        f"kappa_margin = {notes.get('kappa_margin', 0):g}",
         f"duration_s = {notes.get('duration_s', 0):g}",
         f"backends = {list(notes.get('backends', []))!r}".replace("'", '"'),
         f"airspeeds_mps = {list(notes.get('airspeeds_mps', []))!r}",

@@ -2,7 +2,8 @@
 
 * ``detection_delay_s``: from the first instant a true actuator position
   departs from where a healthy actuator would be (the command through the
-  nominal servo model) by 2 deg (10 % for the throttle), to the detection;
+  nominal servo model) by 2 deg (10 % for the throttle), to the detection
+  (negative when a smaller deviation was already flagged);
 * ``false_alarms``: logic states raised before the first fault's onset (all
   of them in a fault-free flight);
 * ``estimation_rmse_deg``: RMS of estimated minus true position per actuator
@@ -54,7 +55,8 @@ def flight_metrics(t, u_pos, u_expected, u_hat, logic, faults, table_name) -> di
         "detected": det is not None and (onset is None or det >= onset),
         "detection_time_s": det,
         "departure_time_s": t_dep,
-        "detection_delay_s": (det - t_dep) if (det is not None and t_dep is not None and det >= t_dep) else None,
+        # negative when the diagnosis flags a deviation smaller than the 2 deg / 10 % departure
+        "detection_delay_s": (det - t_dep) if (det is not None and t_dep is not None) else None,
         "first_flag": logic.first_flag,
         "isolated": logic.isolated,
         "isolation_time_s": logic.isolation_time_s,

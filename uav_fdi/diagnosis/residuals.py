@@ -19,6 +19,11 @@ low-passed further (``residual_lowpass_rad_s``).
 Correction (the paper's Fig. 6): :meth:`ResidualGenerator.correct` makes the
 observer that takes actuator ``j`` as a known input use the estimate of ``j``
 (from the other observer, one sample old) instead of its expected position.
+The estimate can be low-passed first (``correction_lowpass_rad_s``; default
+0, none): on the paper's scenario a 1-3 rad/s low-pass did not lower the
+corrected observer's error (1.0-1.1 deg RMS on elevator_left, built-in),
+which is model error at the compensating elevator's large deflection, not
+fed-through noise.
 
 Example
 -------
@@ -120,7 +125,7 @@ class ResidualGenerator:
     def __init__(self, lm, rate_hz=100.0, bandwidths_rad_s=DEFAULT_BANDWIDTHS_RAD_S,
                  free_pole_rad_s=DEFAULT_FREE_POLE_RAD_S, C=None, groups=DEFAULT_GROUPS,
                  residual_lowpass_rad_s=(1.0, 0.0, 0.0, 0.0, 0.0, 0.0), tuning="closed-form",
-                 gust_decoupling=True, gust_bandwidth_rad_s=20.0):
+                 gust_decoupling=True, gust_bandwidth_rad_s=20.0, correction_lowpass_rad_s=0.0):
         self.lm = lm
         self.h = 1.0 / float(rate_hz)
         bw = np.asarray(bandwidths_rad_s, dtype=float)
@@ -155,6 +160,7 @@ class ResidualGenerator:
         lp = np.asarray(residual_lowpass_rad_s, float)
         self._lp_a = np.where(lp > 0, np.exp(-lp * self.h), 0.0)
         self.corrected = np.zeros(6, dtype=bool)
+        self._c_a = float(np.exp(-correction_lowpass_rad_s * self.h)) if correction_lowpass_rad_s > 0 else 0.0
         self.reset()
 
     def reset(self):
@@ -163,6 +169,7 @@ class ResidualGenerator:
         for f in self.h_filters:
             f.reset()
         self.u_hat = self.lm.u0.copy()
+        self.u_hat_lp = self.lm.u0.copy()
         self.r = np.zeros(6)
         self._r_lp = np.zeros(6)
         self.corrected[:] = False
@@ -181,7 +188,7 @@ class ResidualGenerator:
         """
         dy = self.C @ (np.asarray(y, float) - self.lm.x0)
         du = np.asarray(u_expected, float) - self.lm.u0
-        known = np.where(self.corrected, self.u_hat - self.lm.u0, du)
+        known = np.where(self.corrected, self.u_hat_lp - self.lm.u0, du)
         d_hat = np.zeros(6)
         r = np.zeros(6)
         for k in range(2):
@@ -190,5 +197,6 @@ class ResidualGenerator:
             r[est] = d_hat[est] - self.h_filters[k].step(du[est])
         self._r_lp = self._lp_a * self._r_lp + (1.0 - self._lp_a) * r
         self.u_hat = self.lm.u0 + d_hat
+        self.u_hat_lp = self._c_a * self.u_hat_lp + (1.0 - self._c_a) * self.u_hat
         self.r = self._r_lp
         return self.u_hat, self.r

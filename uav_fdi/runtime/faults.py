@@ -158,7 +158,7 @@ def parse_faults(value, where: str = "[[fault]]", duration_s: float | None = Non
         if f.actuator in seen:
             raise UserInputError(f"{where}: two faults on {f.actuator}; give at most one fault per actuator")
         seen[f.actuator] = f
-    return tuple(sorted(faults, key=lambda f: f.t_s))
+    return tuple(faults)
 
 
 class FaultInjector:

@@ -263,6 +263,10 @@ def parse_scenario(doc: dict, source="<dict>") -> Scenario:
             if not array and not isinstance(val, dict):
                 c.fail(key, f"must be a table: write a [{key}] section")
             ext[key] = parser(val, f"scenario {source}: {key}")
+    for k, f in enumerate(ext.get("fault", ())):
+        if getattr(f, "t_s", 0.0) >= duration:
+            c.fail(f"fault[{k}].t_s", f"onset {f.t_s:g} s is not before the end of the flight (duration_s = "
+                                    f"{duration:g}); choose an earlier onset")
 
     return Scenario(
         name=name, duration_s=duration, airspeed_mps=v0, altitude_m=h0, backend=backend, aircraft=aircraft,
