@@ -30,45 +30,16 @@ SCENARIO = "paper-elevator-lock.toml"
 
 
 def _scenario_path() -> Path:
+    """The repository's scenarios/ file, or the copy installed with the package."""
     repo = Path(__file__).resolve().parents[2] / "scenarios" / SCENARIO
-    return repo if repo.is_file() else Path(__file__).resolve().parent / SCENARIO
+    return repo if repo.is_file() else Path(__file__).resolve().parents[1] / "scenarios_data" / SCENARIO
 
 
 def paper_scenario():
-    """The paper's scenario: the repository's scenario file, or the built-in copy below."""
-    import tomllib
+    """The paper's scenario (``scenarios/paper-elevator-lock.toml``)."""
+    from uav_fdi.runtime.scenario import load_scenario
 
-    from uav_fdi.runtime.scenario import load_scenario, parse_scenario
-
-    path = _scenario_path()
-    if path.is_file():
-        return load_scenario(path)
-    return parse_scenario(tomllib.loads(_PAPER_TOML), source=SCENARIO)
-
-
-# the same scenario, for an installed package without the repository's scenarios/ folder
-_PAPER_TOML = """
-name = "paper-elevator-lock"
-backend = "jsbsim"
-duration_s = 60.0
-seed = 7
-[trim]
-airspeed_mps = 25.0
-altitude_m = 100.0
-[environment]
-turbulence = "light"
-sensor_noise = true
-[[command]]
-t_s = 20.0
-airspeed_mps = 27.0
-[[fault]]
-actuator = "elevator_right"
-type = "stuck_at"
-t_s = 40.0
-value_deg = 0.0
-[diagnosis]
-correction = true
-"""
+    return load_scenario(_scenario_path())
 
 
 def plot_positions(res, path: Path, title: str) -> Path:
