@@ -9,6 +9,7 @@ A scenario may override a few switches::
     enabled = true          # run the observers and the logic (default true)
     correction = true       # feed the isolated actuator's estimate to the other observer
     table = "derived"       # derived | paper (Table I)
+    estimator = "uidfo"     # uidfo | smo (sliding mode observers, uav_fdi.diagnosis.smo_residuals)
     threshold_scale = 1.0   # multiply every threshold
 
 Example
@@ -33,7 +34,8 @@ from uav_fdi.errors import UserInputError
 __all__ = ["DiagnosisConfig", "load_fdi_defaults", "parse_diagnosis_table", "TABLES", "fdi_file"]
 
 TABLES = ("derived", "paper")
-_SWITCHES = {"enabled", "correction", "table", "threshold_scale"}
+_SWITCHES = {"enabled", "correction", "table", "threshold_scale", "estimator"}
+ESTIMATORS = ("uidfo", "smo")
 
 
 @dataclass(frozen=True)
@@ -56,6 +58,7 @@ class DiagnosisConfig:
     correction: bool = True
     table: str = "derived"
     threshold_scale: float = 1.0
+    estimator: str = "uidfo"
     source: str = "built-in defaults"
     notes: dict = field(default_factory=dict)
 
@@ -130,6 +133,10 @@ def parse_diagnosis_table(value, where: str = "[diagnosis]") -> dict:
         if value["table"] not in TABLES:
             raise UserInputError(f"{where}.table: {value['table']!r} is not one of {', '.join(TABLES)}")
         out["table"] = value["table"]
+    if "estimator" in value:
+        if value["estimator"] not in ESTIMATORS:
+            raise UserInputError(f"{where}.estimator: {value['estimator']!r} is not one of {', '.join(ESTIMATORS)}")
+        out["estimator"] = value["estimator"]
     if "threshold_scale" in value:
         v = value["threshold_scale"]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:

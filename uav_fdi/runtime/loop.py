@@ -128,7 +128,13 @@ def build_diagnosis(sc: Scenario, plant, x0, u0):
     tp = TrimPoint(aircraft=plant.ac.name, backend=plant.name, airspeed_mps=sc.airspeed_mps,
                    altitude_m=sc.altitude_m, bank_rad=0.0, x=np.asarray(x0, float), u=np.asarray(u0, float),
                    psi_dot_rad_s=0.0)
-    diag = Diagnosis(linearize(plant, tp), plant.ac, sc.rate_hz, cfg)
+    lm = linearize(plant, tp)
+    if cfg.estimator == "smo":
+        from uav_fdi.diagnosis.smo_residuals import smo_config, smo_diagnosis
+
+        diag = smo_diagnosis(lm, plant.ac, sc.rate_hz, smo_config(cfg))
+    else:
+        diag = Diagnosis(lm, plant.ac, sc.rate_hz, cfg)
     diag.reset(u0)
     return diag
 

@@ -1,0 +1,278 @@
+"""Residuals from two sliding mode observers (the SMO alternative to the UIDFO bank).
+
+Same interface as :class:`uav_fdi.diagnosis.residuals.ResidualGenerator`
+(``step(y, u_expected) -> (u_hat, r)``, ``reset``, ``correct``, ``groups``,
+``corrected``) so that the isolation logic of :mod:`uav_fdi.diagnosis.monitor`
+runs unchanged on it.
+
+Two Edwards-Spurgeon observers (:class:`~uav_fdi.observers.smo_observer.DiscreteSMO`,
+chapter 4 LMI design) in the paper's two-group configuration, in deviation
+coordinates about the trim, with all nine states measured (C = I):
+
+* observer 1 reconstructs throttle, aileron_right, elevator_right and takes
+  the other group (expected positions) as known inputs; observer 2 the reverse;
+* as for the UIDFO, the gust directions (unit rates of V, alpha, beta; alpha,
+  beta only for the observer that reconstructs the throttle) are added to the
+  unknown-input matrix M, so turbulence is reconstructed as a separate input
+  rather than read as an actuator fault;
+* residual ``r = LP(f_hat) - LP(L(u_expected - u0))``: the reconstructed
+  deviation minus the expected deviation, both through the same per-actuator
+  first-order low-pass LP (``lowpass_rad_s``), and the expected deviation
+  also through ``L``, a first-order lag at the boundary-layer bandwidth (the
+  reconstruction's own lag inside the layer).
+
+Choice of rho and delta (documented in docs/smo-vs-uidfo.md)
+-------------------------------------------------------------
+With C = I the canonical form has no unmeasured part, ``G_n = P0^{-1}``, and
+inside the boundary layer the injection is linear, ``G_n nu = -(rho/delta) e_y``:
+the output error converges at ``rho/delta`` rad/s.  So
+
+* ``rho = rho_margin * design.rho_bound(alpha)`` with ``alpha`` a bound on
+  ``||d||`` of the unknown inputs in their units (default 1.0: throttle
+  fraction, surface rad, gust rates), which guarantees sliding (3.81) for
+  every fault the actuators can produce (surfaces within +-25 deg = 0.44 rad,
+  throttle deviation within 0.75);
+* ``delta = rho / boundary_bandwidth_rad_s`` (default 1000 rad/s): the
+  gain inside the layer.  Inside the layer the SMO is a linear observer and
+  its DC reconstruction is ``M^+ w (w I + G_l - A)^{-1} M`` (w the layer
+  bandwidth), not ``I``: at 30 rad/s the aileron diagonal of G is 0.57, at
+  100 rad/s 0.82, at 1000 rad/s 0.98 (``w h = 10``: the implicit injection
+  then slides to the layer in about one step).  The residual low-pass
+  (3 rad/s throttle, 5 rad/s surfaces, as the UIDFO bandwidths) sets the
+  noise; the residual noise std under the sensor noise model is then
+  15 % throttle, 0.13 deg ailerons, 0.42 deg elevators, 0.08 deg rudder.
+
+Example
+-------
+>>> from uav_fdi.linear.linearize import load_linear_model
+>>> lm = load_linear_model("trim/builtin_25mps_100m.json")
+>>> gen = SMOResidualGenerator(lm)
+>>> u_hat, r = gen.step(lm.x0, lm.u0)
+>>> float(abs(r).max()) < 1e-12
+True
+"""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import scipy.linalg
+
+from uav_fdi.diagnosis.residuals import gust_states
+from uav_fdi.dynamics.interface import STATE_NAMES
+from uav_fdi.errors import UserInputError
+from uav_fdi.observers.smo_design import design_smo
+from uav_fdi.observers.smo_observer import DiscreteSMO
+from uav_fdi.observers.two_observer import DEFAULT_GROUPS
+
+__all__ = ["SMOResidualGenerator", "dc_signatures_smo", "smo_diagnosis", "smo_config", "smo_build_diagnosis",
+           "SMO_THRESHOLDS_USER", "DEFAULT_SMO_LOWPASS_RAD_S"]
+
+#: Residual low-pass per actuator (rad/s): the UIDFO's bandwidths in aircraft/aerosonde/fdi.toml.
+DEFAULT_SMO_LOWPASS_RAD_S = (3.0, 5.0, 5.0, 5.0, 5.0, 5.0)
+
+
+class SMOResidualGenerator:
+    """Two discrete sliding mode observers with the same interface as ResidualGenerator.
+
+    Parameters
+    ----------
+    lm : LinearModel
+    rate_hz : float
+    groups : pair
+        Reconstructed inputs of observer 1 and observer 2 (names or indices).
+    alpha : float
+        Bound on the unknown inputs for the sliding condition (module docstring).
+    rho_margin : float
+        rho = rho_margin * rho_bound(alpha).
+    boundary_bandwidth_rad_s : float
+        delta = rho / boundary_bandwidth_rad_s.
+    lowpass_rad_s : sequence of 6
+        First-order low-pass on reconstruction and expected deviation (0: none).
+    gust_decoupling : bool
+        Add the gust directions to each observer's unknown inputs.
+    """
+
+    def __init__(self, lm, rate_hz=100.0, groups=DEFAULT_GROUPS, *, alpha=1.0, rho_margin=1.5,
+                 boundary_bandwidth_rad_s=1000.0, lowpass_rad_s=DEFAULT_SMO_LOWPASS_RAD_S,
+                 gust_decoupling=True, correction_lowpass_rad_s=0.0, **design_kwargs):
+        self.lm = lm
+        self.rate_hz = float(rate_hz)
+        self.h = h = 1.0 / self.rate_hz
+        self.C = np.eye(9)
+        names = list(lm.input_names)
+        grp = [[names.index(a) if isinstance(a, str) else int(a) for a in g] for g in groups]
+        if sorted(grp[0] + grp[1]) != list(range(6)):
+            raise UserInputError(f"groups: must split the six actuators into two sets, got {groups}")
+        self.groups = (grp[0], grp[1])
+        self.gust_decoupling = bool(gust_decoupling)
+        self.designs, self.observers, self.rho, self.delta = [], [], [], []
+        for k in range(2):
+            est, known = self.groups[k], self.groups[1 - k]
+            gust = gust_states(est, names) if gust_decoupling else ()
+            E = np.zeros((9, len(gust)))
+            for c, s in enumerate(gust):
+                E[STATE_NAMES.index(s), c] = 1.0
+            M = np.hstack([lm.B[:, est], E])
+            d = design_smo(lm.A, M, self.C, lm.B[:, known], **design_kwargs)
+            rho = rho_margin * d.rho_bound(alpha)
+            delta = rho / boundary_bandwidth_rad_s
+            self.designs.append(d)
+            self.rho.append(rho)
+            self.delta.append(delta)
+            self.observers.append(DiscreteSMO(d, rate_hz, rho=rho, delta=delta, x0=np.zeros(9)))
+        self.boundary_bandwidth_rad_s = float(boundary_bandwidth_rad_s)
+        self._bl_a = float(np.exp(-boundary_bandwidth_rad_s * h))
+        lp = np.asarray(lowpass_rad_s, float)
+        self._lp_a = np.where(lp > 0, np.exp(-lp * h), 0.0)
+        self._c_a = float(np.exp(-correction_lowpass_rad_s * h)) if correction_lowpass_rad_s > 0 else 0.0
+        self.corrected = np.zeros(6, dtype=bool)
+        self.reset()
+
+    def reset(self):
+        for o in self.observers:
+            o.reset()
+        self.u_hat = self.lm.u0.copy()
+        self.u_hat_lp = self.lm.u0.copy()
+        self.r = np.zeros(6)
+        self._f_lp = np.zeros(6)
+        self._e_bl = np.zeros(6)
+        self._e_lp = np.zeros(6)
+        self._first = True
+        self.corrected[:] = False
+
+    def correct(self, actuator: int) -> None:
+        """From now on, feed the estimate of ``actuator`` to the observer that takes it as known."""
+        self.corrected[actuator] = True
+
+    def step(self, y, u_expected):
+        """One sample: measurement ``y`` and expected positions; returns ``(u_hat, r)`` (6,) each."""
+        dy = np.asarray(y, float) - self.lm.x0
+        du = np.asarray(u_expected, float) - self.lm.u0
+        known = np.where(self.corrected, self.u_hat_lp - self.lm.u0, du)
+        f = np.zeros(6)
+        for k in range(2):
+            est, kn = self.groups[k], self.groups[1 - k]
+            f[est] = self.observers[k].step(dy, known[kn])[:len(est)]
+        if self._first:  # the observers initialise on this sample: start the filters at steady state
+            self._e_bl[:] = du
+            self._e_lp[:] = du
+            self._f_lp[:] = du
+            f = du.copy()
+            self._first = False
+        a = self._lp_a
+        self._e_bl = self._bl_a * self._e_bl + (1.0 - self._bl_a) * du
+        self._e_lp = a * self._e_lp + (1.0 - a) * self._e_bl
+        self._f_lp = a * self._f_lp + (1.0 - a) * f
+        self.r = self._f_lp - self._e_lp
+        self.u_hat = self.lm.u0 + self._f_lp
+        self.u_hat_lp = self._c_a * self.u_hat_lp + (1.0 - self._c_a) * self.u_hat
+        return self.u_hat.copy(), self.r.copy()
+
+
+def _discrete_plant(lm, h):
+    n, m = lm.B.shape
+    Mx = np.zeros((n + m, n + m))
+    Mx[:n, :n], Mx[:n, n:] = lm.A * h, lm.B * h
+    E = scipy.linalg.expm(Mx)
+    return E[:n, :n], E[:n, n:]
+
+
+def dc_signatures_smo(gen, duration_s=6.0, amplitude=1e-3) -> np.ndarray:
+    """G (6x6) by simulation: steady-state residual ``i`` per unit error on actuator ``j``.
+
+    The linear model is driven by a constant input error ``amplitude`` on
+    actuator ``j`` (true deviation ``amplitude e_j``, expected deviation 0),
+    ``y = x`` sampled exactly (ZOH), a fresh copy of the bank runs for
+    ``duration_s`` and the final residuals, divided by ``amplitude``, give
+    column ``j``.  Everything is linear while the observers slide inside the
+    boundary layer, so G is per unit; the small amplitude only keeps the
+    (open-loop, partly unstable) linear aircraft near the trim.
+    """
+    lm = gen.lm
+    Phi, Gam = _discrete_plant(lm, gen.h)
+    n_steps = int(round(duration_s / gen.h))
+    G = np.zeros((6, 6))
+    for j in range(6):
+        g = copy.deepcopy(gen)
+        g.reset()
+        x = np.zeros(9)
+        du = np.zeros(6)
+        du[j] = amplitude
+        r = np.zeros(6)
+        for _ in range(n_steps):
+            _, r = g.step(lm.x0 + x, lm.u0)
+            x = Phi @ x + Gam @ du
+        G[:, j] = r / amplitude
+    return G
+
+
+def smo_diagnosis(lm, ac, rate_hz=100.0, config=None, **gen_kwargs):
+    """A :class:`~uav_fdi.diagnosis.monitor.Diagnosis` whose residuals come from the SMO bank.
+
+    Same ``.step(t, y, u_bar_prev)``, ``.reset(u0)``, ``.servo``, ``.logic``,
+    ``.config``, ``.corrected_at_s``, ``.G``, ``.gen`` as Diagnosis; G is
+    :func:`dc_signatures_smo`.  ``config`` should carry SMO thresholds
+    (docs/smo-vs-uidfo.md), the UIDFO's are calibrated for other noise.
+    """
+    from uav_fdi.diagnosis.config import load_fdi_defaults
+    from uav_fdi.diagnosis.incidence import PAPER_TABLE_I, derive_table
+    from uav_fdi.diagnosis.logic import IsolationLogic
+    from uav_fdi.diagnosis.monitor import Diagnosis
+    from uav_fdi.dynamics.actuators import ServoModel
+
+    class SMODiagnosis(Diagnosis):
+        def __init__(self):  # noqa: D401 - mirrors Diagnosis.__init__ with the SMO generator
+            self.config = c = config or load_fdi_defaults(ac.folder)
+            self.lm = lm
+            self.dt = 1.0 / float(rate_hz)
+            self.gen = SMOResidualGenerator(lm, rate_hz, gust_decoupling=c.gust_decoupling, **gen_kwargs)
+            self.servo = ServoModel(ac, self.dt)
+            self.G = dc_signatures_smo(self.gen)
+            self.derived_table = derive_table(self.G, c.thresholds, c.delta_ref)
+            self.table = PAPER_TABLE_I if c.table == "paper" else self.derived_table
+            self.logic = IsolationLogic(self.table, c.thresholds, self.dt, persist_s=c.persist_s,
+                                        isolate_hold_s=c.isolate_hold_s, kappa=c.kappa, tau_s=c.rms_window_s,
+                                        arm_after_s=c.arm_after_s, G=None if c.table == "paper" else self.G)
+            self.corrected_at_s = None
+
+    return SMODiagnosis()
+
+
+#: Threshold floors for the SMO residuals (throttle %, surfaces deg): 1.25 x the
+#: persistence-filtered (persist_s = 0.05 s) fault-free peak over calm-air flights with the
+#: calibration manoeuvres, built-in back-end, 20/25/30 m/s, seeds 11-13, 60 s, sensor noise
+#: (peaks 21.907 %, 0.913, 0.972, 1.598, 1.574, 0.297 deg; docs/smo-vs-uidfo.md).
+SMO_THRESHOLDS_USER = {"throttle": 27.384, "aileron_right": 1.141, "aileron_left": 1.215,
+                       "elevator_right": 1.998, "elevator_left": 1.968, "rudder": 0.371}
+
+
+def smo_config(cfg):
+    """``cfg`` with the SMO threshold floors (kappa, persistence, table unchanged)."""
+    import dataclasses
+    import math
+
+    from uav_fdi.aircraft.params import ACTUATOR_NAMES
+
+    sigma = tuple(SMO_THRESHOLDS_USER[a] / 100.0 if a == "throttle" else math.radians(SMO_THRESHOLDS_USER[a])
+                  for a in ACTUATOR_NAMES)
+    return dataclasses.replace(cfg, sigma=sigma, source=f"{cfg.source} + SMO floors")
+
+
+def smo_build_diagnosis(sc, plant, x0, u0):
+    """Drop-in for :func:`uav_fdi.runtime.loop.build_diagnosis` with the SMO bank and SMO floors."""
+    from uav_fdi.diagnosis.config import load_fdi_defaults, with_overrides
+    from uav_fdi.linear.linearize import linearize
+    from uav_fdi.linear.trim import TrimPoint
+
+    cfg = with_overrides(load_fdi_defaults(plant.ac.folder), sc.extensions.get("diagnosis", {}))
+    if not cfg.enabled:
+        return None
+    cfg = smo_config(cfg)
+    tp = TrimPoint(aircraft=plant.ac.name, backend=plant.name, airspeed_mps=sc.airspeed_mps,
+                   altitude_m=sc.altitude_m, bank_rad=0.0, x=np.asarray(x0, float), u=np.asarray(u0, float),
+                   psi_dot_rad_s=0.0)
+    diag = smo_diagnosis(linearize(plant, tp), plant.ac, sc.rate_hz, cfg)
+    diag.reset(u0)
+    return diag
