@@ -21,8 +21,7 @@ import numpy as np
 import pytest
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
-from uav_fdi.diagnosis.logic import IsolationLogic, consistent_columns, scaled_table
-from uav_fdi.diagnosis.metrics import DEPARTURE
+from uav_fdi.diagnosis.logic import consistent_columns, scaled_table
 from uav_fdi.runtime.loop import fly
 from uav_fdi.runtime.scenario import parse_scenario
 

@@ -7,9 +7,8 @@ import types
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
 
-from uav_fdi.observers.smo_examples import (AC_A, AC_B, AC_C, V_49, VT_A, VT_B, VT_C, VT_GN, VT_M, VT_P0, VT_Q,
+from uav_fdi.observers.smo_examples import (AC_A, AC_B, AC_C, V_49, VT_A, VT_B, VT_C, VT_GN, VT_M, VT_P0,
                       W_491)
 from uav_fdi.errors import DesignError, UserInputError
 from uav_fdi.observers.discrete import hold_matrices

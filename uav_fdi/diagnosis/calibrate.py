@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
-from uav_fdi.diagnosis.config import DiagnosisConfig, fdi_file
+from uav_fdi.diagnosis.config import DiagnosisConfig
 from uav_fdi.diagnosis.incidence import dc_signatures, isolation_margins, residual_noise_std
 from uav_fdi.diagnosis.residuals import ResidualGenerator
 

@@ -20,7 +20,6 @@ Example
 
 from __future__ import annotations
 
-import numpy as np
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.diagnosis.config import DiagnosisConfig, load_fdi_defaults

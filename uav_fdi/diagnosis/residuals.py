@@ -46,7 +46,7 @@ from uav_fdi.observers.discrete import DiscreteUIDFO
 from uav_fdi.observers.two_observer import DEFAULT_GROUPS
 from uav_fdi.observers.uidfo import design_uidfo
 
-__all__ = ["ResidualGenerator", "DiscreteHFilter", "gust_states", "DEFAULT_BANDWIDTHS_RAD_S",
+__all__ = ["ResidualGenerator", "DiscreteHFilter", "gust_states", "resolve_groups", "unknown_input_matrix", "DEFAULT_BANDWIDTHS_RAD_S",
            "DEFAULT_FREE_POLE_RAD_S"]
 
 #: Per-actuator observer bandwidth |lambda| (rad/s), input order (see docs/diagnosis.md for how chosen).
@@ -69,6 +69,23 @@ def gust_states(estimated, input_names) -> tuple:
     """
     has_throttle = any(input_names[i] == "throttle" for i in estimated)
     return ("alpha", "beta") if has_throttle else ("V", "alpha", "beta")
+
+
+def resolve_groups(groups, names) -> tuple:
+    """The two estimated-input groups as index lists; they must split the six actuators."""
+    grp = [[names.index(a) if isinstance(a, str) else int(a) for a in g] for g in groups]
+    if sorted(grp[0] + grp[1]) != list(range(6)):
+        raise UserInputError(f"groups: must split the six actuators into two sets, got {groups}")
+    return grp[0], grp[1]
+
+
+def unknown_input_matrix(B, estimated, names, gust_decoupling=True):
+    """G of one observer: the estimated actuators' columns of B and the gust directions."""
+    gust = gust_states(estimated, names) if gust_decoupling else ()
+    E = np.zeros((B.shape[0], len(gust)))
+    for c, sname in enumerate(gust):
+        E[STATE_NAMES.index(sname), c] = 1.0
+    return np.hstack([B[:, estimated], E]), gust
 
 
 class DiscreteHFilter:
@@ -131,19 +148,12 @@ class ResidualGenerator:
         bw = np.asarray(bandwidths_rad_s, dtype=float)
         self.C = np.eye(9) if C is None else np.asarray(C, float)
         names = list(lm.input_names)
-        grp = [[names.index(a) if isinstance(a, str) else int(a) for a in g] for g in groups]
-        if sorted(grp[0] + grp[1]) != list(range(6)):
-            raise UserInputError(f"groups: must split the six actuators into two sets, got {groups}")
-        self.groups = (grp[0], grp[1])
+        self.groups = resolve_groups(groups, names)
         self.gust_decoupling = bool(gust_decoupling)
         self.observers_design = []
         for k in range(2):
             est, known = self.groups[k], self.groups[1 - k]
-            gust = gust_states(est, names) if gust_decoupling else ()
-            E = np.zeros((9, len(gust)))
-            for c, sname in enumerate(gust):
-                E[STATE_NAMES.index(sname), c] = 1.0
-            G = np.hstack([lm.B[:, est], E])
+            G, gust = unknown_input_matrix(lm.B, est, names, gust_decoupling)
             self.observers_design.append(design_uidfo(
                 lm.A, G, self.C, lm.B[:, known], bandwidth_rad_s=np.concatenate([bw[est], [gust_bandwidth_rad_s] * len(gust)]),
                 free_poles=free_pole_rad_s, tuning=tuning,

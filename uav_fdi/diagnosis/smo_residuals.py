@@ -59,9 +59,7 @@ import copy
 import numpy as np
 import scipy.linalg
 
-from uav_fdi.diagnosis.residuals import gust_states
-from uav_fdi.dynamics.interface import STATE_NAMES
-from uav_fdi.errors import UserInputError
+from uav_fdi.diagnosis.residuals import resolve_groups, unknown_input_matrix
 from uav_fdi.observers.smo_design import design_smo
 from uav_fdi.observers.smo_observer import DiscreteSMO
 from uav_fdi.observers.two_observer import DEFAULT_GROUPS
@@ -102,19 +100,12 @@ class SMOResidualGenerator:
         self.h = h = 1.0 / self.rate_hz
         self.C = np.eye(9)
         names = list(lm.input_names)
-        grp = [[names.index(a) if isinstance(a, str) else int(a) for a in g] for g in groups]
-        if sorted(grp[0] + grp[1]) != list(range(6)):
-            raise UserInputError(f"groups: must split the six actuators into two sets, got {groups}")
-        self.groups = (grp[0], grp[1])
+        self.groups = resolve_groups(groups, names)
         self.gust_decoupling = bool(gust_decoupling)
         self.designs, self.observers, self.rho, self.delta = [], [], [], []
         for k in range(2):
             est, known = self.groups[k], self.groups[1 - k]
-            gust = gust_states(est, names) if gust_decoupling else ()
-            E = np.zeros((9, len(gust)))
-            for c, s in enumerate(gust):
-                E[STATE_NAMES.index(s), c] = 1.0
-            M = np.hstack([lm.B[:, est], E])
+            M, gust = unknown_input_matrix(lm.B, est, names, gust_decoupling)
             d = design_smo(lm.A, M, self.C, lm.B[:, known], **design_kwargs)
             rho = rho_margin * d.rho_bound(alpha)
             delta = rho / boundary_bandwidth_rad_s

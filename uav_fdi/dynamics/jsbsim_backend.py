@@ -49,7 +49,6 @@ import jsbsim  # noqa: E402
 
 from uav_fdi.aircraft.jsbsim_xml import (  # noqa: E402
     FT,
-    LBF,
     PLANET_RADIUS_M,
     check_generated,
     jsbsim_root,

@@ -33,7 +33,7 @@ from scipy.optimize import least_squares
 
 from uav_fdi.dynamics.atmosphere import G0
 from uav_fdi.errors import TrimError
-from uav_fdi.linear.trim import RESIDUAL_NAMES, stall_speed_mps, surface_vector, trim_vectors, validate_condition
+from uav_fdi.linear.trim import RESIDUAL_NAMES, stall_speed_mps, trim_vectors, validate_condition
 
 __all__ = ["trim_jsbsim"]
 

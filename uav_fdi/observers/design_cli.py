@@ -17,7 +17,6 @@ prints it and exits with code 2.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path

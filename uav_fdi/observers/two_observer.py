@@ -22,7 +22,7 @@ import numpy as np
 
 from uav_fdi.errors import UserInputError
 from uav_fdi.observers.discrete import DiscreteUIDFO
-from uav_fdi.observers.uidfo import UIDFODesign, design_uidfo
+from uav_fdi.observers.uidfo import design_uidfo
 
 __all__ = [
     "STATE_NAMES",
