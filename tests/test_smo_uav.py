@@ -11,8 +11,7 @@ import numpy as np
 import pytest
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
-from uav_fdi.diagnosis.smo_residuals import (SMOResidualGenerator, _discrete_plant, dc_signatures_smo,
-                                             smo_build_diagnosis)
+from uav_fdi.diagnosis.smo_residuals import SMOResidualGenerator, _discrete_plant, dc_signatures_smo
 from uav_fdi.linear.linearize import load_linear_model
 
 ONSET_S = 12.0
@@ -72,24 +71,24 @@ def test_linear_stuck_reconstruction(gen, lm, j):
     gen.reset()
 
 
-def _fly(actuator, turbulence, monkeypatch):
+def _fly(actuator, turbulence):
     import uav_fdi.runtime.loop as loop
     from uav_fdi.runtime.scenario import parse_scenario
 
-    monkeypatch.setattr(loop, "build_diagnosis", smo_build_diagnosis)
     f = {"actuator": actuator, "type": "stuck_at", "t_s": ONSET_S}
     f.update({"value_pct": 0.0} if actuator == "throttle" else {"value_deg": 8.0})
     sc = parse_scenario({"name": "smo", "backend": "builtin", "duration_s": 17.0, "seed": 11,
                          "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0},
-                         "environment": {"turbulence": turbulence, "sensor_noise": True}, "fault": [f]})
+                         "environment": {"turbulence": turbulence, "sensor_noise": True}, "fault": [f],
+                         "diagnosis": {"estimator": "smo"}})
     return loop.fly(sc, write_log=False)
 
 
 # isolation results observed in 30 s flights (docs/smo-vs-uidfo.md); asserted only where they hold
 @pytest.mark.parametrize("turbulence", ["none", "light"])
 @pytest.mark.parametrize("actuator", ACTUATOR_NAMES)
-def test_nonlinear_stuck_at(actuator, turbulence, monkeypatch):
-    res = _fly(actuator, turbulence, monkeypatch)
+def test_nonlinear_stuck_at(actuator, turbulence):
+    res = _fly(actuator, turbulence)
     s = res.summary
     assert res.diagnosis.gen.__class__.__name__ == "SMOResidualGenerator"
     assert s["false_alarms"] == 0, s["false_alarm_flags"]

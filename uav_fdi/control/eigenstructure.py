@@ -368,6 +368,23 @@ def _parse_eigenvalues(eigenvalues, n):
     return lams, partner
 
 
+def _per_eigenvalue(items, n, name, hint):
+    """One entry per eigenvalue: the columns of an n x n array, or a list of n entries."""
+    if isinstance(items, np.ndarray) and items.ndim == 2:
+        if items.shape != (n, n):
+            raise DesignError(
+                f"{name} as a 2-D array must be n x n = {n} x {n} "
+                f"(one column per eigenvalue), got shape {items.shape}."
+            )
+        return [items[:, i] for i in range(n)]
+    out = list(items)
+    if len(out) != n:
+        raise DesignError(
+            f"{name} must have one entry per eigenvalue (n = {n}), got {len(out)}; {hint}."
+        )
+    return out
+
+
 def _parse_vectors(vectors, masks, n):
     """Return (desired complex (n,n) with nan, mask (n,n) bool, given (n,))."""
     D = np.full((n, n), np.nan, dtype=complex)
@@ -380,36 +397,10 @@ def _parse_vectors(vectors, masks, n):
                 "vectors too, or drop the masks."
             )
         return D, M, given
-    if isinstance(vectors, np.ndarray) and vectors.ndim == 2:
-        if vectors.shape != (n, n):
-            raise DesignError(
-                f"desired_eigenvectors as a 2-D array must be n x n = {n} x {n} "
-                f"(one column per eigenvalue), got shape {vectors.shape}."
-            )
-        vec_list = [vectors[:, i] for i in range(n)]
-    else:
-        vec_list = list(vectors)
-        if len(vec_list) != n:
-            raise DesignError(
-                f"desired_eigenvectors must have one entry per eigenvalue (n = {n}), "
-                f"got {len(vec_list)}; use None for eigenvalues whose vector is free."
-            )
-    if masks is None:
-        mask_list = [None] * n
-    elif isinstance(masks, np.ndarray) and masks.ndim == 2:
-        if masks.shape != (n, n):
-            raise DesignError(
-                f"masks as a 2-D array must be n x n = {n} x {n} (one column per "
-                f"eigenvalue), got shape {masks.shape}."
-            )
-        mask_list = [masks[:, i] for i in range(n)]
-    else:
-        mask_list = list(masks)
-        if len(mask_list) != n:
-            raise DesignError(
-                f"masks must have one entry per eigenvalue (n = {n}), got "
-                f"{len(mask_list)}; use None to match every finite entry."
-            )
+    vec_list = _per_eigenvalue(vectors, n, "desired_eigenvectors",
+                               "use None for eigenvalues whose vector is free")
+    mask_list = [None] * n if masks is None else _per_eigenvalue(
+        masks, n, "masks", "use None to match every finite entry")
     for i, (v, mk) in enumerate(zip(vec_list, mask_list)):
         if v is None:
             continue

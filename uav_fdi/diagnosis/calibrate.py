@@ -31,15 +31,18 @@ Example
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from pathlib import Path
 
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.diagnosis.config import DiagnosisConfig
 from uav_fdi.diagnosis.incidence import dc_signatures, isolation_margins, residual_noise_std
+from uav_fdi.diagnosis.logic import IsolationLogic
 from uav_fdi.diagnosis.residuals import ResidualGenerator
 
 __all__ = ["choose_design", "calibrate", "write_fdi_file", "persistence_peak"]
@@ -53,26 +56,20 @@ MANOEUVRES = [{"t_s": 10.0, "airspeed_mps": 2.0}, {"t_s": 25.0, "bank_deg": 20.0
 
 def persistence_peak(r: np.ndarray, n: int) -> np.ndarray:
     """Per column, the largest |r| that is exceeded by n consecutive samples (running min, then max)."""
-    from numpy.lib.stride_tricks import sliding_window_view
-
     a = np.abs(r)
     if a.shape[0] < n:
         return np.zeros(a.shape[1])
     return sliding_window_view(a, n, axis=0).min(axis=-1).max(axis=0)
 
 
-def _running_rms(r: np.ndarray, dt: float, tau: float, delay_s: float = 2.0) -> np.ndarray:
-    """The logic's running RMS: exponential window ``tau`` over residuals ``delay_s`` old."""
-    a = math.exp(-dt / tau)
-    d = max(1, int(round(delay_s / dt)))
-    ms = np.zeros(r.shape[1])
-    w = 0.0
-    out = np.zeros_like(r)
+def _running_rms(r: np.ndarray, dt: float, cfg: DiagnosisConfig) -> np.ndarray:
+    """The running RMS the isolation logic would use at each sample (its own code, replayed)."""
+    logic = IsolationLogic(np.eye(6, dtype=int), np.zeros(6), dt, persist_s=cfg.persist_s, kappa=1.0,
+                           tau_s=cfg.rms_window_s, arm_after_s=math.inf)
+    out = np.empty_like(r)
     for k in range(r.shape[0]):
-        if k >= d:
-            ms = a * ms + (1 - a) * r[k - d] ** 2
-            w = a * w + (1 - a)
-        out[k] = np.sqrt(ms / w) if w > 0 else 0.0
+        logic.step(k * dt, r[k])
+        out[k] = logic.sigma  # floor 0, kappa 1: the RMS itself
     return out
 
 
@@ -105,7 +102,7 @@ def choose_design(aircraft="aerosonde", surface_bandwidths=(5.0, 10.0, 20.0), fr
             "free_pole_rad_s": best["free_pole_rad_s"], "chosen": best, "candidates": rows}
 
 
-def _flight(backend, v, turbulence, seed, duration_s, manoeuvres, cfg_over):
+def _flight(backend, v, turbulence, seed, duration_s, manoeuvres, cfg):
     from uav_fdi.runtime.loop import fly
     from uav_fdi.runtime.scenario import parse_scenario
 
@@ -123,18 +120,15 @@ def _flight(backend, v, turbulence, seed, duration_s, manoeuvres, cfg_over):
     sc = parse_scenario({"name": "calibrate", "backend": backend, "duration_s": duration_s, "seed": seed,
                          "trim": {"airspeed_mps": v, "altitude_m": 100.0},
                          "environment": {"turbulence": turbulence, "sensor_noise": True},
-                         "command": cmds, "diagnosis": cfg_over})
-    return fly(sc, write_log=False)
+                         "command": cmds})
+    # residuals only: the logic never flags with infinite thresholds
+    return fly(sc, write_log=False, diagnosis_config=dataclasses.replace(cfg, threshold_scale=math.inf))
 
 
 def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(20.0, 25.0, 30.0),
               turbulence=("light", "moderate"), seeds=(11, 12, 13), duration_s=60.0, margin=1.25, design=None,
               progress=None, kappa_margin=1.5) -> DiagnosisConfig:
     """Run the calibration flights and return the calibrated :class:`DiagnosisConfig`."""
-    import dataclasses
-
-    from uav_fdi.diagnosis import config as cfgmod
-
     t0 = time.perf_counter()
     design = design or choose_design(aircraft)
     base = dataclasses.replace(DiagnosisConfig(), bandwidths_rad_s=tuple(design["bandwidths_rad_s"]),
@@ -144,48 +138,34 @@ def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(2
     arm = 8.0
     floors = np.zeros(6)
     flights = []
-    # record residuals with the logic disabled (huge thresholds)
-    orig = cfgmod.load_fdi_defaults
-    cfgmod.load_fdi_defaults = lambda *_a, **_k: base  # noqa: E731 - calibrate the design being chosen
-    try:
-        calm = []
-        for be in backends:
-            for v in airspeeds:
-                for s in seeds:
-                    r = _flight(be, v, "none", s, duration_s, True, {"threshold_scale": 1e9})
-                    m = r.t >= arm
-                    peak = persistence_peak(r.residual[m], n_on)
-                    floors = np.maximum(floors, peak)
-                    calm.append(r)
-                    flights.append({"backend": be, "airspeed_mps": v, "turbulence": "none", "seed": s,
-                                    "peak": dict(zip(ACTUATOR_NAMES, (peak * _TO_USER).round(3).tolist()))})
-                    if progress:
-                        progress(flights[-1])
-        floors = margin * floors
-        kappa_needed = np.zeros(6)
-        for be in backends:
-            for turb in turbulence:
-                for s in seeds:
-                    r = _flight(be, 25.0, turb, s, duration_s, True, {"threshold_scale": 1e9})
-                    rms = _running_rms(r.residual, r.t[1] - r.t[0], base.rms_window_s)
-                    m = r.t >= arm
-                    from numpy.lib.stride_tricks import sliding_window_view
-
-                    held = sliding_window_view(np.abs(r.residual[m]), n_on, axis=0).min(axis=-1)
-                    s_at = rms[m][n_on - 1:]
-                    over = held > floors
-                    ratio = np.where(over, held / np.maximum(s_at, 1e-12), 0.0)
-                    need = ratio.max(axis=0)
-                    kappa_needed = np.maximum(kappa_needed, need)
-                    flights.append({"backend": be, "airspeed_mps": 25.0, "turbulence": turb, "seed": s,
-                                    "kappa_needed": dict(zip(ACTUATOR_NAMES, need.round(3).tolist())),
-                                    "peak": dict(zip(ACTUATOR_NAMES,
-                                                     (persistence_peak(r.residual[m], n_on) * _TO_USER).round(3)
-                                                     .tolist()))})
-                    if progress:
-                        progress(flights[-1])
-    finally:
-        cfgmod.load_fdi_defaults = orig
+    for be in backends:
+        for v in airspeeds:
+            for s in seeds:
+                r = _flight(be, v, "none", s, duration_s, True, base)
+                peak = persistence_peak(r.residual[r.t >= arm], n_on)
+                floors = np.maximum(floors, peak)
+                flights.append({"backend": be, "airspeed_mps": v, "turbulence": "none", "seed": s,
+                                "peak": dict(zip(ACTUATOR_NAMES, (peak * _TO_USER).round(3).tolist()))})
+                if progress:
+                    progress(flights[-1])
+    floors = margin * floors
+    kappa_needed = np.zeros(6)
+    for be in backends:
+        for turb in turbulence:
+            for s in seeds:
+                r = _flight(be, 25.0, turb, s, duration_s, True, base)
+                rms = _running_rms(r.residual, r.t[1] - r.t[0], base)
+                m = r.t >= arm
+                held = sliding_window_view(np.abs(r.residual[m]), n_on, axis=0).min(axis=-1)
+                s_at = rms[m][n_on - 1:]
+                ratio = np.where(held > floors, held / np.maximum(s_at, 1e-12), 0.0)
+                need = ratio.max(axis=0)
+                kappa_needed = np.maximum(kappa_needed, need)
+                flights.append({"backend": be, "airspeed_mps": 25.0, "turbulence": turb, "seed": s,
+                                "kappa_needed": dict(zip(ACTUATOR_NAMES, need.round(3).tolist())),
+                                "peak": dict(zip(ACTUATOR_NAMES, (held.max(axis=0) * _TO_USER).round(3).tolist()))})
+                if progress:
+                    progress(flights[-1])
     kappa = np.maximum(kappa_margin * kappa_needed, KAPPA_MIN)
     notes = {"margin": margin, "kappa_margin": kappa_margin, "duration_s": duration_s, "backends": list(backends), "airspeeds_mps": list(airspeeds),
              "turbulence": ["none", *turbulence], "seeds": list(seeds),

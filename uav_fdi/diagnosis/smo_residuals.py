@@ -64,7 +64,7 @@ from uav_fdi.observers.smo_design import design_smo
 from uav_fdi.observers.smo_observer import DiscreteSMO
 from uav_fdi.observers.two_observer import DEFAULT_GROUPS
 
-__all__ = ["SMOResidualGenerator", "dc_signatures_smo", "smo_diagnosis", "smo_config", "smo_build_diagnosis",
+__all__ = ["SMOResidualGenerator", "dc_signatures_smo", "smo_diagnosis", "smo_config",
            "SMO_THRESHOLDS_USER", "DEFAULT_SMO_LOWPASS_RAD_S"]
 
 #: Residual low-pass per actuator (rad/s): the UIDFO's bandwidths in aircraft/aerosonde/fdi.toml.
@@ -249,21 +249,3 @@ def smo_config(cfg):
     sigma = tuple(SMO_THRESHOLDS_USER[a] / 100.0 if a == "throttle" else math.radians(SMO_THRESHOLDS_USER[a])
                   for a in ACTUATOR_NAMES)
     return dataclasses.replace(cfg, sigma=sigma, source=f"{cfg.source} + SMO floors")
-
-
-def smo_build_diagnosis(sc, plant, x0, u0):
-    """Drop-in for :func:`uav_fdi.runtime.loop.build_diagnosis` with the SMO bank and SMO floors."""
-    from uav_fdi.diagnosis.config import load_fdi_defaults, with_overrides
-    from uav_fdi.linear.linearize import linearize
-    from uav_fdi.linear.trim import TrimPoint
-
-    cfg = with_overrides(load_fdi_defaults(plant.ac.folder), sc.extensions.get("diagnosis", {}))
-    if not cfg.enabled:
-        return None
-    cfg = smo_config(cfg)
-    tp = TrimPoint(aircraft=plant.ac.name, backend=plant.name, airspeed_mps=sc.airspeed_mps,
-                   altitude_m=sc.altitude_m, bank_rad=0.0, x=np.asarray(x0, float), u=np.asarray(u0, float),
-                   psi_dot_rad_s=0.0)
-    diag = smo_diagnosis(linearize(plant, tp), plant.ac, sc.rate_hz, cfg)
-    diag.reset(u0)
-    return diag

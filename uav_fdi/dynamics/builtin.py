@@ -151,8 +151,6 @@ class BuiltinBackend:
         self._cmd = np.zeros((n, 6))
         self._servo = ServoModel(self.ac, self.dt)
         self._umin, self._umax = self.ac.u_min, self.ac.u_max
-        # fault hooks used by the diagnosis layer: positions frozen where True
-        self.frozen = np.zeros((n, 6), dtype=bool)
         self.wind_body = None  # (n, 3) air-mass velocity in body axes, m/s; None = still air
 
     def set_wind_body(self, wind) -> None:
@@ -173,15 +171,13 @@ class BuiltinBackend:
         self._s = x_to_body(x, np.broadcast_to(np.asarray(psi, dtype=float), (self.n,)))
         self._delta = np.clip(self._batch(u, 6), self._umin, self._umax)
         self._cmd = self._delta.copy()
-        self.frozen[:] = False
         self.time_s = 0.0
 
     def set_commands(self, u) -> None:
         self._cmd = self._batch(u, 6)
 
     def _step_actuators(self) -> None:
-        new = self._servo.next_position(self._delta, self._cmd)
-        self._delta = np.where(self.frozen, self._delta, new)
+        self._delta = self._servo.next_position(self._delta, self._cmd)
 
     def _f(self, s):
         return body_derivatives(s, self._delta, self.ac, self.aero, self.wind_body)

@@ -18,7 +18,6 @@ Example
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -32,7 +31,6 @@ __all__ = [
     "INPUT_NAMES",
     "INPUT_UNITS",
     "FULL_STATE_NAMES",
-    "FlightCondition",
     "Backend",
     "ix",
 ]
@@ -57,15 +55,6 @@ FULL_STATE_NAMES = STATE_NAMES + ("psi", "north", "east")
 
 #: Index of each state name in X.
 ix = {n: i for i, n in enumerate(STATE_NAMES)}
-
-
-@dataclass(frozen=True)
-class FlightCondition:
-    """A requested steady flight condition (SI; bank in rad)."""
-
-    airspeed_mps: float
-    altitude_m: float
-    bank_rad: float = 0.0
 
 
 class Backend(Protocol):

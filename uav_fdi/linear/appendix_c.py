@@ -131,17 +131,17 @@ def appendix_c_matrices(ac: AircraftParams, x, u) -> tuple[np.ndarray, np.ndarra
 
     # sideslip
     Gb = ca * sb * st + cb * sf * ct - sa * sb * cf * ct
-    A[iB := ib, iV] = (
+    A[ib, iV] = (
         qS * Cy / (m * V**2) + qS * CY_V * cb / (m * V) + T * ca * sb / (m * V**2) - g * Gb / V**2
     )
-    A[iB, ib] = (
+    A[ib, ib] = (
         -g / V * (sb * ct * sf - ca * cb * st + sa * cb * ct * cf) + qS * Cy_b / (m * V) - T * ca * cb / (m * V)
     )
-    A[iB, ia] = p * ca + r * sa + (qS * CD_a * sb + T * sa * sb) / (m * V) - g * (sa * sb * st + ca * sb * cf * ct) / V
-    A[iB, ip] = sa + qS * a["CY_p"] * b / (2 * V) * cb / (m * V)
-    A[iB, ir] = -ca + qS * a["CY_r"] * b / (2 * V) * cb / (m * V)
-    A[iB, iphi] = g / V * (cb * ct * cf + sa * sb * ct * sf)
-    A[iB, ith] = -g / V * (cb * st * sf - ca * sb * ct - sa * sb * st * cf)
+    A[ib, ia] = p * ca + r * sa + (qS * CD_a * sb + T * sa * sb) / (m * V) - g * (sa * sb * st + ca * sb * cf * ct) / V
+    A[ib, ip] = sa + qS * a["CY_p"] * b / (2 * V) * cb / (m * V)
+    A[ib, ir] = -ca + qS * a["CY_r"] * b / (2 * V) * cb / (m * V)
+    A[ib, iphi] = g / V * (cb * ct * cf + sa * sb * ct * sf)
+    A[ib, ith] = -g / V * (cb * st * sf - ca * sb * ct - sa * sb * st * cf)
 
     # angle of attack
     N_a = -qS * CL - T * sa

@@ -37,12 +37,14 @@ __all__ = [
     "SCB",
     "special_coordinate_basis",
     "invariant_zeros_ab08nd",
+    "as_matrix",
     "match_eigenvalues",
     "observability_staircase",
 ]
 
 
-def _as_matrix(name, M, rows=None, cols=None):
+def as_matrix(name, M, rows=None, cols=None):
+    """Validate a finite real 2-D matrix (optionally of given rows / columns) at the boundary."""
     try:
         M = np.array(M, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -408,12 +410,12 @@ def special_coordinate_basis(A, G, C, *, rtol=1e-9, zero_margin=None):
     >>> scb.dims
     {'a_minus': 0, 'a_zero': 0, 'a_plus': 0, 'b': 2, 'c': 0, 'd': 1}
     """
-    A = _as_matrix("A", A)
+    A = as_matrix("A", A)
     n = A.shape[0]
     if A.shape != (n, n) or n == 0:
         raise UserInputError(f"A must be a non-empty square matrix, got shape {A.shape}")
-    G = _as_matrix("G", G, rows=n)
-    C = _as_matrix("C", C, cols=n)
+    G = as_matrix("G", G, rows=n)
+    C = as_matrix("C", C, cols=n)
     q = G.shape[1]
     p = C.shape[0]
     if q == 0:

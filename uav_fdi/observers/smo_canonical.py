@@ -44,20 +44,9 @@ import scipy.linalg as sla
 
 from uav_fdi.errors import DesignError
 from uav_fdi.linear.isolability import invariant_zeros
-from uav_fdi.observers.scb import observability_staircase
+from uav_fdi.observers.scb import as_matrix, observability_staircase
 
 __all__ = ["CanonicalForm", "canonical_form", "check_smo_conditions"]
-
-
-def _mat(name, X, rows=None, cols=None):
-    X = np.atleast_2d(np.asarray(X, dtype=float))
-    if X.ndim != 2 or not np.all(np.isfinite(X)):
-        raise DesignError(f"{name} must be a finite 2-D matrix")
-    if rows is not None and X.shape[0] != rows:
-        raise DesignError(f"{name} must have {rows} rows, got shape {X.shape}")
-    if cols is not None and X.shape[1] != cols:
-        raise DesignError(f"{name} must have {cols} columns, got shape {X.shape}")
-    return X
 
 
 @dataclass
@@ -145,10 +134,10 @@ class CanonicalForm:
         >>> cf.r, cf.invariant_zeros.real.tolist()
         (1, [-1.0])
         """
-        A_c = _mat("A_c", A_c)
+        A_c = as_matrix("A_c", A_c)
         n = A_c.shape[0]
-        M_c = _mat("M_c", M_c, rows=n)
-        C_c = _mat("C_c", C_c, cols=n)
+        M_c = as_matrix("M_c", M_c, rows=n)
+        C_c = as_matrix("C_c", C_c, cols=n)
         p, q = C_c.shape[0], M_c.shape[1]
         T = C_c[:, n - p:]
         if np.abs(C_c[:, : n - p]).max(initial=0.0) > atol or \
@@ -163,7 +152,7 @@ class CanonicalForm:
         z = np.sort_complex(np.linalg.eigvals(A_c[:r, :r])) if r else np.zeros(0, complex)
         return cls(T0=np.eye(n), T0_inv=np.eye(n), A_c=A_c, M_c=M_c, C_c=C_c, T=T,
                    M0=M_c[n - q:], n=n, p=p, q=q, r=int(r), invariant_zeros=z,
-                   B_c=None if B_c is None else _mat("B_c", B_c, rows=n))
+                   B_c=None if B_c is None else as_matrix("B_c", B_c, rows=n))
 
 
 def check_smo_conditions(A, M, C, *, rtol=1e-9, zero_margin=0.0):
@@ -183,12 +172,12 @@ def check_smo_conditions(A, M, C, *, rtol=1e-9, zero_margin=0.0):
     >>> check_smo_conditions(np.diag([-1.0, -2.0]), [[1.0], [0.0]], np.eye(2)).size
     0
     """
-    A = _mat("A", A)
+    A = as_matrix("A", A)
     n = A.shape[0]
     if A.shape != (n, n):
         raise DesignError(f"A must be square, got shape {A.shape}")
-    M = _mat("M", M, rows=n)
-    C = _mat("C", C, cols=n)
+    M = as_matrix("M", M, rows=n)
+    C = as_matrix("C", C, cols=n)
     p, q = C.shape[0], M.shape[1]
     rC = np.linalg.matrix_rank(C, tol=rtol * np.linalg.norm(C, 2))
     if rC < p:
@@ -300,7 +289,7 @@ def canonical_form(A, M, C, B=None, *, rtol=1e-9, zero_margin=0.0):
     if z.size and z.real.max() >= -zero_margin:
         raise DesignError(f"unstable invariant zeros of (A, M, C): {z} (staircase). "
                           "Fix: choose other outputs or unknown-input groups.")
-    B_c = None if B is None else T0 @ _mat("B", B, rows=n)
+    B_c = None if B is None else T0 @ as_matrix("B", B, rows=n)
     return CanonicalForm(T0=T0, T0_inv=T0_inv, A_c=A_c, M_c=M_c, C_c=C_c, T=C_c[:, k:].copy(),
                          M0=M_c[n - q:].copy(), n=n, p=p, q=q, r=r, invariant_zeros=z,
                          B_c=B_c, zeros_ab08nd=zeros_slicot)

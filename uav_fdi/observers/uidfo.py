@@ -34,7 +34,7 @@ import scipy.linalg as sla
 from scipy.signal import place_poles
 
 from uav_fdi.errors import DesignError, UserInputError
-from uav_fdi.observers.scb import SCB, _as_matrix, match_eigenvalues, special_coordinate_basis
+from uav_fdi.observers.scb import SCB, as_matrix, match_eigenvalues, special_coordinate_basis
 from uav_fdi.observers.tuning import TuningResult, closed_form_tuning, fmincon_tuning
 
 __all__ = ["UIDFODesign", "design_uidfo", "DEFAULT_FREE_POLE", "free_pole_gain"]
@@ -344,12 +344,12 @@ def design_uidfo(A, G, C, B_known=None, *, bandwidth_rad_s=1000.0, tuning="close
     >>> np.round(d.error_eigenvalues.real, 6).tolist()
     [-50.0, -5.0]
     """
-    A = _as_matrix("A", A)
+    A = as_matrix("A", A)
     n = A.shape[0]
-    G = _as_matrix("G", G, rows=n, cols=None if np.ndim(G) == 2 else 1)
-    C = _as_matrix("C", C, cols=n)
+    G = as_matrix("G", G, rows=n, cols=None if np.ndim(G) == 2 else 1)
+    C = as_matrix("C", C, cols=n)
     B_known = (np.zeros((n, 0)) if B_known is None
-               else _as_matrix("B_known", B_known, rows=n, cols=None if np.ndim(B_known) == 2 else 1))
+               else as_matrix("B_known", B_known, rows=n, cols=None if np.ndim(B_known) == 2 else 1))
     if not (np.isfinite(gamma) and gamma > 0):
         raise UserInputError(f"gamma must be positive and finite, got {gamma}")
     scb = special_coordinate_basis(A, G, C, rtol=rtol, zero_margin=zero_margin)
@@ -374,7 +374,7 @@ def design_uidfo(A, G, C, B_known=None, *, bandwidth_rad_s=1000.0, tuning="close
     if K_b is None:
         K_b, poles = free_pole_gain(A_bb, C_b, free_poles)
     else:
-        K_b = _as_matrix("K_b", K_b, rows=dims["b"], cols=C_b.shape[0])
+        K_b = as_matrix("K_b", K_b, rows=dims["b"], cols=C_b.shape[0])
         poles = sla.eigvals(A_bb - K_b @ C_b)
         if np.any(poles.real >= 0):
             raise DesignError(f"K_b: A_bb - K_b C_b must be Hurwitz, eigenvalues {poles.tolist()}")
@@ -384,8 +384,8 @@ def design_uidfo(A, G, C, B_known=None, *, bandwidth_rad_s=1000.0, tuning="close
     if (F_d is None) != (P_d is None):
         raise UserInputError("F_d and P_d must be given together (or neither)")
     if F_d is not None:
-        F_d = _as_matrix("F_d", F_d, rows=q, cols=q)
-        P_d = _as_matrix("P_d", P_d, rows=q, cols=q)
+        F_d = as_matrix("F_d", F_d, rows=q, cols=q)
+        P_d = as_matrix("P_d", P_d, rows=q, cols=q)
         from uav_fdi.observers.tuning import _result, desired_eigenvalues
         tun = _result("given", F_d, P_d, scb.Gamma3, desired_eigenvalues(bandwidth_rad_s, q),
                       gamma, {})

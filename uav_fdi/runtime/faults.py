@@ -89,8 +89,12 @@ def _num(t: dict, key: str, where: str) -> float:
     return float(v)
 
 
-def parse_faults(value, where: str = "[[fault]]", duration_s: float | None = None) -> tuple[Fault, ...]:
-    """Validate ``[[fault]]`` tables; every error names the key and the fix."""
+def parse_faults(value, where: str = "[[fault]]") -> tuple[Fault, ...]:
+    """Validate ``[[fault]]`` tables; every error names the key and the fix.
+
+    Onsets against the flight's duration are checked by
+    :func:`uav_fdi.runtime.scenario.parse_scenario`, which knows the duration.
+    """
     if not isinstance(value, list):
         raise UserInputError(f"{where}: write faults as [[fault]] tables (an array of tables)")
     faults = []
@@ -112,9 +116,6 @@ def parse_faults(value, where: str = "[[fault]]", duration_s: float | None = Non
         t_s = _num(t, "t_s", w)
         if t_s < 0:
             raise UserInputError(f"{w}.t_s: onset must be >= 0 s, got {t_s}")
-        if duration_s is not None and t_s >= duration_s:
-            raise UserInputError(f"{w}.t_s: onset {t_s} s is not before the end of the flight "
-                                 f"(duration_s = {duration_s}); choose an earlier onset")
         throttle = act == "throttle"
         unit_key, other_key = ("value_pct", "value_deg") if throttle else ("value_deg", "value_pct")
         if other_key in t:

@@ -111,18 +111,21 @@ def build_plant(sc: Scenario, backend: str):
     raise UserInputError(f"backend: unknown back-end {backend!r}; choose 'builtin' or 'jsbsim'")
 
 
-def build_diagnosis(sc: Scenario, plant, x0, u0):
+def build_diagnosis(sc: Scenario, plant, x0, u0, config=None):
     """The flight's :class:`~uav_fdi.diagnosis.monitor.Diagnosis` (None if disabled).
 
     The observers are designed on the plant's own linear model at the
-    scenario's trim (finite differences about ``x0``, ``u0``).
+    scenario's trim (finite differences about ``x0``, ``u0``).  ``config``
+    replaces the aircraft's committed defaults (``fdi.toml``), e.g. while
+    calibrating; the scenario's ``[diagnosis]`` switches apply on top.
     """
     from uav_fdi.diagnosis.config import load_fdi_defaults, with_overrides
     from uav_fdi.diagnosis.monitor import Diagnosis
     from uav_fdi.linear.linearize import linearize
     from uav_fdi.linear.trim import TrimPoint
 
-    cfg = with_overrides(load_fdi_defaults(plant.ac.folder), sc.extensions.get("diagnosis", {}))
+    base = load_fdi_defaults(plant.ac.folder) if config is None else config
+    cfg = with_overrides(base, sc.extensions.get("diagnosis", {}))
     if not cfg.enabled:
         return None
     tp = TrimPoint(aircraft=plant.ac.name, backend=plant.name, airspeed_mps=sc.airspeed_mps,
@@ -260,22 +263,23 @@ def _write_log(res: FlightResult, log_dir) -> None:
         fh.write(json.dumps(res.summary, indent=2) + "\n")
 
 
-def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool = True) -> FlightResult:
-    """Fly a scenario; returns the :class:`FlightResult` (log written unless ``write_log`` is False)."""
+def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool = True,
+        diagnosis_config=None) -> FlightResult:
+    """Fly a scenario; returns the :class:`FlightResult` (log written unless ``write_log`` is False).
+
+    ``diagnosis_config`` (a :class:`~uav_fdi.diagnosis.config.DiagnosisConfig`)
+    replaces the aircraft's committed diagnosis defaults.
+    """
     from uav_fdi.runtime.faults import FaultInjector
     from uav_fdi.runtime.sensors import Sensors
 
     backend = backend or sc.backend
-    faults = tuple(sc.extensions.get("fault", ()))
-    for k, f in enumerate(faults):
-        if f.t_s >= sc.duration_s:
-            raise UserInputError(f"fault[{k}].t_s: onset {f.t_s:g} s is not before the end of the flight "
-                                 f"(duration_s = {sc.duration_s:g}); choose an earlier onset")
+    faults = tuple(sc.extensions.get("fault", ()))  # onsets checked by parse_scenario
     wall0 = time.perf_counter()
     plant, gust = build_plant(sc, backend)
     ap, sched = build_autopilot(sc, plant)
     x0, u0 = trim_plant(plant, sc.airspeed_mps, sc.altitude_m)
-    diag = build_diagnosis(sc, plant, x0, u0)
+    diag = build_diagnosis(sc, plant, x0, u0, diagnosis_config)
     plant.reset(x0, u0)
     injector = FaultInjector(faults, plant.ac.u_min, plant.ac.u_max)
     dt = plant.dt
