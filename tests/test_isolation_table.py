@@ -297,40 +297,47 @@ _BUILTIN_THR = ("built-in back-end, light turbulence: the throttle residual's ru
                 "(horizontal gusts act along the throttle's V direction), so the adaptive threshold "
                 "(kappa_thr 7.1 x RMS, floor 21.4 %) is {sig} %; peak |r_thr|/sigma after onset {pk} with a true deviation "
                 "of up to {dev} %: mu_throttle never raised, not detected")
-_XF_THR = {
+_XF_DETECT = {
     ("builtin", "throttle", "stuck_at"): _BUILTIN_THR.format(sig=162, pk=0.43, dev=82),
     ("builtin", "throttle", "float"): _BUILTIN_THR.format(sig=162, pk=0.43, dev=82),
     ("builtin", "throttle", "hardover"): _BUILTIN_THR.format(sig=367, pk=0.82, dev=100),
     ("builtin", "throttle", "stuck"): _BUILTIN_THR.format(sig=189, pk=0.51, dev=74),
-    ("jsbsim", "throttle", "stuck_at"): "engine cut (0 %) in light turbulence: departure 12.07 s, detection delay "
-                                        "2.09 s, isolated 2.33 s after departure > 1.0 s: the residual (3 rad/s "
+    ("jsbsim", "throttle", "stuck_at"): "engine cut (0 %) in light turbulence: departure 12.06 s, detection delay "
+                                        "2.02 s, isolated 2.50 s after departure > 1.0 s: the residual (3 rad/s "
                                         "observer, 3 rad/s low-pass) must clear the turbulence-raised threshold "
                                         "(floor 21.4 %, set by model mismatch during airspeed changes)",
-    ("jsbsim", "throttle", "float"): "engine cut in light turbulence: departure 12.07 s, detection delay 2.09 s, "
-                                     "isolated 2.33 s after departure > 1.0 s",
-    ("jsbsim", "throttle", "hardover"): "hardover in light turbulence: departure 12.06 s, detection delay 0.80 s, "
-                                        "isolated 1.04 s after departure > 1.0 s",
-    ("jsbsim", "throttle", "stuck"): "stuck + airspeed 28 m/s (true deviation up to 52 %): peak |r_thr|/sigma 0.76 "
-                                     "(sigma 114 %, adaptive, light turbulence): not detected",
+    ("jsbsim", "throttle", "float"): "engine cut in light turbulence: departure 12.06 s, detection delay 2.02 s, "
+                                     "isolated 2.50 s after departure > 1.0 s",
+    ("jsbsim", "throttle", "hardover"): "hardover in light turbulence: departure 12.07 s, detection delay 1.32 s, "
+                                        "isolated 1.56 s after departure > 1.0 s",
+    ("jsbsim", "throttle", "stuck"): "stuck + airspeed 28 m/s in light turbulence: departure 12.76 s, detection "
+                                     "delay 1.76 s, isolated 2.00 s after departure > 1.0 s",
+    ("jsbsim", "aileron_right", "float"): "JSBSim, light turbulence, 20 deg bank: mu_aileron_right never raised: "
+                                          "peak |r|/sigma 0.72 with sigma 11.3 deg (JSBSim's rotational gusts act "
+                                          "like aileron moments) for a true deviation of up to 5.1 deg",
+    ("jsbsim", "aileron_left", "float"): "JSBSim, light turbulence, 20 deg bank: mu_aileron_left never raised: "
+                                         "peak |r|/sigma 0.69 with sigma 11.9 deg for a true deviation of up to 5.1 deg",
+    ("jsbsim", "aileron_right", "stuck"): "JSBSim, light turbulence, stuck + 20 deg bank: departure 13.08 s, detected "
+                                          "2.58 s later (> 1.0 s): the 2-5 deg deviation sits below the "
+                                          "turbulence-raised aileron threshold until the bank is held",
+    ("jsbsim", "aileron_left", "stuck"): "JSBSim, light turbulence, stuck + 20 deg bank: departure 13.08 s, detected "
+                                         "2.57 s later (> 1.0 s), as for the right aileron",
 }
 _LR = ("left/right ambiguity: mu raised {{elevator_right, elevator_left}} only; both columns consistent (the "
        "separating leak to {leak} is {lv} sigma, between the 0.5 and 2 cut-offs) and the least-squares "
        "misfits {mf} differ by < chi2_margin 9")
-_XF_ISO = dict(_XF_THR)
+_XF_ISO = dict(_XF_DETECT)
 _XF_ISO.update({
-    ("builtin", "throttle", "stuck_at"): _XF_THR[("builtin", "throttle", "stuck_at")],
-    ("jsbsim", "elevator_right", "stuck"): _LR.format(leak="aileron_left", lv=0.19,
-                                                      mf="{elevator_right 1.26, elevator_left 5.48}"),
-    ("jsbsim", "elevator_left", "stuck"): _LR.format(leak="aileron_right", lv=0.18,
-                                                     mf="{elevator_right 0.329, elevator_left 1.35}"),
-    ("jsbsim", "aileron_right", "float"): "JSBSim, light turbulence, 20 deg bank: mu_aileron_right raised for 14 "
-                                          "samples only (the isolation hold is 25); the mirrored leak to aileron_left "
-                                          "sits at 0.94 of its turbulence-raised threshold",
-    ("jsbsim", "aileron_left", "float"): "JSBSim, light turbulence, 20 deg bank: mu_aileron_left never raised: peak "
-                                         "|r|/sigma 0.98 with sigma 18.3 deg (JSBSim's rotational gusts act like "
-                                         "aileron moments) for a true deviation of up to 7.0 deg",
+    ("builtin", "throttle", "stuck_at"): _XF_DETECT[("builtin", "throttle", "stuck_at")],
+    ("jsbsim", "elevator_right", "stuck"): _LR.format(leak="aileron_left", lv=0.22,
+                                                      mf="{elevator_right 4.53, elevator_left 10.2}"),
+    ("jsbsim", "elevator_left", "stuck"): _LR.format(leak="aileron_right", lv=0.17,
+                                                     mf="{elevator_right 1.29, elevator_left 4.05}"),
+    ("jsbsim", "aileron_right", "float"): _XF_DETECT[("jsbsim", "aileron_right", "float")],
+    ("jsbsim", "aileron_left", "float"): _XF_DETECT[("jsbsim", "aileron_left", "float")],
 })
-for _k in (("jsbsim", "throttle", "stuck_at"), ("jsbsim", "throttle", "float"), ("jsbsim", "throttle", "hardover")):
+for _k in (("jsbsim", "throttle", "stuck_at"), ("jsbsim", "throttle", "float"), ("jsbsim", "throttle", "hardover"),
+           ("jsbsim", "throttle", "stuck"), ("jsbsim", "aileron_right", "stuck"), ("jsbsim", "aileron_left", "stuck")):
     del _XF_ISO[_k]  # isolated (late): only the delay requirement fails
 
 
@@ -379,7 +386,7 @@ def test_no_flag_before_onset(results, backend, actuator, ftype):
     assert r["replay"][0] == s["isolated"] and r["replay"][2] == s["detection_time_s"]
 
 
-@pytest.mark.parametrize("backend,actuator,ftype", _with(_XF_THR))
+@pytest.mark.parametrize("backend,actuator,ftype", _with(_XF_DETECT))
 def test_departs_and_detected(results, backend, actuator, ftype):
     r = _iso(results, backend, actuator, ftype)
     f = figures(r)

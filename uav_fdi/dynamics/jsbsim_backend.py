@@ -187,17 +187,26 @@ class JSBSimBackend:
             )
         self._tmp = tempfile.mkdtemp(prefix="uav_fdi_jsbsim_")
         self._finalizer = weakref.finalize(self, shutil.rmtree, self._tmp, True)
+        self._root, self._model = root, model
+        self.messages_seen = 0
+        x0 = np.array([0.0, 0.0, 25.0, 0.0, 0.0, 0.0, 0.0, 0.0, -100.0])
+        self.reset(x0, np.zeros(6))
+
+    # ------------------------------------------------------------- internals
+
+    def _load(self) -> None:
+        """Create and configure a fresh FGFDMExec (also on every reset: see :meth:`reset`)."""
         self._quiet()
         mark = self.logger.mark()
         try:
-            fdm = jsbsim.FGFDMExec(str(root))
+            fdm = jsbsim.FGFDMExec(str(self._root))
             fdm.set_debug_level(0)
             fdm.set_output_path(self._tmp)
             ok = fdm.load_model(self.ac.name)
         except jsbsim.BaseError as exc:
-            raise JSBSimError(f"JSBSim could not load {model}: {exc}", self.logger.text(mark)) from None
+            raise JSBSimError(f"JSBSim could not load {self._model}: {exc}", self.logger.text(mark)) from None
         if not ok:
-            raise JSBSimError(f"JSBSim could not load {model}", self.logger.text(mark))
+            raise JSBSimError(f"JSBSim could not load {self._model}", self.logger.text(mark))
         fdm.disable_output()
         fdm.set_dt(self.dt)
         fdm["simulation/gravity-model"] = 0  # spherical GM / r^2 (J2 = 0 anyway)
@@ -224,12 +233,6 @@ class JSBSimBackend:
                       "position/h-sl-ft", "attitude/psi-rad", "position/lat-gc-rad", "position/long-gc-rad")
         ]
         self._acc_nodes = [pm.get_node(p) for p in _ACC]
-        self.messages_seen = 0
-        self._set_turbulence()
-        x0 = np.array([0.0, 0.0, 25.0, 0.0, 0.0, 0.0, 0.0, 0.0, -100.0])
-        self.reset(x0, np.zeros(6))
-
-    # ------------------------------------------------------------- internals
 
     def _quiet(self) -> None:
         """(Re-)install the capturing logger for the calling thread."""
@@ -291,7 +294,15 @@ class JSBSimBackend:
     # ------------------------------------------------------------- interface
 
     def reset(self, x, u, psi: float = 0.0) -> None:
-        """Set X, heading, and actuator positions = commands = u (engine running)."""
+        """Set X, heading, and actuator positions = commands = u (engine running).
+
+        The FGFDMExec is rebuilt (a few ms): re-seeding ``simulation/randomseed``
+        alone left JSBSim's turbulence depending on what ran before the reset
+        (FGTrim, derivative evaluations), so two flights from the same trim and
+        seed differed.  After a reset the flight depends only on X, u and the seed;
+        actuator faults set with :meth:`set_actuator_fault` are cleared.
+        """
+        self._load()
         self._quiet()
         self._set_turbulence()
         self.fdm["propulsion/set-running"] = -1

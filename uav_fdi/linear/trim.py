@@ -31,7 +31,7 @@ from uav_fdi.dynamics.aero import lift_coefficient
 from uav_fdi.dynamics.atmosphere import G0, isa_density
 from uav_fdi.errors import TrimError, UserInputError
 
-__all__ = ["TrimPoint", "trim", "validate_condition", "surface_vector", "stall_speed_mps", "make_backend", "trim_vectors", "RESIDUAL_NAMES"]
+__all__ = ["TrimPoint", "trim", "validate_condition", "surface_vector", "stall_speed_mps", "make_backend", "trim_vectors", "trim_residuals", "RESIDUAL_NAMES"]
 
 RESIDUAL_NAMES = ("udot_mps2", "vdot_mps2", "wdot_mps2", "pdot_rads2", "qdot_rads2", "rdot_rads2")
 
@@ -85,6 +85,13 @@ def stall_speed_mps(ac, altitude_m: float, bank_rad: float = 0.0) -> tuple[float
     return v, float(cl[k]), float(a[k])
 
 
+def trim_residuals(backend, x, u) -> dict:
+    """Residual body accelerations (m/s^2, rad/s^2) and climb rate of a trim candidate."""
+    res = dict(zip(RESIDUAL_NAMES, map(float, backend.body_accelerations(x, u))))
+    res["zdot_mps"] = float(backend.derivatives(x, u)[8])
+    return res
+
+
 def trim_vectors(z, V, Z, phi):
     """X and U of the trim unknowns z = (alpha, theta, turn rate, throttle, elevator, aileron, rudder)."""
     alpha, theta, psi_dot, dt, de, da, dr = z
@@ -95,8 +102,13 @@ def trim_vectors(z, V, Z, phi):
     return x, surface_vector(dt, de, da, dr)
 
 
-def trim(backend, airspeed_mps: float, altitude_m: float, bank_rad: float = 0.0) -> TrimPoint:
+def trim(backend, airspeed_mps: float, altitude_m: float, bank_rad: float = 0.0, z0=None,
+         method: str = "least_squares") -> TrimPoint:
     """Trim ``backend`` at an airspeed, altitude and bank angle (level flight).
+
+    ``z0`` is an optional initial guess of the unknowns (alpha, theta, turn
+    rate, throttle, elevator, aileron, rudder), e.g. from JSBSim's FGTrim;
+    ``method`` labels the result.
 
     Raises
     ------
@@ -118,15 +130,14 @@ def trim(backend, airspeed_mps: float, altitude_m: float, bank_rad: float = 0.0)
         zdot = backend.derivatives(x, u)[8]
         return np.concatenate([acc, [zdot]])
 
-    psi_dot0 = G0 * math.tan(phi) / V
-    z0 = np.array([0.05, 0.05, psi_dot0, 0.3, 0.0, 0.0, 0.0])
     lb = [-0.3, -0.6, -2.0, lo[0], elev_lo, -ail_lim, lo[5]]
     ub = [a_clmax, 0.8, 2.0, hi[0], elev_hi, ail_lim, hi[5]]
+    if z0 is None:
+        z0 = np.array([0.05, 0.05, G0 * math.tan(phi) / V, 0.3, 0.0, 0.0, 0.0])
+    z0 = np.clip(np.asarray(z0, float), np.array(lb) + 1e-9, np.array(ub) - 1e-9)
     sol = least_squares(residual, z0, bounds=(lb, ub), xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
     x, u = trim_vectors(sol.x, V, Z, phi)
-    acc = backend.body_accelerations(x, u)
-    res = dict(zip(RESIDUAL_NAMES, map(float, acc)))
-    res["zdot_mps"] = float(backend.derivatives(x, u)[8])
+    res = trim_residuals(backend, x, u)
     worst = max(abs(v) for v in res.values())
     if worst > 1e-6:
         why = []
@@ -156,7 +167,7 @@ def trim(backend, airspeed_mps: float, altitude_m: float, bank_rad: float = 0.0)
         u=u,
         psi_dot_rad_s=float(sol.x[2]),
         residual=res,
-        method="least_squares",
+        method=method,
     )
 
 
