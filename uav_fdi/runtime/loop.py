@@ -264,13 +264,16 @@ def _write_log(res: FlightResult, log_dir) -> None:
 
 
 def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool = True,
-        diagnosis_config=None) -> FlightResult:
+        diagnosis_config=None, hooks=()) -> FlightResult:
     """Fly a scenario; returns the :class:`FlightResult` (log written unless ``write_log`` is False).
 
     ``diagnosis_config`` (a :class:`~uav_fdi.diagnosis.config.DiagnosisConfig`)
-    replaces the aircraft's committed diagnosis defaults.
+    replaces the aircraft's committed diagnosis defaults.  ``hooks`` are
+    per-step observers (:mod:`uav_fdi.runtime.hooks`), e.g. a MAVLink status
+    stream.
     """
     from uav_fdi.runtime.faults import FaultInjector
+    from uav_fdi.runtime.hooks import FlightStart, StepSample, call_hooks
     from uav_fdi.runtime.sensors import Sensors
 
     backend = backend or sc.backend
@@ -301,6 +304,9 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
     ci = 0
     ref = np.array([sc.airspeed_mps, sc.altitude_m, 0.0])
     aborted = None
+    hooks = list(hooks)
+    call_hooks(hooks, "on_start", FlightStart(scenario=sc, backend=backend, dt=dt, n_steps=n, x0=np.asarray(x0, float),
+                                              u0=np.asarray(u0, float), diagnosis=diag, plant=plant))
     for k in range(n):
         tk = t[k]
         while ci < len(cmds) and cmds[ci].t_s <= tk + 1e-9:
@@ -334,6 +340,13 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
         rec["u_pos"][k] = pos
         rec["reference"][k] = ref
         rec["reference_filtered"][k] = ap.reference
+        if hooks:
+            lg = None if diag is None else diag.logic
+            call_hooks(hooks, "on_step", StepSample(
+                k=k, t=float(tk), x_true=x, x_meas=y, u_bar=u_bar, u_applied=u_applied, u_pos=pos,
+                u_hat=None if diag is None else rec["u_hat"][k], residual=None if diag is None else rec["residual"][k],
+                mu=None if diag is None else rec["mu"][k], detected_at_s=None if lg is None else lg.detection_time_s,
+                isolated=None if lg is None else lg.isolated, isolated_at_s=None if lg is None else lg.isolation_time_s))
         plant.step(1)
     rec = {k: v[:n] for k, v in rec.items()}
     t = t[:n]
@@ -373,6 +386,7 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
     elif faults:
         res.summary["faults"] = [f.to_dict() for f in faults]
     res.summary["wall_time_s"] = round(time.perf_counter() - wall0, 3)
+    call_hooks(hooks, "on_finish", res)
     if write_log:
         _write_log(res, log_dir)
     else:

@@ -1,0 +1,79 @@
+"""Per-step observers of a flight: what the runtime loop tells outputs (MAVLink, pacing) while it flies.
+
+A hook is any object with some of these methods (missing ones are skipped):
+
+``on_start(flight)``
+    once, before the first step; ``flight`` is a :class:`FlightStart`.
+``on_step(sample)``
+    once per step, after the diagnosis and the autopilot ran; ``sample`` is a
+    :class:`StepSample` (arrays are the loop's own: copy what you keep).
+``on_finish(result)``
+    once, with the :class:`~uav_fdi.runtime.loop.FlightResult` (summary filled,
+    log not yet written), also when the flight aborted.
+
+Hooks must not raise for transient trouble (an unreachable port); they count
+and report it instead.  An exception from a hook ends the flight.
+
+Example
+-------
+>>> from uav_fdi.runtime.scenario import parse_scenario
+>>> from uav_fdi.runtime.loop import fly
+>>> class Count:
+...     n = 0
+...     def on_step(self, sample):
+...         self.n += 1
+>>> c = Count()
+>>> _ = fly(parse_scenario({"name": "doc", "duration_s": 0.5, "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0}}),
+...         write_log=False, hooks=[c])
+>>> c.n
+50
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["FlightStart", "StepSample", "call_hooks"]
+
+
+@dataclass
+class FlightStart:
+    """What a hook learns before the first step."""
+
+    scenario: object
+    backend: str
+    dt: float
+    n_steps: int
+    x0: np.ndarray
+    u0: np.ndarray
+    diagnosis: object  # Diagnosis or None
+    plant: object
+
+
+@dataclass
+class StepSample:
+    """One step of a flight (SI units, radians; throttle 0..1)."""
+
+    k: int
+    t: float
+    x_true: np.ndarray
+    x_meas: np.ndarray
+    u_bar: np.ndarray        # saturated command sent by the autopilot
+    u_applied: np.ndarray    # what reaches the actuators after fault injection
+    u_pos: np.ndarray        # true actuator positions at t
+    u_hat: np.ndarray | None     # estimated positions (None without diagnosis)
+    residual: np.ndarray | None
+    mu: np.ndarray | None
+    detected_at_s: float | None
+    isolated: str | None
+    isolated_at_s: float | None
+
+
+def call_hooks(hooks, method: str, arg) -> None:
+    """Call ``method(arg)`` on every hook that has it."""
+    for h in hooks:
+        fn = getattr(h, method, None)
+        if fn is not None:
+            fn(arg)
