@@ -45,12 +45,14 @@ from pathlib import Path
 
 import numpy as np
 
+from uav_fdi import __version__
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.dynamics.interface import INPUT_UNITS, STATE_NAMES, STATE_UNITS
 from uav_fdi.errors import UserInputError
 from uav_fdi.runtime.scenario import BIAS_KEYS, Scenario
 
-__all__ = ["FlightResult", "fly", "build_plant", "trim_plant", "build_autopilot", "SETTLE_S", "tracking_errors"]
+__all__ = ["FlightResult", "fly", "flight_summary", "write_flight_log", "build_plant", "trim_plant", "build_autopilot",
+           "SETTLE_S", "tracking_errors"]
 
 #: Settling allowance after each command before tracking errors count, s.
 SETTLE_S = 15.0
@@ -223,7 +225,12 @@ def _unique_stem(log_dir: Path, base: str) -> tuple[Path, Path]:
         return npz, js
 
 
-def _write_log(res: FlightResult, log_dir) -> None:
+def write_flight_log(res: FlightResult, log_dir=None) -> None:
+    """Write the flight's ``.npz`` time series and ``.json`` summary into ``log_dir`` (default ``logs/``).
+
+    The ``.npz`` holds the arrays, their column names with units, the scenario
+    document and the package version; nothing existing is overwritten.
+    """
     log_dir = Path("logs") if log_dir is None else Path(log_dir)
     if log_dir.exists() and not log_dir.is_dir():
         raise UserInputError(f"--log-dir: {log_dir} is a file, not a folder; give a folder path")
@@ -255,12 +262,57 @@ def _write_log(res: FlightResult, log_dir) -> None:
     arrays["mu"] = res.mu
     columns["mu"] = [f"mu_{n} (0/1)" for n in ACTUATOR_NAMES]
     with open(npz, "wb") as fh:
-        np.savez_compressed(fh, columns=np.array(json.dumps(columns)), **arrays)
+        np.savez_compressed(fh, columns=np.array(json.dumps(columns)),
+                            scenario=np.array(json.dumps(res.scenario.document, default=str)),
+                            package_version=np.array(__version__), **arrays)
     res.log_path, res.summary_path = npz, js
     res.summary["log"] = str(npz)
     res.summary["summary_file"] = str(js)
     with open(js, "x") as fh:
         fh.write(json.dumps(res.summary, indent=2) + "\n")
+
+
+def flight_summary(res: FlightResult, sched: dict, aborted, faults) -> dict:
+    """The JSON summary of a flown scenario (``wall_time_s`` left None)."""
+    sc, t, n = res.scenario, res.t, len(res.t)
+    dt = 1.0 / sc.rate_hz
+    diag = res.diagnosis
+    sat = np.abs(res.u_cmd - res.u_bar) > 0
+    summary = {
+        "scenario": sc.name,
+        "scenario_file": None if sc.path is None else str(sc.path),
+        "backend": res.backend,
+        "aircraft": sc.aircraft,
+        "package_version": __version__,
+        "duration_s": float(n * dt),
+        "rate_hz": sc.rate_hz,
+        "seed": sc.seed,
+        "turbulence": sc.turbulence,
+        "sensor_noise": sc.sensor_noise,
+        "settle_window_s": SETTLE_S,
+        "max_abs_tracking_error": tracking_errors(t, res.x_true, res.reference, [c.t_s for c in sc.commands]),
+        "saturated_fraction": {a: float(sat[:, i].mean()) if n else 0.0 for i, a in enumerate(ACTUATOR_NAMES)},
+        "command_range": {
+            a: ([float(res.u_bar[:, i].min()), float(res.u_bar[:, i].max())] if i == 0 else
+                [math.degrees(res.u_bar[:, i].min()), math.degrees(res.u_bar[:, i].max())]) if n else None
+            for i, a in enumerate(ACTUATOR_NAMES)
+        },
+        "command_range_units": "throttle 0..1, surfaces deg",
+        "gain_schedule": sched,
+        "aborted": aborted,
+        "wall_time_s": None,
+    }
+    if diag is not None:
+        from uav_fdi.diagnosis.metrics import flight_metrics
+
+        summary.update(flight_metrics(t, res.u_pos, res.u_expected, res.u_hat, diag.logic, faults,
+                                      diag.config.table))
+        summary["correction"] = diag.config.correction
+        summary["corrected_at_s"] = diag.corrected_at_s
+        summary["thresholds"] = diag.config.thresholds.tolist()
+    elif faults:
+        summary["faults"] = [f.to_dict() for f in faults]
+    return summary
 
 
 def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool = True,
@@ -349,46 +401,12 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
                 isolated=None if lg is None else lg.isolated, isolated_at_s=None if lg is None else lg.isolation_time_s))
         plant.step(1)
     rec = {k: v[:n] for k, v in rec.items()}
-    t = t[:n]
-    res = FlightResult(scenario=sc, backend=backend, t=t, autopilot=ap, diagnosis=diag, **rec)
-    sat = np.abs(res.u_cmd - res.u_bar) > 0
-    res.summary = {
-        "scenario": sc.name,
-        "scenario_file": None if sc.path is None else str(sc.path),
-        "backend": backend,
-        "aircraft": sc.aircraft,
-        "duration_s": float(n * dt),
-        "rate_hz": sc.rate_hz,
-        "seed": sc.seed,
-        "turbulence": sc.turbulence,
-        "sensor_noise": sc.sensor_noise,
-        "settle_window_s": SETTLE_S,
-        "max_abs_tracking_error": tracking_errors(t, res.x_true, res.reference, [c.t_s for c in cmds]),
-        "saturated_fraction": {a: float(sat[:, i].mean()) if n else 0.0 for i, a in enumerate(ACTUATOR_NAMES)},
-        "command_range": {
-            a: ([float(res.u_bar[:, i].min()), float(res.u_bar[:, i].max())] if i == 0 else
-                [math.degrees(res.u_bar[:, i].min()), math.degrees(res.u_bar[:, i].max())]) if n else None
-            for i, a in enumerate(ACTUATOR_NAMES)
-        },
-        "command_range_units": "throttle 0..1, surfaces deg",
-        "gain_schedule": sched,
-        "aborted": aborted,
-        "wall_time_s": None,
-    }
-    if diag is not None:
-        from uav_fdi.diagnosis.metrics import flight_metrics
-
-        res.summary.update(flight_metrics(t, res.u_pos, res.u_expected, res.u_hat, diag.logic, faults,
-                                          diag.config.table))
-        res.summary["correction"] = diag.config.correction
-        res.summary["corrected_at_s"] = diag.corrected_at_s
-        res.summary["thresholds"] = diag.config.thresholds.tolist()
-    elif faults:
-        res.summary["faults"] = [f.to_dict() for f in faults]
+    res = FlightResult(scenario=sc, backend=backend, t=t[:n], autopilot=ap, diagnosis=diag, **rec)
+    res.summary = flight_summary(res, sched, aborted, faults)
     res.summary["wall_time_s"] = round(time.perf_counter() - wall0, 3)
     call_hooks(hooks, "on_finish", res)
     if write_log:
-        _write_log(res, log_dir)
+        write_flight_log(res, log_dir)
     else:
         res.summary["log"] = None
     return res

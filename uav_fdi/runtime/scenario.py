@@ -41,6 +41,8 @@ Example
 
 from __future__ import annotations
 
+import copy
+
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -104,6 +106,7 @@ class Scenario:
     commands: list = field(default_factory=list)
     extensions: dict = field(default_factory=dict)
     path: Path | None = None
+    document: dict = field(default_factory=dict, repr=False)  # the TOML document as given (for logs)
 
     def reference_at(self, t: float) -> tuple[float, float, float]:
         """Commanded (airspeed m/s, altitude m, bank deg) in force at time t."""
@@ -271,7 +274,7 @@ def parse_scenario(doc: dict, source="<dict>") -> Scenario:
     return Scenario(
         name=name, duration_s=duration, airspeed_mps=v0, altitude_m=h0, backend=backend, aircraft=aircraft,
         rate_hz=rate, seed=seed, turbulence=turb, sensor_noise=noise, sensor_rate_hz=srate, sensor_bias=bias,
-        schedule=schedule, commands=commands, extensions=ext,
+        schedule=schedule, commands=commands, extensions=ext, document=copy.deepcopy(dict(doc)),
     )
 
 
