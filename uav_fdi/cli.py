@@ -166,12 +166,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_aircraft)
 
     from uav_fdi.diagnosis.cli import register as register_diagnosis
+    from uav_fdi.mavlink.cli import register as register_monitor
     from uav_fdi.observers.design_cli import register as register_design
     from uav_fdi.runtime.fly_cli import register as register_fly
 
     register_fly(sub)
     register_design(sub)
     register_diagnosis(sub)
+    register_monitor(sub)
     return parser
 
 

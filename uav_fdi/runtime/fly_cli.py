@@ -1,6 +1,7 @@
 """The ``uav-fdi fly`` sub-command: fly a scenario file, write a log, report.
 
-``uav-fdi fly SCENARIO.toml [--backend B] [--log-dir DIR] [--json]``
+``uav-fdi fly SCENARIO.toml [--backend B] [--log-dir DIR] [--json] [--mavlink OUT] [--telemetry OUT]
+[--sysid N] [--status-rate-hz HZ] [--heartbeat-hz HZ] [--telemetry-rate-hz HZ] [--realtime [--speed X]]``
 
 Text output: one line per figure; ``--json``: exactly one JSON object with
 ``scenario``, ``backend``, ``duration_s``, ``max_abs_tracking_error``
@@ -8,13 +9,21 @@ Text output: one line per figure; ``--json``: exactly one JSON object with
 commanded reference, after each command has had 15 s to settle),
 ``saturated_fraction`` (per actuator), ``log`` (path of the ``.npz`` log)
 and more (see :func:`uav_fdi.runtime.loop.fly`).
+
+MAVLink (``docs/mavlink.md``): ``--mavlink OUT`` sends the diagnosis status
+stream, ``--telemetry OUT`` what the simulated autopilot publishes, to
+``udpout:HOST:PORT`` or ``none`` (only the ``.tlog``); the ``.tlog`` files go
+beside the log with its stem (``.tlog``, ``-telemetry.tlog``).  ``--realtime``
+paces the flight at the wall clock.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import sys
 
+from uav_fdi.errors import UserInputError
 from uav_fdi.runtime.scenario import BACKENDS
 
 __all__ = ["register", "run"]
@@ -33,15 +42,45 @@ def register(subparsers) -> None:
                    help="dynamics back-end, overriding the scenario's `backend`")
     p.add_argument("--log-dir", default=None, help="folder for the log files (default: logs/ in the current folder)")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object instead of text")
+    m = p.add_argument_group("MAVLink", "status and telemetry streams (docs/mavlink.md); each also writes a .tlog "
+                                        "beside the log")
+    m.add_argument("--mavlink", metavar="OUT", default=None,
+                   help="send the diagnosis status stream to udpout:HOST:PORT (e.g. udpout:127.0.0.1:14550), "
+                        "or 'none' for the .tlog only")
+    m.add_argument("--telemetry", metavar="OUT", default=None,
+                   help="also publish the simulated autopilot's telemetry (ATTITUDE, VFR_HUD, AOA_SSA, ...) to "
+                        "udpout:HOST:PORT or 'none' (.tlog only); `uav-fdi monitor` consumes it")
+    m.add_argument("--sysid", type=int, default=1, help="MAVLink system id of the aircraft (default 1)")
+    m.add_argument("--status-rate-hz", type=float, default=10.0,
+                   help="rate of the estimated positions, residuals and fault mask (default 10)")
+    m.add_argument("--heartbeat-hz", type=float, default=1.0, help="HEARTBEAT rate (default 1)")
+    m.add_argument("--telemetry-rate-hz", type=float, default=None,
+                   help="rate of the telemetry the monitor needs (default: the loop rate)")
+    m.add_argument("--realtime", action="store_true", help="pace the flight at the wall clock (for a live GCS)")
+    m.add_argument("--speed", type=float, default=1.0, help="with --realtime: times faster than real time (default 1)")
     p.set_defaults(func=run)
 
 
-def run(args) -> int:
+def _fly(args, sc):
     from uav_fdi.runtime.loop import fly
+
+    if args.mavlink is None and args.telemetry is None and not args.realtime:
+        return fly(sc, backend=args.backend, log_dir=args.log_dir)
+    from uav_fdi.mavlink.flight import fly_with_mavlink
+
+    if not (math.isfinite(args.speed) and args.speed > 0):
+        raise UserInputError(f"--speed: expected a positive number, got {args.speed:g}")
+    return fly_with_mavlink(sc, backend=args.backend, log_dir=args.log_dir, mavlink=args.mavlink,
+                            telemetry=args.telemetry, sysid=args.sysid, status_rate_hz=args.status_rate_hz,
+                            heartbeat_hz=args.heartbeat_hz, telemetry_rate_hz=args.telemetry_rate_hz,
+                            realtime=args.realtime, speed=args.speed)
+
+
+def run(args) -> int:
     from uav_fdi.runtime.scenario import load_scenario
 
     sc = load_scenario(args.scenario)
-    res = fly(sc, backend=args.backend, log_dir=args.log_dir)
+    res = _fly(args, sc)
     s = res.summary
     if args.json:
         sys.stdout.write(json.dumps(s) + "\n")
@@ -63,4 +102,13 @@ def run(args) -> int:
       + f" ({s['command_range_units']})\n")
     w(f"gain schedule: {s['gain_schedule']['source']} at {s['gain_schedule']['airspeeds_mps']} m/s\n")
     w(f"log: {s['log']}\nsummary: {s['summary_file']}\n")
+    for key, tlog, label in (("mavlink_status", "tlog", "mavlink status"),
+                             ("mavlink_telemetry", "telemetry_tlog", "mavlink telemetry")):
+        if key in s:
+            r = s[key]
+            net = (f" to {r['output']}: {r['datagrams_sent']} sent, {r['datagrams_dropped']} dropped"
+                   if "output" in r else " (no network output)")
+            w(f"{label}: {r['messages']} messages{net}; tlog {s[tlog]}\n")
+    if "realtime" in s:
+        w(f"realtime: x{s['realtime']['speed']:g}, {s['realtime']['late_steps']} steps behind schedule\n")
     return 0 if s["aborted"] is None else 1

@@ -1,0 +1,134 @@
+"""The ``uav-fdi monitor`` sub-command: diagnose from a telemetry stream, emit the status stream.
+
+``uav-fdi monitor --telemetry CONNECTION [--mavlink OUT] [--trim FILE] [--tlog FILE] [--rate-hz HZ] [--json]``
+
+``CONNECTION`` is a ``.tlog`` file (replayed as fast as it reads) or
+``udpin:HOST:PORT`` (live; waits up to ``--wait-s`` for the first datagram, ends
+when none came for ``--timeout-s``, or on Ctrl-C).  Text output: the samples processed, detection and isolation,
+the warnings by kind; ``--json``: exactly one JSON object
+(:meth:`uav_fdi.mavlink.monitor.TelemetryMonitor.result`).  Warnings go to
+stderr.  Exit code 0 when the stream was read, 2 for bad options.
+
+Example
+-------
+>>> import argparse
+>>> sub = argparse.ArgumentParser().add_subparsers()
+>>> register(sub)
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+from uav_fdi.errors import UserInputError
+
+__all__ = ["register", "run"]
+
+
+def _default_trim():
+    from uav_fdi.control.autopilot import TRIM_DIR
+
+    return TRIM_DIR / "builtin_25mps_100m.json"
+
+
+def register(subparsers) -> None:
+    """Add the ``monitor`` sub-command to an argparse sub-parsers object."""
+    p = subparsers.add_parser(
+        "monitor", help="run the diagnosis on a MAVLink telemetry stream (live or .tlog)",
+        description="Consume the telemetry of an aircraft (live UDP or a .tlog), rebuild the measurements and "
+                    "the commanded inputs, run the observers and the isolation logic, and emit the diagnosis "
+                    "status stream. Missing, late, duplicated, out-of-order and corrupted messages are counted "
+                    "and reported on stderr.")
+    p.add_argument("--telemetry", required=True, metavar="CONNECTION",
+                   help="a .tlog file, or udpin:HOST:PORT to listen on (e.g. udpin:127.0.0.1:14551)")
+    p.add_argument("--mavlink", metavar="OUT", default=None,
+                   help="send the status stream to udpout:HOST:PORT (default: no network output)")
+    p.add_argument("--tlog", metavar="FILE", default=None, help="also write the status stream to this new .tlog")
+    p.add_argument("--trim", metavar="FILE", default=None,
+                   help="linear model the observers are designed on (default: trim/builtin_25mps_100m.json)")
+    p.add_argument("--rate-hz", type=float, default=None,
+                   help="telemetry rate; observers are discretised at it (default: inferred from the stream)")
+    p.add_argument("--hold-s", type=float, default=0.25,
+                   help="longest a missing measurement is held before the diagnosis is suspended (default 0.25)")
+    p.add_argument("--sysid", type=int, default=None,
+                   help="system id of the aircraft to follow (default: any) and of the status stream (default 1)")
+    p.add_argument("--wait-s", type=float, default=60.0,
+                   help="live input: how long to wait for the first datagram (default 60)")
+    p.add_argument("--timeout-s", type=float, default=10.0,
+                   help="live input: stop after this long without a datagram (default 10)")
+    p.add_argument("--json", action="store_true", help="print exactly one JSON object instead of text")
+    p.set_defaults(func=run)
+
+
+def _positive(v, where):
+    if v is not None and not (math.isfinite(v) and v > 0):
+        raise UserInputError(f"{where}: expected a positive number, got {v:g}")
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from uav_fdi.linear.linearize import load_linear_model
+    from uav_fdi.mavlink.link import check_rate, open_output
+    from uav_fdi.mavlink.monitor import TelemetryMonitor, open_source, run_tlog, run_udp
+    from uav_fdi.mavlink.status import StatusStream
+    from uav_fdi.mavlink.tlog import TlogWriter
+
+    source = open_source(args.telemetry)
+    if args.rate_hz is not None:
+        check_rate(args.rate_hz, "--rate-hz", 1000.0)
+    _positive(args.hold_s, "--hold-s")
+    _positive(args.timeout_s, "--timeout-s")
+    _positive(args.wait_s, "--wait-s")
+    if args.sysid is not None and not 1 <= args.sysid <= 255:
+        raise UserInputError(f"--sysid: must be 1..255, got {args.sysid}")
+    lm = load_linear_model(args.trim or _default_trim())
+    out = open_output(args.mavlink, "--mavlink")
+    status, tlog = None, None
+    if args.tlog:
+        path = Path(args.tlog)
+        if path.exists():
+            raise UserInputError(f"--tlog: {path} exists; give a new file name (nothing is overwritten)")
+        if not path.parent.is_dir():
+            raise UserInputError(f"--tlog: folder {path.parent} does not exist; create it or choose another path")
+        tlog = TlogWriter(path)
+    if out is not None or tlog is not None:
+        status = StatusStream(out, tlog, sysid=args.sysid or 1)
+    mon = TelemetryMonitor(lm, rate_hz=args.rate_hz, hold_s=args.hold_s, source_system=args.sysid, status=status)
+    try:
+        res = run_tlog(mon, source[1]) if source[0] == "tlog" else run_udp(mon, source[1], source[2],
+                                                                           args.timeout_s, args.wait_s)
+    finally:
+        if out is not None:
+            out.close()
+    res["telemetry"] = str(args.telemetry)
+    res["trim"] = str(args.trim or _default_trim())
+    if args.tlog:
+        res["tlog"] = str(args.tlog)
+    if args.json:
+        sys.stdout.write(json.dumps(res) + "\n")
+        return 0
+    w = sys.stdout.write
+    if not res["frames_processed"]:
+        w(f"monitor: no usable telemetry in {args.telemetry} ({res['messages']} messages)\n")
+    else:
+        w(f"monitor: {res['frames_processed']} samples at {res['rate_hz']:g} Hz, t = {res['first_t_s']:.2f} .. "
+          f"{res['last_t_s']:.2f} s ({res['messages']} messages, {res['messages_used']} used)\n")
+    if res["detected"]:
+        w(f"detected at t = {res['detection_time_s']:.2f} s (first flag {res['first_flag']})\n")
+        w(f"isolated: {res['isolated']} at t = {res['isolation_time_s']:.2f} s\n" if res["isolated"] else
+          "not isolated\n")
+    else:
+        w("no fault detected\n")
+    if res["suspensions_s"]:
+        w("suspended: " + ", ".join(f"{a:.2f}-{b:.2f} s" for a, b in res["suspensions_s"]) + "\n")
+    warn = res["warnings"]
+    w("warnings: " + (", ".join(f"{k} {v}" for k, v in sorted(warn.items())) if warn else "none") + "\n")
+    if status is not None:
+        s = res["status"]
+        w(f"status stream: {s['messages']} messages" + (f" to {s['output']} ({s['datagrams_dropped']} dropped)"
+                                                        if "output" in s else "")
+          + (f", tlog {args.tlog}" if args.tlog else "") + "\n")
+    return 0

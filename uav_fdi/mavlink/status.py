@@ -1,0 +1,161 @@
+"""The diagnosis status stream: what a ground station sees of the FDI, as a flight hook.
+
+Component ``MAV_COMP_ID_ONBOARD_COMPUTER`` (191) of system ``sysid``
+(default 1, the aircraft's), MAVLink 2.  Rates are in simulated time:
+
+=========================  ==========  ===============================================
+message                    rate        content
+=========================  ==========  ===============================================
+HEARTBEAT                  1 Hz        MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID;
+                                       system_status ACTIVE, CRITICAL once isolated
+ACTUATOR_OUTPUT_STATUS     10 Hz       ``actuator[0:6]`` the estimated positions u_hat
+                                       (throttle 0..1, surfaces rad), ``active`` = 0x3f
+NAMED_VALUE_FLOAT x 6      10 Hz       residual per actuator, names :data:`RESIDUAL_NAMES`
+                                       (throttle fraction, surfaces rad)
+NAMED_VALUE_INT            10 Hz       ``fdi_mask``: the fault bit mask (:func:`fault_mask`)
+STATUSTEXT                 on events   WARNING on detection, CRITICAL on isolation
+=========================  ==========  ===============================================
+
+``time_boot_ms`` / ``time_usec`` are the simulated time since the flight
+started; ``.tlog`` records are stamped with the wall clock at the start plus
+the simulated time.
+
+Example
+-------
+>>> import numpy as np
+>>> s = StatusStream()
+>>> for k in range(200):
+...     s.update(k * 0.01, np.zeros(6), np.zeros(6), np.zeros(6, int), None, None, None)
+>>> s.report()["sent"]["HEARTBEAT"], s.report()["sent"]["NAMED_VALUE_FLOAT"]
+(2, 120)
+>>> fault_mask([0, 0, 0, 1, 0, 0], "elevator_right", True)
+67592
+"""
+
+from __future__ import annotations
+
+from uav_fdi.aircraft.params import ACTUATOR_NAMES
+from uav_fdi.mavlink.link import Channel, Every, check_rate, mavlink2, time_boot_ms, time_usec
+
+__all__ = ["StatusStream", "RESIDUAL_NAMES", "MASK_NAME", "fault_mask", "MASK_DETECTED", "MASK_SUSPENDED",
+           "MASK_ISOLATED_SHIFT", "STATUS_COMPONENT"]
+
+#: NAMED_VALUE_FLOAT names of the residuals (at most 10 characters, MAVLink's limit).
+RESIDUAL_NAMES = {"throttle": "r_thr", "aileron_right": "r_ail_r", "aileron_left": "r_ail_l",
+                  "elevator_right": "r_elev_r", "elevator_left": "r_elev_l", "rudder": "r_rud"}
+#: NAMED_VALUE_INT name of the fault bit mask.
+MASK_NAME = "fdi_mask"
+#: Bits 0-5: logic state mu of each actuator (ACTUATOR_NAMES order); bits 8-13: the isolated actuator.
+MASK_ISOLATED_SHIFT = 8
+#: Bit 16: a fault has been detected (latched).
+MASK_DETECTED = 1 << 16
+#: Bit 17: the diagnosis is suspended (monitor: sensor dropout).
+MASK_SUSPENDED = 1 << 17
+STATUS_COMPONENT = mavlink2.MAV_COMP_ID_ONBOARD_COMPUTER
+
+
+def fault_mask(mu, isolated, detected, suspended=False) -> int:
+    """The ``fdi_mask`` integer: mu bits 0-5, isolated actuator bits 8-13, detected bit 16, suspended bit 17."""
+    m = 0 if mu is None else sum(1 << i for i, v in enumerate(mu) if v)
+    if isolated is not None:
+        m |= 1 << (MASK_ISOLATED_SHIFT + ACTUATOR_NAMES.index(isolated))
+    if detected:
+        m |= MASK_DETECTED
+    if suspended:
+        m |= MASK_SUSPENDED
+    return m
+
+
+def _detection_text(t, flagged) -> str:
+    """``FDI fault detected t=8.62s (elevator_right +1)``: as many flagged names as fit in 50 characters."""
+    base = f"FDI fault detected t={t:.2f}s"
+    for n in range(len(flagged), 0, -1):
+        more = f" +{len(flagged) - n}" if n < len(flagged) else ""
+        text = f"{base} ({','.join(flagged[:n])}{more})"
+        if len(text) <= 50:
+            return text
+    return base
+
+
+def _text(s: str) -> bytes:
+    return s.encode("ascii", "replace")[:50]
+
+
+class StatusStream:
+    """Flight hook sending the diagnosis status (see module docstring).
+
+    Parameters
+    ----------
+    output : UdpOutput or None
+        Where to send (:func:`uav_fdi.mavlink.link.open_output`); None: only the ``.tlog``.
+    tlog : TlogWriter or None
+        ``.tlog`` of the same stream.
+    sysid : int
+        MAVLink system id (the component is 191, the onboard computer).
+    rate_hz : float
+        Rate of ACTUATOR_OUTPUT_STATUS, the residuals and the mask.
+    heartbeat_hz : float
+        Rate of HEARTBEAT.
+    """
+
+    def __init__(self, output=None, tlog=None, sysid: int = 1, rate_hz: float = 10.0, heartbeat_hz: float = 1.0):
+        self.rate_hz = check_rate(rate_hz, "status rate_hz")
+        self.heartbeat_hz = check_rate(heartbeat_hz, "heartbeat_hz")
+        self.channel = Channel(sysid, STATUS_COMPONENT, output, tlog)
+        self._hb = Every(self.heartbeat_hz)
+        self._every = Every(self.rate_hz)
+        self._detected = self._isolated = False
+        self.events: list[tuple[float, int, str]] = []
+
+    # flight hook
+    def on_start(self, flight) -> None:
+        check_rate(self.rate_hz, "status rate_hz", 1.0 / flight.dt)
+        check_rate(self.heartbeat_hz, "heartbeat_hz", 1.0 / flight.dt)
+
+    def on_step(self, s) -> None:
+        self.update(s.t, s.u_hat, s.residual, s.mu, s.detected_at_s, s.isolated, s.isolated_at_s)
+
+    def on_finish(self, res) -> None:
+        self.close()
+        res.summary["mavlink_status"] = self.report()
+
+    # the stream
+    def update(self, t, u_hat, residual, mu, detected_at_s, isolated, isolated_at_s, suspended=False) -> None:
+        """One sample of the diagnosis at simulated time ``t`` (None entries: nothing to report)."""
+        mav, send = self.channel.mav, self.channel.send
+        if self._hb.due(t):
+            state = mavlink2.MAV_STATE_CRITICAL if isolated is not None else mavlink2.MAV_STATE_ACTIVE
+            send(mav.heartbeat_encode(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID,
+                                      0, 0, state), t)
+        if detected_at_s is not None and not self._detected:
+            self._detected = True
+            flagged = [a for a, v in zip(ACTUATOR_NAMES, mu if mu is not None else ()) if v]
+            self.text(t, mavlink2.MAV_SEVERITY_WARNING, _detection_text(detected_at_s, flagged))
+        if isolated is not None and not self._isolated:
+            self._isolated = True
+            self.text(t, mavlink2.MAV_SEVERITY_CRITICAL, f"FDI {isolated} fault isolated t={isolated_at_s:.2f}s")
+        if not self._every.due(t):
+            return
+        ms = time_boot_ms(t)
+        if u_hat is not None:
+            send(mav.actuator_output_status_encode(time_usec(t), 0x3F, [float(v) for v in u_hat] + [0.0] * 26), t)
+        if residual is not None:
+            for a, v in zip(ACTUATOR_NAMES, residual):
+                send(mav.named_value_float_encode(ms, RESIDUAL_NAMES[a].encode(), float(v)), t)
+        send(mav.named_value_int_encode(ms, MASK_NAME.encode(),
+                                        fault_mask(mu, isolated, detected_at_s is not None, suspended)), t)
+
+    def text(self, t, severity: int, text: str) -> None:
+        """A STATUSTEXT (at most 50 characters) at simulated time ``t``."""
+        self.events.append((float(t), int(severity), text))
+        self.channel.send(self.channel.mav.statustext_encode(severity, _text(text)), t)
+
+    def close(self) -> None:
+        self.channel.close()
+
+    def report(self) -> dict:
+        """Counts of messages sent per type, datagrams dropped by the network, the STATUSTEXT events."""
+        out = self.channel.report()
+        out["rate_hz"], out["heartbeat_hz"] = self.rate_hz, self.heartbeat_hz
+        out["statustext"] = [{"t_s": t, "severity": sev, "text": txt} for t, sev, txt in self.events]
+        return out
