@@ -207,6 +207,14 @@ class BuiltinBackend:
     def actuator_positions(self) -> np.ndarray:
         return self._delta[0].copy() if self.n == 1 else self._delta.copy()
 
+    def specific_force(self) -> np.ndarray:
+        """Body-axis specific force (m/s^2) at the current state and actuator positions (wind included)."""
+        x = body_to_x(self._s, self.wind_body)
+        force, _ = self.aero.forces_moments(x[:, 2], x[:, 3], x[:, 4], x[:, 5:8], self._delta,
+                                            isa_density(-x[:, 8]))
+        f = force / self.ac.mass_kg
+        return f[0] if self.n == 1 else f
+
     def derivatives(self, x, u, psi_dot_out: bool = False):
         """dX/dt at X with actuator positions u (no actuator dynamics).
 

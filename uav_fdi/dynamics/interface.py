@@ -85,5 +85,9 @@ class Backend(Protocol):
     def actuator_positions(self) -> np.ndarray:
         """True actuator positions (after lag, rate and position limits)."""
 
+    def specific_force(self) -> np.ndarray:
+        """Body-axis specific force (m/s^2): aerodynamic and propulsive force over mass, what an
+        accelerometer at the centre of gravity measures."""
+
     def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """dX/dt at state X with actuator positions u (actuators bypassed)."""

@@ -68,6 +68,9 @@ _ACC = tuple(
                                    "qdot-rad_sec2", "rdot-rad_sec2")
 )
 _ACC_SCALE = np.array([FT, FT, FT, 1.0, 1.0, 1.0])
+#: Aerodynamic and propulsive body forces (lbf): the specific force without gravity.
+_FORCES = tuple(f"forces/fb{a}-{src}-lbs" for src in ("aero", "prop") for a in "xyz")
+LBF = 4.4482216152605  # N
 _STANDARD_CMDS = (
     "fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/rudder-cmd-norm",
     "fcs/roll-trim-cmd-norm", "fcs/pitch-trim-cmd-norm", "fcs/yaw-trim-cmd-norm",
@@ -233,6 +236,7 @@ class JSBSimBackend:
                       "position/h-sl-ft", "attitude/psi-rad", "position/lat-gc-rad", "position/long-gc-rad")
         ]
         self._acc_nodes = [pm.get_node(p) for p in _ACC]
+        self._force_nodes = [pm.get_node(p) for p in _FORCES]
 
     def _quiet(self) -> None:
         """(Re-)install the capturing logger for the calling thread."""
@@ -346,6 +350,15 @@ class JSBSimBackend:
     def actuator_positions(self) -> np.ndarray:
         """True actuator positions (after effectiveness, bias, lag, rate and position limits)."""
         return np.array([n.get_double_value() for n in self._pos_nodes])
+
+    def specific_force(self) -> np.ndarray:
+        """Body-axis specific force (m/s^2): JSBSim's aerodynamic plus propulsive forces over the mass.
+
+        JSBSim computes the forces at the start of its last step, so this lags
+        :meth:`state` by one step (0.01 m/s^2 at 100 Hz in the manoeuvres of the tests).
+        """
+        f = np.array([n.get_double_value() for n in self._force_nodes]) * LBF
+        return (f[:3] + f[3:]) / self.ac.mass_kg
 
     def body_accelerations(self, x, u) -> np.ndarray:
         """(u-dot, v-dot, w-dot, p-dot, q-dot, r-dot) in SI at X with actuator positions u.

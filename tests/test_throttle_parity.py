@@ -1,0 +1,101 @@
+"""The accelerometer parity equation for the throttle: identities and gust independence."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from uav_fdi.diagnosis.throttle_parity import ThrottleParity
+from uav_fdi.dynamics.builtin import BuiltinBackend
+from uav_fdi.dynamics.turbulence import DrydenTurbulence
+from uav_fdi.linear.trim import trim
+
+
+@pytest.fixture(scope="module")
+def trim_point():
+    return trim(BuiltinBackend(), 25.0, 100.0, 0.0)
+
+
+@pytest.fixture
+def trimmed(trim_point):
+    """A fresh plant (still air) and the trim point."""
+    return BuiltinBackend(), trim_point
+
+
+def test_trim_estimate_is_trim_throttle(trimmed):
+    plant, tp = trimmed
+    plant.reset(tp.x, tp.u)
+    par = ThrottleParity(plant.ac, plant.dt)
+    assert_allclose(par.estimate(tp.x, plant.specific_force()[0], tp.u), tp.u[0], atol=1e-12)
+
+
+def test_estimate_equals_true_throttle_in_gusts_and_manoeuvres(trimmed):
+    """Open loop, moderate Dryden gusts, random throttle and surface inputs: the unfiltered
+    estimate from the true air data and positions is the true throttle position (gusts cancel)."""
+    plant, tp = trimmed
+    plant.reset(tp.x, tp.u)
+    gust = DrydenTurbulence("moderate", 25.0, 100.0, plant.dt, n=1, seed=3)
+    rng = np.random.default_rng(4)
+    par = ThrottleParity(plant.ac, plant.dt)
+    err = []
+    for k in range(800):
+        if k % 50 == 0:
+            u = tp.u + np.concatenate([[0.15], np.full(5, np.radians(3.0))]) * rng.uniform(-1, 1, 6)
+            plant.set_commands(u)
+        plant.set_wind_body(gust.step())
+        pos = plant.actuator_positions()
+        err.append(par.estimate(plant.state(), plant.specific_force()[0], pos) - pos[0])
+        plant.step(1)
+    assert plant.state()[2] > 15.0  # still flying
+    assert_allclose(err, 0.0, atol=1e-10)
+
+
+def test_signature_row_is_the_estimate_shift_per_surface_deviation(trimmed):
+    plant, tp = trimmed
+    par = ThrottleParity(plant.ac, plant.dt)
+    row = par.signature_row(tp.x, tp.u)
+    assert row[0] == 1.0
+    delta = np.radians(2.0)
+    for j in range(1, 6):
+        true = tp.u.copy()
+        true[j] += delta
+        plant.reset(tp.x, true)
+        shift = par.estimate(tp.x, plant.specific_force()[0], tp.u) - tp.u[0]
+        assert_allclose(shift, row[j] * delta, rtol=2e-2, atol=1e-7)
+    # deflected surfaces add drag: a surface deviation reads as less throttle, the rudder's drag is not modelled
+    assert np.all(row[1:5] < 0) and row[5] == 0.0 and np.all(np.abs(row[1:]) < 0.1)
+
+
+def test_offset_learned_while_unarmed(trimmed):
+    plant, tp = trimmed
+    plant.reset(tp.x, tp.u)
+    bias = 0.1  # m/s^2 accelerometer bias
+    par = ThrottleParity(plant.ac, plant.dt, lowpass_rad_s=3.0, learn_until_s=5.0)
+    par.reset(tp.u)
+    f = plant.specific_force()[0] + bias
+    out = [par.step(k * plant.dt, tp.x, f, tp.u) for k in range(1000)]
+    expected_offset = plant.ac.mass_kg * bias / plant.ac.max_thrust_N
+    assert abs(out[-1][1]) < 0.02 * expected_offset  # removed after the learning window
+    assert_allclose(out[-1][0], tp.u[0], atol=0.02 * expected_offset)
+    raw = ThrottleParity(plant.ac, plant.dt)
+    raw.reset(tp.u)
+    r_raw = [raw.step(k * plant.dt, tp.x, f, tp.u)[1] for k in range(1000)]
+    assert_allclose(r_raw[-1], expected_offset, rtol=1e-6)  # without learning the bias stays
+
+
+def test_correction_uses_the_estimate_of_the_isolated_surface(trimmed):
+    plant, tp = trimmed
+    stuck = tp.u.copy()
+    stuck[3] += np.radians(8.0)  # elevator_right deflected, the expected position says trim
+    plant.reset(tp.x, stuck)
+    f = plant.specific_force()[0]
+    par = ThrottleParity(plant.ac, plant.dt, lowpass_rad_s=50.0)
+    par.reset(tp.u)
+    for k in range(200):
+        r_uncorrected = par.step(k * plant.dt, tp.x, f, tp.u)[1]
+    assert abs(r_uncorrected) > 1e-3
+    par.correct(3)
+    for k in range(200):
+        r = par.step(k * plant.dt, tp.x, f, tp.u, u_hat=stuck)[1]
+    assert abs(r) < 1e-9
