@@ -99,3 +99,27 @@ def test_correction_uses_the_estimate_of_the_isolated_surface(trimmed):
     for k in range(200):
         r = par.step(k * plant.dt, tp.x, f, tp.u, u_hat=stuck)[1]
     assert abs(r) < 1e-9
+
+
+def test_jsbsim_specific_force_matches_the_model_in_turbulence():
+    """JSBSim's own forces (light Milspec turbulence, a bank and an airspeed change) give the
+    throttle from the parity equation within 0.5 % (its forces lag its state by one step)."""
+    pytest.importorskip("jsbsim")
+    from uav_fdi.runtime.loop import fly
+    from uav_fdi.runtime.scenario import parse_scenario
+
+    class Record:
+        def on_start(self, flight):
+            self.plant, self.par, self.err = flight.plant, ThrottleParity(flight.plant.ac, flight.dt), []
+
+        def on_step(self, s):
+            f = self.plant.specific_force()
+            self.err.append(self.par.estimate(s.x_true, f[0], s.u_pos) - s.u_pos[0])
+
+    rec = Record()
+    sc = parse_scenario({"name": "par", "duration_s": 8.0, "seed": 3, "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0},
+                         "environment": {"turbulence": "light"}, "diagnosis": {"enabled": False},
+                         "command": [{"t_s": 1.0, "airspeed_mps": 28.0, "bank_deg": 20.0}]})
+    fly(sc, "jsbsim", write_log=False, hooks=[rec])
+    err = np.abs(rec.err[1:])  # the first step's forces are from before the reset
+    assert err.max() < 0.005, err.max()
