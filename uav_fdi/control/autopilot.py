@@ -32,6 +32,11 @@ Structure (per control step ``dt``, SI and radians inside)::
   and height rates (:func:`rate_feedforward`).
 * ``u_bar`` (the saturated command) is what is sent to the actuators and what
   the diagnosis compares with; the unsaturated ``u`` is kept too.
+* Batches: ``reset(..., n=N)`` gives every state (references, prefilter,
+  integrators, measurement filter) a leading axis of N flights flown by the
+  same design; :meth:`Autopilot.update` then takes ``y`` (N, 9), and
+  :meth:`Autopilot.set_reference` changes the references of chosen flights.
+  Each flight is scheduled at its own prefiltered airspeed.
 
 Example
 -------
@@ -42,12 +47,14 @@ Example
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import scipy.linalg as sla
 
+from uav_fdi.batching import matvec, stack_last
 from uav_fdi.control.lateral import LAT_INPUT_INDEX, LAT_STATE_INDEX, coordinated_turn_offsets, design_lateral
 from uav_fdi.control.longitudinal import (
     LON_INPUT_INDEX,
@@ -136,19 +143,21 @@ class ReferenceFilter:
         self.state = np.zeros((k, 2))
 
     def reset(self, values) -> None:
-        self.state = np.column_stack([np.asarray(values, float), np.zeros(len(self.omegas))])
+        """Rest at ``values`` (k,), or (N, k) for N flights."""
+        v = np.asarray(values, float)
+        self.state = np.stack([v, np.zeros(v.shape)], axis=-1)
 
     def step(self, targets) -> None:
         t = np.asarray(targets, float)
-        self.state = np.einsum("kij,kj->ki", self._Ad, self.state) + self._Bd * t[:, None]
+        self.state = np.einsum("kij,...kj->...ki", self._Ad, self.state) + self._Bd * t[..., None]
 
     @property
     def value(self) -> np.ndarray:
-        return self.state[:, 0]
+        return self.state[..., 0]
 
     @property
     def rate(self) -> np.ndarray:
-        return self.state[:, 1]
+        return self.state[..., 1]
 
 
 class Autopilot:
@@ -190,8 +199,13 @@ class Autopilot:
         self.use_filter = bool(measurement_filter)
         self.inertial_alpha = INERTIAL_ALPHA
         self.filter = MeasurementFilter(dt)
-        self._fm_key = None
-        self._fm = None
+        self._fm_cache = {}
+        names = ("K_lon", "Ki_lon", "K_lat", "Ki_lat", "x0", "u0", "turn_dx", "turn_du", "rate_ff")
+        vals = [(p.lon.K, p.lon.Ki, p.lat.K, p.lat.Ki, p.x0, p.u0, p.turn_dx, p.turn_du, p.rate_ff)
+                for p in self.points]
+        vals = vals + vals[-1:] if len(vals) == 1 else vals  # two rows even for one point: (1 - 0) a + 0 a
+        # the schedule's values stacked by point: interpolation is (1 - w) v[j] + w v[j + 1]
+        self._stacks = {n: np.stack([v[i] for v in vals]) for i, n in enumerate(names)}
         #: last state estimate fed back (nine-state X)
         self.x_hat = np.full(9, np.nan)
 
@@ -242,58 +256,102 @@ class Autopilot:
 
     # ------------------------------------------------------------ schedule
 
-    def _interp(self, sigma):
+    def _segment(self, sigma):
+        """(j, w) with value = (1 - w) point[j] + w point[j + 1], clamped to the schedule; ``sigma`` may be an array."""
         s = self.speeds
-        if len(s) == 1 or sigma <= s[0]:
-            return [(1.0, self.points[0])]
-        if sigma >= s[-1]:
-            return [(1.0, self.points[-1])]
-        j = int(np.searchsorted(s, sigma)) - 1
-        w = (sigma - s[j]) / (s[j + 1] - s[j])
-        return [(1.0 - w, self.points[j]), (w, self.points[j + 1])]
+        if np.ndim(sigma) == 0:
+            if len(s) == 1 or sigma <= s[0]:
+                return 0, 0.0
+            if sigma >= s[-1]:
+                return len(s) - 2, 1.0
+            j = int(np.searchsorted(s, sigma)) - 1
+            return j, (sigma - s[j]) / (s[j + 1] - s[j])
+        if len(s) == 1:
+            return np.zeros(np.shape(sigma), int), np.zeros(np.shape(sigma))
+        j = np.clip(np.searchsorted(s, sigma) - 1, 0, len(s) - 2)
+        return j, np.where(sigma <= s[0], 0.0, np.where(sigma >= s[-1], 1.0, (sigma - s[j]) / (s[j + 1] - s[j])))
 
     def scheduled(self, airspeed_mps):
-        """Interpolated (K_lon, Ki_lon, K_lat, Ki_lat, x0, u0, turn_dx, turn_du, rate_ff) at an airspeed."""
-        parts = self._interp(float(airspeed_mps))
-        names = ("K_lon", "Ki_lon", "K_lat", "Ki_lat", "x0", "u0", "turn_dx", "turn_du", "rate_ff")
-        out = {n: 0.0 for n in names}
-        for w, p in parts:
-            vals = (p.lon.K, p.lon.Ki, p.lat.K, p.lat.Ki, p.x0, p.u0, p.turn_dx, p.turn_du, p.rate_ff)
-            for n, v in zip(names, vals):
-                out[n] = out[n] + w * v
+        """Interpolated (K_lon, Ki_lon, K_lat, Ki_lat, x0, u0, turn_dx, turn_du, rate_ff) at an airspeed.
+
+        ``airspeed_mps`` may be one value per flight (N,): every entry then has
+        a leading batch axis, except when all flights share one airspeed (then
+        the one-flight values, shared).
+        """
+        sigma = np.asarray(airspeed_mps, float)
+        if sigma.ndim == 0:
+            return self._interpolated(float(sigma))
+        keys, index = np.unique(sigma, return_inverse=True)  # interpolate at the distinct airspeeds only
+        if len(keys) == 1:
+            return self._interpolated(float(keys[0]))
+        return {n: v[index.reshape(sigma.shape)] for n, v in self._interpolated(keys).items()}
+
+    def _interpolated(self, sigma):
+        j, w = self._segment(sigma)
+        if np.ndim(w) == 0:  # one airspeed: scalar weights
+            return {n: (1.0 - w) * v[j] + w * v[j + 1] for n, v in self._stacks.items()}
+        out = {}
+        for n, v in self._stacks.items():
+            wb = w.reshape(w.shape + (1,) * (v.ndim - 1))
+            out[n] = (1.0 - wb) * v[j] + wb * v[j + 1]
         return out
 
+    def _filter_model_at(self, key: float, cache: dict) -> FilterModel:
+        fm = self._fm_cache.get(key) or cache.get(key)
+        if fm is None:
+            j, w = self._segment(key)
+            p, q = self.points[j], self.points[min(j + 1, len(self.points) - 1)]
+            fm = p.filter_model if w == 0.0 else q.filter_model if w == 1.0 else \
+                p.filter_model.interpolate(q.filter_model, w)
+        cache[key] = fm
+        return fm
+
     def filter_model(self, airspeed_mps) -> FilterModel:
-        """Measurement-filter model interpolated at an airspeed (cached while the airspeed is unchanged)."""
-        key = float(airspeed_mps)
-        if self._fm is None or key != self._fm_key:
-            parts = self._interp(key)
-            fm = parts[0][1].filter_model
-            if len(parts) == 2 and parts[1][0] > 0.0:
-                fm = fm.interpolate(parts[1][1].filter_model, parts[1][0])
-            self._fm, self._fm_key = fm, key
-        return self._fm
+        """Measurement-filter model interpolated at an airspeed (cached while the airspeed is unchanged).
+
+        One airspeed per flight (N,) gives one model per flight
+        (:meth:`~uav_fdi.control.measurement_filter.FilterModel.stack`), or the
+        shared model when all flights fly at the same airspeed.
+        """
+        v = np.asarray(airspeed_mps, float)
+        cache = {}
+        if v.ndim == 0:
+            fm = self._filter_model_at(float(v), cache)
+        else:
+            keys, index = np.unique(v, return_inverse=True)
+            models = [self._filter_model_at(float(k), cache) for k in keys]
+            fm = models[0] if len(models) == 1 else FilterModel.stack(models, index.ravel())
+        self._fm_cache = cache  # only this step's airspeeds
+        return fm
 
     # ------------------------------------------------------------ running
 
-    def set_reference(self, airspeed_mps=None, altitude_m=None, bank_rad=None) -> None:
-        """Change the references (None keeps a channel); they pass the prefilter."""
+    def set_reference(self, airspeed_mps=None, altitude_m=None, bank_rad=None, flights=None) -> None:
+        """Change the references (None keeps a channel); they pass the prefilter.
+
+        In a batch, ``flights`` (indices) chooses the flights (default all).
+        """
+        rows = Ellipsis if flights is None else flights
         for i, v in enumerate((airspeed_mps, altitude_m, bank_rad)):
             if v is not None:
-                self.target[i] = float(v)
+                self.target[rows, i] = float(v)
 
-    def reset(self, airspeed_mps, altitude_m, bank_rad=0.0) -> None:
-        """Start at steady references (prefilter at rest, integrators zero)."""
+    def reset(self, airspeed_mps, altitude_m, bank_rad=0.0, n=None) -> None:
+        """Start at steady references (prefilter at rest, integrators zero); ``n``: a batch of n flights."""
         self.target = np.array([airspeed_mps, altitude_m, bank_rad], float)
+        if n is not None:
+            self.target = np.tile(self.target, (n, 1))
         self.prefilter.reset(self.target)
-        self.xi_lon[:] = 0.0
-        self.xi_lat[:] = 0.0
+        lead = self.target.shape[:-1]
+        self.xi_lon = np.zeros(lead + (2,))
+        self.xi_lat = np.zeros(lead + (1,))
         g = self.scheduled(airspeed_mps)
-        self.u = g["u0"] + bank_rad * g["turn_du"]
+        self.u = np.broadcast_to(g["u0"] + bank_rad * g["turn_du"], lead + (6,)).copy()
         self.u_bar = np.clip(self.u, self.u_min, self.u_max)
         x0 = g["x0"] + bank_rad * g["turn_dx"]
         x0[2], x0[8] = airspeed_mps, -altitude_m
-        self.filter.reset(x0)
+        self.filter.reset(np.broadcast_to(x0, lead + (9,)))
+        self.x_hat = np.full(lead + (9,), np.nan)
 
     @property
     def reference(self) -> np.ndarray:
@@ -307,35 +365,51 @@ class Autopilot:
         """
         y = np.asarray(y, float)
         self.prefilter.step(self.target)
-        (V_r, h_r, phi_r), (dV_r, dh_r, _) = self.prefilter.value, self.prefilter.rate
+        ref, rate = self.prefilter.value, self.prefilter.rate
+        V_r, h_r, phi_r = ref[..., 0], ref[..., 1], ref[..., 2]
         g = self.scheduled(V_r)
-        x0 = g["x0"] + phi_r * g["turn_dx"]
-        u0 = g["u0"] + phi_r * g["turn_du"]
-        ff = g["rate_ff"] @ np.array([dV_r, -dh_r])
-        x0[3] += ff[0]
-        x0[1] += ff[1]
-        u0[0] += ff[2]
-        u0[3] += ff[3]
-        u0[4] += ff[3]
-        x0[2] = V_r
-        x0[8] = -h_r
+        x0 = g["x0"] + phi_r[..., None] * g["turn_dx"]
+        u0 = g["u0"] + phi_r[..., None] * g["turn_du"]
+        ff = matvec(g["rate_ff"], stack_last([rate[..., 0], -rate[..., 1]]))
+        x0[..., 3] += ff[..., 0]
+        x0[..., 1] += ff[..., 1]
+        u0[..., 0] += ff[..., 2]
+        u0[..., 3] += ff[..., 3]
+        u0[..., 4] += ff[..., 3]
+        x0[..., 2] = V_r
+        x0[..., 8] = -h_r
         x_hat = (self.filter.feedback_estimate(y) if self.inertial_alpha else self.filter.estimate(y)) \
             if self.use_filter else y
         e = x_hat - x0
         u = u0.copy()
-        u[self._lon_u] = u0[self._lon_u] - g["K_lon"] @ e[self._lon_x] - g["Ki_lon"] @ self.xi_lon
-        u[self._lat_u] = u0[self._lat_u] - g["K_lat"] @ e[self._lat_x] - g["Ki_lat"] @ self.xi_lat
+        lon_u, lat_u = self._lon_u, self._lat_u
+        u[..., lon_u] = u0[..., lon_u] - matvec(g["K_lon"], e[..., self._lon_x]) - matvec(g["Ki_lon"], self.xi_lon)
+        u[..., lat_u] = u0[..., lat_u] - matvec(g["K_lat"], e[..., self._lat_x]) - matvec(g["Ki_lat"], self.xi_lat)
         u_bar = np.clip(u, self.u_min, self.u_max)
         sat = u_bar != u
         # conditional integration (anti-windup): hold a loop's integrators while it saturates
-        if not sat[self._lon_u].any():
-            self.xi_lon += self.dt * np.array([V_r - y[2], -h_r - x_hat[8]])
-        if not sat[self._lat_u].any():
-            self.xi_lat += self.dt * np.array([phi_r - y[0]])
+        hold_lon = sat[..., lon_u].any(axis=-1)[..., None]
+        hold_lat = sat[..., lat_u].any(axis=-1)[..., None]
+        self.xi_lon = np.where(hold_lon, self.xi_lon,
+                               self.xi_lon + self.dt * stack_last([V_r - y[..., 2], -h_r - x_hat[..., 8]]))
+        self.xi_lat = np.where(hold_lat, self.xi_lat, self.xi_lat + self.dt * (phi_r - y[..., 0])[..., None])
         self.u, self.u_bar, self.x_hat = u, u_bar, x_hat
         if self.use_filter:
             self.filter.step(y, u_bar, self.filter_model(V_r))
         return u_bar.copy()
+
+    def flight(self, i: int) -> "Autopilot":
+        """Flight ``i`` of a batch as a one-flight autopilot (its state copied)."""
+        out = copy.copy(self)
+        for k in ("target", "xi_lon", "xi_lat", "u", "u_bar", "x_hat"):
+            setattr(out, k, getattr(self, k)[i].copy())
+        out.prefilter = copy.copy(self.prefilter)
+        out.prefilter.state = self.prefilter.state[i].copy()
+        out.filter = copy.copy(self.filter)
+        out.filter.z, out.filter.hz = self.filter.z[i].copy(), self.filter.hz[i].copy()
+        out.filter._model = None
+        out._fm_cache = {}
+        return out
 
     def summary(self) -> str:
         return "\n\n".join(p.lon.summary() + "\n" + p.lat.summary() for p in self.points)

@@ -70,12 +70,27 @@ Bias.  A model error ``delta`` in a model-aided derivative gives a steady
 error ``delta / (L + damping)``; the autopilot's airspeed and bank
 integrators act on the raw measurements, the height integrator on the
 (unbiased) filtered height.
+
+Batches.  Every function and method also takes a leading batch axis (N
+flights: ``x`` (N, 9), filter states (N, 5) and (N, 3)); a
+:class:`FilterModel` may be one model for all flights or
+:meth:`FilterModel.stack` of one per flight.  Without the batch axis the
+arithmetic is the one-flight arithmetic unchanged.
+
+Example
+-------
+>>> import numpy as np
+>>> x = np.zeros((4, 9)); x[:, 2] = 25.0
+>>> kinematics(x).shape, climb_rate(x)[1].shape
+((4, 5), (4, 5))
 """
 
 from __future__ import annotations
 
 import numpy as np
 import scipy.linalg as sla
+
+from uav_fdi.batching import dot, matvec, stack_last
 
 __all__ = ["MeasurementFilter", "FilterModel", "FILTER_STATE_INDEX", "GYRO_INDEX", "FILTER_GAINS_RAD_S",
            "HEIGHT_FILTER_RAD_S", "kinematics", "climb_rate", "alpha_from_climb", "GRAVITY"]
@@ -91,13 +106,19 @@ HEIGHT_FILTER_RAD_S = 0.5
 GRAVITY = 9.80665
 
 
+def _columns(x, k):
+    # one flight: Python floats (the scalar arithmetic it always was); a batch: (N,) columns
+    x = np.asarray(x, float)
+    return [float(v) for v in x[:k]] if x.ndim == 1 else [x[..., i] for i in range(k)]
+
+
 def climb_rate(x):
     """Kinematic climb rate ``h' = V S`` and the gradient of ``h'`` w.r.t. (phi, theta, V, alpha, beta)."""
-    phi, th, V, a, b = (float(v) for v in x[:5])
+    phi, th, V, a, b = _columns(x, 5)
     sph, cph, sth, cth = np.sin(phi), np.cos(phi), np.sin(th), np.cos(th)
     sa, ca, sb, cb = np.sin(a), np.cos(a), np.sin(b), np.cos(b)
     S = ca * cb * sth - sb * sph * cth - sa * cb * cph * cth
-    grad = np.array([
+    grad = stack_last([
         V * (-sb * cph * cth + sa * cb * sph * cth),
         V * (ca * cb * cth + sb * sph * sth + sa * cb * cph * sth),
         S,
@@ -113,11 +134,12 @@ def alpha_from_climb(hdot, x) -> float:
     Inverts ``hdot = V (cos a cos b sin th - sin b sin ph cos th - sin a cos b cos ph cos th)``:
     ``cos b (sin th cos a - cos ph cos th sin a) = hdot / V + sin b sin ph cos th``.
     """
-    phi, th, V, _, b = (float(v) for v in x[:5])
+    phi, th, V, _, b = _columns(x, 5)
     c = hdot / V + np.sin(b) * np.sin(phi) * np.cos(th)
     s_, k = np.sin(th), np.cos(phi) * np.cos(th)
     R = np.cos(b) * np.hypot(s_, k)
-    return float(np.arctan2(s_, k) - np.arcsin(np.clip(c / R, -1.0, 1.0)))
+    out = np.arctan2(s_, k) - np.arcsin(np.clip(c / R, -1.0, 1.0))
+    return float(out) if np.ndim(out) == 0 else out
 
 
 def kinematics(x) -> np.ndarray:
@@ -125,12 +147,12 @@ def kinematics(x) -> np.ndarray:
 
     ``x`` is the nine-state X (SI, rad); returns five derivatives.
     """
-    phi, th, V, a, b, p, q, r = (float(v) for v in x[:8])
+    phi, th, V, a, b, p, q, r = _columns(x, 8)
     g = GRAVITY
     sph, cph, sth, cth = np.sin(phi), np.cos(phi), np.sin(th), np.cos(th)
     sa, ca, sb, cb = np.sin(a), np.cos(a), np.sin(b), np.cos(b)
     hdot, _ = climb_rate(x)
-    return np.array([
+    return stack_last([
         p + (q * sph + r * cph) * np.tan(th),
         q * cph - r * sph,
         -g * hdot / V,
@@ -159,7 +181,13 @@ def _expm_zoh(F, dt):
 
 
 class FilterModel:
-    """The filter's linear data at one trim: ``A_aero``, ``B_z``, ``F``, trim ``x0``, ``u0``."""
+    """The filter's linear data at one trim: ``A_aero``, ``B_z``, ``F``, trim ``x0``, ``u0``.
+
+    Its exact discretisation at a step ``dt`` (:meth:`zoh`) is computed once
+    per model and step.
+    """
+
+    _FIELDS = ("x0", "u0", "J", "A_aero", "B_z", "f0", "L", "F")
 
     def __init__(self, A, B, x0, u0, gains=None):
         gains = FILTER_GAINS_RAD_S if gains is None else gains
@@ -174,17 +202,41 @@ class FilterModel:
         self.f0 = kinematics(self.x0)  # zero at a straight-and-level trim, kept for generality
         self.L = np.diag(np.asarray(gains, float))
         self.F = A[np.ix_(zi, zi)] - self.L
+        self._zoh = {}
 
     def interpolate(self, other, w) -> "FilterModel":
         out = FilterModel.__new__(FilterModel)
-        for k in ("x0", "u0", "J", "A_aero", "B_z", "f0", "L", "F"):
+        for k in self._FIELDS:
             setattr(out, k, (1.0 - w) * getattr(self, k) + w * getattr(other, k))
+        out._zoh = {}
         return out
+
+    @classmethod
+    def stack(cls, models, index) -> "FilterModel":
+        """One model per flight: flight ``i`` gets ``models[index[i]]`` (arrays with a leading batch axis)."""
+        out = cls.__new__(cls)
+        for k in cls._FIELDS:
+            setattr(out, k, np.stack([getattr(m, k) for m in models])[index])
+        out._zoh = {}
+        out._members = (list(models), np.asarray(index))
+        return out
+
+    def zoh(self, dt) -> tuple:
+        """(Phi, Gamma) of the attitude/air-data filter ``z' = F z + w`` at step ``dt`` (cached)."""
+        if dt not in self._zoh:
+            members = getattr(self, "_members", None)
+            if members is None:
+                self._zoh[dt] = _expm_zoh(self.F, dt)
+            else:
+                models, index = members
+                pairs = [m.zoh(dt) for m in models]
+                self._zoh[dt] = tuple(np.stack([p[i] for p in pairs])[index] for i in range(2))
+        return self._zoh[dt]
 
     def derivative(self, x, u) -> np.ndarray:
         """Model derivative of (phi, theta, V, alpha, beta) at the nine-state ``x`` and input ``u``."""
         dx = np.asarray(x, float) - self.x0
-        return kinematics(x) - self.f0 + self.A_aero @ dx + self.B_z @ (np.asarray(u, float) - self.u0)
+        return kinematics(x) - self.f0 + matvec(self.A_aero, dx) + matvec(self.B_z, np.asarray(u, float) - self.u0)
 
 
 class MeasurementFilter:
@@ -215,16 +267,16 @@ class MeasurementFilter:
         self._Phi = self._Gam = None
 
     def reset(self, x) -> None:
-        """Start at a known state (nine-state X), e.g. the trim."""
+        """Start at a known state (nine-state X, or (N, 9) for N flights), e.g. the trim."""
         x = np.asarray(x, float)
-        self.z = x[list(FILTER_STATE_INDEX)].copy()
-        self.hz = np.array([-x[8], climb_rate(x)[0], 0.0])
+        self.z = x[..., list(FILTER_STATE_INDEX)].copy()
+        self.hz = np.stack([-x[..., 8], climb_rate(x)[0], np.zeros(x.shape[:-1])], axis=-1)
 
     def estimate(self, y) -> np.ndarray:
         """Nine-state estimate: filtered attitude, air data and height with the measured gyro rates."""
         x = np.asarray(y, float).copy()
-        x[list(FILTER_STATE_INDEX)] = self.z
-        x[8] = -self.hz[0]
+        x[..., list(FILTER_STATE_INDEX)] = self.z
+        x[..., 8] = -self.hz[..., 0]
         return x
 
     def feedback_estimate(self, y) -> np.ndarray:
@@ -238,7 +290,7 @@ class MeasurementFilter:
         so the height) through gusts instead of weathervaning into them.
         """
         x = self.estimate(y)
-        x[3] = alpha_from_climb(self.hz[1], x)
+        x[..., 3] = alpha_from_climb(self.hz[..., 1], x)
         return x
 
     def step(self, y, u, model: FilterModel) -> None:
@@ -250,20 +302,21 @@ class MeasurementFilter:
         calls this.
         """
         if model is not self._model:
-            self._Phi, self._Gam = _expm_zoh(model.F, self.dt)
+            self._Phi, self._Gam = model.zoh(self.dt)
             self._model = model
         y = np.asarray(y, float)
         x = self.estimate(y)
         xdot = model.derivative(x, u)
         # z' = xdot + L (y - z) = F z + w,  F = A_zz - L,  w = xdot - A_zz z + L y (held over the step)
         zi = list(FILTER_STATE_INDEX)
-        w = xdot - (model.F + model.L) @ self.z + model.L @ y[zi]
+        w = xdot - matvec(model.F + model.L, self.z) + matvec(model.L, y[..., zi])
         # height: inertial vertical acceleration = d/dt of the kinematic climb rate along the force-driven
         # model derivative (in a gust the wind terms cancel); raw air data, filtered attitude
         xa = y.copy()
-        xa[:2] = self.z[:2]
+        xa[..., :2] = self.z[..., :2]
         _, grad = climb_rate(xa)
-        acc = float(grad @ model.derivative(xa, u))
-        h_m = -y[8]
-        self.hz = self._Phi_h @ self.hz + self._Gam_h @ (self.k_h * h_m + np.array([0.0, acc, 0.0]))
-        self.z = self._Phi @ self.z + self._Gam @ w
+        acc = np.zeros(y.shape[:-1] + (3,))
+        acc[..., 1] = dot(grad, model.derivative(xa, u))
+        h_m = -y[..., 8]
+        self.hz = matvec(self._Phi_h, self.hz) + matvec(self._Gam_h, self.k_h * h_m[..., None] + acc)
+        self.z = matvec(self._Phi, self.z) + matvec(self._Gam, w)

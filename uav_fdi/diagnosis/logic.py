@@ -40,6 +40,14 @@ noise-level scale).  The best candidate wins when the next one's misfit is
 larger by ``chi2_margin`` -- the signed entries carry the information that the
 logic states' magnitudes lose.
 
+Batches: ``reset(n=N)`` runs N flights with the same table, thresholds and
+timing; :meth:`IsolationLogic.step` then takes residuals (N, 6) and every
+state attribute (``mu``, ``sigma``, ``detection_time_s``, ``isolated``, ...)
+holds one entry per flight.  The thresholds, persistence and table matching
+are computed for all flights at once, the least-squares tie-break and the
+latching of events flight by flight (they are rare); :meth:`IsolationLogic.flight`
+gives one flight's logic as if it had run alone.
+
 Example
 -------
 >>> import numpy as np
@@ -53,34 +61,61 @@ Example
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
+from uav_fdi.batching import per_flight
 from uav_fdi.diagnosis.incidence import DONT_CARE
 
 __all__ = ["IsolationLogic", "consistent_columns", "scaled_table"]
 
 
 def scaled_table(G, r, sigma, hi=2.0, lo=0.5) -> np.ndarray:
-    """Table whose column ``j`` predicts the logic states of a fault of the size ``r_j / G_jj``."""
+    """Table whose column ``j`` predicts the logic states of a fault of the size ``r_j / G_jj``.
+
+    ``r`` and ``sigma`` may carry a leading batch axis (one table per flight).
+    """
     G = np.asarray(G, float)
     delta = np.asarray(r, float) / np.diag(G)
-    level = np.abs(G * delta[None, :]) / np.asarray(sigma, float)[:, None]
-    table = np.full(G.shape, DONT_CARE, dtype=int)
+    level = np.abs(G * delta[..., None, :]) / np.asarray(sigma, float)[..., :, None]
+    table = np.full(level.shape, DONT_CARE, dtype=int)
     table[level > hi] = 1
     table[level < lo] = 0
     return table
 
 
+def _consistent(table, mu) -> np.ndarray:
+    """Mask of the columns whose determinate entries all equal ``mu`` (batch axes allowed)."""
+    t = np.asarray(table)
+    ok = (t == DONT_CARE) | (t == np.asarray(mu, int)[..., :, None])
+    return ok.all(axis=-2)
+
+
 def consistent_columns(table, mu) -> list[int]:
     """Columns of ``table`` whose determinate entries all equal ``mu``."""
-    t = np.asarray(table)
-    ok = (t == DONT_CARE) | (t == np.asarray(mu, int)[:, None])
-    return [j for j in range(t.shape[1]) if ok[:, j].all()]
+    return [int(j) for j in np.flatnonzero(_consistent(table, mu))]
 
 
 class IsolationLogic:
     """Persistence, latching detection and table matching (see module docstring)."""
+
+    _ROWS = ("_sigma", "_ms", "_w", "_r_avg", "_avg_w", "_mu", "_above", "_below", "_cand", "_cand_count",
+             "_isolated_index", "_detected")
+    _LISTS = ("_misfit", "_detection_time_s", "_first_flag", "_isolated", "_isolation_time_s", "_signature",
+              "_flag_times")
+
+    sigma = per_flight("sigma", "current thresholds (6,)")
+    mu = per_flight("mu", "logic states (6,) of int")
+    misfit = per_flight("misfit", "least-squares misfits of the last tie-break, by actuator name")
+    detection_time_s = per_flight("detection_time_s", "time of the first raised logic state (None: none)")
+    first_flag = per_flight("first_flag", "actuator whose logic state rose first")
+    isolated = per_flight("isolated", "isolated actuator name (None: not isolated)")
+    isolation_time_s = per_flight("isolation_time_s", "time of the isolation")
+    signature = per_flight("signature", "logic states at the isolation")
+    flag_times = per_flight("flag_times", "(t, actuator name) each time a logic state rose")
+    isolated_index = per_flight("isolated_index", "index of the isolated actuator (-1: not isolated)")
 
     def __init__(self, table, sigma, dt, persist_s=0.05, isolate_hold_s=0.25, names=ACTUATOR_NAMES,
                  kappa=0.0, tau_s=5.0, arm_after_s=0.0, G=None, rms_delay_s=2.0, average_s=0.2,
@@ -99,84 +134,120 @@ class IsolationLogic:
         self.chi2_margin = float(chi2_margin)
         self.reset()
 
-    def reset(self):
-        n = len(self.floor)
-        self.sigma = self.floor.copy()
-        self._ms = np.zeros(n)  # running mean square of the (delayed) residuals
-        self._hist = np.zeros((self.n_delay, n))
-        self._w = 0.0
-        self._r_avg = np.zeros(n)
-        self._avg_w = 0.0
-        self.misfit = None
+    def reset(self, n=None):
+        """Initial state; ``n``: a batch of n flights."""
+        self._single = n is None
+        N = 1 if n is None else int(n)
+        m = len(self.floor)
+        self._sigma = np.tile(self.floor, (N, 1))
+        self._ms = np.zeros((N, m))  # running mean square of the (delayed) residuals
+        self._hist = np.zeros((self.n_delay, N, m))
+        self._w = np.zeros(N)
+        self._r_avg = np.zeros((N, m))
+        self._avg_w = np.zeros(N)
         self._k = 0
-        self.mu = np.zeros(n, dtype=int)
-        self._above = np.zeros(n, dtype=int)
-        self._below = np.zeros(n, dtype=int)
-        self.detection_time_s = None
-        self.first_flag = None
-        self.isolated = None
-        self.isolation_time_s = None
-        self.signature = None
-        self._candidate = None
-        self._candidate_count = 0
-        self.flag_times = []  # (t, actuator name) each time a mu rises
+        self._mu = np.zeros((N, m), dtype=int)
+        self._above = np.zeros((N, m), dtype=int)
+        self._below = np.zeros((N, m), dtype=int)
+        self._cand = np.full(N, -1)  # candidate column, -1: none
+        self._cand_count = np.zeros(N, dtype=int)
+        self._isolated_index = np.full(N, -1)
+        self._detected = np.zeros(N, dtype=bool)
+        for k in self._LISTS:
+            setattr(self, k, [[] for _ in range(N)] if k == "_flag_times" else [None] * N)
 
     @property
-    def detected(self) -> bool:
-        return self.detection_time_s is not None
+    def detected(self):
+        return bool(self._detected[0]) if self._single else self._detected.copy()
+
+    def flight(self, i: int) -> "IsolationLogic":
+        """Flight ``i`` of a batch as a one-flight logic (its state copied)."""
+        out = copy.copy(self)
+        out._single = True
+        for k in self._ROWS:
+            setattr(out, k, getattr(self, k)[i:i + 1].copy())
+        out._hist = self._hist[:, i:i + 1].copy()
+        for k in self._LISTS:
+            setattr(out, k, [copy.deepcopy(getattr(self, k)[i])])
+        return out
 
     def step(self, t, r):
-        """Update with the residual vector at time ``t``; returns mu (int array)."""
+        """Update with the residual vector at time ``t`` ((N, 6) in a batch); returns mu (int array)."""
+        R = np.asarray(r, float).reshape(self._mu.shape)
         if np.any(self.kappa > 0):
             slot = self._k % self.n_delay
             old = self._hist[slot].copy()
-            self._hist[slot] = r
+            self._hist[slot] = R
             self._k += 1
-            if self._k > self.n_delay and not self.mu.any():
-                self._ms = self._a * self._ms + (1.0 - self._a) * old ** 2
-                self._w = self._a * self._w + (1.0 - self._a)  # weight so far: unbiased early RMS
-                self.sigma = np.maximum(self.floor, self.kappa * np.sqrt(self._ms / self._w))
+            if self._k > self.n_delay:
+                quiet = ~self._mu.any(axis=1)
+                if quiet.any():
+                    ms = self._a * self._ms + (1.0 - self._a) * old ** 2
+                    w = self._a * self._w + (1.0 - self._a)  # weight so far: unbiased early RMS
+                    sig = np.maximum(self.floor, self.kappa * np.sqrt(ms / w[:, None]))
+                    if quiet.all():
+                        self._ms, self._w, self._sigma = ms, w, sig
+                    else:
+                        self._ms = np.where(quiet[:, None], ms, self._ms)
+                        self._w = np.where(quiet, w, self._w)
+                        self._sigma = np.where(quiet[:, None], sig, self._sigma)
         if t < self.arm_after_s:
             return self.mu
-        over = np.abs(r) > self.sigma
+        over = np.abs(R) > self._sigma
         self._above = np.where(over, self._above + 1, 0)
         self._below = np.where(over, 0, self._below + 1)
-        rise = (self.mu == 0) & (self._above >= self.n_on)
-        fall = (self.mu == 1) & (self._below >= self.n_on)
-        for i in np.flatnonzero(rise):
-            self.flag_times.append((float(t), self.names[i]))
-        self.mu = np.where(rise, 1, np.where(fall, 0, self.mu))
-        if self.mu.any() and self.detection_time_s is None:
-            self.detection_time_s = float(t)
-            self.first_flag = self.names[int(np.flatnonzero(rise)[0])]
-        if self.isolated is None and self.mu.any():
-            self._r_avg = self._b * self._r_avg + (1.0 - self._b) * np.asarray(r, float)
-            self._avg_w = self._b * self._avg_w + (1.0 - self._b)
-            table = self.table if self.G is None else scaled_table(self.G, r, self.sigma)
-            cols = [j for j in consistent_columns(table, self.mu) if self.mu[j]]
-            if len(cols) > 1 and self.G is not None:
-                cols = self._least_squares_choice(cols)
-            cand = cols[0] if len(cols) == 1 else None
-            if cand is not None and cand == self._candidate:
-                self._candidate_count += 1
-            else:
-                self._candidate, self._candidate_count = cand, (1 if cand is not None else 0)
-            if cand is not None and self._candidate_count >= self.n_hold:
-                self.isolated = self.names[cand]
-                self.isolation_time_s = float(t)
-                self.signature = self.mu.copy()
+        rise = (self._mu == 0) & (self._above >= self.n_on)
+        fall = (self._mu == 1) & (self._below >= self.n_on)
+        if rise.any():
+            for i, j in np.argwhere(rise):
+                self._flag_times[i].append((float(t), self.names[j]))
+            for i in np.flatnonzero(rise.any(axis=1) & ~self._detected):  # a first raised state is a rise
+                self._detected[i] = True
+                self._detection_time_s[i] = float(t)
+                self._first_flag[i] = self.names[int(np.flatnonzero(rise[i])[0])]
+        self._mu = np.where(rise, 1, np.where(fall, 0, self._mu))
+        raised = self._mu.any(axis=1)
+        if raised.any():
+            pending = np.flatnonzero(raised & (self._isolated_index < 0))
+            if pending.size:
+                self._match(t, R, pending)
         return self.mu
 
-    def _least_squares_choice(self, cols):
-        rbar = self._r_avg / self._avg_w
-        w = self.sigma / np.maximum(self.kappa, 5.0)
+    def _match(self, t, R, rows):
+        """Table matching, candidate persistence and isolation for the flights ``rows``."""
+        b = self._b
+        self._r_avg[rows] = b * self._r_avg[rows] + (1.0 - b) * R[rows]
+        self._avg_w[rows] = b * self._avg_w[rows] + (1.0 - b)
+        mu = self._mu[rows]
+        table = self.table if self.G is None else scaled_table(self.G, R[rows], self._sigma[rows])
+        cols = _consistent(table, mu) & (mu == 1)
+        ncols = cols.sum(axis=1)
+        cand = np.where(ncols == 1, cols.argmax(axis=1), -1)
+        if self.G is not None:
+            for a in np.flatnonzero(ncols > 1):
+                choice = self._least_squares_choice(rows[a], [int(j) for j in np.flatnonzero(cols[a])])
+                if len(choice) == 1:
+                    cand[a] = choice[0]
+        same = (cand >= 0) & (cand == self._cand[rows])
+        count = np.where(same, self._cand_count[rows] + 1, np.where(cand >= 0, 1, 0))
+        self._cand[rows], self._cand_count[rows] = cand, count
+        for a in np.flatnonzero((cand >= 0) & (count >= self.n_hold)):
+            i, j = rows[a], int(cand[a])
+            self._isolated_index[i] = j
+            self._isolated[i] = self.names[j]
+            self._isolation_time_s[i] = float(t)
+            self._signature[i] = self._mu[i].copy()
+
+    def _least_squares_choice(self, i, cols):
+        rbar = self._r_avg[i] / self._avg_w[i]
+        w = self._sigma[i] / np.maximum(self.kappa, 5.0)
         misfit = {}
         for j in cols:
             g = self.G[:, j] / w
             delta = float(g @ (rbar / w) / (g @ g))
             misfit[j] = float(np.sum(((rbar - self.G[:, j] * delta) / w) ** 2))
         order = sorted(misfit, key=misfit.get)
-        self.misfit = {self.names[j]: misfit[j] for j in order}
+        self._misfit[i] = {self.names[j]: misfit[j] for j in order}
         if misfit[order[1]] - misfit[order[0]] > self.chi2_margin:
             return [order[0]]
         return cols

@@ -6,6 +6,12 @@ estimated positions and residuals; the isolation logic updates the logic
 states, detection and isolation; after an isolation (if enabled) the other
 observer is corrected with the isolated actuator's estimate.
 
+Batches: ``reset(u0, n=N)`` runs N flights on one design (the observers, H
+filters and signatures are designed once); :meth:`Diagnosis.step` then takes
+``y`` (N, 9) and ``u_bar_prev`` (N, 6), and ``correction`` may differ per
+flight.  :meth:`Diagnosis.flight` gives one flight's diagnosis as if it had
+run alone.
+
 Example
 -------
 >>> from uav_fdi.aircraft.params import load_aircraft
@@ -20,8 +26,12 @@ Example
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 
-from uav_fdi.aircraft.params import ACTUATOR_NAMES
+import numpy as np
+
+from uav_fdi.batching import per_flight
 from uav_fdi.diagnosis.config import DiagnosisConfig, load_fdi_defaults
 from uav_fdi.diagnosis.incidence import PAPER_TABLE_I, dc_signatures, derive_table
 from uav_fdi.diagnosis.logic import IsolationLogic
@@ -32,7 +42,10 @@ __all__ = ["Diagnosis"]
 
 
 class Diagnosis:
-    """Residuals, logic and correction for one flight (see module docstring)."""
+    """Residuals, logic and correction for one flight, or a batch (see module docstring)."""
+
+    corrected_at_s = per_flight("corrected_at_s", "time the correction was switched on (None: not)", settable=True)
+    _single = True
 
     def __init__(self, lm, ac, rate_hz=100.0, config: DiagnosisConfig | None = None):
         self.config = config or load_fdi_defaults(ac.folder)
@@ -52,12 +65,36 @@ class Diagnosis:
                                     arm_after_s=c.arm_after_s,
                                     G=None if c.table == "paper" else self.G)
         self.corrected_at_s = None
+        self.correction, self._corrected = np.array([c.correction]), np.zeros(1, dtype=bool)
 
-    def reset(self, u0=None):
-        self.gen.reset()
-        self.logic.reset()
-        self.servo.reset(self.lm.u0 if u0 is None else u0)
-        self.corrected_at_s = None
+    def reset(self, u0=None, n=None, correction=None):
+        """Initial state (actuators at ``u0``); ``n``: a batch of n flights, ``correction`` (n,) per flight."""
+        if n is None:
+            self.gen.reset()
+        else:
+            self.gen.reset(n=n)
+        self.logic.reset(n=n)
+        u0 = self.lm.u0 if u0 is None else u0
+        self.servo.reset(u0 if n is None else np.broadcast_to(u0, (n, 6)))
+        self._single = n is None
+        self._corrected_at_s = [None] * (1 if n is None else n)
+        self.correction = np.broadcast_to(self.config.correction if correction is None else correction,
+                                          (len(self._corrected_at_s),)).astype(bool)
+        self._corrected = np.zeros(len(self._corrected_at_s), dtype=bool)
+
+    def flight(self, i: int) -> "Diagnosis":
+        """Flight ``i`` of a batch as a one-flight diagnosis (its state copied)."""
+        out = copy.copy(self)
+        out._single = True
+        out.logic = self.logic.flight(i)
+        out._corrected_at_s = [self._corrected_at_s[i]]
+        out.correction = self.correction[i:i + 1].copy()
+        out._corrected = self._corrected[i:i + 1].copy()
+        out.config = dataclasses.replace(self.config, correction=bool(self.correction[i]))
+        out.servo = copy.copy(self.servo)
+        out.servo.position = self.servo.position[i].copy()
+        out.gen = self.gen.flight(i)
+        return out
 
     def step(self, t, y, u_bar_prev):
         """One sample at time ``t``: measurement and the command sent at the previous sample.
@@ -68,7 +105,13 @@ class Diagnosis:
         u_exp = self.servo.position if u_bar_prev is None else self.servo.step(u_bar_prev)
         u_hat, r = self.gen.step(y, u_exp)
         mu = self.logic.step(t, r)
-        if self.config.correction and self.logic.isolated is not None and self.corrected_at_s is None:
-            self.gen.correct(ACTUATOR_NAMES.index(self.logic.isolated))
-            self.corrected_at_s = float(t)
+        iso = np.atleast_1d(self.logic.isolated_index)
+        for i in np.flatnonzero(self.correction & (iso >= 0) & ~self._corrected):
+            if self._single:
+                self.gen.correct(int(iso[i]))
+            else:
+                self.gen.correct(int(iso[i]), [i])
+            self._corrected[i] = True
+            self._corrected_at_s[i] = float(t)
         return u_hat, r, mu
+

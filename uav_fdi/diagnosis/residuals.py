@@ -25,6 +25,13 @@ corrected observer's error (1.0-1.1 deg RMS on elevator_left, built-in),
 which is model error at the compensating elevator's large deflection, not
 fed-through noise.
 
+Batches: ``reset(n=N)`` gives the observer, filter and residual states a
+leading axis of N flights sharing one design; :meth:`ResidualGenerator.step`
+then takes ``y`` (N, 9) and ``u_expected`` (N, 6).  The discrete observers are
+stepped by :func:`uidfo_step`, the recursion of
+:meth:`~uav_fdi.observers.discrete.DiscreteUIDFO.step` with that batch axis
+(without it, the same arithmetic).
+
 Example
 -------
 >>> from uav_fdi.linear.linearize import trim_and_linearize
@@ -37,17 +44,20 @@ True
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import scipy.linalg
 
+from uav_fdi.batching import matvec
 from uav_fdi.dynamics.interface import STATE_NAMES
 from uav_fdi.errors import UserInputError
 from uav_fdi.observers.discrete import DiscreteUIDFO
 from uav_fdi.observers.two_observer import DEFAULT_GROUPS
 from uav_fdi.observers.uidfo import design_uidfo
 
-__all__ = ["ResidualGenerator", "DiscreteHFilter", "gust_states", "resolve_groups", "unknown_input_matrix", "DEFAULT_BANDWIDTHS_RAD_S",
-           "DEFAULT_FREE_POLE_RAD_S"]
+__all__ = ["ResidualGenerator", "DiscreteHFilter", "gust_states", "resolve_groups", "unknown_input_matrix",
+           "uidfo_step", "DEFAULT_BANDWIDTHS_RAD_S", "DEFAULT_FREE_POLE_RAD_S"]
 
 #: Per-actuator observer bandwidth |lambda| (rad/s), input order (see docs/diagnosis.md for how chosen).
 DEFAULT_BANDWIDTHS_RAD_S = (1.0, 20.0, 20.0, 20.0, 20.0, 20.0)
@@ -88,6 +98,41 @@ def unknown_input_matrix(B, estimated, names, gust_decoupling=True):
     return np.hstack([B[:, estimated], E]), gust
 
 
+def uidfo_step(obs, state, y, u):
+    """One step of a :class:`~uav_fdi.observers.discrete.DiscreteUIDFO` whose state is kept outside it.
+
+    ``state`` is a dict ``{"z", "y", "u"}`` (None before the first sample),
+    updated in place; ``y`` (p,) or (N, p), ``u`` (m,) or (N, m).  Returns the
+    estimate, as ``obs.step(y, u)`` would (the first sample initialises
+    ``z = T C^+ y``).
+
+    Example
+    -------
+    >>> import numpy as np
+    >>> from uav_fdi.observers.discrete import DiscreteUIDFO
+    >>> from uav_fdi.observers.uidfo import design_uidfo
+    >>> A = np.array([[0.0, 1.0], [-2.0, -3.0]])
+    >>> obs = DiscreteUIDFO(design_uidfo(A, np.array([[0.0], [1.0]]), np.eye(2)), 100.0)
+    >>> st = {"z": None}
+    >>> y = np.array([0.1, -0.2])
+    >>> bool(np.array_equal(uidfo_step(obs, st, y, np.zeros(0)), obs.step(y)))
+    True
+    """
+    if state["z"] is None:
+        d = obs.design
+        c = np.linalg.lstsq(d.C, y.T, rcond=None)[0].T
+        state["z"] = matvec(d.T, c)
+        d_hat = matvec(obs.C_o, state["z"]) + matvec(obs.D_y, y)
+    else:
+        yp, up, z = state["y"], state["u"], state["z"]
+        d_hat = (matvec(obs.Oz, z) + matvec(obs.Oy0, yp) + matvec(obs.Oy1, y) + matvec(obs.Ou0, up)
+                 + matvec(obs.Ou1, u))
+        state["z"] = (matvec(obs.Phi, z) + matvec(obs.Y0, yp) + matvec(obs.Y1, y) + matvec(obs.U0, up)
+                      + matvec(obs.U1, u))
+    state["y"], state["u"] = y, u
+    return d_hat
+
+
 class DiscreteHFilter:
     """x' = A x + B u, y = C x with a held input, output at the interval midpoint.
 
@@ -106,14 +151,17 @@ class DiscreteHFilter:
         self.Oz, self.Ou = C @ Eh[:n, :n], C @ Eh[:n, n:]
         self.x = np.zeros(n)
 
-    def reset(self, u0=None):
-        """Zero state, or the steady state for a constant input ``u0``."""
-        self.x = np.zeros(self.Phi.shape[0]) if u0 is None else np.linalg.solve(
-            np.eye(self.Phi.shape[0]) - self.Phi, self.Gam @ u0)
+    def reset(self, u0=None, n=None):
+        """Zero state, or the steady state for a constant input ``u0``; ``n``: a batch of n (zero) states."""
+        k = self.Phi.shape[0]
+        if n is not None:
+            self.x = np.zeros((n, k))
+        else:
+            self.x = np.zeros(k) if u0 is None else np.linalg.solve(np.eye(k) - self.Phi, self.Gam @ u0)
 
     def step(self, u):
-        out = self.Oz @ self.x + self.Ou @ u
-        self.x = self.Phi @ self.x + self.Gam @ u
+        out = matvec(self.Oz, self.x) + matvec(self.Ou, u)
+        self.x = matvec(self.Phi, self.x) + matvec(self.Gam, u)
         return out
 
 
@@ -169,24 +217,40 @@ class ResidualGenerator:
             self.h_filters.append(DiscreteHFilter(Ao, -o.T @ o.G[:, :q], Co[:q], self.h))
         lp = np.asarray(residual_lowpass_rad_s, float)
         self._lp_a = np.where(lp > 0, np.exp(-lp * self.h), 0.0)
-        self.corrected = np.zeros(6, dtype=bool)
         self._c_a = float(np.exp(-correction_lowpass_rad_s * self.h)) if correction_lowpass_rad_s > 0 else 0.0
         self.reset()
 
-    def reset(self):
-        for o in self.observers:
-            o.reset()
+    def reset(self, n=None):
+        """Initial state; ``n``: a batch of n flights (every state gets a leading axis)."""
+        lead = () if n is None else (n,)
+        self._obs_state = [{"z": None} for _ in self.observers]
         for f in self.h_filters:
-            f.reset()
-        self.u_hat = self.lm.u0.copy()
-        self.u_hat_lp = self.lm.u0.copy()
-        self.r = np.zeros(6)
-        self._r_lp = np.zeros(6)
-        self.corrected[:] = False
+            f.reset(n=n)
+        self.u_hat = np.broadcast_to(self.lm.u0, lead + (6,)).copy()
+        self.u_hat_lp = self.u_hat.copy()
+        self.r = np.zeros(lead + (6,))
+        self._r_lp = np.zeros(lead + (6,))
+        self.corrected = np.zeros(lead + (6,), dtype=bool)
 
-    def correct(self, actuator: int) -> None:
-        """From now on, feed the estimate of ``actuator`` to the observer that takes it as known."""
-        self.corrected[actuator] = True
+    def flight(self, i: int) -> "ResidualGenerator":
+        """Flight ``i`` of a batch as a one-flight generator (its state copied)."""
+        out = copy.copy(self)
+        out._obs_state = [{k: None if v is None else v[i].copy() for k, v in st.items()} for st in self._obs_state]
+        out.h_filters = []
+        for f in self.h_filters:
+            g = copy.copy(f)
+            g.x = f.x[i].copy()
+            out.h_filters.append(g)
+        for k in ("u_hat", "u_hat_lp", "r", "_r_lp", "corrected"):
+            setattr(out, k, getattr(self, k)[i].copy())
+        return out
+
+    def correct(self, actuator: int, flights=None) -> None:
+        """From now on, feed the estimate of ``actuator`` to the observer that takes it as known.
+
+        In a batch, ``flights`` (indices) chooses the flights (default all).
+        """
+        self.corrected[Ellipsis if flights is None else flights, actuator] = True
 
     def step(self, y, u_expected):
         """One sample: measurement ``y`` and expected positions over the interval just ended.
@@ -194,17 +258,17 @@ class ResidualGenerator:
         Returns
         -------
         (u_hat, r) : (ndarray, ndarray)
-            Estimated positions (absolute) and residuals, both (6,).
+            Estimated positions (absolute) and residuals, both (6,) (or (N, 6)).
         """
-        dy = self.C @ (np.asarray(y, float) - self.lm.x0)
+        dy = matvec(self.C, np.asarray(y, float) - self.lm.x0)
         du = np.asarray(u_expected, float) - self.lm.u0
         known = np.where(self.corrected, self.u_hat_lp - self.lm.u0, du)
-        d_hat = np.zeros(6)
-        r = np.zeros(6)
+        d_hat = np.zeros(du.shape)
+        r = np.zeros(du.shape)
         for k in range(2):
             est, kn = self.groups[k], self.groups[1 - k]
-            d_hat[est] = self.observers[k].step(dy, known[kn])[:len(est)]
-            r[est] = d_hat[est] - self.h_filters[k].step(du[est])
+            d_hat[..., est] = uidfo_step(self.observers[k], self._obs_state[k], dy, known[..., kn])[..., :len(est)]
+            r[..., est] = d_hat[..., est] - self.h_filters[k].step(du[..., est])
         self._r_lp = self._lp_a * self._r_lp + (1.0 - self._lp_a) * r
         self.u_hat = self.lm.u0 + d_hat
         self.u_hat_lp = self._c_a * self.u_hat_lp + (1.0 - self._c_a) * self.u_hat

@@ -26,6 +26,12 @@ The filters start in their stationary distribution (no warm-up transient).
 Rotational gust components are not modelled (the built-in back-end takes a
 translational air-mass velocity only).
 
+Seeds: one generator for the whole batch (``seed`` an int or a Generator:
+each sample draws an ``(n, k)`` block from it), or one generator per row
+(``seed`` a sequence of ``n`` ints or Generators): row ``i`` then draws exactly
+the numbers a one-row generator seeded with ``seed[i]`` draws, so ``n``
+flights stepped together get the gusts each would get alone.
+
 Example
 -------
 >>> g = DrydenTurbulence("moderate", airspeed_mps=25.0, altitude_m=100.0, dt=0.01, n=2, seed=1)
@@ -40,6 +46,7 @@ import math
 import numpy as np
 import scipy.linalg as sla
 
+from uav_fdi.batching import NormalStreams
 from uav_fdi.errors import UserInputError
 
 __all__ = ["DrydenTurbulence", "TURBULENCE_W20_MPS", "dryden_parameters"]
@@ -106,17 +113,26 @@ class DrydenTurbulence:
         Sample period, s.
     n : int
         Batch size (independent gust histories).
-    seed : int or numpy.random.Generator
+    seed : int, numpy.random.Generator, or a sequence of n of them
+        One generator for all rows, or one per row (module docstring).
+    block : int
+        With per-row generators, normals drawn from each at a time (speed only).
     """
 
-    def __init__(self, level, airspeed_mps, altitude_m, dt, n=1, seed=0):
+    def __init__(self, level, airspeed_mps, altitude_m, dt, n=1, seed=0, block=1024):
         if not (isinstance(airspeed_mps, (int, float)) and airspeed_mps > 0):
             raise UserInputError(f"airspeed_mps: must be positive for the turbulence model, got {airspeed_mps!r}")
         self.level = level
         self.sigma, self.L = dryden_parameters(level, altitude_m)
         self.n = int(n)
         self.dt = float(dt)
-        self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        if isinstance(seed, (list, tuple)):
+            if len(seed) != self.n:
+                raise UserInputError(f"seed: {len(seed)} generators for a batch of n = {self.n}; give one per row")
+            self.rng, self._streams = None, NormalStreams(seed, block)
+        else:
+            self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+            self._streams = None
         V = float(airspeed_mps)
         self._filters = []
         for i in range(3):
@@ -129,6 +145,11 @@ class DrydenTurbulence:
             self._filters.append((Ad, _sqrtm_psd(Qd), C, _sqrtm_psd(P)))
         self.reset()
 
+    def _normal(self, k):
+        if self._streams is None:
+            return self.rng.standard_normal((self.n, k))
+        return self._streams.take(k)
+
     def reset(self) -> None:
         """Draw the filter states from their stationary distribution."""
         self._x = []
@@ -137,7 +158,7 @@ class DrydenTurbulence:
                 self._x.append(None)
             else:
                 Ad, Sq, C, Sp = f
-                self._x.append(self.rng.standard_normal((self.n, Sp.shape[1])) @ Sp.T)
+                self._x.append(self._normal(Sp.shape[1]) @ Sp.T)
 
     def value(self) -> np.ndarray:
         """Current gust velocities (n, 3), m/s, body axes."""
@@ -153,5 +174,5 @@ class DrydenTurbulence:
             if f is None:
                 continue
             Ad, Sq, C, Sp = f
-            self._x[i] = self._x[i] @ Ad.T + self.rng.standard_normal((self.n, Sq.shape[1])) @ Sq.T
+            self._x[i] = self._x[i] @ Ad.T + self._normal(Sq.shape[1]) @ Sq.T
         return self.value()

@@ -1,19 +1,271 @@
 """Many flights at once: ``fly_batch(scenarios)``.
 
-Reference implementation (one flight after another with :func:`~uav_fdi.runtime.loop.fly`);
-the vectorised built-in path replaces it and must give the same results.
+On the built-in back-end the flights are grouped by what they must share and
+each group is flown as one vectorised loop: the step of
+:func:`~uav_fdi.runtime.loop.fly`, with every piece carrying a leading axis of
+N flights -- the plant (:class:`~uav_fdi.dynamics.builtin.BuiltinBackend`),
+gusts (one :class:`~uav_fdi.dynamics.turbulence.DrydenTurbulence` per
+turbulence level, each flight with its own generator), sensors, autopilot,
+fault injection and diagnosis (observers, H filters, isolation logic,
+correction).  Trim, linearisation, autopilot and observer design are done
+once per group.  Each flight gets the :class:`~uav_fdi.runtime.loop.FlightResult`
+that ``fly(sc, "builtin", write_log=False)`` gives (``tests/test_batch.py``:
+recorded arrays to 1e-9, the same diagnosis events and summary), except that
+``summary["wall_time_s"]`` is the flight's share of its group's wall time.
+
+Shared within a group (the group key): aircraft, loop rate, trim airspeed and
+altitude, sensor sample rate, the autopilot's gain schedule (as
+:func:`~uav_fdi.runtime.loop.build_autopilot` chooses it) and the diagnosis
+settings except ``correction``.  Free per flight: seed, duration, turbulence
+level, sensor noise and biases, commands, faults, ``[diagnosis] correction``.
+A departure ends only its own flight, with the arrays truncated as ``fly``
+truncates them.
+
+Flown one by one with ``fly`` (the fallback): back-end ``"jsbsim"``,
+``[diagnosis] estimator = "smo"``, a throttle channel other than ``"uidfo"``,
+and scenarios carrying tables other than ``[[fault]]`` and ``[diagnosis]``
+(a later module's table may change what ``fly`` does).
+
+Example
+-------
+>>> from uav_fdi.runtime.scenario import parse_scenario
+>>> scs = [parse_scenario({"name": f"s{k}", "duration_s": 0.5, "seed": k,
+...                        "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0}}) for k in range(3)]
+>>> [r.x_true.shape for r in fly_batch(scs)]
+[(50, 9), (50, 9), (50, 9)]
 """
 
 from __future__ import annotations
 
-from uav_fdi.runtime.loop import fly
+import dataclasses
+import math
+import time
 
-__all__ = ["fly_batch"]
+import numpy as np
+
+from uav_fdi.runtime.loop import (RECORDED, FlightResult, _schedule_speeds, build_autopilot, build_diagnosis,
+                                  departed, departure_message, flight_summary, fly, sensor_bias, trim_plant)
+
+__all__ = ["fly_batch", "batch_groups", "MAX_BATCH", "BATCHED_TABLES"]
+
+#: Largest number of flights stepped together (wider batches are split; 1000 is the largest size measured).
+MAX_BATCH = 1000
+#: Scenario tables the vectorised loop implements; a scenario with any other table is flown by ``fly``.
+BATCHED_TABLES = ("fault", "diagnosis")
+_DIAGNOSIS = ("u_expected", "u_hat", "residual", "mu")
+
+
+class _Designs:
+    """Plants, trims, autopilots and diagnosis configurations, built once per distinct input."""
+
+    def __init__(self, diagnosis_config):
+        self.config = diagnosis_config
+        self._cache = {}
+
+    def _get(self, key, make):
+        if key not in self._cache:
+            self._cache[key] = make()
+        return self._cache[key]
+
+    def plant(self, sc):
+        from uav_fdi.dynamics.builtin import BuiltinBackend
+
+        return self._get(("plant", sc.aircraft, sc.rate_hz), lambda: BuiltinBackend(sc.aircraft, rate_hz=sc.rate_hz))
+
+    def diagnosis_config(self, sc):
+        from uav_fdi.diagnosis.config import load_fdi_defaults, with_overrides
+
+        plant = self.plant(sc)
+        base = self.config if self.config is not None else \
+            self._get(("fdi", sc.aircraft), lambda: load_fdi_defaults(plant.ac.folder))
+        return with_overrides(base, sc.extensions.get("diagnosis", {}))
+
+    def autopilot(self, sc):
+        """(autopilot, schedule description) of ``build_autopilot``, one per distinct schedule input."""
+        key = ("ap", sc.aircraft, sc.rate_hz, sc.altitude_m, sc.schedule, tuple(_schedule_speeds(sc)))
+        return self._get(key, lambda: build_autopilot(sc, self.plant(sc)))
+
+    def trim(self, sc):
+        key = ("trim", sc.aircraft, sc.rate_hz, sc.airspeed_mps, sc.altitude_m)
+        return self._get(key, lambda: trim_plant(self.plant(sc), sc.airspeed_mps, sc.altitude_m))
+
+
+def _config_key(cfg):
+    if not cfg.enabled:
+        return ("disabled",)
+    return tuple((f.name, getattr(cfg, f.name)) for f in dataclasses.fields(cfg)
+                 if f.name not in ("correction", "notes"))
+
+
+def _group_key(sc, backend, designs):
+    """The key of the vectorised group ``sc`` joins, or None for the fallback to ``fly``."""
+    if backend != "builtin" or any(k not in BATCHED_TABLES for k in sc.extensions):
+        return None
+    cfg = designs.diagnosis_config(sc)
+    if cfg.enabled and (cfg.estimator != "uidfo" or getattr(cfg, "throttle_channel", "uidfo") != "uidfo"):
+        return None
+    _, sched = designs.autopilot(sc)
+    return ("batch", sc.aircraft, sc.rate_hz, sc.airspeed_mps, sc.altitude_m, sc.sensor_rate_hz or sc.rate_hz,
+            repr(sched), _config_key(cfg))
+
+
+def batch_groups(scenarios, backend: str | None = "builtin", diagnosis_config=None) -> list:
+    """How :func:`fly_batch` splits ``scenarios``: a list of index lists, ``[i]`` alone for a ``fly`` fallback.
+
+    Example
+    -------
+    >>> from uav_fdi.runtime.scenario import parse_scenario
+    >>> d = {"duration_s": 1.0, "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0}}
+    >>> scs = [parse_scenario(dict(d, name="a")), parse_scenario(dict(d, name="b", rate_hz=50.0)),
+    ...        parse_scenario(dict(d, name="c"))]
+    >>> batch_groups(scs)
+    [[0, 2], [1]]
+    """
+    return [idx for _, idx in _plan(list(scenarios), backend, _Designs(diagnosis_config))]
+
+
+def _plan(scenarios, backend, designs):
+    """[(key, indices)]: vectorised groups (at most MAX_BATCH flights each) and single ``fly`` fallbacks."""
+    groups = {}
+    for i, sc in enumerate(scenarios):
+        be = backend or sc.backend
+        key = _group_key(sc, be, designs)
+        groups.setdefault(("fly", i, be) if key is None else key, []).append(i)
+    out = []
+    for key, idx in groups.items():
+        step = len(idx) if key[0] == "fly" else MAX_BATCH
+        out.extend((key, idx[j:j + step]) for j in range(0, len(idx), step))
+    return out
 
 
 def fly_batch(scenarios, backend: str = "builtin", diagnosis_config=None) -> list:
     """Fly ``scenarios`` (list of :class:`~uav_fdi.runtime.scenario.Scenario`); one FlightResult each, in order.
 
-    No logs are written (use :func:`~uav_fdi.runtime.loop.write_flight_log`).
+    ``backend`` None flies each scenario on its own ``backend``.  Each result
+    equals ``fly(sc, backend, write_log=False, diagnosis_config=diagnosis_config)``;
+    built-in flights are vectorised (module docstring).  No logs are written
+    (use :func:`~uav_fdi.runtime.loop.write_flight_log`) and no hooks run.  The
+    recorded arrays of one group's flights are views into one block.  A
+    scenario ``fly`` would reject raises the same error here (nothing is returned).
     """
-    return [fly(sc, backend, write_log=False, diagnosis_config=diagnosis_config) for sc in scenarios]
+    scenarios = list(scenarios)
+    designs = _Designs(diagnosis_config)
+    plan = _plan(scenarios, backend, designs)
+    results = [None] * len(scenarios)
+    for key, idx in plan:
+        if key[0] == "fly":
+            results[idx[0]] = fly(scenarios[idx[0]], key[2], write_log=False, diagnosis_config=diagnosis_config)
+        else:
+            for i, res in zip(idx, _fly_group([scenarios[i] for i in idx], designs)):
+                results[i] = res
+    return results
+
+
+def _fly_group(scs, designs) -> list:
+    """One vectorised closed loop for scenarios sharing a group key; the step is that of ``fly``."""
+    from uav_fdi.dynamics.builtin import BuiltinBackend
+    from uav_fdi.dynamics.turbulence import DrydenTurbulence
+    from uav_fdi.runtime.faults import FaultInjector
+    from uav_fdi.runtime.sensors import Sensors
+
+    wall0 = time.perf_counter()
+    sc0, N = scs[0], len(scs)
+    plant1 = designs.plant(sc0)
+    ap, sched = designs.autopilot(sc0)
+    x0, u0 = designs.trim(sc0)
+    diag = build_diagnosis(sc0, plant1, x0, u0, designs.config)
+    dt = plant1.dt
+    plant = BuiltinBackend(plant1.ac, rate_hz=sc0.rate_hz, n=N)
+    plant.reset(np.tile(x0, (N, 1)), np.tile(u0, (N, 1)))
+    faults = [tuple(sc.extensions.get("fault", ())) for sc in scs]
+    injector = FaultInjector(faults, plant.ac.u_min, plant.ac.u_max)
+    levels = {}
+    for i, sc in enumerate(scs):
+        if sc.turbulence != "none":
+            levels.setdefault(sc.turbulence, []).append(i)
+    # per-flight generators seeded as fly() seeds them: gusts [seed, 1], sensors [seed, 2]
+    gusts = [(np.array(rows), DrydenTurbulence(level, sc0.airspeed_mps, sc0.altitude_m, dt, n=len(rows),
+                                                seed=[np.random.default_rng([scs[i].seed, 1]) for i in rows]))
+             for level, rows in levels.items()]
+    sensors = Sensors(noise=[sc.sensor_noise for sc in scs], rate_hz=sc0.sensor_rate_hz or sc0.rate_hz, dt=dt,
+                      seed=[np.random.default_rng([sc.seed, 2]) for sc in scs],
+                      bias=np.array([sensor_bias(sc) for sc in scs]))
+    if diag is not None:
+        diag.reset(u0, n=N, correction=[designs.diagnosis_config(sc).correction for sc in scs])
+    ap.reset(sc0.airspeed_mps, sc0.altitude_m, 0.0, n=N)
+    n_steps = np.array([int(round(sc.duration_s / dt)) for sc in scs])
+    n_max = int(n_steps.max())
+    # written at every step; the diagnosis columns stay NaN without a diagnosis, as in fly()
+    rec = {k: np.full((N, n_max, w), np.nan) if diag is None and k in _DIAGNOSIS else np.empty((N, n_max, w))
+           for k, w in RECORDED}
+    t = np.arange(n_max) * dt
+    cmds = [list(sc.commands) for sc in scs]
+    ci = np.zeros(N, dtype=int)
+    t_next = np.array([c[0].t_s if c else np.inf for c in cmds])
+    ref = np.tile([sc0.airspeed_mps, sc0.altitude_m, 0.0], (N, 1))
+    aborted = [None] * N
+    live = np.ones(N, dtype=bool)
+    ends = {}  # flight -> its autopilot and diagnosis when it ended (the batch flies on)
+
+    def end(rows):
+        for i in rows:
+            ends[i] = (ap.flight(i), None if diag is None else diag.flight(i))
+            live[i] = False
+
+    wind = np.zeros((N, 3))
+    u_prev = None
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # departed flights fly on, unrecorded
+        for k in range(n_max):
+            tk = t[k]
+            end(np.flatnonzero(live & (n_steps <= k)))
+            if not live.any():
+                break
+            for i in np.flatnonzero(t_next <= tk + 1e-9):
+                while ci[i] < len(cmds[i]) and cmds[i][ci[i]].t_s <= tk + 1e-9:
+                    c = cmds[i][ci[i]]
+                    ap.set_reference(c.airspeed_mps, c.altitude_m, None if c.bank_deg is None
+                                     else math.radians(c.bank_deg), flights=[i])
+                    ref[i] = ap.target[i]
+                    ci[i] += 1
+                t_next[i] = cmds[i][ci[i]].t_s if ci[i] < len(cmds[i]) else np.inf
+            if gusts:
+                for rows, g in gusts:
+                    wind[rows] = g.step()
+                plant.set_wind_body(wind)
+            rec["wind_body"][:, k] = wind
+            x = plant.state().reshape(N, 9)
+            gone = np.flatnonzero(live & departed(x))
+            for i in gone:
+                aborted[i] = departure_message(tk, x[i])
+                n_steps[i] = k
+            end(gone)
+            if not live.any():
+                break
+            y = sensors.measure(x, tk)
+            pos = plant.actuator_positions().reshape(N, 6)
+            if diag is not None:
+                u_hat, r, mu = diag.step(tk, y, u_prev)
+                rec["u_expected"][:, k], rec["u_hat"][:, k], rec["residual"][:, k], rec["mu"][:, k] = \
+                    diag.servo.position, u_hat, r, mu
+            u_bar = ap.update(y)
+            u_applied = injector.apply(tk, u_bar, pos)
+            plant.set_commands(u_applied)
+            u_prev = u_bar
+            rec["x_true"][:, k], rec["x_meas"][:, k] = x, y
+            rec["u_cmd"][:, k], rec["u_bar"][:, k], rec["u_applied"][:, k] = ap.u, u_bar, u_applied
+            rec["u_pos"][:, k] = pos
+            rec["reference"][:, k] = ref
+            rec["reference_filtered"][:, k] = ap.reference
+            plant.step(1)
+    end(np.flatnonzero(live))
+    share = round((time.perf_counter() - wall0) / N, 3)
+    out = []
+    for i, sc in enumerate(scs):
+        n = int(n_steps[i])
+        res = FlightResult(scenario=sc, backend="builtin", t=t[:n].copy(), autopilot=ends[i][0], diagnosis=ends[i][1],
+                           **{key: a[i, :n] for key, a in rec.items()})  # views: one block per group
+        res.summary = flight_summary(res, sched, aborted[i], faults[i])
+        res.summary["wall_time_s"] = share
+        res.summary["log"] = None
+        out.append(res)
+    return out

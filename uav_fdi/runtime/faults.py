@@ -167,48 +167,84 @@ class FaultInjector:
 
     Parameters
     ----------
-    faults : sequence of Fault
+    faults : sequence of Fault, or a sequence of N such sequences
+        The faults of one flight, or of each of N flights stepped together
+        (then ``u_cmd`` and ``positions`` of :meth:`apply` are (N, 6), row ``i``
+        gets the faults ``faults[i]``).
     u_min, u_max : array (6,), optional
         Position limits (for ``hardover``); default: the default aircraft's.
+
+    Example
+    -------
+    >>> import numpy as np
+    >>> f = parse_faults([{"actuator": "throttle", "type": "float", "t_s": 1.0}])
+    >>> inj = FaultInjector([f, ()])              # two flights, the second fault-free
+    >>> inj.apply(2.0, np.full((2, 6), 0.5), np.zeros((2, 6)))[:, 0].tolist()
+    [0.0, 0.5]
     """
 
     def __init__(self, faults, u_min=None, u_max=None):
-        self.faults = tuple(faults)
+        faults = tuple(faults)
+        self._single = not faults or isinstance(faults[0], Fault)
+        flights = [faults] if self._single else [tuple(f) for f in faults]
+        self.faults = faults if self._single else tuple(flights)
         if u_min is None or u_max is None:
             from uav_fdi.aircraft.params import load_aircraft
 
             ac = load_aircraft()
             u_min, u_max = ac.u_min, ac.u_max
         self.u_min, self.u_max = np.asarray(u_min, float), np.asarray(u_max, float)
-        self._stuck_at = {}
+        n = len(flights)
+        self._onset = np.full((n, 6), np.inf)  # inf: no fault on that actuator
+        self._kind = np.full((n, 6), -1)
+        self._value = np.zeros((n, 6))  # stuck_at/bias/drift value, hardover limit, effectiveness
+        self._rate = np.zeros((n, 6))
+        for i, fl in enumerate(flights):
+            for f in fl:
+                j = f.index
+                if np.isfinite(self._onset[i, j]):
+                    raise UserInputError(f"faults: two faults on {f.actuator}; give at most one fault per actuator")
+                self._onset[i, j], self._kind[i, j] = f.t_s, FAULT_TYPES.index(f.type)
+                if f.type == "hardover":
+                    self._value[i, j] = self.u_max[j] if f.side == "max" else self.u_min[j]
+                elif f.type == "loss_of_effectiveness":
+                    self._value[i, j] = f.effectiveness
+                else:
+                    self._value[i, j] = f.value
+                self._rate[i, j] = f.rate_per_s
+        self._masks = {k: self._kind == FAULT_TYPES.index(k) for k in FAULT_TYPES}
+        self._drift = [tuple(ij) for ij in np.argwhere(self._masks["drift"])]
+        self.reset()
 
-    def active(self, t: float) -> list[Fault]:
-        return [f for f in self.faults if t >= f.t_s]
+    def active(self, t: float) -> list:
+        """Faults active at ``t`` (per flight in a batch)."""
+        act = [[f for f in fl if t >= f.t_s] for fl in ([self.faults] if self._single else self.faults)]
+        return act[0] if self._single else act
 
     def apply(self, t: float, u_cmd, positions) -> np.ndarray:
         """Command reaching the actuators at time ``t`` (``positions``: true, for ``stuck``)."""
         u = np.array(u_cmd, dtype=float)
-        for f in self.faults:
-            if t < f.t_s:
-                continue
-            i = f.index
-            if f.type == "stuck":
-                if f not in self._stuck_at:
-                    self._stuck_at[f] = float(np.asarray(positions)[..., i])
-                u[..., i] = self._stuck_at[f]
-            elif f.type == "stuck_at":
-                u[..., i] = f.value
-            elif f.type == "float":
-                u[..., i] = 0.0
-            elif f.type == "hardover":
-                u[..., i] = self.u_max[i] if f.side == "max" else self.u_min[i]
-            elif f.type == "loss_of_effectiveness":
-                u[..., i] = f.effectiveness * u[..., i]
-            elif f.type == "bias":
-                u[..., i] = u[..., i] + f.value
-            elif f.type == "drift":
-                u[..., i] = u[..., i] + f.value * (1.0 - math.exp(-f.rate_per_s * (t - f.t_s)))
+        if not np.any(t >= self._onset):
+            return u
+        U = u.reshape(-1, 6)  # a view: writes go to u
+        on = t >= self._onset
+        m = self._masks
+        new = on & m["stuck"] & ~self._latched
+        if new.any():
+            self._stuck[new] = np.broadcast_to(np.asarray(positions, float).reshape(-1, 6), new.shape)[new]
+            self._latched |= new
+        for kind in ("stuck", "stuck_at", "float", "hardover"):
+            k = on & m[kind]
+            U[k] = self._stuck[k] if kind == "stuck" else self._value[k]
+        k = on & m["loss_of_effectiveness"]
+        U[k] = self._value[k] * U[k]
+        k = on & m["bias"]
+        U[k] = U[k] + self._value[k]
+        for i, j in self._drift:  # math.exp: the drift profile as documented, not numpy's exp (1 ulp apart)
+            if t >= self._onset[i, j]:
+                U[i, j] = U[i, j] + self._value[i, j] * (1.0 - math.exp(-self._rate[i, j] * (t - self._onset[i, j])))
         return u
 
     def reset(self) -> None:
-        self._stuck_at.clear()
+        self._stuck = np.zeros(self._onset.shape)
+        self._latched = np.zeros(self._onset.shape, dtype=bool)

@@ -52,12 +52,16 @@ from uav_fdi.errors import UserInputError
 from uav_fdi.runtime.scenario import BIAS_KEYS, Scenario
 
 __all__ = ["FlightResult", "fly", "flight_summary", "write_flight_log", "build_plant", "trim_plant", "build_autopilot",
-           "SETTLE_S", "tracking_errors"]
+           "SETTLE_S", "tracking_errors", "sensor_bias", "departed", "departure_message", "RECORDED"]
 
 #: Settling allowance after each command before tracking errors count, s.
 SETTLE_S = 15.0
 _BIAS_SCALE = np.array([math.pi / 180] * 2 + [1.0] + [math.pi / 180] * 5 + [1.0])
 _BIAS_SCALE[8] = -1.0  # Z_m bias given as a height bias: Z = -h
+#: The per-step arrays of a FlightResult and their widths.
+RECORDED = (("x_true", 9), ("x_meas", 9), ("u_cmd", 6), ("u_bar", 6), ("u_pos", 6), ("reference", 3),
+            ("reference_filtered", 3), ("wind_body", 3), ("u_applied", 6), ("u_expected", 6), ("u_hat", 6),
+            ("residual", 6), ("mu", 6))
 
 
 @dataclass
@@ -89,6 +93,26 @@ class FlightResult:
     @property
     def altitude_m(self) -> np.ndarray:
         return -self.x_true[:, 8]
+
+
+def sensor_bias(sc: Scenario) -> np.ndarray:
+    """The scenario's fixed sensor biases as a nine-state vector (SI; ``Z_m`` given as a height)."""
+    bias = np.zeros(9)
+    for k, v in sc.sensor_bias.items():
+        i = BIAS_KEYS.index(k)
+        bias[i] = v * _BIAS_SCALE[i]
+    return bias
+
+
+def departed(x):
+    """True where the true state ``x`` (9,) or (N, 9) ends a flight: not finite, V <= 1 m/s or |phi| > 90 deg."""
+    x = np.asarray(x, float)
+    return ~np.all(np.isfinite(x), axis=-1) | (x[..., 2] <= 1.0) | (np.abs(x[..., 0]) > math.radians(90))
+
+
+def departure_message(t: float, x) -> str:
+    """The summary's ``aborted`` text for a departure at ``t`` in state ``x``."""
+    return f"departure at t = {t:.2f} s (state {np.asarray(x).round(3).tolist()})"
 
 
 def build_plant(sc: Scenario, backend: str):
@@ -338,18 +362,11 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
     plant.reset(x0, u0)
     injector = FaultInjector(faults, plant.ac.u_min, plant.ac.u_max)
     dt = plant.dt
-    bias = np.zeros(9)
-    for k, v in sc.sensor_bias.items():
-        i = BIAS_KEYS.index(k)
-        bias[i] = v * _BIAS_SCALE[i]
     sensors = Sensors(noise=sc.sensor_noise, rate_hz=sc.sensor_rate_hz or sc.rate_hz, dt=dt,
-                      seed=np.random.default_rng([sc.seed, 2]), bias=bias)
+                      seed=np.random.default_rng([sc.seed, 2]), bias=sensor_bias(sc))
     ap.reset(sc.airspeed_mps, sc.altitude_m, 0.0)
     n = int(round(sc.duration_s / dt))
-    rec = {k: np.full((n, w), np.nan) for k, w in (("x_true", 9), ("x_meas", 9), ("u_cmd", 6), ("u_bar", 6),
-                                                     ("u_pos", 6), ("reference", 3), ("reference_filtered", 3),
-                                                     ("wind_body", 3), ("u_applied", 6), ("u_expected", 6),
-                                                     ("u_hat", 6), ("residual", 6), ("mu", 6))}
+    rec = {k: np.full((n, w), np.nan) for k, w in RECORDED}
     u_prev = None
     t = np.arange(n) * dt
     cmds = list(sc.commands)
@@ -373,8 +390,8 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
         elif backend == "builtin":
             rec["wind_body"][k] = 0.0
         x = np.asarray(plant.state(), float)
-        if not np.all(np.isfinite(x)) or x[2] <= 1.0 or abs(x[0]) > math.radians(90):
-            aborted = f"departure at t = {tk:.2f} s (state {x.round(3).tolist()})"
+        if departed(x):
+            aborted = departure_message(tk, x)
             n = k
             break
         y = sensors.measure(x, tk)

@@ -25,6 +25,13 @@ Z          0.5 m       barometric height: Beard & McLain sigma = 10 Pa is
 Biases are optional (zero by default): give them per state, or draw them
 once per flight from ``N(0, bias_sigma^2)``.
 
+Batches: with ``seed`` a sequence of ``N`` seeds or Generators, one
+:class:`Sensors` measures ``N`` flights (``x`` of shape (N, 9)); ``noise`` may
+then be one flag per flight and ``bias`` one row per flight.  Each flight
+draws from its own generator exactly what a one-flight :class:`Sensors` with
+that generator draws (:class:`~uav_fdi.batching.NormalStreams`).  The sample
+rate is common to the batch.
+
 Example
 -------
 >>> s = Sensors(noise=True, rate_hz=100.0, dt=0.01, seed=1)
@@ -38,6 +45,7 @@ import math
 
 import numpy as np
 
+from uav_fdi.batching import NormalStreams
 from uav_fdi.dynamics.interface import STATE_NAMES
 from uav_fdi.errors import UserInputError
 
@@ -83,16 +91,20 @@ class Sensors:
         not exceed the loop rate ``1 / dt``.
     dt : float
         Loop period, s.
-    seed : int or Generator
+    seed : int or Generator, or a sequence of N of them
+        One flight, or a batch of N flights with one generator each.
     sigma : array_like (9,), optional
         Standard deviations (SI), default :data:`NOISE_SIGMA`.
-    bias : array_like (9,), optional
+    bias : array_like (9,) or (N, 9), optional
         Fixed biases (SI), default zero.
     bias_sigma : array_like (9,), optional
         If given, a random bias ``N(0, bias_sigma^2)`` is drawn once and added.
+    block : int
+        In a batch, normals drawn from each generator at a time (speed only).
     """
 
-    def __init__(self, noise=True, rate_hz=100.0, dt=0.01, seed=0, sigma=None, bias=None, bias_sigma=None):
+    def __init__(self, noise=True, rate_hz=100.0, dt=0.01, seed=0, sigma=None, bias=None, bias_sigma=None,
+                 block=1024):
         if isinstance(rate_hz, bool) or not isinstance(rate_hz, (int, float)) or not rate_hz > 0:
             raise UserInputError(f"sensor rate_hz: must be a positive number, got {rate_hz!r}")
         if rate_hz * dt > 1.0 + 1e-9:
@@ -100,31 +112,47 @@ class Sensors:
                 f"sensor rate_hz: {rate_hz:g} Hz is faster than the loop rate {1.0 / dt:g} Hz; "
                 "give a sensor rate at or below the loop rate"
             )
-        self.noise = bool(noise)
         self.rate_hz = float(rate_hz)
         self.dt = float(dt)
-        self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+        if isinstance(seed, (list, tuple)):
+            self.n = len(seed)
+            self.rng = [s if isinstance(s, np.random.Generator) else np.random.default_rng(s) for s in seed]
+            self.noise = np.broadcast_to(np.asarray(noise, bool), (self.n,)).copy()
+            self._noisy = np.flatnonzero(self.noise)
+        else:
+            self.n = None
+            self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
+            self.noise = bool(noise)
         self.sigma = NOISE_SIGMA.copy() if sigma is None else self._vec(sigma, "sigma")
-        self.bias = np.zeros(9) if bias is None else self._vec(bias, "bias")
+        self.bias = np.zeros(9) if bias is None else self._vec(bias, "bias", self.n)
         if bias_sigma is not None:
-            self.bias = self.bias + self._vec(bias_sigma, "bias_sigma") * self.rng.standard_normal(9)
+            draw = self.rng.standard_normal(9) if self.n is None else np.array([g.standard_normal(9) for g in self.rng])
+            self.bias = self.bias + self._vec(bias_sigma, "bias_sigma") * draw
+        if self.n is not None:  # only the noisy flights draw again: their streams advance together
+            self._streams = NormalStreams([self.rng[i] for i in self._noisy], block)
         self._period = 1.0 / self.rate_hz
         self._next_t = -np.inf
         self._held = None
 
     @staticmethod
-    def _vec(v, name):
+    def _vec(v, name, n=None):
         a = np.asarray(v, float)
-        if a.shape != (9,) or not np.all(np.isfinite(a)):
+        if (a.shape != (9,) and (n is None or a.shape != (n, 9))) or not np.all(np.isfinite(a)):
             raise UserInputError(f"sensor {name}: expected 9 finite values (one per state), got {v!r}")
         return a
 
+
     def measure(self, x, t: float) -> np.ndarray:
-        """Measurement at time ``t`` of the true nine-state ``x``."""
+        """Measurement at time ``t`` of the true nine-state ``x`` (N, 9 in a batch)."""
         if self._held is None or t >= self._next_t - 1e-9:
             y = np.asarray(x, float) + self.bias
-            if self.noise:
-                y = y + self.sigma * self.rng.standard_normal(9)
+            if self.n is None:
+                if self.noise:
+                    y = y + self.sigma * self.rng.standard_normal(9)
+            elif self._noisy.size == self.n:
+                y = y + self.sigma * self._streams.take(9)
+            elif self._noisy.size:
+                y[self._noisy] = y[self._noisy] + self.sigma * self._streams.take(9)
             self._held = y
             self._next_t = (t if not np.isfinite(self._next_t) else self._next_t) + self._period
             if self._next_t <= t:
