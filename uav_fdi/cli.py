@@ -165,6 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--aircraft", default="aerosonde", help="aircraft folder name or path (default: aerosonde)")
     p.set_defaults(func=_cmd_aircraft)
 
+    from uav_fdi.campaign.cli import register as register_campaign
     from uav_fdi.diagnosis.cli import register as register_diagnosis
     from uav_fdi.mavlink.cli import register as register_monitor
     from uav_fdi.observers.design_cli import register as register_design
@@ -174,6 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     register_design(sub)
     register_diagnosis(sub)
     register_monitor(sub)
+    register_campaign(sub)
     return parser
 
 

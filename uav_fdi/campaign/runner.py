@@ -1,0 +1,437 @@
+"""Run a campaign's flights in parallel, record each as it finishes, summarise.
+
+Tasks: built-in flights go in chunks of ``chunk_size`` to
+:func:`~uav_fdi.runtime.batch.fly_batch` (one chunk per task); JSBSim flights
+go one per task to :func:`~uav_fdi.runtime.loop.fly`.  Each flight is seeded
+by its own scenario ``seed``, so the results do not depend on the chunking,
+the worker count or the scheduler.  Executors:
+
+* ``workers = 1`` and no scheduler: in this process;
+* ``workers > 1``: a local process pool (``forkserver`` start method, the
+  package preloaded once);
+* ``scheduler = "local"``: a Dask ``LocalCluster`` with ``workers``
+  single-threaded worker processes; any other ``scheduler`` is the address
+  of a running Dask scheduler (``tcp://host:8786``), whose workers need
+  ``uav_fdi`` installed and must see the output folder (shared file system)
+  unless time series are off.
+
+Workers write each flight's log (``write_flight_log`` into ``<out>/flights/``
+when time series are on) and return only summaries; this process appends
+each finished flight's record to ``<out>/results.jsonl``
+(:class:`~uav_fdi.campaign.results.ResultsFile`).  SIGINT or SIGTERM stops
+the run: results already back are recorded, the workers are stopped and
+:class:`CampaignInterrupted` tells how to resume.
+
+Example
+-------
+>>> import tempfile
+>>> from uav_fdi.campaign.spec import parse_campaign
+>>> spec = parse_campaign({"base": {"duration_s": 9.0, "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0}},
+...                        "sweep": {"seed": [1]}})
+>>> run = run_campaign(spec, tempfile.mkdtemp(), timeseries=False, figures=False)
+>>> run.summary["fault_free_flights"], run.flown
+(1, 1)
+"""
+
+from __future__ import annotations
+
+import collections
+import concurrent.futures as cf
+import functools
+import math
+import multiprocessing
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from uav_fdi.campaign.results import RESULTS_NAME, ResultsFile, read_results
+from uav_fdi.campaign.summary import campaign_summary, write_summary
+from uav_fdi.errors import UserInputError
+
+__all__ = ["run_campaign", "fly_task", "plan_tasks", "auto_chunk_size", "CampaignRun", "CampaignInterrupted",
+           "CampaignFailed", "MAX_AUTO_CHUNK"]
+
+#: Largest chunk the automatic choice makes (memory: every flight's time series is held until its chunk ends).
+MAX_AUTO_CHUNK = 100
+
+
+class CampaignInterrupted(Exception):
+    """SIGINT/SIGTERM stopped the campaign; what finished is saved."""
+
+    def __init__(self, done, total, path):
+        self.done, self.total, self.path = done, total, path
+        super().__init__(f"interrupted: {done} of {total} flights are saved in {path}; run the same command with "
+                         f"--resume to fly the other {total - done}")
+
+
+class CampaignFailed(Exception):
+    """A task failed outside a flight (a worker died, a log could not be written); what finished is saved."""
+
+
+@dataclass
+class CampaignRun:
+    """What :func:`run_campaign` did: the summary, the files written and this run's figures."""
+
+    summary: dict
+    out: Path
+    paths: dict
+    flown: int
+    resumed_from: int
+    wall_s: float
+    workers: int
+    chunk_size: int
+    notes: list = field(default_factory=list)
+
+    @property
+    def flights_per_min(self) -> float | None:
+        return 60.0 * self.flown / self.wall_s if self.flown and self.wall_s > 0 else None
+
+
+@functools.lru_cache(maxsize=None)
+def _arm_after_s(aircraft: str) -> float:
+    from uav_fdi.diagnosis.config import load_fdi_defaults
+
+    return load_fdi_defaults(aircraft).arm_after_s
+
+
+def fly_task(items, backend: str, log_dir=None) -> list[dict]:
+    """Fly one task (worker side): ``items`` are ``(key, scenario document, source file or None)``.
+
+    Built-in flights go to :func:`~uav_fdi.runtime.batch.fly_batch` together;
+    if that raises, each is flown alone so one bad flight does not take its
+    chunk with it.  Returns per flight ``{"key", "arm_after_s", "summary"}``
+    or ``{"key", "arm_after_s", "error"}``; logs are written into ``log_dir``
+    (None: no time series).
+    """
+    from uav_fdi.runtime.batch import fly_batch
+    from uav_fdi.runtime.loop import fly, write_flight_log
+    from uav_fdi.runtime.scenario import parse_scenario
+
+    scs = []
+    for _key, doc, src in items:
+        sc = parse_scenario(doc, source=src or "campaign")
+        sc.path = Path(src) if src else None
+        scs.append(sc)
+
+    def one(sc):
+        try:
+            return fly(sc, backend, write_log=False), None
+        except Exception as exc:  # recorded with the flight, the campaign goes on
+            return None, f"{type(exc).__name__}: {exc}"
+
+    if backend == "builtin":
+        try:
+            outcomes = [(r, None) for r in fly_batch(scs, backend="builtin")]
+        except Exception:
+            outcomes = [one(sc) for sc in scs]
+    else:
+        outcomes = [one(sc) for sc in scs]
+    out = []
+    for (key, _doc, _src), sc, (res, err) in zip(items, scs, outcomes):
+        rec = {"key": key, "arm_after_s": _arm_after_s(sc.aircraft)}
+        if res is None:
+            rec["error"] = err
+        else:
+            if log_dir is not None:
+                write_flight_log(res, log_dir)
+            res.summary.setdefault("log", None)
+            rec["summary"] = res.summary
+        out.append(rec)
+    return out
+
+
+def auto_chunk_size(n_builtin: int, workers: int) -> int:
+    """One task per worker, at most :data:`MAX_AUTO_CHUNK` flights each.
+
+    A batched flight costs a small fraction of a flight flown alone
+    (``benchmarks/bench_campaign.py``), so chunks are as large as the
+    memory cap allows; a larger campaign still gets a task every
+    ``MAX_AUTO_CHUNK`` flights, which bounds what an interruption loses.
+    """
+    return max(1, min(MAX_AUTO_CHUNK, math.ceil(n_builtin / max(1, workers))))
+
+
+def plan_tasks(flights, chunk_size: int) -> list[list]:
+    """Tasks in spec order: built-in flights in chunks of ``chunk_size``, other back-ends one per task."""
+    builtin = [f for f in flights if f.backend == "builtin"]
+    tasks = [builtin[i:i + chunk_size] for i in range(0, len(builtin), chunk_size)]
+    tasks += [[f] for f in flights if f.backend != "builtin"]
+    return sorted(tasks, key=lambda t: t[0].index)
+
+
+# ----------------------------------------------------------------- executors
+
+
+class _Inline:
+    workers = 1
+
+    def __init__(self):
+        self.queue = collections.deque()
+
+    def submit(self, tid, fn, *args):
+        self.queue.append((tid, fn, args))
+
+    @property
+    def pending(self):
+        return len(self.queue)
+
+    def poll(self, timeout):
+        if not self.queue:
+            return []
+        tid, fn, args = self.queue.popleft()
+        return [(tid, fn(*args))]
+
+    def close(self, kill):
+        self.queue.clear()
+
+
+def _worker_init():
+    # a terminal's Ctrl-C reaches the whole process group: the main process stops the workers itself
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+# imported once by the fork server, so each worker starts with them loaded
+_PRELOAD = ["uav_fdi.campaign.runner", "uav_fdi.runtime.batch", "uav_fdi.runtime.loop", "uav_fdi.dynamics.builtin",
+            "uav_fdi.control.autopilot", "uav_fdi.diagnosis.monitor", "uav_fdi.linear.linearize",
+            "uav_fdi.runtime.sensors", "uav_fdi.dynamics.turbulence"]
+
+
+class _Pool:
+    def __init__(self, workers):
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(_PRELOAD)
+        self.workers = workers
+        self.ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
+        self.futs = {}
+
+    def submit(self, tid, fn, *args):
+        self.futs[self.ex.submit(fn, *args)] = tid
+
+    @property
+    def pending(self):
+        return len(self.futs)
+
+    def poll(self, timeout):
+        done, _ = cf.wait(self.futs, timeout=timeout, return_when=cf.FIRST_COMPLETED)
+        return [(self.futs.pop(f), f.result()) for f in done]
+
+    def close(self, kill):
+        if not kill:
+            self.ex.shutdown(wait=True)
+            return
+        procs = list((getattr(self.ex, "_processes", None) or {}).values())
+        self.ex.shutdown(wait=False, cancel_futures=True)
+        for p in procs:  # ProcessPoolExecutor cannot stop a running task; its workers can be stopped
+            p.terminate()
+        for p in procs:
+            p.join(5)
+
+
+class _Dask:
+    def __init__(self, scheduler, workers):
+        try:
+            import logging
+
+            from distributed import Client, LocalCluster, as_completed
+        except ImportError:
+            raise UserInputError("--scheduler: needs Dask; install it with `pip install \"uav-fdi[dask]\"` (or "
+                                 "`pip install \"dask[distributed]\"`), or leave --scheduler out") from None
+        self.cluster = None
+        if scheduler == "local":
+            self.cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                        dashboard_address=None, silence_logs=logging.ERROR)
+            self.client = Client(self.cluster)
+        else:
+            try:
+                self.client = Client(scheduler, timeout=10)
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise UserInputError(f"--scheduler: cannot reach a Dask scheduler at {scheduler!r} ({exc}); give its "
+                                     "address (e.g. tcp://host:8786) or `local`") from None
+        self.workers = max(1, len(self.client.scheduler_info().get("workers", {})))
+        self.ac = as_completed()
+        self.futs = {}
+
+    def submit(self, tid, fn, *args):
+        f = self.client.submit(fn, *args, pure=False)
+        self.futs[f] = tid
+        self.ac.add(f)
+
+    @property
+    def pending(self):
+        return len(self.futs)
+
+    def poll(self, timeout):
+        if not self.ac.has_ready():
+            time.sleep(min(timeout, 0.1))
+            return []
+        return [(self.futs.pop(f), f.result()) for f in self.ac.next_batch(block=False)]
+
+    def close(self, kill):
+        if kill:
+            self.client.cancel(list(self.futs))
+        self.client.close()
+        if self.cluster is not None:
+            self.cluster.close()
+
+
+def _executor(workers, scheduler):
+    if scheduler:
+        return _Dask(scheduler, workers)
+    return _Pool(workers) if workers > 1 else _Inline()
+
+
+# -------------------------------------------------------------------- runner
+
+
+def _progress(total, initial, name, enabled, stream):
+    if not enabled:
+        return None
+    from tqdm import tqdm
+
+    tty = hasattr(stream, "isatty") and stream.isatty()
+    return tqdm(total=total, initial=initial, desc=name, unit="flight", file=stream, dynamic_ncols=tty,
+                mininterval=0.5 if tty else 5.0, smoothing=0.05)
+
+
+def run_campaign(spec, out, *, workers: int = 1, scheduler: str | None = None, resume: bool = False,
+                 chunk_size: int | None = None, timeseries: bool | None = None, progress: bool = False,
+                 figures: bool = True, stream=None) -> CampaignRun:
+    """Fly a campaign's unfinished flights into ``out`` and write its summary.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+    out : path
+        Campaign folder: ``results.jsonl``, ``flights/`` (logs), ``summary.json``,
+        ``summary.csv``, ``confusion.csv`` and the figures.
+    workers : int
+        Local worker processes (or the LocalCluster's with ``scheduler="local"``).
+    scheduler : str, optional
+        ``"local"`` or a Dask scheduler address.
+    resume : bool
+        Continue the results already in ``out`` (the same spec only).
+    chunk_size, timeseries : optional
+        Override the spec's (``chunk_size`` default: :func:`auto_chunk_size`).
+    progress : bool
+        A progress bar (flights done, rate, ETA) on ``stream`` (default stderr).
+
+    Notes
+    -----
+    With ``workers > 1`` or a ``LocalCluster``, call this from a script under
+    ``if __name__ == "__main__":``: worker processes (fork server, spawn)
+    import the main module again.
+
+    Raises
+    ------
+    UserInputError
+        Bad ``out`` or options; nothing already in the results file changes.
+    CampaignInterrupted, CampaignFailed
+        The run stopped early; every finished flight is saved.
+    """
+    stream = sys.stderr if stream is None else stream
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise UserInputError(f"--workers: must be a positive integer, got {workers!r}")
+    if chunk_size is not None and (isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1):
+        raise UserInputError(f"--chunk-size: must be a positive integer, got {chunk_size!r}")
+    out = Path(out).absolute()
+    timeseries = spec.timeseries if timeseries is None else timeseries
+    results = ResultsFile(out / RESULTS_NAME)
+    done = results.open(spec, resume)
+    notes = list(results.notes)
+    for n in notes:
+        print(n, file=stream)
+    by_key = {f.key: f for f in spec.flights}
+    pending = [f for f in spec.flights if f.key not in done]
+    log_dir = None
+    if timeseries:
+        log_dir = out / "flights"
+        try:
+            log_dir.mkdir(exist_ok=True)
+        except OSError as exc:
+            results.close()
+            raise UserInputError(f"--out: cannot create {log_dir} ({exc.strerror}); give a writable folder") from None
+    stop = threading.Event()
+    ex = None
+    old = {}
+    n_done = len(done)
+    t0 = time.perf_counter()
+    bar = None
+    try:
+        ex = _executor(workers, scheduler) if pending else _Inline()
+        chunk = chunk_size or spec.chunk_size or auto_chunk_size(sum(f.backend == "builtin" for f in pending),
+                                                                  ex.workers)
+        tasks = plan_tasks(pending, chunk)
+        inline = isinstance(ex, _Inline)
+        n_workers = ex.workers
+
+        def on_signal(signum, frame):
+            stop.set()
+            if inline:
+                raise KeyboardInterrupt
+
+        if threading.current_thread() is threading.main_thread():
+            for s in (signal.SIGINT, signal.SIGTERM):
+                old[s] = signal.signal(s, on_signal)
+        for i, t in enumerate(tasks):
+            ex.submit(i, fly_task, [(f.key, f.doc, f.source) for f in t], t[0].backend,
+                      None if log_dir is None else str(log_dir))
+        bar = _progress(len(spec.flights), n_done, spec.name, progress and bool(pending), stream)
+
+        def record(batch):
+            nonlocal n_done
+            for _tid, recs in batch:
+                for r in recs:
+                    f = by_key[r["key"]]
+                    results.append({"kind": "flight", "key": f.key, "index": f.index, "name": f.name,
+                                    "backend": f.backend, "axes": f.axes, "fault_free": f.fault_free, **r})
+                    n_done += 1
+                if bar is not None:
+                    bar.update(len(recs))
+
+        try:
+            while ex.pending and not stop.is_set():
+                record(ex.poll(0.2))
+        except KeyboardInterrupt:
+            stop.set()
+        except Exception as exc:
+            ex.close(kill=True)
+            ex = None
+            raise CampaignFailed(f"a task failed ({type(exc).__name__}: {exc}); {n_done} of {len(spec.flights)} "
+                                 f"flights are saved in {results.path}; fix the cause and run the same command "
+                                 "with --resume") from exc
+        if stop.is_set():
+            if not inline:
+                try:
+                    record(ex.poll(0))  # results already back are kept
+                except Exception:
+                    pass
+            ex.close(kill=True)
+            ex = None
+            raise CampaignInterrupted(n_done, len(spec.flights), results.path)
+        ex.close(kill=False)
+        ex = None
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+        if bar is not None:
+            bar.close()
+        if ex is not None:
+            ex.close(kill=True)
+        results.close()
+    wall = time.perf_counter() - t0
+    header, records, read_notes = read_results(results.path)
+    notes += [n for n in read_notes if n not in notes]
+    summary = campaign_summary(records, name=spec.name, spec_id=spec.spec_id, n_flights=len(spec.flights))
+    paths = write_summary(summary, out)
+    paths["results"] = results.path
+    if figures:
+        from uav_fdi.campaign.plots import plot_confusion, plot_delays
+
+        paths["confusion_png"] = plot_confusion(summary, out / "confusion.png")
+        paths["delays_png"] = plot_delays(records, out / "delays.png")
+    return CampaignRun(summary=summary, out=out, paths=paths, flown=len(records) - len(done),
+                       resumed_from=len(done), wall_s=wall, workers=n_workers,
+                       chunk_size=chunk, notes=notes)
