@@ -43,7 +43,7 @@ MIXED = [
     _sc("ail-hardover-no-correction", 2, 12.0, [_hardover("aileron_left", "min")], [{"t_s": 2.0, "bank_deg": 15.0}],
         turbulence="moderate", diagnosis={"correction": False}),
     _sc("throttle-float", 3, 13.0, [{"actuator": "throttle", "type": "float", "t_s": 9.5}],
-        [{"t_s": 10.5, "airspeed_mps": 23.0}], sensors={"bias": {"Z_m": 0.5, "p_deg_s": 0.1}}),
+        [{"t_s": 10.5, "airspeed_mps": 23.0}], sensors={"bias": {"Z_m": 0.5, "p_deg_s": 0.1, "accel_x_mps2": 0.05}}),
     _sc("rudder-bias", 4, 12.0, [{"actuator": "rudder", "type": "bias", "t_s": 9.3, "value_deg": 3.0}],
         [{"t_s": 1.0, "altitude_m": 105.0}], turbulence="none"),
     _sc("fault-free", 5, 12.0),
@@ -61,8 +61,10 @@ def cfg():
     return load_fdi_defaults("aerosonde")
 
 
-@pytest.fixture(scope="module")
-def mixed(cfg):
+@pytest.fixture(scope="module", params=["accelerometer", "uidfo"])
+def mixed(request, cfg):
+    """The mixed batch and its one-by-one flights, with either throttle channel."""
+    cfg = dataclasses.replace(cfg, throttle_channel=request.param)
     return fly_batch(MIXED, "builtin", diagnosis_config=cfg), \
         [fly(sc, "builtin", write_log=False, diagnosis_config=cfg) for sc in MIXED]
 
@@ -131,6 +133,10 @@ def test_batch_results_are_independent_flights(mixed):
         np.testing.assert_allclose(got.autopilot.filter.z, ref.autopilot.filter.z, rtol=0, atol=1e-9)
         np.testing.assert_allclose(got.diagnosis.gen.u_hat, ref.diagnosis.gen.u_hat, rtol=0, atol=1e-9)
         np.testing.assert_allclose(got.diagnosis.logic.sigma, ref.diagnosis.logic.sigma, rtol=0, atol=1e-9)
+        assert (got.diagnosis.parity is None) == (ref.diagnosis.parity is None)
+        if ref.diagnosis.parity is not None:
+            np.testing.assert_allclose(got.diagnosis.parity.offset, ref.diagnosis.parity.offset, rtol=0, atol=1e-12)
+            assert got.diagnosis.parity.corrected.tolist() == ref.diagnosis.parity.corrected.tolist()
         np.testing.assert_array_equal(got.diagnosis.gen.corrected, ref.diagnosis.gen.corrected)
     assert not any(np.shares_memory(a.x_true, b.x_true) for a in batch for b in batch if a is not b)
 

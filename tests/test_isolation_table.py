@@ -183,6 +183,10 @@ def correction_specs():
                               [{"t_s": 6.0, "airspeed_mps": 27.0}, {"t_s": 14.0, "airspeed_mps": 25.0}],
                               duration=CORRECTION_DURATION, diagnosis={"correction": corr})
             out.append((("correction", b, corr), b, d))
+        # the same flight without the fault: the observers' own accuracy, which a correction can restore at best
+        d = scenario_dict("correction-fault-free", [], [{"t_s": 6.0, "airspeed_mps": 27.0}, {"t_s": 14.0, "airspeed_mps": 25.0}],
+                          duration=CORRECTION_DURATION)
+        out.append((("correction", b, None), b, d))
     return out
 
 
@@ -293,51 +297,34 @@ def _fmt_misfit(m):
 
 # Measured on the committed fdi.toml and the logic with the least-squares tie-break (see
 # docs/diagnosis-results.md for every figure); strict: a case that starts passing must be un-marked.
-_BUILTIN_THR = ("built-in back-end, light turbulence: the throttle residual's running RMS is ~13-30 % "
-                "(horizontal gusts act along the throttle's V direction), so the adaptive threshold "
-                "(kappa_thr 7.1 x RMS, floor 21.4 %) is {sig} %; peak |r_thr|/sigma after onset {pk} with a true deviation "
-                "of up to {dev} %: mu_throttle never raised, not detected")
 _XF_DETECT = {
-    ("builtin", "throttle", "stuck_at"): _BUILTIN_THR.format(sig=162, pk=0.43, dev=82),
-    ("builtin", "throttle", "float"): _BUILTIN_THR.format(sig=162, pk=0.43, dev=82),
-    ("builtin", "throttle", "hardover"): _BUILTIN_THR.format(sig=367, pk=0.82, dev=100),
-    ("builtin", "throttle", "stuck"): _BUILTIN_THR.format(sig=189, pk=0.51, dev=74),
-    ("jsbsim", "throttle", "stuck_at"): "engine cut (0 %) in light turbulence: departure 12.06 s, detection delay "
-                                        "2.02 s, isolated 2.50 s after departure > 1.0 s: the residual (3 rad/s "
-                                        "observer, 3 rad/s low-pass) must clear the turbulence-raised threshold "
-                                        "(floor 21.4 %, set by model mismatch during airspeed changes)",
-    ("jsbsim", "throttle", "float"): "engine cut in light turbulence: departure 12.06 s, detection delay 2.02 s, "
-                                     "isolated 2.50 s after departure > 1.0 s",
-    ("jsbsim", "throttle", "hardover"): "hardover in light turbulence: departure 12.07 s, detection delay 1.32 s, "
-                                        "isolated 1.56 s after departure > 1.0 s",
-    ("jsbsim", "throttle", "stuck"): "stuck + airspeed 28 m/s in light turbulence: departure 12.76 s, detection "
-                                     "delay 1.76 s, isolated 2.00 s after departure > 1.0 s",
+    ("builtin", "elevator_left", "stuck"): "built-in, light turbulence, stuck + climb to 110 m: departure 12.84 s, "
+                                           "detected 1.93 s later (> 1.0 s), isolated 2.23 s after departure: the "
+                                           "deviation grows slowly and must clear the adaptive threshold (kappa 7.6 x "
+                                           "running RMS, 3.5 deg mean after onset, above the 2 deg departure)",
     ("jsbsim", "aileron_right", "float"): "JSBSim, light turbulence, 20 deg bank: mu_aileron_right never raised: "
-                                          "peak |r|/sigma 0.72 with sigma 11.3 deg (JSBSim's rotational gusts act "
+                                          "peak |r|/sigma 0.72 with sigma 11.4 deg (JSBSim's rotational gusts act "
                                           "like aileron moments) for a true deviation of up to 5.1 deg",
     ("jsbsim", "aileron_left", "float"): "JSBSim, light turbulence, 20 deg bank: mu_aileron_left never raised: "
-                                         "peak |r|/sigma 0.69 with sigma 11.9 deg for a true deviation of up to 5.1 deg",
+                                         "peak |r|/sigma 0.68 with sigma 12.0 deg for a true deviation of up to 5.1 deg",
     ("jsbsim", "aileron_right", "stuck"): "JSBSim, light turbulence, stuck + 20 deg bank: departure 13.08 s, detected "
                                           "2.58 s later (> 1.0 s): the 2-5 deg deviation sits below the "
-                                          "turbulence-raised aileron threshold until the bank is held",
+                                          "turbulence-raised aileron threshold (6.8 deg mean) until the bank is held",
     ("jsbsim", "aileron_left", "stuck"): "JSBSim, light turbulence, stuck + 20 deg bank: departure 13.08 s, detected "
-                                         "2.57 s later (> 1.0 s), as for the right aileron",
+                                         "2.57 s later (> 1.0 s), as for the right aileron (threshold 7.0 deg mean)",
 }
 _LR = ("left/right ambiguity: mu raised {{elevator_right, elevator_left}} only; both columns consistent (the "
        "separating leak to {leak} is {lv} sigma, between the 0.5 and 2 cut-offs) and the least-squares "
        "misfits {mf} differ by < chi2_margin 9")
 _XF_ISO = dict(_XF_DETECT)
 _XF_ISO.update({
-    ("builtin", "throttle", "stuck_at"): _XF_DETECT[("builtin", "throttle", "stuck_at")],
     ("jsbsim", "elevator_right", "stuck"): _LR.format(leak="aileron_left", lv=0.22,
-                                                      mf="{elevator_right 4.53, elevator_left 10.2}"),
+                                                      mf="{elevator_right 5.5, elevator_left 11.3}"),
     ("jsbsim", "elevator_left", "stuck"): _LR.format(leak="aileron_right", lv=0.17,
-                                                     mf="{elevator_right 1.29, elevator_left 4.05}"),
-    ("jsbsim", "aileron_right", "float"): _XF_DETECT[("jsbsim", "aileron_right", "float")],
-    ("jsbsim", "aileron_left", "float"): _XF_DETECT[("jsbsim", "aileron_left", "float")],
+                                                     mf="{elevator_right 2.3, elevator_left 5.56}"),
 })
-for _k in (("jsbsim", "throttle", "stuck_at"), ("jsbsim", "throttle", "float"), ("jsbsim", "throttle", "hardover"),
-           ("jsbsim", "throttle", "stuck"), ("jsbsim", "aileron_right", "stuck"), ("jsbsim", "aileron_left", "stuck")):
+for _k in (("builtin", "elevator_left", "stuck"), ("jsbsim", "aileron_right", "stuck"),
+           ("jsbsim", "aileron_left", "stuck")):
     del _XF_ISO[_k]  # isolated (late): only the delay requirement fails
 
 
@@ -430,13 +417,7 @@ def test_hardover_cells_sit_at_the_limit(results):
 # ------------------------------------------------------------------ throttle: a 10 % fault
 
 
-def _thr10_reason():
-    return ("a -10 % throttle bias stays below the throttle threshold floor of 21.4 % (fdi.toml, G_thr,thr = 1): "
-            "at steady state |r_throttle| ~ 10 % < sigma, so it cannot be detected by design")
-
-
-@pytest.mark.parametrize("backend", [pytest.param(b, marks=pytest.mark.xfail(strict=True, reason=_thr10_reason()))
-                                     for b in BACKENDS])
+@pytest.mark.parametrize("backend", BACKENDS)
 def test_throttle_10pct_within_2s(results, backend):
     r = results[("throttle10", backend)]
     f = figures(r)
@@ -456,12 +437,33 @@ def correction_rms(r):
 
 
 _XF_CORR = {
-    "builtin": "with correction elevator_left RMS 1.01 deg > 0.5 (aileron_left 0.19, rudder ~0.2); without: "
-               "elevator_left 15.1 deg -- the correction works but leaves ~1 deg on elevator_left (model error at "
-               "the compensating elevator's large deflection; a low-pass on the fed estimate did not help)",
-    "jsbsim": "with correction aileron_left RMS 1.72 deg > 0.5 (elevator_left 0.87; aileron_right 1.57: "
-              "JSBSim's rotational turbulence); without: elevator_left 16.3 deg",
+    "builtin": "with correction elevator_left RMS 1.01 deg > 0.5 (aileron_left 0.19, rudder 0.18); without: "
+               "elevator_left 15.1 deg.  The same flight without a fault gives elevator_left 0.9 deg: sensor noise "
+               "(alpha vane 0.5 deg) and light turbulence put the 5 rad/s observers' own error above 0.5 deg",
+    "jsbsim": "with correction aileron_left 1.56, elevator_left 1.21 deg RMS > 0.5; without: elevator_left 14.9 deg. "
+              "JSBSim's rotational turbulence acts like surface moments: the fault-free flight's own estimates are "
+              "1.5 deg RMS on the ailerons and elevators",
 }
+
+
+def fault_free_rms(results, backend):
+    r = results[("correction", backend, None)]
+    m = r["t"] >= results[("correction", backend, True)]["summary"]["isolation_time_s"] + 1.0
+    err = (r["u_hat"] - r["u_pos"])[m] * _USER
+    return {a: float(np.sqrt(np.mean(err[:, i] ** 2))) for i, a in enumerate(ACTUATOR_NAMES)}
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_correction_restores_fault_free_accuracy(results, backend):
+    """After the correction the other observer is as accurate as in the same flight without a fault
+    (25 % + 0.1 deg); without it, its elevator is off by several degrees (the paper's Fig. 5 effect)."""
+    ff = fault_free_rms(results, backend)
+    assert results[("correction", backend, None)]["summary"]["false_alarms"] == 0
+    rms_on, _ = correction_rms(results[("correction", backend, True)])
+    rms_off, _ = correction_rms(results[("correction", backend, False)])
+    for a in CORRECTION_OTHERS:
+        assert rms_on[a] <= 1.25 * ff[a] + 0.1, (a, rms_on, ff)
+    assert rms_off["elevator_left"] > 5.0 * ff["elevator_left"] + 2.0, (rms_off, ff)
 
 
 @pytest.mark.parametrize("backend", [pytest.param(b, marks=[pytest.mark.xfail(strict=True, reason=_XF_CORR[b])]

@@ -187,7 +187,9 @@ def test_late_duplicated_and_reordered_messages(records):
     j = next(j for j, (ts, _) in enumerate(recs) if _t(ts) > 5.1)
     recs.insert(j, late)
     mon, r = _monitor(recs)
-    assert r["warnings"] == {"duplicate": 10, "reordered": 4, "late": 1, "held": 1}
+    # reordered: one per timed message of the swapped sample (ATTITUDE, AOA_SSA, GLOBAL_POSITION_INT,
+    # HIGHRES_IMU, ACTUATOR_OUTPUT_STATUS)
+    assert r["warnings"] == {"duplicate": 10, "reordered": 5, "late": 1, "held": 1}
     assert r["held_parts"] == {"aoa_ssa": 1}
     assert r["messages"] == _accounted(r) == len(recs)
     assert r["isolated"] == clean["isolated"] and r["isolation_time_s"] == clean["isolation_time_s"]

@@ -123,3 +123,65 @@ def test_jsbsim_specific_force_matches_the_model_in_turbulence():
     fly(sc, "jsbsim", write_log=False, hooks=[rec])
     err = np.abs(rec.err[1:])  # the first step's forces are from before the reset
     assert err.max() < 0.005, err.max()
+
+
+def _flight(**extra):
+    from uav_fdi.runtime.loop import fly
+    from uav_fdi.runtime.scenario import parse_scenario
+
+    d = {"name": "acc", "duration_s": 14.0, "seed": 2, "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0},
+         "environment": {"turbulence": "light", "sensor_noise": True}}
+    d.update(extra)
+    return fly(parse_scenario(d), "builtin", write_log=False)
+
+
+def test_accelerometer_bias_is_learned_before_arming():
+    """A 0.1 m/s^2 accelerometer bias is a 3.4 % throttle offset; learned while unarmed, it raises no alarm."""
+    res, ref = _flight(sensors={"bias": {"accel_x_mps2": 0.1}}), _flight()
+    diag = res.diagnosis
+    assert diag.config.throttle_channel == "accelerometer"  # the committed default
+    ac = diag.parity.ac
+    # the same flight without the bias learns a small offset of its own (-0.3 %: alpha-vane noise through
+    # the lift's alpha^2 term); the bias adds exactly m b / T_max
+    assert abs(ref.diagnosis.parity.offset) < 0.005
+    assert_allclose(diag.parity.offset - ref.diagnosis.parity.offset, ac.mass_kg * 0.1 / ac.max_thrust_N, rtol=1e-6)
+    assert res.summary["false_alarms"] == 0 and not res.summary["detected"]
+    # the recorded accelerometer: bias plus white noise of the stated sigma about the true specific force
+    dev = res.accel_meas[:, 0] - ref.accel_meas[:, 0]
+    assert_allclose(dev.mean(), 0.1, atol=0.005)
+
+
+def test_accelerometer_noise_bias_and_hold():
+    from uav_fdi.runtime.sensors import ACCEL_SIGMA_MPS2, Accelerometer
+
+    f = np.array([0.5, 0.0, -9.8])
+    acc = Accelerometer(noise=True, rate_hz=50.0, dt=0.01, seed=1, bias=[0.02, 0.0, 0.0])
+    y = np.array([acc.measure(f, k * 0.01) for k in range(20000)])
+    assert np.all(y[0::2] == y[1::2])  # 50 Hz samples held over two 100 Hz steps
+    assert_allclose(y.mean(axis=0), f + [0.02, 0, 0], atol=4 * ACCEL_SIGMA_MPS2 / np.sqrt(10000))
+    assert_allclose(y[0::2].std(axis=0), ACCEL_SIGMA_MPS2, rtol=0.03)
+
+
+def test_diagnosis_needs_the_specific_force():
+    from uav_fdi.aircraft.params import load_aircraft
+    from uav_fdi.diagnosis.monitor import Diagnosis
+    from uav_fdi.linear.linearize import trim_and_linearize
+
+    lm = trim_and_linearize("builtin", 25.0, 100.0)
+    diag = Diagnosis(lm, load_aircraft())
+    diag.reset(lm.u0)
+    with pytest.raises(ValueError, match="needs f_x, the measured body-x specific force"):
+        diag.step(0.0, lm.x0, None)
+
+
+def test_throttle_channel_switch_is_validated():
+    from uav_fdi.errors import UserInputError
+    from uav_fdi.runtime.scenario import parse_scenario
+
+    d = {"name": "x", "duration_s": 10.0, "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0}}
+    with pytest.raises(UserInputError, match=r"diagnosis\.throttle_channel: 'imu' is not one of accelerometer, uidfo"):
+        parse_scenario(dict(d, diagnosis={"throttle_channel": "imu"}))
+    with pytest.raises(UserInputError, match=r"sensors\.bias\.accel_q_mps2: unknown key"):
+        parse_scenario(dict(d, sensors={"bias": {"accel_q_mps2": 0.1}}))
+    sc = parse_scenario(dict(d, diagnosis={"throttle_channel": "uidfo"}))
+    assert sc.extensions["diagnosis"] == {"throttle_channel": "uidfo"}

@@ -11,7 +11,11 @@ Example
 
 from __future__ import annotations
 
-import argparse
+from uav_fdi.threads import limit_blas_threads
+
+limit_blas_threads()  # before numpy loads
+
+import argparse  # noqa: E402 - after the thread limit
 import json
 import math
 import sys

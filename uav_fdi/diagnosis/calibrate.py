@@ -127,15 +127,16 @@ def _flight(backend, v, turbulence, seed, duration_s, manoeuvres, cfg):
 
 def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(20.0, 25.0, 30.0),
               turbulence=("light", "moderate"), seeds=(11, 12, 13), duration_s=60.0, margin=1.25, design=None,
-              progress=None, kappa_margin=1.5) -> DiagnosisConfig:
+              progress=None, kappa_margin=1.5, throttle_channel="accelerometer") -> DiagnosisConfig:
     """Run the calibration flights and return the calibrated :class:`DiagnosisConfig`."""
     t0 = time.perf_counter()
     design = design or choose_design(aircraft)
+    arm = 8.0
     base = dataclasses.replace(DiagnosisConfig(), bandwidths_rad_s=tuple(design["bandwidths_rad_s"]),
                                residual_lowpass_rad_s=tuple(design["residual_lowpass_rad_s"]),
-                               free_pole_rad_s=float(design["free_pole_rad_s"]))
+                               free_pole_rad_s=float(design["free_pole_rad_s"]), throttle_channel=throttle_channel,
+                               arm_after_s=arm)
     n_on = max(1, int(round(base.persist_s * 100.0)))
-    arm = 8.0
     floors = np.zeros(6)
     flights = []
     for be in backends:
@@ -194,6 +195,7 @@ def write_fdi_file(cfg: DiagnosisConfig, path: Path) -> Path:
         f"gust_decoupling = {'true' if cfg.gust_decoupling else 'false'}",
         f"gust_bandwidth_rad_s = {cfg.gust_bandwidth_rad_s:g}",
         f"residual_lowpass_rad_s = {per_actuator(cfg.residual_lowpass_rad_s, one)}",
+        f'throttle_channel = "{cfg.throttle_channel}"',
         "",
         "[logic]",
         f"threshold = {per_actuator(cfg.sigma, _TO_USER)}",

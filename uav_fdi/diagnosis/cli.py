@@ -48,7 +48,8 @@ def _run_calibrate(args) -> int:
                   file=sys.stderr, flush=True)
 
     cfg = calibrate(args.aircraft, backends=tuple(backends), airspeeds=tuple(speeds), seeds=tuple(seeds),
-                    duration_s=args.duration_s, margin=args.margin, progress=progress)
+                    duration_s=args.duration_s, margin=args.margin, progress=progress,
+                    throttle_channel=args.throttle_channel)
     write_fdi_file(cfg, out)
     report = {"written": str(out), "thresholds": dict(zip(
         ("throttle_pct", "aileron_right_deg", "aileron_left_deg", "elevator_right_deg", "elevator_left_deg",
@@ -86,6 +87,8 @@ def register(sub) -> None:
     p.add_argument("--seeds", default="11,12,13", help="comma-separated seeds (noise and turbulence)")
     p.add_argument("--duration-s", type=float, default=60.0, help="length of each flight, s (default 60)")
     p.add_argument("--margin", type=float, default=1.25, help="factor on the measured peaks (default 1.25)")
+    p.add_argument("--throttle-channel", choices=["accelerometer", "uidfo"], default="accelerometer",
+                   help="throttle residual: the accelerometer parity equation (default) or the paper's UIDFO")
     p.add_argument("--out", help="write here instead of aircraft/<name>/fdi.toml")
     p.add_argument("--json", action="store_true", help="print one JSON object with the result")
     p.set_defaults(func=_run_calibrate)

@@ -10,6 +10,7 @@ A scenario may override a few switches::
     correction = true       # feed the isolated actuator's estimate to the other observer
     table = "derived"       # derived | paper (Table I)
     estimator = "uidfo"     # uidfo | smo (sliding mode observers, uav_fdi.diagnosis.smo_residuals)
+    throttle_channel = "accelerometer"  # accelerometer (parity on the body-x force) | uidfo (the paper's)
     threshold_scale = 1.0   # multiply every threshold
 
 Example
@@ -31,11 +32,13 @@ import numpy as np
 from uav_fdi.aircraft.params import ACTUATOR_NAMES, aircraft_dir
 from uav_fdi.errors import UserInputError
 
-__all__ = ["DiagnosisConfig", "load_fdi_defaults", "parse_diagnosis_table", "TABLES", "fdi_file"]
+__all__ = ["DiagnosisConfig", "load_fdi_defaults", "parse_diagnosis_table", "TABLES", "THROTTLE_CHANNELS", "fdi_file"]
 
 TABLES = ("derived", "paper")
-_SWITCHES = {"enabled", "correction", "table", "threshold_scale", "estimator"}
+_SWITCHES = {"enabled", "correction", "table", "threshold_scale", "estimator", "throttle_channel"}
 ESTIMATORS = ("uidfo", "smo")
+#: Where the throttle residual comes from (uav_fdi.diagnosis.throttle_parity for "accelerometer").
+THROTTLE_CHANNELS = ("accelerometer", "uidfo")
 
 
 @dataclass(frozen=True)
@@ -59,6 +62,7 @@ class DiagnosisConfig:
     table: str = "derived"
     threshold_scale: float = 1.0
     estimator: str = "uidfo"
+    throttle_channel: str = "uidfo"
     source: str = "built-in defaults"
     notes: dict = field(default_factory=dict)
 
@@ -83,6 +87,12 @@ def _vec6(table: dict, key: str, where: str, deg: bool) -> tuple:
             raise UserInputError(f"{where}.{key}.{a}: expected a number, got {v!r}")
         out.append(float(v) / 100.0 if (deg and a == "throttle") else (math.radians(v) if deg else float(v)))
     return tuple(out)
+
+
+def _choice(v, allowed, where: str) -> str:
+    if v not in allowed:
+        raise UserInputError(f"{where}: {v!r} is not one of {', '.join(allowed)}")
+    return v
 
 
 def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
@@ -110,6 +120,8 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
             rms_window_s=float(logic["rms_window_s"]),
             arm_after_s=float(logic["arm_after_s"]),
             delta_ref=_vec6(table, "reference_fault", "table", deg=True),
+            throttle_channel=_choice(obs.get("throttle_channel", "uidfo"), THROTTLE_CHANNELS,
+                                     f"{path}: observers.throttle_channel"),
             source=str(path),
             notes=dict(doc.get("calibration", {})),
         )
@@ -129,14 +141,9 @@ def parse_diagnosis_table(value, where: str = "[diagnosis]") -> dict:
             if not isinstance(value[key], bool):
                 raise UserInputError(f"{where}.{key}: expected true or false, got {value[key]!r}")
             out[key] = value[key]
-    if "table" in value:
-        if value["table"] not in TABLES:
-            raise UserInputError(f"{where}.table: {value['table']!r} is not one of {', '.join(TABLES)}")
-        out["table"] = value["table"]
-    if "estimator" in value:
-        if value["estimator"] not in ESTIMATORS:
-            raise UserInputError(f"{where}.estimator: {value['estimator']!r} is not one of {', '.join(ESTIMATORS)}")
-        out["estimator"] = value["estimator"]
+    for key, allowed in (("table", TABLES), ("estimator", ESTIMATORS), ("throttle_channel", THROTTLE_CHANNELS)):
+        if key in value:
+            out[key] = _choice(value[key], allowed, f"{where}.{key}")
     if "threshold_scale" in value:
         v = value["threshold_scale"]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:

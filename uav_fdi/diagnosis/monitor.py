@@ -2,7 +2,9 @@
 
 Per sample: the nominal servo model turns the last command into the expected
 actuator positions; the residual generator (two UIDFOs + H filters) gives the
-estimated positions and residuals; the isolation logic updates the logic
+estimated positions and residuals -- the throttle's from the accelerometer
+parity equation (:mod:`uav_fdi.diagnosis.throttle_parity`) when the
+configuration's ``throttle_channel`` is ``"accelerometer"``; the isolation logic updates the logic
 states, detection and isolation; after an isolation (if enabled) the other
 observer is corrected with the isolated actuator's estimate.
 
@@ -19,7 +21,10 @@ Example
 >>> lm = trim_and_linearize("builtin", 25.0, 100.0)
 >>> diag = Diagnosis(lm, load_aircraft(), rate_hz=100.0)
 >>> diag.reset()
->>> u_hat, r, mu = diag.step(0.0, lm.x0, None)
+>>> from uav_fdi.dynamics.builtin import BuiltinBackend
+>>> plant = BuiltinBackend()
+>>> plant.reset(lm.x0, lm.u0)
+>>> u_hat, r, mu = diag.step(0.0, lm.x0, None, f_x=plant.specific_force()[0])
 >>> mu.tolist()
 [0, 0, 0, 0, 0, 0]
 """
@@ -36,6 +41,7 @@ from uav_fdi.diagnosis.config import DiagnosisConfig, load_fdi_defaults
 from uav_fdi.diagnosis.incidence import PAPER_TABLE_I, dc_signatures, derive_table
 from uav_fdi.diagnosis.logic import IsolationLogic
 from uav_fdi.diagnosis.residuals import ResidualGenerator
+from uav_fdi.diagnosis.throttle_parity import ThrottleParity
 from uav_fdi.dynamics.actuators import ServoModel
 
 __all__ = ["Diagnosis"]
@@ -46,6 +52,7 @@ class Diagnosis:
 
     corrected_at_s = per_flight("corrected_at_s", "time the correction was switched on (None: not)", settable=True)
     _single = True
+    parity = None  # ThrottleParity when the throttle channel is the accelerometer
 
     def __init__(self, lm, ac, rate_hz=100.0, config: DiagnosisConfig | None = None):
         self.config = config or load_fdi_defaults(ac.folder)
@@ -58,6 +65,9 @@ class Diagnosis:
                                      residual_lowpass_rad_s=c.residual_lowpass_rad_s)
         self.servo = ServoModel(ac, self.dt)
         self.G = dc_signatures(self.gen)
+        if c.throttle_channel == "accelerometer":
+            self.parity = ThrottleParity(ac, self.dt, lowpass_rad_s=c.bandwidths_rad_s[0])
+            self.G[0] = self.parity.signature_row(lm.x0, lm.u0)
         self.derived_table = derive_table(self.G, c.thresholds, c.delta_ref)
         self.table = PAPER_TABLE_I if c.table == "paper" else self.derived_table
         self.logic = IsolationLogic(self.table, c.thresholds, self.dt, persist_s=c.persist_s,
@@ -75,6 +85,8 @@ class Diagnosis:
             self.gen.reset(n=n)
         self.logic.reset(n=n)
         u0 = self.lm.u0 if u0 is None else u0
+        if self.parity is not None:
+            self.parity.reset(u0, n=n)
         self.servo.reset(u0 if n is None else np.broadcast_to(u0, (n, 6)))
         self._single = n is None
         self._corrected_at_s = [None] * (1 if n is None else n)
@@ -94,23 +106,35 @@ class Diagnosis:
         out.servo = copy.copy(self.servo)
         out.servo.position = self.servo.position[i].copy()
         out.gen = self.gen.flight(i)
+        if self.parity is not None:
+            out.parity = self.parity.flight(i)
         return out
 
-    def step(self, t, y, u_bar_prev):
-        """One sample at time ``t``: measurement and the command sent at the previous sample.
+    def step(self, t, y, u_bar_prev, f_x=None):
+        """One sample at time ``t``: measurement, the command sent at the previous sample, body-x specific force.
 
         ``u_bar_prev`` is None at the first sample (the actuators sit at their
-        reset positions).  Returns ``(u_hat, r, mu)``.
+        reset positions).  ``f_x`` (m/s^2; (N,) in a batch) is the measured
+        body-x specific force, needed when the throttle channel is the
+        accelerometer.  Returns ``(u_hat, r, mu)``.
         """
         u_exp = self.servo.position if u_bar_prev is None else self.servo.step(u_bar_prev)
         u_hat, r = self.gen.step(y, u_exp)
+        if self.parity is not None:
+            if f_x is None:
+                raise ValueError("throttle_channel 'accelerometer' needs f_x, the measured body-x specific force")
+            # the accelerometer offset is learned while the logic is not armed (healthy by assumption)
+            thr, r_thr = self.parity.step(t, y, f_x, u_exp, u_hat, learn=t < self.logic.arm_after_s)
+            self.gen.replace_estimate(0, thr)
+            u_hat, r = self.gen.u_hat, r.copy()
+            r[..., 0] = r_thr
         mu = self.logic.step(t, r)
         iso = np.atleast_1d(self.logic.isolated_index)
         for i in np.flatnonzero(self.correction & (iso >= 0) & ~self._corrected):
-            if self._single:
-                self.gen.correct(int(iso[i]))
-            else:
-                self.gen.correct(int(iso[i]), [i])
+            flights = None if self._single else [i]
+            self.gen.correct(int(iso[i]), flights)
+            if self.parity is not None:
+                self.parity.correct(int(iso[i]), flights)
             self._corrected[i] = True
             self._corrected_at_s[i] = float(t)
         return u_hat, r, mu

@@ -252,6 +252,12 @@ class ResidualGenerator:
         """
         self.corrected[Ellipsis if flights is None else flights, actuator] = True
 
+    def replace_estimate(self, actuator: int, value) -> None:
+        """Take the estimate of ``actuator`` from another channel (the accelerometer throttle) for this sample:
+        it is what :meth:`correct` then feeds to the other observer."""
+        self.u_hat[..., actuator] = value
+        self.u_hat_lp[..., actuator] = value
+
     def step(self, y, u_expected):
         """One sample: measurement ``y`` and expected positions over the interval just ended.
 

@@ -45,6 +45,7 @@ Example
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -52,10 +53,7 @@ import numpy as np
 from uav_fdi.dynamics.aero import AeroModel
 from uav_fdi.dynamics.atmosphere import isa_density
 
-__all__ = ["ThrottleParity", "ACCEL_SIGMA_MPS2"]
-
-#: White-noise standard deviation of a MEMS accelerometer axis (Beard & McLain 2012, sec. 7.2: 0.0025 g).
-ACCEL_SIGMA_MPS2 = 0.0025 * 9.80665
+__all__ = ["ThrottleParity"]
 
 
 class ThrottleParity:
@@ -69,8 +67,12 @@ class ThrottleParity:
     lowpass_rad_s : float
         Corner of the first-order low-pass on estimate and expected position.
     learn_until_s : float
-        Until this time the mean residual (an accelerometer offset) is learned;
-        afterwards it is removed.  0: no learning.
+        Until this time the mean offset of the estimate from the expected
+        throttle (an accelerometer bias) is learned; afterwards it is removed.
+        0: no learning.
+
+    ``reset(u0, n=N)`` runs a batch of N flights: ``step`` then takes ``y``
+    (N, 9), ``f_x`` (N,) and positions (N, 6).
     """
 
     def __init__(self, ac, dt: float, lowpass_rad_s: float = 3.0, learn_until_s: float = 0.0):
@@ -79,55 +81,69 @@ class ThrottleParity:
         self.dt = float(dt)
         self.a = math.exp(-float(lowpass_rad_s) * self.dt)
         self.learn_until_s = float(learn_until_s)
-        self.corrected = np.zeros(6, dtype=bool)
         self.reset()
 
-    def reset(self, u0=None) -> None:
-        thr0 = 0.0 if u0 is None else float(u0[0])
-        self._hat_lp = thr0
-        self._exp_lp = thr0
-        self._offset_sum = 0.0
+    def reset(self, u0=None, n=None) -> None:
+        shape = () if n is None else (n,)
+        thr0 = np.broadcast_to(0.0 if u0 is None else np.asarray(u0, float)[..., 0], shape)
+        self._hat_lp = np.array(thr0, float)
+        self._exp_lp = np.array(thr0, float)
+        self._offset_sum = np.zeros(shape)
         self._offset_n = 0
-        self.offset = 0.0
-        self.corrected[:] = False
+        self.offset = np.zeros(shape)
+        self.corrected = np.zeros(shape + (6,), dtype=bool)
 
-    def correct(self, actuator: int) -> None:
+    def flight(self, i: int) -> "ThrottleParity":
+        """Flight ``i`` of a batch as a one-flight object (state copied)."""
+        out = copy.copy(self)
+        for k in ("_hat_lp", "_exp_lp", "_offset_sum", "offset", "corrected"):
+            setattr(out, k, getattr(self, k)[i].copy())
+        return out
+
+    def correct(self, actuator: int, flights=None) -> None:
         """From now on use the estimate of surface ``actuator`` (1..5) instead of its expected position."""
         if actuator > 0:
-            self.corrected[actuator] = True
+            if flights is None:
+                self.corrected[..., actuator] = True
+            else:
+                self.corrected[flights, actuator] = True
 
-    def aero_force_x(self, y, surfaces) -> float:
-        """Aerodynamic body-x force (N) at the measured state ``y`` with surface positions ``surfaces`` (6,)."""
-        y = np.asarray(y, float)
-        delta = np.array(surfaces, float)
-        delta[0] = 0.0  # thrust is what we solve for
-        force, _ = self.aero.forces_moments(y[None, 2], y[None, 3], y[None, 4], y[None, 5:8], delta[None, :],
-                                            isa_density(-y[None, 8]))
-        return float(force[0, 0])
+    def aero_force_x(self, y, surfaces):
+        """Aerodynamic body-x force (N) at measured state(s) ``y`` with surface positions ``surfaces`` (6,)/(N, 6)."""
+        y2 = np.atleast_2d(np.asarray(y, float))
+        delta = np.array(np.broadcast_to(surfaces, (y2.shape[0], 6)), float)
+        delta[:, 0] = 0.0  # thrust is what we solve for
+        force, _ = self.aero.forces_moments(y2[:, 2], y2[:, 3], y2[:, 4], y2[:, 5:8], delta, isa_density(-y2[:, 8]))
+        return force[:, 0] if np.ndim(y) == 2 else float(force[0, 0])
 
-    def estimate(self, y, f_x, surfaces) -> float:
+    def estimate(self, y, f_x, surfaces):
         """Unfiltered throttle estimate from one sample."""
-        return (self.ac.mass_kg * float(f_x) - self.aero_force_x(y, surfaces)) / self.ac.max_thrust_N
+        return (self.ac.mass_kg * np.asarray(f_x, float) - self.aero_force_x(y, surfaces)) / self.ac.max_thrust_N
 
-    def step(self, t: float, y, f_x: float, u_expected, u_hat=None):
-        """One sample: measured state, measured body-x specific force (m/s^2), expected positions (6,).
+    def step(self, t: float, y, f_x, u_expected, u_hat=None, learn=None):
+        """One sample: measured state, measured body-x specific force (m/s^2), expected positions.
 
-        ``u_hat`` (6,) supplies the estimates of corrected surfaces.  Returns
+        ``u_hat`` supplies the estimates of corrected surfaces; ``learn``
+        (default ``t < learn_until_s``) says whether this sample updates the
+        learned offset.  Returns
         ``(throttle_hat, residual)``: the low-passed estimate (offset removed)
         and ``LP(estimate) - LP(expected)``.
         """
-        surfaces = np.asarray(u_expected, float)
-        if self.corrected.any() and u_hat is not None:
-            surfaces = np.where(self.corrected, u_hat, surfaces)
+        u_expected = np.asarray(u_expected, float)
+        surfaces = u_expected
+        if u_hat is not None and self.corrected.any():
+            surfaces = np.where(self.corrected, u_hat, u_expected)
         est = self.estimate(y, f_x, surfaces)
-        if t < self.learn_until_s:
-            self._offset_sum += est - float(u_expected[0])
+        if (t < self.learn_until_s) if learn is None else learn:
+            self._offset_sum = self._offset_sum + (est - u_expected[..., 0])
             self._offset_n += 1
             self.offset = self._offset_sum / self._offset_n
         a = self.a
         self._hat_lp = a * self._hat_lp + (1.0 - a) * (est - self.offset)
-        self._exp_lp = a * self._exp_lp + (1.0 - a) * float(u_expected[0])
-        return self._hat_lp, self._hat_lp - self._exp_lp
+        self._exp_lp = a * self._exp_lp + (1.0 - a) * u_expected[..., 0]
+        if self._hat_lp.ndim == 0:
+            return float(self._hat_lp), float(self._hat_lp - self._exp_lp)
+        return self._hat_lp.copy(), self._hat_lp - self._exp_lp
 
     def signature_row(self, x0, u0, step: float = 1e-4) -> np.ndarray:
         """DC signature of the throttle residual: its change per unit deviation of each actuator at (x0, u0)."""

@@ -158,6 +158,9 @@ class TelemetryMonitor:
         self.lm = lm if diagnosis is None else diagnosis.lm
         self.ac = load_aircraft(self.lm.trim.aircraft) if diagnosis is None else None
         self.config = (config or load_fdi_defaults(self.ac.folder)) if diagnosis is None else diagnosis.config
+        # the accelerometer part is needed only when the throttle channel is the parity equation
+        self.parts = PARTS if self.config.throttle_channel == "accelerometer" else \
+            tuple(p for p in PARTS if p != "accel")
         self.hold_s = float(hold_s)
         self.reorder = int(reorder_frames)
         self.max_jump_s = float(max_jump_s)
@@ -330,7 +333,7 @@ class TelemetryMonitor:
                     return
                 self.next_k = kmin
             k = self.next_k
-            if len(self.frames.get(k, ())) == len(PARTS) or self.newest - k >= self.reorder:
+            if len(self.frames.get(k, ())) == len(self.parts) or self.newest - k >= self.reorder:
                 self._finalise(k)
             else:
                 return
@@ -349,7 +352,7 @@ class TelemetryMonitor:
         if not frame:
             self.warnings.warn("gap", t, f"no telemetry for the sample at t={t:.2f}s")
         vals, held, missing = {}, [], []
-        for p in PARTS:
+        for p in self.parts:
             if p in frame:
                 vals[p] = frame[p]
                 self.last[p] = (frame[p], t)
@@ -376,7 +379,8 @@ class TelemetryMonitor:
                 if self.status is not None:
                     self.status.text(t, mavlink2.MAV_SEVERITY_NOTICE, f"FDI resumed t={t:.2f}s")
             self._segment, u_prev = "on", None
-        u_hat, r, mu = self.diag.step(t, measurement(vals), u_prev)
+        u_hat, r, mu = self.diag.step(t, measurement(vals), u_prev,
+                                      f_x=vals["accel"][0] if "accel" in vals else None)
         self._prev_cmd = cmd
         self.frames_processed += 1
         lg = self.diag.logic

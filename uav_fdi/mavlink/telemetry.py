@@ -11,8 +11,10 @@ VFR_HUD                    airspeed (measured V, m/s); groundspeed, heading, cli
 AOA_SSA                    AOA, SSA: measured alpha, beta in degrees (ardupilotmega)
 GLOBAL_POSITION_INT        alt = relative_alt: measured height -Z in mm; lat/lon from the
                            true north/east offsets from :data:`HOME_DEG`; vx vy vz cm/s
-SCALED_IMU                 gyros: measured p, q, r (mrad/s); accelerometers: the true
+SCALED_IMU                 gyros: measured p, q, r (mrad/s); accelerometers: the measured
                            specific force (mG); no magnetometer (0)
+HIGHRES_IMU                xacc, yacc, zacc: the measured specific force (m/s^2, float;
+                           the throttle's parity channel), gyros as SCALED_IMU (rad/s)
 ACTUATOR_OUTPUT_STATUS     actuator[0:6]: the saturated command u_bar (throttle 0..1,
                            surfaces rad) as floats, no PWM quantisation; active = 0x3f
 =========================  ==============================================================
@@ -52,7 +54,7 @@ __all__ = ["TelemetryStream", "decode_part", "measurement", "PARTS", "HOME_DEG",
 HOME_DEG = (47.0, 8.0)
 TELEMETRY_COMPONENT = mavlink2.MAV_COMP_ID_AUTOPILOT1
 #: The parts of one telemetry sample the monitor needs (the first four make y, the last is u_bar).
-PARTS = ("attitude", "airspeed", "aoa_ssa", "position", "command")
+PARTS = ("attitude", "airspeed", "aoa_ssa", "position", "command", "accel")
 _EARTH_RADIUS_M = 6378137.0
 _G = 9.80665
 
@@ -145,9 +147,12 @@ class TelemetryStream:
         send(mav.global_position_int_encode(ms, int(round(lat * 1e7)), int(round(lon * 1e7)), alt_mm, alt_mm,
                                             _i16(100 * v_ned[0]), _i16(100 * v_ned[1]), _i16(100 * v_ned[2]),
                                             int(round(heading_deg * 100)) % 36000), t)
-        f = np.asarray(self._plant.specific_force(), float) / _G * 1000.0
+        acc = np.asarray(s.accel_meas, float)
+        f = acc / _G * 1000.0
         send(mav.scaled_imu_encode(ms, _i16(f[0]), _i16(f[1]), _i16(f[2]), _i16(1000 * y[5]), _i16(1000 * y[6]),
                                    _i16(1000 * y[7]), 0, 0, 0), t)
+        send(mav.highres_imu_encode(us, float(acc[0]), float(acc[1]), float(acc[2]), float(y[5]), float(y[6]),
+                                    float(y[7]), 0.0, 0.0, 0.0, 0.0, 0.0, h, 0.0, 0b111111), t)
         send(mav.actuator_output_status_encode(us, 0x3F, [float(v) for v in u] + [0.0] * 26), t)
         if servo:
             self._send_servo(t, u)
@@ -188,6 +193,8 @@ def decode_part(msg):
         return "position", msg.time_boot_ms * 1e-3, np.array([-msg.alt * 1e-3])
     if kind == "ACTUATOR_OUTPUT_STATUS":
         return "command", msg.time_usec * 1e-6, np.array(msg.actuator[:6], float)
+    if kind == "HIGHRES_IMU":
+        return "accel", msg.time_usec * 1e-6, np.array([msg.xacc, msg.yacc, msg.zacc], float)
     return None
 
 

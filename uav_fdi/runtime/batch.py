@@ -22,8 +22,7 @@ A departure ends only its own flight, with the arrays truncated as ``fly``
 truncates them.
 
 Flown one by one with ``fly`` (the fallback): back-end ``"jsbsim"``,
-``[diagnosis] estimator = "smo"``, a throttle channel other than ``"uidfo"``,
-and scenarios carrying tables other than ``[[fault]]`` and ``[diagnosis]``
+``[diagnosis] estimator = "smo"``, and scenarios carrying tables other than ``[[fault]]`` and ``[diagnosis]``
 (a later module's table may change what ``fly`` does).
 
 Example
@@ -44,7 +43,8 @@ import time
 import numpy as np
 
 from uav_fdi.runtime.loop import (RECORDED, FlightResult, _schedule_speeds, build_autopilot, build_diagnosis,
-                                  departed, departure_message, flight_summary, fly, sensor_bias, trim_plant)
+                                  accel_bias, departed, departure_message, flight_summary, fly, sensor_bias,
+                                  trim_plant)
 
 __all__ = ["fly_batch", "batch_groups", "MAX_BATCH", "BATCHED_TABLES"]
 
@@ -102,7 +102,7 @@ def _group_key(sc, backend, designs):
     if backend != "builtin" or any(k not in BATCHED_TABLES for k in sc.extensions):
         return None
     cfg = designs.diagnosis_config(sc)
-    if cfg.enabled and (cfg.estimator != "uidfo" or getattr(cfg, "throttle_channel", "uidfo") != "uidfo"):
+    if cfg.enabled and cfg.estimator != "uidfo":
         return None
     _, sched = designs.autopilot(sc)
     return ("batch", sc.aircraft, sc.rate_hz, sc.airspeed_mps, sc.altitude_m, sc.sensor_rate_hz or sc.rate_hz,
@@ -166,7 +166,7 @@ def _fly_group(scs, designs) -> list:
     from uav_fdi.dynamics.builtin import BuiltinBackend
     from uav_fdi.dynamics.turbulence import DrydenTurbulence
     from uav_fdi.runtime.faults import FaultInjector
-    from uav_fdi.runtime.sensors import Sensors
+    from uav_fdi.runtime.sensors import Accelerometer, Sensors
 
     wall0 = time.perf_counter()
     sc0, N = scs[0], len(scs)
@@ -183,13 +183,16 @@ def _fly_group(scs, designs) -> list:
     for i, sc in enumerate(scs):
         if sc.turbulence != "none":
             levels.setdefault(sc.turbulence, []).append(i)
-    # per-flight generators seeded as fly() seeds them: gusts [seed, 1], sensors [seed, 2]
+    # per-flight generators seeded as fly() seeds them: gusts [seed, 1], sensors [seed, 2], accelerometer [seed, 3]
     gusts = [(np.array(rows), DrydenTurbulence(level, sc0.airspeed_mps, sc0.altitude_m, dt, n=len(rows),
                                                 seed=[np.random.default_rng([scs[i].seed, 1]) for i in rows]))
              for level, rows in levels.items()]
     sensors = Sensors(noise=[sc.sensor_noise for sc in scs], rate_hz=sc0.sensor_rate_hz or sc0.rate_hz, dt=dt,
                       seed=[np.random.default_rng([sc.seed, 2]) for sc in scs],
                       bias=np.array([sensor_bias(sc) for sc in scs]))
+    accel = Accelerometer(noise=[sc.sensor_noise for sc in scs], rate_hz=sc0.sensor_rate_hz or sc0.rate_hz, dt=dt,
+                          seed=[np.random.default_rng([sc.seed, 3]) for sc in scs],
+                          bias=np.array([accel_bias(sc) for sc in scs]))
     if diag is not None:
         diag.reset(u0, n=N, correction=[designs.diagnosis_config(sc).correction for sc in scs])
     ap.reset(sc0.airspeed_mps, sc0.altitude_m, 0.0, n=N)
@@ -242,16 +245,17 @@ def _fly_group(scs, designs) -> list:
             if not live.any():
                 break
             y = sensors.measure(x, tk)
+            f_meas = accel.measure(plant.specific_force().reshape(N, 3), tk)
             pos = plant.actuator_positions().reshape(N, 6)
             if diag is not None:
-                u_hat, r, mu = diag.step(tk, y, u_prev)
+                u_hat, r, mu = diag.step(tk, y, u_prev, f_x=f_meas[:, 0])
                 rec["u_expected"][:, k], rec["u_hat"][:, k], rec["residual"][:, k], rec["mu"][:, k] = \
                     diag.servo.position, u_hat, r, mu
             u_bar = ap.update(y)
             u_applied = injector.apply(tk, u_bar, pos)
             plant.set_commands(u_applied)
             u_prev = u_bar
-            rec["x_true"][:, k], rec["x_meas"][:, k] = x, y
+            rec["x_true"][:, k], rec["x_meas"][:, k], rec["accel_meas"][:, k] = x, y, f_meas
             rec["u_cmd"][:, k], rec["u_bar"][:, k], rec["u_applied"][:, k] = ap.u, u_bar, u_applied
             rec["u_pos"][:, k] = pos
             rec["reference"][:, k] = ref

@@ -60,6 +60,7 @@ class StepSample:
     t: float
     x_true: np.ndarray
     x_meas: np.ndarray
+    accel_meas: np.ndarray   # measured body specific force (3,), m/s^2
     u_bar: np.ndarray        # saturated command sent by the autopilot
     u_applied: np.ndarray    # what reaches the actuators after fault injection
     u_pos: np.ndarray        # true actuator positions at t

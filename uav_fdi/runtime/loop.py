@@ -6,6 +6,8 @@ Per step ``k`` (period ``dt = 1 / rate_hz``, default 100 Hz)::
     (built-in back-end)     Dryden gust -> set_wind_body
     x_k   = plant.state()                      true state
     y_k   = sensors.measure(x_k, t_k)          measured state
+    f_k   = accelerometer.measure(plant.specific_force(), t_k)
+    diagnosis.step(t_k, y_k, u_bar_{k-1}, f_k[0])  estimates, residuals, logic states
     u_bar = autopilot.update(y_k)              saturated command (u: unsaturated)
     plant.set_commands(u_bar); record; plant.step(1)
 
@@ -14,7 +16,7 @@ Recorded (one row per step, SI, radians): ``t``, ``x_true``, ``x_meas``,
 actuator positions at ``t_k``), ``reference`` (commanded airspeed m/s,
 altitude m, bank rad), ``reference_filtered`` (after the prefilter) and
 ``wind_body`` (built-in gusts, m/s; NaN on JSBSim, whose turbulence is
-internal).
+internal), ``accel_meas`` (the accelerometer: measured body specific force, m/s^2).
 
 Tracking figures use the true state against the commanded (step)
 reference, only at times when the last command (or the start) is at least
@@ -49,10 +51,11 @@ from uav_fdi import __version__
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.dynamics.interface import INPUT_UNITS, STATE_NAMES, STATE_UNITS
 from uav_fdi.errors import UserInputError
-from uav_fdi.runtime.scenario import BIAS_KEYS, Scenario
+from uav_fdi.runtime.scenario import ACCEL_BIAS_KEYS, BIAS_KEYS, Scenario
 
 __all__ = ["FlightResult", "fly", "flight_summary", "write_flight_log", "build_plant", "trim_plant", "build_autopilot",
-           "SETTLE_S", "tracking_errors", "sensor_bias", "departed", "departure_message", "RECORDED"]
+           "SETTLE_S", "tracking_errors", "sensor_bias", "accel_bias", "departed", "departure_message",
+           "RECORDED"]
 
 #: Settling allowance after each command before tracking errors count, s.
 SETTLE_S = 15.0
@@ -61,7 +64,7 @@ _BIAS_SCALE[8] = -1.0  # Z_m bias given as a height bias: Z = -h
 #: The per-step arrays of a FlightResult and their widths.
 RECORDED = (("x_true", 9), ("x_meas", 9), ("u_cmd", 6), ("u_bar", 6), ("u_pos", 6), ("reference", 3),
             ("reference_filtered", 3), ("wind_body", 3), ("u_applied", 6), ("u_expected", 6), ("u_hat", 6),
-            ("residual", 6), ("mu", 6))
+            ("residual", 6), ("mu", 6), ("accel_meas", 3))
 
 
 @dataclass
@@ -84,6 +87,7 @@ class FlightResult:
     u_hat: np.ndarray = None
     residual: np.ndarray = None
     mu: np.ndarray = None
+    accel_meas: np.ndarray = None
     diagnosis: object = field(default=None, repr=False)
     summary: dict = field(default_factory=dict)
     log_path: Path | None = None
@@ -99,9 +103,15 @@ def sensor_bias(sc: Scenario) -> np.ndarray:
     """The scenario's fixed sensor biases as a nine-state vector (SI; ``Z_m`` given as a height)."""
     bias = np.zeros(9)
     for k, v in sc.sensor_bias.items():
-        i = BIAS_KEYS.index(k)
-        bias[i] = v * _BIAS_SCALE[i]
+        if k in BIAS_KEYS:
+            i = BIAS_KEYS.index(k)
+            bias[i] = v * _BIAS_SCALE[i]
     return bias
+
+
+def accel_bias(sc: Scenario) -> np.ndarray:
+    """The scenario's fixed accelerometer biases (3,), m/s^2."""
+    return np.array([float(sc.sensor_bias.get(k, 0.0)) for k in ACCEL_BIAS_KEYS])
 
 
 def departed(x):
@@ -276,10 +286,12 @@ def write_flight_log(res: FlightResult, log_dir=None) -> None:
         "reference": ["airspeed (m/s)", "altitude (m)", "bank (rad)"],
         "reference_filtered": ["airspeed (m/s)", "altitude (m)", "bank (rad)"],
         "wind_body": ["u_gust (m/s)", "v_gust (m/s)", "w_gust (m/s)"],
+        "accel_meas": ["f_x (m/s^2)", "f_y (m/s^2)", "f_z (m/s^2)"],
     }
     inputs = [f"{n} ({u})" for n, u in zip(ACTUATOR_NAMES, INPUT_UNITS)]
     arrays = dict(t=res.t, x_true=res.x_true, x_meas=res.x_meas, u_cmd=res.u_cmd, u_bar=res.u_bar, u_pos=res.u_pos,
-                  reference=res.reference, reference_filtered=res.reference_filtered, wind_body=res.wind_body)
+                  reference=res.reference, reference_filtered=res.reference_filtered, wind_body=res.wind_body,
+                  accel_meas=res.accel_meas)
     for key in ("u_applied", "u_expected", "u_hat", "residual"):
         arrays[key] = getattr(res, key)
         columns[key] = inputs
@@ -350,7 +362,7 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
     """
     from uav_fdi.runtime.faults import FaultInjector
     from uav_fdi.runtime.hooks import FlightStart, StepSample, call_hooks
-    from uav_fdi.runtime.sensors import Sensors
+    from uav_fdi.runtime.sensors import Accelerometer, Sensors
 
     backend = backend or sc.backend
     faults = tuple(sc.extensions.get("fault", ()))  # onsets checked by parse_scenario
@@ -364,6 +376,8 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
     dt = plant.dt
     sensors = Sensors(noise=sc.sensor_noise, rate_hz=sc.sensor_rate_hz or sc.rate_hz, dt=dt,
                       seed=np.random.default_rng([sc.seed, 2]), bias=sensor_bias(sc))
+    accel = Accelerometer(noise=sc.sensor_noise, rate_hz=sc.sensor_rate_hz or sc.rate_hz, dt=dt,
+                          seed=np.random.default_rng([sc.seed, 3]), bias=accel_bias(sc))
     ap.reset(sc.airspeed_mps, sc.altitude_m, 0.0)
     n = int(round(sc.duration_s / dt))
     rec = {k: np.full((n, w), np.nan) for k, w in RECORDED}
@@ -395,16 +409,17 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
             n = k
             break
         y = sensors.measure(x, tk)
+        f_meas = accel.measure(plant.specific_force(), tk)
         pos = plant.actuator_positions()
         if diag is not None:
-            u_hat, r, mu = diag.step(tk, y, u_prev)
+            u_hat, r, mu = diag.step(tk, y, u_prev, f_x=f_meas[0])
             rec["u_expected"][k], rec["u_hat"][k], rec["residual"][k], rec["mu"][k] = \
                 diag.servo.position, u_hat, r, mu
         u_bar = ap.update(y)
         u_applied = injector.apply(tk, u_bar, pos)
         plant.set_commands(u_applied)
         u_prev = u_bar
-        rec["x_true"][k], rec["x_meas"][k] = x, y
+        rec["x_true"][k], rec["x_meas"][k], rec["accel_meas"][k] = x, y, f_meas
         rec["u_cmd"][k], rec["u_bar"][k], rec["u_applied"][k] = ap.u, u_bar, u_applied
         rec["u_pos"][k] = pos
         rec["reference"][k] = ref
@@ -412,7 +427,7 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
         if hooks:
             lg = None if diag is None else diag.logic
             call_hooks(hooks, "on_step", StepSample(
-                k=k, t=float(tk), x_true=x, x_meas=y, u_bar=u_bar, u_applied=u_applied, u_pos=pos,
+                k=k, t=float(tk), x_true=x, x_meas=y, accel_meas=f_meas, u_bar=u_bar, u_applied=u_applied, u_pos=pos,
                 u_hat=None if diag is None else rec["u_hat"][k], residual=None if diag is None else rec["residual"][k],
                 mu=None if diag is None else rec["mu"][k], detected_at_s=None if lg is None else lg.detection_time_s,
                 isolated=None if lg is None else lg.isolated, isolated_at_s=None if lg is None else lg.isolation_time_s))

@@ -16,7 +16,7 @@
     sensor_noise = true           # default false
     [sensors]                     # optional
     rate_hz = 50.0                # sample rate, at most the loop rate
-    bias = { Z_m = 0.5 }          # fixed biases, keys as in NOISE_SIGMA_USER
+    bias = { Z_m = 0.5 }          # fixed biases, keys as in NOISE_SIGMA_USER, and accel_x_mps2 ... accel_z_mps2
     [controller]                  # optional
     schedule = "auto"             # auto | trim-files | backend
     [[command]]                   # reference changes, time-ordered
@@ -58,6 +58,8 @@ BACKENDS = ("builtin", "jsbsim")
 TURBULENCE_LEVELS = ("none", "light", "moderate", "severe")
 SCHEDULES = ("auto", "trim-files", "backend")
 BIAS_KEYS = ("phi_deg", "theta_deg", "V_mps", "alpha_deg", "beta_deg", "p_deg_s", "q_deg_s", "r_deg_s", "Z_m")
+#: Accelerometer biases (body axes, m/s^2), in the same ``[sensors] bias`` table.
+ACCEL_BIAS_KEYS = ("accel_x_mps2", "accel_y_mps2", "accel_z_mps2")
 MAX_BANK_DEG = 60.0
 
 _TOP_KEYS = ("name", "backend", "aircraft", "duration_s", "rate_hz", "seed", "trim", "environment", "sensors",
@@ -223,7 +225,7 @@ def parse_scenario(doc: dict, source="<dict>") -> Scenario:
     if srate is not None and srate > rate + 1e-9:
         c.fail("sensors.rate_hz", f"{srate:g} Hz exceeds the loop rate_hz {rate:g}; give at most {rate:g}")
     bias = c.table(sens, "bias", "sensors.")
-    c.unknown(bias, BIAS_KEYS, "sensors.bias.")
+    c.unknown(bias, BIAS_KEYS + ACCEL_BIAS_KEYS, "sensors.bias.")
     bias = {k: c.number(bias, k, "sensors.bias.") for k in bias}
 
     ctl = c.table(doc, "controller")

@@ -49,11 +49,13 @@ from uav_fdi.batching import NormalStreams
 from uav_fdi.dynamics.interface import STATE_NAMES
 from uav_fdi.errors import UserInputError
 
-__all__ = ["Sensors", "NOISE_SIGMA", "NOISE_SIGMA_USER", "noise_table"]
+__all__ = ["Sensors", "Accelerometer", "NOISE_SIGMA", "NOISE_SIGMA_USER", "ACCEL_SIGMA_MPS2", "noise_table"]
 
 _D = math.pi / 180.0
 #: Default white-noise standard deviations of X, SI (rad, m/s, rad/s, m).
 NOISE_SIGMA = np.array([0.2 * _D, 0.2 * _D, 0.2, 0.5 * _D, 0.5 * _D, 0.13 * _D, 0.13 * _D, 0.13 * _D, 0.5])
+#: White-noise standard deviation of a MEMS accelerometer axis, m/s^2 (Beard & McLain 2012, sec. 7.2: 0.0025 g).
+ACCEL_SIGMA_MPS2 = 0.0025 * 9.80665
 #: Same in user units (deg, m/s, deg/s, m), for documentation and reports.
 NOISE_SIGMA_USER = {
     "phi_deg": 0.2, "theta_deg": 0.2, "V_mps": 0.2, "alpha_deg": 0.5, "beta_deg": 0.5,
@@ -123,10 +125,12 @@ class Sensors:
             self.n = None
             self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
             self.noise = bool(noise)
+        self.width = 9 if sigma is None else np.asarray(sigma, float).reshape(-1).shape[0]
         self.sigma = NOISE_SIGMA.copy() if sigma is None else self._vec(sigma, "sigma")
-        self.bias = np.zeros(9) if bias is None else self._vec(bias, "bias", self.n)
+        self.bias = np.zeros(self.width) if bias is None else self._vec(bias, "bias", self.n)
         if bias_sigma is not None:
-            draw = self.rng.standard_normal(9) if self.n is None else np.array([g.standard_normal(9) for g in self.rng])
+            w = self.width
+            draw = self.rng.standard_normal(w) if self.n is None else np.array([g.standard_normal(w) for g in self.rng])
             self.bias = self.bias + self._vec(bias_sigma, "bias_sigma") * draw
         if self.n is not None:  # only the noisy flights draw again: their streams advance together
             self._streams = NormalStreams([self.rng[i] for i in self._noisy], block)
@@ -134,11 +138,10 @@ class Sensors:
         self._next_t = -np.inf
         self._held = None
 
-    @staticmethod
-    def _vec(v, name, n=None):
-        a = np.asarray(v, float)
-        if (a.shape != (9,) and (n is None or a.shape != (n, 9))) or not np.all(np.isfinite(a)):
-            raise UserInputError(f"sensor {name}: expected 9 finite values (one per state), got {v!r}")
+    def _vec(self, v, name, n=None):
+        a, w = np.asarray(v, float), self.width
+        if (a.shape != (w,) and (n is None or a.shape != (n, w))) or not np.all(np.isfinite(a)):
+            raise UserInputError(f"sensor {name}: expected {w} finite values (one per measured quantity), got {v!r}")
         return a
 
 
@@ -148,13 +151,32 @@ class Sensors:
             y = np.asarray(x, float) + self.bias
             if self.n is None:
                 if self.noise:
-                    y = y + self.sigma * self.rng.standard_normal(9)
+                    y = y + self.sigma * self.rng.standard_normal(self.width)
             elif self._noisy.size == self.n:
-                y = y + self.sigma * self._streams.take(9)
+                y = y + self.sigma * self._streams.take(self.width)
             elif self._noisy.size:
-                y[self._noisy] = y[self._noisy] + self.sigma * self._streams.take(9)
+                y[self._noisy] = y[self._noisy] + self.sigma * self._streams.take(self.width)
             self._held = y
             self._next_t = (t if not np.isfinite(self._next_t) else self._next_t) + self._period
             if self._next_t <= t:
                 self._next_t = t + self._period
         return self._held.copy()
+
+
+class Accelerometer(Sensors):
+    """A three-axis accelerometer at the centre of gravity: the body specific force (m/s^2) measured.
+
+    The sensor model of :class:`Sensors` (white noise ``sigma_mps2`` per axis,
+    a fixed ``bias`` (3,) or (N, 3), sample-and-hold), on its own generator(s).
+
+    Example
+    -------
+    >>> acc = Accelerometer(noise=False)
+    >>> acc.measure(np.array([0.5, 0.0, -9.8]), 0.0).tolist()
+    [0.5, 0.0, -9.8]
+    """
+
+    def __init__(self, noise=True, rate_hz=100.0, dt=0.01, seed=0, bias=None, sigma_mps2=ACCEL_SIGMA_MPS2,
+                 block=1024):
+        super().__init__(noise=noise, rate_hz=rate_hz, dt=dt, seed=seed, sigma=np.full(3, float(sigma_mps2)),
+                         bias=bias, block=block)
