@@ -111,9 +111,15 @@ def _print_summary(results, w):
     p(f"{a.scenario.name.rsplit('-', 1)[0]} on {a.backend}: {f.actuator} {f.type} "
       f"{math.degrees(f.value):g} deg at t = {f.t_s:g} s, {s['duration_s']:g} s flight, "
       f"turbulence {s['turbulence']}, sensor noise {'on' if s['sensor_noise'] else 'off'}\n")
-    p(f"  departure (>= 2 deg from the healthy position): t = {s['departure_time_s']}\n")
-    p(f"  detected: t = {s['detection_time_s']} (delay {s['detection_delay_s']} s, first flag {s['first_flag']})\n")
-    p(f"  isolated: {s['isolated']} at t = {s['isolation_time_s']}, signature {s['signature']}\n")
+
+    def sec(v):
+        return "never" if v is None else f"{v:.2f} s"
+
+    p(f"  departure (>= 2 deg from the healthy position): t = {sec(s['departure_time_s'])}\n")
+    p(f"  detected: t = {sec(s['detection_time_s'])} (delay {sec(s['detection_delay_s'])}, first flag "
+      f"{s['first_flag']})\n")
+    sig = " ".join(f"{name}={v}" for name, v in (s["signature"] or {}).items())
+    p(f"  isolated: {s['isolated']} at t = {sec(s['isolation_time_s'])}, signature {sig or '-'}\n")
     p(f"  false alarms before onset: {s['false_alarms']}\n")
     t_iso = s["isolation_time_s"] or f.t_s
     other = [2, 4, 5] if f.actuator in ("throttle", "aileron_right", "elevator_right") else [0, 1, 3]
