@@ -5,7 +5,7 @@ for the fault-free campaign), diagnosis with the committed defaults of
 ``aircraft/aerosonde/fdi.toml`` and the derived (magnitude-scaled) table,
 fault onset at ``ONSET`` s.
 
-The flights are flown once per module (two worker processes, forked) and
+The flights are flown once per module (two worker processes) and
 cached; the tests only read the cached results.  ``benchmarks/diagnosis_report.py``
 imports this module to fly the same cases and write ``docs/diagnosis-results.md``.
 """
@@ -140,14 +140,16 @@ _CACHE: dict = {}
 
 
 def flights(specs):
-    """Results for ``specs`` (cached by key), flown in two forked worker processes."""
+    """Results for ``specs`` (cached by key), flown in two worker processes."""
     todo = [s for s in specs if s[0] not in _CACHE]
     if todo:
         # longest first (built-in flights cost ~5x JSBSim ones) for a balanced pool
         todo.sort(key=lambda s: -(s[2]["duration_s"] * (5 if s[1] == "builtin" else 1)))
         n = min(2, os.cpu_count() or 1, len(todo))
-        if n > 1 and "fork" in multiprocessing.get_all_start_methods():
-            with multiprocessing.get_context("fork").Pool(n) as pool:
+        if n > 1 and "forkserver" in multiprocessing.get_all_start_methods():
+            # forkserver, not fork: earlier tests in the same session leave threads (Dask, tqdm, solvers)
+            # whose locks a forked child can inherit held -- the whole-suite run hung that way
+            with multiprocessing.get_context("forkserver").Pool(n) as pool:
                 for r in pool.imap_unordered(run_flight, todo):
                     _CACHE[r["key"]] = r
         else:
