@@ -55,17 +55,20 @@ True
 from __future__ import annotations
 
 import copy
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 
 from uav_fdi.diagnosis.residuals import resolve_groups, unknown_input_matrix
+from uav_fdi.errors import UserInputError
 from uav_fdi.observers.smo_design import design_smo
 from uav_fdi.observers.smo_observer import DiscreteSMO
 from uav_fdi.observers.two_observer import DEFAULT_GROUPS
 
-__all__ = ["SMOResidualGenerator", "dc_signatures_smo", "smo_diagnosis", "smo_config",
-           "SMO_THRESHOLDS_USER", "DEFAULT_SMO_LOWPASS_RAD_S"]
+__all__ = ["SMOResidualGenerator", "design_group_smos", "GroupSMO", "dc_signatures_smo", "smo_diagnosis", "smo_config",
+           "calibrate_smo", "SMO_CALIBRATION", "SMO_FLOORS_USER",
+           "SMO_KAPPA", "DEFAULT_SMO_LOWPASS_RAD_S"]
 
 #: Residual low-pass per actuator (rad/s): the UIDFO's bandwidths in aircraft/aerosonde/fdi.toml.
 DEFAULT_SMO_LOWPASS_RAD_S = (3.0, 5.0, 5.0, 5.0, 5.0, 5.0)
@@ -103,10 +106,8 @@ class SMOResidualGenerator:
         self.groups = resolve_groups(groups, names)
         self.gust_decoupling = bool(gust_decoupling)
         self.designs, self.observers, self.rho, self.delta = [], [], [], []
-        for k in range(2):
-            est, known = self.groups[k], self.groups[1 - k]
-            M, gust = unknown_input_matrix(lm.B, est, names, gust_decoupling)
-            d = design_smo(lm.A, M, self.C, lm.B[:, known], **design_kwargs)
+        for g in design_group_smos(lm.A, lm.B, names, self.groups, gust_decoupling, **design_kwargs):
+            d = g.design
             rho = rho_margin * d.rho_bound(alpha)
             delta = rho / boundary_bandwidth_rad_s
             self.designs.append(d)
@@ -121,7 +122,10 @@ class SMOResidualGenerator:
         self.corrected = np.zeros(6, dtype=bool)
         self.reset()
 
-    def reset(self):
+    def reset(self, n=None):
+        """Initial state.  One flight only: ``n`` (a batch, see ResidualGenerator) is refused."""
+        if n is not None:
+            raise UserInputError("the SMO estimator runs one flight at a time: fly it with fly(), not in a batch")
         for o in self.observers:
             o.reset()
         self.u_hat = self.lm.u0.copy()
@@ -133,9 +137,20 @@ class SMOResidualGenerator:
         self._first = True
         self.corrected[:] = False
 
-    def correct(self, actuator: int) -> None:
-        """From now on, feed the estimate of ``actuator`` to the observer that takes it as known."""
+    def correct(self, actuator: int, flights=None) -> None:
+        """From now on, feed the estimate of ``actuator`` to the observer that takes it as known.
+
+        ``flights`` is the batch interface of ResidualGenerator; one flight only (None or [0]).
+        """
+        if flights is not None and list(flights) != [0]:
+            raise UserInputError(f"the SMO estimator runs one flight at a time; got flights {flights}")
         self.corrected[actuator] = True
+
+    def replace_estimate(self, actuator: int, value) -> None:
+        """Take this sample's estimate of ``actuator`` from another channel (the accelerometer throttle);
+        :meth:`correct` then feeds it to the other observer."""
+        self.u_hat[actuator] = value
+        self.u_hat_lp[actuator] = value
 
     def step(self, y, u_expected):
         """One sample: measurement ``y`` and expected positions; returns ``(u_hat, r)`` (6,) each."""
@@ -160,6 +175,77 @@ class SMOResidualGenerator:
         self.u_hat = self.lm.u0 + self._f_lp
         self.u_hat_lp = self._c_a * self.u_hat_lp + (1.0 - self._c_a) * self.u_hat
         return self.u_hat.copy(), self.r.copy()
+
+
+@dataclass(frozen=True)
+class GroupSMO:
+    """One observer of the two-group configuration (:func:`design_group_smos`).
+
+    Attributes
+    ----------
+    design : SMODesign
+    estimated, known : list of int
+        Input indices reconstructed (the first columns of M) and known.
+    unknown_names : list of str
+        Names of the columns of M (actuators, then ``gust_V`` ...).
+    """
+
+    design: object
+    estimated: list
+    known: list
+    unknown_names: list
+
+
+def design_group_smos(A, B, input_names, groups=DEFAULT_GROUPS, gust_decoupling=True, C=None,
+                      **design_kwargs):
+    """The two chapter 4 SMO designs of the two-group configuration.
+
+    Observer ``k`` reconstructs the actuators of ``groups[k]`` (and, with
+    ``gust_decoupling``, the gust directions of
+    :func:`~uav_fdi.diagnosis.residuals.gust_states`, appended as the last
+    columns of M) and takes the other group as known inputs.  This is the
+    design :class:`SMOResidualGenerator` flies and ``uav-fdi design --method
+    smo`` reports.
+
+    Parameters
+    ----------
+    A : (9, 9) array_like
+    B : (9, 6) array_like
+    input_names : sequence of 6 str
+    groups : pair
+        Names or indices, splitting the six actuators.
+    gust_decoupling : bool
+    C : (p, 9) array_like, optional
+        Sensor matrix, default I (the flight's).
+    **design_kwargs
+        Passed to :func:`~uav_fdi.observers.smo_design.design_smo` (W, V, ...).
+
+    Returns
+    -------
+    list of GroupSMO
+        One per observer.
+
+    Example
+    -------
+    >>> from uav_fdi.linear.linearize import load_linear_model
+    >>> lm = load_linear_model("trim/builtin_25mps_100m.json")
+    >>> [g.unknown_names for g in design_group_smos(lm.A, lm.B, lm.input_names)]
+    ... # doctest: +NORMALIZE_WHITESPACE
+    [['throttle', 'aileron_right', 'elevator_right', 'gust_alpha', 'gust_beta'],
+     ['aileron_left', 'elevator_left', 'rudder', 'gust_V', 'gust_alpha', 'gust_beta']]
+    """
+    B = np.asarray(B, float)
+    names = list(input_names)
+    grp = resolve_groups(groups, names)
+    C = np.eye(B.shape[0]) if C is None else np.asarray(C, float)
+    out = []
+    for k in range(2):
+        est, known = grp[k], grp[1 - k]
+        M, gust = unknown_input_matrix(B, est, names, gust_decoupling)
+        out.append(GroupSMO(design=design_smo(A, M, C, B[:, known], **design_kwargs),
+                            estimated=list(est), known=list(known),
+                            unknown_names=[names[i] for i in est] + [f"gust_{g}" for g in gust]))
+    return out
 
 
 def _discrete_plant(lm, h):
@@ -202,15 +288,19 @@ def dc_signatures_smo(gen, duration_s=6.0, amplitude=1e-3) -> np.ndarray:
 def smo_diagnosis(lm, ac, rate_hz=100.0, config=None, **gen_kwargs):
     """A :class:`~uav_fdi.diagnosis.monitor.Diagnosis` whose residuals come from the SMO bank.
 
-    Same ``.step(t, y, u_bar_prev)``, ``.reset(u0)``, ``.servo``, ``.logic``,
-    ``.config``, ``.corrected_at_s``, ``.G``, ``.gen`` as Diagnosis; G is
-    :func:`dc_signatures_smo`.  ``config`` should carry SMO thresholds
-    (docs/smo-vs-uidfo.md), the UIDFO's are calibrated for other noise.
+    Same ``.step(t, y, u_bar_prev, f_x)``, ``.reset(u0)``, ``.servo``, ``.logic``,
+    ``.config``, ``.corrected_at_s``, ``.G``, ``.gen`` as Diagnosis (one flight;
+    batches are refused); G is :func:`dc_signatures_smo`.  With
+    ``throttle_channel = "accelerometer"`` the throttle residual and its row
+    of G come from the parity equation, as in Diagnosis.  ``config`` should
+    carry the SMO thresholds (:func:`smo_config`), the UIDFO's are calibrated
+    for other noise.
     """
     from uav_fdi.diagnosis.config import load_fdi_defaults
     from uav_fdi.diagnosis.incidence import PAPER_TABLE_I, derive_table
     from uav_fdi.diagnosis.logic import IsolationLogic
     from uav_fdi.diagnosis.monitor import Diagnosis
+    from uav_fdi.diagnosis.throttle_parity import ThrottleParity
     from uav_fdi.dynamics.actuators import ServoModel
 
     class SMODiagnosis(Diagnosis):
@@ -221,31 +311,190 @@ def smo_diagnosis(lm, ac, rate_hz=100.0, config=None, **gen_kwargs):
             self.gen = SMOResidualGenerator(lm, rate_hz, gust_decoupling=c.gust_decoupling, **gen_kwargs)
             self.servo = ServoModel(ac, self.dt)
             self.G = dc_signatures_smo(self.gen)
+            if c.throttle_channel == "accelerometer":  # as Diagnosis: the parity equation's throttle residual
+                self.parity = ThrottleParity(ac, self.dt, lowpass_rad_s=c.bandwidths_rad_s[0])
+                self.G[0] = self.parity.signature_row(lm.x0, lm.u0)
             self.derived_table = derive_table(self.G, c.thresholds, c.delta_ref)
             self.table = PAPER_TABLE_I if c.table == "paper" else self.derived_table
             self.logic = IsolationLogic(self.table, c.thresholds, self.dt, persist_s=c.persist_s,
                                         isolate_hold_s=c.isolate_hold_s, kappa=c.kappa, tau_s=c.rms_window_s,
                                         arm_after_s=c.arm_after_s, G=None if c.table == "paper" else self.G)
             self.corrected_at_s = None
+            self.correction, self._corrected = np.array([c.correction]), np.zeros(1, dtype=bool)
 
     return SMODiagnosis()
 
 
-#: Threshold floors for the SMO residuals (throttle %, surfaces deg): 1.25 x the
-#: persistence-filtered (persist_s = 0.05 s) fault-free peak over calm-air flights with the
-#: calibration manoeuvres, built-in back-end, 20/25/30 m/s, seeds 11-13, 60 s, sensor noise
-#: (peaks 21.907 %, 0.913, 0.972, 1.598, 1.574, 0.297 deg; docs/smo-vs-uidfo.md).
-SMO_THRESHOLDS_USER = {"throttle": 27.384, "aileron_right": 1.141, "aileron_left": 1.215,
-                       "elevator_right": 1.998, "elevator_left": 1.968, "rudder": 0.371}
+def _pair_max(v):
+    """Right and left aileron (1, 2) and elevator (3, 4) set to the larger value of their pair."""
+    v = np.array(v, dtype=float)
+    for i, j in ((1, 2), (3, 4)):
+        v[i] = v[j] = max(v[i], v[j])
+    return v
+
+
+def calibrate_smo(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(20.0, 25.0, 30.0),
+                  turbulence=("light", "moderate"), seeds=(11, 12, 13), duration_s=60.0, margin=1.25,
+                  kappa_margin=1.5, symmetric_pairs=True, progress=None) -> dict:
+    """Threshold floors and kappa of the SMO residuals, by steps 2 and 3 of ``uav-fdi calibrate``.
+
+    The flights, manoeuvres and formulas are those of
+    :func:`uav_fdi.diagnosis.calibrate.calibrate` (its helpers are reused), with
+    ``estimator = "smo"`` and the logic settings (persistence, RMS window,
+    arming) of the aircraft's ``fdi.toml`` and the SMO's own throttle residual
+    (``throttle_channel = "uidfo"``, the observer's estimate):
+
+    * floors = ``margin`` x the largest persistence-filtered residual after
+      arming over calm-air flights with the calibration manoeuvres at every
+      airspeed, seed and back-end;
+    * kappa = ``kappa_margin`` x the smallest factor on the running RMS that
+      keeps every persistence-filtered residual above its floor below
+      ``kappa s(t)``, over light and moderate turbulence at 25 m/s, at least
+      :data:`~uav_fdi.diagnosis.calibrate.KAPPA_MIN`;
+    * ``symmetric_pairs`` (the one departure from the UIDFO's calibration):
+      the right and left aileron, and the right and left elevator, get the
+      larger peak and the larger kappa of their pair.  Manoeuvres and gusts
+      drive the two residuals of a pair equally and oppositely, and the
+      derived table tells right from left mostly by a 2-3 % difference in
+      G, so a lower threshold on one side decides the isolation: with the
+      unequal floors of three seeds (1.22 / 1.36 deg) a roll-out in
+      moderate turbulence raised the right aileron's kappa to 10.7 against
+      6.5 on the left, and a JSBSim right-aileron fault was then isolated
+      as the left aileron (docs/smo-vs-uidfo.md).
+
+    Returns
+    -------
+    dict
+        ``threshold``, ``peak`` and ``peak_by_backend`` (throttle %, surfaces
+        deg), ``kappa``,
+        ``kappa_needed`` (per actuator), ``flights`` (one record each) and
+        the settings used.  :data:`SMO_FLOORS_USER` and :data:`SMO_KAPPA`
+        hold the committed result (``python benchmarks/smo_comparison.py
+        --calibrate`` reruns it).
+
+    Example
+    -------
+    >>> cal = calibrate_smo(backends=("builtin",), airspeeds=(25.0,), seeds=(11,),
+    ...                     turbulence=("light",), duration_s=15.0)  # doctest: +SKIP
+    >>> sorted(cal["threshold"])[:2]  # doctest: +SKIP
+    ['aileron_left', 'aileron_right']
+    """
+    import dataclasses
+    import time
+
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    from uav_fdi.aircraft.params import ACTUATOR_NAMES
+    from uav_fdi.diagnosis.calibrate import _TO_USER, KAPPA_MIN, _flight, _running_rms, persistence_peak
+    from uav_fdi.diagnosis.config import load_fdi_defaults
+
+    t0 = time.perf_counter()
+    # the throttle entries are the SMO's own throttle residual (throttle_channel "uidfo": the observer's);
+    # with the accelerometer channel smo_config keeps fdi.toml's throttle values instead
+    base = dataclasses.replace(load_fdi_defaults(aircraft), estimator="smo", throttle_channel="uidfo")
+    arm = base.arm_after_s
+    flights, by_backend = [], {}
+    for be in backends:
+        by_backend[be] = np.zeros(6)
+        for v in airspeeds:
+            for sd in seeds:
+                r = _flight(be, v, "none", sd, duration_s, True, base)
+                n_on = max(1, int(round(base.persist_s / (r.t[1] - r.t[0]))))
+                peak = persistence_peak(r.residual[r.t >= arm], n_on)
+                by_backend[be] = np.maximum(by_backend[be], peak)
+                flights.append({"backend": be, "airspeed_mps": v, "turbulence": "none", "seed": sd,
+                                "peak": dict(zip(ACTUATOR_NAMES, (peak * _TO_USER).round(3).tolist()))})
+                if progress:
+                    progress(flights[-1])
+    peaks = np.max(list(by_backend.values()), axis=0)
+    if symmetric_pairs:
+        peaks = _pair_max(peaks)
+    floors = margin * peaks
+    kappa_needed = np.zeros(6)
+    for be in backends:
+        for turb in turbulence:
+            for sd in seeds:
+                r = _flight(be, 25.0, turb, sd, duration_s, True, base)
+                n_on = max(1, int(round(base.persist_s / (r.t[1] - r.t[0]))))
+                rms = _running_rms(r.residual, r.t[1] - r.t[0], base)
+                m = r.t >= arm
+                held = sliding_window_view(np.abs(r.residual[m]), n_on, axis=0).min(axis=-1)
+                ratio = np.where(held > floors, held / np.maximum(rms[m][n_on - 1:], 1e-12), 0.0)
+                need = ratio.max(axis=0)
+                kappa_needed = np.maximum(kappa_needed, need)
+                flights.append({"backend": be, "airspeed_mps": 25.0, "turbulence": turb, "seed": sd,
+                                "kappa_needed": dict(zip(ACTUATOR_NAMES, need.round(3).tolist())),
+                                "peak": dict(zip(ACTUATOR_NAMES, (held.max(axis=0) * _TO_USER).round(3).tolist()))})
+                if progress:
+                    progress(flights[-1])
+    if symmetric_pairs:
+        kappa_needed = _pair_max(kappa_needed)
+    kappa = np.maximum(kappa_margin * kappa_needed, KAPPA_MIN)
+
+    def user(x):
+        return dict(zip(ACTUATOR_NAMES, (np.asarray(x) * _TO_USER).round(3).tolist()))
+
+    return {"threshold": user(floors), "peak": user(peaks),
+            "peak_by_backend": {be: user(v) for be, v in by_backend.items()},
+            "kappa": dict(zip(ACTUATOR_NAMES, kappa.round(3).tolist())),
+            "kappa_needed": dict(zip(ACTUATOR_NAMES, kappa_needed.round(3).tolist())),
+            "margin": margin, "kappa_margin": kappa_margin, "symmetric_pairs": bool(symmetric_pairs),
+            "backends": list(backends),
+            "airspeeds_mps": list(airspeeds), "turbulence": ["none", *turbulence], "seeds": list(seeds),
+            "duration_s": duration_s, "persist_s": base.persist_s, "arm_after_s": arm,
+            "flights": flights, "wall_time_s": round(time.perf_counter() - t0, 1)}
+
+
+#: Result of :func:`calibrate_smo` with its defaults (built-in and JSBSim, 30 one-minute flights):
+#: settings, calm-air peaks (``peak_by_backend`` before the right/left pairing), floors (throttle %,
+#: surfaces deg), kappa needed and kappa.
+#: ``python benchmarks/smo_comparison.py --calibrate`` reruns it; docs/smo-vs-uidfo.md shows it.
+SMO_CALIBRATION = {
+    "margin": 1.25, "kappa_margin": 1.5, "symmetric_pairs": True, "backends": ["builtin", "jsbsim"],
+    "airspeeds_mps": [20.0, 25.0, 30.0], "turbulence": ["none", "light", "moderate"], "seeds": [11, 12, 13],
+    "duration_s": 60.0, "persist_s": 0.05, "arm_after_s": 8.0,
+    "peak": {"throttle": 22.094, "aileron_right": 1.09, "aileron_left": 1.09, "elevator_right": 1.647,
+             "elevator_left": 1.647, "rudder": 0.297},
+    "peak_by_backend": {
+        "builtin": {"throttle": 21.907, "aileron_right": 0.913, "aileron_left": 0.972, "elevator_right": 1.598,
+                    "elevator_left": 1.574, "rudder": 0.297},
+        "jsbsim": {"throttle": 22.094, "aileron_right": 0.975, "aileron_left": 1.09, "elevator_right": 1.647,
+                   "elevator_left": 1.613, "rudder": 0.291}},
+    "threshold": {"throttle": 27.617, "aileron_right": 1.363, "aileron_left": 1.363, "elevator_right": 2.059,
+                  "elevator_left": 2.059, "rudder": 0.371},
+    "kappa_needed": {"throttle": 3.906, "aileron_right": 4.413, "aileron_left": 4.413, "elevator_right": 5.513,
+                     "elevator_left": 5.513, "rudder": 3.467},
+    "kappa": {"throttle": 5.86, "aileron_right": 6.619, "aileron_left": 6.619, "elevator_right": 8.27,
+              "elevator_left": 8.27, "rudder": 5.2},
+}
+#: Threshold floors of the SMO residuals (throttle %, surfaces deg), one set for both back-ends.
+SMO_FLOORS_USER = dict(SMO_CALIBRATION["threshold"])
+#: Factor on the running RMS of each SMO residual (the adaptive part of the threshold).
+SMO_KAPPA = dict(SMO_CALIBRATION["kappa"])
 
 
 def smo_config(cfg):
-    """``cfg`` with the SMO threshold floors (kappa, persistence, table unchanged)."""
+    """``cfg`` with the SMO's calibrated floors and kappa (persistence, RMS window, arming, table kept).
+
+    With ``throttle_channel = "accelerometer"`` the throttle residual is the
+    parity equation's, not the SMO's: its floor and kappa stay those of ``cfg``.
+
+    Example
+    -------
+    >>> from uav_fdi.diagnosis.config import load_fdi_defaults
+    >>> c = smo_config(load_fdi_defaults("aerosonde"))
+    >>> round(c.sigma[5] * 180 / 3.141592653589793, 3), c.kappa[1]
+    (0.371, 6.619)
+    """
     import dataclasses
     import math
 
     from uav_fdi.aircraft.params import ACTUATOR_NAMES
 
-    sigma = tuple(SMO_THRESHOLDS_USER[a] / 100.0 if a == "throttle" else math.radians(SMO_THRESHOLDS_USER[a])
-                  for a in ACTUATOR_NAMES)
-    return dataclasses.replace(cfg, sigma=sigma, source=f"{cfg.source} + SMO floors")
+    sigma = [SMO_FLOORS_USER[a] / 100.0 if a == "throttle" else math.radians(SMO_FLOORS_USER[a])
+             for a in ACTUATOR_NAMES]
+    kappa = [float(SMO_KAPPA[a]) for a in ACTUATOR_NAMES]
+    if cfg.throttle_channel == "accelerometer":
+        sigma[0], kappa[0] = cfg.sigma[0], cfg.kappa[0]
+    sigma, kappa = tuple(sigma), tuple(kappa)
+    return dataclasses.replace(cfg, sigma=sigma, kappa=kappa, source=f"{cfg.source} + SMO floors and kappa")

@@ -1,4 +1,8 @@
-"""The ``uav-fdi design`` subcommand: design UIDFOs and report them.
+"""The ``uav-fdi design`` subcommand: design UIDFOs or sliding mode observers and report them.
+
+``--method uidfo`` (default) designs UIDFOs (appendix steps 1-8 of the UAV
+paper); ``--method smo`` designs Edwards-Spurgeon sliding mode observers with
+the chapter 4 LMIs of Tan's thesis (:func:`uav_fdi.observers.smo_design.design_smo`).
 
 Sources of the linear model (one of):
 
@@ -10,6 +14,17 @@ Sources of the linear model (one of):
 * ``--system FILE.json``: a user's linear system with ``A``, ``B``,
   optional ``C`` (default I) and either ``G`` (then all of B is known) or the
   unknown inputs from ``--unknown-inputs NAMES`` / ``--G-columns I,J``.
+  ``M`` is accepted for ``G`` (the SMO's name); for ``--method smo`` the
+  JSON may also give the LMI weights ``W`` (n x n) and ``V`` (p x p) and
+  ``W_coordinates`` (``"canonical"``, the thesis' convention, or
+  ``"original"``).  The format is in :data:`SYSTEM_FORMAT` (printed by
+  ``uav-fdi design --help``) and ``docs/smo-design.md``.
+
+With ``--trim`` / ``--backend`` and no unknown inputs chosen, the SMO path
+designs the two observers of the flight's estimator
+(:func:`uav_fdi.diagnosis.smo_residuals.design_group_smos`: each group of
+three actuators plus the gust directions; ``--actuators-only`` drops the
+gusts).
 
 Invalid input raises :class:`uav_fdi.errors.UserInputError`; the main CLI
 prints it and exits with code 2.
@@ -17,6 +32,7 @@ prints it and exits with code 2.
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from pathlib import Path
@@ -25,7 +41,7 @@ import numpy as np
 
 from uav_fdi.errors import UserInputError
 
-__all__ = ["register", "run", "load_system"]
+__all__ = ["register", "run", "load_system", "parse_region", "SYSTEM_FORMAT"]
 
 
 def _csv_floats(name, text):
@@ -41,6 +57,59 @@ def _csv_floats(name, text):
 
 def _csv_names(text):
     return [v.strip() for v in str(text).split(",") if v.strip()]
+
+
+#: The ``--system`` JSON format (shown by ``uav-fdi design --help``).
+SYSTEM_FORMAT = """\
+--system FILE.json: one JSON object for x' = A x + B u + G d, y = C x
+  "A"            n x n, list of rows (required)
+  "B"            n x m known (or selectable) inputs, optional
+  "C"            p x n, optional, default the identity (all states measured)
+  "G" (or "M")   n x q unknown-input / fault distribution; without it choose
+                 the unknown inputs among B's columns with --unknown-inputs or
+                 --G-columns (the rest of B is known)
+  "input_names", "state_names"   optional lists of names
+  --method smo only (all optional):
+  "W"            n x n symmetric positive definite LMI weight, default 0.08 I
+  "V"            p x p symmetric positive definite LMI weight, default 0.2 I
+  "W_coordinates"  "canonical" (default, as in Tan's thesis) or "original"
+  The SMO needs rank(C G) = q and stable invariant zeros of (A, G, C).
+Example: {"A": [[-1, 1, 0], [-1, 0, 0], [0, -1, -1]], "B": [[0], [1], [0]],
+          "C": [[1, 0, 0], [0, 0, 1]], "M": [[-1], [0], [0]]}"""
+
+_REGION_FORMS = "strip:LO,HI (rad/s; -inf/inf allowed), disc:CENTER,RADIUS (rad/s) or sector:HALF_ANGLE_DEG"
+
+
+def parse_region(option, text):
+    """A pole region from ``strip:LO,HI``, ``disc:CENTER,RADIUS`` or ``sector:HALF_ANGLE_DEG``.
+
+    Example
+    -------
+    >>> parse_region("--sliding-region", "strip:-inf,-2")
+    Strip(lower=-inf, upper=-2.0)
+    """
+    from uav_fdi.observers.smo_design import Disc, Sector, Strip
+
+    kind, _, rest = str(text).partition(":")
+    kind = kind.strip().lower()
+    n_vals = {"strip": 2, "disc": 2, "sector": 1}.get(kind)
+    try:
+        vals = [float(v) for v in rest.split(",")] if rest.strip() else []
+    except ValueError:
+        vals = None
+    if n_vals is None or vals is None or len(vals) != n_vals or np.isnan(vals).any():
+        raise UserInputError(f"{option}: expected {_REGION_FORMS}, got {text!r}")
+    if kind == "strip":
+        if not vals[0] < vals[1]:
+            raise UserInputError(f"{option}: strip needs LO < HI, got {text!r}")
+        return Strip(vals[0], vals[1])
+    if kind == "disc":
+        if not (np.isfinite(vals).all() and vals[1] > 0):
+            raise UserInputError(f"{option}: disc needs a finite centre and a positive radius, got {text!r}")
+        return Disc(vals[0], vals[1])
+    if not 0 < vals[0] < 90:
+        raise UserInputError(f"{option}: sector half angle must be in (0, 90) deg, got {text!r}")
+    return Sector(vals[0])
 
 
 def register(subparsers):
@@ -65,9 +134,17 @@ def register(subparsers):
     True
     """
     p = subparsers.add_parser(
-        "design", help="design UIDFO unknown-input observers (SCB, appendix steps 1-8)",
-        description="Design the UIDFOs of the UAV paper (two observers for an aircraft trim) "
-                    "or one UIDFO for a user's linear system, and report them.")
+        "design", help="design UIDFOs (default) or sliding mode observers (--method smo)",
+        description="Design the UIDFOs of the UAV paper (two observers for an aircraft trim)\n"
+                    "or one UIDFO for a user's linear system, and report them.\n"
+                    "--method smo: Edwards-Spurgeon sliding mode observers by the LMIs of Tan's\n"
+                    "thesis (chapter 4; cvxpy + Clarabel, every LMI re-checked numerically):\n"
+                    "canonical form, gains G_l, G_n, Lyapunov matrix P, eig(A - G_l C), sliding\n"
+                    "poles, LMI eigenvalues, solver status and time.  For an aircraft trim it\n"
+                    "designs the two observers of the flight's SMO estimator.",
+        epilog=SYSTEM_FORMAT, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--method", choices=("uidfo", "smo"), default="uidfo",
+                   help="observer family: uidfo (default) or smo (sliding mode observer)")
     src = p.add_argument_group("linear model (choose one source)")
     src.add_argument("--trim", metavar="FILE", help="trim JSON with A, B, state_names, input_names")
     src.add_argument("--backend", metavar="B", help="trim on the fly with this aircraft backend")
@@ -75,26 +152,46 @@ def register(subparsers):
     src.add_argument("--altitude-m", type=float, metavar="H", default=None,
                      help="trim altitude (m), default 100")
     src.add_argument("--system", metavar="FILE.json",
-                     help="own linear system: JSON with A, B, optional C, G, input_names")
+                     help="own linear system: JSON with A, B, optional C, G (or M), input_names; "
+                          "format below")
     src.add_argument("--unknown-inputs", metavar="NAMES",
                      help="comma-separated input names to estimate (the rest is known)")
     src.add_argument("--G-columns", dest="G_columns", metavar="I,J,...",
                      help="comma-separated 0-based columns of B to estimate")
     src.add_argument("--measured-states", metavar="NAMES",
                      help="comma-separated measured states (rows of C = I), default all")
-    d = p.add_argument_group("design")
-    d.add_argument("--bandwidth-rad-s", default="1000", metavar="W | W1,W2,W3",
+    d = p.add_argument_group("UIDFO design (--method uidfo)")
+    d.add_argument("--bandwidth-rad-s", default=None, metavar="W | W1,W2,W3",
                    help="observer bandwidth |lambda| per estimated input (rad/s), default 1000 "
                         "(the paper's anchor; under sensor noise about 10 for surfaces and 1 "
                         "for the throttle)")
     d.add_argument("--free-poles", default=None, metavar="P | P1,P2,...",
                    help="eigenvalues of the free x_b block (negative, rad/s), default -5")
-    d.add_argument("--tuning", choices=("closed-form", "fmincon"), default="closed-form",
+    d.add_argument("--tuning", choices=("closed-form", "fmincon"), default=None,
                    help="F_d/P_d tuning: exact closed form (default) or the paper's "
                         "optimisation of cost (10)")
+    m = p.add_argument_group("sliding mode observer design (--method smo)")
+    m.add_argument("--smo-W", dest="smo_W", type=float, default=None, metavar="W",
+                   help="LMI weight W = W I (canonical coordinates), default 0.08; or give 'W' "
+                        "in the system JSON")
+    m.add_argument("--smo-V", dest="smo_V", type=float, default=None, metavar="V",
+                   help="LMI weight V = V I on the outputs, default 0.2; or give 'V' in the JSON")
+    m.add_argument("--modified", action="store_true", default=None,
+                   help="the thesis' section 4.8 modification (Y = P G_l free); needed by "
+                        "--error-region")
+    m.add_argument("--sliding-region", action="append", default=None, metavar="SPEC",
+                   help="pole region for the sliding motion: " + _REGION_FORMS + "; repeatable")
+    m.add_argument("--error-region", action="append", default=None, metavar="SPEC",
+                   help="pole region for eig(A - G_l C), with --modified; same forms, repeatable")
+    m.add_argument("--lmi-margin", type=float, default=None, metavar="EPS",
+                   help="strictness margin of the LMIs (<= -EPS I), default 1e-7")
+    m.add_argument("--actuators-only", action="store_true", default=None,
+                   help="two-group aircraft design without the gust directions that the "
+                        "flight's SMO estimator also reconstructs")
     o = p.add_argument_group("output")
     o.add_argument("--json", action="store_true", help="print the designs as JSON")
-    o.add_argument("--bode", metavar="FILE.png", help="draw |H(jw)| (Bode magnitude) to FILE.png")
+    o.add_argument("--bode", metavar="FILE.png",
+                   help="draw |H(jw)| (Bode magnitude) to FILE.png (UIDFO only)")
     p.set_defaults(func=run)
     return p
 
@@ -104,9 +201,13 @@ def _read_json(option, path):
     if not path.is_file():
         raise UserInputError(f"{option}: file {str(path)!r} not found; give an existing JSON file")
     try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
+        data = json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise UserInputError(f"{option}: {str(path)!r} is not valid JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise UserInputError(f"{option}: {str(path)!r} must hold one JSON object "
+                             '({"A": [[...]], ...}), got a JSON ' + type(data).__name__)
+    return data
 
 
 def _matrix(option, data, key, required=True):
@@ -124,6 +225,26 @@ def _matrix(option, data, key, required=True):
     if M.ndim != 2 or not np.all(np.isfinite(M)):
         raise UserInputError(f"{option}: {key!r} must be a finite 2-D matrix, got shape {M.shape}")
     return M
+
+
+def _smo_weights(data, n, p):
+    """Optional SMO keys of a system JSON: W (n x n), V (p x p), W_coordinates."""
+    out = {}
+    for key, size in (("W", n), ("V", p)):
+        Wt = _matrix("--system", data, key, required=False)
+        if Wt is None:
+            continue
+        if Wt.shape != (size, size) or not np.allclose(Wt, Wt.T):
+            raise UserInputError(f"--system: {key!r} must be a symmetric {size}x{size} matrix, got "
+                                 f"shape {Wt.shape}")
+        if np.linalg.eigvalsh(Wt).min() <= 0:
+            raise UserInputError(f"--system: {key!r} must be positive definite (all eigenvalues > 0)")
+        out[key] = Wt
+    wc = data.get("W_coordinates", "canonical")
+    if wc not in ("canonical", "original"):
+        raise UserInputError(f"--system: 'W_coordinates' must be \"canonical\" or \"original\", got {wc!r}")
+    out["w_coordinates"] = wc
+    return out
 
 
 def load_system(args):
@@ -148,7 +269,11 @@ def load_system(args):
         A = _matrix("--system", data, "A")
         B = _matrix("--system", data, "B", required=False)
         C = _matrix("--system", data, "C", required=False)
-        G = _matrix("--system", data, "G", required=False)
+        if "G" in data and "M" in data:
+            raise UserInputError("--system: the JSON gives both 'G' and 'M' (the same unknown-input "
+                                 "matrix); keep one of them")
+        g_key = "M" if "M" in data else "G"
+        G = _matrix("--system", data, g_key, required=False)
         n = A.shape[0]
         if B is None:
             B = np.zeros((n, 0))
@@ -156,7 +281,7 @@ def load_system(args):
         state_names = list(data.get("state_names", [f"x{i}" for i in range(n)]))
         if G is None and not (args.unknown_inputs or args.G_columns):
             raise UserInputError(
-                "--system: the JSON has no 'G'; add G or choose unknown inputs with "
+                "--system: the JSON has no 'G' (or 'M'); add G or choose unknown inputs with "
                 "--unknown-inputs NAMES or --G-columns I,J")
         if G is not None and (args.unknown_inputs or args.G_columns):
             raise UserInputError("--system: the JSON gives G; drop --unknown-inputs/--G-columns "
@@ -203,9 +328,11 @@ def load_system(args):
     if C.shape[1] != n:
         raise UserInputError(f"C must have {n} columns like A, got shape {C.shape}")
     out = {"A": A, "B": B, "C": C, "state_names": state_names, "input_names": input_names}
+    if args.system and getattr(args, "method", "uidfo") == "smo":
+        out.update(_smo_weights(data, n, C.shape[0]))
     if G is not None:
         if G.shape[0] != n:
-            raise UserInputError(f"G must have {n} rows like A, got shape {G.shape}")
+            raise UserInputError(f"--system: {g_key!r} must have {n} rows like A, got shape {G.shape}")
         out.update(mode="one", G=G, B_known=B, estimated=[f"d{i}" for i in range(G.shape[1])],
                    known=input_names)
         return out
@@ -233,15 +360,41 @@ def load_system(args):
     return out
 
 
+_UIDFO_ONLY = {"bandwidth_rad_s": "--bandwidth-rad-s", "free_poles": "--free-poles",
+               "tuning": "--tuning", "bode": "--bode"}
+_SMO_ONLY = {"smo_W": "--smo-W", "smo_V": "--smo-V", "modified": "--modified",
+             "sliding_region": "--sliding-region", "error_region": "--error-region",
+             "lmi_margin": "--lmi-margin", "actuators_only": "--actuators-only"}
+
+
+def _check_method_options(args):
+    method = getattr(args, "method", "uidfo")
+    other, fam = (_UIDFO_ONLY, "UIDFO") if method == "smo" else (_SMO_ONLY, "sliding mode observer")
+    given = [opt for dest, opt in other.items() if getattr(args, dest, None) is not None]
+    if given:
+        raise UserInputError(f"{', '.join(given)}: {fam} option(s), not used by --method {method}; "
+                             f"drop them or choose the other --method")
+
+
 def _design_kwargs(args):
-    kw = {"bandwidth_rad_s": _csv_floats("--bandwidth-rad-s", args.bandwidth_rad_s),
-          "tuning": args.tuning}
+    kw = {"bandwidth_rad_s": _csv_floats(
+              "--bandwidth-rad-s", "1000" if args.bandwidth_rad_s is None else args.bandwidth_rad_s),
+          "tuning": "closed-form" if args.tuning is None else args.tuning}
     if len(kw["bandwidth_rad_s"]) == 1:
         kw["bandwidth_rad_s"] = kw["bandwidth_rad_s"][0]
     if args.free_poles is not None:
         fp = _csv_floats("--free-poles", args.free_poles)
         kw["free_poles"] = fp[0] if len(fp) == 1 else fp
     return kw
+
+
+def _groups(names):
+    """The paper's two groups, by name if the model uses the standard input names."""
+    from uav_fdi.observers.two_observer import DEFAULT_GROUPS, INPUT_NAMES
+
+    if all(g in names for grp in DEFAULT_GROUPS for g in grp):
+        return DEFAULT_GROUPS
+    return tuple(tuple(names[INPUT_NAMES.index(g)] for g in grp) for grp in DEFAULT_GROUPS)
 
 
 def _designs(model, kw):
@@ -253,13 +406,60 @@ def _designs(model, kw):
                              estimated_names=model["estimated"], known_names=model["known"],
                              **kw)]
     names = model["input_names"]
-    from uav_fdi.observers.two_observer import DEFAULT_GROUPS, INPUT_NAMES
-
-    groups = DEFAULT_GROUPS if all(g in names for grp in DEFAULT_GROUPS for g in grp) else \
-        tuple(tuple(names[INPUT_NAMES.index(g)] for g in grp) for grp in DEFAULT_GROUPS)
-    two = design_two_observers(model["A"], model["B"], model["C"], groups=groups,
+    two = design_two_observers(model["A"], model["B"], model["C"], groups=_groups(names),
                                input_names=names, state_names=model["state_names"], **kw)
     return list(two.observers)
+
+
+def _positive_option(option, value, default):
+    if value is None:
+        return default
+    if not (np.isfinite(value) and value > 0):
+        raise UserInputError(f"{option}: must be a positive number, got {value}")
+    return float(value)
+
+
+def _smo_kwargs(args, model):
+    """Keyword arguments of :func:`design_smo` from the options and the system JSON."""
+    n, p = model["A"].shape[0], model["C"].shape[0]
+    kw = {"margin": _positive_option("--lmi-margin", args.lmi_margin, 1e-7),
+          "modified": bool(args.modified),
+          "sliding_regions": [parse_region("--sliding-region", r) for r in args.sliding_region or ()],
+          "error_regions": [parse_region("--error-region", r) for r in args.error_region or ()],
+          "w_coordinates": model.get("w_coordinates", "canonical")}
+    if kw["error_regions"] and not kw["modified"]:
+        raise UserInputError("--error-region: pole regions for eig(A - G_l C) need the modified "
+                             "design; add --modified")
+    for key, opt, size, default in (("W", "--smo-W", n, 0.08), ("V", "--smo-V", p, 0.2)):
+        scalar = getattr(args, f"smo_{key}")
+        if key in model and scalar is not None:
+            raise UserInputError(f"{opt}: the system JSON already gives {key!r}; drop one of them")
+        kw[key] = model[key] if key in model else _positive_option(opt, scalar, default) * np.eye(size)
+    return kw
+
+
+def _smo_designs(model, args):
+    """[(SMODesign, reconstructed names, known names)] for the model."""
+    from uav_fdi.observers.smo_design import design_smo
+
+    kw = _smo_kwargs(args, model)
+    if model["mode"] == "one":
+        d = design_smo(model["A"], model["G"], model["C"], model["B_known"], **kw)
+        return [(d, list(model["estimated"]), list(model["known"]))]
+    from uav_fdi.diagnosis.smo_residuals import design_group_smos
+    from uav_fdi.observers.two_observer import STATE_NAMES
+
+    gusts = not args.actuators_only
+    if gusts and tuple(model["state_names"]) != STATE_NAMES:
+        raise UserInputError(
+            f"the gust directions need the aircraft states {', '.join(STATE_NAMES)}; this model has "
+            f"{', '.join(model['state_names'])}. Add --actuators-only or choose --unknown-inputs")
+    names = model["input_names"]
+    out = []
+    for g in design_group_smos(model["A"], model["B"], names, _groups(names), gusts,
+                               C=model["C"], **kw):
+        out.append((g.design, g.unknown_names, [names[i] for i in g.known]))
+    return out
 
 
 def _bode(designs, path):
@@ -312,8 +512,44 @@ def _text_report(designs, stream):
               f"{r['min_eig_Q']:.3g}, rank TG = {r['rank_TG']}", file=stream)
 
 
+def _fmt_eigs(z):
+    z = np.asarray(z, dtype=complex)
+    return "[" + ", ".join(f"{v.real:.6g}" if abs(v.imag) < 1e-12 else f"{v.real:.6g}{v.imag:+.6g}j"
+                           for v in z) + "]"
+
+
+def _smo_text_report(designs, stream):
+    for k, (d, est, known) in enumerate(designs):
+        cf = d.canonical
+        w = stream.write
+        w(f"sliding mode observer {k + 1}: reconstructs {', '.join(est)}; known: "
+          f"{', '.join(known) or '-'}\n")
+        w(f"  canonical form: n = {cf.n}, p = {cf.p}, q = {cf.q}, invariant zeros "
+          f"{_fmt_eigs(cf.invariant_zeros)} (ab08nd {_fmt_eigs(cf.zeros_ab08nd)})\n")
+        solver = "-" if d.solver_time is None else f"{d.solver_time * 1e3:.1f} ms"
+        w(f"  LMI design {d.method}: status {d.status}, trace(X) = {d.objective:.6g}, wall "
+          f"{d.solve_time * 1e3:.1f} ms (Clarabel {solver}), strictness margin {d.margin:.3g}\n")
+        w("  LMI largest eigenvalues (re-checked in numpy): "
+          + ", ".join(f"{name} {v:.3g}" for name, v in d.lmi_max_eig.items()) + "\n")
+        c = d.checks()
+        w(f"  checks: min eig P {c['min_eig_P']:.3g}, max eig P A0 + A0^T P {c['max_eig_lyapunov']:.3g}, "
+          f"|P G_n - C^T| {c['P_Gn_minus_CT']:.2e}, rho bound (|d| <= 1) {d.rho_bound(1.0):.4g}\n")
+        w(f"  eig(A0 = A - G_l C): {_fmt_eigs(d.error_poles)}\n")
+        w("  sliding poles: " + (_fmt_eigs(d.sliding_poles) if d.sliding_poles.size
+                                  else "none (p = n: every state is an output)") + "\n")
+        with np.printoptions(precision=4, suppress=True, linewidth=150):
+            for name in ("G_l", "G_n", "P0"):
+                w(f"  {name} =\n" + "\n".join("    " + ln for ln in str(getattr(d, name)).splitlines())
+                  + "\n")
+
+
 def run(args, stdout=None):
     """Run ``design`` with parsed arguments; returns the exit code (0).
+
+    ``--method smo --json`` prints ``{"method": "smo", "observers": [...],
+    "state_names", "input_names"}``, one record per observer as
+    :meth:`~uav_fdi.observers.smo_design.SMODesign.to_dict` plus
+    ``reconstructed_inputs`` and ``known_inputs``.
 
     Raises
     ------
@@ -325,7 +561,22 @@ def run(args, stdout=None):
     >>> # see tests/test_observer_cli.py for complete invocations
     """
     stream = sys.stdout if stdout is None else stdout
+    _check_method_options(args)
     model = load_system(args)
+    if getattr(args, "method", "uidfo") == "smo":
+        designs = _smo_designs(model, args)
+        if args.json:
+            obs = []
+            for d, est, known in designs:
+                rec = d.to_dict()
+                rec.update(reconstructed_inputs=est, known_inputs=known)
+                obs.append(rec)
+            json.dump({"method": "smo", "observers": obs, "state_names": model["state_names"],
+                       "input_names": model["input_names"]}, stream, indent=1)
+            stream.write("\n")
+        else:
+            _smo_text_report(designs, stream)
+        return 0
     kw = _design_kwargs(args)
     designs = _designs(model, kw)
     if args.bode:

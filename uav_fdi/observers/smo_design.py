@@ -41,11 +41,18 @@ Example
 
 from __future__ import annotations
 
+import os
 import time
 import warnings
 from dataclasses import dataclass, field
 
-import cvxpy as cp
+# One thread for Clarabel's rayon pool unless the user chose otherwise (read when the pool is first
+# built, at the first solve).  The LMIs here are small, and with the default pool a process forked after
+# a design (multiprocessing's default on Linux) deadlocks in its next design: the pool's threads do not
+# survive the fork (tests/test_smo_cli.py::test_design_after_fork).
+os.environ.setdefault("RAYON_NUM_THREADS", "1")
+
+import cvxpy as cp  # noqa: E402
 import numpy as np
 
 from uav_fdi.errors import DesignError
@@ -232,6 +239,89 @@ class SMODesign:
         1.0
         """
         return float(np.linalg.norm(self.P0 @ self.C @ self.M, 2) * alpha + eta0)
+
+    def checks(self):
+        """The defining identities recomputed from the gains (original coordinates).
+
+        Returns
+        -------
+        dict
+            ``min_eig_P`` (> 0), ``max_eig_lyapunov`` (largest eigenvalue of
+            ``P A0 + A0^T P``, A0 = A - G_l C, < 0), ``max_re_A0`` (< 0),
+            ``P_Gn_minus_CT`` (max abs entry of ``P G_n - C^T``, ~0) and
+            ``C_Gn_minus_P0inv`` (of ``C G_n - P0^{-1}``, ~0).
+
+        Example
+        -------
+        >>> d = design_smo(np.diag([-1.0, -2.0]), [[1.0], [0.0]], np.eye(2))
+        >>> c = d.checks()
+        >>> c["min_eig_P"] > 0, c["max_eig_lyapunov"] < 0, c["P_Gn_minus_CT"] < 1e-9
+        (True, True, True)
+        """
+        A0 = self.A - self.G_l @ self.C
+        return {"min_eig_P": float(np.linalg.eigvalsh(self.P).min()),
+                "max_eig_lyapunov": float(np.linalg.eigvalsh(_sym(self.P @ A0)).max()),
+                "max_re_A0": float(np.linalg.eigvals(A0).real.max()),
+                "P_Gn_minus_CT": float(np.abs(self.P @ self.G_n - self.C.T).max()),
+                "C_Gn_minus_P0inv": float(np.abs(self.C @ self.G_n - np.linalg.inv(self.P0)).max())}
+
+    def to_dict(self):
+        """JSON-ready record of the design (complex numbers as ``[re, im]``).
+
+        Keys: ``canonical`` (``T0``, ``A_c``, ``M_c``, ``C_c``, ``B_c``, ``T``,
+        ``M0``, ``n``, ``p``, ``q``, ``r``, invariant zeros), the LMI data
+        (``method``, ``W``, ``V``, ``P_c``, ``X_c``, ``objective_trace_X`` or
+        ``objective_gamma``, ``status``, ``solve_time_s``, ``solver_time_s``,
+        ``strictness_margin``, ``lmi_max_eig``, ``regions``), the gains in
+        original coordinates (``G_l``, ``G_n``, ``P``, ``P0``, ``Lo``,
+        ``A11s``, ``reconstruction``), ``error_poles`` (eig A - G_l C),
+        ``sliding_poles``, ``rho_bound_alpha1`` and :meth:`checks`.
+        Infinite strip bounds are written as null.
+
+        Example
+        -------
+        >>> d = design_smo(np.diag([-1.0, -2.0]), [[1.0], [0.0]], np.eye(2))
+        >>> r = d.to_dict()
+        >>> r["status"], len(r["G_l"]), r["canonical"]["q"]
+        ('optimal', 2, 1)
+        """
+        cf = self.canonical
+
+        def c(z):
+            return [[float(np.real(v)), float(np.imag(v))] for v in np.ravel(z)]
+
+        def m(M):
+            return None if M is None else np.asarray(M, dtype=float).tolist()
+
+        def region(reg):
+            out = {"type": type(reg).__name__.lower()}
+            for k, v in vars(reg).items():
+                out[k] = float(v) if np.isfinite(v) else None
+            return out
+
+        return {
+            "method": self.method,
+            "canonical": {"T0": m(cf.T0), "T0_inv": m(cf.T0_inv), "A_c": m(cf.A_c), "M_c": m(cf.M_c),
+                          "C_c": m(cf.C_c), "B_c": m(cf.B_c), "T": m(cf.T), "M0": m(cf.M0),
+                          "n": cf.n, "p": cf.p, "q": cf.q, "r": cf.r,
+                          "invariant_zeros": c(cf.invariant_zeros),
+                          "invariant_zeros_ab08nd": c(cf.zeros_ab08nd)},
+            "A": m(self.A), "B": m(self.B), "M": m(self.M), "C": m(self.C),
+            "W": m(self.W), "V": m(self.V), "P_c": m(self.P_c), "X_c": m(self.X_c), "Y_c": m(self.Y_c),
+            ("objective_gamma" if self.method == "ch6" else "objective_trace_X"): float(self.objective),
+            "status": self.status, "solve_time_s": float(self.solve_time),
+            "solver_time_s": None if self.solver_time is None else float(self.solver_time),
+            "strictness_margin": float(self.margin),
+            "lmi_max_eig": {k: float(v) for k, v in self.lmi_max_eig.items()},
+            "lyapunov_max_eig": float(self.lyapunov_max_eig),
+            "regions": {k: [region(r) for r in v] for k, v in self.regions.items()},
+            "G_l": m(self.G_l), "G_n": m(self.G_n), "P": m(self.P), "P0": m(self.P0),
+            "Lo": m(self.Lo), "A11s": m(self.A11s), "reconstruction": m(self.reconstruction),
+            "W_sc": m(self.W_sc),
+            "error_poles": c(self.error_poles), "sliding_poles": c(self.sliding_poles),
+            "rho_bound_alpha1": self.rho_bound(1.0),
+            "checks": self.checks(),
+        }
 
 
 def _sort(e):
