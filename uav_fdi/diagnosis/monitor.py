@@ -54,17 +54,21 @@ class Diagnosis:
     _single = True
     parity = None  # ThrottleParity when the throttle channel is the accelerometer
 
-    def __init__(self, lm, ac, rate_hz=100.0, config: DiagnosisConfig | None = None):
+    def __init__(self, lm, ac, rate_hz=100.0, config: DiagnosisConfig | None = None, generator=None,
+                 signatures=dc_signatures):
+        """``generator`` replaces the two-UIDFO residual generator (e.g. the SMO bank of
+        :func:`uav_fdi.diagnosis.smo_residuals.smo_diagnosis`); ``signatures(generator)`` gives its DC
+        signature matrix G."""
         self.config = config or load_fdi_defaults(ac.folder)
         c = self.config
         self.lm = lm
         self.dt = 1.0 / float(rate_hz)
-        self.gen = ResidualGenerator(lm, rate_hz, bandwidths_rad_s=c.bandwidths_rad_s,
-                                     free_pole_rad_s=c.free_pole_rad_s, gust_decoupling=c.gust_decoupling,
-                                     gust_bandwidth_rad_s=c.gust_bandwidth_rad_s,
-                                     residual_lowpass_rad_s=c.residual_lowpass_rad_s)
+        self.gen = generator if generator is not None else ResidualGenerator(
+            lm, rate_hz, bandwidths_rad_s=c.bandwidths_rad_s, free_pole_rad_s=c.free_pole_rad_s,
+            gust_decoupling=c.gust_decoupling, gust_bandwidth_rad_s=c.gust_bandwidth_rad_s,
+            residual_lowpass_rad_s=c.residual_lowpass_rad_s)
         self.servo = ServoModel(ac, self.dt)
-        self.G = dc_signatures(self.gen)
+        self.G = signatures(self.gen)
         if c.throttle_channel == "accelerometer":
             self.parity = ThrottleParity(ac, self.dt, lowpass_rad_s=c.bandwidths_rad_s[0])
             self.G[0] = self.parity.signature_row(lm.x0, lm.u0)

@@ -297,32 +297,11 @@ def smo_diagnosis(lm, ac, rate_hz=100.0, config=None, **gen_kwargs):
     for other noise.
     """
     from uav_fdi.diagnosis.config import load_fdi_defaults
-    from uav_fdi.diagnosis.incidence import PAPER_TABLE_I, derive_table
-    from uav_fdi.diagnosis.logic import IsolationLogic
     from uav_fdi.diagnosis.monitor import Diagnosis
-    from uav_fdi.diagnosis.throttle_parity import ThrottleParity
-    from uav_fdi.dynamics.actuators import ServoModel
 
-    class SMODiagnosis(Diagnosis):
-        def __init__(self):  # noqa: D401 - mirrors Diagnosis.__init__ with the SMO generator
-            self.config = c = config or load_fdi_defaults(ac.folder)
-            self.lm = lm
-            self.dt = 1.0 / float(rate_hz)
-            self.gen = SMOResidualGenerator(lm, rate_hz, gust_decoupling=c.gust_decoupling, **gen_kwargs)
-            self.servo = ServoModel(ac, self.dt)
-            self.G = dc_signatures_smo(self.gen)
-            if c.throttle_channel == "accelerometer":  # as Diagnosis: the parity equation's throttle residual
-                self.parity = ThrottleParity(ac, self.dt, lowpass_rad_s=c.bandwidths_rad_s[0])
-                self.G[0] = self.parity.signature_row(lm.x0, lm.u0)
-            self.derived_table = derive_table(self.G, c.thresholds, c.delta_ref)
-            self.table = PAPER_TABLE_I if c.table == "paper" else self.derived_table
-            self.logic = IsolationLogic(self.table, c.thresholds, self.dt, persist_s=c.persist_s,
-                                        isolate_hold_s=c.isolate_hold_s, kappa=c.kappa, tau_s=c.rms_window_s,
-                                        arm_after_s=c.arm_after_s, G=None if c.table == "paper" else self.G)
-            self.corrected_at_s = None
-            self.correction, self._corrected = np.array([c.correction]), np.zeros(1, dtype=bool)
-
-    return SMODiagnosis()
+    c = config or load_fdi_defaults(ac.folder)
+    gen = SMOResidualGenerator(lm, rate_hz, gust_decoupling=c.gust_decoupling, **gen_kwargs)
+    return Diagnosis(lm, ac, rate_hz, c, generator=gen, signatures=dc_signatures_smo)
 
 
 def _pair_max(v):
