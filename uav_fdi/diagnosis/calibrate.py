@@ -45,7 +45,8 @@ from uav_fdi.diagnosis.incidence import dc_signatures, isolation_margins, residu
 from uav_fdi.diagnosis.logic import IsolationLogic
 from uav_fdi.diagnosis.residuals import ResidualGenerator
 
-__all__ = ["choose_design", "calibrate", "write_fdi_file", "persistence_peak"]
+__all__ = ["choose_design", "calibrate", "calm_air_peaks", "turbulence_kappa_needed", "write_fdi_file",
+           "persistence_peak"]
 
 _TO_USER = np.array([100.0] + [180.0 / math.pi] * 5)
 #: Smallest kappa written (channels that turbulence never pushed above their floor).
@@ -125,6 +126,55 @@ def _flight(backend, v, turbulence, seed, duration_s, manoeuvres, cfg):
     return fly(sc, write_log=False, diagnosis_config=dataclasses.replace(cfg, threshold_scale=math.inf))
 
 
+def _persist_samples(cfg, r) -> int:
+    return max(1, int(round(cfg.persist_s / (r.t[1] - r.t[0]))))
+
+
+def calm_air_peaks(cfg, backends, airspeeds, seeds, duration_s, flights, progress=None) -> dict:
+    """Step 2's flights: per back-end, the persistence-filtered residual peaks after arming.
+
+    Calm air with sensor noise and :data:`MANOEUVRES`, at every airspeed and
+    seed; one record per flight is appended to ``flights``.
+    """
+    peaks = {}
+    for be in backends:
+        peaks[be] = np.zeros(6)
+        for v in airspeeds:
+            for s in seeds:
+                r = _flight(be, v, "none", s, duration_s, True, cfg)
+                peak = persistence_peak(r.residual[r.t >= cfg.arm_after_s], _persist_samples(cfg, r))
+                peaks[be] = np.maximum(peaks[be], peak)
+                flights.append({"backend": be, "airspeed_mps": v, "turbulence": "none", "seed": s,
+                                "peak": dict(zip(ACTUATOR_NAMES, (peak * _TO_USER).round(3).tolist()))})
+                if progress:
+                    progress(flights[-1])
+    return peaks
+
+
+def turbulence_kappa_needed(cfg, floors, backends, turbulence, seeds, duration_s, flights, progress=None):
+    """Step 3's flights at 25 m/s: the smallest factor on the running RMS that keeps every
+    persistence-filtered residual above ``floors`` below the threshold, per actuator."""
+    kappa_needed = np.zeros(6)
+    arm = cfg.arm_after_s
+    for be in backends:
+        for turb in turbulence:
+            for s in seeds:
+                r = _flight(be, 25.0, turb, s, duration_s, True, cfg)
+                n_on = _persist_samples(cfg, r)
+                rms = _running_rms(r.residual, r.t[1] - r.t[0], cfg)
+                m = r.t >= arm
+                held = sliding_window_view(np.abs(r.residual[m]), n_on, axis=0).min(axis=-1)
+                ratio = np.where(held > floors, held / np.maximum(rms[m][n_on - 1:], 1e-12), 0.0)
+                need = ratio.max(axis=0)
+                kappa_needed = np.maximum(kappa_needed, need)
+                flights.append({"backend": be, "airspeed_mps": 25.0, "turbulence": turb, "seed": s,
+                                "kappa_needed": dict(zip(ACTUATOR_NAMES, need.round(3).tolist())),
+                                "peak": dict(zip(ACTUATOR_NAMES, (held.max(axis=0) * _TO_USER).round(3).tolist()))})
+                if progress:
+                    progress(flights[-1])
+    return kappa_needed
+
+
 def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(20.0, 25.0, 30.0),
               turbulence=("light", "moderate"), seeds=(11, 12, 13), duration_s=60.0, margin=1.25, design=None,
               progress=None, kappa_margin=1.5, throttle_channel="accelerometer") -> DiagnosisConfig:
@@ -136,37 +186,10 @@ def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(2
                                residual_lowpass_rad_s=tuple(design["residual_lowpass_rad_s"]),
                                free_pole_rad_s=float(design["free_pole_rad_s"]), throttle_channel=throttle_channel,
                                arm_after_s=arm)
-    n_on = max(1, int(round(base.persist_s * 100.0)))
-    floors = np.zeros(6)
     flights = []
-    for be in backends:
-        for v in airspeeds:
-            for s in seeds:
-                r = _flight(be, v, "none", s, duration_s, True, base)
-                peak = persistence_peak(r.residual[r.t >= arm], n_on)
-                floors = np.maximum(floors, peak)
-                flights.append({"backend": be, "airspeed_mps": v, "turbulence": "none", "seed": s,
-                                "peak": dict(zip(ACTUATOR_NAMES, (peak * _TO_USER).round(3).tolist()))})
-                if progress:
-                    progress(flights[-1])
-    floors = margin * floors
-    kappa_needed = np.zeros(6)
-    for be in backends:
-        for turb in turbulence:
-            for s in seeds:
-                r = _flight(be, 25.0, turb, s, duration_s, True, base)
-                rms = _running_rms(r.residual, r.t[1] - r.t[0], base)
-                m = r.t >= arm
-                held = sliding_window_view(np.abs(r.residual[m]), n_on, axis=0).min(axis=-1)
-                s_at = rms[m][n_on - 1:]
-                ratio = np.where(held > floors, held / np.maximum(s_at, 1e-12), 0.0)
-                need = ratio.max(axis=0)
-                kappa_needed = np.maximum(kappa_needed, need)
-                flights.append({"backend": be, "airspeed_mps": 25.0, "turbulence": turb, "seed": s,
-                                "kappa_needed": dict(zip(ACTUATOR_NAMES, need.round(3).tolist())),
-                                "peak": dict(zip(ACTUATOR_NAMES, (held.max(axis=0) * _TO_USER).round(3).tolist()))})
-                if progress:
-                    progress(flights[-1])
+    floors = margin * np.max(list(calm_air_peaks(base, backends, airspeeds, seeds, duration_s, flights,
+                                                 progress).values()), axis=0)
+    kappa_needed = turbulence_kappa_needed(base, floors, backends, turbulence, seeds, duration_s, flights, progress)
     kappa = np.maximum(kappa_margin * kappa_needed, KAPPA_MIN)
     notes = {"margin": margin, "kappa_margin": kappa_margin, "duration_s": duration_s, "backends": list(backends), "airspeeds_mps": list(airspeeds),
              "turbulence": ["none", *turbulence], "seeds": list(seeds),

@@ -361,10 +361,8 @@ def calibrate_smo(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeed
     import dataclasses
     import time
 
-    from numpy.lib.stride_tricks import sliding_window_view
-
     from uav_fdi.aircraft.params import ACTUATOR_NAMES
-    from uav_fdi.diagnosis.calibrate import _TO_USER, KAPPA_MIN, _flight, _running_rms, persistence_peak
+    from uav_fdi.diagnosis.calibrate import _TO_USER, KAPPA_MIN, calm_air_peaks, turbulence_kappa_needed
     from uav_fdi.diagnosis.config import load_fdi_defaults
 
     t0 = time.perf_counter()
@@ -372,40 +370,13 @@ def calibrate_smo(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeed
     # with the accelerometer channel smo_config keeps fdi.toml's throttle values instead
     base = dataclasses.replace(load_fdi_defaults(aircraft), estimator="smo", throttle_channel="uidfo")
     arm = base.arm_after_s
-    flights, by_backend = [], {}
-    for be in backends:
-        by_backend[be] = np.zeros(6)
-        for v in airspeeds:
-            for sd in seeds:
-                r = _flight(be, v, "none", sd, duration_s, True, base)
-                n_on = max(1, int(round(base.persist_s / (r.t[1] - r.t[0]))))
-                peak = persistence_peak(r.residual[r.t >= arm], n_on)
-                by_backend[be] = np.maximum(by_backend[be], peak)
-                flights.append({"backend": be, "airspeed_mps": v, "turbulence": "none", "seed": sd,
-                                "peak": dict(zip(ACTUATOR_NAMES, (peak * _TO_USER).round(3).tolist()))})
-                if progress:
-                    progress(flights[-1])
+    flights = []
+    by_backend = calm_air_peaks(base, backends, airspeeds, seeds, duration_s, flights, progress)
     peaks = np.max(list(by_backend.values()), axis=0)
     if symmetric_pairs:
         peaks = _pair_max(peaks)
     floors = margin * peaks
-    kappa_needed = np.zeros(6)
-    for be in backends:
-        for turb in turbulence:
-            for sd in seeds:
-                r = _flight(be, 25.0, turb, sd, duration_s, True, base)
-                n_on = max(1, int(round(base.persist_s / (r.t[1] - r.t[0]))))
-                rms = _running_rms(r.residual, r.t[1] - r.t[0], base)
-                m = r.t >= arm
-                held = sliding_window_view(np.abs(r.residual[m]), n_on, axis=0).min(axis=-1)
-                ratio = np.where(held > floors, held / np.maximum(rms[m][n_on - 1:], 1e-12), 0.0)
-                need = ratio.max(axis=0)
-                kappa_needed = np.maximum(kappa_needed, need)
-                flights.append({"backend": be, "airspeed_mps": 25.0, "turbulence": turb, "seed": sd,
-                                "kappa_needed": dict(zip(ACTUATOR_NAMES, need.round(3).tolist())),
-                                "peak": dict(zip(ACTUATOR_NAMES, (held.max(axis=0) * _TO_USER).round(3).tolist()))})
-                if progress:
-                    progress(flights[-1])
+    kappa_needed = turbulence_kappa_needed(base, floors, backends, turbulence, seeds, duration_s, flights, progress)
     if symmetric_pairs:
         kappa_needed = _pair_max(kappa_needed)
     kappa = np.maximum(kappa_margin * kappa_needed, KAPPA_MIN)
