@@ -143,8 +143,10 @@ def register(subparsers):
                     "poles, LMI eigenvalues, solver status and time.  For an aircraft trim it\n"
                     "designs the two observers of the flight's SMO estimator.",
         epilog=SYSTEM_FORMAT, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--method", choices=("uidfo", "smo"), default="uidfo",
-                   help="observer family: uidfo (default) or smo (sliding mode observer)")
+    p.add_argument("--method", choices=("uidfo", "smo", "smo-robust"), default="uidfo",
+                   help="observer family: uidfo (default), smo (sliding mode observer) or "
+                        "smo-robust (Tan ch. 6 robust reconstruction of actuator or sensor "
+                        "faults, --system only; JSON keys in docs/smo-robust.md)")
     src = p.add_argument_group("linear model (choose one source)")
     src.add_argument("--trim", metavar="FILE", help="trim JSON with A, B, state_names, input_names")
     src.add_argument("--backend", metavar="B", help="trim on the fly with this aircraft backend")
@@ -561,6 +563,10 @@ def run(args, stdout=None):
     >>> # see tests/test_observer_cli.py for complete invocations
     """
     stream = sys.stdout if stdout is None else stdout
+    if getattr(args, "method", "uidfo") == "smo-robust":
+        from uav_fdi.observers.robust_cli import run_robust
+
+        return run_robust(args, stream)
     _check_method_options(args)
     model = load_system(args)
     if getattr(args, "method", "uidfo") == "smo":

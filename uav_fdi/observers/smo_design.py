@@ -338,13 +338,14 @@ def _check_weight(name, Wt, size):
     return Wt
 
 
-def _solve(prob):
+def _solve(prob, solver=None, solver_opts=None):
+    """Solve with Clarabel (default) or ``solver`` (a cvxpy solver name) and its options."""
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():
             # "solution may be inaccurate": the solution is re-checked numerically anyway
             warnings.simplefilter("ignore", UserWarning)
-            prob.solve(solver=cp.CLARABEL)
+            prob.solve(solver=cp.CLARABEL if solver is None else solver, **(solver_opts or {}))
     except cp.error.SolverError:
         pass                  # reported by _infeasible through status None
     wall = time.perf_counter() - t0
@@ -352,16 +353,15 @@ def _solve(prob):
     return wall, (None if st is None else st.solve_time)
 
 
-def _infeasible(prob, what):
+_FIX_CH4 = ("relax or remove the pole regions, loosen W/V, or check the existence conditions "
+            "(rank(CM) = q, stable invariant zeros).")
+
+
+def _infeasible(prob, what, fix=_FIX_CH4):
     if prob.status is None:
         raise DesignError(
-            f"the {what} LMIs are probably infeasible: Clarabel failed to converge. Fix: relax "
-            "or remove the pole regions, loosen W/V, or check the existence conditions "
-            "(rank(CM) = q, stable invariant zeros).")
-    raise DesignError(
-        f"the {what} LMIs are infeasible (Clarabel status {prob.status!r}). Fix: relax or "
-        "remove the pole regions, loosen W/V, or check the existence conditions "
-        "(rank(CM) = q, stable invariant zeros).")
+            f"the {what} LMIs are probably infeasible: Clarabel failed to converge. Fix: {fix}")
+    raise DesignError(f"the {what} LMIs are infeasible (Clarabel status {prob.status!r}). Fix: {fix}")
 
 
 def _max_eigs(named):
@@ -373,7 +373,8 @@ def _max_eigs(named):
     return out
 
 
-def _solve_verified(build, values, what, margin, retries=4):
+def _solve_verified(build, values, what, margin, retries=4, solver=None, solver_opts=None,
+                    fix=_FIX_CH4):
     """Solve, rebuild every LMI in numpy from the solution and check it.
 
     ``build(margins) -> (problem, named_expressions)`` with one strictness
@@ -390,10 +391,10 @@ def _solve_verified(build, values, what, margin, retries=4):
         prob, named = build(margins or (lambda k: [float(margin)] * k))
         if margins is None:
             margins = [float(margin)] * len(named)
-        wall, solver_time = _solve(prob)
+        wall, solver_time = _solve(prob, solver, solver_opts)
         wall_total += wall
         if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-            _infeasible(prob, what)
+            _infeasible(prob, what, fix)
         eigs = _max_eigs(values(named))
         if max(eigs.values()) < 0:
             return prob, eigs, wall_total, solver_time, max(margins)
@@ -601,7 +602,8 @@ def design_smo(A, M, C, B=None, *, W=None, V=None, w_coordinates="canonical", mo
                      **rec)
 
 
-def design_smo_robust(A, M, C, Q, B=None, *, D1=None, gamma0=1.0, margin=1e-8, canonical=None):
+def design_smo_robust(A, M, C, Q, B=None, *, D1=None, gamma0=1.0, margin=1e-8, canonical=None,
+                      solver=None, solver_opts=None):
     """Chapter 6 design: robust actuator fault reconstruction (notes §1.10).
 
     Minimises the L2 gain gamma from the uncertainty ``xi`` (entering as
@@ -629,11 +631,23 @@ def design_smo_robust(A, M, C, Q, B=None, *, D1=None, gamma0=1.0, margin=1e-8, c
     margin : float
         Strictness margin.
     canonical : CanonicalForm, optional
+    solver : str, optional
+        cvxpy solver name, default Clarabel (e.g. ``"SCS"`` to compare solvers).
+    solver_opts : dict, optional
+        Options passed to ``problem.solve`` (e.g. Clarabel's ``tol_gap_rel``).
 
     Returns
     -------
     SMODesign
         With ``objective = gamma`` and ``W_sc`` set.
+
+    Raises
+    ------
+    DesignError
+        p = q, a Q or D1 of the wrong shape, a singular D1, gamma0 not a
+        positive number, a failed existence condition, infeasible LMIs (e.g.
+        gamma0 below the matched part ``||W_sc Q_2||`` of the uncertainty) or
+        a solution that fails the numerical re-check.
 
     Example
     -------
@@ -649,11 +663,24 @@ def design_smo_robust(A, M, C, Q, B=None, *, D1=None, gamma0=1.0, margin=1e-8, c
     if pq == 0 or k == 0:
         raise DesignError("the robust (chapter 6) design needs n > p > q: with p = q there is "
                           "no freedom in W_sc. Fix: use design_smo.")
-    Qm = np.asarray(Q, dtype=float).reshape(n, -1)
+    Qm = np.atleast_2d(np.asarray(Q, dtype=float))
+    if Qm.shape[0] != n and Qm.size == n:
+        Qm = Qm.reshape(n, 1)
+    if Qm.ndim != 2 or Qm.shape[0] != n or Qm.shape[1] == 0:
+        raise DesignError(f"Q must be an {n} x k matrix (k >= 1 uncertainty channels), got shape "
+                          f"{Qm.shape}")
     kk = Qm.shape[1]
     Qc = cf.T0 @ Qm
     Q1, Q2 = Qc[:k], Qc[k:]
-    D1 = np.eye(p) if D1 is None else np.asarray(D1, dtype=float)
+    D1 = np.eye(p) if D1 is None else np.atleast_2d(np.asarray(D1, dtype=float))
+    if D1.shape != (p, p):
+        raise DesignError(f"D1 must be a {p}x{p} matrix, got shape {D1.shape}")
+    if np.linalg.cond(D1) > 1e12:
+        raise DesignError(f"D1 must be nonsingular (condition number {np.linalg.cond(D1):.3g}); "
+                          "the default is the identity")
+    if isinstance(gamma0, bool) or not (np.isfinite(gamma0) and gamma0 > 0):
+        raise DesignError(f"gamma0 must be a positive number, got {gamma0!r}")
+    gamma0 = float(gamma0)
     DDinv = np.linalg.inv(D1 @ D1.T)
     Ac, Cc = cf.A_c, cf.C_c
     A11, A21 = cf.A11, cf.A21
@@ -701,7 +728,11 @@ def design_smo_robust(A, M, C, Q, B=None, *, D1=None, gamma0=1.0, margin=1e-8, c
         return named_num
 
     prob, lmi_eigs, wall, solver_time, used = _solve_verified(
-        build, values, "chapter 6 robust reconstruction", margin)
+        build, values, "chapter 6 robust reconstruction", margin, solver=solver,
+        solver_opts=solver_opts,
+        fix="increase gamma0 (it must exceed the part ||W_sc Q_2|| of the uncertainty that acts "
+            "like the fault, which no observer can reject), change D1, or check Q: an "
+            "uncertainty matched to the faults (Q = M X) cannot be decoupled.")
     Pn, Wsc, g = values.P, values.Wsc, values.g
     rec = _finish(A, M, C, B, cf, Pn, gamma0 * Cc.T @ DDinv)
     return SMODesign(A=A, B=B, M=M, C=C, canonical=cf, W=np.zeros((n, n)), V=D1 @ D1.T,
