@@ -9,7 +9,9 @@ tables (used in docs/smo-robust.md):
 2. the sensitivity of gamma, W_sc, cond(P), the largest gain and the fastest sliding pole to
    the solver tolerance (Clarabel's tol_gap_abs = tol_gap_rel = tol_feas) and to a second
    solver (SCS, eps_abs = eps_rel); a design whose solution fails the numerical re-check is
-   re-solved with a larger strictness margin (the "margin" column) or reported as failed.
+   re-solved with a larger strictness margin (the "margin" column) or reported as failed;
+3. the §6.6.2 secondary-observer chain simulated end to end (:func:`secondary_chain`;
+   ``--chain-only`` runs only this).
 """
 
 import argparse
@@ -105,14 +107,65 @@ def sensitivity_table(cs, scs=True):
         sys.stdout.flush()
 
 
+def secondary_chain(tol_primary=1e-4, tol_secondary=1e-5, rho=2000.0, rho_a=2000.0, h=1e-3):
+    """§6.6.2 end to end: a sensor-3 fault on the uncertain VTOL (6.65), the primary robust
+    observer run on y, its P0^-1 nu filtered by 2 I then 15 I (exact), the secondary robust
+    observer run on z_2.  Prints the max reconstruction error per 1 s window.
+
+    With the default Clarabel tolerance the primary's gains (4e5) need an impractical rho to
+    keep sliding under the sensor fault; the designs here use looser tolerances (smaller
+    gains), with rho chosen by hand as in the thesis.
+    """
+    from uav_fdi.observers.discrete import hold_matrices
+    from uav_fdi.observers.smo_observer import run_smo
+    from uav_fdi.observers.smo_sensor import filter_signals
+    from uav_fdi.observers.smo_examples import VT_DA, VT_DB
+
+    def tol(t):
+        return {"tol_gap_abs": t, "tol_gap_rel": t, "tol_feas": t}
+
+    d = design_smo_robust(VT_A, VT_M, VT_C, VT_Q, B=VT_B, solver_opts=tol(tol_primary))
+    aug = augment_secondary(d, VT_F, 2.0, 15.0, Q=VT_Q)
+    da = design_smo_robust(aug.A, aug.M, aug.C, aug.Q, solver_opts=tol(tol_secondary))
+    t = np.arange(int(8.0 / h) + 1) * h
+    f = 0.5 * np.clip((t - 2.0) / 0.5, 0, 1) * (t < 5.0) + 0.3 * np.sin(2 * t) * (t >= 5.0)
+    U = np.column_stack([0.2 * np.sin(0.7 * t), 0.1 * np.cos(1.3 * t)])
+    Phi, G0, G1 = hold_matrices(VT_A + VT_DA, VT_B + VT_DB, h)
+    X = np.zeros((t.size, 4))
+    for j in range(1, t.size):
+        X[j] = Phi @ X[j - 1] + G0 @ U[j - 1] + G1 @ (U[j] - U[j - 1])
+    Y = X @ VT_C.T + f[:, None] @ VT_F.T
+    t0 = time.perf_counter()
+    r1 = run_smo(d, Y, U, rate_hz=1 / h, rho=rho, delta=1e-5, x0=np.zeros(4))
+    s = np.linalg.solve(d.P0, r1.nu.T).T
+    z2 = filter_signals(filter_signals(s, 2.0, h, z0=np.zeros(3)), 15.0, h, z0=np.zeros(3))
+    r2 = run_smo(da, z2, None, rate_hz=1 / h, rho=rho_a, delta=5e-6, x0=np.zeros(7))
+    wall = time.perf_counter() - t0
+    err = np.abs(r2.f_hat[:, 0] - f)
+    print(f"primary: gamma {d.objective:.3g}, max |G_n| {np.abs(d.G_n).max():.3g}, rho {rho:g}; "
+          f"secondary: gamma {da.objective:.3g}, max |G_n| {np.abs(da.G_n).max():.3g}, rho {rho_a:g}; "
+          f"{t.size} samples at {1 / h:g} Hz, {wall:.1f} s for both observers")
+    print(f"primary max |e_y| after 1 s {np.abs(r1.e_y[t >= 1]).max():.2e}; secondary "
+          f"{np.abs(r2.e_y[t >= 1]).max():.2e}")
+    print("| window (s) | " + " | ".join(f"{a}-{a + 1}" for a in range(8)) + " |")
+    print("|---" * 9 + "|")
+    print("| max abs(f_hat - f) | " + " | ".join(
+        f"{err[(t >= a) & (t < a + 1)].max():.2e}" for a in range(8)) + " |")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--no-scs", action="store_true", help="skip the (slow) SCS runs")
+    ap.add_argument("--chain-only", action="store_true",
+                    help="only the §6.6.2 end-to-end simulation (secondary_chain)")
     args = ap.parse_args(argv)
-    cs = cases()
-    reproduction_table(cs)
-    print()
-    sensitivity_table(cs, scs=not args.no_scs)
+    if not args.chain_only:
+        cs = cases()
+        reproduction_table(cs)
+        print()
+        sensitivity_table(cs, scs=not args.no_scs)
+        print()
+    secondary_chain()
 
 
 if __name__ == "__main__":

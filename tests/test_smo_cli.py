@@ -226,7 +226,7 @@ def test_help_documents_the_system_format(capsys):
         main(["design", "--help"])
     assert exc.value.code == 0
     out = capsys.readouterr().out
-    assert "--method {uidfo,smo}" in out and "--sliding-region SPEC" in out
+    assert "--method {uidfo,smo,smo-robust}" in out and "--sliding-region SPEC" in out
     for line in SYSTEM_FORMAT.splitlines()[:4]:
         assert line.strip() in out
     assert '"W_coordinates"' in out and '"G" (or "M")' in out

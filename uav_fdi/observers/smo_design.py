@@ -357,11 +357,12 @@ _FIX_CH4 = ("relax or remove the pole regions, loosen W/V, or check the existenc
             "(rank(CM) = q, stable invariant zeros).")
 
 
-def _infeasible(prob, what, fix=_FIX_CH4):
+def _infeasible(prob, what, fix=_FIX_CH4, solver=None):
+    name = "Clarabel" if solver is None else str(solver)
     if prob.status is None:
         raise DesignError(
-            f"the {what} LMIs are probably infeasible: Clarabel failed to converge. Fix: {fix}")
-    raise DesignError(f"the {what} LMIs are infeasible (Clarabel status {prob.status!r}). Fix: {fix}")
+            f"the {what} LMIs are probably infeasible: {name} failed to converge. Fix: {fix}")
+    raise DesignError(f"the {what} LMIs are infeasible ({name} status {prob.status!r}). Fix: {fix}")
 
 
 def _max_eigs(named):
@@ -394,7 +395,7 @@ def _solve_verified(build, values, what, margin, retries=4, solver=None, solver_
         wall, solver_time = _solve(prob, solver, solver_opts)
         wall_total += wall
         if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-            _infeasible(prob, what, fix)
+            _infeasible(prob, what, fix, solver)
         eigs = _max_eigs(values(named))
         if max(eigs.values()) < 0:
             return prob, eigs, wall_total, solver_time, max(margins)

@@ -368,6 +368,7 @@ def filter_signals(S, A_f, h, z0=None):
     Parameters
     ----------
     S : (K, p) array_like
+        Samples (a 1-D array is one signal).
     A_f : float or (p, p)
     h : float
         Sample period (s).
@@ -381,12 +382,11 @@ def filter_signals(S, A_f, h, z0=None):
     Example
     -------
     >>> Z = filter_signals(np.ones((3, 1)), 10.0, 0.01, z0=[0.0])
-    >>> round(float(Z[1, 0]), 6) == round(1 - np.exp(-0.1), 6)
+    >>> bool(abs(Z[1, 0] - (1 - np.exp(-0.1))) < 1e-12)
     True
     """
-    S = np.atleast_2d(np.asarray(S, dtype=float))
-    if S.shape[0] == 1 and S.shape[1] > 1 and np.ndim(A_f) == 0:
-        S = S.T
+    S = np.asarray(S, dtype=float)
+    S = S.reshape(-1, 1) if S.ndim == 1 else S
     p = S.shape[1]
     Af = filter_matrix("A_f", A_f, p)
     Phi, G0, G1 = hold_matrices(-Af, Af, h)
