@@ -93,40 +93,41 @@ def test_sliding_coordinates(primary3):
 
 def test_secondary_augmentation_zeros_and_sliding_derivation(primary3):
     """(5.40)-(5.41): C_a M_a = A_f2 A_f1 F; the invariant zeros are eig(A) for F = I
-    (Prop. 5.1).  And the fictitious system is the filtered primary sliding motion: driving
-    the ideal sliding equations (5.27)-(5.28) with a known f_o and filtering P0^-1 nu_eq
-    twice (exact discretisation) gives the z_2 of (A_a, M_a, C_a) to 1e-9."""
+    (Prop. 5.1).  And the fictitious system is the filtered primary sliding motion: the ideal
+    sliding equations (5.27)-(5.28), driven by f_o = [sin t, 0.5 cos 2t] (an exosystem, so
+    f_o' is exact), with P0^-1 nu_eq filtered by A_f1 then A_f2 (5.34), (5.38), give the z_2
+    of (A_a, M_a, C_a) from [e_1(0); w(0) = 0; 0], to 1e-9 (both sides by expm)."""
+    import scipy.linalg as sla
+
     d = primary3
     aug = augment_secondary(d, np.eye(2), 2.0, 15.0)
     np.testing.assert_allclose(aug.C @ aug.M, 30.0 * np.eye(2), atol=1e-12)
     np.testing.assert_allclose(sorted_eigs(invariant_zeros(aug.A, aug.M, aug.C)),
                                sorted_eigs(np.linalg.eigvals(A3)), atol=1e-7)
-    # the derivation, by simulation: f = [sin t, 0.5 cos 2t] (f' known)
     sc = sliding_coordinates(d)
-    h, N = 1e-3, 4000
-    t = np.arange(N) * h
-    f = np.column_stack([np.sin(t), 0.5 * np.cos(2 * t)])
-    fd = np.column_stack([np.cos(t), -np.sin(2 * t)])
-    # e_1' = A11 e_1 + A12 f  (exact, f linear between samples is not exact: use fine sub-steps)
-    sub = 50
-    Phi, G0, G1 = hold_matrices(sc.A11, sc.A12, h / sub)
-    e1 = np.zeros((N, 1))
-    e = np.array([0.3])
-    for j in range(1, N):
-        for s in range(sub):
-            ta, tb = t[j - 1] + s * h / sub, t[j - 1] + (s + 1) * h / sub
-            fa = np.array([np.sin(ta), 0.5 * np.cos(2 * ta)])
-            fb = np.array([np.sin(tb), 0.5 * np.cos(2 * tb)])
-            e = Phi @ e + G0 @ fa + G1 @ (fb - fa)
-        e1[j] = e
-    e1[0] = 0.3
-    nu_eq = fd - e1 @ sc.A21.T - f @ sc.A22.T                # P0^-1 nu_eq while sliding
-    z1 = filter_signals(nu_eq, 2.0, h, z0=2.0 * f[0])       # w(0) = z1(0) - A_f1 f(0) = 0
-    z2 = filter_signals(z1, 15.0, h, z0=np.zeros(2))
-    # the fictitious system from x_a(0) = [e_1(0); 0; 0], input f
-    Xa = ss.lsim(ss.StateSpace(aug.A, aug.M, aug.C, np.zeros((2, 2))), f, t,
-                 X0=np.r_[0.3, 0.0, 0.0, 0.0, 0.0])[1]
-    assert np.abs(z2 - Xa).max() < 2e-5 * np.abs(Xa).max()
+    # exosystem v = [sin t, cos t, sin 2t, cos 2t]; f = Hf v, f' = Hd v
+    S = np.zeros((4, 4))
+    S[0, 1], S[1, 0], S[2, 3], S[3, 2] = 1.0, -1.0, 2.0, -2.0
+    Hf = np.array([[1.0, 0, 0, 0], [0, 0, 0, 0.5]])
+    Hd = Hf @ S
+    Af1, Af2 = 2.0 * np.eye(2), 15.0 * np.eye(2)
+    k = 1
+    Z = np.zeros
+    # chain state [e_1; v; z1; z2]
+    Ach = np.block([
+        [sc.A11, sc.A12 @ Hf, Z((k, 2)), Z((k, 2))],
+        [Z((4, k)), S, Z((4, 2)), Z((4, 2))],
+        [-Af1 @ sc.A21, Af1 @ (Hd - sc.A22 @ Hf), -Af1, Z((2, 2))],
+        [Z((2, k)), Z((2, 4)), Af2, -Af2]])
+    v0 = np.array([0.0, 1.0, 0.0, 1.0])
+    c0 = np.r_[0.3, v0, Af1 @ Hf @ v0, 0.0, 0.0]            # w(0) = z1(0) - A_f1 f(0) = 0
+    # fictitious system [x_a; v]
+    Afic = np.block([[aug.A, aug.M @ Hf], [Z((4, aug.A.shape[0])), S]])
+    a0 = np.r_[0.3, 0.0, 0.0, 0.0, 0.0, v0]
+    for t in (0.5, 1.7, 4.0):
+        z2 = (sla.expm(Ach * t) @ c0)[-2:]
+        za = aug.C @ (sla.expm(Afic * t) @ a0)[:5]
+        np.testing.assert_allclose(z2, za, atol=1e-9 * max(1.0, np.abs(za).max()))
 
 
 def test_filtered_once_augmentation(primary3):
@@ -256,12 +257,12 @@ def test_sensor_fault_reconstruction_simulated(vtol_663):
     sensor 3 (pitch angle), the outputs filtered in software (z' = -20 z + 20 y, exact), the
     augmented observer run with rho = 100, delta = 1e-5 (the thesis' values).
 
-    Stated error: after 1 s, |f_hat - f| < 2 % of the fault peak (0.5), with the uncertainty
-    acting; without the observer's robustness (Q not decoupled) the thesis shows coupling."""
+    Stated error: |f_hat - f| < 2 % of the fault peak (0.5) throughout, with the uncertainty
+    acting (a ramp, a hold, a jump to a sine)."""
     aug, d = vtol_663
     h = 1e-3
-    t = np.arange(int(8.0 / h) + 1) * h
-    f = 0.5 * np.clip((t - 2.0) / 0.5, 0, 1) * (t < 5.0) + 0.3 * np.sin(2 * t) * (t >= 5.0)
+    t = np.arange(int(4.0 / h) + 1) * h
+    f = 0.5 * np.clip((t - 1.0) / 0.5, 0, 1) * (t < 2.5) + 0.3 * np.sin(2 * t) * (t >= 2.5)
     U = np.column_stack([0.2 * np.sin(0.7 * t), 0.1 * np.cos(1.3 * t)])
     Phi, G0, G1 = hold_matrices(VT_A + VT_DA, VT_B + VT_DB, h)
     X = np.zeros((t.size, 4))
@@ -272,8 +273,8 @@ def test_sensor_fault_reconstruction_simulated(vtol_663):
     run = run_smo(d, Z, U, rate_hz=1 / h, rho=100.0, delta=1e-5, x0=np.r_[np.zeros(4), Z[0]])
     f_mid = 0.5 * (f[1:] + f[:-1])                # u is held in the observer: interval mean
     err = np.abs(run.f_hat[1:, 0] - f_mid)
-    assert err[t[1:] >= 1.0].max() < 0.02 * 0.5
-    assert np.abs(run.e_y[t >= 1.0]).max() < 1e-4           # sliding on z
+    assert err.max() < 0.02 * 0.5
+    assert np.abs(run.e_y).max() < 1e-4                     # sliding on z
 
 
 # --- reproduction of the thesis' VTOL §6.6 (notes §2.4, §3 T9-T11) ---------------------------
