@@ -15,6 +15,7 @@ tables (used in docs/smo-robust.md):
 """
 
 import argparse
+import re
 import sys
 import time
 from pathlib import Path
@@ -98,7 +99,10 @@ def sensitivity_table(cs, scs=True):
             try:
                 d = f(solver=solver, solver_opts=opts)
             except DesignError as exc:
-                print(f"| {name} | {solver_name} | {label} | failed: {str(exc)[:70]}... | | | | | | "
+                msg = str(exc)
+                status = re.search(r"status '([^']*)'", msg)
+                why = f"status {status.group(1)}" if status else msg[:90]
+                print(f"| {name} | {solver_name} | {label} | failed: {why} | | | | | | "
                       f"{time.perf_counter() - t0:.1f} |")
                 continue
             print(f"| {name} | {solver_name} | {label} | {d.objective:.3e} | {_fmt(d.W_sc)} | "
