@@ -132,6 +132,10 @@ def test_bad_options(capsys, tmp_path):
 
 
 def test_help_example_is_a_valid_design(capsys, tmp_path):
+    with pytest.raises(SystemExit):
+        main(["design", "--help"])
+    out = capsys.readouterr().out
+    assert "--method smo-robust --system FILE.json" in out and '"gamma0"' in out and '"A_f"' in out
     example = json.loads(ROBUST_FORMAT.split("Example:", 1)[1])
     o = run_json(capsys, write(tmp_path, "ex.json", example))
     assert o["status"] == "optimal" and max(o["lmi_max_eig"].values()) < 0

@@ -112,6 +112,12 @@ def parse_region(option, text):
     return Sector(vals[0])
 
 
+def _robust_format():
+    from uav_fdi.observers.robust_cli import ROBUST_FORMAT
+
+    return ROBUST_FORMAT
+
+
 def register(subparsers):
     """Add the ``design`` subcommand to an argparse subparsers object.
 
@@ -142,7 +148,7 @@ def register(subparsers):
                     "canonical form, gains G_l, G_n, Lyapunov matrix P, eig(A - G_l C), sliding\n"
                     "poles, LMI eigenvalues, solver status and time.  For an aircraft trim it\n"
                     "designs the two observers of the flight's SMO estimator.",
-        epilog=SYSTEM_FORMAT, formatter_class=argparse.RawDescriptionHelpFormatter)
+        epilog=SYSTEM_FORMAT + "\n\n" + _robust_format(), formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--method", choices=("uidfo", "smo", "smo-robust"), default="uidfo",
                    help="observer family: uidfo (default), smo (sliding mode observer) or "
                         "smo-robust (Tan ch. 6 robust reconstruction of actuator or sensor "
