@@ -1,0 +1,1 @@
+"""ALFA real flights (issue 15): reader, identification, intended commands, diagnosis."""
