@@ -15,8 +15,8 @@ from pathlib import Path
 from uav_fdi.alfa.reader import FAILURE_TOPICS, OUTPUT_TOPICS, TOPICS
 
 FLIGHTS = [
-    "carbonZ_2018-09-11-14-22-07_2_engine_failure",
-    "carbonZ_2018-09-11-17-55-30_2_left_aileron_failure",
+    "carbonZ_2018-09-11-15-06-34_1_rudder_right_failure",
+    "carbonZ_2018-09-11-17-27-13_2_both_ailerons_failure",
     "carbonZ_2018-09-11-14-16-55_no_failure",
 ]
 OUT = Path(__file__).resolve().parents[1] / "tests" / "data" / "alfa-excerpt"

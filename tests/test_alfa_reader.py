@@ -11,8 +11,8 @@ from uav_fdi.alfa.reader import (ACTUATORS, excerpt_dir, find_flights, pwm_to_un
                                  read_topic)
 from uav_fdi.errors import UserInputError
 
-ENGINE = "carbonZ_2018-09-11-14-22-07_2_engine_failure"
-LEFT = "carbonZ_2018-09-11-17-55-30_2_left_aileron_failure"
+ENGINE = "carbonZ_2018-09-11-15-06-34_1_rudder_right_failure"  # the flight most tests read
+LEFT = "carbonZ_2018-09-11-17-27-13_2_both_ailerons_failure"
 CLEAN = "carbonZ_2018-09-11-14-16-55_no_failure"
 
 
@@ -34,9 +34,9 @@ def test_grid_and_alignment(engine):
     np.testing.assert_allclose(dt, 0.1, atol=1e-9)
     assert engine.t_s[0] == 0.0
     # the onset is the first failure_status message, measured from the earliest %time of the folder
-    t, _ = read_topic(excerpt_dir() / ENGINE / f"{ENGINE}-failure_status-engines.csv.gz", ["field.data"])
+    t, _ = read_topic(excerpt_dir() / ENGINE / f"{ENGINE}-failure_status-rudder.csv.gz", ["field.data"])
     assert engine.onset_s == pytest.approx((t[0] - engine.start_ns) / 1e9, abs=1e-9)
-    assert engine.onset_s == pytest.approx(49.89, abs=0.05)  # flights.csv: 49.913 (start from another topic set)
+    assert engine.onset_s == pytest.approx(55.534, abs=0.05)  # flights.csv: 55.534 (the reader finds 55.515)
     # causal hold: the grid value at the first IMU sample time equals that sample
     ti, vi = read_topic(excerpt_dir() / ENGINE / f"{ENGINE}-mavros-imu-data_raw.csv.gz",
                         ["field.angular_velocity.x"])
@@ -57,10 +57,15 @@ def test_units_and_axes(engine):
     dphi = np.gradient(phi, engine.t_s)
     ok = fly & np.isfinite(dphi) & np.isfinite(engine.omega_radps[:, 0])
     assert np.corrcoef(dphi[ok], engine.omega_radps[ok, 0])[0, 1] > 0.5
-    # pitch rate q ~ d(theta)/dt in wings-level parts; yaw rate r has the sign of the heading rate
+    # heading rate = (q sin(roll) + r cos(roll)) / cos(pitch) with FRD q, r
     dpsi = np.gradient(np.unwrap(np.nan_to_num(engine.euler_rad[:, 2])), engine.t_s)
-    ok = fly & np.isfinite(dpsi) & np.isfinite(engine.omega_radps[:, 2])
-    assert np.corrcoef(dpsi[ok], engine.omega_radps[ok, 2])[0, 1] > 0.6
+    th = engine.euler_rad[:, 1]
+    p, q, r = engine.omega_radps.T
+    kin = (q * np.sin(phi) + r * np.cos(phi)) / np.cos(th)
+    ok = fly & np.isfinite(dpsi) & np.isfinite(kin)
+    assert np.corrcoef(dpsi[ok], kin[ok])[0, 1] > 0.4  # nav_info lags the IMU by ~0.2 s
+    flipped = (-q * np.sin(phi) - r * np.cos(phi)) / np.cos(th)  # FLU rates taken as FRD
+    assert np.corrcoef(dpsi[ok], flipped[ok])[0, 1] < 0
     # NED: the heading agrees with the ground track (small wind), height above home positive
     track = np.arctan2(engine.vel_ned_mps[:, 1], engine.vel_ned_mps[:, 0])
     diff = np.angle(np.exp(1j * (track - engine.euler_rad[:, 2])))
@@ -72,15 +77,19 @@ def test_units_and_axes(engine):
 
 
 def test_ground_truth_and_outputs(engine):
-    assert engine.failure == "engine" and engine.failed == ("throttle",)
+    assert engine.failure == "rudder_right" and engine.failed == ("rudder",)
     u = engine.commands()
     assert u.shape == (len(engine.t_s), len(ACTUATORS))
-    after = engine.t_s > engine.onset_s + 1.0
-    assert np.nanmax(u[after, 0]) == pytest.approx(0.0)  # throttle output reads 1100 us: off
-    left = read_flight(excerpt_dir() / LEFT)
-    assert left.failure == "aileron_left" and left.failed == ("aileron_left",)
-    after = left.t_s > left.onset_s + 0.5
-    assert np.all(left.pwm_us[after, 4] == 1500)  # the left aileron reads its stuck position
+    after = engine.t_s > engine.onset_s + 0.5
+    assert np.all(u[after, ACTUATORS.index("rudder")] == pytest.approx(1.0))  # 1900 us: hard right
+    before = (engine.t_s < engine.onset_s - 1.0) & np.isfinite(u[:, 4])
+    assert np.max(np.abs(u[before, 4])) < 0.5
+    both = read_flight(excerpt_dir() / LEFT)
+    assert both.failure == "aileron_left+aileron_right" and both.failed == ("aileron_left", "aileron_right")
+    after = both.t_s > both.onset_s + 0.5
+    assert np.all(both.pwm_us[after, 4] == 1500) and np.all(both.pwm_us[after, 5] == 1500)  # stuck at 0
+    mixed = (both.t_s < both.onset_s - 1.0) & np.isfinite(both.pwm_us[:, 4])
+    assert np.mean(both.pwm_us[mixed, 4] == both.pwm_us[mixed, 5]) > 0.99  # the mixer: equal outputs
     clean = read_flight(excerpt_dir() / CLEAN)
     assert clean.failure is None and clean.onset_s is None and clean.failed == ()
     assert float(pwm_to_unit(1700.0, "throttle")) == pytest.approx(1.0)

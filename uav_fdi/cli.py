@@ -169,6 +169,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--aircraft", default="aerosonde", help="aircraft folder name or path (default: aerosonde)")
     p.set_defaults(func=_cmd_aircraft)
 
+    from uav_fdi.alfa.cli import register as register_alfa
     from uav_fdi.campaign.cli import register as register_campaign
     from uav_fdi.diagnosis.cli import register as register_diagnosis
     from uav_fdi.mavlink.cli import register as register_monitor
@@ -180,6 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
     register_diagnosis(sub)
     register_monitor(sub)
     register_campaign(sub)
+    register_alfa(sub)
     return parser
 
 

@@ -1,0 +1,299 @@
+"""Detection and isolation of the ALFA failures, and the evaluation over a folder of flights.
+
+Per flight, without reading its logged outputs (rc-out, vfr_hud):
+
+1. intended commands ``u_hat`` from :class:`~uav_fdi.alfa.command.CommandModel`;
+2. predicted rates and specific force ``y_hat = K u_hat + E s`` from
+   :class:`~uav_fdi.alfa.identify.ResponseModel`; residual ``r = y - y_hat``
+   (six channels: p, q, r, f_x, f_y, f_z), each minus its slow causal mean
+   (time constant :data:`BASELINE_TAU_S`: trim and wind offsets of the flight)
+   and divided by its fault-free standard deviation;
+3. detection: the mean of each normalised residual over the last 1 s
+   (:data:`WINDOWS_S`); an alarm when any channel's absolute mean exceeds
+   its threshold.  Thresholds: :data:`THRESHOLD_MARGIN` times the largest value
+   of that statistic over the fault-free flights (nothing else is used to set them);
+4. isolation: for each failure hypothesis of the dataset (engine off, one or both
+   ailerons stuck at 0, elevator stuck at 0, rudder stuck at 0 or hard over) the
+   residual is recomputed with that actuator's filtered command replaced by the
+   stuck value from ``t_alarm - ISOLATION_LOOKBACK_S`` on, over the window
+   ``[t_alarm - ISOLATION_LOOKBACK_S, t_alarm + ISOLATION_HORIZON_S]``; the
+   hypothesis with the smallest normalised squared residual is isolated, provided it
+   explains the data better than the healthy hypothesis.  Hypotheses whose
+   prediction cannot be told apart (identical signature columns) are both
+   candidates and none is isolated.
+
+Example
+-------
+>>> sorted(HYPOTHESES)[:3]
+['aileron_left', 'aileron_left+aileron_right', 'aileron_right']
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from uav_fdi.alfa.command import CommandModel
+from uav_fdi.alfa.identify import RESPONSE_OUTPUTS, ResponseModel, response_measured
+from uav_fdi.alfa.reader import ACTUATORS, FlightRecord
+from uav_fdi.alfa.signals import LP_TAU_S, airborne_mask, flight_signals, lowpass
+
+__all__ = ["HYPOTHESES", "Detector", "FlightResult", "residuals", "calibrate", "evaluate_flight",
+           "summarize", "BASELINE_TAU_S", "WINDOWS_S", "THRESHOLD_MARGIN", "FALSE_ALARM_LEAD_S", "BASELINE"]
+
+BASELINE_TAU_S = 20.0
+WINDOWS_S = (1.0,)  # (1.0, 3.0) was tried on the 31 flights: no engine detected, more false alarms
+THRESHOLD_MARGIN = 1.2
+ISOLATION_LOOKBACK_S = 1.0
+ISOLATION_HORIZON_S = 2.0
+FALSE_ALARM_LEAD_S = 0.5   # the ground truth lags the injection by up to 0.5 s
+
+#: Hypothesis -> (actuator indices in ACTUATORS, stuck value of the normalised command).
+HYPOTHESES = {
+    "throttle": ((0,), 0.0),
+    "aileron_left": ((1,), 0.0),
+    "aileron_right": ((2,), 0.0),
+    "aileron_left+aileron_right": ((1, 2), 0.0),
+    "elevator": ((3,), 0.0),
+    "rudder_zero": ((4,), 0.0),
+    "rudder_left": ((4,), -1.0),
+    "rudder_right": ((4,), 1.0),
+}
+
+#: Published baseline (Keipour, Mousaei & Scherer, ICRA 2019, RLS, 22 flights): detection time, s.
+BASELINE = {
+    "engine": {"flights": 7, "mean_s": 2.28, "max_s": 3.37},
+    "rudder": {"flights": 3, "mean_s": 0.21, "max_s": 0.25},
+    "elevator": {"flights": 2, "mean_s": 0.36, "max_s": 0.36},
+    "aileron": {"flights": 4, "mean_s": 3.31, "max_s": 5.6},
+    "rudder + aileron": {"flights": 1, "mean_s": 3.48, "max_s": 3.48},
+    "all": {"flights": 22, "mean_s": 2.02, "max_s": 5.6, "accuracy": 0.8636, "precision": 0.8823,
+            "recall": 0.8823, "isolation": None},
+}
+
+
+def _isolated_name(h):
+    return "rudder" if h.startswith("rudder") else h
+
+
+def residuals(rec: FlightRecord, cmd: CommandModel, resp: ResponseModel, S=None):
+    """Intended commands, predicted outputs and residuals of one flight (no logged output read).
+
+    Returns a dict: ``S`` (signals), ``u_hat`` (K, 5 filtered intended commands),
+    ``y`` and ``y_hat`` (K, 6), ``r`` (raw residual), ``base`` (its slow mean),
+    ``z`` (normalised residual), ``mask`` (airborne samples).
+    """
+    S = S if S is not None else flight_signals(rec)
+    u_hat = cmd.predict(rec, S)
+    y = response_measured(S)
+    y_hat = resp.predict(S, u_hat)
+    r = y - y_hat
+    dt = 1.0 / rec.rate_hz
+    mask = airborne_mask(rec) & np.all(np.isfinite(r), axis=1)
+    r_m = np.where(mask[:, None], r, np.nan)
+    base = lowpass(r_m, dt, BASELINE_TAU_S)
+    z = (r - base) / resp.sigma
+    return {"S": S, "u_hat": u_hat, "y": y, "y_hat": y_hat, "r": r, "base": base, "z": z, "mask": mask}
+
+
+def window_stats(z, mask, rate_hz):
+    """:func:`window_stat` for each window of :data:`WINDOWS_S`, side by side (K, 6 x len(WINDOWS_S))."""
+    return np.hstack([window_stat(z, mask, int(round(w * rate_hz))) for w in WINDOWS_S])
+
+
+def window_stat(z, mask, n):
+    """|mean of the last n samples| of each channel (NaN until n valid samples)."""
+    K, m = z.shape
+    out = np.full((K, m), np.nan)
+    zz = np.where(mask[:, None], z, 0.0)
+    c = np.cumsum(np.vstack([np.zeros((1, m)), zz]), axis=0)
+    cnt = np.cumsum(np.concatenate([[0], mask.astype(int)]))
+    k = np.arange(n - 1, K)
+    full = (cnt[k + 1] - cnt[k + 1 - n]) == n
+    out[k[full]] = np.abs(c[k[full] + 1] - c[k[full] + 1 - n]) / n
+    return out
+
+
+@dataclass
+class Detector:
+    """Thresholds per residual channel and the models they belong to."""
+
+    cmd: CommandModel
+    resp: ResponseModel
+    sigma_z: np.ndarray       # std of the normalised, baseline-removed residual on the fault-free flights
+    thresholds: np.ndarray    # per channel and window, on the windowed mean
+    flights: list
+
+    def to_dict(self):
+        return {"outputs": list(RESPONSE_OUTPUTS), "windows_s": list(WINDOWS_S), "baseline_tau_s": BASELINE_TAU_S,
+                "margin": THRESHOLD_MARGIN, "thresholds": self.thresholds.tolist(), "sigma_z": self.sigma_z.tolist(),
+                "flights": self.flights}
+
+
+def calibrate(cmd: CommandModel, resp: ResponseModel, fault_free) -> Detector:
+    """Thresholds from fault-free flights only: margin x the largest windowed statistic."""
+    peaks, zs = [], []
+    for rec in fault_free:
+        if rec.failure is not None:
+            raise ValueError(f"calibrate: {rec.name} is not a fault-free flight")
+        R = residuals(rec, cmd, resp)
+        W = window_stats(R["z"], R["mask"], rec.rate_hz)
+        peaks.append(np.nanmax(W, axis=0))
+        zs.append(R["z"][R["mask"]])
+    return Detector(cmd=cmd, resp=resp, sigma_z=np.vstack(zs).std(axis=0),
+                    thresholds=THRESHOLD_MARGIN * np.max(peaks, axis=0), flights=[r.name for r in fault_free])
+
+
+@dataclass
+class FlightResult:
+    flight: str
+    failure: str | None
+    failed: tuple
+    onset_s: float | None
+    detected: bool
+    detection_time_s: float | None
+    detection_delay_s: float | None
+    isolated: str | None
+    candidates: list
+    false_alarms: int
+    channel: str | None
+    costs: dict
+    alarm_times_s: list
+    series: dict
+
+    def to_json(self):
+        return {"flight": self.flight, "failure": self.failure, "onset_s": _r(self.onset_s),
+                "detected": self.detected, "detection_time_s": _r(self.detection_time_s),
+                "detection_delay_s": _r(self.detection_delay_s), "isolated": self.isolated,
+                "candidates": self.candidates, "false_alarms": self.false_alarms,
+                "detecting_channel": self.channel, "true_actuators": list(self.failed),
+                "isolation_correct": self.isolation_correct(),
+                "hypothesis_costs": {k: round(v, 2) for k, v in self.costs.items()}}
+
+    def isolation_correct(self):
+        if self.failure is None:
+            return None
+        truth = "+".join(self.failed)
+        return self.isolated == truth
+
+
+def _r(v, nd=3):
+    return None if v is None else round(float(v), nd)
+
+
+def _hypothesis_costs(R, resp, rec, t_alarm):
+    t = rec.t_s
+    k0 = int(np.searchsorted(t, t_alarm - ISOLATION_LOOKBACK_S))
+    k1 = int(np.searchsorted(t, t_alarm + ISOLATION_HORIZON_S))
+    k0 = max(k0, 1)
+    sl = slice(k0, k1)
+    mask = R["mask"][sl]
+    base = R["base"][k0 - 1]  # frozen before the hypothesised onset
+    decay = np.exp(-(t[sl] - t[k0]) / LP_TAU_S)[:, None]
+    costs = {}
+    S_sl = {k: v[sl] for k, v in R["S"].items()}
+
+    def cost(u):
+        e = (R["y"][sl] - base - resp.predict(S_sl, u)) / resp.sigma
+        return float(np.sum(e[mask] ** 2))
+
+    costs["healthy"] = cost(R["u_hat"][sl])
+    for h, (idx, value) in HYPOTHESES.items():
+        u = R["u_hat"][sl].copy()
+        for j in idx:
+            u[:, j] = value + (u[0, j] - value) * decay[:, 0]
+        costs[h] = cost(u)
+    return costs
+
+
+def evaluate_flight(rec: FlightRecord, det: Detector, *, keep_series=True) -> FlightResult:
+    """Detect and isolate on one flight (read with ``outputs=False`` or not: outputs are ignored)."""
+    R = residuals(rec, det.cmd, det.resp)
+    W = window_stats(R["z"], R["mask"], rec.rate_hz)
+    over = np.nan_to_num(W / det.thresholds, nan=0.0)
+    alarm = np.any(over > 1.0, axis=1)
+    t = rec.t_s
+    rising = np.flatnonzero(alarm & ~np.concatenate([[False], alarm[:-1]]))
+    alarm_times = [float(t[k]) for k in rising]
+    onset = rec.onset_s
+    if onset is None:
+        false_alarms = len(rising)
+        first = None
+    else:
+        false_alarms = int(np.sum(t[rising] < onset - FALSE_ALARM_LEAD_S))
+        after = np.flatnonzero(alarm & (t >= onset - FALSE_ALARM_LEAD_S))
+        first = int(after[0]) if after.size else None
+    if onset is None and rising.size:
+        first = int(rising[0])
+    detected = first is not None and onset is not None
+    t_det = float(t[first]) if first is not None else None
+    isolated, candidates, costs, channel = None, [], {}, None
+    if first is not None:
+        j = int(np.argmax(over[first]))
+        channel = f"{RESPONSE_OUTPUTS[j % len(RESPONSE_OUTPUTS)]} ({WINDOWS_S[j // len(RESPONSE_OUTPUTS)]:g} s)"
+        costs = _hypothesis_costs(R, det.resp, rec, t_det)
+        hyp = {h: c for h, c in costs.items() if h != "healthy"}
+        best = min(hyp, key=hyp.get)
+        gain = costs["healthy"] - hyp[best]
+        if gain > 0:
+            tol = 1e-6 * max(1.0, abs(hyp[best]))
+            near = sorted((h for h, c in hyp.items() if c - hyp[best] <= max(0.1 * gain, tol)), key=hyp.get)
+            candidates = list(dict.fromkeys(_isolated_name(h) for h in near))
+            ties = [h for h in near if hyp[h] - hyp[best] <= tol]
+            isolated = _isolated_name(best) if len({_isolated_name(h) for h in ties}) == 1 else None
+    series = {}
+    if keep_series:
+        series = {"t_s": t, "x": R["S"]["x"], "ref": R["S"]["ref"], "u_hat": R["u_hat"], "z": R["z"], "W": W,
+                  "thresholds": det.thresholds, "alarm": alarm}
+    return FlightResult(flight=rec.name, failure=rec.failure, failed=rec.failed, onset_s=onset, detected=detected,
+                        detection_time_s=t_det if detected else None,
+                        detection_delay_s=(t_det - onset) if detected else None,
+                        isolated=isolated if onset is not None else None,
+                        candidates=candidates if onset is not None else [], false_alarms=false_alarms,
+                        channel=channel, costs=costs, alarm_times_s=alarm_times, series=series)
+
+
+def failure_group(failure):
+    """Group label of a ground-truth failure for the summary table."""
+    if failure is None:
+        return "none"
+    if failure == "engine":
+        return "engine"
+    if failure.startswith("rudder"):
+        return "rudder"
+    if failure == "elevator":
+        return "elevator"
+    if " then " in failure:
+        return "aileron (left, then right)"
+    if failure == "aileron_left+aileron_right":
+        return "aileron (both)"
+    return "aileron (one)"
+
+
+def summarize(results) -> dict:
+    """Per failure type: flights, detected, delay mean/max, isolation accuracy, false alarms; and overall."""
+    groups = {}
+    for res in results:
+        groups.setdefault(failure_group(res.failure), []).append(res)
+    out = {}
+
+    def block(rs):
+        fail = [r for r in rs if r.failure is not None]
+        delays = [r.detection_delay_s for r in fail if r.detected]
+        iso = [r.isolation_correct() for r in fail]
+        return {"flights": len(rs), "detected": sum(r.detected for r in fail),
+                "delay_mean_s": _r(np.mean(delays)) if delays else None,
+                "delay_max_s": _r(np.max(delays)) if delays else None,
+                "isolation_accuracy": _r(np.mean(iso)) if iso else None,
+                "false_alarms": int(sum(r.false_alarms for r in rs)),
+                "flights_with_false_alarm": int(sum(r.false_alarms > 0 for r in rs))}
+
+    for g, rs in sorted(groups.items()):
+        out[g] = block(rs)
+    out["all failures"] = block([r for r in results if r.failure is not None])
+    out["all"] = block(list(results))
+    return {"per_type": out, "baseline_keipour_icra2019": BASELINE,
+            "settings": {"windows_s": list(WINDOWS_S), "threshold_margin": THRESHOLD_MARGIN,
+                         "baseline_tau_s": BASELINE_TAU_S, "filter_tau_s": LP_TAU_S,
+                         "false_alarm_lead_s": FALSE_ALARM_LEAD_S, "actuators": list(ACTUATORS)}}
