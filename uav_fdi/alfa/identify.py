@@ -85,7 +85,7 @@ def loo_least_squares(blocks):
     grams = [(Z.T @ Z, Z.T @ Y) for Z, Y in blocks]
     G = sum(g for g, _ in grams)
     b = sum(v for _, v in grams)
-    ridge = 1e-9 * np.trace(G) / G.shape[0] * np.eye(G.shape[0])
+    ridge = 1e-12 * np.trace(G) / G.shape[0] * np.eye(G.shape[0])  # guards a rank-deficient fold only
     theta = np.linalg.solve(G + ridge, b)
     res = []
     for (Z, Y), (g, v) in zip(blocks, grams):

@@ -1,0 +1,150 @@
+"""uav-fdi alfa on the shipped excerpt: detection, isolation, no logged outputs, bad input, model files.
+
+The shipped model (aircraft/carbonz-t28/model.json) was identified from the full logs of all 31
+flights of ../shared/data/alfa, these three included, and its thresholds from the 10 fault-free
+flights; the leave-one-out figures are in docs/alfa.md (benchmarks/alfa_eval.py).
+"""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from uav_fdi.aircraft.params import load_aircraft
+from uav_fdi.alfa.command import identify_commands
+from uav_fdi.alfa.identify import identify_response, least_squares, loo_least_squares, model_path
+from uav_fdi.alfa.model import detector_from_file
+from uav_fdi.alfa.reader import excerpt_dir, find_flights, read_flight
+from uav_fdi.cli import main
+from uav_fdi.errors import UserInputError
+
+RUDDER = "carbonZ_2018-09-11-15-06-34_1_rudder_right_failure"
+BOTH = "carbonZ_2018-09-11-17-27-13_2_both_ailerons_failure"
+CLEAN = "carbonZ_2018-09-11-14-16-55_no_failure"
+
+
+def _run(argv, capsys):
+    code = main(argv)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def stripped(tmp_path_factory):
+    """The excerpt without any logged output (rc-out, vfr_hud)."""
+    root = tmp_path_factory.mktemp("alfa") / "excerpt"
+    shutil.copytree(excerpt_dir(), root)
+    for p in list(root.rglob("*rc-out.csv.gz")) + list(root.rglob("*vfr_hud.csv.gz")):
+        p.unlink()
+    assert not list(root.rglob("*rc-out*")) and not list(root.rglob("*vfr_hud*"))
+    return root
+
+
+@pytest.fixture(scope="module")
+def payload(stripped):
+    from uav_fdi.alfa.cli import run
+
+    _, payload = run(stripped, figures=False)
+    return {f["flight"]: f for f in payload["flights"]}, payload["summary"]
+
+
+def test_rudder_detected_and_isolated_without_outputs(payload):
+    flights, _ = payload
+    f = flights[RUDDER]
+    assert f["failure"] == "rudder_right" and f["detected"]
+    assert 0.0 <= f["detection_delay_s"] <= 1.5 and f["false_alarms"] == 0
+    assert f["isolated"] == "rudder" and f["candidates"][0] == "rudder"
+
+
+def test_both_ailerons_isolated(payload):
+    flights, _ = payload
+    f = flights[BOTH]
+    assert f["detected"] and f["false_alarms"] == 0
+    assert f["isolated"] == "aileron_left+aileron_right"
+
+
+def test_fault_free_flight_and_schema(payload):
+    flights, summary = payload
+    f = flights[CLEAN]
+    assert f["failure"] is None and f["false_alarms"] == 0 and not f["detected"] and f["isolated"] is None
+    keys = {"flight", "failure", "onset_s", "detected", "detection_time_s", "detection_delay_s", "isolated",
+            "candidates", "false_alarms"}
+    assert all(keys <= set(v) for v in flights.values())
+    assert summary["per_type"]["rudder"]["isolation_accuracy"] == 1.0
+    assert summary["baseline_keipour_icra2019"]["all"]["mean_s"] == 2.02
+
+
+def test_cli_json_and_figures(stripped, tmp_path, capsys):
+    code, out, err = _run(["alfa", str(stripped / CLEAN), "--json", "--out", str(tmp_path / "o")], capsys)
+    assert code == 0, err
+    doc = json.loads(out)
+    assert set(doc) == {"flights", "summary"} and doc["flights"][0]["flight"] == CLEAN
+    assert (tmp_path / "o" / f"{CLEAN}.png").stat().st_size > 10_000
+    assert json.loads((tmp_path / "o" / "alfa.json").read_text()) == doc
+
+
+def _one_line_error(code, err, *words):
+    assert code == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: alfa: ") and "Traceback" not in err
+    for w in words:
+        assert w in lines[0]
+
+
+def test_bad_input(tmp_path, capsys):
+    code, _, err = _run(["alfa", str(tmp_path / "missing")], capsys)
+    _one_line_error(code, err, "is not a folder")
+    code, _, err = _run(["alfa", str(tmp_path)], capsys)
+    _one_line_error(code, err, "no ALFA sequence")
+    dst = tmp_path / CLEAN
+    shutil.copytree(excerpt_dir() / CLEAN, dst)
+    (dst / f"{CLEAN}-mavros-nav_info-roll.csv.gz").unlink()
+    code, _, err = _run(["alfa", str(tmp_path)], capsys)
+    _one_line_error(code, err, f"{CLEAN}-mavros-nav_info-roll.csv", "missing")
+    shutil.copy(excerpt_dir() / CLEAN / f"{CLEAN}-mavros-nav_info-roll.csv.gz", dst)
+    bad = dst / f"{CLEAN}-mavros-global_position-rel_alt.csv.gz"
+    bad.unlink()
+    (dst / f"{CLEAN}-mavros-global_position-rel_alt.csv").write_text("%time,field.data\n1536675000000000000,1.0\nxx,2\n")
+    code, _, err = _run(["alfa", str(tmp_path), "--json"], capsys)
+    _one_line_error(code, err, "rel_alt.csv line 3", "corrupt")
+    out_file = tmp_path / "file"
+    out_file.write_text("keep")
+    code, _, err = _run(["alfa", str(excerpt_dir() / CLEAN), "--out", str(out_file)], capsys)
+    assert code == 2 and out_file.read_text() == "keep"
+
+
+def test_model_file_and_aircraft_listing(tmp_path):
+    assert model_path().is_file()
+    det = detector_from_file()
+    assert det.thresholds.shape == (6,) and np.all(det.thresholds > 0) and len(det.flights) == 10
+    assert load_aircraft("aerosonde").name  # the existing aircraft still loads
+    with pytest.raises(UserInputError, match="aircraft.toml does not exist"):
+        load_aircraft("carbonz-t28")  # a model folder, not a simulated aircraft: a clear error
+    bad = tmp_path / "m.json"
+    bad.write_text("{")
+    with pytest.raises(UserInputError, match="not valid JSON"):
+        detector_from_file(bad)
+
+
+def test_identification_on_excerpt():
+    recs = [read_flight(f) for f in find_flights(excerpt_dir())]
+    cmd = identify_commands(recs)
+    assert set(cmd.sigma) == {"throttle", "aileron", "elevator", "rudder"}
+    # held-out (leave one of three flights out) error of the roll and yaw laws, normalised PWM
+    assert 0 < cmd.sigma["aileron"] < 0.05 and 0 < cmd.sigma["rudder"] < 0.05
+    assert np.isfinite(cmd.sigma["throttle"])  # 3 flights are too few for the throttle law (1.4 here)
+    resp = identify_response(recs)
+    assert resp.K.shape == (6, 5) and np.all(resp.sigma > 0)
+    # the logged rudder hard-over separates the rudder column from the aileron one: yaw rate per rudder > 0
+    assert resp.K[2, 4] > 0
+
+
+def test_loo_least_squares_matches_lstsq():
+    rng = np.random.default_rng(0)
+    Z = rng.normal(size=(60, 3))
+    Y = Z @ np.array([[1.0], [-2.0], [0.5]]) + 0.01 * rng.normal(size=(60, 1))
+    theta, res = loo_least_squares([(Z[:20], Y[:20]), (Z[20:], Y[20:])])
+    np.testing.assert_allclose(theta, least_squares(Z, Y)[0], atol=1e-9)
+    th2 = np.linalg.lstsq(Z[:20], Y[:20], rcond=None)[0]
+    np.testing.assert_allclose(res[1], Y[20:] - Z[20:] @ th2, atol=1e-9)
