@@ -117,7 +117,7 @@ def test_bad_input(tmp_path, capsys):
 def test_model_file_and_aircraft_listing(tmp_path):
     assert model_path().is_file()
     det = detector_from_file()
-    assert det.thresholds.shape == (6,) and np.all(det.thresholds > 0) and len(det.flights) == 10
+    assert det.thresholds.shape == (7,) and np.all(det.thresholds > 0) and len(det.flights) == 10
     assert load_aircraft("aerosonde").name  # the existing aircraft still loads
     with pytest.raises(UserInputError, match="aircraft.toml does not exist"):
         load_aircraft("carbonz-t28")  # a model folder, not a simulated aircraft: a clear error
@@ -135,7 +135,7 @@ def test_identification_on_excerpt():
     assert 0 < cmd.sigma["aileron"] < 0.05 and 0 < cmd.sigma["rudder"] < 0.05
     assert np.isfinite(cmd.sigma["throttle"])  # 3 flights are too few for the throttle law (1.4 here)
     resp = identify_response(recs)
-    assert resp.K.shape == (6, 5) and np.all(resp.sigma > 0)
+    assert resp.K.shape == (7, 5) and np.all(resp.sigma > 0)
     # the logged rudder hard-over separates the rudder column from the aileron one: yaw rate per rudder > 0
     assert resp.K[2, 4] > 0
 

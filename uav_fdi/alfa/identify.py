@@ -242,8 +242,9 @@ def load_model(path=None) -> dict:
 
 
 #: Outputs of the response model: body rates and specific force.
-RESPONSE_OUTPUTS = ("p", "q", "r", "f_x", "f_y", "f_z")
-RESPONSE_UNITS = ("rad/s", "rad/s", "rad/s", "m/s^2", "m/s^2", "m/s^2")
+RESPONSE_OUTPUTS = ("p", "q", "r", "f_x", "f_y", "f_z", "energy")
+RESPONSE_UNITS = ("rad/s", "rad/s", "rad/s", "m/s^2", "m/s^2", "m/s^2", "m/s^2")
+G0 = 9.80665
 
 
 def response_regressors(S, u_f):
@@ -253,13 +254,20 @@ def response_regressors(S, u_f):
 
 
 def response_measured(S):
-    """Measured (filtered) outputs of the response model (K, 6)."""
-    return np.column_stack([S["x_f"][:, 3:6], S["acc_f"]])
+    """Measured (filtered) outputs of the response model (K, 7).
+
+    The last is the specific energy rate over airspeed, ``V' + g h' / V`` (m/s^2):
+    the thrust minus drag per unit mass, which a climb or a dive does not move.
+    """
+    V = S["x_f"][:, 0]
+    energy = S["xdot_f"][:, 0] + G0 * S["climb_f"] / np.where(V > 1.0, V, np.nan)
+    return np.column_stack([S["x_f"][:, 3:6], S["acc_f"], energy])
 
 
 @dataclass
 class ResponseModel:
-    """Quasi-steady response ``y = K u + E (roll, |roll|, pitch, airspeed) + e`` of rates and specific force.
+    """Quasi-steady response ``y = K u + E (roll, |roll|, pitch, airspeed) + e`` of rates, specific force
+    and energy rate.
 
     At the logged rates (servo outputs 3 Hz, IMU 10 Hz) the rate dynamics (roll
     mode ~0.1-0.3 s) are not resolved, so the body rates and the accelerometer
@@ -268,9 +276,9 @@ class ResponseModel:
     their mean and each aileron gets half of its column.
     """
 
-    K: np.ndarray        # (6, 5) input columns, order ACTUATORS
-    E: np.ndarray        # (6, 5) roll, |roll|, pitch, airspeed, 1
-    sigma: np.ndarray    # (6,) held-out residual std
+    K: np.ndarray        # (7, 5) input columns, order ACTUATORS
+    E: np.ndarray        # (7, 5) roll, |roll|, pitch, airspeed, 1
+    sigma: np.ndarray    # (7,) held-out residual std
     flights: list
 
     def predict(self, S, u_f):

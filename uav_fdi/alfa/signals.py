@@ -88,14 +88,17 @@ def _flight_signals(rec: FlightRecord, tau=LP_TAU_S):
 
     Returns a dict of arrays (K rows): ``x`` (V, phi, theta, p, q, r), ``x_f``,
     ``xdot_f`` (derivative of x_f), ``acc`` and ``acc_f`` (specific force FRD),
-    ``ref`` (phi_cmd, theta_cmd, V_cmd) and ``ref_f``.  Reads no logged output.
+    ``ref`` (phi_cmd, theta_cmd, V_cmd), ``ref_f`` and ``climb_f`` (filtered
+    climb rate from the GPS velocity).  Reads no logged output.
     """
     dt = 1.0 / rec.rate_hz
     x = np.column_stack([rec.airspeed_mps, rec.euler_rad[:, 0], rec.euler_rad[:, 1], rec.omega_radps])
     ref = np.column_stack([rec.euler_cmd_rad[:, 0], rec.euler_cmd_rad[:, 1], rec.airspeed_cmd_mps])
     x_f = lowpass(x, dt, tau)
     acc_f = lowpass(rec.accel_mps2, dt, tau)
+    climb = -rec.vel_ned_mps[:, 2]
     return {"x": x, "x_f": x_f, "xdot_f": filtered_derivative(x, x_f, tau), "acc": rec.accel_mps2,
+            "climb_f": lowpass(climb, dt, tau),
             "acc_f": acc_f, "ref": ref, "ref_f": lowpass(ref, dt, tau)}
 
 
