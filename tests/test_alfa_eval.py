@@ -148,3 +148,12 @@ def test_loo_least_squares_matches_lstsq():
     np.testing.assert_allclose(theta, least_squares(Z, Y)[0], atol=1e-9)
     th2 = np.linalg.lstsq(Z[:20], Y[:20], rcond=None)[0]
     np.testing.assert_allclose(res[1], Y[20:] - Z[20:] @ th2, atol=1e-9)
+
+
+def test_docstring_examples():
+    import doctest
+    import importlib
+
+    for name in ("reader", "signals", "identify", "command", "evaluate", "observer_check"):
+        mod = importlib.import_module(f"uav_fdi.alfa.{name}")
+        assert doctest.testmod(mod).failed == 0, name

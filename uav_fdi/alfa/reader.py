@@ -31,7 +31,7 @@ Conversions (from the dataset README):
 Example
 -------
 >>> from uav_fdi.alfa.reader import excerpt_dir, read_flight
->>> rec = read_flight(sorted(excerpt_dir().iterdir())[0])  # doctest: +SKIP
+>>> rec = read_flight(excerpt_dir() / "carbonZ_2018-09-11-14-16-55_no_failure")
 >>> rec.rate_hz
 10.0
 """
