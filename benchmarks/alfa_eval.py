@@ -39,7 +39,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def loo(records):
-    results, fits = [], []
+    from dataclasses import replace
+
+    results, results_glr, fits = [], [], []
     for i, rec in enumerate(records):
         others = [r for j, r in enumerate(records) if j != i]
         ff = [r for r in others if r.failure is None]
@@ -50,7 +52,8 @@ def loo(records):
         # the evaluated flight as the evaluation sees it: outputs dropped
         blind = read_flight_blind(rec)
         results.append(evaluate_flight(blind, det, keep_series=False))
-    return results, fits
+        results_glr.append(evaluate_flight(blind, replace(det, glr=True), keep_series=False))
+    return results, results_glr, fits
 
 
 def read_flight_blind(rec):
@@ -125,7 +128,32 @@ def _f(v, nd=2):
     return "-" if v is None else f"{v:.{nd}f}"
 
 
-def write_doc(path, summary, fits, cmdfit, plantfit, check, noise, modes, flights, elapsed, n_ff, results):
+def _table(w, per):
+    w("| failure | flights | detected | delay mean | delay max | isolation accuracy | false alarms (flights) | "
+      "baseline (Keipour 2019) mean / max |")
+    w("|---|---|---|---|---|---|---|---|")
+    base_map = {"engine": "engine", "rudder": "rudder", "elevator": "elevator", "aileron (one)": "aileron",
+                "aileron (both)": "aileron", "aileron (left, then right)": "aileron", "all failures": "all"}
+    for g, b in per.items():
+        if g == "all":
+            continue
+        bl = BASELINE.get(base_map.get(g, ""), None)
+        bls = f"{bl['mean_s']:.2f} s / {bl['max_s']:.2f} s ({bl['flights']} flights)" if bl else "-"
+        w(f"| {g} | {b['flights']} | {b['detected']} | {_f(b['delay_mean_s'])} s | {_f(b['delay_max_s'])} s | "
+          f"{_f(b['isolation_accuracy'])} | {b['false_alarms']} ({b['flights_with_false_alarm']}) | {bls} |")
+
+
+def _flight_table(w, results):
+    w("| flight | failure | onset s | detected | delay s | isolated | candidates | false alarms |")
+    w("|---|---|---|---|---|---|---|---|")
+    for r in results:
+        j = r.to_json()
+        w(f"| {j['flight']} | {j['failure']} | {_f(j['onset_s'])} | {j['detected']} | {_f(j['detection_delay_s'])} | "
+          f"{j['isolated']} | {', '.join(j['candidates'])} | {j['false_alarms']} |")
+
+
+def write_doc(path, summary, fits, cmdfit, plantfit, check, noise, modes, flights, elapsed, n_ff, results,
+              summary_glr, results_glr):
     per = summary["per_type"]
     L = []
     w = L.append
@@ -139,29 +167,24 @@ def write_doc(path, summary, fits, cmdfit, plantfit, check, noise, modes, flight
       "fault-free flights only; the flight's own `mavros-rc-out` and `mavros-vfr_hud` are not read. Delays are from "
       "the ground-truth onset (which lags the injection by up to 0.5 s); a false alarm is an alarm more than 0.5 s "
       "before the onset, or any alarm in a fault-free flight.\n")
-    w("| failure | flights | detected | delay mean | delay max | isolation accuracy | false alarms (flights) | "
-      "baseline (Keipour 2019) mean / max |")
-    w("|---|---|---|---|---|---|---|---|")
-    base_map = {"engine": "engine", "rudder": "rudder", "elevator": "elevator", "aileron (one)": "aileron",
-                "aileron (both)": "aileron", "aileron (left, then right)": "aileron", "all failures": "all"}
-    for g, b in per.items():
-        if g == "all":
-            continue
-        bl = BASELINE.get(base_map.get(g, ""), None)
-        bls = f"{bl['mean_s']:.2f} s / {bl['max_s']:.2f} s ({bl['flights']} flights)" if bl else "-"
-        w(f"| {g} | {b['flights']} | {b['detected']} | {_f(b['delay_mean_s'])} s | {_f(b['delay_max_s'])} s | "
-          f"{_f(b['isolation_accuracy'])} | {b['false_alarms']} ({b['flights_with_false_alarm']}) | {bls} |")
+    _table(w, per)
     a = per["all"]
     w(f"\nAll 31 flights: {a['false_alarms']} false alarms in {a['flights_with_false_alarm']} flights. The baseline "
       "(RLS on the attitude dynamics, 22 flights, 5 without failure) detects with a mean of 2.02 s (max 5.6 s), "
       "accuracy 86.36 %, and never names the surface; its aileron row pools one-aileron and both-aileron flights.\n")
     w("### Per flight\n")
-    w("| flight | failure | onset s | detected | delay s | isolated | candidates | false alarms |")
-    w("|---|---|---|---|---|---|---|---|")
-    for r in results:
-        j = r.to_json()
-        w(f"| {j['flight']} | {j['failure']} | {_f(j['onset_s'])} | {j['detected']} | {_f(j['detection_delay_s'])} | "
-          f"{j['isolated']} | {', '.join(j['candidates'])} | {j['false_alarms']} |")
+    _flight_table(w, results)
+    w("\n### With the likelihood-ratio statistics (`uav-fdi alfa --glr`)\n")
+    w("Same models and folds; alarms also when the 2 s mean log-likelihood gain of a failure hypothesis (its "
+      "actuator stuck at the hypothesised value, signature from the response model) against healthy exceeds "
+      "1.2 x its fault-free maximum (at least 1.0):\n")
+    _table(w, summary_glr["per_type"])
+    ag = summary_glr["per_type"]["all"]
+    w(f"\nAll 31 flights: {ag['false_alarms']} false alarms in {ag['flights_with_false_alarm']} flights, of which "
+      f"{summary_glr['per_type']['none']['false_alarms']} in {summary_glr['per_type']['none']['flights_with_false_alarm']} "
+      "fault-free flights: the leave-one-out thresholds of the GLRs do not hold on an unseen fault-free flight, so "
+      "this is not the default.\n")
+    _flight_table(w, results_glr)
     w("\n### Against the goal\n")
     w(GOAL_TEXT)
     w("## Identification\n")
@@ -324,7 +347,9 @@ HONESTY_TEXT = """## What was chosen by looking at failure flights (disclosed)
   flights were isolated as throttle/elevator; it now also uses the other flights' logged outputs up to 10 s
   after their onset (leave-one-out); (b) a second window of 3 s was tried, found no engine cut and added false
   alarms, and was removed; (c) the energy-rate channel was added after the engine cuts went undetected
-  (one more engine flight then alarms, see above). Nothing else was tuned on the failure flights' outcomes.
+  (one more engine flight then alarms, see above); (d) the likelihood-ratio statistics were added after that and
+  compared with the default on these 31 flights; they stay an option (`--glr`) because they raise false alarms
+  in unseen fault-free flights. Nothing else was tuned on the failure flights' outcomes.
 - The shipped excerpt (tests/data/alfa-excerpt) was chosen after the first full run: a rudder hard-over and the
   both-ailerons flight, which the method detects and isolates, and a fault-free flight; the first excerpt (an
   engine cut and a left-aileron flight) had no detection to test.
@@ -351,8 +376,9 @@ def main(argv=None):
 
         path, _ = write(records, ROOT / "aircraft" / "carbonz-t28" / "model.json")
         print(f"wrote {path}")
-    results, fits = loo(records)
+    results, results_glr, fits = loo(records)
     summary = summarize(results)
+    summary_glr = summarize(results_glr)
     cmdfit = command_fit(records)
     plantfit = held_out_fit(ff, fl)
     plant = identify_plant(ff)
@@ -361,7 +387,7 @@ def main(argv=None):
     modes = aerosonde_modes()
     elapsed = time.time() - t0
     write_doc(args.doc, summary, pooled_fit(fits, records), cmdfit, plantfit, check, noise, modes,
-              [r.name for r in records], elapsed, len(ff), results)
+              [r.name for r in records], elapsed, len(ff), results, summary_glr, results_glr)
     print(f"wrote {args.doc}")
     for g, b in summary["per_type"].items():
         print(g, b)

@@ -117,7 +117,7 @@ def test_bad_input(tmp_path, capsys):
 def test_model_file_and_aircraft_listing(tmp_path):
     assert model_path().is_file()
     det = detector_from_file()
-    assert det.thresholds.shape == (7,) and np.all(det.thresholds > 0) and len(det.flights) == 10
+    assert det.thresholds.shape == (15,) and np.all(det.thresholds > 0) and len(det.flights) == 10
     assert load_aircraft("aerosonde").name  # the existing aircraft still loads
     with pytest.raises(UserInputError, match="aircraft.toml does not exist"):
         load_aircraft("carbonz-t28")  # a model folder, not a simulated aircraft: a clear error

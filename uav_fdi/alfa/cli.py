@@ -22,7 +22,7 @@ from uav_fdi.errors import UserInputError
 __all__ = ["register", "run"]
 
 
-def run(folder, *, model=None, out=None, figures=True):
+def run(folder, *, model=None, out=None, figures=True, glr=False):
     """Evaluate the flights under ``folder``; returns ``(results, payload)``."""
     from uav_fdi.alfa.evaluate import evaluate_flight, summarize
     from uav_fdi.alfa.model import detector_from_file, plant_from_file
@@ -30,7 +30,7 @@ def run(folder, *, model=None, out=None, figures=True):
     from uav_fdi.alfa.reader import find_flights, read_flight
 
     flights = find_flights(folder)
-    det = detector_from_file(model)
+    det = detector_from_file(model, glr=glr)
     plant = plant_from_file(model)
     check = uidfo_check(plant.A, plant.B)
     out_dir = None
@@ -48,7 +48,9 @@ def run(folder, *, model=None, out=None, figures=True):
             res.series["uidfo"] = run_uidfo(check["_design"], res.series["x"], res.series["u_hat"][:, 0],
                                             rec.rate_hz)
         results.append(res)
-    payload = {"flights": [r.to_json() for r in results], "summary": summarize(results)}
+    summary = summarize(results)
+    summary["settings"]["glr_alarms"] = bool(glr)
+    payload = {"flights": [r.to_json() for r in results], "summary": summary}
     if out_dir is not None:
         from uav_fdi.alfa.figures import flight_figure
 
@@ -61,7 +63,7 @@ def run(folder, *, model=None, out=None, figures=True):
 
 
 def _cmd(args) -> int:
-    results, payload = run(args.dir, model=args.model, out=args.out)
+    results, payload = run(args.dir, model=args.model, out=args.out, glr=args.glr)
     if args.json:
         sys.stdout.write(json.dumps(payload) + "\n")
         return 0
@@ -87,5 +89,8 @@ def register(sub) -> None:
     p.add_argument("dir", help="folder of ALFA sequences (or one sequence folder)")
     p.add_argument("--json", action="store_true", help='print one JSON object {"flights": [...], "summary": {...}}')
     p.add_argument("--out", help="also write alfa.json and one PNG figure per flight to this folder")
+    p.add_argument("--glr", action="store_true",
+                   help="also alarm on the per-hypothesis likelihood ratios (more detections, and false alarms in "
+                        "fault-free flights under leave-one-out: docs/alfa.md)")
     p.add_argument("--model", help="identified model file (default aircraft/carbonz-t28/model.json)")
     p.set_defaults(func=_cmd)

@@ -10,7 +10,9 @@ Per flight, without reading its logged outputs (rc-out, vfr_hud):
    and divided by its fault-free standard deviation;
 3. detection: the mean of each normalised residual over the last 1 s
    (:data:`WINDOWS_S`); an alarm when any channel's absolute mean exceeds
-   its threshold.  Thresholds: :data:`THRESHOLD_MARGIN` times the largest value
+   its threshold.  With ``Detector.glr`` also when the 2 s mean log-likelihood
+   gain of a failure hypothesis against "healthy" (:func:`glr_increments`)
+   exceeds its threshold.  Thresholds: :data:`THRESHOLD_MARGIN` times the largest value
    of that statistic over the fault-free flights (nothing else is used to set them);
 4. isolation: for each failure hypothesis of the dataset (engine off, one or both
    ailerons stuck at 0, elevator stuck at 0, rudder stuck at 0 or hard over) the
@@ -45,6 +47,8 @@ __all__ = ["HYPOTHESES", "Detector", "FlightResult", "residuals", "calibrate", "
 BASELINE_TAU_S = 20.0
 WINDOWS_S = (1.0,)  # (1.0, 3.0) was tried on the 31 flights: no engine detected, more false alarms
 THRESHOLD_MARGIN = 1.2
+GLR_WINDOW_S = 2.0
+GLR_FLOOR = 1.0            # smallest GLR threshold (mean gain per sample), fixed a priori
 ISOLATION_LOOKBACK_S = 1.0
 ISOLATION_HORIZON_S = 2.0
 FALSE_ALARM_LEAD_S = 0.5   # the ground truth lags the injection by up to 0.5 s
@@ -97,9 +101,44 @@ def residuals(rec: FlightRecord, cmd: CommandModel, resp: ResponseModel, S=None)
     return {"S": S, "u_hat": u_hat, "y": y, "y_hat": y_hat, "r": r, "base": base, "z": z, "mask": mask}
 
 
-def window_stats(z, mask, rate_hz):
-    """:func:`window_stat` for each window of :data:`WINDOWS_S`, side by side (K, 6 x len(WINDOWS_S))."""
-    return np.hstack([window_stat(z, mask, int(round(w * rate_hz))) for w in WINDOWS_S])
+def window_stats(z, mask, rate_hz, glr=None):
+    """:func:`window_stat` for each window of :data:`WINDOWS_S`, side by side, then the GLR columns (if given)."""
+    cols = [window_stat(z, mask, int(round(w * rate_hz))) for w in WINDOWS_S]
+    if glr is not None:
+        cols.append(glr_stat(glr, mask, int(round(GLR_WINDOW_S * rate_hz))))
+    return np.hstack(cols)
+
+
+def glr_increments(R, resp):
+    """Per-sample log-likelihood gain of each hypothesis against "healthy" (K, len(HYPOTHESES)).
+
+    Hypothesis H (actuators ``idx`` stuck at ``value``) shifts the normalised
+    residual by ``s = K_H (value - u_hat) / sigma``; its gain is
+    ``2 z . s - |s|^2`` (Gaussian residuals of unit variance): positive where
+    the residual looks like that shift.
+    """
+    z = np.nan_to_num(R["z"])
+    out = np.zeros((z.shape[0], len(HYPOTHESES)))
+    for c, (idx, value) in enumerate(HYPOTHESES.values()):
+        dev = np.zeros_like(R["u_hat"])
+        for j in idx:
+            dev[:, j] = value - R["u_hat"][:, j]
+        s = np.nan_to_num((dev @ resp.K.T) / resp.sigma)
+        out[:, c] = 2.0 * np.sum(z * s, axis=1) - np.sum(s * s, axis=1)
+    return out
+
+
+def glr_stat(inc, mask, n):
+    """Mean of the gains over the last n samples, floored at 0 (NaN until n valid samples)."""
+    K, m = inc.shape
+    out = np.full((K, m), np.nan)
+    g = np.where(mask[:, None], inc, 0.0)
+    c = np.cumsum(np.vstack([np.zeros((1, m)), g]), axis=0)
+    cnt = np.cumsum(np.concatenate([[0], mask.astype(int)]))
+    k = np.arange(n - 1, K)
+    full = (cnt[k + 1] - cnt[k + 1 - n]) == n
+    out[k[full]] = np.maximum((c[k[full] + 1] - c[k[full] + 1 - n]) / n, 0.0)
+    return out
 
 
 def window_stat(z, mask, n):
@@ -115,6 +154,15 @@ def window_stat(z, mask, n):
     return out
 
 
+def stat_names():
+    """Names of the detection statistics (columns of :func:`window_stats`): channels, then GLRs."""
+    return [f"{o} ({w:g} s)" for w in WINDOWS_S for o in RESPONSE_OUTPUTS] + [f"GLR {h}" for h in HYPOTHESES]
+
+
+def n_channel_stats():
+    return len(WINDOWS_S) * len(RESPONSE_OUTPUTS)
+
+
 @dataclass
 class Detector:
     """Thresholds per residual channel and the models they belong to."""
@@ -122,12 +170,14 @@ class Detector:
     cmd: CommandModel
     resp: ResponseModel
     sigma_z: np.ndarray       # std of the normalised, baseline-removed residual on the fault-free flights
-    thresholds: np.ndarray    # per channel and window, on the windowed mean
+    thresholds: np.ndarray    # per statistic of stat_names(): channel window means, then GLRs
     flights: list
+    glr: bool = False         # also alarm on the per-hypothesis GLR statistics
 
     def to_dict(self):
         return {"outputs": list(RESPONSE_OUTPUTS), "windows_s": list(WINDOWS_S), "baseline_tau_s": BASELINE_TAU_S,
-                "margin": THRESHOLD_MARGIN, "thresholds": self.thresholds.tolist(), "sigma_z": self.sigma_z.tolist(),
+                "margin": THRESHOLD_MARGIN, "statistics": stat_names(), "glr_window_s": GLR_WINDOW_S,
+                "glr_floor": GLR_FLOOR, "thresholds": self.thresholds.tolist(), "sigma_z": self.sigma_z.tolist(),
                 "flights": self.flights}
 
 
@@ -138,11 +188,14 @@ def calibrate(cmd: CommandModel, resp: ResponseModel, fault_free) -> Detector:
         if rec.failure is not None:
             raise ValueError(f"calibrate: {rec.name} is not a fault-free flight")
         R = residuals(rec, cmd, resp)
-        W = window_stats(R["z"], R["mask"], rec.rate_hz)
+        W = window_stats(R["z"], R["mask"], rec.rate_hz, glr_increments(R, resp))
         peaks.append(np.nanmax(W, axis=0))
         zs.append(R["z"][R["mask"]])
-    return Detector(cmd=cmd, resp=resp, sigma_z=np.vstack(zs).std(axis=0),
-                    thresholds=THRESHOLD_MARGIN * np.max(peaks, axis=0), flights=[r.name for r in fault_free])
+    thr = THRESHOLD_MARGIN * np.max(peaks, axis=0)
+    n_ch = n_channel_stats()
+    thr[n_ch:] = np.maximum(thr[n_ch:], GLR_FLOOR)
+    return Detector(cmd=cmd, resp=resp, sigma_z=np.vstack(zs).std(axis=0), thresholds=thr,
+                    flights=[r.name for r in fault_free])
 
 
 @dataclass
@@ -210,8 +263,10 @@ def _hypothesis_costs(R, resp, rec, t_alarm):
 def evaluate_flight(rec: FlightRecord, det: Detector, *, keep_series=True) -> FlightResult:
     """Detect and isolate on one flight (read with ``outputs=False`` or not: outputs are ignored)."""
     R = residuals(rec, det.cmd, det.resp)
-    W = window_stats(R["z"], R["mask"], rec.rate_hz)
+    W = window_stats(R["z"], R["mask"], rec.rate_hz, glr_increments(R, det.resp))
     over = np.nan_to_num(W / det.thresholds, nan=0.0)
+    if not det.glr:
+        over[:, n_channel_stats():] = 0.0  # GLRs drawn, not used
     alarm = np.any(over > 1.0, axis=1)
     t = rec.t_s
     rising = np.flatnonzero(alarm & ~np.concatenate([[False], alarm[:-1]]))
@@ -230,8 +285,7 @@ def evaluate_flight(rec: FlightRecord, det: Detector, *, keep_series=True) -> Fl
     t_det = float(t[first]) if first is not None else None
     isolated, candidates, costs, channel = None, [], {}, None
     if first is not None:
-        j = int(np.argmax(over[first]))
-        channel = f"{RESPONSE_OUTPUTS[j % len(RESPONSE_OUTPUTS)]} ({WINDOWS_S[j // len(RESPONSE_OUTPUTS)]:g} s)"
+        channel = stat_names()[int(np.argmax(over[first]))]
         costs = _hypothesis_costs(R, det.resp, rec, t_det)
         hyp = {h: c for h, c in costs.items() if h != "healthy"}
         best = min(hyp, key=hyp.get)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uav_fdi.alfa.evaluate import stat_names
 from uav_fdi.alfa.identify import RESPONSE_OUTPUTS
 from uav_fdi.alfa.reader import ACTUATORS
 
@@ -52,11 +53,12 @@ def flight_figure(result, path) -> Path:
         ax[3].legend(fontsize=8, ncol=3)
         ax[3].set_ylim(-1.5, 1.5)
     ratio = s["W"] / s["thresholds"]
-    for j, name in enumerate(RESPONSE_OUTPUTS):
-        ax[4].plot(t, ratio[:, j], lw=0.9, label=name)
+    for j, name in enumerate(stat_names()):
+        ax[4].plot(t, ratio[:, j], lw=0.9, label=name, ls="-" if j < len(RESPONSE_OUTPUTS) else "--")
     ax[4].axhline(1.0, color="k", lw=0.8)
-    ax[4].set_ylabel("|windowed residual|\n/ threshold")
-    ax[4].legend(fontsize=8, ncol=6)
+    ax[4].set_ylim(0.0, 4.0)  # alarm above 1; larger values clipped
+    ax[4].set_ylabel("statistic / threshold\n(solid: channels,\ndashed: GLRs)")
+    ax[4].legend(fontsize=7, ncol=5)
     ax[4].set_xlabel("time from record start, s")
     for a in ax:
         if result.onset_s is not None:

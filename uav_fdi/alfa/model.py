@@ -39,14 +39,15 @@ def build(records):
     return payload, det
 
 
-def detector_from_file(path=None) -> Detector:
+def detector_from_file(path=None, *, glr=False) -> Detector:
+    """The evaluation's models and thresholds from the model file (``glr``: also alarm on the GLRs)."""
     d = load_model(path)
     try:
         cmd = CommandModel.from_dict(d["command_model"])
         resp = ResponseModel.from_dict(d["response_model"])
         dd = d["detector"]
         return Detector(cmd=cmd, resp=resp, sigma_z=np.array(dd["sigma_z"]), thresholds=np.array(dd["thresholds"]),
-                        flights=list(dd["flights"]))
+                        flights=list(dd["flights"]), glr=bool(glr))
     except (KeyError, TypeError) as exc:
         raise UserInputError(f"alfa: model file has no field {exc}; regenerate it with "
                              "benchmarks/alfa_eval.py --identify") from None
