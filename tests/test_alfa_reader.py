@@ -101,7 +101,11 @@ def test_without_outputs(tmp_path):
     for topic in ("mavros-rc-out", "mavros-vfr_hud"):
         (dst / f"{ENGINE}-{topic}.csv.gz").unlink()
     rec = read_flight(dst, outputs=False)
-    assert rec.pwm_us is None and rec.throttle_out is None and rec.onset_s > 49
+    assert rec.pwm_us is None and rec.throttle_out is None
+    full = read_flight(excerpt_dir() / ENGINE)
+    assert rec.start_ns == full.start_ns and rec.onset_s == full.onset_s
+    np.testing.assert_array_equal(rec.omega_radps, full.omega_radps)
+    np.testing.assert_array_equal(rec.euler_cmd_rad, full.euler_cmd_rad)
     with pytest.raises(UserInputError, match="mavros-rc-out.csv"):
         read_flight(dst, outputs=True)
 

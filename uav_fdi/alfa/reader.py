@@ -21,9 +21,11 @@ Conversions (from the dataset README):
   converted to NED (north = y, east = x, down = -z).
 * ``mavros-rc-out`` is PWM in microseconds; channel 1 elevator, 2 throttle,
   3 rudder, 4 left aileron, 5 right aileron.
-* The record start is the earliest ``%time`` over every CSV of the folder
+* The record start is the earliest ``%time`` over the CSVs of the folder
   (only the first data line of a topic not read is opened), as the dataset
-  defines it.
+  defines it, except the logged outputs (rc-out, vfr_hud): they are never
+  opened when evaluating, so they do not set the start either, and a record
+  is the same with or without them.
 * ``mavros-nav_info-airspeed`` ``measured`` reads 0 from September 2018 on;
   such a record has ``airspeed_valid = False`` and its airspeed comes from the
   ground velocity minus the wind estimate.
@@ -321,7 +323,8 @@ def read_flight(folder, *, rate_hz: float = 10.0, outputs: bool = True) -> Fligh
         if p.exists():
             truth[ft] = read_topic(p, ["field.data"])
     start_ns = min([int(t[0]) for t, _ in [*raw.values(), *truth.values()]]
-                   + [t for t in (_first_time(p) for p in folder.glob(f"{folder.name}-*.csv*")) if t is not None])
+                   + [t for t in (_first_time(p) for p in folder.glob(f"{folder.name}-*.csv*")
+                                  if not any(o in p.name for o in OUTPUT_TOPICS)) if t is not None])
     end_ns = max(int(t[-1]) for t, _ in raw.values())
     step_ns = int(round(1e9 / rate_hz))
     grid_ns = start_ns + np.arange(0, end_ns - start_ns + 1, step_ns, dtype=np.int64)
