@@ -245,7 +245,8 @@ def write_doc(path, summary, fits, cmdfit, plantfit, check, noise, modes, flight
 
 
 GOAL_TEXT = """Goal: mean delay <= 1.0 s, max <= 3.0 s, the failed surface named in >= 80 % of the failure flights,
-no false alarm. **Not met**: 6 of 21 failures detected, the surface named in 5 of 21 (24 %), no false alarm in
+no false alarm. (The prose of this section was written from this run's tables; rerun numbers are in the tables.)
+**Not met**: 6 of 21 failures detected, the surface named in 5 of 21 (24 %), no false alarm in
 the 10 fault-free flights but 14 before an onset in 6 failure flights. What the run shows, per type (the
 numbers quoted from the model are those of aircraft/carbonz-t28/model.json, identified from all flights; the
 leave-one-out folds differ slightly):
@@ -269,12 +270,13 @@ leave-one-out folds differ slightly):
   outputs of the other aileron-failure flights (three, leave-one-out), and the two hypotheses then differ by
   less than the noise. These data cannot tell which aileron failed.
 - **Engine cut** (14 flights): 2 "detected": one 3.98 s after the onset in a flight with 5 earlier false
-  alarms, one 20.3 s after it (isolated as rudder: an alarm during the later emergency manoeuvre, not a
-  detection of the cut). Measured reason: the thrust loss enters the residuals only through the identified
-  throttle columns, 2.1 m/s^2 per unit throttle on the energy rate (V' + g h'/V) and 0.35 m/s^2 on f_x
-  (in a steady glide the body-x specific force is g sin(pitch) as with the engine on), while the autopilot
-  keeps the intended throttle at 0.5-0.8: about 1.5 m/s^2 on the energy rate, 2 held-out standard deviations
-  (0.75 m/s^2), where the threshold on its 1 s mean is 5.4 of them (the fault-free maximum times 1.2:
+  alarms, one 20.3 s after it, near the end of the record (isolated as rudder; not a detection of the cut).
+  Measured reason: the thrust loss enters the residuals only through the identified throttle columns,
+  2.1 m/s^2 per unit throttle on the energy rate (V' + g h'/V) and 1.65 m/s^2 on f_x (in a steady glide the
+  body-x specific force is g sin(pitch) as with the engine on, so f_x shows only the transient), while the
+  autopilot keeps the intended throttle at 0.5-0.8: about 1.5 m/s^2 on the energy rate, 2 held-out standard
+  deviations (0.75 m/s^2), and about 1.2 m/s^2 on f_x, 2.5 of its 0.48 m/s^2, where the thresholds on the 1 s
+  means are 5.4 and 3.8 of them (the fault-free maximum times 1.2:
   the energy rate from GPS velocity and the wind estimate has heavy tails). The autopilot's reaction to the
   cut (throttle up, nose down) is predicted from the measured states, so it is not a residual either.
 - **False alarms before an onset**: 12 in 4 July engine flights (airspeed from the pitot; only 2 of the 10
@@ -356,7 +358,8 @@ HONESTY_TEXT = """## What was chosen by looking at failure flights (disclosed)
 - The tests run the shipped model, identified from all 31 flights including the excerpt's; the table above is
   leave-one-out.
 - The ground-truth onset is computed as the dataset README defines it (first `failure_status` message minus the
-  earliest `%time` of the folder); it differs from `flights.csv` by 0.00-0.05 s.
+  earliest `%time` of the folder, the logged outputs left out so that a record does not depend on them); it
+  differs from `flights.csv` by 0.00-0.10 s.
 """
 
 
