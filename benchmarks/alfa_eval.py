@@ -258,9 +258,9 @@ leave-one-out folds differ slightly):
   asks for another elevator: the logged output is about 1540 us before the fault, so stuck at 1500 us is a
   0.1 change, until the autopilot pitches up (intended elevator about +0.3 two seconds after the onset, +0.8
   after 3.5 s).
-- **Both ailerons stuck at 0** (1 flight): detected after 12.3 s, isolated as both ailerons. After the onset
-  the healthy-looking outputs read 0 to +0.022 (the autopilot barely commands a roll), so nothing shows until
-  it does.
+- **Both ailerons stuck at 0** (1 flight): detected after 12.3 s, isolated as both ailerons (with `--glr`
+  after 1.9 s). A stuck-at-0 surface shows only when the autopilot asks it to move; the channel statistics need
+  the roll residual's 1 s mean to pass its fault-free maximum x 1.2.
 - **One aileron stuck at 0** (2 flights, and the left-then-right flight): not detected. Physics: in the 5 s
   after the onset the healthy aileron's logged output stays within -0.08..+0.10 (right-failure flight),
   -0.04..+0.04 (left-failure flight), +0.01..+0.10 (left-then-right flight), i.e. at most 40 us; losing half
