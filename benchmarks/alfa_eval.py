@@ -351,7 +351,10 @@ HONESTY_TEXT = """## What was chosen by looking at failure flights (disclosed)
   alarms, and was removed; (c) the energy-rate channel was added after the engine cuts went undetected
   (one more engine flight then alarms, see above); (d) the likelihood-ratio statistics were added after that and
   compared with the default on these 31 flights; they stay an option (`--glr`) because they raise false alarms
-  in unseen fault-free flights. Nothing else was tuned on the failure flights' outcomes.
+  in unseen fault-free flights; (e) arming the alarms only 15 s after the first airborne sample was tried: 9
+  pre-onset false alarms instead of 14, but 4 in 2 fault-free flights (the thresholds drop), and the GLR variant
+  then detected 10 of 14 engine cuts (mean 6.5 s) with 21 false alarms; not adopted. Nothing else was tuned on the
+  failure flights' outcomes.
 - The shipped excerpt (tests/data/alfa-excerpt) was chosen after the first full run: a rudder hard-over and the
   both-ailerons flight, which the method detects and isolates, and a fault-free flight; the first excerpt (an
   engine cut and a left-aileron flight) had no detection to test.
