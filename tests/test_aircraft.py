@@ -72,7 +72,7 @@ def test_malformed_toml(tmp_path):
 @pytest.mark.parametrize(
     "old, new, match",
     [
-        ("mass_kg = 11.0", "mass_kg = -1.0", r"mass.mass_kg: must be > 0"),
+        ("mass_kg = 11.0", "mass_kg = -1.0", r"mass.mass_kg: -1 is out of range; allowed: \(0, 10000\]"),
         ("mass_kg = 11.0", "mass_kg = 'heavy'", r"mass.mass_kg: expected a number"),
         ("Cm_alpha = -2.74", "Cm_alfa = -2.74", r"unknown key\(s\) Cm_alfa"),
         ("y_centroid_m = 1.0859", "y_centroid_m = 2.0", r"outside the semispan"),

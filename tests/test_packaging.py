@@ -11,7 +11,7 @@ def test_every_subpackage_is_listed():
     found = {
         ".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "uav_fdi").rglob("__init__.py")
     }
-    assert found | {"uav_fdi.aircraft_data", "uav_fdi.scenarios_data"} == listed
+    assert found | {"uav_fdi.aircraft_data", "uav_fdi.scenarios_data", "uav_fdi.trim_data"} == listed
 
 
 def test_aircraft_data_is_shipped():

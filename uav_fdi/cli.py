@@ -18,6 +18,7 @@ limit_blas_threads()  # before numpy loads
 import argparse  # noqa: E402 - after the thread limit
 import json
 import math
+import shlex
 import sys
 
 import numpy as np
@@ -94,16 +95,18 @@ def _print_trim_text(payload: dict, out) -> None:
 
 def _cmd_trim(args) -> int:
     from uav_fdi.linear.linearize import trim_and_linearize
+    from uav_fdi.linear.trim import validate_condition
+    from uav_fdi.validation import output_file
 
+    validate_condition(args.airspeed_mps, args.altitude_m, math.radians(args.bank_deg))
+    out = output_file(args.out, "--out") if args.out else None  # checked before the trim
     lm = trim_and_linearize(args.backend, args.airspeed_mps, args.altitude_m, math.radians(args.bank_deg),
                             aircraft=args.aircraft)
-    if args.out:
-        from pathlib import Path
-
-        out = Path(args.out)
-        if not out.parent.is_dir():
-            raise UserInputError(f"--out: folder {out.parent} does not exist; create it or choose another path")
-        lm.save(out)
+    if out is not None:
+        try:
+            lm.save(out)
+        except OSError as exc:
+            raise UserInputError(f"--out: cannot write {out} ({exc.strerror}); choose another path") from None
     payload = _trim_payload(lm, args.backend)
     if args.json:
         sys.stdout.write(json.dumps(payload) + "\n")
@@ -125,20 +128,22 @@ def _cmd_aircraft(args) -> int:
         return 0
     stale = check_generated(ac)
     if stale:
-        print("out of date: " + ", ".join(map(str, stale)) + "; run `uav-fdi aircraft generate`", file=sys.stderr)
+        print("out of date: " + ", ".join(map(str, stale)) + f"; run `uav-fdi aircraft generate --aircraft {shlex.quote(str(args.aircraft))}`",
+              file=sys.stderr)
         return 1
     print(f"{ac.name}: generated JSBSim files are up to date")
     return 0
 
 
 def _positive(name):
+    # argparse prefixes the message with "argument NAME:", so the message does not repeat the name
     def conv(text):
         try:
             v = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: expected a number, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
         if not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"{name}: must be finite, got {text!r}")
+            raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
         return v
     return conv
 

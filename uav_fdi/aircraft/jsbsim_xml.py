@@ -54,6 +54,8 @@ from xml.sax.saxutils import escape
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES, AircraftParams
 from uav_fdi.aircraft.surfaces import control_derivatives
+from uav_fdi.errors import UserInputError
+from uav_fdi.validation import inside, writable_folder
 
 __all__ = [
     "generate_jsbsim_model",
@@ -148,11 +150,19 @@ def generate_jsbsim_model(ac: AircraftParams, out_dir: Path | None = None) -> li
     (byte-identical for the same aircraft file; no timestamps).
     """
     root = _resolve_root(ac, out_dir)
+    files = model_files(ac)
+    # the aircraft's name is part of the paths: every file must land inside the JSBSim root
+    targets = {rel: inside(root, rel, "aircraft name") for rel in files}
+    writable_folder(root, "aircraft generate")
     written = []
-    for rel, text in model_files(ac).items():
-        p = root / rel
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_bytes(text.encode("utf-8"))
+    for rel, text in files.items():
+        p = targets[rel]
+        try:
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_bytes(text.encode("utf-8"))
+        except OSError as exc:
+            raise UserInputError(f"aircraft generate: cannot write {p} ({exc.strerror}); make the aircraft's "
+                                 "jsbsim/ folder writable") from None
         written.append(p)
     return written
 

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from uav_fdi.errors import UserInputError
+from uav_fdi.validation import MAX_NAME_LEN, inside, number, read_text, safe_name
 
 __all__ = [
     "ACTUATOR_NAMES",
@@ -135,9 +136,10 @@ def aircraft_dir(name_or_path: str | Path) -> Path:
     p = Path(name_or_path)
     if p.is_dir():
         return p.resolve()
-    candidate = aircraft_root() / str(name_or_path)
+    root = aircraft_root()
+    candidate = root / str(name_or_path)
     if candidate.is_dir():
-        return candidate
+        return inside(root, str(name_or_path), "aircraft")
     raise UserInputError(
         f"aircraft: no aircraft folder {str(name_or_path)!r} (looked for {p} and {candidate}); "
         f"pass the name of a folder under {aircraft_root()} (e.g. {DEFAULT_AIRCRAFT!r}) or a path "
@@ -145,20 +147,23 @@ def aircraft_dir(name_or_path: str | Path) -> Path:
     )
 
 
+#: Upper bounds of the aircraft file's numbers (a small fixed-wing UAV; anything above is a typo).
+_LIMITS = {
+    "mass_kg": 1e4, "Jx_kgm2": 1e5, "Jy_kgm2": 1e5, "Jz_kgm2": 1e5, "wing_area_m2": 1e3, "wing_span_m": 100.0,
+    "mean_chord_m": 20.0, "oswald_efficiency": 1.0, "max_thrust_N": 1e5, "y_centroid_m": 50.0,
+    "rate_limit_deg_s": 1e4, "rate_limit_per_s": 1e3, "time_constant_s": 10.0,
+}
+#: Bound on the magnitude of every other number (aerodynamic coefficients, offsets).
+_MAX_MAGNITUDE = 1e4
+
+
 def _number(table: dict, key: str, where: str, *, positive=False, nonneg=False) -> float:
     if key not in table:
         raise UserInputError(f"{where}.{key}: missing; add `{key} = <number>` to [{where}]")
-    v = table[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise UserInputError(f"{where}.{key}: expected a number, got {v!r}")
-    v = float(v)
-    if not math.isfinite(v):
-        raise UserInputError(f"{where}.{key}: must be finite, got {v!r}")
-    if positive and v <= 0:
-        raise UserInputError(f"{where}.{key}: must be > 0, got {v!r}")
-    if nonneg and v < 0:
-        raise UserInputError(f"{where}.{key}: must be >= 0, got {v!r}")
-    return v
+    hi = _LIMITS.get(key, _MAX_MAGNITUDE)
+    lo = 0.0 if (positive or nonneg) else -_MAX_MAGNITUDE
+    return number(table[key], f"{where}.{key}", lo=lo, lo_open=positive, hi=hi,
+                  fix="correct the value in aircraft.toml")
 
 
 def _table(doc: dict, key: str, where: str = "") -> dict:
@@ -184,10 +189,16 @@ def _actuator(tables: dict, name: str) -> ActuatorLimits:
     t = tables[name]
     if name == "throttle":
         _check_unknown(t, {"min", "max", "rate_limit_per_s", "time_constant_s"}, where)
-        lo, hi = _number(t, "min", where), _number(t, "max", where)
+        lo = number(t.get("min"), f"{where}.min", lo=0.0, hi=1.0, fix="the throttle is a fraction 0..1") \
+            if "min" in t else _number(t, "min", where)
+        hi = number(t.get("max"), f"{where}.max", lo=0.0, hi=1.0, fix="the throttle is a fraction 0..1") \
+            if "max" in t else _number(t, "max", where)
         rate = _number(t, "rate_limit_per_s", where, positive=True)
     else:
         _check_unknown(t, {"min_deg", "max_deg", "rate_limit_deg_s", "time_constant_s"}, where)
+        for k in ("min_deg", "max_deg"):
+            if k in t:
+                number(t[k], f"{where}.{k}", lo=-90.0, hi=90.0, unit="deg", fix="a surface deflects at most 90 deg")
         lo = math.radians(_number(t, "min_deg", where))
         hi = math.radians(_number(t, "max_deg", where))
         rate = math.radians(_number(t, "rate_limit_deg_s", where, positive=True))
@@ -214,10 +225,11 @@ def load_aircraft(name_or_path: str | Path = DEFAULT_AIRCRAFT) -> AircraftParams
     """
     folder = aircraft_dir(name_or_path)
     path = folder / "aircraft.toml"
-    if not path.is_file():
+    if not path.exists():
         raise UserInputError(f"aircraft: {path} does not exist; every aircraft folder needs an aircraft.toml")
+    text = read_text(path, "aircraft", what="aircraft.toml")
     try:
-        doc = tomllib.loads(path.read_text())
+        doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise UserInputError(f"{path}: malformed TOML ({exc}); fix the syntax at that line") from None
 
@@ -227,6 +239,8 @@ def load_aircraft(name_or_path: str | Path = DEFAULT_AIRCRAFT) -> AircraftParams
     name = doc.get("name")
     if not isinstance(name, str) or not name:
         raise UserInputError(f"{path}: `name` missing or not a string; add name = \"{folder.name}\"")
+    # the name becomes the JSBSim model's folder and file names (aircraft/<name>/<name>.xml)
+    safe_name(name, f"{path}: name", max_len=MAX_NAME_LEN)
 
     mass = _table(doc, "mass")
     _check_unknown(mass, {"mass_kg", "Jx_kgm2", "Jy_kgm2", "Jz_kgm2", "Jxz_kgm2"}, "mass")

@@ -74,7 +74,19 @@ PREFILTER_RAD_S = (1.2, 0.5, 3.0)
 INERTIAL_ALPHA = False
 #: Airspeeds of the default gain schedule (the committed trim points).
 SCHEDULE_AIRSPEEDS_MPS = (20.0, 25.0, 30.0)
-TRIM_DIR = Path(__file__).resolve().parents[2] / "trim"
+
+
+def _trim_dir() -> Path:
+    """The committed trim files: the repository's ``trim/`` in a checkout, else the copy installed with the
+    package (``uav_fdi/trim_data``, mapped from ``trim/`` in pyproject.toml)."""
+    repo = Path(__file__).resolve().parents[2] / "trim"
+    if (repo / "builtin_25mps_100m.json").is_file():
+        return repo
+    return Path(__file__).resolve().parents[1] / "trim_data"
+
+
+#: Folder of the committed trim files (gain schedule, monitor default).
+TRIM_DIR = _trim_dir()
 
 
 def rate_feedforward(lm) -> np.ndarray:

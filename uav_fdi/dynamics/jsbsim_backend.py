@@ -77,6 +77,17 @@ _STANDARD_CMDS = (
 )
 
 
+
+def _generate_hint(aircraft, ac) -> str:
+    """The command that regenerates ``ac``'s JSBSim files (works when copied)."""
+    import shlex
+
+    from uav_fdi.aircraft.params import aircraft_root
+
+    name = str(aircraft)
+    arg = name if (aircraft_root() / name).resolve() == ac.folder.resolve() else str(ac.folder)
+    return f"uav-fdi aircraft generate --aircraft {shlex.quote(arg)}"
+
 class JSBSimError(RuntimeError):
     """A JSBSim failure; ``jsbsim_log`` holds JSBSim's captured messages."""
 
@@ -179,14 +190,14 @@ class JSBSimBackend:
         if not model.is_file():
             raise UserInputError(
                 f"aircraft {self.ac.name!r}: no JSBSim model at {model}; generate it with "
-                f"`uav-fdi aircraft generate {self.ac.name}`"
+                f"`{_generate_hint(aircraft, self.ac)}`"
             )
         stale = check_generated(self.ac)
         if stale:
             raise UserInputError(
                 f"aircraft {self.ac.name!r}: the JSBSim model under {root} is out of date with aircraft.toml "
                 f"({', '.join(str(p.relative_to(root)) for p in stale)}); regenerate it with "
-                f"`uav-fdi aircraft generate {self.ac.name}`"
+                f"`{_generate_hint(aircraft, self.ac)}`"
             )
         self._tmp = tempfile.mkdtemp(prefix="uav_fdi_jsbsim_")
         self._finalizer = weakref.finalize(self, shutil.rmtree, self._tmp, True)

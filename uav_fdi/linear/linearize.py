@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import shlex
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -142,6 +143,12 @@ class LinearModel:
             raise UserInputError(f"{source}: not a trim file ({exc!r} missing or malformed); write one with `uav-fdi trim --out`") from None
         if A.shape != (9, 9) or B.shape != (9, 6):
             raise UserInputError(f"{source}: A must be 9x9 and B 9x6, got {A.shape} and {B.shape}")
+        for name, v in (("A", A), ("B", B), ("x", tp.x), ("u", tp.u)):
+            if not np.all(np.isfinite(v)) or np.any(np.abs(v) > 1e6):
+                raise UserInputError(f"{source}: {name} holds non-finite or implausibly large entries (|.| > 1e6); "
+                                     "write the file again with `uav-fdi trim --out`")
+        if tp.x.shape != (9,) or tp.u.shape != (6,):
+            raise UserInputError(f"{source}: x must have 9 entries and u 6, got {tp.x.shape} and {tp.u.shape}")
         return cls(trim=tp, A=A, B=B, version=d.get("package_version", "unknown"))
 
 
@@ -163,13 +170,20 @@ def readable_json(d: dict) -> str:
 
 def load_linear_model(path) -> LinearModel:
     """Read a trim JSON written by :meth:`LinearModel.save`."""
+    from uav_fdi.validation import read_text
+
     p = Path(path)
-    if not p.is_file():
-        raise UserInputError(f"trim file {p}: does not exist; write one with `uav-fdi trim --out {p}`")
+    if not p.exists():
+        raise UserInputError(f"trim file {p}: does not exist; write one with `uav-fdi trim --airspeed-mps 25 "
+                             f"--altitude-m 100 --out {shlex.quote(str(p))}`")
+    text = read_text(p, f"trim file {p}", what="trim JSON file")
     try:
-        d = json.loads(p.read_text())
+        d = json.loads(text)
     except json.JSONDecodeError as exc:
         raise UserInputError(f"trim file {p}: malformed JSON ({exc})") from None
+    if not isinstance(d, dict):
+        raise UserInputError(f"trim file {p}: not a trim file (a JSON {type(d).__name__}, not an object); write one "
+                             "with `uav-fdi trim --out`")
     return LinearModel.from_dict(d, source=f"trim file {p}")
 
 

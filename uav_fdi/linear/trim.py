@@ -30,6 +30,7 @@ from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.dynamics.aero import lift_coefficient
 from uav_fdi.dynamics.atmosphere import G0, isa_density
 from uav_fdi.errors import TrimError, UserInputError
+from uav_fdi.validation import MAX_AIRSPEED_MPS
 
 __all__ = ["TrimPoint", "trim", "validate_condition", "surface_vector", "stall_speed_mps", "make_backend", "trim_vectors", "trim_residuals", "RESIDUAL_NAMES"]
 
@@ -63,10 +64,22 @@ def validate_condition(airspeed_mps, altitude_m, bank_rad=0.0) -> None:
             raise UserInputError(f"{name}: expected a finite number, got {v!r}")
     if airspeed_mps <= 0:
         raise UserInputError(f"airspeed_mps: must be positive, got {airspeed_mps}; give the true airspeed in m/s")
+    if airspeed_mps > MAX_AIRSPEED_MPS:
+        raise UserInputError(f"airspeed_mps: {airspeed_mps:g} m/s is out of range; allowed: (0, {MAX_AIRSPEED_MPS:g}] "
+                             "m/s (Mach 0.3, the limit of the incompressible aerodynamic model)")
     if not 0.0 <= altitude_m <= 10000.0:
         raise UserInputError(f"altitude_m: {altitude_m} is outside 0..10000 m (the atmosphere model's range)")
     if abs(bank_rad) >= math.radians(70.0):
         raise UserInputError(f"bank: |{math.degrees(bank_rad):.1f}| deg is too steep; give a bank below 70 deg")
+
+
+def _trim_advice(V, v_stall, throttle, throttle_max) -> str:
+    """What to change when no trim exists: a higher airspeed near stall, a lower one at full throttle."""
+    if V < v_stall * 1.2:
+        return f"choose an airspeed above {v_stall * 1.2:.1f} m/s"
+    if math.isclose(throttle, throttle_max, abs_tol=1e-9):
+        return f"{V:g} m/s needs more thrust than the engine gives; choose a lower airspeed (or a smaller bank)"
+    return "choose another airspeed or a smaller bank angle"
 
 
 def surface_vector(throttle, elevator, aileron, rudder) -> np.ndarray:
@@ -155,7 +168,7 @@ def trim(backend, airspeed_mps: float, altitude_m: float, bank_rad: float = 0.0,
         raise TrimError(
             f"no trim at airspeed_mps={V:g}, altitude_m={altitude_m:g}, bank {math.degrees(phi):g} deg "
             f"(largest residual {worst:.3g}): " + ("; ".join(why) or "the solver did not converge")
-            + f"; choose an airspeed above {v_stall * 1.2:.1f} m/s"
+            + "; " + _trim_advice(V, v_stall, sol.x[3], hi[0])
         )
     return TrimPoint(
         aircraft=ac.name,

@@ -7,7 +7,10 @@
 when none came for ``--timeout-s``, or on Ctrl-C).  Text output: the samples processed, detection and isolation,
 the warnings by kind; ``--json``: exactly one JSON object
 (:meth:`uav_fdi.mavlink.monitor.TelemetryMonitor.result`).  Warnings go to
-stderr.  Exit code 0 when the stream was read, 2 for bad options.
+stderr.  Exit code 0 when the stream was read, 2 for bad options and for a
+stream without usable telemetry (an empty or foreign file, random bytes): that
+is not an all-clear.  Replaying a ``.tlog``, the warnings are printed after the
+replay, and not at all when it ends in that error (its message counts them).
 
 Example
 -------
@@ -62,9 +65,19 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _positive(v, where):
+def _positive(v, where, hi=None):
     if v is not None and not (math.isfinite(v) and v > 0):
         raise UserInputError(f"{where}: expected a positive number, got {v:g}")
+    if v is not None and hi is not None and v > hi:
+        raise UserInputError(f"{where}: {v:g} s is out of range; allowed: (0, {hi:g}] s")
+
+
+def _no_telemetry(res, telemetry) -> str:
+    warn = res["warnings"]
+    seen = ", ".join(f"{k} {v}" for k, v in sorted(warn.items())) if warn else "no warnings"
+    return (f"--telemetry: no usable telemetry in {telemetry} ({res['messages']} MAVLink messages, "
+            f"{res['messages_used']} used; {seen}), so nothing was diagnosed; give a telemetry .tlog written by "
+            "`uav-fdi fly SCENARIO --telemetry none` or a live udpin:HOST:PORT stream")
 
 
 def run(args) -> int:
@@ -76,46 +89,60 @@ def run(args) -> int:
     from uav_fdi.mavlink.status import StatusStream
     from uav_fdi.mavlink.tlog import TlogWriter
 
+    import io
+
+    from uav_fdi.mavlink.monitor import WarningLog
+    from uav_fdi.validation import output_file, readable_file
+
     source = open_source(args.telemetry)
+    if source[0] == "tlog":
+        readable_file(source[1], "--telemetry", what="telemetry .tlog")
     if args.rate_hz is not None:
         check_rate(args.rate_hz, "--rate-hz", 1000.0)
-    _positive(args.hold_s, "--hold-s")
-    _positive(args.timeout_s, "--timeout-s")
-    _positive(args.wait_s, "--wait-s")
+    _positive(args.hold_s, "--hold-s", 60.0)
+    _positive(args.timeout_s, "--timeout-s", 86400.0)
+    _positive(args.wait_s, "--wait-s", 86400.0)
     if args.sysid is not None and not 1 <= args.sysid <= 255:
         raise UserInputError(f"--sysid: must be 1..255, got {args.sysid}")
-    lm = load_linear_model(args.trim or _default_trim())
+    trim = args.trim or _default_trim()
+    if args.trim is None and not trim.is_file():
+        raise UserInputError(f"--trim: the default trim file {trim} is missing from this installation; give one "
+                             "with --trim FILE (write it with `uav-fdi trim --airspeed-mps 25 --altitude-m 100 "
+                             "--out trim.json`)")
+    lm = load_linear_model(trim)
     out = open_output(args.mavlink, "--mavlink")
     status, tlog = None, None
     if args.tlog:
-        path = Path(args.tlog)
-        if path.exists():
-            raise UserInputError(f"--tlog: {path} exists; give a new file name (nothing is overwritten)")
-        if not path.parent.is_dir():
-            raise UserInputError(f"--tlog: folder {path.parent} does not exist; create it or choose another path")
+        path = output_file(args.tlog, "--tlog", overwrite=False)
         tlog = TlogWriter(path)
     if out is not None or tlog is not None:
         status = StatusStream(out, tlog, sysid=args.sysid or 1)
-    mon = TelemetryMonitor(lm, rate_hz=args.rate_hz, hold_s=args.hold_s, source_system=args.sysid, status=status)
+    # a replay prints its warnings after the replay: none before an error line
+    buffered = io.StringIO() if source[0] == "tlog" else None
+    mon = TelemetryMonitor(lm, rate_hz=args.rate_hz, hold_s=args.hold_s, source_system=args.sysid, status=status,
+                           warnings=None if buffered is None else WarningLog(stream=buffered))
     try:
         res = run_tlog(mon, source[1]) if source[0] == "tlog" else run_udp(mon, source[1], source[2],
                                                                            args.timeout_s, args.wait_s)
     finally:
         if out is not None:
             out.close()
+    if not res["frames_processed"]:
+        if args.tlog:  # the status .tlog this run created holds no diagnosis: do not leave it behind
+            Path(args.tlog).unlink(missing_ok=True)
+        raise UserInputError(_no_telemetry(res, args.telemetry))
+    if buffered is not None and buffered.getvalue():
+        sys.stderr.write(buffered.getvalue())
     res["telemetry"] = str(args.telemetry)
-    res["trim"] = str(args.trim or _default_trim())
+    res["trim"] = str(trim)
     if args.tlog:
         res["tlog"] = str(args.tlog)
     if args.json:
         sys.stdout.write(json.dumps(res) + "\n")
         return 0
     w = sys.stdout.write
-    if not res["frames_processed"]:
-        w(f"monitor: no usable telemetry in {args.telemetry} ({res['messages']} messages)\n")
-    else:
-        w(f"monitor: {res['frames_processed']} samples at {res['rate_hz']:g} Hz, t = {res['first_t_s']:.2f} .. "
-          f"{res['last_t_s']:.2f} s ({res['messages']} messages, {res['messages_used']} used)\n")
+    w(f"monitor: {res['frames_processed']} samples at {res['rate_hz']:g} Hz, t = {res['first_t_s']:.2f} .. "
+      f"{res['last_t_s']:.2f} s ({res['messages']} messages, {res['messages_used']} used)\n")
     if res["detected"]:
         w(f"detected at t = {res['detection_time_s']:.2f} s (first flag {res['first_flag']})\n")
         w(f"isolated: {res['isolated']} at t = {res['isolation_time_s']:.2f} s\n" if res["isolated"] else

@@ -148,6 +148,10 @@ def time_usec(t: float) -> int:
     return int(round(t * 1e6))
 
 
+#: Slowest stream rate accepted, Hz.
+MIN_RATE_HZ = 0.01
+
+
 def check_rate(rate_hz, where: str, loop_rate_hz: float | None = None) -> float:
     """A positive, finite rate, at most the loop rate; UserInputError naming ``where`` otherwise."""
     try:
@@ -156,6 +160,9 @@ def check_rate(rate_hz, where: str, loop_rate_hz: float | None = None) -> float:
         r = math.nan
     if not (math.isfinite(r) and r > 0):
         raise UserInputError(f"{where}: expected a positive rate in Hz, got {rate_hz!r}")
+    if r < MIN_RATE_HZ:
+        raise UserInputError(f"{where}: {r:g} Hz is below the {MIN_RATE_HZ:g} Hz allowed (one message every "
+                             f"{1 / MIN_RATE_HZ:g} s); give a rate of at least {MIN_RATE_HZ:g} Hz")
     if loop_rate_hz is not None and r > loop_rate_hz * (1 + 1e-9):
         raise UserInputError(f"{where}: {r:g} Hz is above the flight's loop rate {loop_rate_hz:g} Hz; "
                              f"choose at most {loop_rate_hz:g}")

@@ -46,7 +46,13 @@ __all__ = ["FAULT_TYPES", "Fault", "FaultInjector", "parse_faults"]
 
 FAULT_TYPES = ("stuck", "stuck_at", "float", "hardover", "loss_of_effectiveness", "bias", "drift")
 _NEEDS_VALUE = ("stuck_at", "bias", "drift")
-_KEYS = {"actuator", "type", "t_s", "value_deg", "value_pct", "effectiveness", "rate_per_s", "side"}
+_KEYS = {"actuator", "type", "t_s", "value_deg", "value_pct", "effectiveness", "rate_per_s", "side", "beyond_limits"}
+#: Largest fault value: a surface deflection (deg) and a throttle fraction (pct); with ``beyond_limits = true``
+#: up to the second pair (a study of impossible positions, still finite).
+MAX_VALUE_DEG, MAX_VALUE_PCT = 90.0, 100.0
+MAX_BEYOND_DEG, MAX_BEYOND_PCT = 360.0, 1000.0
+#: Fastest drift, 1/s.
+MAX_DRIFT_RATE_PER_S = 1000.0
 
 
 @dataclass(frozen=True)
@@ -60,6 +66,7 @@ class Fault:
     effectiveness: float = 1.0
     rate_per_s: float = 0.0
     side: str = "max"
+    beyond_limits: bool = False
 
     @property
     def index(self) -> int:
@@ -79,6 +86,8 @@ class Fault:
             d["rate_per_s"] = self.rate_per_s
         if self.type == "hardover":
             d["side"] = self.side
+        if self.beyond_limits:
+            d["beyond_limits"] = True
         return d
 
 
@@ -120,11 +129,25 @@ def parse_faults(value, where: str = "[[fault]]") -> tuple[Fault, ...]:
         unit_key, other_key = ("value_pct", "value_deg") if throttle else ("value_deg", "value_pct")
         if other_key in t:
             raise UserInputError(f"{w}.{other_key}: not for the {act}; give {unit_key} instead")
+        beyond = t.get("beyond_limits", False)
+        if not isinstance(beyond, bool):
+            raise UserInputError(f"{w}.beyond_limits: must be true or false, got {beyond!r}")
         value = 0.0
         if typ in _NEEDS_VALUE:
             if unit_key not in t:
                 raise UserInputError(f"{w}.{unit_key}: missing; a {typ} fault needs {unit_key}")
             raw = _num(t, unit_key, w)
+            if throttle:
+                top = MAX_BEYOND_PCT if beyond else MAX_VALUE_PCT
+                lo = 0.0 if (typ == "stuck_at" and not beyond) else -top
+                unit = "%"
+            else:
+                top = MAX_BEYOND_DEG if beyond else MAX_VALUE_DEG
+                lo, unit = -top, "deg"
+            if not lo <= raw <= top:
+                hint = "" if beyond else "; for a study beyond the actuator's range add `beyond_limits = true`"
+                raise UserInputError(f"{w}.{unit_key}: {raw:g} {unit} is out of range; allowed: [{lo:g}, {top:g}] "
+                                     f"{unit}{hint}")
             value = raw / 100.0 if throttle else math.radians(raw)
         elif unit_key in t:
             raise UserInputError(f"{w}.{unit_key}: not used by a {typ} fault; remove it")
@@ -142,8 +165,9 @@ def parse_faults(value, where: str = "[[fault]]") -> tuple[Fault, ...]:
             if "rate_per_s" not in t:
                 raise UserInputError(f"{w}.rate_per_s: missing; a drift fault needs rate_per_s > 0")
             rate = _num(t, "rate_per_s", w)
-            if rate <= 0:
-                raise UserInputError(f"{w}.rate_per_s: must be > 0, got {rate}")
+            if not 0 < rate <= MAX_DRIFT_RATE_PER_S:
+                raise UserInputError(f"{w}.rate_per_s: {rate:g} is out of range; allowed: (0, "
+                                     f"{MAX_DRIFT_RATE_PER_S:g}] 1/s")
         elif "rate_per_s" in t:
             raise UserInputError(f"{w}.rate_per_s: only for drift faults; remove it")
         side = "max"
@@ -153,7 +177,7 @@ def parse_faults(value, where: str = "[[fault]]") -> tuple[Fault, ...]:
                 raise UserInputError(f"{w}.side: must be \"max\" or \"min\", got {side!r}")
         elif "side" in t:
             raise UserInputError(f"{w}.side: only for hardover faults; remove it")
-        faults.append(Fault(act, typ, t_s, value, eff, rate, side))
+        faults.append(Fault(act, typ, t_s, value, eff, rate, side, beyond))
     seen = {}
     for f in faults:
         if f.actuator in seen:

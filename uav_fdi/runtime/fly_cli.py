@@ -50,15 +50,39 @@ def register(subparsers) -> None:
     m.add_argument("--telemetry", metavar="OUT", default=None,
                    help="also publish the simulated autopilot's telemetry (ATTITUDE, VFR_HUD, AOA_SSA, ...) to "
                         "udpout:HOST:PORT or 'none' (.tlog only); `uav-fdi monitor` consumes it")
-    m.add_argument("--sysid", type=int, default=1, help="MAVLink system id of the aircraft (default 1)")
-    m.add_argument("--status-rate-hz", type=float, default=10.0,
-                   help="rate of the estimated positions, residuals and fault mask (default 10)")
-    m.add_argument("--heartbeat-hz", type=float, default=1.0, help="HEARTBEAT rate (default 1)")
+    m.add_argument("--sysid", type=int, default=None,
+                   help="with --mavlink or --telemetry: MAVLink system id of the aircraft (default 1)")
+    m.add_argument("--status-rate-hz", type=float, default=None,
+                   help="with --mavlink: rate of the estimated positions, residuals and fault mask (default 10)")
+    m.add_argument("--heartbeat-hz", type=float, default=None, help="with --mavlink: HEARTBEAT rate (default 1)")
     m.add_argument("--telemetry-rate-hz", type=float, default=None,
-                   help="rate of the telemetry the monitor needs (default: the loop rate)")
+                   help="with --telemetry: rate of the telemetry the monitor needs (default: the loop rate)")
     m.add_argument("--realtime", action="store_true", help="pace the flight at the wall clock (for a live GCS)")
-    m.add_argument("--speed", type=float, default=1.0, help="with --realtime: times faster than real time (default 1)")
+    m.add_argument("--speed", type=float, default=None,
+                   help="with --realtime: times faster than real time (default 1)")
     p.set_defaults(func=run)
+
+
+#: Options that apply only together with another: option -> (attribute, the option it needs, needed attribute).
+_NEEDS = (
+    ("--speed", "speed", "--realtime", ("realtime",)),
+    ("--status-rate-hz", "status_rate_hz", "--mavlink", ("mavlink",)),
+    ("--heartbeat-hz", "heartbeat_hz", "--mavlink", ("mavlink",)),
+    ("--telemetry-rate-hz", "telemetry_rate_hz", "--telemetry", ("telemetry",)),
+    ("--sysid", "sysid", "--mavlink or --telemetry", ("mavlink", "telemetry")),
+)
+
+
+def check_options(args) -> None:
+    """Options given without the option they belong to are an error, not silently ignored."""
+    for opt, attr, needs, needed in _NEEDS:
+        if getattr(args, attr) is not None and not any(getattr(args, n) not in (None, False) for n in needed):
+            raise UserInputError(f"{opt}: only applies with {needs}; add {needs.split(' or ')[0]} or remove {opt}")
+    # the rates are checked against the loop rate by fly_with_mavlink, before the flight
+    if args.speed is not None and not (math.isfinite(args.speed) and 0 < args.speed <= 1000):
+        raise UserInputError(f"--speed: expected a positive number up to 1000 (times real time), got {args.speed:g}")
+    if args.sysid is not None and not 1 <= args.sysid <= 255:
+        raise UserInputError(f"--sysid: must be 1..255, got {args.sysid}")
 
 
 def _fly(args, sc):
@@ -68,18 +92,22 @@ def _fly(args, sc):
         return fly(sc, backend=args.backend, log_dir=args.log_dir)
     from uav_fdi.mavlink.flight import fly_with_mavlink
 
-    if not (math.isfinite(args.speed) and args.speed > 0):
-        raise UserInputError(f"--speed: expected a positive number, got {args.speed:g}")
     return fly_with_mavlink(sc, backend=args.backend, log_dir=args.log_dir, mavlink=args.mavlink,
-                            telemetry=args.telemetry, sysid=args.sysid, status_rate_hz=args.status_rate_hz,
-                            heartbeat_hz=args.heartbeat_hz, telemetry_rate_hz=args.telemetry_rate_hz,
-                            realtime=args.realtime, speed=args.speed)
+                            telemetry=args.telemetry, sysid=1 if args.sysid is None else args.sysid,
+                            status_rate_hz=10.0 if args.status_rate_hz is None else args.status_rate_hz,
+                            heartbeat_hz=1.0 if args.heartbeat_hz is None else args.heartbeat_hz,
+                            telemetry_rate_hz=args.telemetry_rate_hz, realtime=args.realtime,
+                            speed=1.0 if args.speed is None else args.speed)
 
 
 def run(args) -> int:
     from uav_fdi.runtime.scenario import load_scenario
 
+    from uav_fdi.runtime.loop import check_log_dir
+
+    check_options(args)
     sc = load_scenario(args.scenario)
+    check_log_dir(args.log_dir)
     res = _fly(args, sc)
     s = res.summary
     if args.json:

@@ -39,6 +39,7 @@ Example
 from __future__ import annotations
 
 import datetime as _dt
+import hashlib
 import json
 import math
 import time
@@ -52,8 +53,9 @@ from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.dynamics.interface import INPUT_UNITS, STATE_NAMES, STATE_UNITS
 from uav_fdi.errors import UserInputError
 from uav_fdi.runtime.scenario import ACCEL_BIAS_KEYS, BIAS_KEYS, Scenario
+from uav_fdi.validation import writable_folder
 
-__all__ = ["FlightResult", "fly", "flight_summary", "write_flight_log", "build_plant", "trim_plant", "build_autopilot",
+__all__ = ["FlightResult", "fly", "flight_summary", "write_flight_log", "check_log_dir", "log_stem", "build_plant", "trim_plant", "build_autopilot",
            "SETTLE_S", "tracking_errors", "sensor_bias", "accel_bias", "departed", "departure_message",
            "RECORDED"]
 
@@ -240,6 +242,29 @@ def tracking_errors(t, x_true, reference, command_times, settle_s=SETTLE_S) -> d
     }
 
 
+#: Longest file-name stem taken from a flight's name (the file names stay well below 255 bytes).
+MAX_STEM = 100
+
+
+def log_stem(name: str) -> str:
+    """The file-name-safe stem of a flight name: ``[A-Za-z0-9_-]``, at most :data:`MAX_STEM` characters.
+
+    A longer name is cut and gets 8 hex digits of its SHA-256, so two long names stay apart.
+
+    >>> log_stem("climb and turn")
+    'climb_and_turn'
+    """
+    safe = "".join(ch if (ch.isascii() and ch.isalnum()) or ch in "-_" else "_" for ch in name) or "flight"
+    if len(safe) > MAX_STEM:
+        safe = safe[:MAX_STEM - 9] + "-" + hashlib.sha256(name.encode()).hexdigest()[:8]
+    return safe
+
+
+def check_log_dir(log_dir=None) -> Path:
+    """The log folder (default ``logs/``), created and checked writable; call it before flying."""
+    return writable_folder(Path("logs") if log_dir is None else Path(log_dir), "--log-dir")
+
+
 def _unique_stem(log_dir: Path, base: str) -> tuple[Path, Path]:
     k = 0
     while True:
@@ -265,16 +290,17 @@ def write_flight_log(res: FlightResult, log_dir=None) -> None:
     The ``.npz`` holds the arrays, their column names with units, the scenario
     document and the package version; nothing existing is overwritten.
     """
-    log_dir = Path("logs") if log_dir is None else Path(log_dir)
-    if log_dir.exists() and not log_dir.is_dir():
-        raise UserInputError(f"--log-dir: {log_dir} is a file, not a folder; give a folder path")
+    log_dir = check_log_dir(log_dir)
     try:
-        log_dir.mkdir(parents=True, exist_ok=True)
+        _write_log(res, log_dir)
     except OSError as exc:
-        raise UserInputError(f"--log-dir: cannot create {log_dir} ({exc.strerror}); give a writable folder") \
-            from None
+        raise UserInputError(f"--log-dir: cannot write the flight's log into {log_dir} ({exc.strerror or exc}); "
+                             "free space or give another --log-dir") from None
+
+
+def _write_log(res: FlightResult, log_dir: Path) -> None:
     stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y%m%dT%H%M%SZ")
-    safe = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in res.scenario.name) or "flight"
+    safe = log_stem(res.scenario.name)
     npz, js = _unique_stem(log_dir, f"{safe}-{res.backend}-{stamp}")
     columns = {
         "t": ["t (s)"],
@@ -365,6 +391,8 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
     from uav_fdi.runtime.sensors import Accelerometer, Sensors
 
     backend = backend or sc.backend
+    if write_log:  # before the flight: a flight is not flown for minutes and then lost at the write
+        log_dir = check_log_dir(log_dir)
     faults = tuple(sc.extensions.get("fault", ()))  # onsets checked by parse_scenario
     wall0 = time.perf_counter()
     plant, gust = build_plant(sc, backend)

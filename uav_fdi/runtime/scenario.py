@@ -50,6 +50,7 @@ from pathlib import Path
 from typing import Callable
 
 from uav_fdi.errors import UserInputError
+from uav_fdi.validation import MAX_AIRSPEED_MPS, MAX_ALTITUDE_M, MAX_FLIGHT_NAME_LEN, check_name, read_bytes
 
 __all__ = ["Scenario", "Command", "load_scenario", "parse_scenario", "register_table", "BACKENDS",
            "TURBULENCE_LEVELS", "SCHEDULES"]
@@ -61,6 +62,14 @@ BIAS_KEYS = ("phi_deg", "theta_deg", "V_mps", "alpha_deg", "beta_deg", "p_deg_s"
 #: Accelerometer biases (body axes, m/s^2), in the same ``[sensors] bias`` table.
 ACCEL_BIAS_KEYS = ("accel_x_mps2", "accel_y_mps2", "accel_z_mps2")
 MAX_BANK_DEG = 60.0
+#: Loop rates a scenario may ask for, Hz (the actuators' lags are 20-50 ms; MAVLink caps at 1000 Hz).
+MIN_RATE_HZ, MAX_RATE_HZ = 10.0, 1000.0
+#: Most steps of one flight: every step keeps ~100 floats of time series (~0.75 GB at this bound).
+MAX_STEPS = 1_000_000
+#: Largest sensor bias per key (a bias beyond these is a typo, not a sensor fault).
+BIAS_LIMITS = {"phi_deg": 180.0, "theta_deg": 90.0, "V_mps": MAX_AIRSPEED_MPS, "alpha_deg": 90.0, "beta_deg": 90.0,
+               "p_deg_s": 1000.0, "q_deg_s": 1000.0, "r_deg_s": 1000.0, "Z_m": MAX_ALTITUDE_M,
+               "accel_x_mps2": 100.0, "accel_y_mps2": 100.0, "accel_z_mps2": 100.0}
 
 _TOP_KEYS = ("name", "backend", "aircraft", "duration_s", "rate_hz", "seed", "trim", "environment", "sensors",
              "controller", "command")
@@ -145,7 +154,8 @@ class _Ctx:
                 self.fail(f"{where}{k}", f"unknown key{hint}; remove it or use one of the keys allowed {place}: "
                                          f"{', '.join(allowed)}")
 
-    def number(self, table, key, where, *, required=False, default=None, positive=False, nonneg=False, unit=""):
+    def number(self, table, key, where, *, required=False, default=None, positive=False, nonneg=False, unit="",
+               hi=None, lo=None):
         full = f"{where}{key}"
         if key not in table:
             if required:
@@ -162,6 +172,12 @@ class _Ctx:
             self.fail(full, f"must be positive, got {v:g}; give a value > 0{' ' + unit if unit else ''}")
         if nonneg and v < 0:
             self.fail(full, f"must not be negative, got {v:g}")
+        if (hi is not None and v > hi) or (lo is not None and v < lo):
+            low = lo if lo is not None else (0 if (positive or nonneg) else None)
+            rng = f"{'(' if positive else '['}{low:g}, {hi:g}]" if low is not None and hi is not None else \
+                (f"<= {hi:g}" if hi is not None else f">= {lo:g}")
+            self.fail(full, f"{v:g}{' ' + unit if unit else ''} is out of range; allowed: {rng}"
+                            f"{' ' + unit if unit else ''}")
         return v
 
     def string(self, table, key, where, *, choices=None, default=None, required=False):
@@ -195,21 +211,30 @@ def parse_scenario(doc: dict, source="<dict>") -> Scenario:
     allowed = _TOP_KEYS + tuple(_EXTENSIONS)
     c.unknown(doc, allowed, "")
     name = c.string(doc, "name", "", required=True)
+    try:
+        check_name(name, "name", max_len=MAX_FLIGHT_NAME_LEN)
+    except UserInputError as exc:
+        c.fail("name", str(exc).split(": ", 1)[1])
     backend = c.string(doc, "backend", "", choices=BACKENDS, default="builtin")
     aircraft = c.string(doc, "aircraft", "", default="aerosonde")
     duration = c.number(doc, "duration_s", "", required=True, positive=True, unit="s")
-    rate = c.number(doc, "rate_hz", "", default=100.0, positive=True, unit="Hz")
-    if duration * rate > 1e8:
-        c.fail("duration_s", f"{duration:g} s at {rate:g} Hz is more than 1e8 steps; shorten the flight")
+    rate = c.number(doc, "rate_hz", "", default=100.0, lo=MIN_RATE_HZ, hi=MAX_RATE_HZ, unit="Hz")
+    if duration * rate > MAX_STEPS:
+        c.fail("duration_s", f"{duration:g} s at {rate:g} Hz is {duration * rate:.3g} steps, more than the "
+                             f"{MAX_STEPS:,} a flight may take; give duration_s <= {MAX_STEPS / rate:g} s "
+                             "(or split the flight)")
+    if duration * rate < 1:
+        c.fail("duration_s", f"{duration:g} s at {rate:g} Hz is less than one step; give duration_s >= "
+                             f"{1.0 / rate:g} s")
     seed = doc.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         c.fail("seed", f"must be a non-negative integer, got {seed!r}; write e.g. `seed = 1`")
 
     trim = c.table(doc, "trim", required=True)
     c.unknown(trim, ("airspeed_mps", "altitude_m"), "trim.")
-    v0 = c.number(trim, "airspeed_mps", "trim.", required=True, positive=True, unit="m/s")
+    v0 = c.number(trim, "airspeed_mps", "trim.", required=True, positive=True, unit="m/s", hi=MAX_AIRSPEED_MPS)
     h0 = c.number(trim, "altitude_m", "trim.", required=True, nonneg=True, unit="m")
-    if h0 > 10000:
+    if h0 > MAX_ALTITUDE_M:
         c.fail("trim.altitude_m", f"{h0:g} m is above the 10000 m the atmosphere model covers; give 0..10000")
 
     env = c.table(doc, "environment")
@@ -221,12 +246,12 @@ def parse_scenario(doc: dict, source="<dict>") -> Scenario:
 
     sens = c.table(doc, "sensors")
     c.unknown(sens, ("rate_hz", "bias"), "sensors.")
-    srate = c.number(sens, "rate_hz", "sensors.", positive=True, unit="Hz")
+    srate = c.number(sens, "rate_hz", "sensors.", positive=True, unit="Hz", lo=1.0, hi=MAX_RATE_HZ)
     if srate is not None and srate > rate + 1e-9:
         c.fail("sensors.rate_hz", f"{srate:g} Hz exceeds the loop rate_hz {rate:g}; give at most {rate:g}")
     bias = c.table(sens, "bias", "sensors.")
     c.unknown(bias, BIAS_KEYS + ACCEL_BIAS_KEYS, "sensors.bias.")
-    bias = {k: c.number(bias, k, "sensors.bias.") for k in bias}
+    bias = {k: c.number(bias, k, "sensors.bias.", lo=-BIAS_LIMITS[k], hi=BIAS_LIMITS[k], unit=_unit(k)) for k in bias}
 
     ctl = c.table(doc, "controller")
     c.unknown(ctl, ("schedule",), "controller.")
@@ -248,7 +273,7 @@ def parse_scenario(doc: dict, source="<dict>") -> Scenario:
             c.fail(f"{w}t_s", f"{t:g} s is earlier than the previous command ({last:g} s); list [[command]] "
                               "sections in time order")
         last = t
-        v = c.number(cm, "airspeed_mps", w, positive=True, unit="m/s")
+        v = c.number(cm, "airspeed_mps", w, positive=True, unit="m/s", hi=MAX_AIRSPEED_MPS)
         h = c.number(cm, "altitude_m", w, nonneg=True, unit="m")
         b = c.number(cm, "bank_deg", w, unit="deg")
         if v is None and h is None and b is None:
@@ -273,6 +298,20 @@ def parse_scenario(doc: dict, source="<dict>") -> Scenario:
             c.fail(f"fault[{k}].t_s", f"onset {f.t_s:g} s is not before the end of the flight (duration_s = "
                                     f"{duration:g}); choose an earlier onset")
 
+    for k, f in enumerate(ext.get("fault", ())):
+        if getattr(f, "type", None) == "stuck_at" and not f.beyond_limits:
+            lo, hi = _actuator_range(aircraft, f.index)
+            if not lo - 1e-12 <= f.value <= hi + 1e-12:
+                if f.actuator == "throttle":
+                    shown, rng = f"{100 * f.value:g} %", f"[{100 * lo:g}, {100 * hi:g}] %"
+                    key = "value_pct"
+                else:
+                    shown, rng = f"{math.degrees(f.value):g} deg", f"[{math.degrees(lo):g}, {math.degrees(hi):g}] deg"
+                    key = "value_deg"
+                c.fail(f"fault[{k}].{key}", f"{shown} lies outside the {f.actuator}'s limits {rng} of aircraft "
+                                            f"{aircraft!r}; give a position within them, or add `beyond_limits = "
+                                            "true` to the fault for a study beyond the limits")
+
     return Scenario(
         name=name, duration_s=duration, airspeed_mps=v0, altitude_m=h0, backend=backend, aircraft=aircraft,
         rate_hz=rate, seed=seed, turbulence=turb, sensor_noise=noise, sensor_rate_hz=srate, sensor_bias=bias,
@@ -280,14 +319,37 @@ def parse_scenario(doc: dict, source="<dict>") -> Scenario:
     )
 
 
+def _unit(key: str) -> str:
+    for suffix, unit in (("_deg_s", "deg/s"), ("_deg", "deg"), ("_mps2", "m/s^2"), ("_mps", "m/s"), ("_m", "m")):
+        if key.endswith(suffix):
+            return unit
+    return ""
+
+
+_RANGES: dict = {}
+
+
+def _actuator_range(aircraft: str, index: int) -> tuple[float, float]:
+    """(min, max) position of actuator ``index`` of ``aircraft`` (SI), read once per aircraft."""
+    from uav_fdi.aircraft.params import aircraft_root, load_aircraft
+
+    key = (aircraft, str(aircraft_root()))
+    if key not in _RANGES:
+        ac = load_aircraft(aircraft)
+        _RANGES[key] = (ac.u_min, ac.u_max)
+    lo, hi = _RANGES[key]
+    return float(lo[index]), float(hi[index])
+
+
 def load_scenario(path) -> Scenario:
     """Read and validate a scenario TOML file."""
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise UserInputError(f"scenario {p}: file not found; give the path of a .toml scenario file "
                              "(examples in scenarios/)")
+    data = read_bytes(p, "scenario", what="scenario file")
     try:
-        doc = tomllib.loads(p.read_text())
+        doc = tomllib.loads(data.decode("utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise UserInputError(f"scenario {p}: not valid TOML ({exc}); fix the syntax at that line") from None
     except UnicodeDecodeError:

@@ -1,0 +1,259 @@
+"""Shared checks for values and paths that come from the user.
+
+Every reader at the package boundary (CLI options, scenario and campaign
+files, aircraft files, ``fdi.toml``, ``--system`` JSON, telemetry) uses these
+instead of its own copy, so that every message has the same shape: the
+field, the value, the allowed range and a fix.  All raise
+:class:`~uav_fdi.errors.UserInputError`.
+
+* :func:`number` -- a finite real number (not a bool), optionally within a
+  range that the message states;
+* :func:`integer` -- an int (not a bool) within a range;
+* :func:`safe_name` -- a name that becomes a file or folder name: letters,
+  digits, ``_ . + -``, not starting with a dot, at most ``max_len`` characters;
+* :func:`inside` -- a path that must resolve inside a folder;
+* :func:`readable_file` / :func:`read_bytes` / :func:`read_text` -- input files,
+  checked to exist, be files (not folders) and be readable;
+* :func:`writable_folder` / :func:`output_file` -- output places, checked
+  writable (by creating and removing a probe file) *before* any work starts.
+
+Physical bounds used by several readers are named here: :data:`MAX_AIRSPEED_MPS`
+(Mach 0.3 at sea level, the limit of the incompressible aerodynamic model),
+:data:`MAX_ALTITUDE_M` (the atmosphere model's range) and
+:data:`MAX_NAME_LEN`.
+
+Example
+-------
+>>> number(25.0, "trim.airspeed_mps", lo=0.0, lo_open=True, hi=MAX_AIRSPEED_MPS, unit="m/s")
+25.0
+>>> safe_name("aerosonde", "aircraft name")
+'aerosonde'
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import tempfile
+from pathlib import Path
+
+from uav_fdi.errors import UserInputError
+
+__all__ = [
+    "MAX_AIRSPEED_MPS",
+    "MAX_ALTITUDE_M",
+    "MAX_NAME_LEN",
+    "MAX_FLIGHT_NAME_LEN",
+    "number",
+    "integer",
+    "safe_name",
+    "check_name",
+    "inside",
+    "readable_file",
+    "read_bytes",
+    "read_text",
+    "writable_folder",
+    "output_file",
+]
+
+#: Highest airspeed any reader accepts, m/s: Mach 0.3 at sea level, where the
+#: incompressible aerodynamic model stops being meaningful.
+MAX_AIRSPEED_MPS = 100.0
+#: Highest altitude, m: the range of the atmosphere model.
+MAX_ALTITUDE_M = 10000.0
+#: Longest aircraft or campaign name (it becomes a folder or file name).
+MAX_NAME_LEN = 64
+#: Longest scenario or flight name (it becomes part of the log file names).
+MAX_FLIGHT_NAME_LEN = 200
+
+_SAFE = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]*")
+
+
+def _fmt(v) -> str:
+    return f"{v:g}" if isinstance(v, float) else repr(v)
+
+
+def _range_text(lo, hi, lo_open, hi_open, unit) -> str:
+    u = f" {unit}" if unit else ""
+    if lo is not None and hi is not None:
+        return f"{'(' if lo_open else '['}{lo:g}, {hi:g}{')' if hi_open else ']'}{u}"
+    if lo is not None:
+        return f"{'>' if lo_open else '>='} {lo:g}{u}"
+    if hi is not None:
+        return f"{'<' if hi_open else '<='} {hi:g}{u}"
+    return ""
+
+
+def number(value, field: str, *, lo=None, hi=None, lo_open=False, hi_open=False, unit: str = "",
+           fix: str | None = None) -> float:
+    """``value`` as a finite float within ``lo`` .. ``hi`` (None: unbounded).
+
+    ``lo_open`` / ``hi_open`` exclude the bound itself.  Booleans, strings and
+    non-finite numbers are rejected.  ``fix`` replaces the default advice.
+
+    >>> number(0.0, "x", lo=0.0, lo_open=True)
+    Traceback (most recent call last):
+    ...
+    uav_fdi.errors.UserInputError: x: 0 is out of range; allowed: > 0
+    """
+    rng = _range_text(lo, hi, lo_open, hi_open, unit)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise UserInputError(f"{field}: expected a number{' in ' + rng if rng else ''}, got "
+                             f"{type(value).__name__} {value!r}" + (f"; {fix}" if fix else "; write it without quotes"))
+    try:
+        v = float(value)
+    except OverflowError:  # an int beyond the float range
+        v = math.inf if value > 0 else -math.inf
+    if not math.isfinite(v):
+        raise UserInputError(f"{field}: must be a finite number{' in ' + rng if rng else ''}, got {_fmt(v)}"
+                             + (f"; {fix}" if fix else ""))
+    bad = (lo is not None and (v < lo or (lo_open and v == lo))) or \
+          (hi is not None and (v > hi or (hi_open and v == hi)))
+    if bad:
+        raise UserInputError(f"{field}: {v:g} is out of range; allowed: {rng}" + (f"; {fix}" if fix else ""))
+    return v
+
+
+def integer(value, field: str, *, lo=None, hi=None, fix: str | None = None) -> int:
+    """``value`` as an int (not a bool, not a float) within ``lo`` .. ``hi``."""
+    rng = _range_text(lo, hi, False, False, "")
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise UserInputError(f"{field}: expected an integer{' in ' + rng if rng else ''}, got "
+                             f"{type(value).__name__} {value!r}" + (f"; {fix}" if fix else ""))
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise UserInputError(f"{field}: {value} is out of range; allowed: {rng}" + (f"; {fix}" if fix else ""))
+    return value
+
+
+def check_name(value, field: str, *, max_len: int = MAX_FLIGHT_NAME_LEN) -> str:
+    """A non-empty, printable name of at most ``max_len`` characters (no path separators)."""
+    if not isinstance(value, str):
+        raise UserInputError(f"{field}: must be a string, got {type(value).__name__} {value!r}; write it in quotes")
+    if not value.strip():
+        raise UserInputError(f"{field}: must not be empty; give a name such as \"my-flight\"")
+    if len(value) > max_len:
+        raise UserInputError(f"{field}: {len(value)} characters, more than the {max_len} allowed; give a shorter "
+                             "name")
+    if not value.isprintable() or "/" in value or "\\" in value:
+        raise UserInputError(f"{field}: {value!r} holds a path separator or a control character; use letters, "
+                             "digits, '_', '.', '+' and '-'")
+    return value
+
+
+def safe_name(value, field: str, *, max_len: int = MAX_NAME_LEN) -> str:
+    """A name that is used as a file or folder name as it is.
+
+    Letters, digits and ``_ . + -``, not starting with ``.`` or ``-``, at most
+    ``max_len`` characters: no path separators, no ``..``, no hidden files.
+    """
+    check_name(value, field, max_len=max_len)
+    if not _SAFE.fullmatch(value):
+        bad = sorted({ch for ch in value if not (ch.isascii() and (ch.isalnum() or ch in "_.+-"))})
+        why = (f"the character(s) {''.join(bad)!r} are not allowed" if bad
+               else "it must start with a letter, a digit or '_'")
+        suggestion = re.sub(r"[^A-Za-z0-9_.+-]", "_", value).lstrip(".-") or "name"
+        raise UserInputError(f"{field}: {value!r} cannot be used as a file name ({why}); use letters, digits, "
+                             f"'_', '.', '+' and '-', e.g. {suggestion[:max_len]!r}")
+    return value
+
+
+def inside(folder, path, field: str) -> Path:
+    """``path`` (relative to ``folder`` or absolute), resolved, checked to lie inside ``folder``."""
+    root = Path(folder).resolve()
+    p = (root / path).resolve()
+    if p != root and root not in p.parents:
+        raise UserInputError(f"{field}: {path} resolves to {p}, outside {root}; nothing is written outside the "
+                             "folder: give a plain name")
+    return p
+
+
+def readable_file(path, field: str, *, what: str = "file") -> Path:
+    """``path`` as a Path, checked to be an existing, readable regular file."""
+    p = Path(path)
+    if p.is_dir():
+        raise UserInputError(f"{field}: {p} is a folder, not a {what}; give the path of the {what}")
+    if not p.exists():
+        parent = next((q for q in p.parents if q.exists()), None)
+        if parent is not None and not parent.is_dir():
+            raise UserInputError(f"{field}: {p} lies under {parent}, which is a file; give the path of the {what}")
+        raise UserInputError(f"{field}: {p}: file not found; check the path of the {what}")
+    try:
+        with open(p, "rb"):
+            pass
+    except OSError as exc:
+        raise UserInputError(f"{field}: cannot read {p} ({exc.strerror}); check its permissions "
+                             f"(e.g. `chmod u+r {p}`)") from None
+    return p
+
+
+def read_bytes(path, field: str, *, what: str = "file") -> bytes:
+    """The bytes of a readable file (see :func:`readable_file`)."""
+    p = readable_file(path, field, what=what)
+    try:
+        return p.read_bytes()
+    except OSError as exc:
+        raise UserInputError(f"{field}: cannot read {p} ({exc.strerror}); check the file") from None
+
+
+def read_text(path, field: str, *, what: str = "file") -> str:
+    """The UTF-8 text of a readable file (see :func:`readable_file`)."""
+    data = read_bytes(path, field, what=what)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise UserInputError(f"{field}: {path} is not a UTF-8 text file; give a text {what}") from None
+
+
+def writable_folder(folder, field: str, *, create: bool = True) -> Path:
+    """``folder`` as a Path, checked (and, if ``create``, created) writable before any work starts.
+
+    The check creates and removes a probe file, so it also holds for root on a
+    read-only file system and for access-control lists, where permission bits
+    would mislead.
+    """
+    p = Path(folder)
+    if p.exists() and not p.is_dir():
+        raise UserInputError(f"{field}: {p} is a file, not a folder; give a folder path")
+    parent = next((q for q in p.parents if q.exists()), None)
+    if not p.exists() and parent is not None and not parent.is_dir():
+        raise UserInputError(f"{field}: {p} lies under {parent}, which is a file, not a folder; give another folder")
+    try:
+        if create:
+            p.mkdir(parents=True, exist_ok=True)
+        elif not p.is_dir():
+            raise UserInputError(f"{field}: folder {p} does not exist; create it or choose another path")
+        fd, probe = tempfile.mkstemp(dir=p, prefix=".uav-fdi-write-check-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise UserInputError(f"{field}: cannot write into {p} ({exc.strerror}); give a folder you can write to") \
+            from None
+    return p
+
+
+def output_file(path, field: str, *, overwrite: bool = True) -> Path:
+    """``path`` as a Path for a new output file, checked before any work starts.
+
+    Its folder must exist and be writable; ``path`` must not be a folder, and
+    must not exist unless ``overwrite``.
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise UserInputError(f"{field}: {p} is a folder; give a file name (e.g. {p / 'out.json'})")
+    if p.exists() and not overwrite:
+        raise UserInputError(f"{field}: {p} exists; give a new file name (nothing is overwritten)")
+    parent = p.parent
+    if not parent.exists():
+        up = next((q for q in parent.parents if q.exists()), None)
+        if up is not None and not up.is_dir():
+            raise UserInputError(f"{field}: {p} lies under {up}, which is a file, not a folder; give another path")
+        raise UserInputError(f"{field}: folder {parent} does not exist; create it or choose another path")
+    writable_folder(parent, field, create=False)
+    if p.exists():
+        try:
+            with open(p, "ab"):
+                pass
+        except OSError as exc:
+            raise UserInputError(f"{field}: cannot write {p} ({exc.strerror}); give a file you can write") from None
+    return p
