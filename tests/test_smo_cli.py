@@ -198,7 +198,7 @@ def test_bad_input_one_line_errors(capsys, tmp_path, small_file, aircraft_file):
         "A": AC_A.tolist(), "C": AC_C.tolist(), "M": AC_B[:5].tolist()}))], r"'M' must have 7 rows")
     _cli_error(capsys, ["--system", str(write(tmp_path, "w.json", {
         "A": AC_A.tolist(), "C": AC_C.tolist(), "M": AC_B.tolist(), "W": np.eye(4).tolist()}))],
-        r"'W' must be a symmetric 7x7")
+        r"'W' must be a 7x7 matrix, got shape \(4, 4\)")
     _cli_error(capsys, ["--system", str(write(tmp_path, "v.json", {
         "A": AC_A.tolist(), "C": AC_C.tolist(), "M": AC_B.tolist(), "V": (-np.eye(4)).tolist()}))],
         r"'V' must be positive definite")

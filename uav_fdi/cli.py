@@ -20,6 +20,7 @@ import json
 import math
 import shlex
 import sys
+import warnings
 
 import numpy as np
 
@@ -190,18 +191,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-        return int(args.func(args) or 0)
-    except UserInputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:  # e.g. `uav-fdi trim ... | head`
-        sys.stderr.close()
-        return 0
+    # Python warnings (numerical, library) are held until the command ends: on bad input only the one
+    # `error:` line is printed, not warnings that merely follow from the bad value
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")
+        try:
+            args = parser.parse_args(argv)
+            rc = int(args.func(args) or 0)
+        except UserInputError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print("interrupted", file=sys.stderr)
+            return 130
+        except BrokenPipeError:  # e.g. `uav-fdi trim ... | head`
+            sys.stderr.close()
+            return 0
+    for w in caught:
+        warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+    return rc
 
 
 if __name__ == "__main__":

@@ -244,6 +244,8 @@ def output_file(path, field: str, *, overwrite: bool = True) -> Path:
     if p.exists() and not overwrite:
         raise UserInputError(f"{field}: {p} exists; give a new file name (nothing is overwritten)")
     parent = p.parent
+    if parent.exists() and not parent.is_dir():
+        raise UserInputError(f"{field}: {p} lies under {parent}, which is a file, not a folder; give another path")
     if not parent.exists():
         up = next((q for q in parent.parents if q.exists()), None)
         if up is not None and not up.is_dir():

@@ -6,7 +6,10 @@
 Prints a progress bar (flights done, rate, ETA) on stderr, then the summary
 table; writes ``results.jsonl``, ``summary.json``, ``summary.csv``,
 ``confusion.csv``, ``confusion.png``, ``delays.png`` and the flights' logs
-(``flights/``) into the campaign folder.  Exit codes: 0 every flight flown, 1
+(``flights/``) into the campaign folder; a folder that already holds any of
+these files (but no results of this campaign) is refused, so nothing of the
+user's is overwritten.  A campaign of more than :data:`CONFIRM_ABOVE` flights
+prints its estimated wall time and needs ``--yes``.  Exit codes: 0 every flight flown, 1
 some flight failed (listed) or a worker died, 2 bad input (nothing already in
 the results file changes), 130 interrupted (finished flights saved; rerun
 with ``--resume``).
@@ -22,14 +25,21 @@ from pathlib import Path
 __all__ = ["register", "run"]
 
 
-def _positive_int(name):
+#: Campaigns with more flights than this need --yes (the command prints its estimate of the wall time first).
+CONFIRM_ABOVE = 100_000
+
+
+def _positive_int(name, hi=100_000):
+    # argparse prefixes "argument NAME:", so the message does not repeat the option name
     def conv(text):
         try:
             v = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: expected a positive integer, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
         if v < 1:
-            raise argparse.ArgumentTypeError(f"{name}: expected a positive integer, got {text!r}")
+            raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+        if v > hi:
+            raise argparse.ArgumentTypeError(f"expected a positive integer of at most {hi}, got {text!r}")
         return v
     return conv
 
@@ -45,7 +55,7 @@ def register(subparsers) -> None:
                     "alarms per flight hour, estimation RMSE.",
     )
     p.add_argument("spec", help="campaign spec TOML file (example in scenarios/campaigns/)")
-    p.add_argument("--workers", type=_positive_int("--workers"), default=None,
+    p.add_argument("--workers", type=_positive_int("--workers", 1024), default=None,
                    help="worker processes (default: the number of CPUs); with --scheduler local, the "
                         "LocalCluster's workers")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
@@ -60,7 +70,19 @@ def register(subparsers) -> None:
                         "else one task per worker, at most 100 flights each)")
     p.add_argument("--no-timeseries", action="store_true",
                    help="write no per-flight time series, only the summaries in results.jsonl")
+    p.add_argument("--yes", action="store_true",
+                   help=f"fly a campaign of more than {CONFIRM_ABOVE:,} flights (without it, such a campaign only "
+                        "prints its size and estimated wall time)")
     p.set_defaults(func=run)
+
+
+def _duration(s: float) -> str:
+    """``3 h 20 min`` / ``12 min`` / ``40 s``."""
+    if s >= 3600:
+        return f"about {int(s // 3600)} h {int(s % 3600 // 60)} min"
+    if s >= 60:
+        return f"about {s / 60:.0f} min"
+    return f"about {s:.0f} s"
 
 
 def run(args) -> int:
@@ -68,10 +90,27 @@ def run(args) -> int:
     from uav_fdi.campaign.spec import load_campaign
     from uav_fdi.campaign.summary import format_summary
 
-    spec = load_campaign(args.spec)
-    safe = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in spec.name)
-    out = Path(args.out) if args.out else Path("logs") / "campaigns" / safe
+    from uav_fdi.errors import UserInputError
+
     workers = args.workers or len(os.sched_getaffinity(0))
+
+    def confirm(size):
+        if size.n_flights <= CONFIRM_ABOVE:
+            return
+        est = _duration(size.wall_s(workers))
+        if args.yes:
+            print(f"campaign: {size.n_flights:,} flights, estimated wall time {est} on {workers} workers",
+                  file=sys.stderr)
+            return
+        raise UserInputError(f"campaign {args.spec}: {size.n_flights:,} flights, more than the {CONFIRM_ABOVE:,} "
+                             f"flown without confirmation (estimated wall time {est} on {workers} workers); add --yes "
+                             "to fly them, or sweep fewer values")
+
+    spec = load_campaign(args.spec, confirm=confirm)
+    out = Path(args.out) if args.out else Path("logs") / "campaigns" / spec.name  # the name is file-name-safe
+    if args.resume and not (out / "results.jsonl").is_file():
+        raise UserInputError(f"--resume: {out} holds no results.jsonl, so there is nothing to resume; check the "
+                             "--out folder, or leave --resume out to start the campaign")
     try:
         res = run_campaign(spec, out, workers=workers, scheduler=args.scheduler, resume=args.resume,
                            chunk_size=args.chunk_size, timeseries=False if args.no_timeseries else None,

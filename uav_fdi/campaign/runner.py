@@ -52,7 +52,10 @@ from uav_fdi.campaign.summary import campaign_summary, write_summary
 from uav_fdi.errors import UserInputError
 
 __all__ = ["run_campaign", "fly_task", "plan_tasks", "auto_chunk_size", "CampaignRun", "CampaignInterrupted",
-           "CampaignFailed", "MAX_AUTO_CHUNK"]
+           "CampaignFailed", "MAX_AUTO_CHUNK", "OUTPUT_NAMES"]
+
+#: What a campaign writes into its folder besides results.jsonl (a new campaign refuses a folder holding any).
+OUTPUT_NAMES = ("summary.json", "summary.csv", "confusion.csv", "confusion.png", "delays.png", "flights")
 
 #: Largest chunk the automatic choice makes (memory: every flight's time series is held until its chunk ends).
 MAX_AUTO_CHUNK = 100
@@ -338,6 +341,16 @@ def run_campaign(spec, out, *, workers: int = 1, scheduler: str | None = None, r
         raise UserInputError(f"--chunk-size: must be a positive integer, got {chunk_size!r}")
     out = Path(out).absolute()
     timeseries = spec.timeseries if timeseries is None else timeseries
+    if resume and not (out / RESULTS_NAME).is_file():
+        raise UserInputError(f"--resume: {out} holds no {RESULTS_NAME}, so there is nothing to resume; check the "
+                             "--out folder, or leave --resume out to start the campaign")
+    ours = (out / RESULTS_NAME).is_file() and (out / RESULTS_NAME).stat().st_size > 0
+    if out.is_dir() and not ours:  # a new campaign: nothing of the user's in the folder is overwritten
+        clash = [n for n in OUTPUT_NAMES if (out / n).exists()]
+        if clash:
+            raise UserInputError(f"--out: {out / clash[0]} exists and is not from a campaign run in this folder "
+                                 f"({', '.join(clash)}); nothing is overwritten: give a new or empty --out folder, "
+                                 "or move those files away")
     results = ResultsFile(out / RESULTS_NAME)
     done = results.open(spec, resume)
     notes = list(results.notes)

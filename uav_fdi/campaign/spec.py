@@ -68,9 +68,10 @@ from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.errors import UserInputError
 from uav_fdi.runtime.faults import FAULT_TYPES
 from uav_fdi.runtime.scenario import BACKENDS, TURBULENCE_LEVELS, load_scenario, parse_scenario
+from uav_fdi.validation import MAX_NAME_LEN, read_bytes, safe_name
 
 __all__ = ["CampaignSpec", "Flight", "FLIGHT_AXES", "FAULT_AXES", "load_campaign", "parse_campaign", "flight_key",
-           "canonical_json", "MAX_FLIGHTS"]
+           "canonical_json", "MAX_FLIGHTS", "CampaignSize"]
 
 #: Flight axes: name -> (path of the scenario key, value kind, allowed values or None).
 #: Values of the diagnosis switches are checked by the scenario parser.
@@ -178,7 +179,8 @@ class _Spec:
                 close = difflib.get_close_matches(str(k), allowed, n=1, cutoff=0.6)
                 hint = f" (did you mean {close[0]!r}?)" if close else ""
                 place = f"in [{where[:-1]}]" if where else "at the top level"
-                self.fail(f"{where}{k}", f"unknown {what}{hint}; remove it or use one of the {what}s allowed "
+                plural = "axes" if what == "axis" else f"{what}s"
+                self.fail(f"{where}{k}", f"unknown {what}{hint}; remove it or use one of the {plural} allowed "
                                          f"{place}: {', '.join(allowed)}")
 
     def table(self, doc, key):
@@ -218,6 +220,9 @@ class _Spec:
             if isinstance(count, bool) or not isinstance(count, int) or count < 1:
                 self.fail(f"{full}.count", f"must be a positive integer, got {count!r}; write e.g. "
                                            f"`{name} = {{ start = 1, count = 10 }}`")
+            if count > MAX_FLIGHTS:  # before the list is built
+                self.fail(f"{full}.count", f"{count:,} seeds is more than the {MAX_FLIGHTS:,} flights a campaign may "
+                                           "have; give a smaller count")
             return list(range(start, start + count))
         if not isinstance(raw, list):
             self.fail(full, f"must be a list of values, got {type(raw).__name__} {raw!r}; write e.g. "
@@ -248,11 +253,12 @@ def _merge(base: dict, over: dict) -> dict:
 
 
 def _read_toml(path: Path, what: str) -> dict:
-    if not path.is_file():
+    if not path.exists():
         raise UserInputError(f"{what} {path}: file not found; check the path (relative paths are relative to the "
                              "campaign spec's folder)")
+    data = read_bytes(path, what, what=f"{what} file")
     try:
-        return tomllib.loads(path.read_text())
+        return tomllib.loads(data.decode("utf-8"))
     except tomllib.TOMLDecodeError as exc:
         raise UserInputError(f"{what} {path}: not valid TOML ({exc}); fix the syntax at that line") from None
     except UnicodeDecodeError:
@@ -286,10 +292,62 @@ def _arming(sc, cache: dict):
     return enabled, cfg.arm_after_s, path
 
 
-def parse_campaign(doc: dict, source="<dict>", base_dir=None) -> CampaignSpec:
+@dataclass(frozen=True)
+class CampaignSize:
+    """What a campaign will fly, counted before any flight is built: flights and simulated seconds by back-end."""
+
+    n_flights: int
+    simulated_s: dict
+
+    def wall_s(self, workers: int = 1) -> float:
+        """Rough wall time on ``workers`` cores from the measured speeds (:data:`SIMULATED_S_PER_WALL_S`)."""
+        return sum(t / SIMULATED_S_PER_WALL_S.get(b, SIMULATED_S_PER_WALL_S["jsbsim"])
+                   for b, t in self.simulated_s.items()) / max(1, workers)
+
+
+#: Simulated flight seconds per wall-clock second and worker at 100 Hz (docs/campaigns.md, "Speed": built-in
+#: batched N = 100 flights of 12.5 s in 6.0 s; JSBSim 10 flights in 9.2 s); estimates scale with rate_hz.
+SIMULATED_S_PER_WALL_S = {"builtin": 200.0, "jsbsim": 13.0}
+
+
+def _size(c, base, sweep, ff, faults_swept, has_ff, files) -> CampaignSize:
+    """Count the flights (and their simulated seconds) from the axis lengths, without building them."""
+    flight_sweep = {n: v for n, v in sweep.items() if n in FLIGHT_AXES}
+    if faults_swept:
+        n_items = 0
+        for a, t in itertools.product(sweep["actuator"], sweep["fault_type"]):
+            req, opt = _fault_params(a, t)
+            n_items += len(sweep["onset_s"]) * math.prod(len(sweep[p]) for p in req + opt if p in sweep)
+    else:
+        n_items = 1 if base else 0
+    groups = [(flight_sweep, n_items)]
+    if has_ff and base:
+        groups.append(({**flight_sweep, **ff}, 1))
+    n, sim = len(files), {}
+    for axes, items in groups:
+        k = math.prod(len(v) for v in axes.values()) * items
+        n += k
+        if n > MAX_FLIGHTS:
+            c.fail("sweep", f"{n:,} flights or more, above the {MAX_FLIGHTS:,} a campaign may have; sweep fewer "
+                            "values")
+        durations = axes.get("duration_s") or [base.get("duration_s", 0.0)]
+        backends = axes.get("backend") or [base.get("backend", "builtin")]
+        rate = base.get("rate_hz", 100.0)
+        rate = rate if isinstance(rate, (int, float)) and not isinstance(rate, bool) else 100.0
+        for b in backends:
+            t = k / len(backends) * sum(d for d in durations if isinstance(d, (int, float))) / len(durations)
+            sim[b] = sim.get(b, 0.0) + t * rate / 100.0
+    if files:
+        sim["builtin"] = sim.get("builtin", 0.0)
+    return CampaignSize(n_flights=n, simulated_s=sim)
+
+
+def parse_campaign(doc: dict, source="<dict>", base_dir=None, confirm=None) -> CampaignSpec:
     """Validate a campaign document and resolve (and validate) every flight.
 
     ``base_dir`` resolves the relative paths in the spec (default: the current folder).
+    ``confirm``, if given, is called with the :class:`CampaignSize` before any
+    flight is built (it may raise, e.g. to ask for ``--yes``).
     """
     c = _Spec(source)
     base_dir = Path(".") if base_dir is None else Path(base_dir)
@@ -299,6 +357,11 @@ def parse_campaign(doc: dict, source="<dict>", base_dir=None) -> CampaignSpec:
     name = camp.get("name", Path(str(source)).stem if source != "<dict>" else "campaign")
     if not isinstance(name, str) or not name.strip():
         c.fail("campaign.name", f"must be a non-empty string, got {name!r}")
+    try:  # the name becomes the default output folder logs/campaigns/<name> and the flights' names
+        safe_name(name, "campaign.name", max_len=MAX_NAME_LEN)
+    except UserInputError as exc:
+        c.fail("campaign.name", str(exc).split(": ", 1)[1] + ("" if "name" in camp else
+                                                             "; or set [campaign] name"))
     chunk = camp.get("chunk_size")
     if chunk is not None and (isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1):
         c.fail("campaign.chunk_size", f"must be a positive integer, got {chunk!r}; e.g. `chunk_size = 25`")
@@ -371,6 +434,10 @@ def parse_campaign(doc: dict, source="<dict>", base_dir=None) -> CampaignSpec:
             if p in sweep and p not in used:
                 c.fail(f"sweep.{p}", "no combination of sweep.actuator and sweep.fault_type uses it; remove it, or add "
                                      "a fault type (and actuator) that does: " + _USES[p])
+
+    size = _size(c, base, sweep, ff, faults_swept, "fault_free" in doc, files)
+    if confirm is not None:
+        confirm(size)
 
     flights: list[tuple[dict, dict, bool, str | None]] = []  # (doc, axes, fault_free, source)
 
@@ -449,10 +516,13 @@ def parse_campaign(doc: dict, source="<dict>", base_dir=None) -> CampaignSpec:
     return CampaignSpec(name=name, flights=out, chunk_size=chunk, timeseries=timeseries)
 
 
-def load_campaign(path) -> CampaignSpec:
-    """Read and validate a campaign spec file; relative paths in it are relative to its folder."""
+def load_campaign(path, confirm=None) -> CampaignSpec:
+    """Read and validate a campaign spec file; relative paths in it are relative to its folder.
+
+    ``confirm``: see :func:`parse_campaign`.
+    """
     p = Path(path)
     doc = _read_toml(p, "campaign")
-    spec = parse_campaign(doc, source=str(p), base_dir=p.parent)
+    spec = parse_campaign(doc, source=str(p), base_dir=p.parent, confirm=confirm)
     spec.path = p
     return spec

@@ -32,15 +32,21 @@ def _run_calibrate(args) -> int:
     bad = [b for b in backends if b not in ("builtin", "jsbsim")]
     if bad:
         raise UserInputError(f"--backends: unknown back-end(s) {', '.join(bad)}; choose from builtin, jsbsim")
-    seeds = _csv(int, "--seeds")(args.seeds)
-    speeds = _csv(float, "--airspeeds-mps")(args.airspeeds_mps)
+    from uav_fdi.validation import MAX_AIRSPEED_MPS, integer, number, output_file
+
+    seeds = [integer(v, "--seeds", lo=0, hi=2**32 - 1) for v in _csv(int, "--seeds")(args.seeds)]
+    speeds = [number(v, "--airspeeds-mps", lo=0.0, lo_open=True, hi=MAX_AIRSPEED_MPS, unit="m/s")
+              for v in _csv(float, "--airspeeds-mps")(args.airspeeds_mps)]
+    if len(seeds) * len(speeds) * len(backends) > 1000:
+        raise UserInputError(f"--seeds, --airspeeds-mps, --backends: {len(seeds) * len(speeds) * len(backends)} "
+                             "calibration flight groups, more than the 1000 allowed; give fewer values")
     if not (math.isfinite(args.duration_s) and args.duration_s >= 15.0):
         raise UserInputError(f"--duration-s: give at least 15 s (the logic arms at 8 s), got {args.duration_s}")
-    if not args.margin >= 1.0:
-        raise UserInputError(f"--margin: must be >= 1, got {args.margin}")
-    out = Path(args.out) if args.out else fdi_file(args.aircraft)
-    if not out.parent.is_dir():
-        raise UserInputError(f"--out: folder {out.parent} does not exist")
+    if args.duration_s > 3600.0:
+        raise UserInputError(f"--duration-s: {args.duration_s:g} s is out of range; allowed: [15, 3600] s")
+    if not (math.isfinite(args.margin) and 1.0 <= args.margin <= 100.0):
+        raise UserInputError(f"--margin: must be in [1, 100], got {args.margin}")
+    out = output_file(args.out if args.out else fdi_file(args.aircraft), "--out")  # before the flights
 
     def progress(f):
         if not args.json:
@@ -69,9 +75,9 @@ def _run_calibrate(args) -> int:
 def _run_demo(args) -> int:
     from uav_fdi.diagnosis.demo import run_demo
 
-    out = Path(args.out_dir)
-    if out.exists() and not out.is_dir():
-        raise UserInputError(f"--out-dir: {out} exists and is not a folder")
+    from uav_fdi.validation import writable_folder
+
+    out = writable_folder(args.out_dir, "--out-dir")
     run_demo(backend=args.backend, out_dir=out)
     return 0
 

@@ -31,10 +31,13 @@ import numpy as np
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES, aircraft_dir
 from uav_fdi.errors import UserInputError
+from uav_fdi.validation import number, read_text
 
 __all__ = ["DiagnosisConfig", "load_fdi_defaults", "parse_diagnosis_table", "TABLES", "THROTTLE_CHANNELS", "fdi_file"]
 
 TABLES = ("derived", "paper")
+#: Largest threshold_scale of a scenario's [diagnosis] table (beyond it detection could never fire).
+MAX_THRESHOLD_SCALE = 1e3
 _SWITCHES = {"enabled", "correction", "table", "threshold_scale", "estimator", "throttle_channel"}
 ESTIMATORS = ("uidfo", "smo")
 #: Where the throttle residual comes from (uav_fdi.diagnosis.throttle_parity for "accelerometer").
@@ -85,8 +88,14 @@ def _vec6(table: dict, key: str, where: str, deg: bool) -> tuple:
         v = sub[a]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise UserInputError(f"{where}.{key}.{a}: expected a number, got {v!r}")
+        number(v, f"{where}.{key}.{a}", lo=-1e6, hi=1e6)
         out.append(float(v) / 100.0 if (deg and a == "throttle") else (math.radians(v) if deg else float(v)))
     return tuple(out)
+
+
+def _num(table: dict, key: str, where: str, lo: float, hi: float) -> float:
+    """A finite number within [lo, hi] (KeyError when missing, reported by the caller)."""
+    return number(table[key], f"{where}.{key}", lo=lo, hi=hi, fix="rerun `uav-fdi calibrate` or fix the value")
 
 
 def _choice(v, allowed, where: str) -> str:
@@ -101,24 +110,24 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
     if not path.is_file():
         return DiagnosisConfig()
     try:
-        doc = tomllib.loads(path.read_text())
+        doc = tomllib.loads(read_text(path, "fdi.toml", what="fdi.toml"))
     except tomllib.TOMLDecodeError as exc:
         raise UserInputError(f"{path}: malformed TOML ({exc}); rerun `uav-fdi calibrate` or fix the line") from None
     try:
         obs, logic, table = doc["observers"], doc["logic"], doc["table"]
         cfg = DiagnosisConfig(
             bandwidths_rad_s=_vec6(obs, "bandwidth_rad_s", "observers", deg=False),
-            free_pole_rad_s=float(obs["free_pole_rad_s"]),
+            free_pole_rad_s=_num(obs, "free_pole_rad_s", f"{path}: observers", -1e6, 0.0),
             gust_decoupling=bool(obs["gust_decoupling"]),
-            gust_bandwidth_rad_s=float(obs["gust_bandwidth_rad_s"]),
+            gust_bandwidth_rad_s=_num(obs, "gust_bandwidth_rad_s", f"{path}: observers", 0.0, 1e6),
             residual_lowpass_rad_s=_vec6(obs, "residual_lowpass_rad_s", "observers", deg=False),
             sigma=_vec6(logic, "threshold", "logic", deg=True),
-            persist_s=float(logic["persist_s"]),
-            isolate_hold_s=float(logic["isolate_hold_s"]),
-            kappa=((float(logic["kappa"]),) * 6 if isinstance(logic.get("kappa"), (int, float))
+            persist_s=_num(logic, "persist_s", f"{path}: logic", 0.0, 3600.0),
+            isolate_hold_s=_num(logic, "isolate_hold_s", f"{path}: logic", 0.0, 3600.0),
+            kappa=((_num(logic, "kappa", f"{path}: logic", 0.0, 1e6),) * 6 if isinstance(logic.get("kappa"), (int, float))
                    else _vec6(logic, "kappa", "logic", deg=False)),
-            rms_window_s=float(logic["rms_window_s"]),
-            arm_after_s=float(logic["arm_after_s"]),
+            rms_window_s=_num(logic, "rms_window_s", f"{path}: logic", 0.0, 3600.0),
+            arm_after_s=_num(logic, "arm_after_s", f"{path}: logic", 0.0, 3600.0),
             delta_ref=_vec6(table, "reference_fault", "table", deg=True),
             throttle_channel=_choice(obs.get("throttle_channel", "uidfo"), THROTTLE_CHANNELS,
                                      f"{path}: observers.throttle_channel"),
@@ -148,7 +157,8 @@ def parse_diagnosis_table(value, where: str = "[diagnosis]") -> dict:
         v = value["threshold_scale"]
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
             raise UserInputError(f"{where}.threshold_scale: expected a positive number, got {v!r}")
-        out["threshold_scale"] = float(v)
+        out["threshold_scale"] = number(v, f"{where}.threshold_scale", lo=0.0, lo_open=True, hi=MAX_THRESHOLD_SCALE,
+                                        fix="an infinite or huge scale means detection can never fire")
     return out
 
 

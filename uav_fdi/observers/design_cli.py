@@ -44,7 +44,17 @@ from uav_fdi.errors import UserInputError
 __all__ = ["register", "run", "load_system", "parse_region", "SYSTEM_FORMAT"]
 
 
-def _csv_floats(name, text):
+#: Largest state, input or output dimension of a --system JSON (checked before any matrix is built).
+MAX_DIM = 100
+#: Largest magnitude of a matrix entry of a --system or --trim JSON.
+MAX_ENTRY = 1e8
+#: Allowed observer bandwidths and free-pole magnitudes, rad/s.
+MIN_RAD_S, MAX_RAD_S = 1e-3, 1e6
+#: The keys a --system JSON may hold.
+SYSTEM_KEYS = ("A", "B", "C", "G", "M", "input_names", "state_names", "W", "V", "W_coordinates")
+
+
+def _csv_floats(name, text, lo=None, hi=None, sign=1.0):
     try:
         vals = [float(v) for v in str(text).split(",") if v.strip()]
     except ValueError:
@@ -52,6 +62,14 @@ def _csv_floats(name, text):
                              f"got {text!r}") from None
     if not vals:
         raise UserInputError(f"{name}: give at least one value")
+    if len(vals) > MAX_DIM:
+        raise UserInputError(f"{name}: {len(vals)} values, more than the {MAX_DIM} allowed")
+    if lo is not None:
+        for v in vals:
+            m = sign * v
+            if not (np.isfinite(v) and lo <= m <= hi):
+                rng = f"[{lo:g}, {hi:g}]" if sign > 0 else f"[{-hi:g}, {-lo:g}]"
+                raise UserInputError(f"{name}: {v:g} is out of range; allowed: {rng} rad/s")
     return vals
 
 
@@ -197,12 +215,15 @@ def register(subparsers):
 
 
 def _read_json(option, path):
+    from uav_fdi.validation import read_text
+
     path = Path(path)
-    if not path.is_file():
+    if not path.exists():
         raise UserInputError(f"{option}: file {str(path)!r} not found; give an existing JSON file")
+    text = read_text(path, option, what="JSON file")
     try:
-        data = json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
         raise UserInputError(f"{option}: {str(path)!r} is not valid JSON ({exc})") from None
     if not isinstance(data, dict):
         raise UserInputError(f"{option}: {str(path)!r} must hold one JSON object "
@@ -216,14 +237,27 @@ def _matrix(option, data, key, required=True):
             raise UserInputError(f"{option}: JSON has no key {key!r}; add the {key} matrix "
                                  "as a list of rows")
         return None
+    raw = data[key]
+    rows = raw if isinstance(raw, list) else None
+    if rows is None or len(rows) > MAX_DIM or any(isinstance(r, list) and len(r) > MAX_DIM for r in rows):
+        raise UserInputError(f"{option}: {key!r} must be a matrix (a list of rows) of at most {MAX_DIM} x {MAX_DIM} "
+                             "entries" + ("" if rows is None else f", got {len(rows)} rows"))
+    for i, r in enumerate(rows):
+        for j, v in enumerate(r if isinstance(r, list) else [r]):
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise UserInputError(f"{option}: {key}[{i}][{j}] must be a number, got {type(v).__name__} {v!r}")
     try:
-        M = np.array(data[key], dtype=float)
-    except (TypeError, ValueError):
-        raise UserInputError(f"{option}: {key!r} must be a numeric matrix (list of rows)") from None
+        M = np.array(rows, dtype=float)
+    except (TypeError, ValueError, OverflowError):
+        raise UserInputError(f"{option}: {key!r} must be a numeric matrix (list of rows of equal length)") from None
     if M.ndim == 1:
         M = M.reshape(-1, 1)
     if M.ndim != 2 or not np.all(np.isfinite(M)):
         raise UserInputError(f"{option}: {key!r} must be a finite 2-D matrix, got shape {M.shape}")
+    if M.size and np.abs(M).max() > MAX_ENTRY:
+        i, j = np.unravel_index(np.argmax(np.abs(M)), M.shape)
+        raise UserInputError(f"{option}: {key}[{i}][{j}] = {M[i, j]:g} is out of range; allowed: |entry| <= "
+                             f"{MAX_ENTRY:g} (rescale the model's units)")
     return M
 
 
@@ -234,9 +268,11 @@ def _smo_weights(data, n, p):
         Wt = _matrix("--system", data, key, required=False)
         if Wt is None:
             continue
-        if Wt.shape != (size, size) or not np.allclose(Wt, Wt.T):
-            raise UserInputError(f"--system: {key!r} must be a symmetric {size}x{size} matrix, got "
-                                 f"shape {Wt.shape}")
+        if Wt.shape != (size, size):
+            raise UserInputError(f"--system: {key!r} must be a {size}x{size} matrix, got shape {Wt.shape}")
+        if not np.allclose(Wt, Wt.T):
+            raise UserInputError(f"--system: {key!r} must be symmetric, but {key}[i][j] != {key}[j][i] "
+                                 f"(largest difference {np.abs(Wt - Wt.T).max():.3g}); give a symmetric matrix")
         if np.linalg.eigvalsh(Wt).min() <= 0:
             raise UserInputError(f"--system: {key!r} must be positive definite (all eigenvalues > 0)")
         out[key] = Wt
@@ -266,6 +302,15 @@ def load_system(args):
     G = None
     if args.system:
         data = _read_json("--system", args.system)
+        extra = sorted(set(data) - set(SYSTEM_KEYS))
+        if extra:
+            raise UserInputError(f"--system: unknown key(s) {', '.join(map(repr, extra))}; allowed: "
+                                 f"{', '.join(SYSTEM_KEYS)} (see `uav-fdi design --help`)")
+        for k in ("input_names", "state_names"):
+            v = data.get(k)
+            if v is not None and not (isinstance(v, list) and all(isinstance(x, str) for x in v)
+                                      and len(v) <= MAX_DIM):
+                raise UserInputError(f"--system: {k!r} must be a list of at most {MAX_DIM} strings, got {v!r}"[:300])
         A = _matrix("--system", data, "A")
         B = _matrix("--system", data, "B", required=False)
         C = _matrix("--system", data, "C", required=False)
@@ -378,12 +423,13 @@ def _check_method_options(args):
 
 def _design_kwargs(args):
     kw = {"bandwidth_rad_s": _csv_floats(
-              "--bandwidth-rad-s", "1000" if args.bandwidth_rad_s is None else args.bandwidth_rad_s),
+              "--bandwidth-rad-s", "1000" if args.bandwidth_rad_s is None else args.bandwidth_rad_s,
+              MIN_RAD_S, MAX_RAD_S),
           "tuning": "closed-form" if args.tuning is None else args.tuning}
     if len(kw["bandwidth_rad_s"]) == 1:
         kw["bandwidth_rad_s"] = kw["bandwidth_rad_s"][0]
     if args.free_poles is not None:
-        fp = _csv_floats("--free-poles", args.free_poles)
+        fp = _csv_floats("--free-poles", args.free_poles, MIN_RAD_S, MAX_RAD_S, sign=-1.0)
         kw["free_poles"] = fp[0] if len(fp) == 1 else fp
     return kw
 
@@ -411,11 +457,13 @@ def _designs(model, kw):
     return list(two.observers)
 
 
-def _positive_option(option, value, default):
+def _positive_option(option, value, default, hi=1e6):
     if value is None:
         return default
     if not (np.isfinite(value) and value > 0):
         raise UserInputError(f"{option}: must be a positive number, got {value}")
+    if value > hi:
+        raise UserInputError(f"{option}: {value:g} is out of range; allowed: (0, {hi:g}]")
     return float(value)
 
 
