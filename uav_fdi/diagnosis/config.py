@@ -98,6 +98,12 @@ def _num(table: dict, key: str, where: str, lo: float, hi: float) -> float:
     return number(table[key], f"{where}.{key}", lo=lo, hi=hi, fix="rerun `uav-fdi calibrate` or fix the value")
 
 
+def _bool(table: dict, key: str, where: str) -> bool:
+    if not isinstance(table[key], bool):
+        raise UserInputError(f"{where}.{key}: expected true or false, got {table[key]!r}")
+    return table[key]
+
+
 def _choice(v, allowed, where: str) -> str:
     if v not in allowed:
         raise UserInputError(f"{where}: {v!r} is not one of {', '.join(allowed)}")
@@ -118,7 +124,7 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
         cfg = DiagnosisConfig(
             bandwidths_rad_s=_vec6(obs, "bandwidth_rad_s", "observers", deg=False),
             free_pole_rad_s=_num(obs, "free_pole_rad_s", f"{path}: observers", -1e6, 0.0),
-            gust_decoupling=bool(obs["gust_decoupling"]),
+            gust_decoupling=_bool(obs, "gust_decoupling", f"{path}: observers"),
             gust_bandwidth_rad_s=_num(obs, "gust_bandwidth_rad_s", f"{path}: observers", 0.0, 1e6),
             residual_lowpass_rad_s=_vec6(obs, "residual_lowpass_rad_s", "observers", deg=False),
             sigma=_vec6(logic, "threshold", "logic", deg=True),
@@ -136,6 +142,10 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
         )
     except KeyError as exc:
         raise UserInputError(f"{path}: missing {exc}; rerun `uav-fdi calibrate` to rewrite it") from None
+    except UserInputError as exc:  # name the file in every message
+        if str(path) in str(exc):
+            raise
+        raise UserInputError(f"{path}: {exc}") from None
     return cfg
 
 

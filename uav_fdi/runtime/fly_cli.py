@@ -105,9 +105,15 @@ def run(args) -> int:
 
     from uav_fdi.runtime.loop import check_log_dir
 
+    from uav_fdi.mavlink.link import check_rate
+
     check_options(args)
     sc = load_scenario(args.scenario)
-    check_log_dir(args.log_dir)
+    for v, where in ((args.status_rate_hz, "--status-rate-hz"), (args.heartbeat_hz, "--heartbeat-hz"),
+                     (args.telemetry_rate_hz, "--telemetry-rate-hz")):
+        if v is not None:
+            check_rate(v, where, sc.rate_hz)
+    check_log_dir(args.log_dir)  # all options checked: only now is the log folder made
     res = _fly(args, sc)
     s = res.summary
     if args.json:
