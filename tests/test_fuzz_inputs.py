@@ -5,7 +5,8 @@ bounds), scenario keys, campaign spec keys, aircraft file keys (every numeric le
 ``aircraft.toml``), ``fdi.toml`` keys (every leaf of its ``[observers]``, ``[logic]``, ``[table]``),
 the ``--system`` JSON and telemetry bytes.  Only values that must fail validation are generated, so
 no flight is flown; each example asserts exit code 2, exactly one ``error:`` line (no traceback, no
-warning before it) and that no file in the working folder was created, changed or removed.
+warning before it), that no file in the working folder was created, changed or removed, and that it
+ended within :data:`HANG_S` seconds (no hang: an alarm fails the example).
 
 Seeded (``derandomize``) and bounded in CI: ``UAV_FDI_FUZZ_EXAMPLES=N`` runs N random examples per
 surface instead.  Each test prints its case count (``pytest -s``).
@@ -19,6 +20,7 @@ import math
 import os
 import re
 import shutil
+import signal
 import tempfile
 import tomllib
 from collections import Counter
@@ -106,9 +108,23 @@ def hostile_option_text(lo, hi, lo_open=False, hi_open=False, integer=False):
     return st.one_of(words, nums)
 
 
+#: Longest one example may take; beyond it the command hangs (a test failure, not a stuck suite).
+HANG_S = 60
+
+
+def _hang(signum, frame):
+    raise TimeoutError(f"the command did not end within {HANG_S} s: a hang")
+
+
 def _run_refused(argv, cwd, pattern=None):
     before = snapshot(cwd)
-    rc, out, err = cli(argv, cwd=cwd)
+    old = signal.signal(signal.SIGALRM, _hang)
+    signal.alarm(HANG_S)
+    try:
+        rc, out, err = cli(argv, cwd=cwd)
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
     assert rc == 2, (argv, rc, out[-500:], err[-2000:])
     line = error_line(err)
     if pattern is not None:
@@ -154,7 +170,7 @@ OPTIONS = {
     ("fly", "--status-rate-hz"): (0.01, 100, False, False, False, ["{work}/s.toml", "--mavlink", "none"]),
     ("fly", "--heartbeat-hz"): (0.01, 100, False, False, False, ["{work}/s.toml", "--mavlink", "none"]),
     ("fly", "--telemetry-rate-hz"): (0.01, 100, False, False, False, ["{work}/s.toml", "--telemetry", "none"]),
-    ("fly", "--speed"): (0, 1000, True, False, False, ["{work}/s.toml", "--realtime"]),
+    ("fly", "--speed"): (0.01, 1000, False, False, False, ["{work}/s.toml", "--realtime"]),
     ("design", "--airspeed-mps"): (0, MAX_AIRSPEED_MPS, True, False, False, ["--backend", "builtin"]),
     ("design", "--altitude-m"): (0, MAX_ALTITUDE_M, False, False, False, ["--backend", "builtin",
                                                                          "--airspeed-mps", "25"]),

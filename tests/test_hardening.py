@@ -384,6 +384,8 @@ def test_accepted_unknown_system_keys_and_boolean_entries(tmp_path):
     (["--heartbeat-hz", "3"], r"--heartbeat-hz: only applies with --mavlink"),
     (["--telemetry-rate-hz", "3"], r"--telemetry-rate-hz: only applies with --telemetry"),
     (["--sysid", "3"], r"--sysid: only applies with --mavlink or --telemetry"),
+    (["--realtime", "--speed", "1e-300"], r"--speed: 1e-300 is out of range; allowed: \[0\.01, 1000\] times real "
+                                          r"time"),
 ])
 def test_accepted_options_that_need_another(tmp_path, args, pattern):
     assert_rejected(["fly", _scenario(tmp_path), "--log-dir", tmp_path / "logs", *args], pattern)

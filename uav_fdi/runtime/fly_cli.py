@@ -63,6 +63,9 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+#: Pacing factors of --realtime (a tiny factor would pace a flight for longer than anyone waits).
+MIN_SPEED, MAX_SPEED = 0.01, 1000.0
+
 #: Options that apply only together with another: option -> (attribute, the option it needs, needed attribute).
 _NEEDS = (
     ("--speed", "speed", "--realtime", ("realtime",)),
@@ -79,8 +82,11 @@ def check_options(args) -> None:
         if getattr(args, attr) is not None and not any(getattr(args, n) not in (None, False) for n in needed):
             raise UserInputError(f"{opt}: only applies with {needs}; add {needs.split(' or ')[0]} or remove {opt}")
     # the rates are checked against the loop rate by fly_with_mavlink, before the flight
-    if args.speed is not None and not (math.isfinite(args.speed) and 0 < args.speed <= 1000):
-        raise UserInputError(f"--speed: expected a positive number up to 1000 (times real time), got {args.speed:g}")
+    if args.speed is not None and not (math.isfinite(args.speed) and args.speed > 0):
+        raise UserInputError(f"--speed: expected a positive number, got {args.speed:g}")
+    if args.speed is not None and not MIN_SPEED <= args.speed <= MAX_SPEED:  # 1e-300 would never end
+        raise UserInputError(f"--speed: {args.speed:g} is out of range; allowed: [{MIN_SPEED:g}, {MAX_SPEED:g}] "
+                             "times real time")
     if args.sysid is not None and not 1 <= args.sysid <= 255:
         raise UserInputError(f"--sysid: must be 1..255, got {args.sysid}")
 
