@@ -456,6 +456,13 @@ def test_message_argparse_does_not_repeat_the_option():
         assert line.count(opt) == 1, line
 
 
+def test_message_double_dash_as_an_option_value(tmp_path):
+    # argparse turned `--workers=--` into an empty list: the campaign ran with the default workers
+    for argv in (["campaign", "spec.toml", "--workers=--"], ["trim", "--airspeed-mps=--", "--altitude-m", "100"],
+                 ["calibrate", "--margin=--"]):
+        assert_rejected(argv, r"expected a value, got '--'")
+
+
 def test_message_no_warning_before_the_error(tmp_path):
     # numpy's overflow warnings of an extreme value used to come before the error line
     rc, _, err = cli(["trim", "--airspeed-mps", "9e307", "--altitude-m", "100"])

@@ -35,6 +35,13 @@ class _Parser(argparse.ArgumentParser):
         self.print_usage(sys.stderr)
         raise UserInputError(message)
 
+    def _get_values(self, action, arg_strings):
+        # argparse drops a "--" given as an option's value (`--workers=--`) and passes an empty list on
+        # instead of the number: refuse it here (found by tests/test_fuzz_inputs.py)
+        if action.option_strings and action.nargs is None and arg_strings == ["--"]:
+            self.error(f"argument {'/'.join(action.option_strings)}: expected a value, got '--'")
+        return super()._get_values(action, arg_strings)
+
 
 def _trim_payload(lm, backend_name: str) -> dict:
     from uav_fdi.linear.isolability import isolability_report
