@@ -54,7 +54,7 @@ COUNTS: Counter = Counter()
 INF = math.inf
 
 
-# ---- hostile values from a schema ------------------------------------------------------------------------------------
+# ---- hostile values from a schema ----------------------------------------------------------------------------------
 def _outside(lo, hi, lo_open=False, hi_open=False):
     def bad(v):
         return (lo is not None and (v < lo or (lo_open and v == lo))) or \
@@ -160,7 +160,7 @@ def _report(name, n0, minimum):
     assert n >= minimum, (name, n)
 
 
-# ---- surface 1: numeric CLI options --------------------------------------------------------------------------------------
+# ---- surface 1: numeric CLI options --------------------------------------------------------------------------------
 # (command, option) -> (lo, hi, lo_open, hi_open, integer, the rest of a valid command line)
 OPTIONS = {
     ("trim", "--airspeed-mps"): (0, MAX_AIRSPEED_MPS, True, False, False, ["--altitude-m", "100"]),
@@ -235,7 +235,7 @@ def test_fuzz_cli_options(work):
     _report("cli options", n0, 30)
 
 
-# ---- surface 2: scenario keys ----------------------------------------------------------------------------------------------
+# ---- surface 2: scenario keys --------------------------------------------------------------------------------------
 DUR = SCENARIO["duration_s"]
 _FAULT = {"actuator": "rudder", "type": "stuck_at", "t_s": 1.0, "value_deg": 2.0}
 _DRIFT = {"actuator": "rudder", "type": "drift", "t_s": 1.0, "value_deg": 2.0, "rate_per_s": 1.0}
@@ -312,7 +312,7 @@ def test_fuzz_scenario_keys(work):
     _report("scenario keys", n0, 30)
 
 
-# ---- surface 3: campaign spec keys --------------------------------------------------------------------------------------------
+# ---- surface 3: campaign spec keys ---------------------------------------------------------------------------------
 _BASE = {"duration_s": 10.0, "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0}}
 _FSWEEP = {"actuator": ["rudder"], "fault_type": ["stuck_at"], "onset_s": [9.0], "value_deg": [2.0]}
 
@@ -375,7 +375,7 @@ def test_fuzz_campaign_keys(work):
     _report("campaign keys", n0, 25)
 
 
-# ---- surface 4: aircraft file keys -----------------------------------------------------------------------------------------------
+# ---- surface 4: aircraft file keys ---------------------------------------------------------------------------------
 def _leaves(doc, prefix=()):
     for k, v in doc.items():
         if isinstance(v, dict):
@@ -418,7 +418,7 @@ def test_fuzz_aircraft_keys(work):
     _report("aircraft keys", n0, 30)
 
 
-# ---- surface 5: fdi.toml keys ----------------------------------------------------------------------------------------------------
+# ---- surface 5: fdi.toml keys --------------------------------------------------------------------------------------
 FDI_DOC = tomllib.loads((ROOT / "aircraft" / "aerosonde" / "fdi.toml").read_text())
 FDI_LEAVES = sorted(p for p, v in _leaves({k: FDI_DOC[k] for k in ("observers", "logic", "table")}))
 
@@ -459,7 +459,7 @@ def test_fuzz_fdi_toml_keys(work):
     _report("fdi.toml keys", n0, 25)
 
 
-# ---- surface 6: --system JSON ----------------------------------------------------------------------------------------------------
+# ---- surface 6: --system JSON --------------------------------------------------------------------------------------
 SYSTEM = {"A": [[-1, 1, 0], [-1, 0, 0], [0, -1, -1]], "B": [[0], [1], [0]], "C": [[1, 0, 0], [0, 0, 1]],
           "G": [[-1], [0], [0]], "W": [[0.08, 0, 0], [0, 0.08, 0], [0, 0, 0.08]], "V": [[0.2, 0], [0, 0.2]]}
 
@@ -505,7 +505,7 @@ def test_fuzz_system_json(work):
     _report("--system JSON", n0, 30)
 
 
-# ---- surface 7: telemetry ---------------------------------------------------------------------------------------------------------
+# ---- surface 7: telemetry ------------------------------------------------------------------------------------------
 def test_fuzz_telemetry_bytes(work):
     n0 = COUNTS["telemetry"]
     head = (work / "t.tlog").read_bytes()[:200]

@@ -232,7 +232,7 @@ def test_traceback_rate_of_0_01_hz(tmp_path):
                     r"--heartbeat-hz: 1e-300 Hz is below the 0\.01 Hz allowed")
 
 
-# ---- tracebacks: sizes that allocate gigabytes ----------------------------------------------------------------------
+# ---- tracebacks: sizes that allocate gigabytes ---------------------------------------------------------------------
 def test_traceback_flight_steps_bounded_before_allocation(tmp_path):
     t0 = time.perf_counter()
     assert_rejected(["fly", _scenario(tmp_path, duration_s=1e6)],
@@ -255,7 +255,7 @@ def test_traceback_seed_count_bounded_before_the_list(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
-# ---- big campaigns ask first ------------------------------------------------------------------------------------------
+# ---- big campaigns ask first ---------------------------------------------------------------------------------------
 def test_big_campaign_needs_yes_and_prints_estimate(tmp_path):
     from uav_fdi.campaign.cli import CONFIRM_ABOVE
 
@@ -286,7 +286,7 @@ def test_big_campaign_estimate_from_the_measured_speeds():
                                             30 / SIMULATED_S_PER_WALL_S["jsbsim"]) / 2)
 
 
-# ---- user files in a campaign folder ------------------------------------------------------------------------------------
+# ---- user files in a campaign folder -------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", ["summary.csv", "summary.json", "confusion.csv", "confusion.png", "delays.png"])
 def test_campaign_out_keeps_existing_user_files(tmp_path, name):
     out = tmp_path / "out"
@@ -305,7 +305,7 @@ def test_accepted_resume_on_a_missing_folder(tmp_path):
     assert not (tmp_path / "nope").exists()
 
 
-# ---- accepted although invalid ----------------------------------------------------------------------------------------------
+# ---- accepted although invalid -------------------------------------------------------------------------------------
 @pytest.mark.parametrize("value, pattern", [(float("inf"), r"must be a finite number"),
                                             (1e300, r"1e\+300 is out of range; allowed: \(0, 1000\]")])
 def test_accepted_threshold_scale_inf(tmp_path, value, pattern):
@@ -392,7 +392,7 @@ def test_accepted_options_that_need_another(tmp_path, args, pattern):
     assert not (tmp_path / "logs").exists()
 
 
-# ---- the monitor ---------------------------------------------------------------------------------------------------------
+# ---- the monitor ---------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("data", [b"", bytes(range(256)) * 8, b"\xfe" * 100], ids=["empty", "random", "magic"])
 def test_monitor_no_usable_telemetry_is_an_error(tmp_path, data):
     tl = tmp_path / "t.tlog"
@@ -405,7 +405,7 @@ def test_monitor_no_usable_telemetry_is_an_error(tmp_path, data):
         assert not (tmp_path / "status.tlog").exists()
 
 
-# ---- misleading messages -----------------------------------------------------------------------------------------------
+# ---- misleading messages -------------------------------------------------------------------------------------------
 def test_message_airspeed_too_high_says_lower():
     line = assert_rejected(["trim", "--airspeed-mps", "60", "--altitude-m", "100"])
     assert "choose a lower airspeed" in line and "above" not in line

@@ -136,8 +136,8 @@ def _cmd_aircraft(args) -> int:
         return 0
     stale = check_generated(ac)
     if stale:
-        print("out of date: " + ", ".join(map(str, stale)) + f"; run `uav-fdi aircraft generate --aircraft {shlex.quote(str(args.aircraft))}`",
-              file=sys.stderr)
+        fix = f"uav-fdi aircraft generate --aircraft {shlex.quote(str(args.aircraft))}"
+        print("out of date: " + ", ".join(map(str, stale)) + f"; run `{fix}`", file=sys.stderr)
         return 1
     print(f"{ac.name}: generated JSBSim files are up to date")
     return 0

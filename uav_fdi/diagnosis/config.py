@@ -130,8 +130,8 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
             sigma=_vec6(logic, "threshold", "logic", deg=True),
             persist_s=_num(logic, "persist_s", f"{path}: logic", 0.0, 3600.0),
             isolate_hold_s=_num(logic, "isolate_hold_s", f"{path}: logic", 0.0, 3600.0),
-            kappa=((_num(logic, "kappa", f"{path}: logic", 0.0, 1e6),) * 6 if isinstance(logic.get("kappa"), (int, float))
-                   else _vec6(logic, "kappa", "logic", deg=False)),
+            kappa=((_num(logic, "kappa", f"{path}: logic", 0.0, 1e6),) * 6
+                   if isinstance(logic.get("kappa"), (int, float)) else _vec6(logic, "kappa", "logic", deg=False)),
             rms_window_s=_num(logic, "rms_window_s", f"{path}: logic", 0.0, 3600.0),
             arm_after_s=_num(logic, "arm_after_s", f"{path}: logic", 0.0, 3600.0),
             delta_ref=_vec6(table, "reference_fault", "table", deg=True),

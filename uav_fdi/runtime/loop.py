@@ -55,7 +55,8 @@ from uav_fdi.errors import UserInputError
 from uav_fdi.runtime.scenario import ACCEL_BIAS_KEYS, BIAS_KEYS, Scenario
 from uav_fdi.validation import writable_folder
 
-__all__ = ["FlightResult", "fly", "flight_summary", "write_flight_log", "check_log_dir", "log_stem", "build_plant", "trim_plant", "build_autopilot",
+__all__ = ["FlightResult", "fly", "flight_summary", "write_flight_log", "check_log_dir", "log_stem", "build_plant",
+           "trim_plant", "build_autopilot",
            "SETTLE_S", "tracking_errors", "sensor_bias", "accel_bias", "departed", "departure_message",
            "RECORDED"]
 
