@@ -101,8 +101,8 @@ def hostile_names(max_len, file_name=False):
 
 def hostile_option_text(lo, hi, lo_open=False, hi_open=False, integer=False):
     """Command-line text a numeric option with this range must refuse."""
-    words = st.sampled_from(["nan", "inf", "-inf", "", "x", "1,,x", "0x1g", "1e309", "-1e309", " ", "--", "1e",
-                             "٣"])
+    # (not Unicode digits: Python reads "\u0663" as 3, a valid value, accepted on purpose)
+    words = st.sampled_from(["nan", "inf", "-inf", "", "x", "1,,x", "0x1g", "1e309", "-1e309", " ", "--", "1e"])
     nums = hostile_numbers(lo, hi, lo_open, hi_open, integer).filter(lambda v: not isinstance(v, bool)).map(
         lambda v: repr(float(v)) if isinstance(v, float) else str(v))
     return st.one_of(words, nums)
