@@ -392,6 +392,14 @@ def test_accepted_options_that_need_another(tmp_path, args, pattern):
     assert not (tmp_path / "logs").exists()
 
 
+def test_accepted_live_options_on_a_replay(tmp_path):
+    tl = tmp_path / "t.tlog"
+    tl.write_bytes(b"")
+    for opt in ("--wait-s", "--timeout-s"):
+        assert_rejected(["monitor", "--telemetry", tl, opt, "5"], rf"{opt}: only applies to a live udpin:HOST:PORT "
+                                                                 rf"stream, not to the \.tlog")
+
+
 # ---- the monitor ---------------------------------------------------------------------------------------------------
 @pytest.mark.parametrize("data", [b"", bytes(range(256)) * 8, b"\xfe" * 100], ids=["empty", "random", "magic"])
 def test_monitor_no_usable_telemetry_is_an_error(tmp_path, data):

@@ -57,9 +57,9 @@ def register(subparsers) -> None:
                    help="longest a missing measurement is held before the diagnosis is suspended (default 0.25)")
     p.add_argument("--sysid", type=int, default=None,
                    help="system id of the aircraft to follow (default: any) and of the status stream (default 1)")
-    p.add_argument("--wait-s", type=float, default=60.0,
+    p.add_argument("--wait-s", type=float, default=None,
                    help="live input: how long to wait for the first datagram (default 60)")
-    p.add_argument("--timeout-s", type=float, default=10.0,
+    p.add_argument("--timeout-s", type=float, default=None,
                    help="live input: stop after this long without a datagram (default 10)")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object instead of text")
     p.set_defaults(func=run)
@@ -102,6 +102,13 @@ def run(args) -> int:
     _positive(args.hold_s, "--hold-s", 60.0)
     _positive(args.timeout_s, "--timeout-s", 86400.0)
     _positive(args.wait_s, "--wait-s", 86400.0)
+    if source[0] == "tlog":  # options of a live stream are an error on a replay, not silently ignored
+        for opt, v in (("--wait-s", args.wait_s), ("--timeout-s", args.timeout_s)):
+            if v is not None:
+                raise UserInputError(f"{opt}: only applies to a live udpin:HOST:PORT stream, not to the .tlog "
+                                     f"{args.telemetry}; remove {opt}")
+    wait_s = 60.0 if args.wait_s is None else args.wait_s
+    timeout_s = 10.0 if args.timeout_s is None else args.timeout_s
     if args.sysid is not None and not 1 <= args.sysid <= 255:
         raise UserInputError(f"--sysid: must be 1..255, got {args.sysid}")
     trim = args.trim or _default_trim()
@@ -123,7 +130,7 @@ def run(args) -> int:
                            warnings=None if buffered is None else WarningLog(stream=buffered))
     try:
         res = run_tlog(mon, source[1]) if source[0] == "tlog" else run_udp(mon, source[1], source[2],
-                                                                           args.timeout_s, args.wait_s)
+                                                                           timeout_s, wait_s)
     finally:
         if out is not None:
             out.close()
