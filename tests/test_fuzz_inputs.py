@@ -56,9 +56,14 @@ INF = math.inf
 
 # ---- hostile values from a schema ----------------------------------------------------------------------------------
 def _outside(lo, hi, lo_open=False, hi_open=False):
+    """Beyond a closed bound by more than 1e-8 relative (readers allow rounding), or on or beyond an open one."""
+    def tol(e):
+        return 1e-8 * max(1.0, abs(e))
+
     def bad(v):
-        return (lo is not None and (v < lo or (lo_open and v == lo))) or \
-               (hi is not None and (v > hi or (hi_open and v == hi)))
+        low = lo is not None and (v <= lo if lo_open else v < lo - tol(lo))
+        high = hi is not None and (v >= hi if hi_open else v > hi + tol(hi))
+        return low or high
     return bad
 
 
@@ -66,7 +71,8 @@ def hostile_numbers(lo=None, hi=None, lo_open=False, hi_open=False, integer=Fals
     """Python numbers that a field with this range must refuse (out of range, non-finite, bool, huge)."""
     bad = _outside(lo, hi, lo_open, hi_open)
     edges = [v for v in (lo, hi) if v is not None and math.isfinite(v)]
-    near = [e + d for e in edges for d in (-1e-9 * max(1, abs(e)), 1e-9 * max(1, abs(e)), -1.0, 1.0)]
+    # just beyond the edges (1e-6 relative: the readers allow rounding of 1e-9, e.g. a rate equal to the loop rate)
+    near = [e + d for e in edges for d in (-1e-6 * max(1, abs(e)), 1e-6 * max(1, abs(e)), -1.0, 1.0)]
     out = [st.sampled_from([math.nan, INF, -INF, True, False]),
            st.floats(allow_nan=False, allow_infinity=False).filter(bad),
            st.sampled_from([v for v in near + [1e300, -1e300, 1e-300, -1e-300, 0.0] if bad(v)] or [math.nan])]
