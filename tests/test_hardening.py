@@ -16,6 +16,7 @@ import dataclasses
 import json
 import re
 import shlex
+import shutil
 import time
 from pathlib import Path
 
@@ -31,6 +32,14 @@ CAMPAIGN = {"campaign": {"name": "hc"}, "base": {"duration_s": 10.0,
                                                  "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0}},
             "sweep": {"seed": [1]}}
 needs_other_user = pytest.mark.skipif(not can_run_as_other_user(), reason="needs setpriv to drop root")
+
+
+@pytest.fixture
+def world():
+    """A folder the ordinary user can enter (removed afterwards)."""
+    d = world_dir()
+    yield d
+    shutil.rmtree(d, ignore_errors=True)
 
 
 def _scenario(tmp_path, fname="s.toml", **over) -> Path:
@@ -90,8 +99,8 @@ def test_path_traversal_aircraft_lookup_stays_in_the_aircraft_root(tmp_path, mon
 
 # ---- tracebacks: unreadable inputs, unwritable outputs ----------------------------------------------------------
 @needs_other_user
-def test_traceback_unreadable_scenario_file_as_ordinary_user():
-    d = world_dir()
+def test_traceback_unreadable_scenario_file_as_ordinary_user(world):
+    d = world
     s = _scenario(d)
     s.chmod(0o000)
     p = run_as_other_user(["fly", s, "--log-dir", d / "logs"], cwd=d)
@@ -100,8 +109,8 @@ def test_traceback_unreadable_scenario_file_as_ordinary_user():
 
 
 @needs_other_user
-def test_traceback_unwritable_log_folder_refused_before_the_flight():
-    d = world_dir()
+def test_traceback_unwritable_log_folder_refused_before_the_flight(world):
+    d = world
     s = _scenario(d)
     s.chmod(0o644)
     logs = d / "logs"
@@ -116,8 +125,8 @@ def test_traceback_unwritable_log_folder_refused_before_the_flight():
 
 
 @needs_other_user
-def test_traceback_unwritable_campaign_folder_refused():
-    d = world_dir()
+def test_traceback_unwritable_campaign_folder_refused(world):
+    d = world
     spec = _write(d, "c.toml", CAMPAIGN)
     spec.chmod(0o644)
     p = run_as_other_user(["campaign", spec, "--out", d / "out", "--workers", "1"], cwd=d)
