@@ -278,6 +278,22 @@ def test_big_campaign_needs_yes_and_prints_estimate(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+def test_big_campaign_with_yes_prints_the_estimate_and_goes_on():
+    import io
+
+    from uav_fdi.campaign.cli import CONFIRM_ABOVE, confirm_size
+    from uav_fdi.campaign.spec import CampaignSize
+
+    size = CampaignSize(n_flights=CONFIRM_ABOVE + 1, simulated_s={"builtin": 3.6e6})  # 1000 flight hours
+    err = io.StringIO()
+    confirm_size(size, yes=True, workers=2, stream=err)  # returns: the campaign goes on
+    assert err.getvalue() == "campaign: 100,001 flights, estimated wall time about 2 h 30 min on 2 workers\n"
+    with pytest.raises(UserInputError, match=r"100,001 flights, more than the 100,000 .*about 2 h 30 min on 2 "
+                                             r"workers\); add --yes"):
+        confirm_size(size, yes=False, workers=2)
+    confirm_size(CampaignSize(CONFIRM_ABOVE, {"builtin": 1.0}), yes=False, workers=1)  # at the bound: no question
+
+
 def test_big_campaign_estimate_from_the_measured_speeds():
     from uav_fdi.campaign.spec import SIMULATED_S_PER_WALL_S, parse_campaign
 

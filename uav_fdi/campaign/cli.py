@@ -22,7 +22,7 @@ import os
 import sys
 from pathlib import Path
 
-__all__ = ["register", "run"]
+__all__ = ["register", "run", "confirm_size", "CONFIRM_ABOVE"]
 
 
 #: Campaigns with more flights than this need --yes (the command prints its estimate of the wall time first).
@@ -76,6 +76,25 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+def confirm_size(size, yes: bool, workers: int, spec="the campaign", stream=None) -> None:
+    """Refuse a campaign above :data:`CONFIRM_ABOVE` flights unless ``yes``; with ``yes``, print its estimate.
+
+    ``size`` is the :class:`~uav_fdi.campaign.spec.CampaignSize` counted before the flights are built.
+    """
+    from uav_fdi.errors import UserInputError
+
+    if size.n_flights <= CONFIRM_ABOVE:
+        return
+    est = _duration(size.wall_s(workers))
+    if yes:
+        print(f"campaign: {size.n_flights:,} flights, estimated wall time {est} on {workers} workers",
+              file=sys.stderr if stream is None else stream)
+        return
+    raise UserInputError(f"campaign {spec}: {size.n_flights:,} flights, more than the {CONFIRM_ABOVE:,} flown "
+                         f"without confirmation (estimated wall time {est} on {workers} workers); add --yes to fly "
+                         "them, or sweep fewer values")
+
+
 def _duration(s: float) -> str:
     """``3 h 20 min`` / ``12 min`` / ``40 s``."""
     if s >= 3600:
@@ -95,16 +114,7 @@ def run(args) -> int:
     workers = args.workers or len(os.sched_getaffinity(0))
 
     def confirm(size):
-        if size.n_flights <= CONFIRM_ABOVE:
-            return
-        est = _duration(size.wall_s(workers))
-        if args.yes:
-            print(f"campaign: {size.n_flights:,} flights, estimated wall time {est} on {workers} workers",
-                  file=sys.stderr)
-            return
-        raise UserInputError(f"campaign {args.spec}: {size.n_flights:,} flights, more than the {CONFIRM_ABOVE:,} "
-                             f"flown without confirmation (estimated wall time {est} on {workers} workers); add --yes "
-                             "to fly them, or sweep fewer values")
+        confirm_size(size, yes=args.yes, workers=workers, spec=args.spec)
 
     spec = load_campaign(args.spec, confirm=confirm)
     out = Path(args.out) if args.out else Path("logs") / "campaigns" / spec.name  # the name is file-name-safe
