@@ -18,7 +18,9 @@ limit_blas_threads()  # before numpy loads
 import argparse  # noqa: E402 - after the thread limit
 import json
 import math
+import shlex
 import sys
+import warnings
 
 import numpy as np
 
@@ -32,6 +34,13 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message):  # argparse's own usage errors: exit 2, no traceback
         self.print_usage(sys.stderr)
         raise UserInputError(message)
+
+    def _get_values(self, action, arg_strings):
+        # argparse drops a "--" given as an option's value (`--workers=--`) and passes an empty list on
+        # instead of the number: refuse it here (found by tests/test_fuzz_inputs.py)
+        if action.option_strings and action.nargs is None and arg_strings == ["--"]:
+            self.error(f"argument {'/'.join(action.option_strings)}: expected a value, got '--'")
+        return super()._get_values(action, arg_strings)
 
 
 def _trim_payload(lm, backend_name: str) -> dict:
@@ -94,16 +103,18 @@ def _print_trim_text(payload: dict, out) -> None:
 
 def _cmd_trim(args) -> int:
     from uav_fdi.linear.linearize import trim_and_linearize
+    from uav_fdi.linear.trim import validate_condition
+    from uav_fdi.validation import output_file
 
+    validate_condition(args.airspeed_mps, args.altitude_m, math.radians(args.bank_deg))
+    out = output_file(args.out, "--out") if args.out else None  # checked before the trim
     lm = trim_and_linearize(args.backend, args.airspeed_mps, args.altitude_m, math.radians(args.bank_deg),
                             aircraft=args.aircraft)
-    if args.out:
-        from pathlib import Path
-
-        out = Path(args.out)
-        if not out.parent.is_dir():
-            raise UserInputError(f"--out: folder {out.parent} does not exist; create it or choose another path")
-        lm.save(out)
+    if out is not None:
+        try:
+            lm.save(out)
+        except OSError as exc:
+            raise UserInputError(f"--out: cannot write {out} ({exc.strerror}); choose another path") from None
     payload = _trim_payload(lm, args.backend)
     if args.json:
         sys.stdout.write(json.dumps(payload) + "\n")
@@ -125,20 +136,22 @@ def _cmd_aircraft(args) -> int:
         return 0
     stale = check_generated(ac)
     if stale:
-        print("out of date: " + ", ".join(map(str, stale)) + "; run `uav-fdi aircraft generate`", file=sys.stderr)
+        fix = f"uav-fdi aircraft generate --aircraft {shlex.quote(str(args.aircraft))}"
+        print("out of date: " + ", ".join(map(str, stale)) + f"; run `{fix}`", file=sys.stderr)
         return 1
     print(f"{ac.name}: generated JSBSim files are up to date")
     return 0
 
 
 def _positive(name):
+    # argparse prefixes the message with "argument NAME:", so the message does not repeat the name
     def conv(text):
         try:
             v = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name}: expected a number, got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
         if not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"{name}: must be finite, got {text!r}")
+            raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
         return v
     return conv
 
@@ -187,18 +200,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-        return int(args.func(args) or 0)
-    except UserInputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:  # e.g. `uav-fdi trim ... | head`
-        sys.stderr.close()
-        return 0
+    # Python warnings (numerical, library) are held until the command ends: on bad input only the one
+    # `error:` line is printed, not warnings that merely follow from the bad value
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("default")
+        try:
+            args = parser.parse_args(argv)
+            rc = int(args.func(args) or 0)
+        except UserInputError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            print("interrupted", file=sys.stderr)
+            return 130
+        except BrokenPipeError:  # e.g. `uav-fdi trim ... | head`
+            sys.stderr.close()
+            return 0
+    for w in caught:
+        warnings.showwarning(w.message, w.category, w.filename, w.lineno)
+    return rc
 
 
 if __name__ == "__main__":
