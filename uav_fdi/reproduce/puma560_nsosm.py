@@ -1,0 +1,197 @@
+"""Reproduction of the robot fault-diagnosis paper's PUMA560 simulation (Section 5, Figs. 3-9).
+
+The closed loop: the three-joint PUMA560 (:mod:`uav_fdi.robots.puma560`) under
+computed-torque control follows a desired trajectory; friction is the modelling
+uncertainty eta; a fault ``gamma(t - T_f) phi`` enters at ``T_f = 10 s``.  The detection
+observer (8)-(10) raises the alarm; its time is ``T_k``, from which the NN observer and the
+NSOSM's network are switched on.  The SOSM and NSOSM run throughout.
+
+Integration: fixed step ``dt = 1e-4 s`` (the paper's "sampling time"); the plant by explicit
+Euler (Simulink's fixed-step ``ode1``) with the torque held over the step; the controller and
+the observers run at the same 10 kHz, the observers as described in
+:mod:`uav_fdi.observers.robot_observers`.
+Nothing is random except the network's initial hidden weights, drawn from a fixed seed.
+Several cases (fault-free, phi1, phi2) run together along a leading batch axis.
+
+Example
+-------
+>>> s = Settings(t_end_s=0.01)
+>>> r = simulate(["phi1"], s)
+>>> r.time_s.shape, r.estimate["sosm"].shape
+((10,), (10, 1, 3))
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import math
+
+import numpy as np
+
+from uav_fdi.observers.robot_observers import (DetectionObserver, NNObserver, NSOSMObserver,
+                                               SuperTwistingObserver, sosm_max_rate)
+from uav_fdi.robots.puma560 import FAULTS, Friction, Puma560, computed_torque, desired_trajectory
+
+__all__ = ["Settings", "SimResult", "simulate", "metrics", "OBSERVERS"]
+
+OBSERVERS = ("nn", "sosm", "nsosm")
+
+
+@dataclass(frozen=True)
+class Settings:
+    """The simulation's settings: the paper's where it gives them (§4.6), ours where they are lost."""
+
+    dt_s: float = 1e-4              # paper: sampling time 1e-4
+    t_end_s: float = 20.0           # ours (the span of the paper's figures is not recoverable)
+    t_fault_s: float = 10.0         # paper
+    lam: float = 10.0               # paper: A = diag(-10, -10, -10)
+    k1: float = 4.0                 # paper
+    k2: float = 4.0                 # paper
+    omega: float = 0.1              # paper
+    n_hidden: int = 30              # paper
+    alpha: tuple = (5.0, 5.0)       # paper
+    rho: tuple = (0.02, 0.02)       # paper
+    v0_scale: float = 0.1           # ours: V_hat(0) uniform in [-0.1, 0.1]
+    seed: int = 17                  # ours: seed of V_hat(0)
+    friction_scale: float = 0.1     # ours: 10 % of Corke's link friction (docs/robot-observers.md)
+    eta_bar: tuple = (1.0, 0.4, 1.0)  # ours: the known bound of |eta_i|, rad/s^2 (max |eta| 0.85, 0.26, 0.74)
+    record_every: int = 10          # keep every 10th sample (1 kHz) in the result
+    converged_after_s: float = 5.0  # RMS over [T_f + this, t_end]
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class SimResult:
+    """Recorded signals, each (K, N, ...) at the recorded samples, N the cases."""
+
+    faults: list
+    settings: Settings
+    time_s: np.ndarray
+    q: np.ndarray
+    q_d: np.ndarray
+    fault: np.ndarray               # gamma phi, rad/s^2
+    eta: np.ndarray                 # the uncertainty, rad/s^2
+    estimate: dict                  # observer -> (K, N, 3)
+    residual: np.ndarray            # detection residual x_tilde
+    threshold: np.ndarray           # x_bar(t), (K, 3)
+    switch: np.ndarray              # NSOSM s_t, (K, N, 3)
+    detection_time_s: np.ndarray    # (N,), nan if no alarm
+    nsosm_switched: np.ndarray      # (N,) whether s_t was ever 1
+    max_rate: np.ndarray = field(default=None)  # (N, 3) max |d/dt (eta + gamma phi)|, rad/s^3
+
+
+def simulate(faults, settings: Settings | None = None, model: Puma560 | None = None) -> SimResult:
+    """Fly the closed loop for each entry of ``faults`` (``None``, ``"phi1"`` or ``"phi2"``) together.
+
+    Parameters
+    ----------
+    faults : list
+        One entry per case.
+    settings : Settings
+    model : Puma560
+        The robot (default: AKB 1986 constants).
+    """
+    s = settings or Settings()
+    model = model or Puma560()
+    friction = Friction(scale=s.friction_scale)
+    for f in faults:
+        if f is not None and f not in FAULTS:
+            raise ValueError(f"unknown fault {f!r}; choose one of {sorted(FAULTS)}")
+    N, dt = len(faults), s.dt_s
+    steps = int(round(s.t_end_s / dt))
+    masks = {name: np.array([f == name for f in faults])[:, None] for name in FAULTS}
+
+    present = [(name, fn, rate, masks[name]) for name, (fn, rate) in FAULTS.items() if masks[name].any()]
+
+    def fault_accel(t, q, qd, tau):
+        out = np.zeros_like(q)
+        for _, fn, rate, mask in present:
+            g = 0.0 if t < s.t_fault_s else (1.0 if math.isinf(rate) else -math.expm1(-rate * (t - s.t_fault_s)))   # eq. (3), fault_profile
+            if g:
+                out = out + (g * mask) * fn(q, qd, tau)
+        return out
+
+    qd0, qdd0, _ = desired_trajectory(np.zeros(N))
+    q, qd = qd0.copy(), qdd0.copy()          # start on the trajectory
+    det = DetectionObserver(qd, s.lam, s.eta_bar, dt)
+    nn = NNObserver(qd, s.lam, dt, n_inputs=9, n_hidden=s.n_hidden, alpha=s.alpha, rho=s.rho,
+                    v0_scale=s.v0_scale, seed=s.seed)
+    sosm = SuperTwistingObserver(qd, s.k1, s.k2, dt)
+    nsosm = NSOSMObserver(qd, s.k1, s.k2, dt, lam=s.lam, n_inputs=9, omega=s.omega, n_hidden=s.n_hidden,
+                          alpha=s.alpha, rho=s.rho, v0_scale=s.v0_scale, seed=s.seed)
+
+    K = steps // s.record_every
+    rec = {k: np.zeros((K, N, 3)) for k in ("q", "q_d", "fault", "eta", "residual", "nn", "sosm", "nsosm")}
+    rec_switch = np.zeros((K, N, 3), dtype=bool)
+    t_rec = np.zeros(K)
+    max_rate = np.zeros((N, 3))
+    prev_unknown = None
+    for k in range(steps):
+        t = k * dt
+        q_d, qd_d, qdd_d = desired_trajectory(np.full(N, t))
+        M, Cqd, G = model.terms(q, qd)
+        tau = computed_torque(model, q, qd, q_d, qd_d, qdd_d, M=M, Cqd=Cqd, G=G)  # eq. (5)
+        sol = np.linalg.solve(M, np.stack([tau - Cqd - G, -friction.torque(qd)], axis=-1))
+        f, eta = sol[..., 0], sol[..., 1]          # nominal f of eq. (7); the uncertainty eta = -M^-1 F
+        gphi = fault_accel(t, q, qd, tau)
+        unknown = eta + gphi
+        if prev_unknown is not None:
+            max_rate = np.maximum(max_rate, np.abs(unknown - prev_unknown) / dt)
+        prev_unknown = unknown
+        xbar = np.concatenate([q, qd, tau], axis=-1)
+
+        det.update(qd, f)
+        nn.enable(det.detected)
+        nsosm.enable(det.detected)
+        e_nn = nn.update(qd, f, xbar)
+        e_sosm = sosm.update(qd, f)
+        e_nsosm = nsosm.update(qd, f, xbar)
+
+        if k % s.record_every == 0 and k // s.record_every < K:
+            i = k // s.record_every
+            t_rec[i] = t
+            for name, val in (("q", q), ("q_d", q_d), ("fault", gphi), ("eta", eta), ("residual", det.residual),
+                              ("nn", e_nn), ("sosm", e_sosm), ("nsosm", e_nsosm)):
+                rec[name][i] = val
+            rec_switch[i] = nsosm.switch
+
+        # plant: explicit Euler at dt (Simulink's fixed-step ode1), the torque held over the step
+        q = q + dt * qd
+        qd = qd + dt * (f + eta + gphi)
+
+    thr = det.threshold(t_rec)
+    return SimResult(faults=list(faults), settings=s, time_s=t_rec, q=rec["q"], q_d=rec["q_d"], fault=rec["fault"],
+                     eta=rec["eta"], estimate={o: rec[o] for o in OBSERVERS}, residual=rec["residual"],
+                     threshold=thr, switch=rec_switch, detection_time_s=det.detection_time,
+                     nsosm_switched=nsosm.ever_switched, max_rate=max_rate)
+
+
+def metrics(r: SimResult, case: int) -> dict:
+    """Per joint: RMS of ``estimate - gamma phi`` over ``[T_f + converged_after_s, t_end]`` and its peak over ``[T_f, t_end]``."""
+    s = r.settings
+    conv = r.time_s >= s.t_fault_s + s.converged_after_s
+    after = r.time_s >= s.t_fault_s
+    joints = []
+    for j in range(3):
+        rms, peak = {}, {}
+        for o in OBSERVERS:
+            err = r.estimate[o][:, case, j] - r.fault[:, case, j]
+            rms[o] = float(np.sqrt(np.mean(err[conv] ** 2))) if conv.any() else float("nan")
+            peak[o] = float(np.abs(err[after]).max()) if after.any() else float("nan")
+        joints.append({"joint": j + 1, "rms_error": rms, "peak_error": peak})
+    dt = r.detection_time_s[case]
+    return {
+        "fault": r.faults[case],
+        "detection_time_s": None if np.isnan(dt) else float(dt),
+        "detection_delay_s": None if np.isnan(dt) else float(dt - s.t_fault_s),
+        "false_alarm": bool(not np.isnan(dt) and dt < s.t_fault_s),
+        "nsosm_switched": bool(r.nsosm_switched[case]),
+        "max_rate_rad_s3": [float(v) for v in r.max_rate[case]],
+        "sosm_admissible_rate_rad_s3": float(sosm_max_rate(s.k1, s.k2)),
+        "max_abs_eta_rad_s2": [float(v) for v in np.abs(r.eta[:, case]).max(axis=0)],
+        "eta_bar_rad_s2": list(s.eta_bar),
+        "joints": joints,
+    }
