@@ -13,26 +13,17 @@ import roboticstoolbox as rtb
 from numpy.testing import assert_allclose
 from roboticstoolbox import DHRobot, RevoluteMDH
 
-from uav_fdi.robots.puma560 import (AKB_1986, Puma560, computed_torque, desired_trajectory, fault_profile,
+from uav_fdi.robots.puma560 import (AKB_1986, CORKE_AKB_LINKS, Puma560, computed_torque, desired_trajectory, fault_profile,
                                     fault_profile_rate, fit_akb_constants, phi1)
 
 PI = np.pi
-# Corke's mdl_puma560akb.m (notes §4.7 (b)): d, a_{i-1}, alpha_{i-1}, m, r_com, I (diag), Jm, gear
-AKB_LINKS = [
-    (0.0, 0.0, 0.0, 0.0, [0, 0, 0], [0, 0, 0.35], 291e-6, -62.6111),
-    (0.2435, 0.0, -PI / 2, 17.4, [0.068, 0.006, -0.016], [0.13, 0.524, 0.539], 409e-6, 107.815),
-    (-0.0934, 0.4318, 0.0, 4.8, [0, -0.070, 0.014], [0.066, 0.0125, 0.066], 299e-6, -53.7063),
-    (0.4331, -0.0203, PI / 2, 0.82, [0, 0, -0.019], [1.8e-3, 1.8e-3, 1.3e-3], 35e-6, 76.0364),
-    (0.0, 0.0, -PI / 2, 0.34, [0, 0, 0], [0.3e-3, 0.3e-3, 0.4e-3], 35e-6, 71.923),
-    (0.0, 0.0, PI / 2, 0.09, [0, 0, 0.032], [0.15e-3, 0.15e-3, 0.04e-3], 35e-6, 76.686),
-]
 # the shipped standard-DH Puma560's joint zero differs from AKB's: q_rtb = q_akb + (0, pi, pi)
 STD_OFFSET = np.array([0.0, PI, PI])
 
 
 def _akb_robot():
     return DHRobot([RevoluteMDH(d=d, a=a, alpha=al, m=m, r=r, I=I, Jm=Jm, G=G)
-                    for d, a, al, m, r, I, Jm, G in AKB_LINKS], name="puma560akb")
+                    for d, a, al, m, r, I, Jm, G in CORKE_AKB_LINKS], name="puma560akb")
 
 
 def _sample(robot, Q, QD, offset=np.zeros(3)):

@@ -173,6 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     from uav_fdi.diagnosis.cli import register as register_diagnosis
     from uav_fdi.mavlink.cli import register as register_monitor
     from uav_fdi.observers.design_cli import register as register_design
+    from uav_fdi.reproduce.cli import register as register_reproduce
     from uav_fdi.runtime.fly_cli import register as register_fly
 
     register_fly(sub)
@@ -180,6 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
     register_diagnosis(sub)
     register_monitor(sub)
     register_campaign(sub)
+    register_reproduce(sub)
     return parser
 
 

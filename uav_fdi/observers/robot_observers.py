@@ -372,6 +372,10 @@ class NSOSMObserver(SuperTwistingObserver):
     (20) are :class:`NNObserver`'s, with ``A = diag(-lambda)`` kept only as the learning metric
     (eq. 50 has no linear term).  ``s_t`` is per joint (componentwise test); the network
     learns while it is enabled (from ``T_k``) and its output enters only where ``s_t = 1``.
+    ``latch=False`` is eq. (51) as printed (``s_t = 1`` only while ``|x_tilde_i| > omega``);
+    ``latch=True`` keeps ``s_t = 1`` once it has been 1 (our reading for the reproduction: as
+    printed, the network's output is dropped as soon as it has restored sliding, so the
+    estimate jumps between ``z`` and ``z + N_hat``; see docs/robot-observers.md).
     The fault estimate is ``k2 int sign(x_tilde) + s_t N_hat``.  When ``s_t`` stays 0 the
     observer computes exactly the SOSM's numbers (``(f + nu) + 0.0`` is ``f + nu`` in IEEE).
 
@@ -384,10 +388,11 @@ class NSOSMObserver(SuperTwistingObserver):
     """
 
     def __init__(self, x0, k1, k2, dt, lam, n_inputs, omega=0.1, n_hidden=30, alpha=(5.0, 5.0),
-                 rho=(0.02, 0.02), v0_scale=0.1, seed=0):
+                 rho=(0.02, 0.02), v0_scale=0.1, seed=0, latch=False):
         super().__init__(x0, k1, k2, dt)
         n = self.xhat.shape[-1]
         self.omega = float(omega)
+        self.latch = bool(latch)
         self.net = _Network(self.xhat.shape[:-1], n, n_inputs, n_hidden, alpha, rho, _as_lambda(lam, n),
                             v0_scale, seed)
         self.enabled = np.zeros(self.xhat.shape[:-1], dtype=bool)
@@ -402,7 +407,8 @@ class NSOSMObserver(SuperTwistingObserver):
     def update(self, x, f, xbar):
         """Take the sample; return the fault estimate at ``k``; advance the observer."""
         e, s, nu = self._injection(x)
-        self.switch = (np.abs(e) > self.omega) & self.enabled[..., None]        # eq. (51)
+        broken = (np.abs(e) > self.omega) & self.enabled[..., None]            # eq. (51)
+        self.switch = (self.switch | broken) if self.latch else broken
         self.ever_switched = self.ever_switched | self.switch.any(axis=-1)
         self.N = np.where(self.enabled[..., None], self.net.output(xbar), 0.0)
         sN = np.where(self.switch, self.N, 0.0)

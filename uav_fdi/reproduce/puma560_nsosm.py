@@ -58,6 +58,7 @@ class Settings:
     eta_bar: tuple = (1.0, 0.4, 1.0)  # ours: the known bound of |eta_i|, rad/s^2 (max |eta| 0.85, 0.26, 0.74)
     record_every: int = 10          # keep every 10th sample (1 kHz) in the result
     converged_after_s: float = 5.0  # RMS over [T_f + this, t_end]
+    nsosm_latch: bool = True        # ours: s_t stays 1 once sliding has broken (eq. 51 read as a latch; False: literal)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -121,7 +122,7 @@ def simulate(faults, settings: Settings | None = None, model: Puma560 | None = N
                     v0_scale=s.v0_scale, seed=s.seed)
     sosm = SuperTwistingObserver(qd, s.k1, s.k2, dt)
     nsosm = NSOSMObserver(qd, s.k1, s.k2, dt, lam=s.lam, n_inputs=9, omega=s.omega, n_hidden=s.n_hidden,
-                          alpha=s.alpha, rho=s.rho, v0_scale=s.v0_scale, seed=s.seed)
+                          alpha=s.alpha, rho=s.rho, v0_scale=s.v0_scale, seed=s.seed, latch=s.nsosm_latch)
 
     K = steps // s.record_every
     rec = {k: np.zeros((K, N, 3)) for k in ("q", "q_d", "fault", "eta", "residual", "nn", "sosm", "nsosm")}

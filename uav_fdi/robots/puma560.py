@@ -51,6 +51,7 @@ __all__ = [
     "basis_gravity",
     "fit_akb_constants",
     "with_constants",
+    "CORKE_AKB_LINKS",
 ]
 
 
@@ -94,6 +95,18 @@ class AKBConstants:
 
 #: The constants as published by Armstrong, Khatib & Burdick 1986 (notes section 4.7 (a), [lit]).
 AKB_1986 = AKBConstants()
+
+#: Corke's ``mdl_puma560akb.m`` link data (modified DH, notes section 4.7 (b)), one row per link:
+#: ``(d, a_{i-1}, alpha_{i-1}, m, r_com, (Ixx, Iyy, Izz) about the COM, Jm, gear ratio)``, SI units.
+#: Used to cross-check the explicit model against an independent Newton-Euler computation.
+CORKE_AKB_LINKS = (
+    (0.0, 0.0, 0.0, 0.0, (0, 0, 0), (0, 0, 0.35), 291e-6, -62.6111),
+    (0.2435, 0.0, -np.pi / 2, 17.4, (0.068, 0.006, -0.016), (0.13, 0.524, 0.539), 409e-6, 107.815),
+    (-0.0934, 0.4318, 0.0, 4.8, (0, -0.070, 0.014), (0.066, 0.0125, 0.066), 299e-6, -53.7063),
+    (0.4331, -0.0203, np.pi / 2, 0.82, (0, 0, -0.019), (1.8e-3, 1.8e-3, 1.3e-3), 35e-6, 76.0364),
+    (0.0, 0.0, -np.pi / 2, 0.34, (0, 0, 0), (0.3e-3, 0.3e-3, 0.4e-3), 35e-6, 71.923),
+    (0.0, 0.0, np.pi / 2, 0.09, (0, 0, 0.032), (0.15e-3, 0.15e-3, 0.04e-3), 35e-6, 76.686),
+)
 
 
 def _trig(q):
@@ -298,13 +311,13 @@ def phi1(q, qd, tau=None) -> np.ndarray:
 
 
 def phi2(q, qd, tau=None) -> np.ndarray:
-    """Our stand-in for the lost fault (58): four times phi1, with an abrupt onset (see :data:`FAULTS`).
+    """Our stand-in for the lost fault (58): twice phi1, with an abrupt onset (see :data:`FAULTS`).
 
     Its rate along the trajectory exceeds the admissible ``delta < 2.93`` of ``k1 = k2 = 4``
     (notes section 4.4) at the onset (a step) and again wherever the arm moves fast, while it
     stays a smooth function of the network's inputs.
     """
-    return 4.0 * phi1(q, qd)
+    return 2.0 * phi1(q, qd)
 
 
 #: Fault name -> (function, fault rate phi_i of eq. (3), 1/s).
