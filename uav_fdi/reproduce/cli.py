@@ -17,13 +17,14 @@ import sys
 from pathlib import Path
 
 from uav_fdi.errors import UserInputError
-from uav_fdi.reproduce.registry import REGISTRY, Reproduction, register as register_reproduction
+from uav_fdi.reproduce.registry import REGISTRY
 
-__all__ = ["register"]
+__all__ = ["register", "puma_arguments", "run_puma"]
 
 
 # ---- puma560-nsosm ----------------------------------------------------------------------
-def _puma_arguments(p):
+def puma_arguments(p):
+    """Options of ``uav-fdi reproduce puma560-nsosm``."""
     p.add_argument("--fault", choices=["phi1", "phi2"], default="phi1",
                    help="phi1: the paper's fault (57), within the SOSM's bound; phi2: our stand-in for (58), "
                         "beyond it (default phi1)")
@@ -38,7 +39,8 @@ def _puma_arguments(p):
                         "literal (1 only while |x_tilde_i| > omega)")
 
 
-def _run_puma(args) -> int:
+def run_puma(args) -> int:
+    """Run ``uav-fdi reproduce puma560-nsosm``."""
     from uav_fdi.reproduce.puma560_nsosm import Settings, metrics, simulate
 
     if not (math.isfinite(args.dt_s) and 0 < args.dt_s <= 1e-2):
@@ -98,15 +100,6 @@ def _run_puma(args) -> int:
           f"{p_['sosm']:10.4f} {p_['nsosm']:11.4f}\n")
     w("\nfigures: " + ", ".join(payload["figures"]) + "\n")
     return 0
-
-
-register_reproduction(Reproduction(
-    name="puma560-nsosm",
-    description="Robot fault-diagnosis paper (NSOSM, Int. J. Precis. Eng. Manuf. 2013): PUMA560 fault phi1/phi2 "
-                "reconstruction by NN, SOSM and NSOSM observers (Figs. 3-9)",
-    how="uav-fdi reproduce puma560-nsosm [--fault phi1|phi2] [--json] [--out-dir DIR]",
-    docs="docs/robot-observers.md",
-    add_arguments=_puma_arguments, run=_run_puma))
 
 
 # ---- the sub-command --------------------------------------------------------------------

@@ -70,3 +70,21 @@ register(Reproduction(
                 "4.9.1-4.9.6) and the VTOL reconstruction (6.6.1), against the printed tables",
     how="python -m pytest -q tests/test_smo.py tests/test_smo_runtime.py; python benchmarks/bench_smo.py",
     docs="docs/smo-reproduction.md"))
+
+
+def _from_cli(name):
+    """A callable that imports the CLI module only when called (the registry loads without it)."""
+    def call(arg):
+        from uav_fdi.reproduce import cli
+
+        return getattr(cli, name)(arg)
+    return call
+
+
+register(Reproduction(
+    name="puma560-nsosm",
+    description="Robot fault-diagnosis paper (NSOSM, Int. J. Precis. Eng. Manuf. 2013): PUMA560 fault phi1/phi2 "
+                "reconstruction by NN, SOSM and NSOSM observers (Figs. 3-9)",
+    how="uav-fdi reproduce puma560-nsosm [--fault phi1|phi2] [--json] [--out-dir DIR]",
+    docs="docs/robot-observers.md",
+    add_arguments=_from_cli("puma_arguments"), run=_from_cli("run_puma")))
