@@ -29,7 +29,7 @@ Example
 >>> import numpy as np
 >>> obs = SuperTwistingObserver(np.zeros(1), k1=4.0, k2=4.0, dt=1e-3)
 >>> for _ in range(4000):                       # x' = 0 + d with d = 1.5 unknown
-...     obs.update(np.array([1.5 * obs.t]), np.zeros(1))
+...     _ = obs.update(np.array([1.5 * obs.t]), np.zeros(1))
 >>> round(float(obs.estimate()[0]), 2)
 1.5
 """
@@ -90,7 +90,7 @@ def sosm_max_rate(k1: float, k2: float) -> float:
     2.9282
     """
     a = 2.0 / k1 ** 2
-    return (-1.0 + np.sqrt(1.0 + 4.0 * a * k2)) / (2.0 * a)
+    return float((-1.0 + np.sqrt(1.0 + 4.0 * a * k2)) / (2.0 * a))
 
 
 def sosm_lyapunov(k1: float, k2: float, delta: float):
@@ -172,7 +172,7 @@ class DetectionObserver:
     >>> import numpy as np
     >>> d = DetectionObserver(np.zeros(2), lam=10.0, eta_bar=1.0, dt=1e-3)
     >>> for k in range(100):
-    ...     d.update(np.zeros(2), np.zeros(2))
+    ...     _ = d.update(np.zeros(2), np.zeros(2))
     >>> bool(d.detected)
     False
     """

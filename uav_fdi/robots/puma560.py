@@ -22,8 +22,8 @@ Example
 >>> import numpy as np
 >>> model = Puma560()
 >>> M = model.mass(np.zeros(3))
->>> bool(np.all(np.linalg.eigvalsh(M) > 0)), round(float(model.gravity(np.zeros(3))[1]), 3)
-(True, -37.2)
+>>> bool(np.all(np.linalg.eigvalsh(M) > 0)), round(float(model.gravity(np.zeros(3))[1]), 3)  # g1 + g4
+(True, -36.951)
 """
 
 from __future__ import annotations
