@@ -38,7 +38,7 @@ def test_faults_are_detected_after_they_occur(run):
 
 
 def test_nsosm_equals_sosm_bit_for_bit_on_phi1(run):
-    assert metrics(run, 1)["max_rate_rad_s3"] < [2.93] * 3  # phi1 stays within the SOSM's admissible rate
+    assert max(metrics(run, 1)["max_rate_rad_s3"]) < 2.93   # phi1 stays within the SOSM's admissible rate here
     assert not run.nsosm_switched[1]
     assert_array_equal(run.estimate["nsosm"][:, 1], run.estimate["sosm"][:, 1])
     assert not np.array_equal(run.estimate["nn"][:, 1], run.estimate["sosm"][:, 1])

@@ -10,6 +10,8 @@ Public API re-exported from the submodules:
 * :mod:`.discrete` -- :class:`DiscreteUIDFO`, :func:`run_discrete_uidfo`
 * :mod:`.two_observer` -- :func:`design_two_observers`,
   :class:`TwoObserverDesign`, :class:`DiscreteTwoObserver`
+* :mod:`.robot_observers` -- the robot fault-diagnosis paper's :class:`DetectionObserver`,
+  :class:`NNObserver`, :class:`SuperTwistingObserver`, :class:`NSOSMObserver`
 
 Example
 -------
@@ -27,6 +29,8 @@ from uav_fdi.observers.tuning import (TuningResult, closed_form_tuning, desired_
 from uav_fdi.observers.uidfo import DEFAULT_FREE_POLE, UIDFODesign, design_uidfo, free_pole_gain
 from uav_fdi.observers.discrete import (DiscreteUIDFO, discrete_uidfo_statespace, hold_matrices,
                                         run_discrete_uidfo)
+from uav_fdi.observers.robot_observers import (DetectionObserver, NNObserver, NSOSMObserver,
+                                               SuperTwistingObserver)
 from uav_fdi.observers.two_observer import (DEFAULT_GROUPS, INPUT_NAMES, STATE_NAMES,
                                             DiscreteTwoObserver, TwoObserverDesign,
                                             aerosonde_like_linear_model, design_two_observers,
@@ -41,4 +45,5 @@ __all__ = [
     "TwoObserverDesign", "DiscreteTwoObserver", "design_two_observers", "sensor_matrix",
     "resolve_inputs", "aerosonde_like_linear_model", "STATE_NAMES", "INPUT_NAMES",
     "DEFAULT_GROUPS",
+    "DetectionObserver", "NNObserver", "SuperTwistingObserver", "NSOSMObserver",
 ]
