@@ -110,13 +110,14 @@ def simulate(faults, settings: Settings | None = None, model: Puma560 | None = N
     def fault_accel(t, q, qd, tau):
         out = np.zeros_like(q)
         for _, fn, rate, mask in present:
-            g = 0.0 if t < s.t_fault_s else (1.0 if math.isinf(rate) else -math.expm1(-rate * (t - s.t_fault_s)))   # eq. (3), fault_profile
+            # eq. (3) (robots.puma560.fault_profile), scalar: the same profile for every joint
+            g = 0.0 if t < s.t_fault_s else (1.0 if math.isinf(rate) else -math.expm1(-rate * (t - s.t_fault_s)))
             if g:
                 out = out + (g * mask) * fn(q, qd, tau)
         return out
 
-    qd0, qdd0, _ = desired_trajectory(np.zeros(N))
-    q, qd = qd0.copy(), qdd0.copy()          # start on the trajectory
+    q_d0, qd_d0, _ = desired_trajectory(np.zeros(N))
+    q, qd = q_d0.copy(), qd_d0.copy()        # start on the trajectory
     det = DetectionObserver(qd, s.lam, s.eta_bar, dt)
     nn = NNObserver(qd, s.lam, dt, n_inputs=9, n_hidden=s.n_hidden, alpha=s.alpha, rho=s.rho,
                     v0_scale=s.v0_scale, seed=s.seed)
