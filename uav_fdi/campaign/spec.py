@@ -86,6 +86,7 @@ FLIGHT_AXES = {
     "table": (("diagnosis", "table"), "string", None),
     "correction": (("diagnosis", "correction"), "bool", None),
     "threshold_scale": (("diagnosis", "threshold_scale"), "number", None),
+    "method": (("diagnosis", "method"), "string", None),
     "seed": (("seed",), "seed", None),
 }
 #: Fault axes: name -> (value kind, allowed values or None).

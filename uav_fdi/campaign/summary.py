@@ -105,6 +105,13 @@ def _group(recs, actuator, fault_type) -> dict:
     hours = math.fsum(max(0.0, t - r["arm_after_s"]) for t, r in zip(onset, recs)) / 3600.0
     alarms = sum(r["summary"]["false_alarms"] for r in recs)
     n = len(recs)
+    iso_delays = [r["summary"]["isolation_time_s"] - r["summary"]["departure_time_s"] for o, r in zip(outcomes, recs)
+                  if o in r["_actuator"].split("+") and r["summary"].get("departure_time_s") is not None]
+    sets = {}
+    for o, r in zip(outcomes, recs):  # the ambiguity sets of the detected, not isolated flights
+        if o == NOT_ISOLATED and r["summary"].get("candidates"):
+            label = "+".join(r["summary"]["candidates"])
+            sets[label] = sets.get(label, 0) + 1
     return {
         "actuator": actuator, "fault_type": fault_type, "flights": n,
         "detected": n - not_det, "isolated_correct": correct, "isolated_wrong": n - not_det - not_iso - correct,
@@ -112,6 +119,12 @@ def _group(recs, actuator, fault_type) -> dict:
         "aborted": sum(r["summary"].get("aborted") is not None for r in recs),
         "detection_rate": (n - not_det) / n, "isolation_accuracy": correct / n,
         "detection_delay_s": _stats(delays),
+        # from the 2 deg / 10 % departure to the isolation, over the correctly isolated flights
+        "isolation_delay_s": _stats(iso_delays),
+        "candidates": dict(sorted(sets.items())),
+        "ambiguous_with_truth": sum(o == NOT_ISOLATED and bool(set(r["_actuator"].split("+"))
+                                                                & set(r["summary"].get("candidates") or ()))
+                                    for o, r in zip(outcomes, recs)),
         "estimation_rmse": {"pooled": math.sqrt(math.fsum(x * x for x in rmse) / len(rmse)) if rmse else None,
                             "max": max(rmse) if rmse else None,
                             "unit": None if not single else ("%" if actuator == "throttle" else "deg")},

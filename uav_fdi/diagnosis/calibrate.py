@@ -130,7 +130,13 @@ def _persist_samples(cfg, r) -> int:
     return max(1, int(round(cfg.persist_s / (r.t[1] - r.t[0]))))
 
 
-def calm_air_peaks(cfg, backends, airspeeds, seeds, duration_s, flights, progress=None) -> dict:
+def _kept(r, be, v, turbulence) -> dict:
+    """What the hypothesis noise model needs of a calibration flight."""
+    return {"backend": be, "airspeed_mps": v, "turbulence": turbulence, "diagnosis": r.diagnosis, "r": r.residual,
+            "y": r.x_meas, "u_exp": r.u_expected}
+
+
+def calm_air_peaks(cfg, backends, airspeeds, seeds, duration_s, flights, progress=None, keep=None) -> dict:
     """Step 2's flights: per back-end, the persistence-filtered residual peaks after arming.
 
     Calm air with sensor noise and :data:`MANOEUVRES`, at every airspeed and
@@ -144,6 +150,8 @@ def calm_air_peaks(cfg, backends, airspeeds, seeds, duration_s, flights, progres
                 r = _flight(be, v, "none", s, duration_s, True, cfg)
                 peak = persistence_peak(r.residual[r.t >= cfg.arm_after_s], _persist_samples(cfg, r))
                 peaks[be] = np.maximum(peaks[be], peak)
+                if keep is not None:
+                    keep.append(_kept(r, be, v, "none"))
                 flights.append({"backend": be, "airspeed_mps": v, "turbulence": "none", "seed": s,
                                 "peak": dict(zip(ACTUATOR_NAMES, (peak * _TO_USER).round(3).tolist()))})
                 if progress:
@@ -151,7 +159,8 @@ def calm_air_peaks(cfg, backends, airspeeds, seeds, duration_s, flights, progres
     return peaks
 
 
-def turbulence_kappa_needed(cfg, floors, backends, turbulence, seeds, duration_s, flights, progress=None):
+def turbulence_kappa_needed(cfg, floors, backends, turbulence, seeds, duration_s, flights, progress=None,
+                            keep=None):
     """Step 3's flights at 25 m/s: the smallest factor on the running RMS that keeps every
     persistence-filtered residual above ``floors`` below the threshold, per actuator."""
     kappa_needed = np.zeros(6)
@@ -167,6 +176,8 @@ def turbulence_kappa_needed(cfg, floors, backends, turbulence, seeds, duration_s
                 ratio = np.where(held > floors, held / np.maximum(rms[m][n_on - 1:], 1e-12), 0.0)
                 need = ratio.max(axis=0)
                 kappa_needed = np.maximum(kappa_needed, need)
+                if keep is not None:
+                    keep.append(_kept(r, be, 25.0, turb))
                 flights.append({"backend": be, "airspeed_mps": 25.0, "turbulence": turb, "seed": s,
                                 "kappa_needed": dict(zip(ACTUATOR_NAMES, need.round(3).tolist())),
                                 "peak": dict(zip(ACTUATOR_NAMES, (held.max(axis=0) * _TO_USER).round(3).tolist()))})
@@ -186,18 +197,24 @@ def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(2
                                residual_lowpass_rad_s=tuple(design["residual_lowpass_rad_s"]),
                                free_pole_rad_s=float(design["free_pole_rad_s"]), throttle_channel=throttle_channel,
                                arm_after_s=arm)
-    flights = []
+    flights, kept = [], []
     floors = margin * np.max(list(calm_air_peaks(base, backends, airspeeds, seeds, duration_s, flights,
-                                                 progress).values()), axis=0)
-    kappa_needed = turbulence_kappa_needed(base, floors, backends, turbulence, seeds, duration_s, flights, progress)
+                                                 progress, keep=kept).values()), axis=0)
+    kappa_needed = turbulence_kappa_needed(base, floors, backends, turbulence, seeds, duration_s, flights, progress,
+                                           keep=kept)
+    # the hypothesis logic's noise model from the same fault-free flights (uav_fdi.diagnosis.noise_model)
+    from uav_fdi.diagnosis.noise_model import fit_noise_models
+
+    noise, noise_notes = fit_noise_models(kept, base.hypothesis, kept[0]["diagnosis"].dt, arm,
+                                          rms_window_s=base.rms_window_s)
     kappa = np.maximum(kappa_margin * kappa_needed, KAPPA_MIN)
     notes = {"margin": margin, "kappa_margin": kappa_margin, "duration_s": duration_s, "backends": list(backends), "airspeeds_mps": list(airspeeds),
              "turbulence": ["none", *turbulence], "seeds": list(seeds),
              "kappa_needed": dict(zip(ACTUATOR_NAMES, kappa_needed.round(3).tolist())),
              "wall_time_s": round(time.perf_counter() - t0, 1), "flights": flights,
-             "design_choice": design["chosen"]}
+             "design_choice": design["chosen"], "noise_model": noise_notes}
     return dataclasses.replace(base, sigma=tuple(floors.tolist()), kappa=tuple(kappa.tolist()), arm_after_s=arm,
-                               source="calibration", notes=notes)
+                               source="calibration", notes=notes, noise_model=noise)
 
 
 def write_fdi_file(cfg: DiagnosisConfig, path: Path) -> Path:
@@ -227,6 +244,14 @@ def write_fdi_file(cfg: DiagnosisConfig, path: Path) -> Path:
         f"arm_after_s = {cfg.arm_after_s:g}",
         f"persist_s = {cfg.persist_s:g}",
         f"isolate_hold_s = {cfg.isolate_hold_s:g}",
+        f'method = "{cfg.method}"   # thresholds (per channel) | hypothesis (whitened single-fault tests)',
+        "",
+        "[hypothesis]   # uav_fdi.diagnosis.hypothesis; floors and detect_chi2 per back-end in residual_noise.json",
+        f"window_s = {cfg.hypothesis.window_s:g}",
+        f"consistent_chi2 = {cfg.hypothesis.consistent_chi2:g}",
+        f"margin = {cfg.hypothesis.margin:g}",
+        f"isolate_hold_s = {cfg.hypothesis.isolate_hold_s:g}",
+        f"beta = {cfg.hypothesis.beta:g}",
         "",
         "[table]",
         f"reference_fault = {per_actuator(cfg.delta_ref, _TO_USER)}",
@@ -249,6 +274,10 @@ def write_fdi_file(cfg: DiagnosisConfig, path: Path) -> Path:
                   f"free_pole_rad_s = {ch['free_pole_rad_s']:g}",
                   f"min_margin = {ch['min_margin']:g}",
                   f"min_pair = \"{ch['min_pair']}\""]
+    if cfg.noise_model:
+        from uav_fdi.diagnosis.noise_model import write_noise_model
+
+        write_noise_model(cfg.noise_model, Path(path).with_name("residual_noise.json"), notes.get("noise_model"))
     tmp = Path(str(path) + ".tmp")
     tmp.write_text("\n".join(lines) + "\n")
     tmp.replace(path)  # atomic: a half-written defaults file is never left behind

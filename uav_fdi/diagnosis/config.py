@@ -12,6 +12,7 @@ A scenario may override a few switches::
     estimator = "uidfo"     # uidfo | smo (sliding mode observers, uav_fdi.diagnosis.smo_residuals)
     throttle_channel = "accelerometer"  # accelerometer (parity on the body-x force) | uidfo (the paper's)
     threshold_scale = 1.0   # multiply every threshold
+    method = "hypothesis"   # hypothesis (whitened single-fault tests) | thresholds (per-channel, the paper's)
 
 Example
 -------
@@ -22,6 +23,7 @@ Example
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field, replace
@@ -33,15 +35,55 @@ from uav_fdi.aircraft.params import ACTUATOR_NAMES, aircraft_dir
 from uav_fdi.errors import UserInputError
 from uav_fdi.validation import number, read_text
 
-__all__ = ["DiagnosisConfig", "load_fdi_defaults", "parse_diagnosis_table", "TABLES", "THROTTLE_CHANNELS", "fdi_file"]
+__all__ = ["DiagnosisConfig", "HypothesisSettings", "load_fdi_defaults", "parse_diagnosis_table", "TABLES",
+           "THROTTLE_CHANNELS", "METHODS", "fdi_file", "noise_model_file", "NoiseModel", "load_noise_model"]
 
 TABLES = ("derived", "paper")
 #: Largest threshold_scale of a scenario's [diagnosis] table (beyond it detection could never fire).
 MAX_THRESHOLD_SCALE = 1e3
-_SWITCHES = {"enabled", "correction", "table", "threshold_scale", "estimator", "throttle_channel"}
+_SWITCHES = {"enabled", "correction", "table", "threshold_scale", "estimator", "throttle_channel", "method"}
 ESTIMATORS = ("uidfo", "smo")
+#: Detection and isolation logic: uav_fdi.diagnosis.hypothesis or uav_fdi.diagnosis.logic.
+METHODS = ("hypothesis", "thresholds")
 #: Where the throttle residual comes from (uav_fdi.diagnosis.throttle_parity for "accelerometer").
 THROTTLE_CHANNELS = ("accelerometer", "uidfo")
+
+
+@dataclass(frozen=True)
+class HypothesisSettings:
+    """Settings of the hypothesis-testing logic (:mod:`uav_fdi.diagnosis.hypothesis`), fdi.toml ``[hypothesis]``."""
+
+    window_s: float = 0.25
+    consistent_chi2: float = 60.0
+    margin: float = 25.0
+    isolate_hold_s: float = 0.2
+    beta: float = 0.1
+    design_false_alarm_per_hour: float | None = None
+
+
+@dataclass(frozen=True)
+class NoiseModel:
+    """Calm-air floor matrices of the hypothesis residuals' window means, per trim airspeed, for one back-end.
+
+    ``floors[a]`` (7, 6, 6): hypothesis (healthy, then each actuator) by residual
+    channel, SI (throttle fraction, rad), at ``airspeeds_mps[a]``; linear
+    interpolation between airspeeds, the nearest one outside.  ``detect_chi2``:
+    the detection threshold calibrated with these floors.
+    """
+
+    airspeeds_mps: tuple
+    floors: np.ndarray = field(repr=False)
+    detect_chi2: float = math.inf
+    source: str = ""
+
+    def at(self, airspeed_mps: float) -> np.ndarray:
+        v = np.asarray(self.airspeeds_mps, float)
+        if len(v) == 1:
+            return self.floors[0].copy()
+        x = float(np.clip(airspeed_mps, v[0], v[-1]))
+        k = int(np.clip(np.searchsorted(v, x) - 1, 0, len(v) - 2))
+        w = (x - v[k]) / (v[k + 1] - v[k])
+        return (1.0 - w) * self.floors[k] + w * self.floors[k + 1]
 
 
 @dataclass(frozen=True)
@@ -66,6 +108,9 @@ class DiagnosisConfig:
     threshold_scale: float = 1.0
     estimator: str = "uidfo"
     throttle_channel: str = "uidfo"
+    method: str = "thresholds"
+    hypothesis: HypothesisSettings = field(default_factory=HypothesisSettings)
+    noise_model: dict | None = field(default=None, repr=False)  # back-end name -> NoiseModel
     source: str = "built-in defaults"
     notes: dict = field(default_factory=dict)
 
@@ -76,6 +121,69 @@ class DiagnosisConfig:
 
 def fdi_file(aircraft: str = "aerosonde") -> Path:
     return aircraft_dir(aircraft) / "fdi.toml"
+
+
+def noise_model_file(aircraft: str = "aerosonde") -> Path:
+    """``aircraft/<name>/residual_noise.json``, beside fdi.toml (written by ``uav-fdi calibrate``)."""
+    return aircraft_dir(aircraft) / "residual_noise.json"
+
+
+def load_noise_model(path: Path) -> dict:
+    """Read a residual noise model file: ``{back-end: NoiseModel}``; clear errors for a malformed one."""
+    import json
+
+    try:
+        doc = json.loads(Path(path).read_text())
+        backends = doc["backends"]
+        if not isinstance(backends, dict) or not backends:
+            raise TypeError("'backends' must be a non-empty table")
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise UserInputError(f"{path}: cannot read the residual noise model ({exc}); rerun `uav-fdi calibrate`") \
+            from None
+    out = {}
+    for be, m in backends.items():
+        where = f"{path}: backends.{be}"
+        try:
+            v = tuple(float(a) for a in m["airspeeds_mps"])
+            F = np.asarray(m["floors"], float)
+            h = float(m["detect_chi2"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise UserInputError(f"{where}: malformed ({exc}); rerun `uav-fdi calibrate`") from None
+        if F.shape != (len(v), 7, 6, 6) or not np.all(np.isfinite(F)) or list(v) != sorted(set(v)):
+            raise UserInputError(f"{where}.floors: expected ({len(v)}, 7, 6, 6) finite matrices for increasing "
+                                 f"airspeeds, got shape {F.shape}; rerun `uav-fdi calibrate`")
+        if np.any(np.linalg.eigvalsh(0.5 * (F + np.swapaxes(F, -1, -2))) <= 0):
+            raise UserInputError(f"{where}.floors: every floor matrix must be symmetric positive definite; "
+                                 "rerun `uav-fdi calibrate`")
+        if not (math.isfinite(h) and h > 0):
+            raise UserInputError(f"{where}.detect_chi2: expected a positive finite number, got {h!r}")
+        out[be] = NoiseModel(airspeeds_mps=v, floors=F, detect_chi2=h, source=str(path))
+    return out
+
+
+def _positive(table: dict, key: str, where: str, default: float) -> float:
+    v = table.get(key, default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+        raise UserInputError(f"{where}.{key}: expected a positive finite number, got {v!r}")
+    return float(v)
+
+
+def _hypothesis_settings(doc: dict, path) -> HypothesisSettings:
+    hyp = doc.get("hypothesis", {})
+    where = f"{path}: hypothesis"
+    allowed = {f.name for f in dataclasses.fields(HypothesisSettings)}
+    extra = sorted(set(hyp) - allowed)
+    if extra:
+        raise UserInputError(f"{where}: unknown key(s) {', '.join(extra)}; allowed: {', '.join(sorted(allowed))}")
+    d = HypothesisSettings()
+    kw = {k: _positive(hyp, k, where, getattr(d, k)) for k in ("window_s", "consistent_chi2", "margin",
+                                                                "isolate_hold_s")}
+    beta = hyp.get("beta", d.beta)
+    if isinstance(beta, bool) or not isinstance(beta, (int, float)) or not math.isfinite(beta) or beta < 0:
+        raise UserInputError(f"{where}.beta: expected a number >= 0, got {beta!r}")
+    rate = hyp.get("design_false_alarm_per_hour")
+    return HypothesisSettings(beta=float(beta), design_false_alarm_per_hour=None if rate is None else float(rate),
+                              **kw)
 
 
 def _vec6(table: dict, key: str, where: str, deg: bool) -> tuple:
@@ -137,6 +245,8 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
             delta_ref=_vec6(table, "reference_fault", "table", deg=True),
             throttle_channel=_choice(obs.get("throttle_channel", "uidfo"), THROTTLE_CHANNELS,
                                      f"{path}: observers.throttle_channel"),
+            method=_choice(logic.get("method", "thresholds"), METHODS, f"{path}: logic.method"),
+            hypothesis=_hypothesis_settings(doc, path),
             source=str(path),
             notes=dict(doc.get("calibration", {})),
         )
@@ -146,6 +256,12 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
         if str(path) in str(exc):
             raise
         raise UserInputError(f"{path}: {exc}") from None
+    noise = noise_model_file(aircraft)
+    if noise.is_file():
+        cfg = replace(cfg, noise_model=load_noise_model(noise))
+    elif cfg.method == "hypothesis":
+        raise UserInputError(f"{path}: logic.method = \"hypothesis\" needs the residual noise model {noise}; "
+                             "rerun `uav-fdi calibrate`, or set method = \"thresholds\"")
     return cfg
 
 
@@ -160,7 +276,8 @@ def parse_diagnosis_table(value, where: str = "[diagnosis]") -> dict:
             if not isinstance(value[key], bool):
                 raise UserInputError(f"{where}.{key}: expected true or false, got {value[key]!r}")
             out[key] = value[key]
-    for key, allowed in (("table", TABLES), ("estimator", ESTIMATORS), ("throttle_channel", THROTTLE_CHANNELS)):
+    for key, allowed in (("table", TABLES), ("estimator", ESTIMATORS), ("throttle_channel", THROTTLE_CHANNELS),
+                         ("method", METHODS)):
         if key in value:
             out[key] = _choice(value[key], allowed, f"{where}.{key}")
     if "threshold_scale" in value:

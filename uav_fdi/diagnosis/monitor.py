@@ -39,10 +39,12 @@ import numpy as np
 from uav_fdi.batching import per_flight
 from uav_fdi.diagnosis.config import DiagnosisConfig, load_fdi_defaults
 from uav_fdi.diagnosis.incidence import PAPER_TABLE_I, dc_signatures, derive_table
+from uav_fdi.diagnosis.hypothesis import HypothesisBank, HypothesisLogic
 from uav_fdi.diagnosis.logic import IsolationLogic
 from uav_fdi.diagnosis.residuals import ResidualGenerator
 from uav_fdi.diagnosis.throttle_parity import ThrottleParity
 from uav_fdi.dynamics.actuators import ServoModel
+from uav_fdi.errors import UserInputError
 
 __all__ = ["Diagnosis"]
 
@@ -74,12 +76,37 @@ class Diagnosis:
             self.G[0] = self.parity.signature_row(lm.x0, lm.u0)
         self.derived_table = derive_table(self.G, c.thresholds, c.delta_ref)
         self.table = PAPER_TABLE_I if c.table == "paper" else self.derived_table
-        self.logic = IsolationLogic(self.table, c.thresholds, self.dt, persist_s=c.persist_s,
-                                    isolate_hold_s=c.isolate_hold_s, kappa=c.kappa, tau_s=c.rms_window_s,
-                                    arm_after_s=c.arm_after_s,
-                                    G=None if c.table == "paper" else self.G)
+        if c.method == "hypothesis":
+            self.logic = self._hypothesis_logic(c)
+        else:
+            self.logic = IsolationLogic(self.table, c.thresholds, self.dt, persist_s=c.persist_s,
+                                        isolate_hold_s=c.isolate_hold_s, kappa=c.kappa, tau_s=c.rms_window_s,
+                                        arm_after_s=c.arm_after_s,
+                                        G=None if c.table == "paper" else self.G)
         self.corrected_at_s = None
         self.correction, self._corrected = np.array([c.correction]), np.zeros(1, dtype=bool)
+
+    def _hypothesis_logic(self, c):
+        if c.noise_model is None:
+            raise UserInputError(f"{c.source}: method \"hypothesis\" needs a residual noise model "
+                                 "(residual_noise.json beside fdi.toml); run `uav-fdi calibrate`, or set "
+                                 "[diagnosis] method = \"thresholds\"")
+        if not hasattr(self.gen, "observers") or not hasattr(self.gen.observers[0], "U0"):
+            raise UserInputError("method \"hypothesis\" works with the UIDFO estimator; set [diagnosis] "
+                                 "method = \"thresholds\" for this estimator")
+        backend = self.lm.trim.backend
+        if backend not in c.noise_model:
+            raise UserInputError(f"{c.source}: the residual noise model has no back-end {backend!r} "
+                                 f"(it has {', '.join(sorted(c.noise_model))}); run `uav-fdi calibrate --backends "
+                                 f"{backend}`, or set [diagnosis] method = \"thresholds\"")
+        noise = c.noise_model[backend]
+        h = c.hypothesis
+        bank = HypothesisBank.from_generator(self.gen, self.parity)
+        scale = c.threshold_scale ** 2  # thresholds scale like residual amplitudes: chi-squared like their squares
+        return HypothesisLogic(bank, noise.at(self.lm.trim.airspeed_mps), self.dt, window_s=h.window_s,
+                               detect_chi2=noise.detect_chi2 * scale, consistent_chi2=h.consistent_chi2,
+                               margin=h.margin, isolate_hold_s=h.isolate_hold_s, persist_s=c.persist_s,
+                               rms_window_s=c.rms_window_s, arm_after_s=c.arm_after_s, beta=h.beta)
 
     def reset(self, u0=None, n=None, correction=None):
         """Initial state (actuators at ``u0``); ``n``: a batch of n flights, ``correction`` (n,) per flight."""
@@ -123,16 +150,20 @@ class Diagnosis:
         accelerometer.  Returns ``(u_hat, r, mu)``.
         """
         u_exp = self.servo.position if u_bar_prev is None else self.servo.step(u_bar_prev)
+        hyp = isinstance(self.logic, HypothesisLogic)
         u_hat, r = self.gen.step(y, u_exp)
+        shift = None
         if self.parity is not None:
             if f_x is None:
                 raise ValueError("throttle_channel 'accelerometer' needs f_x, the measured body-x specific force")
+            if hyp:  # each surface moved by its residual (its fault, through H, under its hypothesis)
+                shift = self.parity.hypothesis_shift(y, u_exp, u_exp + r)
             # the accelerometer offset is learned while the logic is not armed (healthy by assumption)
             thr, r_thr = self.parity.step(t, y, f_x, u_exp, u_hat, learn=t < self.logic.arm_after_s)
             self.gen.replace_estimate(0, thr)
             u_hat, r = self.gen.u_hat, r.copy()
             r[..., 0] = r_thr
-        mu = self.logic.step(t, r)
+        mu = self.logic.step(t, r, shift) if hyp else self.logic.step(t, r)
         iso = np.atleast_1d(self.logic.isolated_index)
         for i in np.flatnonzero(self.correction & (iso >= 0) & ~self._corrected):
             flights = None if self._single else [i]

@@ -447,4 +447,6 @@ def smo_config(cfg):
     if cfg.throttle_channel == "accelerometer":
         sigma[0], kappa[0] = cfg.sigma[0], cfg.kappa[0]
     sigma, kappa = tuple(sigma), tuple(kappa)
-    return dataclasses.replace(cfg, sigma=sigma, kappa=kappa, source=f"{cfg.source} + SMO floors and kappa")
+    # the hypothesis tests need the UIDFOs' known-input paths: the SMO bank keeps the per-channel thresholds
+    return dataclasses.replace(cfg, sigma=sigma, kappa=kappa, method="thresholds",
+                               source=f"{cfg.source} + SMO floors and kappa")

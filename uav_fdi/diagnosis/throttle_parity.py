@@ -145,6 +145,29 @@ class ThrottleParity:
             return float(self._hat_lp), float(self._hat_lp - self._exp_lp)
         return self._hat_lp.copy(), self._hat_lp - self._exp_lp
 
+    def hypothesis_shift(self, y, u_expected, u_hat) -> np.ndarray:
+        """Change of the unfiltered estimate, per surface ``j``, had surface ``j`` been at ``u_hat_j`` (..., 6).
+
+        With ``u_hat`` the estimates this is what :meth:`correct` on ``j`` would
+        change in this sample; the hypothesis tests pass the expected positions
+        plus the residuals.  The aero force is evaluated, not linearised
+        (aileron drag is quadratic about 0).  Entry 0 (the throttle) is 0.
+        """
+        u_expected = np.asarray(u_expected, float)
+        u_hat = np.asarray(u_hat, float)
+        base = np.where(self.corrected, u_hat, u_expected) if self.corrected.any() else u_expected
+        y2 = np.atleast_2d(np.asarray(y, float))
+        b2 = np.atleast_2d(base)
+        n = y2.shape[0]
+        surf = np.repeat(b2[None], 6, axis=0)  # (6, n, 6): row 0 the base itself
+        h2 = np.atleast_2d(u_hat)
+        for j in range(1, 6):
+            surf[j, :, j] = h2[:, j]
+        X = self.aero_force_x(np.tile(y2, (6, 1)), surf.reshape(6 * n, 6)).reshape(6, n)
+        shift = -(X - X[0]) / self.ac.max_thrust_N  # (6, n); row 0 is 0
+        out = shift.T
+        return out[0] if np.ndim(y) == 1 else out
+
     def signature_row(self, x0, u0, step: float = 1e-4) -> np.ndarray:
         """DC signature of the throttle residual: its change per unit deviation of each actuator at (x0, u0)."""
         row = np.zeros(6)

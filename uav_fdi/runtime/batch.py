@@ -94,7 +94,7 @@ def _config_key(cfg):
     if not cfg.enabled:
         return ("disabled",)
     return tuple((f.name, getattr(cfg, f.name)) for f in dataclasses.fields(cfg)
-                 if f.name not in ("correction", "notes"))
+                 if f.name not in ("correction", "notes", "noise_model"))  # the noise model: one per aircraft
 
 
 def _group_key(sc, backend, designs):
