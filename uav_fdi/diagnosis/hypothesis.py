@@ -71,7 +71,7 @@ import math
 import numpy as np
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
-from uav_fdi.batching import per_flight
+from uav_fdi.diagnosis.events import FaultEvents
 
 __all__ = ["HypothesisBank", "HypothesisLogic", "hypothesis_names", "chi2_exceedance_rate"]
 
@@ -211,22 +211,12 @@ class HypothesisBank:
         return out
 
 
-class HypothesisLogic:
+class HypothesisLogic(FaultEvents):
     """Whitened single-fault hypothesis tests (see the module docstring)."""
 
     _ROWS = ("_ebar", "_ms", "_w", "_W", "_sig0", "_alarm", "_above", "_below", "_cand_count", "_cand",
              "_isolated_index", "_detected", "_J", "_mu", "_cands_mask", "_pred", "_D")
-    _LISTS = ("_detection_time_s", "_first_flag", "_isolated", "_isolation_time_s", "_signature", "_flag_times",
-              "_candidates_at_iso")
-
-    mu = per_flight("mu", "logic states (6,) of int: channel significant while the alarm stands")
-    detection_time_s = per_flight("detection_time_s", "time of the first alarm (None: none)")
-    first_flag = per_flight("first_flag", "channel with the largest whitened share at the first alarm")
-    isolated = per_flight("isolated", "isolated actuator name (None: not isolated)")
-    isolation_time_s = per_flight("isolation_time_s", "time of the isolation")
-    signature = per_flight("signature", "logic states at the isolation")
-    flag_times = per_flight("flag_times", "(t, channel name) each time the alarm rose")
-    isolated_index = per_flight("isolated_index", "index of the isolated actuator (-1: not isolated)")
+    _LISTS = ("_detection_time_s", "_first_flag", "_isolated", "_isolation_time_s", "_signature", "_flag_times")
 
     def __init__(self, bank, floors, dt, *, window_s=0.25, detect_chi2=40.0, consistent_chi2=40.0, margin=16.0,
                  isolate_hold_s=0.2, persist_s=0.05, rms_window_s=5.0, rms_delay_s=2.0, arm_after_s=0.0,
@@ -281,21 +271,9 @@ class HypothesisLogic:
             setattr(self, k, [[] for _ in range(N)] if k == "_flag_times" else [None] * N)
         self._update_weights(np.ones(N, dtype=bool), np.zeros((N, H, 6)))
 
-    def flight(self, i: int) -> "HypothesisLogic":
-        """Flight ``i`` of a batch as a one-flight logic (its state copied)."""
-        out = copy.copy(self)
-        out._single = True
+    def _copy_extra(self, out, i: int) -> None:
         out.bank = self.bank.flight(i)
-        for k in self._ROWS:
-            setattr(out, k, getattr(self, k)[i:i + 1].copy())
         out._hist = self._hist[:, i:i + 1].copy()
-        for k in self._LISTS:
-            setattr(out, k, [copy.deepcopy(getattr(self, k)[i])])
-        return out
-
-    @property
-    def detected(self):
-        return bool(self._detected[0]) if self._single else self._detected.copy()
 
     @property
     def statistic(self):

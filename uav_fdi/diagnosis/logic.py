@@ -61,12 +61,11 @@ Example
 
 from __future__ import annotations
 
-import copy
-
 import numpy as np
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.batching import per_flight
+from uav_fdi.diagnosis.events import FaultEvents
 from uav_fdi.diagnosis.incidence import DONT_CARE
 
 __all__ = ["IsolationLogic", "consistent_columns", "scaled_table"]
@@ -98,7 +97,7 @@ def consistent_columns(table, mu) -> list[int]:
     return [int(j) for j in np.flatnonzero(_consistent(table, mu))]
 
 
-class IsolationLogic:
+class IsolationLogic(FaultEvents):
     """Persistence, latching detection and table matching (see module docstring)."""
 
     _ROWS = ("_sigma", "_ms", "_w", "_r_avg", "_avg_w", "_mu", "_above", "_below", "_cand", "_cand_count",
@@ -107,15 +106,7 @@ class IsolationLogic:
               "_flag_times")
 
     sigma = per_flight("sigma", "current thresholds (6,)")
-    mu = per_flight("mu", "logic states (6,) of int")
     misfit = per_flight("misfit", "least-squares misfits of the last tie-break, by actuator name")
-    detection_time_s = per_flight("detection_time_s", "time of the first raised logic state (None: none)")
-    first_flag = per_flight("first_flag", "actuator whose logic state rose first")
-    isolated = per_flight("isolated", "isolated actuator name (None: not isolated)")
-    isolation_time_s = per_flight("isolation_time_s", "time of the isolation")
-    signature = per_flight("signature", "logic states at the isolation")
-    flag_times = per_flight("flag_times", "(t, actuator name) each time a logic state rose")
-    isolated_index = per_flight("isolated_index", "index of the isolated actuator (-1: not isolated)")
 
     def __init__(self, table, sigma, dt, persist_s=0.05, isolate_hold_s=0.25, names=ACTUATOR_NAMES,
                  kappa=0.0, tau_s=5.0, arm_after_s=0.0, G=None, rms_delay_s=2.0, average_s=0.2,
@@ -155,21 +146,6 @@ class IsolationLogic:
         self._detected = np.zeros(N, dtype=bool)
         for k in self._LISTS:
             setattr(self, k, [[] for _ in range(N)] if k == "_flag_times" else [None] * N)
-
-    @property
-    def detected(self):
-        return bool(self._detected[0]) if self._single else self._detected.copy()
-
-    def flight(self, i: int) -> "IsolationLogic":
-        """Flight ``i`` of a batch as a one-flight logic (its state copied)."""
-        out = copy.copy(self)
-        out._single = True
-        for k in self._ROWS:
-            setattr(out, k, getattr(self, k)[i:i + 1].copy())
-        out._hist = self._hist[:, i:i + 1].copy()
-        for k in self._LISTS:
-            setattr(out, k, [copy.deepcopy(getattr(self, k)[i])])
-        return out
 
     def step(self, t, r):
         """Update with the residual vector at time ``t`` ((N, 6) in a batch); returns mu (int array)."""

@@ -1,0 +1,63 @@
+"""What every detection and isolation logic reports, one flight or a batch: the shared event attributes.
+
+:class:`~uav_fdi.diagnosis.logic.IsolationLogic` (per-channel thresholds) and
+:class:`~uav_fdi.diagnosis.hypothesis.HypothesisLogic` (hypothesis tests)
+both keep their state with a leading batch axis and expose the same event
+attributes (read by the flight metrics, the MAVLink status stream and the
+monitor); :meth:`FaultEvents.flight` gives one flight of a batch as a
+one-flight logic.  A subclass lists its per-flight arrays in ``_ROWS`` and
+its per-flight Python values in ``_LISTS``.
+
+Example
+-------
+>>> import numpy as np
+>>> from uav_fdi.diagnosis.logic import IsolationLogic
+>>> logic = IsolationLogic(np.eye(6, dtype=int), np.ones(6), 0.01)
+>>> logic.reset(n=2)
+>>> logic.flight(1).isolated is None
+True
+"""
+
+from __future__ import annotations
+
+import copy
+
+from uav_fdi.batching import per_flight
+
+__all__ = ["FaultEvents"]
+
+
+class FaultEvents:
+    """Base of the logics: the event attributes and the per-flight copy."""
+
+    _ROWS: tuple = ()
+    _LISTS: tuple = ()
+    _single = True
+
+    mu = per_flight("mu", "logic states (6,) of int")
+    detection_time_s = per_flight("detection_time_s", "time of the first alarm (None: none)")
+    first_flag = per_flight("first_flag", "actuator (channel) that raised the first alarm")
+    isolated = per_flight("isolated", "isolated actuator name (None: not isolated)")
+    isolation_time_s = per_flight("isolation_time_s", "time of the isolation")
+    signature = per_flight("signature", "logic states at the isolation")
+    flag_times = per_flight("flag_times", "(t, actuator name) each time an alarm rose")
+    isolated_index = per_flight("isolated_index", "index of the isolated actuator (-1: not isolated)")
+
+    @property
+    def detected(self):
+        return bool(self._detected[0]) if self._single else self._detected.copy()
+
+    def _copy_extra(self, out, i: int) -> None:
+        """Copy flight ``i``'s state that is not in ``_ROWS`` / ``_LISTS`` into ``out`` (subclasses)."""
+        out._hist = self._hist[:, i:i + 1].copy()
+
+    def flight(self, i: int):
+        """Flight ``i`` of a batch as a one-flight logic (its state copied)."""
+        out = copy.copy(self)
+        out._single = True
+        for k in self._ROWS:
+            setattr(out, k, getattr(self, k)[i:i + 1].copy())
+        for k in self._LISTS:
+            setattr(out, k, [copy.deepcopy(getattr(self, k)[i])])
+        self._copy_extra(out, i)
+        return out
