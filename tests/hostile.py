@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import io
 import json
@@ -135,5 +136,17 @@ def run_as_other_user(argv, cwd, timeout=120) -> subprocess.CompletedProcess:
     return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
 
 
+@functools.lru_cache(maxsize=None)
 def can_run_as_other_user() -> bool:
-    return os.geteuid() != 0 or shutil.which("setpriv") is not None
+    """Whether ``run_as_other_user`` works here: as root, ``setpriv`` must exist and the ordinary user must
+    be able to import the package's dependencies (an interpreter under root's home may not let it)."""
+    if os.geteuid() != 0:
+        return True
+    if shutil.which("setpriv") is None:
+        return False
+    probe = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups", sys.executable, "-c",
+             "import numpy, scipy, tomllib"]
+    try:
+        return subprocess.run(probe, capture_output=True, timeout=60, cwd="/").returncode == 0
+    except (OSError, subprocess.SubprocessError):
+        return False

@@ -31,7 +31,9 @@ SYSTEM = {"A": [[-1, 1, 0], [-1, 0, 0], [0, -1, -1]], "B": [[0], [1], [0]], "C":
 CAMPAIGN = {"campaign": {"name": "hc"}, "base": {"duration_s": 10.0,
                                                  "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0}},
             "sweep": {"seed": [1]}}
-needs_other_user = pytest.mark.skipif(not can_run_as_other_user(), reason="needs setpriv to drop root")
+needs_other_user = pytest.mark.skipif(not can_run_as_other_user(),
+                                      reason="needs an ordinary user who can run this interpreter and import numpy "
+                                             "(as root: setpriv, and site-packages readable by 'nobody')")
 
 
 @pytest.fixture
