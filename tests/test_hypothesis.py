@@ -60,6 +60,57 @@ def test_true_hypothesis_explains_the_residuals(lm, j):
             assert np.abs(np.delete(eps[:, 1 + k], k, axis=1)).max() > 0.05 * scale
 
 
+def _reference_bank(bank, R, P):
+    """The bank's recursion written out per hypothesis and channel (the paper's order), for (K, 6) inputs."""
+    xs = {j: np.zeros((6, f[0].shape[0])) for j, f in enumerate(bank.h_filters) if f is not None}
+    zs = {j: np.zeros(p[1].shape[0]) for j, p in enumerate(bank.k_paths) if p is not None}
+    r_prev, p_lp, a = np.zeros(6), np.zeros(6), bank.parity_a
+    out = np.zeros((len(R), 7, 6))
+    for k, (r, ps) in enumerate(zip(R, P)):
+        out[k, 0] = r
+        for j in range(6):
+            if j in xs:
+                Phi, Gam, Oz, Ou = bank.h_filters[j]
+                for i in range(6):
+                    out[k, 1 + j, i] = Oz @ xs[j][i] + Ou * r[i]
+                    xs[j][i] = Phi @ xs[j][i] + Gam * r[i]
+            else:
+                out[k, 1 + j] = r
+            if j in zs:
+                est, Phi, U0, U1, Oz, Ou0, Ou1 = bank.k_paths[j]
+                out[k, 1 + j, est] += Oz @ zs[j] + Ou0 * r_prev[j] + Ou1 * r[j]
+                zs[j] = Phi @ zs[j] + U0 * r_prev[j] + U1 * r[j]
+        r_prev = r.copy()
+        p_lp = a * p_lp + (1.0 - a) * ps
+        out[k, 2:, 0] += p_lp[1:]
+    return out
+
+
+@pytest.mark.parametrize("parity", [False, True])
+def test_fused_bank_equals_the_per_hypothesis_recursion(lm, parity):
+    """The bank runs as one sparse discrete system; it equals the recursion written out per hypothesis
+    over 3000 steps, for one flight and for a batch."""
+    from uav_fdi.diagnosis.residuals import ResidualGenerator
+    from uav_fdi.diagnosis.throttle_parity import ThrottleParity
+
+    gen = ResidualGenerator(lm, 100.0, bandwidths_rad_s=(3.0,) + (5.0,) * 5, free_pole_rad_s=-1.0)
+    par = ThrottleParity(load_aircraft("aerosonde"), 0.01, lowpass_rad_s=3.0) if parity else None
+    bank = HypothesisBank.from_generator(gen, par)
+    rng = np.random.default_rng(4)
+    K, N = 3000, 3
+    R = rng.standard_normal((K, N, 6)) * np.radians(1.0)
+    P = rng.standard_normal((K, N, 6)) * 1e-3 if parity else np.zeros((K, N, 6))
+    want = np.stack([_reference_bank(bank, R[:, i], P[:, i]) for i in range(N)], axis=1)
+    bank.reset()
+    one = np.array([bank.step(R[k, 0], P[k, 0] if parity else None) for k in range(K)])
+    bank.reset(n=N)
+    batch = np.array([bank.step(R[k], P[k] if parity else None) for k in range(K)])
+    scale = np.abs(want).max()
+    assert scale > np.radians(1.0)
+    assert_allclose(one, want[:, 0], rtol=0, atol=1e-12 * scale)
+    assert_allclose(batch, want, rtol=0, atol=1e-12 * scale)
+
+
 def test_static_bank_isolates_and_reports_ambiguity():
     """Two hypotheses with the same signature stay candidates together; a distinct one is isolated."""
     G = np.eye(6)

@@ -5,8 +5,9 @@ for the fault-free campaign), diagnosis with the committed defaults of
 ``aircraft/aerosonde/fdi.toml`` and the derived (magnitude-scaled) table,
 fault onset at ``ONSET`` s.
 
-The flights are flown once per module (two worker processes) and
-cached; the tests only read the cached results.  ``benchmarks/diagnosis_report.py``
+The flights are flown once per module (two worker processes: the built-in
+flights as one ``fly_batch``, which gives what ``fly`` gives, the JSBSim
+flights one by one) and cached; the tests only read the cached results.  ``benchmarks/diagnosis_report.py``
 imports this module to fly the same cases and write ``docs/diagnosis-results.md``.
 """
 
@@ -22,6 +23,7 @@ import pytest
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.diagnosis.logic import consistent_columns, scaled_table
+from uav_fdi.runtime.batch import batch_groups, fly_batch
 from uav_fdi.runtime.loop import fly
 from uav_fdi.runtime.scenario import parse_scenario
 
@@ -112,10 +114,8 @@ def replay_logic(diag, t, residual):
     return sig, k_iso, lg
 
 
-def run_flight(spec):
-    """Fly one spec ``(key, backend, scenario dict)``; a picklable summary of what the tests need."""
-    key, backend, d = spec
-    res = fly(parse_scenario(d), backend, write_log=False)
+def summarise(key, backend, d, res):
+    """A picklable summary of what the tests need from the flight ``res`` of spec ``(key, backend, d)``."""
     diag = res.diagnosis
     sig, k_iso, lg = replay_logic(diag, res.t, res.residual)
     onset = min((f["t_s"] for f in d.get("fault", [])), default=None)
@@ -136,26 +136,47 @@ def run_flight(spec):
     return out
 
 
+def run_flight(spec):
+    """Fly one spec ``(key, backend, scenario dict)`` with ``fly``; its :func:`summarise`."""
+    key, backend, d = spec
+    return [summarise(key, backend, d, fly(parse_scenario(d), backend, write_log=False))]
+
+
+def run_batch(specs):
+    """Fly built-in specs together with ``fly_batch`` (the results ``fly`` gives, tests/test_batch.py)."""
+    results = fly_batch([parse_scenario(d) for _, _, d in specs])
+    return [summarise(key, backend, d, res) for (key, backend, d), res in zip(specs, results)]
+
+
+def _run(task):
+    kind, arg = task
+    return run_batch(arg) if kind == "batch" else run_flight(arg)
+
+
 _CACHE: dict = {}
 
 
 def flights(specs):
-    """Results for ``specs`` (cached by key), flown in two worker processes."""
+    """Results for ``specs`` (cached by key): the built-in ones as one batch, the JSBSim ones one by one,
+    in two worker processes."""
     todo = [s for s in specs if s[0] not in _CACHE]
-    if todo:
-        # longest first (built-in flights cost ~5x JSBSim ones) for a balanced pool
-        todo.sort(key=lambda s: -(s[2]["duration_s"] * (5 if s[1] == "builtin" else 1)))
-        n = min(2, os.cpu_count() or 1, len(todo))
+    builtin = [s for s in todo if s[1] == "builtin"]
+    groups = batch_groups([parse_scenario(d) for _, _, d in builtin]) if builtin else []
+    # the batches first (the longest tasks) for a balanced pool; what fly_batch would fly alone goes alone
+    tasks = [("batch", [builtin[i] for i in g]) for g in groups if len(g) > 1]
+    singles = [builtin[g[0]] for g in groups if len(g) == 1] + [s for s in todo if s[1] != "builtin"]
+    tasks += [("one", s) for s in sorted(singles, key=lambda s: -(s[2]["duration_s"] * (5 if s[1] == "builtin" else 1)))]
+    if tasks:
+        n = min(2, os.cpu_count() or 1, len(tasks))
         if n > 1 and "forkserver" in multiprocessing.get_all_start_methods():
             # forkserver, not fork: earlier tests in the same session leave threads (Dask, tqdm, solvers)
             # whose locks a forked child can inherit held -- the whole-suite run hung that way
             with multiprocessing.get_context("forkserver").Pool(n) as pool:
-                for r in pool.imap_unordered(run_flight, todo):
-                    _CACHE[r["key"]] = r
+                for rs in pool.imap_unordered(_run, tasks):
+                    _CACHE.update((r["key"], r) for r in rs)
         else:
-            for s in todo:
-                r = run_flight(s)
-                _CACHE[r["key"]] = r
+            for task in tasks:
+                _CACHE.update((r["key"], r) for r in _run(task))
     return {s[0]: _CACHE[s[0]] for s in specs}
 
 

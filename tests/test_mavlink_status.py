@@ -233,3 +233,26 @@ def test_mask_and_names_fit_mavlink():
     m = fault_mask([1, 0, 0, 1, 0, 0], "rudder", True, suspended=True)
     assert m == 0b1001 | (1 << (MASK_ISOLATED_SHIFT + 5)) | MASK_DETECTED | (1 << 17)
     assert fault_mask(None, None, False) == 0
+
+
+def test_a_held_ambiguity_set_is_reported_once_in_short_names():
+    from uav_fdi.mavlink.status import StatusStream
+
+    s = StatusStream(ambiguity_hold_s=0.5)
+    pair = ("elevator_right", "elevator_left")
+    z, mu = np.zeros(6), np.zeros(6, int)
+    for k in range(100):  # a 0.3 s ambiguity (the way to most isolations) is not reported
+        t = k * 0.01
+        cands = pair if 20 <= k < 50 else ()
+        s.update(t, z, z, mu, 0.2 if k >= 20 else None, None, None, candidates=cands)
+    for k in range(100, 300):  # held from t = 1.00 s: one WARNING at 1.50 s, not repeated
+        s.update(k * 0.01, z, z, mu, 0.2, None, None, candidates=pair)
+    for k in range(300, 320):  # then isolated: the set of one is no ambiguity
+        s.update(k * 0.01, z, z, mu, 0.2, "elevator_left", 3.0, candidates=("elevator_left",))
+    texts = [(round(t, 2), sev, txt) for t, sev, txt in s.events]
+    assert texts == [(0.2, mavlink2.MAV_SEVERITY_WARNING, "FDI fault detected t=0.20s"),
+                     (1.5, mavlink2.MAV_SEVERITY_WARNING, "FDI ambiguous t=1.00s elev_r|elev_l"),
+                     (3.0, mavlink2.MAV_SEVERITY_CRITICAL, "FDI elevator_left fault isolated t=3.00s")]
+    from uav_fdi.mavlink.status import _ambiguity_text
+
+    assert _ambiguity_text(1000.0, ACTUATOR_NAMES) == "FDI ambiguous t=1000.00s thr|ail_r|ail_l|elev_r+2"

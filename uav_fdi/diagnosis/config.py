@@ -58,7 +58,6 @@ class HypothesisSettings:
     margin: float = 25.0
     isolate_hold_s: float = 0.2
     beta: float = 0.1
-    design_false_alarm_per_hour: float | None = None
 
 
 @dataclass(frozen=True)
@@ -181,9 +180,7 @@ def _hypothesis_settings(doc: dict, path) -> HypothesisSettings:
     beta = hyp.get("beta", d.beta)
     if isinstance(beta, bool) or not isinstance(beta, (int, float)) or not math.isfinite(beta) or beta < 0:
         raise UserInputError(f"{where}.beta: expected a number >= 0, got {beta!r}")
-    rate = hyp.get("design_false_alarm_per_hour")
-    return HypothesisSettings(beta=float(beta), design_false_alarm_per_hour=None if rate is None else float(rate),
-                              **kw)
+    return HypothesisSettings(beta=float(beta), **kw)
 
 
 def _vec6(table: dict, key: str, where: str, deg: bool) -> tuple:

@@ -4,7 +4,8 @@
 :class:`~uav_fdi.diagnosis.hypothesis.HypothesisLogic` (hypothesis tests)
 both keep their state with a leading batch axis and expose the same event
 attributes (read by the flight metrics, the MAVLink status stream and the
-monitor); :meth:`FaultEvents.flight` gives one flight of a batch as a
+monitor), among them ``candidates``, the ambiguity set, and the same
+``step(t, r, parity_shift=None)``; :meth:`FaultEvents.flight` gives one flight of a batch as a
 one-flight logic.  A subclass lists its per-flight arrays in ``_ROWS`` and
 its per-flight Python values in ``_LISTS``.
 
@@ -33,6 +34,10 @@ class FaultEvents:
     _ROWS: tuple = ()
     _LISTS: tuple = ()
     _single = True
+    #: The ``[diagnosis] method`` this logic implements.
+    method: str = ""
+    #: Whether :meth:`step` uses the throttle parity shifts (costly: the caller computes them only then).
+    uses_parity_shift: bool = False
 
     mu = per_flight("mu", "logic states (6,) of int")
     detection_time_s = per_flight("detection_time_s", "time of the first alarm (None: none)")
@@ -42,6 +47,15 @@ class FaultEvents:
     signature = per_flight("signature", "logic states at the isolation")
     flag_times = per_flight("flag_times", "(t, actuator name) each time an alarm rose")
     isolated_index = per_flight("isolated_index", "index of the isolated actuator (-1: not isolated)")
+
+    @property
+    def candidates(self):
+        """The actuators still in the running: ``[isolated]``, the ambiguity set while detected, or []."""
+        def one(i):
+            if self._isolated[i] is not None:
+                return [self._isolated[i]]
+            return [n for j, n in enumerate(self.names) if self._cands_mask[i, j]]
+        return one(0) if self._single else [one(i) for i in range(len(self._isolated))]
 
     @property
     def detected(self):

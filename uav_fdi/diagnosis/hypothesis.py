@@ -69,6 +69,7 @@ import copy
 import math
 
 import numpy as np
+import scipy.sparse
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.diagnosis.events import FaultEvents
@@ -131,6 +132,7 @@ class HypothesisBank:
         self.k_paths = k_paths
         self.h_filters = h_filters
         self.parity_a = float(parity_a)
+        self._fuse()
         self.reset()
 
     @classmethod
@@ -163,19 +165,77 @@ class HypothesisBank:
                           np.zeros(len(others)), -G[others, j] / G[j, j]))
         return cls(paths, [None] * G.shape[1])
 
+    def _fuse(self):
+        """The whole bank as one discrete system: ``eps = C s + D u``, ``s+ = A s + B u``, ``u = [r, shift]``.
+
+        The state stacks every H filter (one per hypothesis and channel), every
+        known-input path, the previous residuals and the parity shift's low-pass;
+        one matrix product per step replaces the per-hypothesis loop (same
+        arithmetic, summed in another order).
+        """
+        blocks = []  # (kind, j, size)
+        for j, f in enumerate(self.h_filters):
+            if f is not None:
+                blocks += [("h", j, i, f[0].shape[0]) for i in range(6)]
+        for j, p in enumerate(self.k_paths):
+            if p is not None:
+                blocks.append(("k", j, None, p[1].shape[0]))
+        off, o = {}, 0
+        for b in blocks:
+            off[b[:3]] = o
+            o += b[3]
+        i_prev, i_lp = o, o + 6
+        S = o + 12
+        A, B = np.zeros((S, S)), np.zeros((S, 12))
+        C, D = np.zeros((42, S)), np.zeros((42, 12))
+        row = lambda h, i: 6 * h + i  # noqa: E731  (eps[h, i] in the flattened output)
+        for i in range(6):
+            D[row(0, i), i] = 1.0
+        for j in range(6):
+            f = self.h_filters[j]
+            if f is None:
+                for i in range(6):
+                    D[row(1 + j, i), i] += 1.0
+            else:
+                Phi, Gam, Oz, Ou = f
+                n = Phi.shape[0]
+                for i in range(6):
+                    a = off[("h", j, i)]
+                    A[a:a + n, a:a + n] = Phi
+                    B[a:a + n, i] = Gam
+                    C[row(1 + j, i), a:a + n] = Oz
+                    D[row(1 + j, i), i] += Ou
+            p = self.k_paths[j]
+            if p is not None:
+                est, Phi, U0, U1, Oz, Ou0, Ou1 = p
+                a, n = off[("k", j, None)], Phi.shape[0]
+                A[a:a + n, a:a + n] = Phi
+                A[a:a + n, i_prev + j] = U0
+                B[a:a + n, j] = U1
+                for c, i in enumerate(np.atleast_1d(est)):
+                    C[row(1 + j, int(i)), a:a + n] += Oz[c]
+                    C[row(1 + j, int(i)), i_prev + j] += Ou0[c]
+                    D[row(1 + j, int(i)), j] += Ou1[c]
+        for i in range(6):
+            B[i_prev + i, i] = 1.0
+        a = self.parity_a  # the parity shift's low-pass, already updated when it is added
+        for i in range(6):
+            A[i_lp + i, i_lp + i] = a
+            B[i_lp + i, 6 + i] = 1.0 - a
+        for j in range(1, 6):  # hypothesis j's throttle channel
+            C[row(1 + j, 0), i_lp + j] += a
+            D[row(1 + j, 0), 6 + j] += 1.0 - a
+        # [s+; eps] = M [s; u]: one sparse product (about 1 % of M is non-zero)
+        self._M = scipy.sparse.csr_array(np.block([[A, B], [C, D]]))
+        self._n_state = S
+
     def reset(self, n=None):
         lead = () if n is None else (n,)
-        self._z = [None if p is None else np.zeros(lead + (p[1].shape[0],)) for p in self.k_paths]
-        self._x = [None if f is None else np.zeros(lead + (6, f[0].shape[0])) for f in self.h_filters]
-        self._r_prev = np.zeros(lead + (6,))
-        self._p_lp = np.zeros(lead + (6,))
+        self._s = np.zeros(lead + (self._n_state,))
 
     def flight(self, i):
         out = copy.copy(self)
-        out._z = [None if z is None else z[i].copy() for z in self._z]
-        out._x = [None if x is None else x[i].copy() for x in self._x]
-        out._r_prev = self._r_prev[i].copy()
-        out._p_lp = self._p_lp[i].copy()
+        out._s = self._s[i].copy()
         return out
 
     def step(self, r, parity_shift=None) -> np.ndarray:
@@ -186,29 +246,11 @@ class HypothesisBank:
         (:meth:`~uav_fdi.diagnosis.throttle_parity.ThrottleParity.hypothesis_shift`).
         """
         r = np.asarray(r, float)
-        out = np.zeros(r.shape[:-1] + (7, 6))
-        out[..., 0, :] = r
-        for j in range(6):
-            f = self.h_filters[j]
-            if f is None:
-                out[..., 1 + j, :] = r
-            else:
-                Phi, Gam, Oz, Ou = f
-                x = self._x[j]
-                out[..., 1 + j, :] = x @ Oz + Ou * r
-                self._x[j] = x @ Phi.T + r[..., :, None] * Gam
-            p = self.k_paths[j]
-            if p is not None:
-                est, Phi, U0, U1, Oz, Ou0, Ou1 = p
-                dj, dp, z = r[..., j:j + 1], self._r_prev[..., j:j + 1], self._z[j]
-                out[..., 1 + j, est] += (z @ Oz.T) + dp * Ou0 + dj * Ou1
-                self._z[j] = z @ Phi.T + dp * U0 + dj * U1
-        self._r_prev = r.copy()
-        if parity_shift is not None:
-            a = self.parity_a
-            self._p_lp = a * self._p_lp + (1.0 - a) * np.asarray(parity_shift, float)
-            out[..., 2:, 0] += self._p_lp[..., 1:]
-        return out
+        shift = np.zeros_like(r) if parity_shift is None else np.broadcast_to(parity_shift, r.shape)
+        v = np.concatenate([self._s, r, shift], axis=-1)
+        y = self._M @ v if v.ndim == 1 else (self._M @ v.T).T
+        self._s = y[..., :self._n_state]
+        return y[..., self._n_state:].reshape(r.shape[:-1] + (7, 6))
 
 
 class HypothesisLogic(FaultEvents):
@@ -217,6 +259,8 @@ class HypothesisLogic(FaultEvents):
     _ROWS = ("_ebar", "_ms", "_w", "_W", "_sig0", "_alarm", "_above", "_below", "_cand_count", "_cand",
              "_isolated_index", "_detected", "_J", "_mu", "_cands_mask", "_pred", "_D")
     _LISTS = ("_detection_time_s", "_first_flag", "_isolated", "_isolation_time_s", "_signature", "_flag_times")
+    method = "hypothesis"
+    uses_parity_shift = True
 
     def __init__(self, bank, floors, dt, *, window_s=0.25, detect_chi2=40.0, consistent_chi2=40.0, margin=16.0,
                  isolate_hold_s=0.2, persist_s=0.05, rms_window_s=5.0, rms_delay_s=2.0, arm_after_s=0.0,
@@ -295,15 +339,6 @@ class HypothesisLogic(FaultEvents):
             return {n: float(self._J[i, 1 + j]) for j, n in enumerate(self.names)}
         return one(0) if self._single else [one(i) for i in range(len(self._J))]
 
-    @property
-    def candidates(self):
-        """The hypotheses still in the running: the isolated actuator, the ambiguity set, or [] (no alarm)."""
-        def one(i):
-            if self._isolated[i] is not None:
-                return [self._isolated[i]]
-            return [n for j, n in enumerate(self.names) if self._cands_mask[i, j]]
-        return one(0) if self._single else [one(i) for i in range(len(self._J))]
-
     # -- noise model -----------------------------------------------------------------------------------
     def _update_weights(self, rows, pred):
         """Inverse noise covariances (masked to each hypothesis' channels) for the flights ``rows``."""
@@ -313,16 +348,14 @@ class HypothesisLogic(FaultEvents):
         w = np.maximum(self._w[idx], 1e-12)
         S = self.floors[None] + self._ms[idx] / w[:, None, None, None]
         # relative model error of the predicted shifts
-        S = S + (self.beta ** 2) * np.einsum("nhi,ij->nhij", pred[idx] ** 2, np.eye(6))
-        H = S.shape[1]
-        for j in range(H - 1):  # hypothesis 1 + j leaves channel j out
-            h = 1 + j
-            S[:, h, j, :] = 0.0
-            S[:, h, :, j] = 0.0
-            S[:, h, j, j] = 1.0
+        diag = np.arange(6)
+        S[..., diag, diag] += (self.beta ** 2) * pred[idx] ** 2
+        own = np.arange(S.shape[1] - 1)  # hypothesis 1 + j leaves channel j out
+        S[:, 1 + own, own, :] = 0.0
+        S[:, 1 + own, :, own] = 0.0
+        S[:, 1 + own, own, own] = 1.0
         W = np.linalg.inv(S)
-        for j in range(H - 1):
-            W[:, 1 + j, j, j] = 0.0
+        W[:, 1 + own, own, own] = 0.0
         self._W[idx] = W
         self._sig0[idx] = np.sqrt(np.diagonal(S[:, 0], axis1=-2, axis2=-1))
 
@@ -349,10 +382,10 @@ class HypothesisLogic(FaultEvents):
                 if quiet.any():
                     a = self._a
                     q = np.flatnonzero(quiet)
-                    self._ms[q] = a * self._ms[q] + (1.0 - a) * np.einsum("nhi,nhj->nhij", old[q], old[q])
+                    self._ms[q] = a * self._ms[q] + (1.0 - a) * (old[q][..., :, None] * old[q][..., None, :])
                     self._w[q] = a * self._w[q] + (1.0 - a)
             self._update_weights(np.ones(N, dtype=bool), self._pred)
-        J = np.einsum("nhi,nhij,nhj->nh", self._ebar, self._W, self._ebar)
+        J = np.sum((self._W @ self._ebar[..., None])[..., 0] * self._ebar, axis=-1)
         self._J = J
         # "glr": the largest share of J_0 that one actuator's hypothesis explains (a one-direction test per
         # hypothesis, more sensitive than the six-direction chi-squared J_0 itself)

@@ -101,9 +101,10 @@ class IsolationLogic(FaultEvents):
     """Persistence, latching detection and table matching (see module docstring)."""
 
     _ROWS = ("_sigma", "_ms", "_w", "_r_avg", "_avg_w", "_mu", "_above", "_below", "_cand", "_cand_count",
-             "_isolated_index", "_detected")
+             "_isolated_index", "_detected", "_cands_mask")
     _LISTS = ("_misfit", "_detection_time_s", "_first_flag", "_isolated", "_isolation_time_s", "_signature",
               "_flag_times")
+    method = "thresholds"
 
     sigma = per_flight("sigma", "current thresholds (6,)")
     misfit = per_flight("misfit", "least-squares misfits of the last tie-break, by actuator name")
@@ -144,11 +145,15 @@ class IsolationLogic(FaultEvents):
         self._cand_count = np.zeros(N, dtype=int)
         self._isolated_index = np.full(N, -1)
         self._detected = np.zeros(N, dtype=bool)
+        self._cands_mask = np.zeros((N, m), dtype=bool)  # consistent columns at the last match
         for k in self._LISTS:
             setattr(self, k, [[] for _ in range(N)] if k == "_flag_times" else [None] * N)
 
-    def step(self, t, r):
-        """Update with the residual vector at time ``t`` ((N, 6) in a batch); returns mu (int array)."""
+    def step(self, t, r, parity_shift=None):
+        """Update with the residual vector at time ``t`` ((N, 6) in a batch); returns mu (int array).
+
+        ``parity_shift`` is not used (the argument keeps one logic interface).
+        """
         R = np.asarray(r, float).reshape(self._mu.shape)
         if np.any(self.kappa > 0):
             slot = self._k % self.n_delay
@@ -204,6 +209,8 @@ class IsolationLogic(FaultEvents):
                 choice = self._least_squares_choice(rows[a], [int(j) for j in np.flatnonzero(cols[a])])
                 if len(choice) == 1:
                     cand[a] = choice[0]
+                    cols[a] = np.arange(cols.shape[1]) == choice[0]
+        self._cands_mask[rows] = cols
         same = (cand >= 0) & (cand == self._cand[rows])
         count = np.where(same, self._cand_count[rows] + 1, np.where(cand >= 0, 1, 0))
         self._cand[rows], self._cand_count[rows] = cand, count

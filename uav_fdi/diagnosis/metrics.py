@@ -60,8 +60,8 @@ def flight_metrics(t, u_pos, u_expected, u_hat, logic, faults, table_name) -> di
         "first_flag": logic.first_flag,
         "isolated": logic.isolated,
         # the hypotheses still in the running: the isolated actuator, an ambiguity set, or [] (nothing detected)
-        "candidates": list(getattr(logic, "candidates", None) or ([logic.isolated] if logic.isolated else [])),
-        "method": "hypothesis" if hasattr(logic, "candidates") else "thresholds",
+        "candidates": list(logic.candidates),
+        "method": logic.method,
         "isolation_time_s": logic.isolation_time_s,
         "false_alarms": len(flags_before),
         "false_alarm_flags": [{"t_s": ft[0], "actuator": ft[1]} for ft in flags_before[:20]],

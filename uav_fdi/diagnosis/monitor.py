@@ -150,20 +150,19 @@ class Diagnosis:
         accelerometer.  Returns ``(u_hat, r, mu)``.
         """
         u_exp = self.servo.position if u_bar_prev is None else self.servo.step(u_bar_prev)
-        hyp = isinstance(self.logic, HypothesisLogic)
         u_hat, r = self.gen.step(y, u_exp)
         shift = None
         if self.parity is not None:
             if f_x is None:
                 raise ValueError("throttle_channel 'accelerometer' needs f_x, the measured body-x specific force")
-            if hyp:  # each surface moved by its residual (its fault, through H, under its hypothesis)
+            if self.logic.uses_parity_shift:  # each surface moved by its residual (its fault, through H, under its hypothesis)
                 shift = self.parity.hypothesis_shift(y, u_exp, u_exp + r)
             # the accelerometer offset is learned while the logic is not armed (healthy by assumption)
             thr, r_thr = self.parity.step(t, y, f_x, u_exp, u_hat, learn=t < self.logic.arm_after_s)
             self.gen.replace_estimate(0, thr)
             u_hat, r = self.gen.u_hat, r.copy()
             r[..., 0] = r_thr
-        mu = self.logic.step(t, r, shift) if hyp else self.logic.step(t, r)
+        mu = self.logic.step(t, r, shift)
         iso = np.atleast_1d(self.logic.isolated_index)
         for i in np.flatnonzero(self.correction & (iso >= 0) & ~self._corrected):
             flights = None if self._single else [i]

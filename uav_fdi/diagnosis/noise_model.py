@@ -39,7 +39,7 @@ from uav_fdi.diagnosis.config import NoiseModel
 from uav_fdi.diagnosis.hypothesis import HypothesisBank, HypothesisLogic, hypothesis_names
 
 __all__ = ["REGULARISATION", "hypothesis_series", "window_moments", "floors_from_moments", "max_statistic",
-           "write_noise_model", "chi2_threshold_for_rate", "fit_noise_models", "chi2_rate_per_hour"]
+           "write_noise_model", "fit_noise_models", "chi2_rate_per_hour"]
 
 #: Diagonal added to every floor matrix (throttle fraction, rad): 0.3 % and 0.03 deg, squared.
 REGULARISATION = np.array([0.003] + [math.radians(0.03)] * 5)
@@ -83,13 +83,6 @@ def floors_from_moments(moments_by_airspeed: dict, regularisation=REGULARISATION
     F = np.array([np.mean(moments_by_airspeed[a], axis=0) + reg[None] for a in v])
     F = 0.5 * (F + np.swapaxes(F, -1, -2))
     return NoiseModel(airspeeds_mps=tuple(float(a) for a in v), floors=F, source=source)
-
-
-def chi2_threshold_for_rate(rate_per_hour: float, dof: int, window_s: float) -> float:
-    """The chi-squared threshold whose nominal exceedance rate is ``rate_per_hour``."""
-    from scipy.stats import chi2
-
-    return float(chi2.isf(rate_per_hour / 3600.0 * 2.0 * window_s, dof))
 
 
 def max_statistic(diag, noise: NoiseModel, settings, records, dt, arm_after_s, rms_window_s=5.0) -> list:

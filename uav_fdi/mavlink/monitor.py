@@ -392,7 +392,8 @@ class TelemetryMonitor:
             for key, v in (("t", t), ("u_hat", u_hat.copy()), ("residual", r.copy()), ("mu", mu.copy())):
                 self.history[key].append(v)
         if self.status is not None:
-            self.status.update(t, u_hat, r, mu, self.detected_at_s, self.isolated, self.isolated_at_s)
+            self.status.update(t, u_hat, r, mu, self.detected_at_s, self.isolated, self.isolated_at_s,
+                               candidates=lg.candidates)
 
     def _suspend(self, t, missing) -> None:
         self.frames_suspended += 1

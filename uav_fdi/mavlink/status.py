@@ -13,7 +13,11 @@ ACTUATOR_OUTPUT_STATUS     10 Hz       ``actuator[0:6]`` the estimated positions
 NAMED_VALUE_FLOAT x 6      10 Hz       residual per actuator, names :data:`RESIDUAL_NAMES`
                                        (throttle fraction, surfaces rad)
 NAMED_VALUE_INT            10 Hz       ``fdi_mask``: the fault bit mask (:func:`fault_mask`)
-STATUSTEXT                 on events   WARNING on detection, CRITICAL on isolation
+STATUSTEXT                 on events   WARNING on detection, CRITICAL on isolation,
+                                       WARNING ``FDI ambiguous t=10.52s ail_r|ail_l``
+                                       when an ambiguity set (two or more
+                                       candidates, nothing isolated) has held for
+                                       ``ambiguity_hold_s``, once per set
 =========================  ==========  ===============================================
 
 ``time_boot_ms`` / ``time_usec`` are the simulated time since the flight
@@ -37,12 +41,14 @@ from __future__ import annotations
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.mavlink.link import Channel, Every, check_rate, mavlink2, time_boot_ms, time_usec
 
-__all__ = ["StatusStream", "RESIDUAL_NAMES", "MASK_NAME", "fault_mask", "MASK_DETECTED", "MASK_SUSPENDED",
+__all__ = ["StatusStream", "RESIDUAL_NAMES", "SHORT_NAMES", "MASK_NAME", "fault_mask", "MASK_DETECTED", "MASK_SUSPENDED",
            "MASK_ISOLATED_SHIFT", "STATUS_COMPONENT"]
 
 #: NAMED_VALUE_FLOAT names of the residuals (at most 10 characters, MAVLink's limit).
 RESIDUAL_NAMES = {"throttle": "r_thr", "aileron_right": "r_ail_r", "aileron_left": "r_ail_l",
                   "elevator_right": "r_elev_r", "elevator_left": "r_elev_l", "rudder": "r_rud"}
+#: Short actuator names of the ambiguity STATUSTEXT (it holds 50 characters).
+SHORT_NAMES = {a: n[2:] for a, n in RESIDUAL_NAMES.items()}
 #: NAMED_VALUE_INT name of the fault bit mask.
 MASK_NAME = "fdi_mask"
 #: Bits 0-5: logic state mu of each actuator (ACTUATOR_NAMES order); bits 8-13: the isolated actuator.
@@ -77,6 +83,18 @@ def _detection_text(t, flagged) -> str:
     return base
 
 
+def _ambiguity_text(t, candidates) -> str:
+    """``FDI ambiguous t=10.52s ail_r|ail_l``: the ambiguity set (since ``t``) in short names, ``+k`` for
+    the ones that do not fit in 50 characters."""
+    names = [SHORT_NAMES.get(c, c) for c in candidates]
+    for n in range(len(names), 0, -1):
+        more = f"+{len(names) - n}" if n < len(names) else ""
+        text = f"FDI ambiguous t={t:.2f}s {'|'.join(names[:n])}{more}"
+        if len(text) <= 50:
+            return text
+    return f"FDI ambiguous t={t:.2f}s"
+
+
 def _text(s: str) -> bytes:
     return s.encode("ascii", "replace")[:50]
 
@@ -96,15 +114,21 @@ class StatusStream:
         Rate of ACTUATOR_OUTPUT_STATUS, the residuals and the mask.
     heartbeat_hz : float
         Rate of HEARTBEAT.
+    ambiguity_hold_s : float
+        How long an ambiguity set must hold before its STATUSTEXT (the logics pass through brief
+        ambiguities on the way to most isolations).
     """
 
-    def __init__(self, output=None, tlog=None, sysid: int = 1, rate_hz: float = 10.0, heartbeat_hz: float = 1.0):
+    def __init__(self, output=None, tlog=None, sysid: int = 1, rate_hz: float = 10.0, heartbeat_hz: float = 1.0,
+                 ambiguity_hold_s: float = 0.5):
         self.rate_hz = check_rate(rate_hz, "status rate_hz")
         self.heartbeat_hz = check_rate(heartbeat_hz, "heartbeat_hz")
         self.channel = Channel(sysid, STATUS_COMPONENT, output, tlog)
         self._hb = Every(self.heartbeat_hz)
         self._every = Every(self.rate_hz)
         self._detected = self._isolated = False
+        self.ambiguity_hold_s = float(ambiguity_hold_s)
+        self._ambiguity, self._ambiguity_since, self._reported = (), 0.0, set()
         self.events: list[tuple[float, int, str]] = []
 
     # flight hook
@@ -113,15 +137,21 @@ class StatusStream:
         check_rate(self.heartbeat_hz, "heartbeat_hz", 1.0 / flight.dt)
 
     def on_step(self, s) -> None:
-        self.update(s.t, s.u_hat, s.residual, s.mu, s.detected_at_s, s.isolated, s.isolated_at_s)
+        self.update(s.t, s.u_hat, s.residual, s.mu, s.detected_at_s, s.isolated, s.isolated_at_s,
+                    candidates=s.candidates)
 
     def on_finish(self, res) -> None:
         self.close()
         res.summary["mavlink_status"] = self.report()
 
     # the stream
-    def update(self, t, u_hat, residual, mu, detected_at_s, isolated, isolated_at_s, suspended=False) -> None:
-        """One sample of the diagnosis at simulated time ``t`` (None entries: nothing to report)."""
+    def update(self, t, u_hat, residual, mu, detected_at_s, isolated, isolated_at_s, suspended=False,
+               candidates=()) -> None:
+        """One sample of the diagnosis at simulated time ``t`` (None entries: nothing to report).
+
+        ``candidates``: the logic's ambiguity set (its ``candidates``); two or more while nothing is
+        isolated are reported by a STATUSTEXT once the set has held for ``ambiguity_hold_s``.
+        """
         mav, send = self.channel.mav, self.channel.send
         if self._hb.due(t):
             state = mavlink2.MAV_STATE_CRITICAL if isolated is not None else mavlink2.MAV_STATE_ACTIVE
@@ -131,6 +161,13 @@ class StatusStream:
             self._detected = True
             flagged = [a for a, v in zip(ACTUATOR_NAMES, mu if mu is not None else ()) if v]
             self.text(t, mavlink2.MAV_SEVERITY_WARNING, _detection_text(detected_at_s, flagged))
+        ambiguity = tuple(candidates) if isolated is None and len(candidates) >= 2 else ()
+        if ambiguity != self._ambiguity:
+            self._ambiguity, self._ambiguity_since = ambiguity, t
+        elif (ambiguity and ambiguity not in self._reported
+              and t - self._ambiguity_since >= self.ambiguity_hold_s - 1e-9):
+            self._reported.add(ambiguity)
+            self.text(t, mavlink2.MAV_SEVERITY_WARNING, _ambiguity_text(self._ambiguity_since, ambiguity))
         if isolated is not None and not self._isolated:
             self._isolated = True
             self.text(t, mavlink2.MAV_SEVERITY_CRITICAL, f"FDI {isolated} fault isolated t={isolated_at_s:.2f}s")

@@ -70,6 +70,7 @@ class StepSample:
     detected_at_s: float | None
     isolated: str | None
     isolated_at_s: float | None
+    candidates: tuple = ()   # the ambiguity set while detected and not isolated (see FaultEvents.candidates)
 
 
 def call_hooks(hooks, method: str, arg) -> None:

@@ -459,7 +459,8 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
                 k=k, t=float(tk), x_true=x, x_meas=y, accel_meas=f_meas, u_bar=u_bar, u_applied=u_applied, u_pos=pos,
                 u_hat=None if diag is None else rec["u_hat"][k], residual=None if diag is None else rec["residual"][k],
                 mu=None if diag is None else rec["mu"][k], detected_at_s=None if lg is None else lg.detection_time_s,
-                isolated=None if lg is None else lg.isolated, isolated_at_s=None if lg is None else lg.isolation_time_s))
+                isolated=None if lg is None else lg.isolated, isolated_at_s=None if lg is None else lg.isolation_time_s,
+                candidates=() if lg is None else tuple(lg.candidates)))
         plant.step(1)
     rec = {k: v[:n] for k, v in rec.items()}
     res = FlightResult(scenario=sc, backend=backend, t=t[:n], autopilot=ap, diagnosis=diag, **rec)
