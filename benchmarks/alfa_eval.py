@@ -33,7 +33,7 @@ from uav_fdi.alfa.identify import (RESPONSE_OUTPUTS, held_out_fit, identify_plan
                                    response_fit)
 from uav_fdi.alfa.observer_check import run_uidfo, uidfo_check  # noqa: E402
 from uav_fdi.alfa.reader import find_flights, read_flight  # noqa: E402
-from uav_fdi.alfa.signals import airborne_mask, flight_signals, logged_commands_f, lowpass  # noqa: E402
+from uav_fdi.alfa.signals import flight_signals, logged_commands_f, lowpass  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 

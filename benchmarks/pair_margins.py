@@ -38,7 +38,6 @@ import scipy.linalg
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from uav_fdi.aircraft.params import ACTUATOR_NAMES  # noqa: E402
 from uav_fdi.diagnosis.hypothesis import HypothesisBank  # noqa: E402
 from uav_fdi.runtime.batch import fly_batch  # noqa: E402
 from uav_fdi.runtime.loop import fly  # noqa: E402

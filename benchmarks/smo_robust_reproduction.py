@@ -120,10 +120,9 @@ def secondary_chain(tol_primary=1e-4, tol_secondary=1e-5, rho=2000.0, rho_a=2000
     keep sliding under the sensor fault; the designs here use looser tolerances (smaller
     gains), with rho chosen by hand as in the thesis.
     """
-    from uav_fdi.observers.discrete import hold_matrices
+    from uav_fdi.observers.smo_examples import vtol_sensor_fault_flight
     from uav_fdi.observers.smo_observer import run_smo
     from uav_fdi.observers.smo_sensor import filter_signals
-    from uav_fdi.observers.smo_examples import VT_DA, VT_DB
 
     def tol(t):
         return {"tol_gap_abs": t, "tol_gap_rel": t, "tol_feas": t}
@@ -131,14 +130,7 @@ def secondary_chain(tol_primary=1e-4, tol_secondary=1e-5, rho=2000.0, rho_a=2000
     d = design_smo_robust(VT_A, VT_M, VT_C, VT_Q, B=VT_B, solver_opts=tol(tol_primary))
     aug = augment_secondary(d, VT_F, 2.0, 15.0, Q=VT_Q)
     da = design_smo_robust(aug.A, aug.M, aug.C, aug.Q, solver_opts=tol(tol_secondary))
-    t = np.arange(int(8.0 / h) + 1) * h
-    f = 0.5 * np.clip((t - 2.0) / 0.5, 0, 1) * (t < 5.0) + 0.3 * np.sin(2 * t) * (t >= 5.0)
-    U = np.column_stack([0.2 * np.sin(0.7 * t), 0.1 * np.cos(1.3 * t)])
-    Phi, G0, G1 = hold_matrices(VT_A + VT_DA, VT_B + VT_DB, h)
-    X = np.zeros((t.size, 4))
-    for j in range(1, t.size):
-        X[j] = Phi @ X[j - 1] + G0 @ U[j - 1] + G1 @ (U[j] - U[j - 1])
-    Y = X @ VT_C.T + f[:, None] @ VT_F.T
+    t, f, U, Y = vtol_sensor_fault_flight(8.0, 2.0, 5.0, h)
     t0 = time.perf_counter()
     r1 = run_smo(d, Y, U, rate_hz=1 / h, rho=rho, delta=1e-5, x0=np.zeros(4))
     s = np.linalg.solve(d.P0, r1.nu.T).T

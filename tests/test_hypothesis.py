@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import numpy as np
@@ -12,9 +11,6 @@ from numpy.testing import assert_allclose
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES, load_aircraft
 from uav_fdi.diagnosis.hypothesis import HypothesisBank, HypothesisLogic, chi2_exceedance_rate
-from uav_fdi.diagnosis.monitor import Diagnosis
-from uav_fdi.diagnosis.config import load_fdi_defaults
-from uav_fdi.dynamics.builtin import BuiltinBackend
 from uav_fdi.linear.linearize import trim_and_linearize
 
 

@@ -56,7 +56,7 @@ def test_no_false_alarm_under_the_bound_and_the_bound_is_tight():
 
 # ---- NN observer (§5.2 item 3) -----------------------------------------------------------
 def test_zero_output_weights_give_zero_estimate_and_the_detection_observer():
-    dt, n = 1e-3, 3
+    dt = 1e-3
     x = np.array([0.1, -0.2, 0.3])
     nn = NNObserver(x, lam=10.0, dt=dt, n_inputs=9, seed=3)
     det = DetectionObserver(x, lam=10.0, eta_bar=1.0, dt=dt)

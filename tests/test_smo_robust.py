@@ -12,11 +12,10 @@ import scipy.signal as ss
 
 from uav_fdi.errors import DesignError
 from uav_fdi.linear.isolability import invariant_zeros
-from uav_fdi.observers.discrete import hold_matrices
 from uav_fdi.observers.smo_design import design_smo, design_smo_robust
 from uav_fdi.observers.smo_examples import (
-    VT_A, VT_B, VT_C, VT_DA, VT_DB, VT_F, VT_GAMMA, VT_GAMMA_A, VT_GAMMA_B, VT_GN_A, VT_GN_B,
-    VT_M, VT_P0_A, VT_P0_B, VT_Q, VT_WSC, VT_WSC_A, VT_WSC_B)
+    VT_A, VT_B, VT_C, VT_F, VT_GAMMA, VT_GAMMA_A, VT_GAMMA_B, VT_GN_A, VT_GN_B,
+    VT_M, VT_P0_A, VT_P0_B, VT_Q, VT_WSC, VT_WSC_A, VT_WSC_B, vtol_sensor_fault_flight)
 from uav_fdi.observers.smo_observer import run_smo
 from uav_fdi.observers.smo_sensor import (augment_filtered_once, augment_secondary, augment_single,
                                           design_sensor_smo_robust, filter_signals,
@@ -261,14 +260,7 @@ def test_sensor_fault_reconstruction_simulated(vtol_663):
     acting (a ramp, a hold, a jump to a sine)."""
     aug, d = vtol_663
     h = 1e-3
-    t = np.arange(int(4.0 / h) + 1) * h
-    f = 0.5 * np.clip((t - 1.0) / 0.5, 0, 1) * (t < 2.5) + 0.3 * np.sin(2 * t) * (t >= 2.5)
-    U = np.column_stack([0.2 * np.sin(0.7 * t), 0.1 * np.cos(1.3 * t)])
-    Phi, G0, G1 = hold_matrices(VT_A + VT_DA, VT_B + VT_DB, h)
-    X = np.zeros((t.size, 4))
-    for j in range(1, t.size):
-        X[j] = Phi @ X[j - 1] + G0 @ U[j - 1] + G1 @ (U[j] - U[j - 1])
-    Y = X @ VT_C.T + f[:, None] @ VT_F.T
+    t, f, U, Y = vtol_sensor_fault_flight(4.0, 1.0, 2.5, h)
     Z = filter_signals(Y, 20.0, h)
     run = run_smo(d, Z, U, rate_hz=1 / h, rho=100.0, delta=1e-5, x0=np.r_[np.zeros(4), Z[0]])
     f_mid = 0.5 * (f[1:] + f[:-1])                # u is held in the observer: interval mean

@@ -128,30 +128,27 @@ def glr_increments(R, resp):
     return out
 
 
-def glr_stat(inc, mask, n):
-    """Mean of the gains over the last n samples, floored at 0 (NaN until n valid samples)."""
-    K, m = inc.shape
+def _window_mean(x, mask, n):
+    """Mean of the last n samples of each channel, samples outside ``mask`` counted as missing
+    (NaN until n valid samples)."""
+    K, m = x.shape
     out = np.full((K, m), np.nan)
-    g = np.where(mask[:, None], inc, 0.0)
-    c = np.cumsum(np.vstack([np.zeros((1, m)), g]), axis=0)
+    c = np.cumsum(np.vstack([np.zeros((1, m)), np.where(mask[:, None], x, 0.0)]), axis=0)
     cnt = np.cumsum(np.concatenate([[0], mask.astype(int)]))
     k = np.arange(n - 1, K)
     full = (cnt[k + 1] - cnt[k + 1 - n]) == n
-    out[k[full]] = np.maximum((c[k[full] + 1] - c[k[full] + 1 - n]) / n, 0.0)
+    out[k[full]] = (c[k[full] + 1] - c[k[full] + 1 - n]) / n
     return out
+
+
+def glr_stat(inc, mask, n):
+    """Mean of the gains over the last n samples, floored at 0 (NaN until n valid samples)."""
+    return np.maximum(_window_mean(inc, mask, n), 0.0)
 
 
 def window_stat(z, mask, n):
     """|mean of the last n samples| of each channel (NaN until n valid samples)."""
-    K, m = z.shape
-    out = np.full((K, m), np.nan)
-    zz = np.where(mask[:, None], z, 0.0)
-    c = np.cumsum(np.vstack([np.zeros((1, m)), zz]), axis=0)
-    cnt = np.cumsum(np.concatenate([[0], mask.astype(int)]))
-    k = np.arange(n - 1, K)
-    full = (cnt[k + 1] - cnt[k + 1 - n]) == n
-    out[k[full]] = np.abs(c[k[full] + 1] - c[k[full] + 1 - n]) / n
-    return out
+    return np.abs(_window_mean(z, mask, n))
 
 
 def stat_names():

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from uav_fdi.alfa.reader import ACTUATORS, FlightRecord
-from uav_fdi.alfa.signals import LP_TAU_S, airborne_mask, flight_signals, logged_commands_f, lowpass
+from uav_fdi.alfa.signals import LP_TAU_S, airborne_mask, flight_signals, logged_commands_f
 from uav_fdi.errors import UserInputError
 
 __all__ = ["STATES", "PlantModel", "identify_plant", "ResponseModel", "identify_response", "response_fit",

@@ -14,6 +14,7 @@ Example
 
 import numpy as np
 
+from uav_fdi.observers.discrete import hold_matrices
 from uav_fdi.observers.smo_design import Disc, Sector, Strip
 
 __all__ = [
@@ -33,6 +34,7 @@ __all__ = [
     'J',
     'THESIS',
     'VT_A',
+    'vtol_sensor_fault_flight',
     'VT_B',
     'VT_C',
     'VT_M',
@@ -161,3 +163,26 @@ VT_P0_B = np.array([[15.1803, 0.5904, -6.9684], [0.5904, 0.0335, -0.2797],
                     [-6.9684, -0.2797, 3.2628]])
 VT_WSC_B = np.array([0.1931, 0.0002, -0.0500])
 VT_GAMMA_B = 4.6735e-4
+
+
+def vtol_sensor_fault_flight(duration_s, onset_s, switch_s, h):
+    """The uncertain VTOL (6.65)-(6.66) with a pitch-sensor fault, sampled exactly (first-order hold).
+
+    The fault ramps to 0.5 over 0.5 s from ``onset_s``, holds, and is a sine
+    ``0.3 sin(2 t)`` from ``switch_s``; the inputs are ``[0.2 sin(0.7 t), 0.1 cos(1.3 t)]``.
+    Returns ``(t, f, U, Y)``: times, fault, inputs and faulty measurements.
+
+    Example
+    -------
+    >>> t, f, U, Y = vtol_sensor_fault_flight(2.0, 0.2, 1.0, 1e-2)
+    >>> Y.shape, round(float(f.max()), 3)
+    ((201, 3), 0.5)
+    """
+    t = np.arange(int(duration_s / h) + 1) * h
+    f = 0.5 * np.clip((t - onset_s) / 0.5, 0, 1) * (t < switch_s) + 0.3 * np.sin(2 * t) * (t >= switch_s)
+    U = np.column_stack([0.2 * np.sin(0.7 * t), 0.1 * np.cos(1.3 * t)])
+    Phi, G0, G1 = hold_matrices(VT_A + VT_DA, VT_B + VT_DB, h)
+    X = np.zeros((t.size, 4))
+    for j in range(1, t.size):
+        X[j] = Phi @ X[j - 1] + G0 @ U[j - 1] + G1 @ (U[j] - U[j - 1])
+    return t, f, U, X @ VT_C.T + f[:, None] @ VT_F.T
