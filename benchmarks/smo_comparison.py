@@ -12,7 +12,7 @@ campaign is that module's too (20 one-minute flights, moderate turbulence).  Fli
 in two forked processes (the test module's ``flights``).
 
 ``--calibrate`` first reruns the SMO threshold calibration
-(:func:`uav_fdi.diagnosis.smo_residuals.calibrate_smo`, ~30 one-minute flights), prints
+(:func:`uav_fdi.studies.calibrate.calibrate_smo`, ~30 one-minute flights), prints
 the values to commit in ``SMO_FLOORS_USER`` / ``SMO_KAPPA`` and reports them; the
 comparison flights always use the committed values.
 """
@@ -39,6 +39,7 @@ import test_isolation_table as T  # noqa: E402
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES  # noqa: E402
 from uav_fdi.diagnosis import smo_residuals as S  # noqa: E402
+from uav_fdi.studies.calibrate import calibrate_smo  # noqa: E402
 
 __all__ = ["comparison_specs", "observer_throttle_specs", "fault_free_comparison_specs", "main"]
 
@@ -143,7 +144,7 @@ def calibration_section(cal):
     src = cal if cal is not None else S.SMO_CALIBRATION
     L = ["## Thresholds used for the SMO", "",
          "Same method as `uav-fdi calibrate` steps 2 and 3 (`calibrate_smo` in "
-         "`uav_fdi/diagnosis/smo_residuals.py` reuses its helpers), with the SMO estimator: floors = "
+         "`uav_fdi/studies/calibrate.py` reuses its helpers), with the SMO estimator: floors = "
          f"{src['margin']:g} x the persistence-filtered ({src['persist_s']:g} s) fault-free peak after arming "
          f"({src['arm_after_s']:g} s) over calm-air flights with the calibration manoeuvres at "
          f"{'/'.join(f'{v:g}' for v in src['airspeeds_mps'])} m/s, seeds "
@@ -183,7 +184,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     cal = None
     if args.calibrate:
-        cal = S.calibrate_smo(progress=lambda f: print("  calibration flight", json.dumps(f), flush=True))
+        cal = calibrate_smo(progress=lambda f: print("  calibration flight", json.dumps(f), flush=True))
         print("SMO_FLOORS_USER =", {a: cal["threshold"][a] for a in ACTUATOR_NAMES})
         print("SMO_KAPPA =", {a: cal["kappa"][a] for a in ACTUATOR_NAMES})
     wall0 = time.perf_counter()

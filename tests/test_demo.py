@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from uav_fdi.diagnosis.demo import run_demo
+from uav_fdi.studies.demo import run_demo
 
 
 def test_demo_isolates_and_corrects(tmp_path):

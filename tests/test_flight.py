@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from uav_fdi.runtime.fly_cli import register
+from uav_fdi.cli.fly import register
 from uav_fdi.runtime.loop import fly
 from uav_fdi.runtime.scenario import load_scenario, parse_scenario
 

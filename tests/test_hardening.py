@@ -268,7 +268,7 @@ def test_traceback_seed_count_bounded_before_the_list(tmp_path):
 
 # ---- big campaigns ask first ---------------------------------------------------------------------------------------
 def test_big_campaign_needs_yes_and_prints_estimate(tmp_path):
-    from uav_fdi.campaign.cli import CONFIRM_ABOVE
+    from uav_fdi.cli.campaign import CONFIRM_ABOVE
 
     for count in (999_999, CONFIRM_ABOVE + 1):
         spec = _write(tmp_path, "big.toml", {**CAMPAIGN, "sweep": {"seed": {"start": 1, "count": count}}})
@@ -283,7 +283,7 @@ def test_big_campaign_needs_yes_and_prints_estimate(tmp_path):
 def test_big_campaign_with_yes_prints_the_estimate_and_goes_on():
     import io
 
-    from uav_fdi.campaign.cli import CONFIRM_ABOVE, confirm_size
+    from uav_fdi.cli.campaign import CONFIRM_ABOVE, confirm_size
     from uav_fdi.campaign.spec import CampaignSize
 
     size = CampaignSize(n_flights=CONFIRM_ABOVE + 1, simulated_s={"builtin": 3.6e6})  # 1000 flight hours

@@ -236,7 +236,7 @@ def test_calibrate_writes_the_noise_model(tmp_path):
     detection threshold, and writes them beside fdi.toml in a file that loads back unchanged."""
     import tomllib
 
-    from uav_fdi.diagnosis.calibrate import calibrate, choose_design, write_fdi_file
+    from uav_fdi.studies.calibrate import calibrate, choose_design, write_fdi_file
     from uav_fdi.diagnosis.config import load_noise_model
 
     design = choose_design(surface_bandwidths=(5.0,), free_poles=(-1.0,))

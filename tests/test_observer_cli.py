@@ -10,7 +10,7 @@ from numpy.testing import assert_allclose
 
 from uav_fdi.errors import DesignError, UserInputError
 from uav_fdi.observers import INPUT_NAMES, STATE_NAMES, aerosonde_like_linear_model
-from uav_fdi.observers.design_cli import register, run
+from uav_fdi.cli.design import register, run
 
 
 def parse(argv):

@@ -13,7 +13,8 @@ from uav_fdi.cli import main
 from uav_fdi.diagnosis.smo_residuals import SMOResidualGenerator
 from uav_fdi.errors import UserInputError
 from uav_fdi.linear.linearize import load_linear_model
-from uav_fdi.observers.design_cli import SYSTEM_FORMAT, parse_region, register, run
+from uav_fdi.cli.design import register, run
+from uav_fdi.observers.system_file import SYSTEM_FORMAT, parse_region
 from uav_fdi.observers.smo_design import Disc, Sector, Strip, design_smo
 from uav_fdi.observers.smo_examples import AC_A, AC_B, AC_C, THESIS, V_49, W_491
 

@@ -128,7 +128,7 @@ def test_nonlinear_stuck_at(flown, backend, actuator, turbulence):
 
 def test_committed_calibration_is_consistent():
     """The committed floors and kappa follow from the committed peaks by calibrate_smo's formulas."""
-    from uav_fdi.diagnosis.calibrate import KAPPA_MIN
+    from uav_fdi.studies.calibrate import KAPPA_MIN
     from uav_fdi.diagnosis.config import load_fdi_defaults
     from uav_fdi.diagnosis.smo_residuals import SMO_CALIBRATION as C, SMO_FLOORS_USER, SMO_KAPPA, smo_config
 
@@ -164,7 +164,8 @@ def test_committed_calibration_is_consistent():
 def test_calibration_reproduces_committed_peaks():
     """A 15 s calm-air calibration flight (seed 11, 25 m/s, built-in) is the start of one of the committed
     60 s flights, so its persistence-filtered peaks cannot exceed the committed built-in peaks."""
-    from uav_fdi.diagnosis.smo_residuals import SMO_CALIBRATION, calibrate_smo
+    from uav_fdi.diagnosis.smo_residuals import SMO_CALIBRATION
+    from uav_fdi.studies.calibrate import calibrate_smo
 
     cal = calibrate_smo(backends=("builtin",), airspeeds=(25.0,), seeds=(11,), turbulence=(), duration_s=15.0)
     assert len(cal["flights"]) == 1 and cal["flights"][0]["turbulence"] == "none"

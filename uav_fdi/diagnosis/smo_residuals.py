@@ -67,7 +67,7 @@ from uav_fdi.observers.smo_observer import DiscreteSMO
 from uav_fdi.observers.two_observer import DEFAULT_GROUPS
 
 __all__ = ["SMOResidualGenerator", "design_group_smos", "GroupSMO", "dc_signatures_smo", "smo_diagnosis", "smo_config",
-           "calibrate_smo", "SMO_CALIBRATION", "SMO_FLOORS_USER",
+           "SMO_CALIBRATION", "SMO_FLOORS_USER",
            "SMO_KAPPA", "DEFAULT_SMO_LOWPASS_RAD_S"]
 
 #: Residual low-pass per actuator (rad/s): the UIDFO's bandwidths in aircraft/aerosonde/fdi.toml.
@@ -302,97 +302,6 @@ def smo_diagnosis(lm, ac, rate_hz=100.0, config=None, **gen_kwargs):
     c = config or load_fdi_defaults(ac.folder)
     gen = SMOResidualGenerator(lm, rate_hz, gust_decoupling=c.gust_decoupling, **gen_kwargs)
     return Diagnosis(lm, ac, rate_hz, c, generator=gen, signatures=dc_signatures_smo)
-
-
-def _pair_max(v):
-    """Right and left aileron (1, 2) and elevator (3, 4) set to the larger value of their pair."""
-    v = np.array(v, dtype=float)
-    for i, j in ((1, 2), (3, 4)):
-        v[i] = v[j] = max(v[i], v[j])
-    return v
-
-
-def calibrate_smo(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(20.0, 25.0, 30.0),
-                  turbulence=("light", "moderate"), seeds=(11, 12, 13), duration_s=60.0, margin=1.25,
-                  kappa_margin=1.5, symmetric_pairs=True, progress=None) -> dict:
-    """Threshold floors and kappa of the SMO residuals, by steps 2 and 3 of ``uav-fdi calibrate``.
-
-    The flights, manoeuvres and formulas are those of
-    :func:`uav_fdi.diagnosis.calibrate.calibrate` (its helpers are reused), with
-    ``estimator = "smo"`` and the logic settings (persistence, RMS window,
-    arming) of the aircraft's ``fdi.toml`` and the SMO's own throttle residual
-    (``throttle_channel = "uidfo"``, the observer's estimate):
-
-    * floors = ``margin`` x the largest persistence-filtered residual after
-      arming over calm-air flights with the calibration manoeuvres at every
-      airspeed, seed and back-end;
-    * kappa = ``kappa_margin`` x the smallest factor on the running RMS that
-      keeps every persistence-filtered residual above its floor below
-      ``kappa s(t)``, over light and moderate turbulence at 25 m/s, at least
-      :data:`~uav_fdi.diagnosis.calibrate.KAPPA_MIN`;
-    * ``symmetric_pairs`` (the one departure from the UIDFO's calibration):
-      the right and left aileron, and the right and left elevator, get the
-      larger peak and the larger kappa of their pair.  Manoeuvres and gusts
-      drive the two residuals of a pair equally and oppositely, and the
-      derived table tells right from left mostly by a 2-3 % difference in
-      G, so a lower threshold on one side decides the isolation: with the
-      unequal floors of three seeds (1.22 / 1.36 deg) a roll-out in
-      moderate turbulence raised the right aileron's kappa to 10.7 against
-      6.5 on the left, and a JSBSim right-aileron fault was then isolated
-      as the left aileron (docs/smo-vs-uidfo.md).
-
-    Returns
-    -------
-    dict
-        ``threshold``, ``peak`` and ``peak_by_backend`` (throttle %, surfaces
-        deg), ``kappa``,
-        ``kappa_needed`` (per actuator), ``flights`` (one record each) and
-        the settings used.  :data:`SMO_FLOORS_USER` and :data:`SMO_KAPPA`
-        hold the committed result (``python benchmarks/smo_comparison.py
-        --calibrate`` reruns it).
-
-    Example
-    -------
-    >>> cal = calibrate_smo(backends=("builtin",), airspeeds=(25.0,), seeds=(11,),
-    ...                     turbulence=("light",), duration_s=15.0)  # doctest: +SKIP
-    >>> sorted(cal["threshold"])[:2]  # doctest: +SKIP
-    ['aileron_left', 'aileron_right']
-    """
-    import dataclasses
-    import time
-
-    from uav_fdi.aircraft.params import ACTUATOR_NAMES
-    from uav_fdi.diagnosis.calibrate import _TO_USER, KAPPA_MIN, calm_air_peaks, turbulence_kappa_needed
-    from uav_fdi.diagnosis.config import load_fdi_defaults
-
-    t0 = time.perf_counter()
-    # the throttle entries are the SMO's own throttle residual (throttle_channel "uidfo": the observer's);
-    # with the accelerometer channel smo_config keeps fdi.toml's throttle values instead
-    base = dataclasses.replace(load_fdi_defaults(aircraft), estimator="smo", throttle_channel="uidfo")
-    arm = base.arm_after_s
-    flights = []
-    by_backend = calm_air_peaks(base, backends, airspeeds, seeds, duration_s, flights, progress)
-    peaks = np.max(list(by_backend.values()), axis=0)
-    if symmetric_pairs:
-        peaks = _pair_max(peaks)
-    floors = margin * peaks
-    kappa_needed = turbulence_kappa_needed(base, floors, backends, turbulence, seeds, duration_s, flights, progress)
-    if symmetric_pairs:
-        kappa_needed = _pair_max(kappa_needed)
-    kappa = np.maximum(kappa_margin * kappa_needed, KAPPA_MIN)
-
-    def user(x):
-        return dict(zip(ACTUATOR_NAMES, (np.asarray(x) * _TO_USER).round(3).tolist()))
-
-    return {"threshold": user(floors), "peak": user(peaks),
-            "peak_by_backend": {be: user(v) for be, v in by_backend.items()},
-            "kappa": dict(zip(ACTUATOR_NAMES, kappa.round(3).tolist())),
-            "kappa_needed": dict(zip(ACTUATOR_NAMES, kappa_needed.round(3).tolist())),
-            "margin": margin, "kappa_margin": kappa_margin, "symmetric_pairs": bool(symmetric_pairs),
-            "backends": list(backends),
-            "airspeeds_mps": list(airspeeds), "turbulence": ["none", *turbulence], "seeds": list(seeds),
-            "duration_s": duration_s, "persist_s": base.persist_s, "arm_after_s": arm,
-            "flights": flights, "wall_time_s": round(time.perf_counter() - t0, 1)}
 
 
 #: Result of :func:`calibrate_smo` with its defaults (built-in and JSBSim, 30 one-minute flights):

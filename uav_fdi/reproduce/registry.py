@@ -1,8 +1,9 @@
 """The registry of reproductions: name -> one-line description and how to run it.
 
-A reproduction registers a :class:`Reproduction`.  Those with ``add_arguments``/``run`` are
-run by ``uav-fdi reproduce NAME ...``; the others are run by the command in ``how`` (an
-existing sub-command, a test file or a benchmark), which ``uav-fdi reproduce NAME`` prints.
+A reproduction registers a :class:`Reproduction`.  Those with ``runs_in_cli`` are run by
+``uav-fdi reproduce NAME ...`` (their options and runner are in :mod:`uav_fdi.cli.reproduce`);
+the others are run by the command in ``how`` (an existing sub-command, a test file or a
+benchmark), which ``uav-fdi reproduce NAME`` prints.
 
 Example
 -------
@@ -15,7 +16,6 @@ Example
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
 
 __all__ = ["Reproduction", "REGISTRY", "register"]
 
@@ -34,16 +34,16 @@ class Reproduction:
         The command that runs it.
     docs : str
         The document with the reproduction table.
-    add_arguments, run : callables, optional
-        ``add_arguments(parser)`` and ``run(args) -> int`` when ``uav-fdi reproduce NAME`` runs it itself.
+    runs_in_cli : bool
+        ``uav-fdi reproduce NAME`` runs it itself (with the options and runner of
+        :mod:`uav_fdi.cli.reproduce`).
     """
 
     name: str
     description: str
     how: str
     docs: str = ""
-    add_arguments: Callable | None = None
-    run: Callable | None = None
+    runs_in_cli: bool = False
 
 
 REGISTRY: dict[str, Reproduction] = {}
@@ -72,19 +72,10 @@ register(Reproduction(
     docs="docs/smo-reproduction.md"))
 
 
-def _from_cli(name):
-    """A callable that imports the CLI module only when called (the registry loads without it)."""
-    def call(arg):
-        from uav_fdi.reproduce import cli
-
-        return getattr(cli, name)(arg)
-    return call
-
-
 register(Reproduction(
     name="puma560-nsosm",
     description="Robot fault-diagnosis paper (NSOSM, Int. J. Precis. Eng. Manuf. 2013): PUMA560 fault phi1/phi2 "
                 "reconstruction by NN, SOSM and NSOSM observers (Figs. 3-9)",
     how="uav-fdi reproduce puma560-nsosm [--fault phi1|phi2] [--json] [--out-dir DIR]",
     docs="docs/robot-observers.md",
-    add_arguments=_from_cli("puma_arguments"), run=_from_cli("run_puma")))
+    runs_in_cli=True))

@@ -1,4 +1,4 @@
-"""CLI of the diagnosis layer: ``uav-fdi calibrate`` and ``uav-fdi demo``."""
+"""``uav-fdi calibrate``: observer design choice and thresholds from fault-free flights (:mod:`uav_fdi.studies.calibrate`)."""
 
 from __future__ import annotations
 
@@ -24,8 +24,8 @@ def _csv(conv, name):
 
 
 def _run_calibrate(args) -> int:
-    from uav_fdi.diagnosis.calibrate import calibrate, write_fdi_file
     from uav_fdi.diagnosis.config import fdi_file
+    from uav_fdi.studies.calibrate import calibrate, write_fdi_file
 
     backends = _csv(str, "--backends")(args.backends)
     bad = [b for b in backends if b not in ("builtin", "jsbsim")]
@@ -71,16 +71,6 @@ def _run_calibrate(args) -> int:
     return 0
 
 
-def _run_demo(args) -> int:
-    from uav_fdi.diagnosis.demo import run_demo
-
-    from uav_fdi.validation import writable_folder
-
-    out = writable_folder(args.out_dir, "--out-dir")
-    run_demo(backend=args.backend, out_dir=out)
-    return 0
-
-
 def register(sub) -> None:
     p = sub.add_parser("calibrate", help="set the diagnosis thresholds from fault-free flights",
                        description="Choose the observer bandwidth and free pole (analytic), fly fault-free flights "
@@ -97,12 +87,3 @@ def register(sub) -> None:
     p.add_argument("--out", help="write here instead of aircraft/<name>/fdi.toml")
     p.add_argument("--json", action="store_true", help="print one JSON object with the result")
     p.set_defaults(func=_run_calibrate)
-
-    p = sub.add_parser("demo", help="the paper's fault scenario without and with correction (figures in logs/demo)",
-                       description="Fly the UAV paper's scenario (right elevator locks at 0 deg at t = 40 s) "
-                                   "without and with the correction, write logs and Figs. 5-6-style plots into "
-                                   "--out-dir and print the summary.")
-    p.add_argument("--backend", choices=["builtin", "jsbsim"], default=None,
-                   help="dynamics back-end (default: the scenario's, jsbsim)")
-    p.add_argument("--out-dir", default="logs/demo", help="output folder (default logs/demo)")
-    p.set_defaults(func=_run_demo)

@@ -18,11 +18,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
+from uav_fdi.runtime.loop import fly
+from uav_fdi.runtime.scenario import load_scenario
 
 __all__ = ["paper_scenario", "run_demo", "plot_positions"]
 
@@ -37,8 +40,6 @@ def _scenario_path() -> Path:
 
 def paper_scenario():
     """The paper's scenario (``scenarios/paper-elevator-lock.toml``)."""
-    from uav_fdi.runtime.scenario import load_scenario
-
     return load_scenario(_scenario_path())
 
 
@@ -74,10 +75,6 @@ def plot_positions(res, path: Path, title: str) -> Path:
 
 def run_demo(backend: str | None = None, out_dir=None, stream=None) -> dict:
     """Fly the scenario without and with correction; write logs and figures; return the summaries."""
-    import sys
-
-    from uav_fdi.runtime.loop import fly
-
     stream = stream or sys.stdout
     out = Path(out_dir) if out_dir else Path("logs") / "demo"
     out.mkdir(parents=True, exist_ok=True)

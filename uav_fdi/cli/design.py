@@ -35,23 +35,19 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 import numpy as np
 
+from uav_fdi.cli.design_robust import fmt_eigs, run_robust
 from uav_fdi.errors import UserInputError
+from uav_fdi.observers.system_file import (MAX_DIM, REGION_FORMS, ROBUST_FORMAT, SYSTEM_FORMAT, load_system,
+                                           parse_region)
 
-__all__ = ["register", "run", "load_system", "parse_region", "SYSTEM_FORMAT"]
+__all__ = ["register", "run"]
 
 
-#: Largest state, input or output dimension of a --system JSON (checked before any matrix is built).
-MAX_DIM = 100
-#: Largest magnitude of a matrix entry of a --system or --trim JSON.
-MAX_ENTRY = 1e8
 #: Allowed observer bandwidths and free-pole magnitudes, rad/s.
 MIN_RAD_S, MAX_RAD_S = 1e-3, 1e6
-#: The keys a --system JSON may hold.
-SYSTEM_KEYS = ("A", "B", "C", "G", "M", "input_names", "state_names", "W", "V", "W_coordinates")
 
 
 def _csv_floats(name, text, lo=None, hi=None, sign=1.0):
@@ -71,69 +67,6 @@ def _csv_floats(name, text, lo=None, hi=None, sign=1.0):
                 rng = f"[{lo:g}, {hi:g}]" if sign > 0 else f"[{-hi:g}, {-lo:g}]"
                 raise UserInputError(f"{name}: {v:g} is out of range; allowed: {rng} rad/s")
     return vals
-
-
-def _csv_names(text):
-    return [v.strip() for v in str(text).split(",") if v.strip()]
-
-
-#: The ``--system`` JSON format (shown by ``uav-fdi design --help``).
-SYSTEM_FORMAT = """\
---system FILE.json: one JSON object for x' = A x + B u + G d, y = C x
-  "A"            n x n, list of rows (required)
-  "B"            n x m known (or selectable) inputs, optional
-  "C"            p x n, optional, default the identity (all states measured)
-  "G" (or "M")   n x q unknown-input / fault distribution; without it choose
-                 the unknown inputs among B's columns with --unknown-inputs or
-                 --G-columns (the rest of B is known)
-  "input_names", "state_names"   optional lists of names
-  --method smo only (all optional):
-  "W"            n x n symmetric positive definite LMI weight, default 0.08 I
-  "V"            p x p symmetric positive definite LMI weight, default 0.2 I
-  "W_coordinates"  "canonical" (default, as in Tan's thesis) or "original"
-  The SMO needs rank(C G) = q and stable invariant zeros of (A, G, C).
-Example: {"A": [[-1, 1, 0], [-1, 0, 0], [0, -1, -1]], "B": [[0], [1], [0]],
-          "C": [[1, 0, 0], [0, 0, 1]], "M": [[-1], [0], [0]]}"""
-
-_REGION_FORMS = "strip:LO,HI (rad/s; -inf/inf allowed), disc:CENTER,RADIUS (rad/s) or sector:HALF_ANGLE_DEG"
-
-
-def parse_region(option, text):
-    """A pole region from ``strip:LO,HI``, ``disc:CENTER,RADIUS`` or ``sector:HALF_ANGLE_DEG``.
-
-    Example
-    -------
-    >>> parse_region("--sliding-region", "strip:-inf,-2")
-    Strip(lower=-inf, upper=-2.0)
-    """
-    from uav_fdi.observers.smo_design import Disc, Sector, Strip
-
-    kind, _, rest = str(text).partition(":")
-    kind = kind.strip().lower()
-    n_vals = {"strip": 2, "disc": 2, "sector": 1}.get(kind)
-    try:
-        vals = [float(v) for v in rest.split(",")] if rest.strip() else []
-    except ValueError:
-        vals = None
-    if n_vals is None or vals is None or len(vals) != n_vals or np.isnan(vals).any():
-        raise UserInputError(f"{option}: expected {_REGION_FORMS}, got {text!r}")
-    if kind == "strip":
-        if not vals[0] < vals[1]:
-            raise UserInputError(f"{option}: strip needs LO < HI, got {text!r}")
-        return Strip(vals[0], vals[1])
-    if kind == "disc":
-        if not (np.isfinite(vals).all() and vals[1] > 0):
-            raise UserInputError(f"{option}: disc needs a finite centre and a positive radius, got {text!r}")
-        return Disc(vals[0], vals[1])
-    if not 0 < vals[0] < 90:
-        raise UserInputError(f"{option}: sector half angle must be in (0, 90) deg, got {text!r}")
-    return Sector(vals[0])
-
-
-def _robust_format():
-    from uav_fdi.observers.robust_cli import ROBUST_FORMAT
-
-    return ROBUST_FORMAT
 
 
 def register(subparsers):
@@ -166,7 +99,7 @@ def register(subparsers):
                     "canonical form, gains G_l, G_n, Lyapunov matrix P, eig(A - G_l C), sliding\n"
                     "poles, LMI eigenvalues, solver status and time.  For an aircraft trim it\n"
                     "designs the two observers of the flight's SMO estimator.",
-        epilog=SYSTEM_FORMAT + "\n\n" + _robust_format(), formatter_class=argparse.RawDescriptionHelpFormatter)
+        epilog=SYSTEM_FORMAT + "\n\n" + ROBUST_FORMAT, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--method", choices=("uidfo", "smo", "smo-robust"), default="uidfo",
                    help="observer family: uidfo (default), smo (sliding mode observer) or "
                         "smo-robust (Tan ch. 6 robust reconstruction of actuator or sensor "
@@ -206,7 +139,7 @@ def register(subparsers):
                    help="the thesis' section 4.8 modification (Y = P G_l free); needed by "
                         "--error-region")
     m.add_argument("--sliding-region", action="append", default=None, metavar="SPEC",
-                   help="pole region for the sliding motion: " + _REGION_FORMS + "; repeatable")
+                   help="pole region for the sliding motion: " + REGION_FORMS + "; repeatable")
     m.add_argument("--error-region", action="append", default=None, metavar="SPEC",
                    help="pole region for eig(A - G_l C), with --modified; same forms, repeatable")
     m.add_argument("--lmi-margin", type=float, default=None, metavar="EPS",
@@ -220,197 +153,6 @@ def register(subparsers):
                    help="draw |H(jw)| (Bode magnitude) to FILE.png (UIDFO only)")
     p.set_defaults(func=run)
     return p
-
-
-def _read_json(option, path):
-    from uav_fdi.validation import read_text
-
-    path = Path(path)
-    if not path.exists():
-        raise UserInputError(f"{option}: file {str(path)!r} not found; give an existing JSON file")
-    text = read_text(path, option, what="JSON file")
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise UserInputError(f"{option}: {str(path)!r} is not valid JSON ({exc})") from None
-    if not isinstance(data, dict):
-        raise UserInputError(f"{option}: {str(path)!r} must hold one JSON object "
-                             '({"A": [[...]], ...}), got a JSON ' + type(data).__name__)
-    return data
-
-
-def _matrix(option, data, key, required=True):
-    if key not in data:
-        if required:
-            raise UserInputError(f"{option}: JSON has no key {key!r}; add the {key} matrix "
-                                 "as a list of rows")
-        return None
-    raw = data[key]
-    rows = raw if isinstance(raw, list) else None
-    if rows is None or len(rows) > MAX_DIM or any(isinstance(r, list) and len(r) > MAX_DIM for r in rows):
-        raise UserInputError(f"{option}: {key!r} must be a matrix (a list of rows) of at most {MAX_DIM} x {MAX_DIM} "
-                             "entries" + ("" if rows is None else f", got {len(rows)} rows"))
-    for i, r in enumerate(rows):
-        for j, v in enumerate(r if isinstance(r, list) else [r]):
-            if isinstance(v, bool) or not isinstance(v, (int, float)):
-                raise UserInputError(f"{option}: {key}[{i}][{j}] must be a number, got {type(v).__name__} {v!r}")
-    try:
-        M = np.array(rows, dtype=float)
-    except (TypeError, ValueError, OverflowError):
-        raise UserInputError(f"{option}: {key!r} must be a numeric matrix (list of rows of equal length)") from None
-    if M.ndim == 1:
-        M = M.reshape(-1, 1)
-    if M.ndim != 2 or not np.all(np.isfinite(M)):
-        raise UserInputError(f"{option}: {key!r} must be a finite 2-D matrix, got shape {M.shape}")
-    if M.size and np.abs(M).max() > MAX_ENTRY:
-        i, j = np.unravel_index(np.argmax(np.abs(M)), M.shape)
-        raise UserInputError(f"{option}: {key}[{i}][{j}] = {M[i, j]:g} is out of range; allowed: |entry| <= "
-                             f"{MAX_ENTRY:g} (rescale the model's units)")
-    return M
-
-
-def _smo_weights(data, n, p):
-    """Optional SMO keys of a system JSON: W (n x n), V (p x p), W_coordinates."""
-    out = {}
-    for key, size in (("W", n), ("V", p)):
-        Wt = _matrix("--system", data, key, required=False)
-        if Wt is None:
-            continue
-        if Wt.shape != (size, size):
-            raise UserInputError(f"--system: {key!r} must be a {size}x{size} matrix, got shape {Wt.shape}")
-        if not np.allclose(Wt, Wt.T):
-            raise UserInputError(f"--system: {key!r} must be symmetric, but {key}[i][j] != {key}[j][i] "
-                                 f"(largest difference {np.abs(Wt - Wt.T).max():.3g}); give a symmetric matrix")
-        if np.linalg.eigvalsh(Wt).min() <= 0:
-            raise UserInputError(f"--system: {key!r} must be positive definite (all eigenvalues > 0)")
-        out[key] = Wt
-    wc = data.get("W_coordinates", "canonical")
-    if wc not in ("canonical", "original"):
-        raise UserInputError(f"--system: 'W_coordinates' must be \"canonical\" or \"original\", got {wc!r}")
-    out["w_coordinates"] = wc
-    return out
-
-
-def load_system(args):
-    """Build the linear model and the observer requests from parsed arguments.
-
-    Returns
-    -------
-    dict
-        ``A, B, C, state_names, input_names, mode`` (``"two"`` or ``"one"``),
-        and for one observer ``G, B_known, estimated, known``.
-    """
-    sources = [s for s in ("trim", "backend", "system") if getattr(args, s, None)]
-    if len(sources) != 1:
-        raise UserInputError(
-            "design: give exactly one model source: --trim FILE, --backend B --airspeed-mps V "
-            f"[--altitude-m H], or --system FILE.json (got {len(sources)})")
-    if args.unknown_inputs and args.G_columns:
-        raise UserInputError("design: give --unknown-inputs or --G-columns, not both")
-    G = None
-    if args.system:
-        data = _read_json("--system", args.system)
-        extra = sorted(set(data) - set(SYSTEM_KEYS))
-        if extra:
-            raise UserInputError(f"--system: unknown key(s) {', '.join(map(repr, extra))}; allowed: "
-                                 f"{', '.join(SYSTEM_KEYS)} (see `uav-fdi design --help`)")
-        for k in ("input_names", "state_names"):
-            v = data.get(k)
-            if v is not None and not (isinstance(v, list) and all(isinstance(x, str) for x in v)
-                                      and len(v) <= MAX_DIM):
-                raise UserInputError(f"--system: {k!r} must be a list of at most {MAX_DIM} strings, got {v!r}"[:300])
-        A = _matrix("--system", data, "A")
-        B = _matrix("--system", data, "B", required=False)
-        C = _matrix("--system", data, "C", required=False)
-        if "G" in data and "M" in data:
-            raise UserInputError("--system: the JSON gives both 'G' and 'M' (the same unknown-input "
-                                 "matrix); keep one of them")
-        g_key = "M" if "M" in data else "G"
-        G = _matrix("--system", data, g_key, required=False)
-        n = A.shape[0]
-        if B is None:
-            B = np.zeros((n, 0))
-        input_names = list(data.get("input_names", [f"u{i}" for i in range(B.shape[1])]))
-        state_names = list(data.get("state_names", [f"x{i}" for i in range(n)]))
-        if G is None and not (args.unknown_inputs or args.G_columns):
-            raise UserInputError(
-                "--system: the JSON has no 'G' (or 'M'); add G or choose unknown inputs with "
-                "--unknown-inputs NAMES or --G-columns I,J")
-        if G is not None and (args.unknown_inputs or args.G_columns):
-            raise UserInputError("--system: the JSON gives G; drop --unknown-inputs/--G-columns "
-                                 "or remove G from the file")
-    elif args.trim:
-        data = _read_json("--trim", args.trim)
-        A = _matrix("--trim", data, "A")
-        B = _matrix("--trim", data, "B")
-        C = None
-        input_names = list(data.get("input_names", []))
-        state_names = list(data.get("state_names", []))
-    else:
-        if args.airspeed_mps is None:
-            raise UserInputError("--backend needs --airspeed-mps V (and optionally --altitude-m H)")
-        from uav_fdi.linear.linearize import trim_and_linearize
-
-        res = trim_and_linearize(backend=args.backend, airspeed_mps=args.airspeed_mps,
-                                 altitude_m=100.0 if args.altitude_m is None else args.altitude_m)
-        A, B, C = res.A, res.B, None
-        input_names, state_names = list(res.input_names), list(res.state_names)
-    n = A.shape[0]
-    if A.shape != (n, n):
-        raise UserInputError(f"A must be square, got shape {A.shape}")
-    if B.shape[0] != n:
-        raise UserInputError(f"B must have {n} rows like A, got shape {B.shape}")
-    if not input_names:
-        input_names = [f"u{i}" for i in range(B.shape[1])]
-    if not state_names:
-        state_names = [f"x{i}" for i in range(n)]
-    if len(input_names) != B.shape[1]:
-        raise UserInputError(f"input_names has {len(input_names)} names for {B.shape[1]} "
-                             "columns of B")
-    if len(state_names) != n:
-        raise UserInputError(f"state_names has {len(state_names)} names for {n} states")
-    if args.measured_states:
-        if C is not None:
-            raise UserInputError("--measured-states: the system JSON already gives C; "
-                                 "drop one of them")
-        from uav_fdi.observers.two_observer import sensor_matrix
-
-        C = sensor_matrix(_csv_names(args.measured_states), state_names)
-    if C is None:
-        C = np.eye(n)
-    if C.shape[1] != n:
-        raise UserInputError(f"C must have {n} columns like A, got shape {C.shape}")
-    out = {"A": A, "B": B, "C": C, "state_names": state_names, "input_names": input_names}
-    if args.system and getattr(args, "method", "uidfo") == "smo":
-        out.update(_smo_weights(data, n, C.shape[0]))
-    if G is not None:
-        if G.shape[0] != n:
-            raise UserInputError(f"--system: {g_key!r} must have {n} rows like A, got shape {G.shape}")
-        out.update(mode="one", G=G, B_known=B, estimated=[f"d{i}" for i in range(G.shape[1])],
-                   known=input_names)
-        return out
-    if args.unknown_inputs or args.G_columns:
-        from uav_fdi.observers.two_observer import resolve_inputs
-
-        if args.unknown_inputs:
-            cols = resolve_inputs(_csv_names(args.unknown_inputs), input_names)
-        else:
-            try:
-                cols = resolve_inputs([int(c) for c in _csv_names(args.G_columns)], input_names)
-            except ValueError:
-                raise UserInputError(f"--G-columns: expected integers like 0,1,3, got "
-                                     f"{args.G_columns!r}") from None
-        known = [i for i in range(B.shape[1]) if i not in cols]
-        out.update(mode="one", G=B[:, cols], B_known=B[:, known],
-                   estimated=[input_names[i] for i in cols],
-                   known=[input_names[i] for i in known])
-        return out
-    if B.shape[1] != 6:
-        raise UserInputError(
-            f"the two-observer configuration needs the 6 aircraft inputs, B has {B.shape[1]} "
-            "columns; choose the estimated inputs with --unknown-inputs")
-    out["mode"] = "two"
-    return out
 
 
 _UIDFO_ONLY = {"bandwidth_rad_s": "--bandwidth-rad-s", "free_poles": "--free-poles",
@@ -568,12 +310,6 @@ def _text_report(designs, stream):
               f"{r['min_eig_Q']:.3g}, rank TG = {r['rank_TG']}", file=stream)
 
 
-def _fmt_eigs(z):
-    z = np.asarray(z, dtype=complex)
-    return "[" + ", ".join(f"{v.real:.6g}" if abs(v.imag) < 1e-12 else f"{v.real:.6g}{v.imag:+.6g}j"
-                           for v in z) + "]"
-
-
 def _smo_text_report(designs, stream):
     for k, (d, est, known) in enumerate(designs):
         cf = d.canonical
@@ -581,7 +317,7 @@ def _smo_text_report(designs, stream):
         w(f"sliding mode observer {k + 1}: reconstructs {', '.join(est)}; known: "
           f"{', '.join(known) or '-'}\n")
         w(f"  canonical form: n = {cf.n}, p = {cf.p}, q = {cf.q}, invariant zeros "
-          f"{_fmt_eigs(cf.invariant_zeros)} (ab08nd {_fmt_eigs(cf.zeros_ab08nd)})\n")
+          f"{fmt_eigs(cf.invariant_zeros)} (ab08nd {fmt_eigs(cf.zeros_ab08nd)})\n")
         solver = "-" if d.solver_time is None else f"{d.solver_time * 1e3:.1f} ms"
         w(f"  LMI design {d.method}: status {d.status}, trace(X) = {d.objective:.6g}, wall "
           f"{d.solve_time * 1e3:.1f} ms (Clarabel {solver}), strictness margin {d.margin:.3g}\n")
@@ -590,8 +326,8 @@ def _smo_text_report(designs, stream):
         c = d.checks()
         w(f"  checks: min eig P {c['min_eig_P']:.3g}, max eig P A0 + A0^T P {c['max_eig_lyapunov']:.3g}, "
           f"|P G_n - C^T| {c['P_Gn_minus_CT']:.2e}, rho bound (|d| <= 1) {d.rho_bound(1.0):.4g}\n")
-        w(f"  eig(A0 = A - G_l C): {_fmt_eigs(d.error_poles)}\n")
-        w("  sliding poles: " + (_fmt_eigs(d.sliding_poles) if d.sliding_poles.size
+        w(f"  eig(A0 = A - G_l C): {fmt_eigs(d.error_poles)}\n")
+        w("  sliding poles: " + (fmt_eigs(d.sliding_poles) if d.sliding_poles.size
                                   else "none (p = n: every state is an output)") + "\n")
         with np.printoptions(precision=4, suppress=True, linewidth=150):
             for name in ("G_l", "G_n", "P0"):
@@ -618,8 +354,6 @@ def run(args, stdout=None):
     """
     stream = sys.stdout if stdout is None else stdout
     if getattr(args, "method", "uidfo") == "smo-robust":
-        from uav_fdi.observers.robust_cli import run_robust
-
         return run_robust(args, stream)
     _check_method_options(args)
     model = load_system(args)

@@ -1,46 +1,17 @@
-"""The ``uav-fdi`` command line.
-
-Sub-commands register themselves from their own modules; this module only
-wires them and turns boundary errors into a one-line message and exit code 2.
-
-Example
--------
->>> main(["trim", "--backend", "builtin", "--airspeed-mps", "-3", "--altitude-m", "100"])
-2
-"""
+"""``uav-fdi trim``: trim and linearise at a flight condition; report modes and isolability."""
 
 from __future__ import annotations
 
-from uav_fdi.threads import limit_blas_threads
-
-limit_blas_threads()  # before numpy loads
-
-import argparse  # noqa: E402 - after the thread limit
+import argparse
 import json
 import math
-import shlex
 import sys
-import warnings
 
 import numpy as np
 
-from uav_fdi import __version__
 from uav_fdi.errors import UserInputError
 
-__all__ = ["main", "build_parser"]
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # argparse's own usage errors: exit 2, no traceback
-        self.print_usage(sys.stderr)
-        raise UserInputError(message)
-
-    def _get_values(self, action, arg_strings):
-        # argparse drops a "--" given as an option's value (`--workers=--`) and passes an empty list on
-        # instead of the number: refuse it here (found by tests/test_fuzz_inputs.py)
-        if action.option_strings and action.nargs is None and arg_strings == ["--"]:
-            self.error(f"argument {'/'.join(action.option_strings)}: expected a value, got '--'")
-        return super()._get_values(action, arg_strings)
+__all__ = ["register"]
 
 
 def _trim_payload(lm, backend_name: str) -> dict:
@@ -125,24 +96,6 @@ def _cmd_trim(args) -> int:
     return 0
 
 
-def _cmd_aircraft(args) -> int:
-    from uav_fdi.aircraft.jsbsim_xml import check_generated, generate_jsbsim_model
-    from uav_fdi.aircraft.params import load_aircraft
-
-    ac = load_aircraft(args.aircraft)
-    if args.action == "generate":
-        for p in generate_jsbsim_model(ac, ac.folder / "jsbsim"):
-            print(f"wrote {p}")
-        return 0
-    stale = check_generated(ac)
-    if stale:
-        fix = f"uav-fdi aircraft generate --aircraft {shlex.quote(str(args.aircraft))}"
-        print("out of date: " + ", ".join(map(str, stale)) + f"; run `{fix}`", file=sys.stderr)
-        return 1
-    print(f"{ac.name}: generated JSBSim files are up to date")
-    return 0
-
-
 def _positive(name):
     # argparse prefixes the message with "argument NAME:", so the message does not repeat the name
     def conv(text):
@@ -156,11 +109,7 @@ def _positive(name):
     return conv
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="uav-fdi", description="Actuator fault detection, isolation and estimation for fixed-wing UAVs.")
-    parser.add_argument("--version", action="version", version=f"uav-fdi {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-
+def register(sub) -> None:
     p = sub.add_parser("trim", help="trim and linearise at a flight condition",
                        description="Trim at an airspeed, altitude and bank angle, linearise (A 9x9, B 9x6 by "
                                    "central differences) and report modes and isolability.")
@@ -174,54 +123,3 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print exactly one JSON object instead of text")
     p.add_argument("--out", help="also write the trim point and linear model to this JSON file")
     p.set_defaults(func=_cmd_trim)
-
-    p = sub.add_parser("aircraft", help="generate or check the JSBSim XML from aircraft.toml",
-                       description="Generate the JSBSim model files from the aircraft's parameter file, or check "
-                                   "that the committed files are up to date.")
-    p.add_argument("action", choices=["generate", "check"], help="generate: write the XML; check: compare only")
-    p.add_argument("--aircraft", default="aerosonde", help="aircraft folder name or path (default: aerosonde)")
-    p.set_defaults(func=_cmd_aircraft)
-
-    from uav_fdi.alfa.cli import register as register_alfa
-    from uav_fdi.campaign.cli import register as register_campaign
-    from uav_fdi.diagnosis.cli import register as register_diagnosis
-    from uav_fdi.mavlink.cli import register as register_monitor
-    from uav_fdi.observers.design_cli import register as register_design
-    from uav_fdi.reproduce.cli import register as register_reproduce
-    from uav_fdi.runtime.fly_cli import register as register_fly
-
-    register_fly(sub)
-    register_design(sub)
-    register_diagnosis(sub)
-    register_monitor(sub)
-    register_campaign(sub)
-    register_alfa(sub)
-    register_reproduce(sub)
-    return parser
-
-
-def main(argv=None) -> int:
-    parser = build_parser()
-    # Python warnings (numerical, library) are held until the command ends: on bad input only the one
-    # `error:` line is printed, not warnings that merely follow from the bad value
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("default")
-        try:
-            args = parser.parse_args(argv)
-            rc = int(args.func(args) or 0)
-        except UserInputError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-        except KeyboardInterrupt:
-            print("interrupted", file=sys.stderr)
-            return 130
-        except BrokenPipeError:  # e.g. `uav-fdi trim ... | head`
-            sys.stderr.close()
-            return 0
-    for w in caught:
-        warnings.showwarning(w.message, w.category, w.filename, w.lineno)
-    return rc
-
-
-if __name__ == "__main__":
-    sys.exit(main())

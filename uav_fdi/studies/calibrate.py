@@ -25,8 +25,8 @@
 Example
 -------
 >>> choice = choose_design("aerosonde", surface_bandwidths=(10.0,), free_poles=(-5.0,))
->>> sorted(choice)[:3]
-['bandwidths_rad_s', 'candidates', 'free_pole_rad_s']
+>>> choice["free_pole_rad_s"], choice["bandwidths_rad_s"][1]
+(-5.0, 10.0)
 """
 
 from __future__ import annotations
@@ -40,13 +40,18 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
-from uav_fdi.diagnosis.config import DiagnosisConfig
+from uav_fdi.diagnosis.config import DiagnosisConfig, load_fdi_defaults
 from uav_fdi.diagnosis.incidence import dc_signatures, isolation_margins, residual_noise_std
 from uav_fdi.diagnosis.logic import IsolationLogic
+from uav_fdi.diagnosis.noise_model import fit_noise_models, write_noise_model
 from uav_fdi.diagnosis.residuals import ResidualGenerator
+from uav_fdi.linear.linearize import trim_and_linearize
+from uav_fdi.runtime.loop import fly
+from uav_fdi.runtime.scenario import parse_scenario
+from uav_fdi.runtime.sensors import NOISE_SIGMA
 
 __all__ = ["choose_design", "calibrate", "calm_air_peaks", "turbulence_kappa_needed", "write_fdi_file",
-           "persistence_peak"]
+           "persistence_peak", "calibrate_smo"]
 
 _TO_USER = np.array([100.0] + [180.0 / math.pi] * 5)
 #: Smallest kappa written (channels that turbulence never pushed above their floor).
@@ -77,8 +82,6 @@ def _running_rms(r: np.ndarray, dt: float, cfg: DiagnosisConfig) -> np.ndarray:
 def choose_design(aircraft="aerosonde", surface_bandwidths=(5.0, 10.0, 20.0), free_poles=(-1.0, -2.0, -5.0, -10.0),
                   noise_limit_deg=0.3, backend="builtin", throttle_bandwidth=3.0) -> dict:
     """Analytic choice of the surface bandwidth and free pole (step 1 of the module docstring)."""
-    from uav_fdi.linear.linearize import trim_and_linearize
-    from uav_fdi.runtime.sensors import NOISE_SIGMA
 
     lm = trim_and_linearize(backend, 25.0, 100.0, aircraft=aircraft)
     base = DiagnosisConfig()
@@ -104,8 +107,6 @@ def choose_design(aircraft="aerosonde", surface_bandwidths=(5.0, 10.0, 20.0), fr
 
 
 def _flight(backend, v, turbulence, seed, duration_s, manoeuvres, cfg):
-    from uav_fdi.runtime.loop import fly
-    from uav_fdi.runtime.scenario import parse_scenario
 
     cmds = []
     if manoeuvres:
@@ -203,7 +204,6 @@ def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(2
     kappa_needed = turbulence_kappa_needed(base, floors, backends, turbulence, seeds, duration_s, flights, progress,
                                            keep=kept)
     # the hypothesis logic's noise model from the same fault-free flights (uav_fdi.diagnosis.noise_model)
-    from uav_fdi.diagnosis.noise_model import fit_noise_models
 
     noise, noise_notes = fit_noise_models(kept, base.hypothesis, kept[0]["diagnosis"].dt, arm,
                                           rms_window_s=base.rms_window_s)
@@ -275,10 +275,95 @@ def write_fdi_file(cfg: DiagnosisConfig, path: Path) -> Path:
                   f"min_margin = {ch['min_margin']:g}",
                   f"min_pair = \"{ch['min_pair']}\""]
     if cfg.noise_model:
-        from uav_fdi.diagnosis.noise_model import write_noise_model
 
         write_noise_model(cfg.noise_model, Path(path).with_name("residual_noise.json"), notes.get("noise_model"))
     tmp = Path(str(path) + ".tmp")
     tmp.write_text("\n".join(lines) + "\n")
     tmp.replace(path)  # atomic: a half-written defaults file is never left behind
     return path
+
+
+def _pair_max(v):
+    """Right and left aileron (1, 2) and elevator (3, 4) set to the larger value of their pair."""
+    v = np.array(v, dtype=float)
+    for i, j in ((1, 2), (3, 4)):
+        v[i] = v[j] = max(v[i], v[j])
+    return v
+
+
+def calibrate_smo(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(20.0, 25.0, 30.0),
+                  turbulence=("light", "moderate"), seeds=(11, 12, 13), duration_s=60.0, margin=1.25,
+                  kappa_margin=1.5, symmetric_pairs=True, progress=None) -> dict:
+    """Threshold floors and kappa of the SMO residuals, by steps 2 and 3 of ``uav-fdi calibrate``.
+
+    The flights, manoeuvres and formulas are those of
+    :func:`calibrate` (its helpers are reused), with
+    ``estimator = "smo"`` and the logic settings (persistence, RMS window,
+    arming) of the aircraft's ``fdi.toml`` and the SMO's own throttle residual
+    (``throttle_channel = "uidfo"``, the observer's estimate):
+
+    * floors = ``margin`` x the largest persistence-filtered residual after
+      arming over calm-air flights with the calibration manoeuvres at every
+      airspeed, seed and back-end;
+    * kappa = ``kappa_margin`` x the smallest factor on the running RMS that
+      keeps every persistence-filtered residual above its floor below
+      ``kappa s(t)``, over light and moderate turbulence at 25 m/s, at least
+      :data:`KAPPA_MIN`;
+    * ``symmetric_pairs`` (the one departure from the UIDFO's calibration):
+      the right and left aileron, and the right and left elevator, get the
+      larger peak and the larger kappa of their pair.  Manoeuvres and gusts
+      drive the two residuals of a pair equally and oppositely, and the
+      derived table tells right from left mostly by a 2-3 % difference in
+      G, so a lower threshold on one side decides the isolation: with the
+      unequal floors of three seeds (1.22 / 1.36 deg) a roll-out in
+      moderate turbulence raised the right aileron's kappa to 10.7 against
+      6.5 on the left, and a JSBSim right-aileron fault was then isolated
+      as the left aileron (docs/smo-vs-uidfo.md).
+
+    Returns
+    -------
+    dict
+        ``threshold``, ``peak`` and ``peak_by_backend`` (throttle %, surfaces
+        deg), ``kappa``,
+        ``kappa_needed`` (per actuator), ``flights`` (one record each) and
+        the settings used.  :data:`~uav_fdi.diagnosis.smo_residuals.SMO_FLOORS_USER` and
+        :data:`~uav_fdi.diagnosis.smo_residuals.SMO_KAPPA`
+        hold the committed result (``python benchmarks/smo_comparison.py
+        --calibrate`` reruns it).
+
+    Example
+    -------
+    >>> cal = calibrate_smo(backends=("builtin",), airspeeds=(25.0,), seeds=(11,),
+    ...                     turbulence=("light",), duration_s=15.0)  # doctest: +SKIP
+    >>> sorted(cal["threshold"])[:2]  # doctest: +SKIP
+    ['aileron_left', 'aileron_right']
+    """
+
+    t0 = time.perf_counter()
+    # the throttle entries are the SMO's own throttle residual (throttle_channel "uidfo": the observer's);
+    # with the accelerometer channel smo_config keeps fdi.toml's throttle values instead
+    base = dataclasses.replace(load_fdi_defaults(aircraft), estimator="smo", throttle_channel="uidfo")
+    arm = base.arm_after_s
+    flights = []
+    by_backend = calm_air_peaks(base, backends, airspeeds, seeds, duration_s, flights, progress)
+    peaks = np.max(list(by_backend.values()), axis=0)
+    if symmetric_pairs:
+        peaks = _pair_max(peaks)
+    floors = margin * peaks
+    kappa_needed = turbulence_kappa_needed(base, floors, backends, turbulence, seeds, duration_s, flights, progress)
+    if symmetric_pairs:
+        kappa_needed = _pair_max(kappa_needed)
+    kappa = np.maximum(kappa_margin * kappa_needed, KAPPA_MIN)
+
+    def user(x):
+        return dict(zip(ACTUATOR_NAMES, (np.asarray(x) * _TO_USER).round(3).tolist()))
+
+    return {"threshold": user(floors), "peak": user(peaks),
+            "peak_by_backend": {be: user(v) for be, v in by_backend.items()},
+            "kappa": dict(zip(ACTUATOR_NAMES, kappa.round(3).tolist())),
+            "kappa_needed": dict(zip(ACTUATOR_NAMES, kappa_needed.round(3).tolist())),
+            "margin": margin, "kappa_margin": kappa_margin, "symmetric_pairs": bool(symmetric_pairs),
+            "backends": list(backends),
+            "airspeeds_mps": list(airspeeds), "turbulence": ["none", *turbulence], "seeds": list(seeds),
+            "duration_s": duration_s, "persist_s": base.persist_s, "arm_after_s": arm,
+            "flights": flights, "wall_time_s": round(time.perf_counter() - t0, 1)}

@@ -116,10 +116,14 @@ def _run(args) -> int:
     if args.list or not getattr(args, "name", None):
         return _print_list()
     rep = REGISTRY[args.name]
-    if rep.run is None:
+    if not rep.runs_in_cli:
         print(f"{rep.name} is run by: {rep.how}")
         return 0
-    return rep.run(args)
+    return RUNNERS[rep.name][1](args)
+
+
+#: name -> (add_arguments(parser), run(args) -> int) of the reproductions ``uav-fdi reproduce NAME`` runs itself.
+RUNNERS = {"puma560-nsosm": (puma_arguments, run_puma)}
 
 
 def register(sub) -> None:
@@ -131,6 +135,6 @@ def register(sub) -> None:
     names = p.add_subparsers(dest="name", metavar="NAME", parser_class=type(p))
     for rep in REGISTRY.values():
         q = names.add_parser(rep.name, help=rep.description, description=rep.description)
-        if rep.add_arguments is not None:
-            rep.add_arguments(q)
+        if rep.runs_in_cli:
+            RUNNERS[rep.name][0](q)
         q.set_defaults(func=_run, list=False)

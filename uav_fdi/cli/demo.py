@@ -1,0 +1,25 @@
+"""``uav-fdi demo``: the UAV paper's fault scenario without and with the correction (:mod:`uav_fdi.studies.demo`)."""
+
+from __future__ import annotations
+
+__all__ = ["register"]
+
+
+def _run_demo(args) -> int:
+    from uav_fdi.studies.demo import run_demo
+    from uav_fdi.validation import writable_folder
+
+    out = writable_folder(args.out_dir, "--out-dir")
+    run_demo(backend=args.backend, out_dir=out)
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("demo", help="the paper's fault scenario without and with correction (figures in logs/demo)",
+                       description="Fly the UAV paper's scenario (right elevator locks at 0 deg at t = 40 s) "
+                                   "without and with the correction, write logs and Figs. 5-6-style plots into "
+                                   "--out-dir and print the summary.")
+    p.add_argument("--backend", choices=["builtin", "jsbsim"], default=None,
+                   help="dynamics back-end (default: the scenario's, jsbsim)")
+    p.add_argument("--out-dir", default="logs/demo", help="output folder (default logs/demo)")
+    p.set_defaults(func=_run_demo)
