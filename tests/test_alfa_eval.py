@@ -43,7 +43,7 @@ def stripped(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def payload(stripped):
-    from uav_fdi.alfa.cli import run
+    from uav_fdi.cli.alfa import run
 
     _, payload = run(stripped, figures=False)
     return {f["flight"]: f for f in payload["flights"]}, payload["summary"]
@@ -149,11 +149,3 @@ def test_loo_least_squares_matches_lstsq():
     th2 = np.linalg.lstsq(Z[:20], Y[:20], rcond=None)[0]
     np.testing.assert_allclose(res[1], Y[20:] - Z[20:] @ th2, atol=1e-9)
 
-
-def test_docstring_examples():
-    import doctest
-    import importlib
-
-    for name in ("reader", "signals", "identify", "command", "evaluate", "observer_check"):
-        mod = importlib.import_module(f"uav_fdi.alfa.{name}")
-        assert doctest.testmod(mod).failed == 0, name

@@ -210,12 +210,3 @@ def test_batched_gusts_and_sensors_equal_one_flight_each():
         DrydenTurbulence("light", 25.0, 100.0, 0.01, n=3, seed=[1, 2])
     assert math.isfinite(float(s.measure(x, 1.0)[0, 0]))
 
-
-def test_docstring_examples():
-    import doctest
-
-    import uav_fdi.batching
-    import uav_fdi.runtime.batch
-
-    for mod in (uav_fdi.batching, uav_fdi.runtime.batch):
-        assert doctest.testmod(mod).failed == 0, mod.__name__

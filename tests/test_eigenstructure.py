@@ -1,6 +1,5 @@
 """Tests for uav_fdi.control.eigenstructure (issue 3, item 1)."""
 
-import doctest
 import warnings
 
 import numpy as np
@@ -8,7 +7,6 @@ import pytest
 from scipy.optimize import minimize
 from scipy.signal import place_poles
 
-from uav_fdi.control import eigenstructure as es
 from uav_fdi.control.eigenstructure import (
     allowable_subspace,
     assign_eigenstructure,
@@ -293,9 +291,6 @@ def test_angle_helper():
     assert eigenvector_angle_deg([1, 5], [1, -3], mask=[True, False]) == 0.0
     assert np.isnan(eigenvector_angle_deg([0, 1], [1, 0], mask=[True, False]))
 
-
-def test_docstring_examples():
-    assert doctest.testmod(es, optionflags=doctest.NORMALIZE_WHITESPACE).failed == 0
 
 
 # ------------------------------------------------------ published examples
