@@ -6,7 +6,7 @@ from numpy.testing import assert_allclose
 
 from models import committed_model
 
-from uav_fdi.errors import UserInputError
+from uav_fdi.errors import ArgumentError, UserInputError
 from uav_fdi.observers import (DiscreteUIDFO, aerosonde_like_linear_model, design_two_observers,
                                design_uidfo, hold_matrices, run_discrete_uidfo)
 
@@ -171,5 +171,28 @@ def test_discrete_input_validation():
     with pytest.raises(UserInputError, match="output must be"):
         DiscreteUIDFO(d, 100.0, output="start")
     obs = DiscreteUIDFO(d, 100.0)
-    with pytest.raises(UserInputError, match="y must have 2 entries"):
+    with pytest.raises(ArgumentError, match=r"y must have shape \(2,\) or \(N, 2\), got \(3,\)"):
         obs.step(np.zeros(3))
+
+
+@pytest.mark.parametrize("z0", [None, "given"])
+def test_batched_step_equals_one_observer_per_flight_over_thousands_of_steps(aircraft, z0):
+    """N flights through one observer with a leading axis = N observers stepped alone (filterpy-style)."""
+    A, B, two_design = aircraft
+    d = two_design.observers[0]
+    zinit = None if z0 is None else np.linspace(-0.1, 0.1, d.T.shape[0])
+    rng = np.random.default_rng(7)
+    N, steps = 4, 3000
+    Y = rng.normal(scale=0.05, size=(steps, N, d.C.shape[0]))
+    U = rng.normal(scale=0.02, size=(steps, N, d.B_known.shape[1]))
+    batch = DiscreteUIDFO(d, 100.0, z0=zinit)
+    single = [DiscreteUIDFO(d, 100.0, z0=zinit) for _ in range(N)]
+    for k in range(steps):
+        got = batch.step(Y[k], U[k])
+        want = np.array([single[i].step(Y[k, i], U[k, i]) for i in range(N)])
+        assert_allclose(got, want, rtol=1e-10, atol=1e-12)
+    # one flight of the batch carries on as a one-flight observer, like the one flown alone
+    two = batch.flight(2)
+    for k in range(50):
+        assert_allclose(two.step(Y[k, 2], U[k, 2]), single[2].step(Y[k, 2], U[k, 2]), rtol=1e-10, atol=1e-12)
+    assert batch.z.shape == (N, d.T.shape[0])

@@ -57,6 +57,12 @@ class FaultEvents:
             return [n for j, n in enumerate(self.names) if self._cands_mask[i, j]]
         return one(0) if self._single else [one(i) for i in range(len(self._isolated))]
 
+    def events_of(self, i: int = 0) -> tuple:
+        """Flight ``i``'s ``(detection_time_s, isolated, isolation_time_s, candidates)`` (a batch or one flight)."""
+        iso = self._isolated[i]
+        cands = (iso,) if iso is not None else tuple(n for j, n in enumerate(self.names) if self._cands_mask[i, j])
+        return self._detection_time_s[i], iso, self._isolation_time_s[i], cands
+
     @property
     def detected(self):
         return bool(self._detected[0]) if self._single else self._detected.copy()

@@ -31,10 +31,13 @@ any rate (``|eig(exp(A_o h))| < 1``).
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import scipy.linalg as sla
 
-from uav_fdi.errors import UserInputError
+from uav_fdi.batching import matvec
+from uav_fdi.errors import ArgumentError, UserInputError
 
 __all__ = ["hold_matrices", "DiscreteUIDFO", "run_discrete_uidfo", "discrete_uidfo_statespace"]
 
@@ -178,37 +181,46 @@ class DiscreteUIDFO:
 
     def _initial_state(self, y):
         if self._z0 is not None:
-            return self._z0.copy()
-        return self.design.T @ np.linalg.lstsq(self.design.C, y, rcond=None)[0]
+            return np.broadcast_to(self._z0, y.shape[:-1] + self._z0.shape[-1:]).copy()
+        return matvec(self.design.T, np.linalg.lstsq(self.design.C, y.T, rcond=None)[0].T)
+
+    def flight(self, i: int) -> "DiscreteUIDFO":
+        """Flight ``i`` of a batch (its state copied) as a one-flight observer sharing the matrices."""
+        out = copy.copy(self)
+        out.z, out._y_prev, out._u_prev = (None if a is None else a[i].copy() for a in (self.z, self._y_prev,
+                                                                                      self._u_prev))
+        return out
 
     def step(self, y, u_known=None):
-        """Advance one sample and return the unknown-input estimate.
+        """Advance one sample and return the unknown-input estimate (one flight, or N with a leading axis).
 
         Parameters
         ----------
-        y : (p,) array_like
+        y : (p,) or (N, p) array_like
             Measurement at this sample.
-        u_known : (m,) array_like, optional
+        u_known : (m,) or (N, m) array_like, optional
             Known input (see ``u_hold``); may be omitted when m = 0.
 
         Returns
         -------
         ndarray
-            (q,) estimate d_hat at this sample.
+            (q,) or (N, q) estimate d_hat at this sample.
         """
-        y = np.asarray(y, dtype=float).ravel()
-        if y.shape[0] != self.n_y:
-            raise UserInputError(f"y must have {self.n_y} entries, got {y.shape[0]}")
-        u = np.zeros(self.n_u) if u_known is None else np.asarray(u_known, dtype=float).ravel()
-        if u.shape[0] != self.n_u:
-            raise UserInputError(f"u_known must have {self.n_u} entries, got {u.shape[0]}")
+        y = np.asarray(y, dtype=float)
+        if y.ndim not in (1, 2) or y.shape[-1] != self.n_y:
+            raise ArgumentError(f"y must have shape ({self.n_y},) or (N, {self.n_y}), got {y.shape}")
+        u = np.zeros(y.shape[:-1] + (self.n_u,)) if u_known is None else np.asarray(u_known, dtype=float)
+        if u.shape[-1:] != (self.n_u,) or u.ndim > 2:
+            raise ArgumentError(f"u_known must have shape ({self.n_u},) or (N, {self.n_u}), got {u.shape}")
         if self.z is None:
             self.z = self._initial_state(y)
-            d_hat = self.C_o @ self.z + self.D_y @ y
+            d_hat = matvec(self.C_o, self.z) + matvec(self.D_y, y)
         else:
             yp, up, z = self._y_prev, self._u_prev, self.z
-            d_hat = self.Oz @ z + self.Oy0 @ yp + self.Oy1 @ y + self.Ou0 @ up + self.Ou1 @ u
-            self.z = self.Phi @ z + self.Y0 @ yp + self.Y1 @ y + self.U0 @ up + self.U1 @ u
+            d_hat = (matvec(self.Oz, z) + matvec(self.Oy0, yp) + matvec(self.Oy1, y) + matvec(self.Ou0, up)
+                     + matvec(self.Ou1, u))
+            self.z = (matvec(self.Phi, z) + matvec(self.Y0, yp) + matvec(self.Y1, y) + matvec(self.U0, up)
+                      + matvec(self.U1, u))
         self._y_prev = y
         self._u_prev = u
         return d_hat

@@ -37,14 +37,13 @@ Example
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 
 import numpy as np
 
-from uav_fdi.runtime.loop import (RECORDED, FlightResult, _schedule_speeds, build_autopilot, build_diagnosis,
-                                  accel_bias, departed, departure_message, flight_summary, fly, sensor_bias,
-                                  trim_plant)
+from uav_fdi.runtime.closed_loop import LoopParts, run_loop
+from uav_fdi.runtime.loop import (_schedule_speeds, accel_bias, build_autopilot, build_diagnosis, fly, loop_results,
+                                  sensor_bias, trim_plant)
 
 __all__ = ["fly_batch", "batch_groups", "MAX_BATCH", "BATCHED_TABLES"]
 
@@ -52,7 +51,6 @@ __all__ = ["fly_batch", "batch_groups", "MAX_BATCH", "BATCHED_TABLES"]
 MAX_BATCH = 1000
 #: Scenario tables the vectorised loop implements; a scenario with any other table is flown by ``fly``.
 BATCHED_TABLES = ("fault", "diagnosis")
-_DIAGNOSIS = ("u_expected", "u_hat", "residual", "mu")
 
 
 class _Designs:
@@ -138,31 +136,35 @@ def _plan(scenarios, backend, designs):
     return out
 
 
-def fly_batch(scenarios, backend: str = "builtin", diagnosis_config=None) -> list:
+def fly_batch(scenarios, backend: str = "builtin", diagnosis_config=None, hooks=None) -> list:
     """Fly ``scenarios`` (list of :class:`~uav_fdi.runtime.scenario.Scenario`); one FlightResult each, in order.
 
     ``backend`` None flies each scenario on its own ``backend``.  Each result
     equals ``fly(sc, backend, write_log=False, diagnosis_config=diagnosis_config)``;
     built-in flights are vectorised (module docstring).  No logs are written
-    (use :func:`~uav_fdi.runtime.loop.write_flight_log`) and no hooks run.  The
+    (use :func:`~uav_fdi.runtime.loop.write_flight_log`).  ``hooks``: a callable
+    ``hooks(i, scenario) -> list of hooks`` for flight ``i``; each flight's hooks
+    see what they would see in ``fly`` (:mod:`uav_fdi.runtime.hooks`).  The
     recorded arrays of one group's flights are views into one block.  A
     scenario ``fly`` would reject raises the same error here (nothing is returned).
     """
     scenarios = list(scenarios)
     designs = _Designs(diagnosis_config)
     plan = _plan(scenarios, backend, designs)
+    per_flight = [list(hooks(i, sc)) if hooks is not None else [] for i, sc in enumerate(scenarios)]
     results = [None] * len(scenarios)
     for key, idx in plan:
         if key[0] == "fly":
-            results[idx[0]] = fly(scenarios[idx[0]], key[2], write_log=False, diagnosis_config=diagnosis_config)
+            results[idx[0]] = fly(scenarios[idx[0]], key[2], write_log=False, diagnosis_config=diagnosis_config,
+                                  hooks=per_flight[idx[0]])
         else:
-            for i, res in zip(idx, _fly_group([scenarios[i] for i in idx], designs)):
+            for i, res in zip(idx, _fly_group([scenarios[i] for i in idx], designs, [per_flight[i] for i in idx])):
                 results[i] = res
     return results
 
 
-def _fly_group(scs, designs) -> list:
-    """One vectorised closed loop for scenarios sharing a group key; the step is that of ``fly``."""
+def _fly_group(scs, designs, hooks) -> list:
+    """One vectorised closed loop (:func:`~uav_fdi.runtime.closed_loop.run_loop`) for scenarios sharing a group key."""
     from uav_fdi.dynamics.builtin import BuiltinBackend
     from uav_fdi.dynamics.turbulence import DrydenTurbulence
     from uav_fdi.runtime.faults import FaultInjector
@@ -178,7 +180,6 @@ def _fly_group(scs, designs) -> list:
     plant = BuiltinBackend(plant1.ac, rate_hz=sc0.rate_hz, n=N)
     plant.reset(np.tile(x0, (N, 1)), np.tile(u0, (N, 1)))
     faults = [tuple(sc.extensions.get("fault", ())) for sc in scs]
-    injector = FaultInjector(faults, plant.ac.u_min, plant.ac.u_max)
     levels = {}
     for i, sc in enumerate(scs):
         if sc.turbulence != "none":
@@ -196,80 +197,11 @@ def _fly_group(scs, designs) -> list:
     if diag is not None:
         diag.reset(u0, n=N, correction=[designs.diagnosis_config(sc).correction for sc in scs])
     ap.reset(sc0.airspeed_mps, sc0.altitude_m, 0.0, n=N)
-    n_steps = np.array([int(round(sc.duration_s / dt)) for sc in scs])
-    n_max = int(n_steps.max())
-    # written at every step; the diagnosis columns stay NaN without a diagnosis, as in fly()
-    rec = {k: np.full((N, n_max, w), np.nan) if diag is None and k in _DIAGNOSIS else np.empty((N, n_max, w))
-           for k, w in RECORDED}
-    t = np.arange(n_max) * dt
-    cmds = [list(sc.commands) for sc in scs]
-    ci = np.zeros(N, dtype=int)
-    t_next = np.array([c[0].t_s if c else np.inf for c in cmds])
-    ref = np.tile([sc0.airspeed_mps, sc0.altitude_m, 0.0], (N, 1))
-    aborted = [None] * N
-    live = np.ones(N, dtype=bool)
-    ends = {}  # flight -> its autopilot and diagnosis when it ended (the batch flies on)
-
-    def end(rows):
-        for i in rows:
-            ends[i] = (ap.flight(i), None if diag is None else diag.flight(i))
-            live[i] = False
-
-    wind = np.zeros((N, 3))
-    u_prev = None
-    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # departed flights fly on, unrecorded
-        for k in range(n_max):
-            tk = t[k]
-            end(np.flatnonzero(live & (n_steps <= k)))
-            if not live.any():
-                break
-            for i in np.flatnonzero(t_next <= tk + 1e-9):
-                while ci[i] < len(cmds[i]) and cmds[i][ci[i]].t_s <= tk + 1e-9:
-                    c = cmds[i][ci[i]]
-                    ap.set_reference(c.airspeed_mps, c.altitude_m, None if c.bank_deg is None
-                                     else math.radians(c.bank_deg), flights=[i])
-                    ref[i] = ap.target[i]
-                    ci[i] += 1
-                t_next[i] = cmds[i][ci[i]].t_s if ci[i] < len(cmds[i]) else np.inf
-            if gusts:
-                for rows, g in gusts:
-                    wind[rows] = g.step()
-                plant.set_wind_body(wind)
-            rec["wind_body"][:, k] = wind
-            x = plant.state().reshape(N, 9)
-            gone = np.flatnonzero(live & departed(x))
-            for i in gone:
-                aborted[i] = departure_message(tk, x[i])
-                n_steps[i] = k
-            end(gone)
-            if not live.any():
-                break
-            y = sensors.measure(x, tk)
-            f_meas = accel.measure(plant.specific_force().reshape(N, 3), tk)
-            pos = plant.actuator_positions().reshape(N, 6)
-            if diag is not None:
-                u_hat, r, mu = diag.step(tk, y, u_prev, f_x=f_meas[:, 0])
-                rec["u_expected"][:, k], rec["u_hat"][:, k], rec["residual"][:, k], rec["mu"][:, k] = \
-                    diag.servo.position, u_hat, r, mu
-            u_bar = ap.update(y)
-            u_applied = injector.apply(tk, u_bar, pos)
-            plant.set_commands(u_applied)
-            u_prev = u_bar
-            rec["x_true"][:, k], rec["x_meas"][:, k], rec["accel_meas"][:, k] = x, y, f_meas
-            rec["u_cmd"][:, k], rec["u_bar"][:, k], rec["u_applied"][:, k] = ap.u, u_bar, u_applied
-            rec["u_pos"][:, k] = pos
-            rec["reference"][:, k] = ref
-            rec["reference_filtered"][:, k] = ap.reference
-            plant.step(1)
-    end(np.flatnonzero(live))
-    share = round((time.perf_counter() - wall0) / N, 3)
-    out = []
-    for i, sc in enumerate(scs):
-        n = int(n_steps[i])
-        res = FlightResult(scenario=sc, backend="builtin", t=t[:n].copy(), autopilot=ends[i][0], diagnosis=ends[i][1],
-                           **{key: a[i, :n] for key, a in rec.items()})  # views: one block per group
-        res.summary = flight_summary(res, sched, aborted[i], faults[i])
-        res.summary["wall_time_s"] = share
+    parts = LoopParts(scenarios=scs, backend="builtin", plant=plant, sensors=sensors, accel=accel, autopilot=ap,
+                      diagnosis=diag, injector=FaultInjector(faults, plant.ac.u_min, plant.ac.u_max), x0=x0, u0=u0,
+                      batched=True, gusts=gusts, hooks=hooks)
+    record = run_loop(parts)
+    out = loop_results(parts, record, sched, round((time.perf_counter() - wall0) / N, 3))
+    for res in out:
         res.summary["log"] = None
-        out.append(res)
     return out

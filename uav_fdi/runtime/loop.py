@@ -1,15 +1,9 @@
-"""Closed-loop runtime: plant back-end + sensors + autopilot at a fixed rate.
+"""Closed-loop runtime: one flight of a scenario, ``fly(sc)``, and what is shared with batches.
 
-Per step ``k`` (period ``dt = 1 / rate_hz``, default 100 Hz)::
-
-    commands due at t_k  -> autopilot references
-    (built-in back-end)     Dryden gust -> set_wind_body
-    x_k   = plant.state()                      true state
-    y_k   = sensors.measure(x_k, t_k)          measured state
-    f_k   = accelerometer.measure(plant.specific_force(), t_k)
-    diagnosis.step(t_k, y_k, u_bar_{k-1}, f_k[0])  estimates, residuals, logic states
-    u_bar = autopilot.update(y_k)              saturated command (u: unsaturated)
-    plant.set_commands(u_bar); record; plant.step(1)
+``fly`` builds the plant (either back-end), the autopilot (gain schedule),
+the trim, the diagnosis, the sensors and the fault injector, and flies them
+with the one closed-loop step of :mod:`uav_fdi.runtime.closed_loop` (which
+:func:`~uav_fdi.runtime.batch.fly_batch` uses too, with a leading axis).
 
 Recorded (one row per step, SI, radians): ``t``, ``x_true``, ``x_meas``,
 ``u_cmd`` (unsaturated), ``u_bar`` (saturated, sent), ``u_pos`` (true
@@ -52,11 +46,13 @@ from uav_fdi import __version__
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.dynamics.interface import INPUT_UNITS, STATE_NAMES, STATE_UNITS
 from uav_fdi.errors import UserInputError
+from uav_fdi.runtime.closed_loop import RECORDED, LoopParts, departed, departure_message, run_loop
+from uav_fdi.runtime.hooks import call_hooks
 from uav_fdi.runtime.scenario import ACCEL_BIAS_KEYS, BIAS_KEYS, Scenario
 from uav_fdi.validation import writable_folder
 
 __all__ = ["FlightResult", "fly", "flight_summary", "write_flight_log", "check_log_dir", "log_stem", "build_plant",
-           "trim_plant", "build_autopilot",
+           "trim_plant", "build_autopilot", "loop_results",
            "SETTLE_S", "tracking_errors", "sensor_bias", "accel_bias", "departed", "departure_message",
            "RECORDED"]
 
@@ -64,10 +60,6 @@ __all__ = ["FlightResult", "fly", "flight_summary", "write_flight_log", "check_l
 SETTLE_S = 15.0
 _BIAS_SCALE = np.array([math.pi / 180] * 2 + [1.0] + [math.pi / 180] * 5 + [1.0])
 _BIAS_SCALE[8] = -1.0  # Z_m bias given as a height bias: Z = -h
-#: The per-step arrays of a FlightResult and their widths.
-RECORDED = (("x_true", 9), ("x_meas", 9), ("u_cmd", 6), ("u_bar", 6), ("u_pos", 6), ("reference", 3),
-            ("reference_filtered", 3), ("wind_body", 3), ("u_applied", 6), ("u_expected", 6), ("u_hat", 6),
-            ("residual", 6), ("mu", 6), ("accel_meas", 3))
 
 
 @dataclass
@@ -115,17 +107,6 @@ def sensor_bias(sc: Scenario) -> np.ndarray:
 def accel_bias(sc: Scenario) -> np.ndarray:
     """The scenario's fixed accelerometer biases (3,), m/s^2."""
     return np.array([float(sc.sensor_bias.get(k, 0.0)) for k in ACCEL_BIAS_KEYS])
-
-
-def departed(x):
-    """True where the true state ``x`` (9,) or (N, 9) ends a flight: not finite, V <= 1 m/s or |phi| > 90 deg."""
-    x = np.asarray(x, float)
-    return ~np.all(np.isfinite(x), axis=-1) | (x[..., 2] <= 1.0) | (np.abs(x[..., 0]) > math.radians(90))
-
-
-def departure_message(t: float, x) -> str:
-    """The summary's ``aborted`` text for a departure at ``t`` in state ``x``."""
-    return f"departure at t = {t:.2f} s (state {np.asarray(x).round(3).tolist()})"
 
 
 def build_plant(sc: Scenario, backend: str):
@@ -378,6 +359,26 @@ def flight_summary(res: FlightResult, sched: dict, aborted, faults) -> dict:
     return summary
 
 
+def loop_results(parts: LoopParts, record, sched: dict, wall_time_s: float) -> list:
+    """One :class:`FlightResult` per flight of a flown loop (summary filled, ``on_finish`` hooks called).
+
+    The arrays are views into the loop's record, cut at each flight's length.
+    """
+    out = []
+    hooks = parts.hooks or [[] for _ in parts.scenarios]
+    for i, sc in enumerate(parts.scenarios):
+        n = int(record.n_steps[i])
+        ix = (i,) if parts.batched else ()
+        ap, diag = record.ends[i]
+        res = FlightResult(scenario=sc, backend=parts.backend, t=record.t[:n], autopilot=ap, diagnosis=diag,
+                           **{k: a[ix][:n] for k, a in record.arrays.items()})
+        res.summary = flight_summary(res, sched, record.aborted[i], tuple(sc.extensions.get("fault", ())))
+        res.summary["wall_time_s"] = wall_time_s
+        call_hooks(hooks[i], "on_finish", res)
+        out.append(res)
+    return out
+
+
 def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool = True,
         diagnosis_config=None, hooks=()) -> FlightResult:
     """Fly a scenario; returns the :class:`FlightResult` (log written unless ``write_log`` is False).
@@ -385,10 +386,9 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
     ``diagnosis_config`` (a :class:`~uav_fdi.diagnosis.config.DiagnosisConfig`)
     replaces the aircraft's committed diagnosis defaults.  ``hooks`` are
     per-step observers (:mod:`uav_fdi.runtime.hooks`), e.g. a MAVLink status
-    stream.
+    stream.  The recorded arrays are those of the module docstring.
     """
     from uav_fdi.runtime.faults import FaultInjector
-    from uav_fdi.runtime.hooks import FlightStart, StepSample, call_hooks
     from uav_fdi.runtime.sensors import Accelerometer, Sensors
 
     backend = backend or sc.backend
@@ -401,72 +401,17 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
     x0, u0 = trim_plant(plant, sc.airspeed_mps, sc.altitude_m)
     diag = build_diagnosis(sc, plant, x0, u0, diagnosis_config)
     plant.reset(x0, u0)
-    injector = FaultInjector(faults, plant.ac.u_min, plant.ac.u_max)
     dt = plant.dt
     sensors = Sensors(noise=sc.sensor_noise, rate_hz=sc.sensor_rate_hz or sc.rate_hz, dt=dt,
                       seed=np.random.default_rng([sc.seed, 2]), bias=sensor_bias(sc))
     accel = Accelerometer(noise=sc.sensor_noise, rate_hz=sc.sensor_rate_hz or sc.rate_hz, dt=dt,
                           seed=np.random.default_rng([sc.seed, 3]), bias=accel_bias(sc))
     ap.reset(sc.airspeed_mps, sc.altitude_m, 0.0)
-    n = int(round(sc.duration_s / dt))
-    rec = {k: np.full((n, w), np.nan) for k, w in RECORDED}
-    u_prev = None
-    t = np.arange(n) * dt
-    cmds = list(sc.commands)
-    ci = 0
-    ref = np.array([sc.airspeed_mps, sc.altitude_m, 0.0])
-    aborted = None
-    hooks = list(hooks)
-    call_hooks(hooks, "on_start", FlightStart(scenario=sc, backend=backend, dt=dt, n_steps=n, x0=np.asarray(x0, float),
-                                              u0=np.asarray(u0, float), diagnosis=diag, plant=plant))
-    for k in range(n):
-        tk = t[k]
-        while ci < len(cmds) and cmds[ci].t_s <= tk + 1e-9:
-            c = cmds[ci]
-            ap.set_reference(c.airspeed_mps, c.altitude_m, None if c.bank_deg is None else math.radians(c.bank_deg))
-            ref = ap.target.copy()
-            ci += 1
-        if gust is not None:
-            w = gust.step()
-            plant.set_wind_body(w)
-            rec["wind_body"][k] = w[0]
-        elif backend == "builtin":
-            rec["wind_body"][k] = 0.0
-        x = np.asarray(plant.state(), float)
-        if departed(x):
-            aborted = departure_message(tk, x)
-            n = k
-            break
-        y = sensors.measure(x, tk)
-        f_meas = accel.measure(plant.specific_force(), tk)
-        pos = plant.actuator_positions()
-        if diag is not None:
-            u_hat, r, mu = diag.step(tk, y, u_prev, f_x=f_meas[0])
-            rec["u_expected"][k], rec["u_hat"][k], rec["residual"][k], rec["mu"][k] = \
-                diag.servo.position, u_hat, r, mu
-        u_bar = ap.update(y)
-        u_applied = injector.apply(tk, u_bar, pos)
-        plant.set_commands(u_applied)
-        u_prev = u_bar
-        rec["x_true"][k], rec["x_meas"][k], rec["accel_meas"][k] = x, y, f_meas
-        rec["u_cmd"][k], rec["u_bar"][k], rec["u_applied"][k] = ap.u, u_bar, u_applied
-        rec["u_pos"][k] = pos
-        rec["reference"][k] = ref
-        rec["reference_filtered"][k] = ap.reference
-        if hooks:
-            lg = None if diag is None else diag.logic
-            call_hooks(hooks, "on_step", StepSample(
-                k=k, t=float(tk), x_true=x, x_meas=y, accel_meas=f_meas, u_bar=u_bar, u_applied=u_applied, u_pos=pos,
-                u_hat=None if diag is None else rec["u_hat"][k], residual=None if diag is None else rec["residual"][k],
-                mu=None if diag is None else rec["mu"][k], detected_at_s=None if lg is None else lg.detection_time_s,
-                isolated=None if lg is None else lg.isolated, isolated_at_s=None if lg is None else lg.isolation_time_s,
-                candidates=() if lg is None else tuple(lg.candidates)))
-        plant.step(1)
-    rec = {k: v[:n] for k, v in rec.items()}
-    res = FlightResult(scenario=sc, backend=backend, t=t[:n], autopilot=ap, diagnosis=diag, **rec)
-    res.summary = flight_summary(res, sched, aborted, faults)
-    res.summary["wall_time_s"] = round(time.perf_counter() - wall0, 3)
-    call_hooks(hooks, "on_finish", res)
+    parts = LoopParts(scenarios=[sc], backend=backend, plant=plant, sensors=sensors, accel=accel, autopilot=ap,
+                      diagnosis=diag, injector=FaultInjector(faults, plant.ac.u_min, plant.ac.u_max), x0=x0, u0=u0,
+                      batched=False, gusts=[] if gust is None else [(np.array([0]), gust)], hooks=[list(hooks)])
+    record = run_loop(parts)
+    res = loop_results(parts, record, sched, round(time.perf_counter() - wall0, 3))[0]
     if write_log:
         write_flight_log(res, log_dir)
     else:

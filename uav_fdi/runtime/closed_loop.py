@@ -1,0 +1,206 @@
+"""The closed-loop step, written once: one flight, or N flights with a leading axis.
+
+:func:`~uav_fdi.runtime.loop.fly` (one flight, either back-end) and
+:func:`~uav_fdi.runtime.batch.fly_batch` (N built-in flights as one vectorised
+loop) build their parts (:class:`LoopParts`) and hand them to
+:func:`run_loop`, which flies them.  Per step ``k`` (period ``dt``)::
+
+    commands due at t_k  -> autopilot references
+    (built-in back-end)     Dryden gust -> set_wind_body
+    x_k   = plant.state()                      true state; a departed flight ends here
+    y_k   = sensors.measure(x_k, t_k)          measured state
+    f_k   = accelerometer.measure(plant.specific_force(), t_k)
+    diagnosis.step(t_k, y_k, u_bar_{k-1}, f_k[0])  estimates, residuals, logic states
+    u_bar = autopilot.update(y_k)              saturated command (u: unsaturated)
+    u_applied = faults.apply(t_k, u_bar, positions); plant.set_commands(u_applied)
+    record; hooks.on_step; plant.step(1)
+
+Every piece takes the same leading axis: without it (``batched`` False) the
+arrays are those of one flight, with it each row is a flight.  In a batch a
+flight ends on its own (its duration, or a departure): its rows stop being
+recorded and its autopilot and diagnosis are copied out, while the others fly
+on.  Hooks (:mod:`uav_fdi.runtime.hooks`) are per flight, in a batch too.
+
+Example
+-------
+>>> from uav_fdi.runtime.scenario import parse_scenario
+>>> from uav_fdi.runtime.loop import fly
+>>> fly(parse_scenario({"name": "doc", "duration_s": 0.2, "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0}}),
+...     write_log=False).x_true.shape
+(20, 9)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from uav_fdi.runtime.hooks import FlightStart, StepSample, call_hooks
+
+__all__ = ["LoopParts", "LoopRecord", "run_loop", "RECORDED", "DIAGNOSIS_ARRAYS", "departed", "departure_message"]
+
+#: The per-step arrays of a flight and their widths.
+RECORDED = (("x_true", 9), ("x_meas", 9), ("u_cmd", 6), ("u_bar", 6), ("u_pos", 6), ("reference", 3),
+            ("reference_filtered", 3), ("wind_body", 3), ("u_applied", 6), ("u_expected", 6), ("u_hat", 6),
+            ("residual", 6), ("mu", 6), ("accel_meas", 3))
+#: The arrays only the diagnosis writes (NaN without one).
+DIAGNOSIS_ARRAYS = ("u_expected", "u_hat", "residual", "mu")
+
+
+def departed(x):
+    """True where the true state ``x`` (9,) or (N, 9) ends a flight: not finite, V <= 1 m/s or |phi| > 90 deg."""
+    x = np.asarray(x, float)
+    return ~np.all(np.isfinite(x), axis=-1) | (x[..., 2] <= 1.0) | (np.abs(x[..., 0]) > math.radians(90))
+
+
+def departure_message(t: float, x) -> str:
+    """The summary's ``aborted`` text for a departure at ``t`` in state ``x``."""
+    return f"departure at t = {t:.2f} s (state {np.asarray(x).round(3).tolist()})"
+
+
+@dataclass
+class LoopParts:
+    """Everything a closed loop needs, built by ``fly`` (one flight) or ``fly_batch`` (a leading axis of N).
+
+    ``gusts``: ``[(rows, generator)]``, the flights each Dryden generator
+    blows on (built-in back-end; empty for JSBSim, whose turbulence is
+    internal).  ``hooks``: one list of hooks per flight.
+    """
+
+    scenarios: list
+    backend: str
+    plant: object
+    sensors: object
+    accel: object
+    autopilot: object
+    diagnosis: object
+    injector: object
+    x0: np.ndarray
+    u0: np.ndarray
+    batched: bool
+    gusts: list = field(default_factory=list)
+    hooks: list = None
+
+
+@dataclass
+class LoopRecord:
+    """What :func:`run_loop` flew: arrays with the parts' leading axis, each flight's length and end state."""
+
+    t: np.ndarray
+    arrays: dict
+    n_steps: np.ndarray
+    aborted: list
+    ends: list  # per flight: (autopilot, diagnosis) as they were when the flight ended
+
+
+class _PlantRow:
+    """Flight ``i`` of a batched plant, as a hook sees it (its limits, its full state)."""
+
+    def __init__(self, plant, i: int):
+        self._plant, self._i = plant, i
+
+    def __getattr__(self, name):
+        return getattr(self._plant, name)
+
+    def full_state(self):
+        x = np.asarray(self._plant.full_state())
+        return x.reshape(-1, x.shape[-1])[self._i]  # a batch of one gives its row unbatched
+
+
+def run_loop(p: LoopParts) -> LoopRecord:
+    """Fly the parts from their trim to each scenario's duration (or departure); see the module docstring."""
+    scs, plant, ap, diag = p.scenarios, p.plant, p.autopilot, p.diagnosis
+    N, dt = len(scs), plant.dt
+    lead = (N,) if p.batched else ()
+    hooks = p.hooks or [[] for _ in scs]
+    n_steps = np.array([int(round(sc.duration_s / dt)) for sc in scs])
+    n_max = int(n_steps.max())
+    # written at every step: what stays NaN is what a flight does not have (diagnosis, JSBSim's wind)
+    rec = {k: np.full(lead + (n_max, w), np.nan) for k, w in RECORDED}
+    t = np.arange(n_max) * dt
+    cmds = [list(sc.commands) for sc in scs]
+    ci = np.zeros(N, dtype=int)
+    t_next = np.array([c[0].t_s if c else np.inf for c in cmds])
+    ref = np.tile([scs[0].airspeed_mps, scs[0].altitude_m, 0.0], (N, 1))
+    aborted = [None] * N
+    live = np.ones(N, dtype=bool)
+    ends = [None] * N
+    wind = np.zeros((N, 3))
+    record_wind = p.backend == "builtin"
+    row = (lambda i, k: (i, k)) if p.batched else (lambda i, k: (k,))
+
+    def end(rows):
+        for i in rows:
+            ends[i] = (ap.flight(i), None if diag is None else diag.flight(i)) if p.batched else (ap, diag)
+            live[i] = False
+
+    for i, sc in enumerate(scs):
+        call_hooks(hooks[i], "on_start", FlightStart(
+            scenario=sc, backend=p.backend, dt=dt, n_steps=int(n_steps[i]), x0=np.asarray(p.x0, float),
+            u0=np.asarray(p.u0, float), diagnosis=diag, plant=_PlantRow(plant, i) if p.batched else plant))
+    any_hooks = any(hooks)
+    u_prev = None
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # departed flights of a batch fly on
+        for k in range(n_max):
+            tk = t[k]
+            end(np.flatnonzero(live & (n_steps <= k)))
+            if not live.any():
+                break
+            for i in np.flatnonzero(t_next <= tk + 1e-9):
+                while ci[i] < len(cmds[i]) and cmds[i][ci[i]].t_s <= tk + 1e-9:
+                    c = cmds[i][ci[i]]
+                    ap.set_reference(c.airspeed_mps, c.altitude_m, None if c.bank_deg is None
+                                     else math.radians(c.bank_deg), **({"flights": [i]} if p.batched else {}))
+                    ref[i] = ap.target[i] if p.batched else ap.target
+                    ci[i] += 1
+                t_next[i] = cmds[i][ci[i]].t_s if ci[i] < len(cmds[i]) else np.inf
+            if p.gusts:
+                for rows, g in p.gusts:
+                    wind[rows] = g.step()
+                plant.set_wind_body(wind)
+            if record_wind:
+                rec["wind_body"][..., k, :] = wind if p.batched else wind[0]
+            x = np.asarray(plant.state(), float).reshape(lead + (9,))
+            gone = np.flatnonzero(live & np.atleast_1d(departed(x)))
+            for i in gone:
+                aborted[i] = departure_message(tk, x[i] if p.batched else x)
+                n_steps[i] = k
+            end(gone)
+            if not live.any():
+                break
+            y = p.sensors.measure(x, tk)
+            f_meas = p.accel.measure(np.asarray(plant.specific_force()).reshape(lead + (3,)), tk)
+            pos = np.asarray(plant.actuator_positions()).reshape(lead + (6,))
+            if diag is not None:
+                u_hat, r, mu = diag.step(tk, y, u_prev, f_x=f_meas[..., 0])
+                rec["u_expected"][..., k, :], rec["u_hat"][..., k, :] = diag.servo.position, u_hat
+                rec["residual"][..., k, :], rec["mu"][..., k, :] = r, mu
+            u_bar = ap.update(y)
+            u_applied = p.injector.apply(tk, u_bar, pos)
+            plant.set_commands(u_applied)
+            u_prev = u_bar
+            rec["x_true"][..., k, :], rec["x_meas"][..., k, :], rec["accel_meas"][..., k, :] = x, y, f_meas
+            rec["u_cmd"][..., k, :], rec["u_bar"][..., k, :], rec["u_applied"][..., k, :] = ap.u, u_bar, u_applied
+            rec["u_pos"][..., k, :] = pos
+            rec["reference"][..., k, :] = ref if p.batched else ref[0]
+            rec["reference_filtered"][..., k, :] = ap.reference
+            if any_hooks:
+                for i in np.flatnonzero(live):
+                    if hooks[i]:
+                        call_hooks(hooks[i], "on_step", _sample(rec, row(i, k), k, tk, diag, i))
+            plant.step(1)
+    end(np.flatnonzero(live))
+    return LoopRecord(t=t, arrays=rec, n_steps=n_steps, aborted=aborted, ends=ends)
+
+
+def _sample(rec, ix, k, tk, diag, i) -> StepSample:
+    """Flight ``i``'s :class:`StepSample` at step ``k`` (``ix``: its index into the recorded arrays)."""
+    has = diag is not None
+    det, iso, iso_t, cands = diag.logic.events_of(i) if has else (None, None, None, ())
+    return StepSample(k=k, t=float(tk), x_true=rec["x_true"][ix], x_meas=rec["x_meas"][ix],
+                      accel_meas=rec["accel_meas"][ix], u_bar=rec["u_bar"][ix], u_applied=rec["u_applied"][ix],
+                      u_pos=rec["u_pos"][ix], u_hat=rec["u_hat"][ix] if has else None,
+                      residual=rec["residual"][ix] if has else None, mu=rec["mu"][ix] if has else None,
+                      detected_at_s=det, isolated=iso, isolated_at_s=iso_t, candidates=tuple(cands))
