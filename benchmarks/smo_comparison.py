@@ -13,7 +13,7 @@ in two forked processes (the test module's ``flights``).
 
 ``--calibrate`` first reruns the SMO threshold calibration
 (:func:`uav_fdi.studies.calibrate.calibrate_smo`, ~30 one-minute flights), prints
-the values to commit in ``SMO_FLOORS_USER`` / ``SMO_KAPPA`` and reports them; the
+the values to commit in ``fdi.toml`` ``[smo]`` and reports them; the
 comparison flights always use the committed values.
 """
 
@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import datetime as _dt
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -39,6 +40,7 @@ import test_isolation_table as T  # noqa: E402
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES  # noqa: E402
 from uav_fdi.diagnosis import smo_residuals as S  # noqa: E402
+from uav_fdi.diagnosis.config import load_fdi_defaults  # noqa: E402
 from uav_fdi.studies.calibrate import calibrate_smo  # noqa: E402
 
 __all__ = ["comparison_specs", "observer_throttle_specs", "fault_free_comparison_specs", "main"]
@@ -140,8 +142,16 @@ def _user(d):
     return " | ".join(f"{d[a]:.3f}" for a in ACTUATOR_NAMES)
 
 
+def _committed():
+    """The committed calibration record with the thresholds and kappa of fdi.toml [smo]."""
+    cfg = load_fdi_defaults("aerosonde")
+    scale = [100.0] + [180.0 / math.pi] * 5
+    return dict(S.SMO_CALIBRATION, threshold={a: round(v * u, 3) for a, v, u in zip(ACTUATOR_NAMES, cfg.smo_sigma, scale)},
+                kappa={a: round(v, 3) for a, v in zip(ACTUATOR_NAMES, cfg.smo_kappa)})
+
+
 def calibration_section(cal):
-    src = cal if cal is not None else S.SMO_CALIBRATION
+    src = cal if cal is not None else _committed()
     L = ["## Thresholds used for the SMO", "",
          "Same method as `uav-fdi calibrate` steps 2 and 3 (`calibrate_smo` in "
          "`uav_fdi/studies/calibrate.py` reuses its helpers), with the SMO estimator: floors = "
@@ -163,8 +173,8 @@ def calibration_section(cal):
     if cal is not None:
         L += [f"Calibration rerun by this script: {len(cal['flights'])} flights, {cal['wall_time_s']:.0f} s wall.", ""]
     else:
-        L += ["Values committed in `SMO_CALIBRATION` (`python benchmarks/smo_comparison.py --calibrate` reruns "
-              "the calibration).", ""]
+        L += ["Peaks committed in `SMO_CALIBRATION`, floors and kappa in `aircraft/aerosonde/fdi.toml` `[smo]` "
+              "(`python benchmarks/smo_comparison.py --calibrate` reruns the calibration).", ""]
     L += ["| | " + " | ".join(["throttle %"] + [f"{a} deg" for a in ACTUATOR_NAMES[1:]]) + " |",
           "|---" * 7 + "|"]
     for b, v in src["peak_by_backend"].items():
@@ -185,8 +195,8 @@ def main(argv=None):
     cal = None
     if args.calibrate:
         cal = calibrate_smo(progress=lambda f: print("  calibration flight", json.dumps(f), flush=True))
-        print("SMO_FLOORS_USER =", {a: cal["threshold"][a] for a in ACTUATOR_NAMES})
-        print("SMO_KAPPA =", {a: cal["kappa"][a] for a in ACTUATOR_NAMES})
+        print("fdi.toml [smo] threshold =", {a: cal["threshold"][a] for a in ACTUATOR_NAMES})
+        print("fdi.toml [smo] kappa =", {a: cal["kappa"][a] for a in ACTUATOR_NAMES})
     wall0 = time.perf_counter()
     specs = (comparison_specs() + observer_throttle_specs()
              + ([] if args.no_fault_free else fault_free_comparison_specs()))

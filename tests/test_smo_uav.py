@@ -127,10 +127,10 @@ def test_nonlinear_stuck_at(flown, backend, actuator, turbulence):
 
 
 def test_committed_calibration_is_consistent():
-    """The committed floors and kappa follow from the committed peaks by calibrate_smo's formulas."""
-    from uav_fdi.studies.calibrate import KAPPA_MIN
+    """fdi.toml's [smo] floors and kappa follow from the committed peaks by calibrate_smo's formulas."""
     from uav_fdi.diagnosis.config import load_fdi_defaults
-    from uav_fdi.diagnosis.smo_residuals import SMO_CALIBRATION as C, SMO_FLOORS_USER, SMO_KAPPA, smo_config
+    from uav_fdi.diagnosis.smo_residuals import SMO_CALIBRATION as C, smo_config
+    from uav_fdi.studies.calibrate import KAPPA_MIN
 
     def pairs(v):  # right/left aileron and elevator take the larger value of their pair
         v = np.array(v, dtype=float)
@@ -141,14 +141,14 @@ def test_committed_calibration_is_consistent():
     peak = np.array([C["peak"][a] for a in ACTUATOR_NAMES])
     per = np.array([[C["peak_by_backend"][b][a] for a in ACTUATOR_NAMES] for b in C["backends"]])
     np.testing.assert_allclose(peak, pairs(per.max(axis=0)))
-    floors = np.array([SMO_FLOORS_USER[a] for a in ACTUATOR_NAMES])
+    toml = load_fdi_defaults("aerosonde")
+    floors = np.array(toml.smo_sigma) * T._USER
     np.testing.assert_allclose(floors, C["margin"] * peak, atol=1.5e-3)
     need = np.array([C["kappa_needed"][a] for a in ACTUATOR_NAMES])
     np.testing.assert_allclose(need, pairs(need))
-    kappa = np.array([SMO_KAPPA[a] for a in ACTUATOR_NAMES])
+    kappa = np.array(toml.smo_kappa)
     np.testing.assert_allclose(kappa, np.maximum(C["kappa_margin"] * need, KAPPA_MIN), atol=1.5e-3)
     assert floors[1] == floors[2] and floors[3] == floors[4] and kappa[1] == kappa[2] and kappa[3] == kappa[4]
-    toml = load_fdi_defaults("aerosonde")
     for channel in ("uidfo", "accelerometer"):
         base = dataclasses.replace(toml, throttle_channel=channel)
         cfg = smo_config(base)

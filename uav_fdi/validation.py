@@ -6,6 +6,9 @@ instead of its own copy, so that every message has the same shape: the
 field, the value, the allowed range and a fix.  All raise
 :class:`~uav_fdi.errors.UserInputError`.
 
+* :func:`known_keys` -- the keys of a TOML table (scenario, campaign, aircraft,
+  ``fdi.toml``): the first unknown one is named with the closest allowed key
+  (difflib) and the list of allowed keys;
 * :func:`number` -- a finite real number (not a bool), optionally within a
   range that the message states;
 * :func:`integer` -- an int (not a bool) within a range;
@@ -32,6 +35,7 @@ Example
 
 from __future__ import annotations
 
+import difflib
 import math
 import os
 import re
@@ -45,6 +49,7 @@ __all__ = [
     "MAX_ALTITUDE_M",
     "MAX_NAME_LEN",
     "MAX_FLIGHT_NAME_LEN",
+    "known_keys",
     "number",
     "integer",
     "safe_name",
@@ -68,6 +73,36 @@ MAX_NAME_LEN = 64
 MAX_FLIGHT_NAME_LEN = 200
 
 _SAFE = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]*")
+
+
+def known_keys(table, allowed, field: str = "", *, prefix: str = "", place: str | None = None,
+               what: str = "key") -> None:
+    """Refuse a table with a key that is not in ``allowed``, naming it and the closest allowed one.
+
+    ``field`` is the table's dotted name (``""``: the top level), ``prefix``
+    what the message starts with (e.g. the file), ``place`` overrides where the
+    message says the keys are allowed, ``what`` names a key (``"axis"`` for a
+    campaign sweep).
+
+    Example
+    -------
+    >>> known_keys({"airspeed": 25.0}, ("airspeed_mps", "altitude_m"), "trim")
+    Traceback (most recent call last):
+    ...
+    uav_fdi.errors.UserInputError: trim.airspeed: unknown key (did you mean 'airspeed_mps'?); remove it or use one \
+of the keys allowed in [trim]: airspeed_mps, altitude_m
+    """
+    allowed = [str(a) for a in allowed]
+    for k in table:
+        if str(k) in allowed:
+            continue
+        close = difflib.get_close_matches(str(k), allowed, n=1, cutoff=0.6)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        where = place or (f"in [{field}]" if field else "at the top level")
+        plural = "axes" if what == "axis" else f"{what}s"
+        name = f"{field}.{k}" if field else str(k)
+        raise UserInputError(f"{prefix}{name}: unknown {what}{hint}; remove it or use one of the {plural} allowed "
+                             f"{where}: {', '.join(allowed)}")
 
 
 def _fmt(v) -> str:

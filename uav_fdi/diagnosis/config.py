@@ -33,10 +33,12 @@ import numpy as np
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES, aircraft_dir
 from uav_fdi.errors import UserInputError
-from uav_fdi.validation import number, read_text
+from uav_fdi.validation import known_keys, number, read_text
 
 __all__ = ["DiagnosisConfig", "HypothesisSettings", "load_fdi_defaults", "parse_diagnosis_table", "TABLES",
-           "THROTTLE_CHANNELS", "METHODS", "fdi_file", "noise_model_file", "NoiseModel", "load_noise_model"]
+           "THROTTLE_CHANNELS", "METHODS", "fdi_file", "noise_model_file", "NoiseModel", "load_noise_model",
+           "write_fdi_toml", "fdi_document", "DEFAULT_BANDWIDTHS_RAD_S", "DEFAULT_FREE_POLE_RAD_S",
+           "DEFAULT_GUST_BANDWIDTH_RAD_S", "DEFAULT_RESIDUAL_LOWPASS_RAD_S"]
 
 TABLES = ("derived", "paper")
 #: Largest threshold_scale of a scenario's [diagnosis] table (beyond it detection could never fire).
@@ -47,6 +49,18 @@ ESTIMATORS = ("uidfo", "smo")
 METHODS = ("hypothesis", "thresholds")
 #: Where the throttle residual comes from (uav_fdi.diagnosis.throttle_parity for "accelerometer").
 THROTTLE_CHANNELS = ("accelerometer", "uidfo")
+
+
+#: Package defaults of the observer design, for an aircraft without ``fdi.toml``; the one source of
+#: :class:`DiagnosisConfig` and :class:`~uav_fdi.diagnosis.residuals.ResidualGenerator` (calibrated values
+#: live in ``fdi.toml``).  Per actuator, input order; rad/s.
+DEFAULT_BANDWIDTHS_RAD_S = (1.0, 10.0, 10.0, 10.0, 10.0, 10.0)
+#: Eigenvalue of the free x_b block of both observers, rad/s.
+DEFAULT_FREE_POLE_RAD_S = -5.0
+#: Bandwidth of the gust-direction estimates, rad/s.
+DEFAULT_GUST_BANDWIDTH_RAD_S = 20.0
+#: First-order low-pass on each residual, rad/s (0: none).
+DEFAULT_RESIDUAL_LOWPASS_RAD_S = (1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -89,11 +103,11 @@ class NoiseModel:
 class DiagnosisConfig:
     """Everything the diagnosis needs (SI inside: thresholds in rad / throttle fraction)."""
 
-    bandwidths_rad_s: tuple = (1.0, 10.0, 10.0, 10.0, 10.0, 10.0)
-    free_pole_rad_s: float = -5.0
+    bandwidths_rad_s: tuple = DEFAULT_BANDWIDTHS_RAD_S
+    free_pole_rad_s: float = DEFAULT_FREE_POLE_RAD_S
     gust_decoupling: bool = True
-    gust_bandwidth_rad_s: float = 20.0
-    residual_lowpass_rad_s: tuple = (1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    gust_bandwidth_rad_s: float = DEFAULT_GUST_BANDWIDTH_RAD_S
+    residual_lowpass_rad_s: tuple = DEFAULT_RESIDUAL_LOWPASS_RAD_S
     sigma: tuple = (0.1,) + (math.radians(1.0),) * 5
     persist_s: float = 0.05
     isolate_hold_s: float = 0.25
@@ -109,6 +123,8 @@ class DiagnosisConfig:
     throttle_channel: str = "uidfo"
     method: str = "thresholds"
     hypothesis: HypothesisSettings = field(default_factory=HypothesisSettings)
+    smo_sigma: tuple | None = None  # fdi.toml [smo]: thresholds and kappa of the SMO residuals (estimator "smo")
+    smo_kappa: tuple | None = None
     noise_model: dict | None = field(default=None, repr=False)  # back-end name -> NoiseModel
     source: str = "built-in defaults"
     notes: dict = field(default_factory=dict)
@@ -171,9 +187,7 @@ def _hypothesis_settings(doc: dict, path) -> HypothesisSettings:
     hyp = doc.get("hypothesis", {})
     where = f"{path}: hypothesis"
     allowed = {f.name for f in dataclasses.fields(HypothesisSettings)}
-    extra = sorted(set(hyp) - allowed)
-    if extra:
-        raise UserInputError(f"{where}: unknown key(s) {', '.join(extra)}; allowed: {', '.join(sorted(allowed))}")
+    known_keys(hyp, sorted(allowed), "hypothesis", prefix=f"{path}: ")
     d = HypothesisSettings()
     kw = {k: _positive(hyp, k, where, getattr(d, k)) for k in ("window_s", "consistent_chi2", "margin",
                                                                 "isolate_hold_s")}
@@ -244,6 +258,8 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
                                      f"{path}: observers.throttle_channel"),
             method=_choice(logic.get("method", "thresholds"), METHODS, f"{path}: logic.method"),
             hypothesis=_hypothesis_settings(doc, path),
+            smo_sigma=_vec6(doc["smo"], "threshold", "smo", deg=True) if "smo" in doc else None,
+            smo_kappa=_vec6(doc["smo"], "kappa", "smo", deg=False) if "smo" in doc else None,
             source=str(path),
             notes=dict(doc.get("calibration", {})),
         )
@@ -262,11 +278,123 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
     return cfg
 
 
+_HEADER = ("Diagnosis defaults for this aircraft, written by `uav-fdi calibrate` (see docs/diagnosis.md).",
+           "Thresholds and reference faults: throttle in percent, surfaces in degrees.")
+_COMMENTS = {("logic", "method"): "hypothesis (whitened single-fault tests) | thresholds (per channel, the paper's)",
+             ("hypothesis",): "uav_fdi.diagnosis.hypothesis; floors and detect_chi2 per back-end in residual_noise.json",
+             ("smo",): "thresholds of the sliding mode observers' residuals ([diagnosis] estimator = \"smo\"): "
+                       "calibrate_smo, docs/smo-vs-uidfo.md"}
+
+
+#: What of a calibration's notes fdi.toml keeps (the rest, e.g. every flight's record, is the report's).
+_CALIBRATION_NOTES = ("margin", "kappa_margin", "duration_s", "backends", "airspeeds_mps", "turbulence", "seeds",
+                      "kappa_needed", "wall_time_s")
+_DESIGN_NOTES = ("surface_bandwidth_rad_s", "free_pole_rad_s", "min_margin", "min_pair")
+
+
+def _shown(v):
+    """A number as the file shows it: six significant digits, whole numbers without a decimal point."""
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return v
+    v = float(f"{float(v):.6g}")
+    return int(v) if v.is_integer() and abs(v) < 1e15 else v
+
+
+def _user(values, scale) -> dict:
+    """Six values by actuator name, in user units (what the file shows)."""
+    return {a: _shown(v * u) for a, v, u in zip(ACTUATOR_NAMES, values, scale)}
+
+
+def fdi_document(cfg: DiagnosisConfig) -> dict:
+    """The content of ``fdi.toml`` for ``cfg`` as plain tables (user units): what :func:`load_fdi_defaults` reads."""
+    one, user = (1.0,) * 6, (100.0,) + (180.0 / math.pi,) * 5
+    h, notes = cfg.hypothesis, dict(cfg.notes)
+    doc = {
+        "observers": {"bandwidth_rad_s": _user(cfg.bandwidths_rad_s, one), "free_pole_rad_s": cfg.free_pole_rad_s,
+                      "gust_decoupling": cfg.gust_decoupling, "gust_bandwidth_rad_s": cfg.gust_bandwidth_rad_s,
+                      "residual_lowpass_rad_s": _user(cfg.residual_lowpass_rad_s, one),
+                      "throttle_channel": cfg.throttle_channel},
+        "logic": {"threshold": _user(cfg.sigma, user), "kappa": _user(cfg.kappa, one), "rms_window_s": cfg.rms_window_s,
+                  "arm_after_s": cfg.arm_after_s, "persist_s": cfg.persist_s, "isolate_hold_s": cfg.isolate_hold_s,
+                  "method": cfg.method},
+        "hypothesis": {"window_s": h.window_s, "consistent_chi2": h.consistent_chi2, "margin": h.margin,
+                       "isolate_hold_s": h.isolate_hold_s, "beta": h.beta},
+        "table": {"reference_fault": _user(cfg.delta_ref, user)},
+    }
+    if cfg.smo_sigma is not None:
+        doc["smo"] = {"threshold": _user(cfg.smo_sigma, user), "kappa": _user(cfg.smo_kappa, one)}
+    cal = {k: notes[k] for k in _CALIBRATION_NOTES if k in notes}
+    if isinstance(notes.get("design_choice"), dict):
+        cal["design_choice"] = {k: notes["design_choice"][k] for k in _DESIGN_NOTES if k in notes["design_choice"]}
+    if cal:
+        doc["calibration"] = cal
+    return doc
+
+
+def _merge(table, values: dict, path=()) -> None:
+    """Write ``values`` into a tomlkit table: keys kept in place with their comments, new ones appended."""
+    import tomlkit
+
+    for key, value in values.items():
+        here = path + (key,)
+        if isinstance(value, dict) and not (len(path) >= 1 and set(value) == set(ACTUATOR_NAMES)):
+            if key not in table:
+                table[key] = tomlkit.table()
+                if here in _COMMENTS:
+                    table[key].comment(_COMMENTS[here])
+            _merge(table[key], value, here)
+            continue
+        if isinstance(value, dict):  # one value per actuator: an inline table on one line
+            new = tomlkit.inline_table()
+            new.update(value)
+        else:
+            new = tomlkit.item([_shown(v) for v in value] if isinstance(value, (list, tuple)) else _shown(value))
+        old = table.get(key)
+        comment = _COMMENTS.get(here)
+        if old is not None and getattr(old, "trivia", None) is not None and old.trivia.comment:
+            comment = old.trivia.comment.lstrip("# ").rstrip()
+        table[key] = new
+        if comment:
+            table[key].comment(comment)
+
+
+def write_fdi_toml(cfg: DiagnosisConfig, path) -> Path:
+    """Write ``cfg`` as ``fdi.toml`` (atomically); an existing file keeps its comments and layout.
+
+    What is written is what :func:`load_fdi_defaults` reads back (to the six
+    significant digits the file shows).  The residual noise model is a file
+    of its own (:func:`~uav_fdi.diagnosis.noise_model.write_noise_model`).
+
+    Example
+    -------
+    >>> import tempfile
+    >>> p = Path(tempfile.mkdtemp()) / "fdi.toml"
+    >>> _ = write_fdi_toml(DiagnosisConfig(), p)
+    >>> tomllib.loads(p.read_text())["logic"]["method"]
+    'thresholds'
+    """
+    import tomlkit
+
+    path = Path(path)
+    try:
+        doc = tomlkit.parse(path.read_text()) if path.is_file() else None
+    except tomlkit.exceptions.ParseError:
+        doc = None  # an unreadable file is replaced, not merged
+    if doc is None:
+        doc = tomlkit.document()
+        for line in _HEADER:
+            doc.add(tomlkit.comment(line))
+        doc.add(tomlkit.nl())
+    _merge(doc, fdi_document(cfg))
+    tmp = Path(str(path) + ".tmp")
+    tmp.write_text(tomlkit.dumps(doc))
+    tmp.replace(path)  # atomic: a half-written defaults file is never left behind
+    return path
+
+
 def parse_diagnosis_table(value, where: str = "[diagnosis]") -> dict:
     """Validate a scenario's ``[diagnosis]`` table (switches only)."""
-    extra = sorted(set(value) - _SWITCHES)
-    if extra:
-        raise UserInputError(f"{where}: unknown key(s) {', '.join(extra)}; allowed: {', '.join(sorted(_SWITCHES))}")
+    known_keys(value, sorted(_SWITCHES), where.strip("[]"))
     out = {}
     for key in ("enabled", "correction"):
         if key in value:

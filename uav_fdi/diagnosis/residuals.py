@@ -27,10 +27,8 @@ fed-through noise.
 
 Batches: ``reset(n=N)`` gives the observer, filter and residual states a
 leading axis of N flights sharing one design; :meth:`ResidualGenerator.step`
-then takes ``y`` (N, 9) and ``u_expected`` (N, 6).  The discrete observers are
-stepped by :func:`uidfo_step`, the recursion of
-:meth:`~uav_fdi.observers.discrete.DiscreteUIDFO.step` with that batch axis
-(without it, the same arithmetic).
+then takes ``y`` (N, 9) and ``u_expected`` (N, 6); the discrete observers'
+:meth:`~uav_fdi.observers.discrete.DiscreteUIDFO.step` takes the same batch axis.
 
 Example
 -------
@@ -50,6 +48,8 @@ import numpy as np
 import scipy.linalg
 
 from uav_fdi.batching import matvec
+from uav_fdi.diagnosis.config import (DEFAULT_BANDWIDTHS_RAD_S, DEFAULT_FREE_POLE_RAD_S, DEFAULT_GUST_BANDWIDTH_RAD_S,
+                                     DEFAULT_RESIDUAL_LOWPASS_RAD_S)
 from uav_fdi.dynamics.interface import STATE_NAMES
 from uav_fdi.errors import UserInputError
 from uav_fdi.observers.discrete import DiscreteUIDFO
@@ -57,12 +57,8 @@ from uav_fdi.observers.two_observer import DEFAULT_GROUPS
 from uav_fdi.observers.uidfo import design_uidfo
 
 __all__ = ["ResidualGenerator", "DiscreteHFilter", "gust_states", "resolve_groups", "unknown_input_matrix",
-           "uidfo_step", "DEFAULT_BANDWIDTHS_RAD_S", "DEFAULT_FREE_POLE_RAD_S"]
+           "DEFAULT_BANDWIDTHS_RAD_S", "DEFAULT_FREE_POLE_RAD_S"]
 
-#: Per-actuator observer bandwidth |lambda| (rad/s), input order (see docs/diagnosis.md for how chosen).
-DEFAULT_BANDWIDTHS_RAD_S = (1.0, 20.0, 20.0, 20.0, 20.0, 20.0)
-#: Eigenvalue of the free x_b block of both observers (rad/s).
-DEFAULT_FREE_POLE_RAD_S = -1.0
 
 
 def gust_states(estimated, input_names) -> tuple:
@@ -96,41 +92,6 @@ def unknown_input_matrix(B, estimated, names, gust_decoupling=True):
     for c, sname in enumerate(gust):
         E[STATE_NAMES.index(sname), c] = 1.0
     return np.hstack([B[:, estimated], E]), gust
-
-
-def uidfo_step(obs, state, y, u):
-    """One step of a :class:`~uav_fdi.observers.discrete.DiscreteUIDFO` whose state is kept outside it.
-
-    ``state`` is a dict ``{"z", "y", "u"}`` (None before the first sample),
-    updated in place; ``y`` (p,) or (N, p), ``u`` (m,) or (N, m).  Returns the
-    estimate, as ``obs.step(y, u)`` would (the first sample initialises
-    ``z = T C^+ y``).
-
-    Example
-    -------
-    >>> import numpy as np
-    >>> from uav_fdi.observers.discrete import DiscreteUIDFO
-    >>> from uav_fdi.observers.uidfo import design_uidfo
-    >>> A = np.array([[0.0, 1.0], [-2.0, -3.0]])
-    >>> obs = DiscreteUIDFO(design_uidfo(A, np.array([[0.0], [1.0]]), np.eye(2)), 100.0)
-    >>> st = {"z": None}
-    >>> y = np.array([0.1, -0.2])
-    >>> bool(np.array_equal(uidfo_step(obs, st, y, np.zeros(0)), obs.step(y)))
-    True
-    """
-    if state["z"] is None:
-        d = obs.design
-        c = np.linalg.lstsq(d.C, y.T, rcond=None)[0].T
-        state["z"] = matvec(d.T, c)
-        d_hat = matvec(obs.C_o, state["z"]) + matvec(obs.D_y, y)
-    else:
-        yp, up, z = state["y"], state["u"], state["z"]
-        d_hat = (matvec(obs.Oz, z) + matvec(obs.Oy0, yp) + matvec(obs.Oy1, y) + matvec(obs.Ou0, up)
-                 + matvec(obs.Ou1, u))
-        state["z"] = (matvec(obs.Phi, z) + matvec(obs.Y0, yp) + matvec(obs.Y1, y) + matvec(obs.U0, up)
-                      + matvec(obs.U1, u))
-    state["y"], state["u"] = y, u
-    return d_hat
 
 
 class DiscreteHFilter:
@@ -189,8 +150,8 @@ class ResidualGenerator:
 
     def __init__(self, lm, rate_hz=100.0, bandwidths_rad_s=DEFAULT_BANDWIDTHS_RAD_S,
                  free_pole_rad_s=DEFAULT_FREE_POLE_RAD_S, C=None, groups=DEFAULT_GROUPS,
-                 residual_lowpass_rad_s=(1.0, 0.0, 0.0, 0.0, 0.0, 0.0), tuning="closed-form",
-                 gust_decoupling=True, gust_bandwidth_rad_s=20.0, correction_lowpass_rad_s=0.0):
+                 residual_lowpass_rad_s=DEFAULT_RESIDUAL_LOWPASS_RAD_S, tuning="closed-form",
+                 gust_decoupling=True, gust_bandwidth_rad_s=DEFAULT_GUST_BANDWIDTH_RAD_S, correction_lowpass_rad_s=0.0):
         self.lm = lm
         self.h = 1.0 / float(rate_hz)
         bw = np.asarray(bandwidths_rad_s, dtype=float)
@@ -223,7 +184,8 @@ class ResidualGenerator:
     def reset(self, n=None):
         """Initial state; ``n``: a batch of n flights (every state gets a leading axis)."""
         lead = () if n is None else (n,)
-        self._obs_state = [{"z": None} for _ in self.observers]
+        for o in self.observers:
+            o.reset()
         for f in self.h_filters:
             f.reset(n=n)
         self.u_hat = np.broadcast_to(self.lm.u0, lead + (6,)).copy()
@@ -235,7 +197,7 @@ class ResidualGenerator:
     def flight(self, i: int) -> "ResidualGenerator":
         """Flight ``i`` of a batch as a one-flight generator (its state copied)."""
         out = copy.copy(self)
-        out._obs_state = [{k: None if v is None else v[i].copy() for k, v in st.items()} for st in self._obs_state]
+        out.observers = [o.flight(i) for o in self.observers]
         out.h_filters = []
         for f in self.h_filters:
             g = copy.copy(f)
@@ -273,7 +235,7 @@ class ResidualGenerator:
         r = np.zeros(du.shape)
         for k in range(2):
             est, kn = self.groups[k], self.groups[1 - k]
-            d_hat[..., est] = uidfo_step(self.observers[k], self._obs_state[k], dy, known[..., kn])[..., :len(est)]
+            d_hat[..., est] = self.observers[k].step(dy, known[..., kn])[..., :len(est)]
             r[..., est] = d_hat[..., est] - self.h_filters[k].step(du[..., est])
         self._r_lp = self._lp_a * self._r_lp + (1.0 - self._lp_a) * r
         self.u_hat = self.lm.u0 + d_hat

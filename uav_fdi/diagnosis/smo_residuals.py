@@ -67,8 +67,7 @@ from uav_fdi.observers.smo_observer import DiscreteSMO
 from uav_fdi.observers.two_observer import DEFAULT_GROUPS
 
 __all__ = ["SMOResidualGenerator", "design_group_smos", "GroupSMO", "dc_signatures_smo", "smo_diagnosis", "smo_config",
-           "SMO_CALIBRATION", "SMO_FLOORS_USER",
-           "SMO_KAPPA", "DEFAULT_SMO_LOWPASS_RAD_S"]
+           "SMO_CALIBRATION", "DEFAULT_SMO_LOWPASS_RAD_S"]
 
 #: Residual low-pass per actuator (rad/s): the UIDFO's bandwidths in aircraft/aerosonde/fdi.toml.
 DEFAULT_SMO_LOWPASS_RAD_S = (3.0, 5.0, 5.0, 5.0, 5.0, 5.0)
@@ -304,9 +303,10 @@ def smo_diagnosis(lm, ac, rate_hz=100.0, config=None, **gen_kwargs):
     return Diagnosis(lm, ac, rate_hz, c, generator=gen, signatures=dc_signatures_smo)
 
 
-#: Result of :func:`calibrate_smo` with its defaults (built-in and JSBSim, 30 one-minute flights):
-#: settings, calm-air peaks (``peak_by_backend`` before the right/left pairing), floors (throttle %,
-#: surfaces deg), kappa needed and kappa.
+#: What :func:`~uav_fdi.studies.calibrate.calibrate_smo` measured with its defaults (built-in and JSBSim,
+#: 30 one-minute flights): settings, calm-air peaks (``peak_by_backend`` before the right/left pairing,
+#: throttle %, surfaces deg) and the kappa needed.  The thresholds and kappa that follow from them are in
+#: the aircraft's ``fdi.toml`` ``[smo]`` (the one place the flights read them from).
 #: ``python benchmarks/smo_comparison.py --calibrate`` reruns it; docs/smo-vs-uidfo.md shows it.
 SMO_CALIBRATION = {
     "margin": 1.25, "kappa_margin": 1.5, "symmetric_pairs": True, "backends": ["builtin", "jsbsim"],
@@ -319,21 +319,14 @@ SMO_CALIBRATION = {
                     "elevator_left": 1.574, "rudder": 0.297},
         "jsbsim": {"throttle": 22.094, "aileron_right": 0.975, "aileron_left": 1.09, "elevator_right": 1.647,
                    "elevator_left": 1.613, "rudder": 0.291}},
-    "threshold": {"throttle": 27.617, "aileron_right": 1.363, "aileron_left": 1.363, "elevator_right": 2.059,
-                  "elevator_left": 2.059, "rudder": 0.371},
     "kappa_needed": {"throttle": 3.906, "aileron_right": 4.413, "aileron_left": 4.413, "elevator_right": 5.513,
                      "elevator_left": 5.513, "rudder": 3.467},
-    "kappa": {"throttle": 5.86, "aileron_right": 6.619, "aileron_left": 6.619, "elevator_right": 8.27,
-              "elevator_left": 8.27, "rudder": 5.2},
 }
-#: Threshold floors of the SMO residuals (throttle %, surfaces deg), one set for both back-ends.
-SMO_FLOORS_USER = dict(SMO_CALIBRATION["threshold"])
-#: Factor on the running RMS of each SMO residual (the adaptive part of the threshold).
-SMO_KAPPA = dict(SMO_CALIBRATION["kappa"])
 
 
 def smo_config(cfg):
-    """``cfg`` with the SMO's calibrated floors and kappa (persistence, RMS window, arming, table kept).
+    """``cfg`` with the SMO's calibrated floors and kappa, ``fdi.toml`` ``[smo]`` (persistence, RMS window,
+    arming, table kept).
 
     With ``throttle_channel = "accelerometer"`` the throttle residual is the
     parity equation's, not the SMO's: its floor and kappa stay those of ``cfg``.
@@ -346,13 +339,12 @@ def smo_config(cfg):
     (0.371, 6.619)
     """
     import dataclasses
-    import math
 
-    from uav_fdi.aircraft.params import ACTUATOR_NAMES
-
-    sigma = [SMO_FLOORS_USER[a] / 100.0 if a == "throttle" else math.radians(SMO_FLOORS_USER[a])
-             for a in ACTUATOR_NAMES]
-    kappa = [float(SMO_KAPPA[a]) for a in ACTUATOR_NAMES]
+    if cfg.smo_sigma is None or cfg.smo_kappa is None:
+        raise UserInputError(f"{cfg.source}: no [smo] thresholds for estimator = \"smo\"; add the [smo] table "
+                             "(threshold and kappa per actuator; `python benchmarks/smo_comparison.py --calibrate` "
+                             "measures them) or use estimator = \"uidfo\"")
+    sigma, kappa = list(cfg.smo_sigma), list(cfg.smo_kappa)
     if cfg.throttle_channel == "accelerometer":
         sigma[0], kappa[0] = cfg.sigma[0], cfg.kappa[0]
     sigma, kappa = tuple(sigma), tuple(kappa)

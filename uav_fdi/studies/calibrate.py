@@ -40,7 +40,7 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
-from uav_fdi.diagnosis.config import DiagnosisConfig, load_fdi_defaults
+from uav_fdi.diagnosis.config import DiagnosisConfig, load_fdi_defaults, write_fdi_toml
 from uav_fdi.diagnosis.incidence import dc_signatures, isolation_margins, residual_noise_std
 from uav_fdi.diagnosis.logic import IsolationLogic
 from uav_fdi.diagnosis.noise_model import fit_noise_models, write_noise_model
@@ -218,69 +218,12 @@ def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(2
 
 
 def write_fdi_file(cfg: DiagnosisConfig, path: Path) -> Path:
-    """Write the calibrated configuration as readable TOML (user units)."""
-    def per_actuator(values, user):
-        vals = [v * u for v, u in zip(values, user)]
-        return "{ " + ", ".join(f"{a} = {v:.6g}" for a, v in zip(ACTUATOR_NAMES, vals)) + " }"
-
-    one = np.ones(6)
-    notes = cfg.notes
-    lines = [
-        "# Diagnosis defaults for this aircraft, written by `uav-fdi calibrate` (see docs/diagnosis.md).",
-        "# Thresholds and reference faults: throttle in percent, surfaces in degrees.",
-        "",
-        "[observers]",
-        f"bandwidth_rad_s = {per_actuator(cfg.bandwidths_rad_s, one)}",
-        f"free_pole_rad_s = {cfg.free_pole_rad_s:g}",
-        f"gust_decoupling = {'true' if cfg.gust_decoupling else 'false'}",
-        f"gust_bandwidth_rad_s = {cfg.gust_bandwidth_rad_s:g}",
-        f"residual_lowpass_rad_s = {per_actuator(cfg.residual_lowpass_rad_s, one)}",
-        f'throttle_channel = "{cfg.throttle_channel}"',
-        "",
-        "[logic]",
-        f"threshold = {per_actuator(cfg.sigma, _TO_USER)}",
-        f"kappa = {per_actuator(cfg.kappa, one)}",
-        f"rms_window_s = {cfg.rms_window_s:g}",
-        f"arm_after_s = {cfg.arm_after_s:g}",
-        f"persist_s = {cfg.persist_s:g}",
-        f"isolate_hold_s = {cfg.isolate_hold_s:g}",
-        f'method = "{cfg.method}"   # thresholds (per channel) | hypothesis (whitened single-fault tests)',
-        "",
-        "[hypothesis]   # uav_fdi.diagnosis.hypothesis; floors and detect_chi2 per back-end in residual_noise.json",
-        f"window_s = {cfg.hypothesis.window_s:g}",
-        f"consistent_chi2 = {cfg.hypothesis.consistent_chi2:g}",
-        f"margin = {cfg.hypothesis.margin:g}",
-        f"isolate_hold_s = {cfg.hypothesis.isolate_hold_s:g}",
-        f"beta = {cfg.hypothesis.beta:g}",
-        "",
-        "[table]",
-        f"reference_fault = {per_actuator(cfg.delta_ref, _TO_USER)}",
-        "",
-        "[calibration]",
-        f"margin = {notes.get('margin', 0):g}",
-        f"kappa_margin = {notes.get('kappa_margin', 0):g}",
-        f"duration_s = {notes.get('duration_s', 0):g}",
-        f"backends = {list(notes.get('backends', []))!r}".replace("'", '"'),
-        f"airspeeds_mps = {list(notes.get('airspeeds_mps', []))!r}",
-        f"turbulence = {list(notes.get('turbulence', []))!r}".replace("'", '"'),
-        f"seeds = {list(notes.get('seeds', []))!r}",
-        "kappa_needed = { " + ", ".join(f"{a} = {v:g}" for a, v in notes.get("kappa_needed", {}).items()) + " }",
-        f"wall_time_s = {notes.get('wall_time_s', 0):g}",
-    ]
-    ch = notes.get("design_choice")
-    if ch:
-        lines += ["", "[calibration.design_choice]",
-                  f"surface_bandwidth_rad_s = {ch['surface_bandwidth_rad_s']:g}",
-                  f"free_pole_rad_s = {ch['free_pole_rad_s']:g}",
-                  f"min_margin = {ch['min_margin']:g}",
-                  f"min_pair = \"{ch['min_pair']}\""]
+    """Write the calibration: ``fdi.toml`` (:func:`~uav_fdi.diagnosis.config.write_fdi_toml`, comments of an
+    existing file kept) and, with a noise model, ``residual_noise.json`` beside it."""
+    write_fdi_toml(cfg, path)
     if cfg.noise_model:
-
-        write_noise_model(cfg.noise_model, Path(path).with_name("residual_noise.json"), notes.get("noise_model"))
-    tmp = Path(str(path) + ".tmp")
-    tmp.write_text("\n".join(lines) + "\n")
-    tmp.replace(path)  # atomic: a half-written defaults file is never left behind
-    return path
+        write_noise_model(cfg.noise_model, Path(path).with_name("residual_noise.json"), cfg.notes.get("noise_model"))
+    return Path(path)
 
 
 def _pair_max(v):
@@ -326,8 +269,8 @@ def calibrate_smo(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeed
         ``threshold``, ``peak`` and ``peak_by_backend`` (throttle %, surfaces
         deg), ``kappa``,
         ``kappa_needed`` (per actuator), ``flights`` (one record each) and
-        the settings used.  :data:`~uav_fdi.diagnosis.smo_residuals.SMO_FLOORS_USER` and
-        :data:`~uav_fdi.diagnosis.smo_residuals.SMO_KAPPA`
+        the settings used.  The aircraft's ``fdi.toml`` ``[smo]`` and
+        :data:`~uav_fdi.diagnosis.smo_residuals.SMO_CALIBRATION`
         hold the committed result (``python benchmarks/smo_comparison.py
         --calibrate`` reruns it).
 
