@@ -74,7 +74,7 @@ def test_malformed_toml(tmp_path):
     [
         ("mass_kg = 11.0", "mass_kg = -1.0", r"mass.mass_kg: -1 is out of range; allowed: \(0, 10000\]"),
         ("mass_kg = 11.0", "mass_kg = 'heavy'", r"mass.mass_kg: expected a number"),
-        ("Cm_alpha = -2.74", "Cm_alfa = -2.74", r"unknown key\(s\) Cm_alfa"),
+        ("Cm_alpha = -2.74", "Cm_alfa = -2.74", r"aero\.Cm_alfa: unknown key \(did you mean 'Cm_alpha'\?\); remove it"),
         ("y_centroid_m = 1.0859", "y_centroid_m = 2.0", r"outside the semispan"),
         ("min_deg = -25.0\nmax_deg = 25.0\nrate_limit_deg_s = 200.0\ntime_constant_s = 0.05\n[actuators.rudder]",
          "min_deg = 25.0\nmax_deg = 25.0\nrate_limit_deg_s = 200.0\ntime_constant_s = 0.05\n[actuators.rudder]",

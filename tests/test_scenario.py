@@ -39,7 +39,7 @@ def test_good_file(tmp_path):
 
 
 @pytest.mark.parametrize("old, new, match", [
-    ("seed = 2", "seed = 2\nspeed = 3", r"speed: unknown key; remove it or use one of the keys allowed at the top level"),
+    ("seed = 2", "seed = 2\nspeed = 3", r"speed: unknown key.*; remove it or use one of the keys allowed at the top level"),
     ("sensor_noise = true", "sensor_noise = true\nwind = 3", r"environment\.wind: unknown key.*allowed in \[environment\]"),
     ("duration_s = 30.0", 'duration_s = "30"', r"duration_s: must be a number \(s\), got str '30'.*without quotes"),
     ('backend = "builtin"', 'backend = "xplane"', r"backend: unknown value 'xplane'; choose one of 'builtin', 'jsbsim'"),

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from uav_fdi.errors import UserInputError
-from uav_fdi.validation import MAX_NAME_LEN, inside, number, read_text, safe_name
+from uav_fdi.validation import MAX_NAME_LEN, inside, known_keys, number, read_text, safe_name
 
 __all__ = [
     "ACTUATOR_NAMES",
@@ -175,11 +175,7 @@ def _table(doc: dict, key: str, where: str = "") -> dict:
 
 
 def _check_unknown(table: dict, allowed, where: str) -> None:
-    extra = sorted(set(table) - set(allowed))
-    if extra:
-        raise UserInputError(
-            f"[{where}]: unknown key(s) {', '.join(extra)}; allowed keys are {', '.join(sorted(allowed))}"
-        )
+    known_keys(table, sorted(allowed), where)
 
 
 def _actuator(tables: dict, name: str) -> ActuatorLimits:

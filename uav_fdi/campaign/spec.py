@@ -68,7 +68,7 @@ from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.errors import UserInputError
 from uav_fdi.runtime.faults import FAULT_TYPES
 from uav_fdi.runtime.scenario import BACKENDS, TURBULENCE_LEVELS, load_scenario, parse_scenario
-from uav_fdi.validation import MAX_NAME_LEN, read_bytes, safe_name
+from uav_fdi.validation import MAX_NAME_LEN, known_keys, read_bytes, safe_name
 
 __all__ = ["CampaignSpec", "Flight", "FLIGHT_AXES", "FAULT_AXES", "load_campaign", "parse_campaign", "flight_key",
            "canonical_json", "MAX_FLIGHTS", "CampaignSize"]
@@ -175,14 +175,7 @@ class _Spec:
         raise UserInputError(f"campaign {self.source}: {key}: {msg}")
 
     def unknown(self, table, allowed, where, what="key"):
-        for k in table:
-            if k not in allowed:
-                close = difflib.get_close_matches(str(k), allowed, n=1, cutoff=0.6)
-                hint = f" (did you mean {close[0]!r}?)" if close else ""
-                place = f"in [{where[:-1]}]" if where else "at the top level"
-                plural = "axes" if what == "axis" else f"{what}s"
-                self.fail(f"{where}{k}", f"unknown {what}{hint}; remove it or use one of the {plural} allowed "
-                                         f"{place}: {', '.join(allowed)}")
+        known_keys(table, allowed, where[:-1], prefix=f"campaign {self.source}: ", what=what)
 
     def table(self, doc, key):
         v = doc.get(key, {})

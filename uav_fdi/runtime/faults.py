@@ -41,6 +41,7 @@ import numpy as np
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.errors import UserInputError
+from uav_fdi.validation import known_keys
 
 __all__ = ["FAULT_TYPES", "Fault", "FaultInjector", "parse_faults"]
 
@@ -111,9 +112,7 @@ def parse_faults(value, where: str = "[[fault]]") -> tuple[Fault, ...]:
         w = f"{where}[{k}]"
         if not isinstance(t, dict):
             raise UserInputError(f"{w}: expected a table with actuator, type and t_s")
-        extra = sorted(set(t) - _KEYS)
-        if extra:
-            raise UserInputError(f"{w}: unknown key(s) {', '.join(extra)}; allowed: {', '.join(sorted(_KEYS))}")
+        known_keys(t, sorted(_KEYS), w, place="in a [[fault]] table")
         for key in ("actuator", "type", "t_s"):
             if key not in t:
                 raise UserInputError(f"{w}.{key}: missing; every fault needs actuator, type and t_s")

@@ -50,7 +50,7 @@ from pathlib import Path
 from typing import Callable
 
 from uav_fdi.errors import UserInputError
-from uav_fdi.validation import MAX_AIRSPEED_MPS, MAX_ALTITUDE_M, MAX_FLIGHT_NAME_LEN, check_name, read_bytes
+from uav_fdi.validation import MAX_AIRSPEED_MPS, MAX_ALTITUDE_M, MAX_FLIGHT_NAME_LEN, check_name, known_keys, read_bytes
 
 __all__ = ["Scenario", "Command", "load_scenario", "parse_scenario", "register_table", "BACKENDS",
            "TURBULENCE_LEVELS", "SCHEDULES"]
@@ -141,18 +141,8 @@ class _Ctx:
         raise UserInputError(f"scenario {self.source}: {key}: {msg}")
 
     def unknown(self, table: dict, allowed, where):
-        if not where:
-            place = "at the top level"
-        elif where.startswith("command["):
-            place = "in a [[command]] section"
-        else:
-            place = f"in [{where[:-1]}]"
-        for k in table:
-            if k not in allowed:
-                close = [a for a in allowed if a.lower()[:3] == str(k).lower()[:3]]
-                hint = f" (did you mean {close[0]!r}?)" if close else ""
-                self.fail(f"{where}{k}", f"unknown key{hint}; remove it or use one of the keys allowed {place}: "
-                                         f"{', '.join(allowed)}")
+        place = "in a [[command]] section" if where.startswith("command[") else None
+        known_keys(table, allowed, where[:-1], prefix=f"scenario {self.source}: ", place=place)
 
     def number(self, table, key, where, *, required=False, default=None, positive=False, nonneg=False, unit="",
                hi=None, lo=None):
