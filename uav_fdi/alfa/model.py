@@ -54,6 +54,7 @@ def detector_from_file(path=None, *, glr=False) -> Detector:
 
 
 def plant_from_file(path=None) -> PlantModel:
+    """The identified T-28 plant model of a model file (default: the committed ``aircraft/carbonz-t28/model.json``)."""
     return PlantModel.from_dict(load_model(path)["plant_model"])
 
 

@@ -320,6 +320,10 @@ def run_campaign(spec, out, *, workers: int = 1, scheduler: str | None = None, r
         Override the spec's (``chunk_size`` default: :func:`auto_chunk_size`).
     progress : bool
         A progress bar (flights done, rate, ETA) on ``stream`` (default stderr).
+    figures : bool
+        Write the campaign figures (confusion matrix, delays) beside the summary.
+    stream : file, optional
+        Where the progress bar and the printed summary go (default stderr / stdout).
 
     Notes
     -----

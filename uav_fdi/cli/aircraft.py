@@ -27,6 +27,7 @@ def _cmd_aircraft(args) -> int:
 
 
 def register(sub) -> None:
+    """Add the ``aircraft`` sub-command to the ``uav-fdi`` parser's sub-parsers ``sub``."""
     p = sub.add_parser("aircraft", help="generate or check the JSBSim XML from aircraft.toml",
                        description="Generate the JSBSim model files from the aircraft's parameter file, or check "
                                    "that the committed files are up to date.")

@@ -82,6 +82,7 @@ def _cmd(args) -> int:
 
 
 def register(sub) -> None:
+    """Add the ``alfa`` sub-command to the ``uav-fdi`` parser's sub-parsers ``sub``."""
     p = sub.add_parser("alfa", help="detect and isolate the real actuator failures of ALFA flights",
                        description="Evaluate every ALFA sequence (processed per-topic CSV layout) under DIR with the "
                                    "identified Carbon-Z T-28 models. The flights' logged outputs (rc-out, vfr_hud) "

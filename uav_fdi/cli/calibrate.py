@@ -72,6 +72,7 @@ def _run_calibrate(args) -> int:
 
 
 def register(sub) -> None:
+    """Add the ``calibrate`` sub-command to the ``uav-fdi`` parser's sub-parsers ``sub``."""
     p = sub.add_parser("calibrate", help="set the diagnosis thresholds from fault-free flights",
                        description="Choose the observer bandwidth and free pole (analytic), fly fault-free flights "
                                    "(calm air with manoeuvres at each airspeed; light and moderate turbulence) and "

@@ -105,6 +105,7 @@ def _duration(s: float) -> str:
 
 
 def run(args) -> int:
+    """Run ``uav-fdi campaign`` with the parsed options; the exit code."""
     from uav_fdi.campaign.runner import CampaignFailed, CampaignInterrupted, run_campaign
     from uav_fdi.campaign.spec import load_campaign
     from uav_fdi.campaign.summary import format_summary

@@ -15,6 +15,7 @@ def _run_demo(args) -> int:
 
 
 def register(sub) -> None:
+    """Add the ``demo`` sub-command to the ``uav-fdi`` parser's sub-parsers ``sub``."""
     p = sub.add_parser("demo", help="the paper's fault scenario without and with correction (figures in logs/demo)",
                        description="Fly the UAV paper's scenario (right elevator locks at 0 deg at t = 40 s) "
                                    "without and with the correction, write logs and Figs. 5-6-style plots into "

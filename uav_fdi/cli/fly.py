@@ -107,6 +107,7 @@ def _fly(args, sc):
 
 
 def run(args) -> int:
+    """Run ``uav-fdi fly`` with the parsed options; the exit code."""
     from uav_fdi.runtime.scenario import load_scenario
 
     from uav_fdi.runtime.loop import check_log_dir

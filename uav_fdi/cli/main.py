@@ -44,6 +44,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``uav-fdi`` argument parser with every sub-command of :data:`SUBCOMMANDS` registered."""
     parser = _Parser(prog="uav-fdi", description="Actuator fault detection, isolation and estimation for fixed-wing UAVs.")
     parser.add_argument("--version", action="version", version=f"uav-fdi {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -54,6 +55,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Run ``uav-fdi`` with ``argv`` (default ``sys.argv[1:]``); the exit code (2: bad input, one ``error:`` line)."""
     parser = build_parser()
     # Python warnings (numerical, library) are held until the command ends: on bad input only the one
     # `error:` line is printed, not warnings that merely follow from the bad value

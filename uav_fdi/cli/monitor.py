@@ -81,6 +81,7 @@ def _no_telemetry(res, telemetry) -> str:
 
 
 def run(args) -> int:
+    """Run ``uav-fdi monitor`` with the parsed options; the exit code."""
     from pathlib import Path
 
     from uav_fdi.linear.linearize import load_linear_model

@@ -249,6 +249,8 @@ class MeasurementFilter:
     height_rad_s : float, optional
         Triple pole of the height filter, default :data:`HEIGHT_FILTER_RAD_S`.
 
+    Notes
+    -----
     The exact discretisation (``expm``) is recomputed whenever the scheduled
     :class:`FilterModel` passed to :meth:`step` changes.
     """

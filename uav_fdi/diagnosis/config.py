@@ -135,6 +135,7 @@ class DiagnosisConfig:
 
 
 def fdi_file(aircraft: str = "aerosonde") -> Path:
+    """``aircraft/<name>/fdi.toml``: the aircraft's diagnosis defaults (written by ``uav-fdi calibrate``)."""
     return aircraft_dir(aircraft) / "fdi.toml"
 
 

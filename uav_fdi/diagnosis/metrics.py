@@ -41,6 +41,7 @@ def departure_time(t, deviation) -> float | None:
 
 
 def flight_metrics(t, u_pos, u_expected, u_hat, logic, faults, table_name) -> dict:
+    """The diagnosis part of a flight's summary: departure, detection and isolation times and delays, false alarms, candidates and estimation RMSE."""
     onset = min((f.t_s for f in faults), default=None)
     t_dep = departure_time(t, u_pos - u_expected) if faults else None
     flags_before = [ft for ft in logic.flag_times if onset is None or ft[0] < onset]

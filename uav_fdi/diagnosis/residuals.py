@@ -146,6 +146,13 @@ class ResidualGenerator:
         Extra first-order low-pass on each residual (0: none); default 1 rad/s
         on the throttle only.
     tuning : {"closed-form", "fmincon"}
+        How the observers' free parameters are chosen (:mod:`uav_fdi.observers.tuning`).
+    gust_decoupling : bool
+        Add the gust directions to each observer's unknown inputs.
+    gust_bandwidth_rad_s : float
+        Bandwidth of the gust-direction estimates.
+    correction_lowpass_rad_s : float
+        First-order low-pass on the estimate fed to the other observer after a correction (0: none).
     """
 
     def __init__(self, lm, rate_hz=100.0, bandwidths_rad_s=DEFAULT_BANDWIDTHS_RAD_S,

@@ -92,6 +92,8 @@ class SMOResidualGenerator:
         First-order low-pass on reconstruction and expected deviation (0: none).
     gust_decoupling : bool
         Add the gust directions to each observer's unknown inputs.
+    correction_lowpass_rad_s : float
+        First-order low-pass on the estimate fed to the other observer after a correction (0: none).
     """
 
     def __init__(self, lm, rate_hz=100.0, groups=DEFAULT_GROUPS, *, alpha=1.0, rho_margin=1.5,

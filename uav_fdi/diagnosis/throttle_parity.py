@@ -71,6 +71,8 @@ class ThrottleParity:
         throttle (an accelerometer bias) is learned; afterwards it is removed.
         0: no learning.
 
+    Notes
+    -----
     ``reset(u0, n=N)`` runs a batch of N flights: ``step`` then takes ``y``
     (N, 9), ``f_x`` (N,) and positions (N, 6).
     """

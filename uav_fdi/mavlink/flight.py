@@ -60,6 +60,8 @@ def fly_with_mavlink(sc, backend=None, log_dir=None, mavlink=None, telemetry=Non
 
     Parameters
     ----------
+    sc, backend, log_dir, diagnosis_config
+        As for :func:`~uav_fdi.runtime.loop.fly`.
     mavlink, telemetry : str or None
         Status stream / simulated telemetry output: ``udpout:HOST:PORT``, ``"none"``
         (only the ``.tlog``) or None (stream off).

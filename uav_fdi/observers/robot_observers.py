@@ -264,6 +264,8 @@ class NNObserver:
     seed : int
         Seed of ``V_hat(0)`` (the same for every batch member).
 
+    Notes
+    -----
     The network is off (``N_hat = 0``, weights frozen) until :meth:`enable` is called for a
     member (eq. 12: ``T_k``, the detection time).
 

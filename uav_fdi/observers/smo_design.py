@@ -471,6 +471,8 @@ def design_smo(A, M, C, B=None, *, W=None, V=None, w_coordinates="canonical", mo
         independent of the freedom in the canonical basis.
     V : (p, p) array_like, optional
         "Sensor noise" weight on the original outputs, default ``0.2 I``.
+    w_coordinates : {"canonical", "original"}
+        The coordinates ``W`` is given in (see ``W``).
     modified : bool
         Use the §4.8 modification (``Y = P G_l`` a free variable); required
         for ``error_regions``.

@@ -197,7 +197,7 @@ def augment_single(A, C, F, A_f3, B=None, Q=None, R=None):
 
     Parameters
     ----------
-    A : (n, n), C : (p, n)
+    A, C : arrays (n, n) and (p, n)
         The plant.
     F : (p, h) array_like
         Sensor fault distribution, ``y = C x + F f_o`` (``F = I``: all sensors).

@@ -35,6 +35,7 @@ SYSTEM_KEYS = ("A", "B", "C", "G", "M", "input_names", "state_names", "W", "V", 
 
 
 def csv_names(text):
+    """The non-empty, stripped items of a comma-separated list of names."""
     return [v.strip() for v in str(text).split(",") if v.strip()]
 
 
@@ -92,6 +93,7 @@ def parse_region(option, text):
 
 
 def read_json_object(option, path):
+    """The JSON object in the file ``path`` given with ``option``; clear errors for a missing, unreadable or non-object file."""
     from uav_fdi.validation import read_text
 
     path = Path(path)
@@ -109,6 +111,7 @@ def read_json_object(option, path):
 
 
 def json_matrix(option, data, key, required=True):
+    """``data[key]`` as a finite 2-D float matrix (at most ``MAX_DIM`` square, entries within ``MAX_ENTRY``); None if absent and not ``required``."""
     if key not in data:
         if required:
             raise UserInputError(f"{option}: JSON has no key {key!r}; add the {key} matrix "

@@ -376,7 +376,7 @@ def fit_akb_constants(Q, M, G, motor_inertia) -> tuple[AKBConstants, float]:
     ----------
     Q : array (K, 3)
         Configurations (AKB joint convention).
-    M : array (K, 3, 3), G : array (K, 3)
+    M, G : arrays (K, 3, 3) and (K, 3)
         The other model's inertia matrices and gravity torques at ``Q``.
     motor_inertia : sequence of 3 floats
         Reflected motor inertias ``G_i^2 Jm_i`` (kg m^2) included in ``M``.
