@@ -21,6 +21,7 @@ linear systems", IEEE Trans. Aerospace and Electronic Systems 19(5),
 711-729, 1983.
 """
 
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -30,6 +31,11 @@ import scipy.linalg as sla
 from scipy.optimize import linear_sum_assignment
 
 from uav_fdi.errors import DesignError
+from uav_fdi.control.eigen_requests import _parse_eigenvalues, _parse_vectors
+from uav_fdi.control.eigen_tolerances import SAME_EIG_RTOL, SINGULAR_RCOND, UNCONTROLLABLE_MATCH_RTOL, VERIFY_RTOL
+from uav_fdi.control.integrators import augment_with_integrators, split_augmented_gain
+from uav_fdi.control.subspaces import (_as_system, _complex_basis, _real_subspace, _rotate_pair, _scale,
+                                       allowable_subspace, eigenvector_angle_deg, uncontrollable_eigenvalues)
 
 __all__ = [
     "EigenstructureResult",
@@ -41,15 +47,6 @@ __all__ = [
     "split_augmented_gain",
 ]
 
-# Relative tolerance under which two requested eigenvalues count as repeated
-# (or as a conjugate pair).
-_SAME_EIG_RTOL = 1e-9
-# Relative tolerance matching a requested eigenvalue to an uncontrollable one.
-_UNCONTROLLABLE_MATCH_RTOL = 1e-6
-# Column-normalised V with sigma_min/sigma_max below this is singular.
-_SINGULAR_RCOND = 1e-12
-# Post-design check of the closed-loop eigenvalues (relative to max(1, |lam|)).
-_VERIFY_RTOL = 1e-6
 
 
 @dataclass
@@ -131,319 +128,6 @@ class EigenstructureResult:
 # ----------------------------------------------------------------- helpers
 
 
-def _as_system(A, B):
-    A = np.asarray(A, dtype=float)
-    B = np.asarray(B, dtype=float)
-    if A.ndim != 2 or A.shape[0] != A.shape[1] or A.shape[0] == 0:
-        raise DesignError(
-            f"A must be a square 2-D matrix, got shape {A.shape}; "
-            "pass the n x n state matrix."
-        )
-    n = A.shape[0]
-    if B.ndim == 1:
-        B = B.reshape(-1, 1)
-    if B.ndim != 2 or B.shape[0] != n or B.shape[1] == 0:
-        raise DesignError(
-            f"B must have n = {n} rows (one per state) and at least one column, "
-            f"got shape {B.shape}; pass the n x m input matrix."
-        )
-    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(B))):
-        raise DesignError("A and B must be finite; remove nan/inf entries.")
-    return A, B
-
-
-def _scale(A, B):
-    return max(1.0, float(np.linalg.norm(np.hstack([A, B]), 2)))
-
-
-def _real_pencil(A, B, lam):
-    """Real form of ``[A - lam I, -B]`` acting on ``[v; w]`` (stacked Re/Im)."""
-    n, m = B.shape
-    if lam.imag == 0.0:
-        return np.hstack([A - lam.real * np.eye(n), -B])
-    s, w = lam.real, lam.imag
-    I = np.eye(n)
-    Z = np.zeros((n, m))
-    # (A - lam I)(vr + j vi) = B (wr + j wi), split into real and imaginary.
-    return np.block(
-        [[A - s * I, w * I, -B, Z], [-w * I, A - s * I, Z, -B]]
-    )
-
-
-def _real_subspace(A, B, lam, tol):
-    """Real basis of the allowable subspace of ``lam``.
-
-    Returns ``(Sv, Sw)``: ``Sv`` has orthonormal columns (``n`` rows for real
-    ``lam``, ``2n`` stacked Re/Im rows for complex) and ``Sw`` the matching
-    inputs, with gain components in the null space of ``B`` removed.
-    """
-    n, m = B.shape
-    k = 1 if lam.imag == 0.0 else 2
-    M = _real_pencil(A, B, lam)
-    _, s, Vh = np.linalg.svd(M)
-    rank = int(np.sum(s > tol))
-    N = Vh[rank:].T
-    Nv, Nw = N[: k * n], N[k * n :]
-    U, sv, Zh = np.linalg.svd(Nv, full_matrices=False)
-    r = int(np.sum(sv > 1e-10 * max(1.0, sv[0] if sv.size else 1.0)))
-    Sv = U[:, :r]
-    Sw = Nw @ Zh[:r].T / sv[:r]
-    # Drop input directions B cannot feel: they change K, not A - B K.
-    sb = np.linalg.svd(B, compute_uv=False)
-    if int(np.sum(sb > 1e-12 * max(1.0, sb[0]))) < m:
-        Pb = np.linalg.pinv(B) @ B
-        Sw = np.vstack([Pb @ Sw[i * m : (i + 1) * m] for i in range(k)])
-    return Sv, Sw
-
-
-def _complex_basis(Sv, Sw, n, m, lam):
-    """Complex allowable-subspace basis from the real (Re/Im stacked) one."""
-    if lam.imag == 0.0:
-        return Sv.astype(complex), Sw.astype(complex)
-    Cv = Sv[:n] + 1j * Sv[n:]
-    Cw = Sw[:m] + 1j * Sw[m:]
-    # The real basis spans a complex space of half its dimension; orthonormalise.
-    U, s, Zh = np.linalg.svd(Cv, full_matrices=False)
-    d = Sv.shape[1] // 2
-    return U[:, :d], Cw @ Zh[:d].conj().T / s[:d]
-
-
-def _rotate_pair(Sv, z, n):
-    """Rotate the phase of ``v = Sv z`` (Re/Im stacked) so Re v is orthogonal to Im v."""
-    vr, vi = Sv[:n] @ z, Sv[n:] @ z
-    th = 0.5 * np.arctan2(2 * vr @ vi, vr @ vr - vi @ vi)
-    c, s = np.cos(th), np.sin(th)
-    # v exp(-j th) stays in the (complex-linear) subspace; Sv is orthonormal.
-    return Sv.T @ np.concatenate([c * vr + s * vi, -s * vr + c * vi])
-
-
-def eigenvector_angle_deg(v, v_desired, mask=None) -> float:
-    """Angle between two (complex) vectors in degrees, phase invariant.
-
-    Parameters
-    ----------
-    v, v_desired : array_like, shape (n,)
-        Vectors to compare; only the direction matters.
-    mask : array_like of bool, shape (n,), optional
-        Entries compared; all by default.
-
-    Returns
-    -------
-    float
-        ``arccos(|v^H d| / (|v| |d|))`` in degrees, in ``[0, 90]``;
-        ``nan`` if either vector is zero on the mask.
-
-    Example
-    -------
-    >>> round(eigenvector_angle_deg([1, 0], [1, 1]), 6)
-    45.0
-    """
-    v = np.asarray(v, dtype=complex)
-    d = np.asarray(v_desired, dtype=complex)
-    if mask is not None:
-        mask = np.asarray(mask, dtype=bool)
-        v, d = v[mask], d[mask]
-    nv, nd = np.linalg.norm(v), np.linalg.norm(d)
-    if nv == 0.0 or nd == 0.0:
-        return float("nan")
-    c = min(1.0, abs(np.vdot(d, v)) / (nv * nd))
-    # arctan2 form keeps accuracy for tiny angles, where arccos loses digits.
-    s = np.linalg.norm(v / nv - d * (np.vdot(d, v) / (nd * nd * nv)))
-    return float(np.degrees(np.arctan2(s, c)))
-
-
-def allowable_subspace(A, B, lam, tol=None):
-    """Basis of the allowable eigenvector subspace of ``lam`` for ``A - B K``.
-
-    Parameters
-    ----------
-    A : array_like, shape (n, n)
-    B : array_like, shape (n, m)
-    lam : complex
-        Closed-loop eigenvalue.
-    tol : float, optional
-        Singular-value threshold for the rank of ``[A - lam I, B]``; default
-        ``1e-9 * max(1, ||[A, B]||)``.
-
-    Returns
-    -------
-    Nv : ndarray, shape (n, d), complex
-        Orthonormal basis of the achievable eigenvectors.
-    Nw : ndarray, shape (m, d), complex
-        Matching inputs: ``(A - lam I) Nv = B Nw`` and ``K Nv z = Nw z``.
-
-    Example
-    -------
-    >>> A = np.array([[0.0, 1.0], [0.0, 0.0]]); B = np.array([[0.0], [1.0]])
-    >>> Nv, Nw = allowable_subspace(A, B, -2.0)
-    >>> bool(np.allclose((A + 2 * np.eye(2)) @ Nv, B @ Nw))
-    True
-    """
-    A, B = _as_system(A, B)
-    n, m = B.shape
-    lam = complex(lam)
-    if tol is None:
-        tol = 1e-9 * _scale(A, B)
-    Sv, Sw = _real_subspace(A, B, lam, tol)
-    return _complex_basis(Sv, Sw, n, m, lam)
-
-
-def uncontrollable_eigenvalues(A, B, tol=None):
-    """Open-loop eigenvalues that fail the PBH rank test.
-
-    ``lam`` is uncontrollable when ``rank [A - lam I, B] < n``; it is then an
-    eigenvalue of ``A - B K`` for every ``K``.
-
-    Parameters
-    ----------
-    A : array_like, shape (n, n)
-    B : array_like, shape (n, m)
-    tol : float, optional
-        Threshold on the smallest singular value of ``[A - lam I, B]``;
-        default ``1e-9 * max(1, ||[A, B]||)``.
-
-    Returns
-    -------
-    lams : ndarray, complex
-        Uncontrollable eigenvalues, each listed ``n - rank [A - lam I, B]``
-        times (its number of uncontrollable directions).
-
-    Example
-    -------
-    >>> uncontrollable_eigenvalues(np.diag([-1.0, -2.0]), [[1.0], [0.0]])
-    array([-2.+0.j])
-    """
-    A, B = _as_system(A, B)
-    n = A.shape[0]
-    if tol is None:
-        tol = 1e-9 * _scale(A, B)
-    out = []
-    seen = []
-    for lam in np.linalg.eigvals(A):
-        if any(abs(lam - s) <= _UNCONTROLLABLE_MATCH_RTOL * max(1.0, abs(s)) for s in seen):
-            continue
-        seen.append(lam)
-        sv = np.linalg.svd(np.hstack([A - lam * np.eye(n), B.astype(complex)]),
-                           compute_uv=False)
-        deficit = n - int(np.sum(sv > tol))
-        out.extend([lam] * deficit)
-    return np.array(out, dtype=complex)
-
-
-# --------------------------------------------------------- input parsing
-
-
-def _parse_eigenvalues(eigenvalues, n):
-    lams = np.atleast_1d(np.asarray(eigenvalues, dtype=complex))
-    if lams.ndim != 1 or lams.size != n:
-        raise DesignError(
-            f"eigenvalues must be a 1-D list of n = {n} values (one per state), "
-            f"got shape {np.shape(eigenvalues)}; list every closed-loop eigenvalue, "
-            "both members of each complex pair."
-        )
-    if not np.all(np.isfinite(lams)):
-        raise DesignError("eigenvalues must be finite; remove nan/inf entries.")
-    lams = lams.copy()
-    is_cplx = np.abs(lams.imag) > _SAME_EIG_RTOL * np.maximum(1.0, np.abs(lams))
-    lams[~is_cplx] = lams[~is_cplx].real
-    # partner[i] = index of the conjugate of a complex eigenvalue i.
-    partner = -np.ones(n, dtype=int)
-    for i in np.flatnonzero(is_cplx & (lams.imag > 0)):
-        cands = [
-            j for j in np.flatnonzero(is_cplx & (lams.imag < 0))
-            if partner[j] < 0
-            and abs(lams[j] - np.conj(lams[i])) <= _SAME_EIG_RTOL * max(1.0, abs(lams[i]))
-        ]
-        if cands:
-            j = cands[0]
-            partner[i], partner[j] = j, i
-            lams[j] = np.conj(lams[i])
-    missing = np.flatnonzero(is_cplx & (partner < 0))
-    if missing.size:
-        i = missing[0]
-        raise DesignError(
-            f"complex eigenvalue #{i} ({lams[i]:.6g}) has no complex-conjugate "
-            f"partner in the list; add {np.conj(lams[i]):.6g} so that K is real."
-        )
-    return lams, partner
-
-
-def _per_eigenvalue(items, n, name, hint):
-    """One entry per eigenvalue: the columns of an n x n array, or a list of n entries."""
-    if isinstance(items, np.ndarray) and items.ndim == 2:
-        if items.shape != (n, n):
-            raise DesignError(
-                f"{name} as a 2-D array must be n x n = {n} x {n} "
-                f"(one column per eigenvalue), got shape {items.shape}."
-            )
-        return [items[:, i] for i in range(n)]
-    out = list(items)
-    if len(out) != n:
-        raise DesignError(
-            f"{name} must have one entry per eigenvalue (n = {n}), got {len(out)}; {hint}."
-        )
-    return out
-
-
-def _parse_vectors(vectors, masks, n):
-    """Return (desired complex (n,n) with nan, mask (n,n) bool, given (n,))."""
-    D = np.full((n, n), np.nan, dtype=complex)
-    M = np.zeros((n, n), dtype=bool)
-    given = np.zeros(n, dtype=bool)
-    if vectors is None:
-        if masks is not None:
-            raise DesignError(
-                "masks were given without desired_eigenvectors; pass the desired "
-                "vectors too, or drop the masks."
-            )
-        return D, M, given
-    vec_list = _per_eigenvalue(vectors, n, "desired_eigenvectors",
-                               "use None for eigenvalues whose vector is free")
-    mask_list = [None] * n if masks is None else _per_eigenvalue(
-        masks, n, "masks", "use None to match every finite entry")
-    for i, (v, mk) in enumerate(zip(vec_list, mask_list)):
-        if v is None:
-            continue
-        v = np.asarray(v, dtype=complex)
-        if v.shape != (n,):
-            raise DesignError(
-                f"desired eigenvector #{i} must have n = {n} entries, got shape "
-                f"{v.shape}; give one entry per state (nan for don't-care)."
-            )
-        if np.all(np.isnan(v)) and mk is None:
-            continue
-        if mk is None:
-            mk = np.isfinite(v)
-        else:
-            mk = np.asarray(mk)
-            if mk.shape != (n,):
-                raise DesignError(
-                    f"mask #{i} must have n = {n} entries, got shape {mk.shape}; "
-                    "give one True/False per state."
-                )
-            mk = mk.astype(bool)
-        if not np.all(np.isfinite(v[mk])):
-            raise DesignError(
-                f"desired eigenvector #{i} has nan/inf on masked entries "
-                f"{np.flatnonzero(mk & ~np.isfinite(v)).tolist()}; give values "
-                "there or set the mask False."
-            )
-        if not mk.any():
-            continue  # nothing to match: the vector is free
-        if np.all(v[mk] == 0):
-            raise DesignError(
-                f"desired eigenvector #{i} is zero on all masked entries; an "
-                "eigenvector needs a nonzero entry: set one, or pass None."
-            )
-        D[:, i] = v
-        M[:, i] = mk
-        given[i] = True
-    return D, M, given
-
-
-# -------------------------------------------------------------- main API
-
-
 def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
                           masks=None, *, tol=None, free_sweeps=4):
     """State feedback ``u = -K x`` assigning eigenvalues and eigenvectors.
@@ -522,7 +206,7 @@ def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
         d = np.abs(lams - lu)
         d[used] = np.inf
         j = int(np.argmin(d))
-        if d[j] > _UNCONTROLLABLE_MATCH_RTOL * max(1.0, abs(lu)):
+        if d[j] > UNCONTROLLABLE_MATCH_RTOL * max(1.0, abs(lu)):
             raise DesignError(
                 f"(A, B) has an uncontrollable eigenvalue {lu:.6g} (PBH test: "
                 f"rank [A - lam I, B] < n = {n}) that is not in the requested list; "
@@ -564,7 +248,7 @@ def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
     groups = []
     for i in reps:
         for g in groups:
-            if abs(lams[g[0]] - lams[i]) <= _SAME_EIG_RTOL * max(1.0, abs(lams[g[0]])):
+            if abs(lams[g[0]] - lams[i]) <= SAME_EIG_RTOL * max(1.0, abs(lams[g[0]])):
                 g.append(i)
                 break
         else:
@@ -716,7 +400,7 @@ def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
     Vn = Vr / colnorm
     _, sv, Xh = np.linalg.svd(Vn)
     rcond = sv[-1] / sv[0]
-    if rcond < _SINGULAR_RCOND:
+    if rcond < SINGULAR_RCOND:
         x = np.abs(Xh[-1])
         cols = np.flatnonzero(x > 0.1 * x.max())
         involved = sorted({i for i in reps for s in slots[i] if s in cols})
@@ -751,7 +435,7 @@ def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
     cl_matched = np.empty(n, dtype=complex)
     cl_matched[r] = cl[cidx]
     err = np.abs(cl_matched - lams) / np.maximum(1.0, np.abs(lams))
-    if np.max(err) > _VERIFY_RTOL:
+    if np.max(err) > VERIFY_RTOL:
         j = int(np.argmax(err))
         raise DesignError(
             f"the closed-loop eigenvalue for #{j} came out {cl_matched[j]:.8g} instead "
@@ -797,101 +481,3 @@ def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
 
 
 # ------------------------------------------------------ PI augmentation
-
-
-def augment_with_integrators(A, B, C_track, *, check=True):
-    """Augment ``(A, B)`` with integrals of the tracking errors.
-
-    The augmented state is ``[x; xi]`` with ``d xi/dt = r - C_track x``, so
-
-    ``A_aug = [[A, 0], [-C_track, 0]]``, ``B_aug = [[B], [0]]``
-
-    and the reference enters through ``[[0], [I]]``.  Designing
-    ``u = -K_aug [x; xi]`` on the augmented pair gives a PI law
-    ``u = -K_x x - K_i xi`` (split with :func:`split_augmented_gain`).
-
-    Parameters
-    ----------
-    A : array_like, shape (n, n)
-    B : array_like, shape (n, m)
-    C_track : array_like, shape (p, n) or (n,)
-        Rows select the tracked outputs (e.g. airspeed in m/s, height in m).
-    check : bool, optional
-        Raise :class:`DesignError` if the augmented pair cannot be
-        controllable: ``p > m`` or ``[[A, B], [C_track, 0]]`` rank deficient
-        (a transmission zero at ``s = 0``).
-
-    Returns
-    -------
-    A_aug : ndarray, shape (n + p, n + p)
-    B_aug : ndarray, shape (n + p, m)
-
-    Example
-    -------
-    >>> Aa, Ba = augment_with_integrators([[-1.0]], [[1.0]], [[1.0]])
-    >>> Aa
-    array([[-1.,  0.],
-           [-1.,  0.]])
-    """
-    A, B = _as_system(A, B)
-    n, m = B.shape
-    C = np.asarray(C_track, dtype=float)
-    if C.ndim == 1:
-        C = C.reshape(1, -1)
-    if C.ndim != 2 or C.shape[1] != n or C.shape[0] == 0:
-        raise DesignError(
-            f"C_track must be p x n with n = {n} columns (one per state), got "
-            f"shape {np.shape(C_track)}; give one row per tracked output."
-        )
-    p = C.shape[0]
-    if check:
-        if p > m:
-            raise DesignError(
-                f"cannot integrate {p} tracking errors with only m = {m} inputs: "
-                "the augmented system is uncontrollable. Fix: track at most m outputs."
-            )
-        R = np.block([[A, B], [C, np.zeros((p, m))]])
-        if np.linalg.matrix_rank(R) < n + p:
-            raise DesignError(
-                "the integral-augmented system is uncontrollable: [[A, B], "
-                "[C_track, 0]] is rank deficient (the tracked outputs have a "
-                "transmission zero at s = 0, or C_track rows are dependent). "
-                "Fix: choose other tracked outputs."
-            )
-    A_aug = np.block([[A, np.zeros((n, p))], [-C, np.zeros((p, p))]])
-    B_aug = np.vstack([B, np.zeros((p, m))])
-    return A_aug, B_aug
-
-
-def split_augmented_gain(K_aug, n_states):
-    """Split an augmented gain into state and integral parts.
-
-    Parameters
-    ----------
-    K_aug : array_like, shape (m, n + p)
-        Gain for ``u = -K_aug [x; xi]`` from the augmented design.
-    n_states : int
-        Number ``n`` of plant states.
-
-    Returns
-    -------
-    K_x : ndarray, shape (m, n)
-    K_i : ndarray, shape (m, p)
-        ``u = -K_x x - K_i xi`` with ``xi = integral of (r - C_track x)``.
-
-    Example
-    -------
-    >>> Kx, Ki = split_augmented_gain([[1.0, 2.0, 3.0]], 2)
-    >>> Kx, Ki
-    (array([[1., 2.]]), array([[3.]]))
-    """
-    K = np.asarray(K_aug, dtype=float)
-    if K.ndim == 1:
-        K = K.reshape(1, -1)
-    n = int(n_states)
-    if K.ndim != 2 or not (0 < n < K.shape[1]):
-        raise DesignError(
-            f"K_aug of shape {np.shape(K_aug)} cannot be split at n_states = "
-            f"{n_states}; need 0 < n_states < number of columns."
-        )
-    return K[:, :n].copy(), K[:, n:].copy()
