@@ -356,7 +356,9 @@ def run(args, stdout=None):
     if getattr(args, "method", "uidfo") == "smo-robust":
         return run_robust(args, stream)
     _check_method_options(args)
-    model = load_system(args)
+    model = load_system(**{k: getattr(args, k, None) for k in ("trim", "backend", "system", "airspeed_mps", "altitude_m",
+                                                                "unknown_inputs", "G_columns", "measured_states")},
+                        method=getattr(args, "method", "uidfo") or "uidfo")
     if getattr(args, "method", "uidfo") == "smo":
         designs = _smo_designs(model, args)
         if args.json:

@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import numbers
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -163,15 +164,42 @@ def _smo_weights(data, n, p):
     return out
 
 
-def load_system(args):
-    """Build the linear model and the observer requests from parsed arguments.
+def load_system(*, trim=None, backend=None, system=None, airspeed_mps=None, altitude_m=None, unknown_inputs=None,
+                G_columns=None, measured_states=None, method="uidfo"):
+    """Build the linear model and the observer requests from one model source.
+
+    Parameters
+    ----------
+    trim : path, optional
+        A trim JSON (``state_names``, ``input_names``, ``A``, ``B``).
+    backend : {"builtin", "jsbsim"}, optional
+        Trim and linearise on this back-end at ``airspeed_mps`` and ``altitude_m`` (default 100 m).
+    system : path, optional
+        A system JSON in the :data:`SYSTEM_FORMAT`.
+    airspeed_mps, altitude_m : float, optional
+        The flight condition of ``backend``.
+    unknown_inputs, G_columns : str, optional
+        Comma-separated names, or column indices, of B's inputs to estimate (one observer).
+    measured_states : str, optional
+        Comma-separated names of the measured states (C = I otherwise).
+    method : {"uidfo", "smo"}
+        With ``"smo"`` a system JSON may also give the LMI weights.
 
     Returns
     -------
     dict
         ``A, B, C, state_names, input_names, mode`` (``"two"`` or ``"one"``),
         and for one observer ``G, B_known, estimated, known``.
+
+    Example
+    -------
+    >>> m = load_system(backend="builtin", airspeed_mps=25.0)
+    >>> m["mode"], m["A"].shape
+    ('two', (9, 9))
     """
+    args = SimpleNamespace(trim=trim, backend=backend, system=system, airspeed_mps=airspeed_mps, altitude_m=altitude_m,
+                           unknown_inputs=unknown_inputs, G_columns=G_columns, measured_states=measured_states,
+                           method=method)
     sources = [s for s in ("trim", "backend", "system") if getattr(args, s, None)]
     if len(sources) != 1:
         raise UserInputError(
