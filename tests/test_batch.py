@@ -9,7 +9,7 @@ import pytest
 from uav_fdi.batching import NormalStreams
 from uav_fdi.diagnosis.config import load_fdi_defaults
 from uav_fdi.dynamics.turbulence import DrydenTurbulence
-from uav_fdi.errors import UserInputError
+from uav_fdi.errors import ArgumentError, UserInputError
 from uav_fdi.runtime.batch import batch_groups, fly_batch
 from uav_fdi.runtime.loop import FlightResult, fly
 from uav_fdi.runtime.scenario import parse_scenario
@@ -206,7 +206,7 @@ def test_batched_gusts_and_sensors_equal_one_flight_each():
         xk = x + 0.01 * k
         np.testing.assert_array_equal(s.measure(xk, k * 0.01), np.vstack([o.measure(xk[i], k * 0.01)
                                                                           for i, o in enumerate(ones)]))
-    with pytest.raises(UserInputError, match="seed: 2 generators for a batch of n = 3"):
+    with pytest.raises(ArgumentError, match="seed: 2 generators for a batch of n = 3"):
         DrydenTurbulence("light", 25.0, 100.0, 0.01, n=3, seed=[1, 2])
     assert math.isfinite(float(s.measure(x, 1.0)[0, 0]))
 

@@ -20,7 +20,9 @@ from uav_fdi.control.autopilot import TRIM_DIR
 from uav_fdi.diagnosis.monitor import Diagnosis
 from uav_fdi.linear.linearize import load_linear_model
 from uav_fdi.mavlink.link import mavlink2
-from uav_fdi.mavlink.monitor import DROPPED_KINDS, TelemetryMonitor, WarningLog, run_udp
+from uav_fdi.mavlink.monitor import TelemetryMonitor
+from uav_fdi.mavlink.sources import run_udp
+from uav_fdi.mavlink.warning_log import DROPPED_KINDS, WarningLog
 from uav_fdi.mavlink.status import StatusStream
 from uav_fdi.mavlink.telemetry import PARTS, TelemetryStream, decode_part, measurement
 from uav_fdi.mavlink.tlog import TlogWriter, record, split_records

@@ -15,7 +15,7 @@ import test_isolation_table as T
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.diagnosis.logic import consistent_columns, scaled_table
 from uav_fdi.diagnosis.smo_residuals import SMOResidualGenerator, _discrete_plant, dc_signatures_smo
-from uav_fdi.errors import UserInputError
+from uav_fdi.errors import ArgumentError
 from uav_fdi.linear.linearize import load_linear_model
 
 ONSET = T.ONSET
@@ -44,9 +44,9 @@ def test_interface_and_signatures(gen, lm):
                 if i != j:
                     assert abs(G[i, j]) < 0.02
     gen.reset()
-    with pytest.raises(UserInputError, match="one flight at a time"):
+    with pytest.raises(ArgumentError, match="one flight at a time"):
         gen.reset(n=2)
-    with pytest.raises(UserInputError, match="one flight at a time"):
+    with pytest.raises(ArgumentError, match="one flight at a time"):
         gen.correct(3, [0, 1])
 
 

@@ -86,13 +86,14 @@ def run(args) -> int:
 
     from uav_fdi.linear.linearize import load_linear_model
     from uav_fdi.mavlink.link import check_rate, open_output
-    from uav_fdi.mavlink.monitor import TelemetryMonitor, open_source, run_tlog, run_udp
+    from uav_fdi.mavlink.monitor import TelemetryMonitor
+    from uav_fdi.mavlink.sources import open_source, run_tlog, run_udp
     from uav_fdi.mavlink.status import StatusStream
     from uav_fdi.mavlink.tlog import TlogWriter
 
     import io
 
-    from uav_fdi.mavlink.monitor import WarningLog
+    from uav_fdi.mavlink.warning_log import WarningLog
     from uav_fdi.validation import output_file, readable_file
 
     source = open_source(args.telemetry)

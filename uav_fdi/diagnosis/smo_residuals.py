@@ -61,7 +61,7 @@ import numpy as np
 import scipy.linalg
 
 from uav_fdi.diagnosis.residuals import resolve_groups, unknown_input_matrix
-from uav_fdi.errors import UserInputError
+from uav_fdi.errors import ArgumentError, UserInputError
 from uav_fdi.observers.smo_design import design_smo
 from uav_fdi.observers.smo_observer import DiscreteSMO
 from uav_fdi.observers.two_observer import DEFAULT_GROUPS
@@ -126,7 +126,7 @@ class SMOResidualGenerator:
     def reset(self, n=None):
         """Initial state.  One flight only: ``n`` (a batch, see ResidualGenerator) is refused."""
         if n is not None:
-            raise UserInputError("the SMO estimator runs one flight at a time: fly it with fly(), not in a batch")
+            raise ArgumentError("the SMO estimator runs one flight at a time: fly it with fly(), not in a batch")
         for o in self.observers:
             o.reset()
         self.u_hat = self.lm.u0.copy()
@@ -144,7 +144,7 @@ class SMOResidualGenerator:
         ``flights`` is the batch interface of ResidualGenerator; one flight only (None or [0]).
         """
         if flights is not None and list(flights) != [0]:
-            raise UserInputError(f"the SMO estimator runs one flight at a time; got flights {flights}")
+            raise ArgumentError(f"the SMO estimator runs one flight at a time; got flights {flights}")
         self.corrected[actuator] = True
 
     def replace_estimate(self, actuator: int, value) -> None:

@@ -31,7 +31,7 @@ from uav_fdi.aircraft.params import AircraftParams, load_aircraft
 from uav_fdi.dynamics.actuators import ServoModel
 from uav_fdi.dynamics.aero import AeroModel
 from uav_fdi.dynamics.atmosphere import G0, isa_density
-from uav_fdi.errors import UserInputError
+from uav_fdi.errors import ArgumentError, UserInputError
 
 __all__ = ["BuiltinBackend", "body_derivatives", "x_to_body", "body_to_x", "x_derivatives"]
 
@@ -139,7 +139,7 @@ class BuiltinBackend:
         if not (isinstance(rate_hz, (int, float)) and rate_hz > 0):
             raise UserInputError(f"rate_hz: must be a positive number, got {rate_hz!r}")
         if not (isinstance(n, int) and n >= 1):
-            raise UserInputError(f"n: batch size must be a positive integer, got {n!r}")
+            raise ArgumentError(f"n: batch size must be a positive integer, got {n!r}")
         self.ac = aircraft if isinstance(aircraft, AircraftParams) else load_aircraft(aircraft)
         self.aero = AeroModel(self.ac)
         self.dt = 1.0 / float(rate_hz)
@@ -162,7 +162,7 @@ class BuiltinBackend:
         if a.ndim == 1:
             a = np.broadcast_to(a, (self.n, width))
         if a.shape != (self.n, width):
-            raise UserInputError(f"expected an array of shape ({self.n}, {width}) or ({width},), got {a.shape}")
+            raise ArgumentError(f"expected an array of shape ({self.n}, {width}) or ({width},), got {a.shape}")
         return np.array(a)
 
     def reset(self, x, u, psi=0.0) -> None:

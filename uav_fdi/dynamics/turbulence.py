@@ -47,7 +47,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from uav_fdi.batching import NormalStreams
-from uav_fdi.errors import UserInputError
+from uav_fdi.errors import ArgumentError, UserInputError
 
 __all__ = ["DrydenTurbulence", "TURBULENCE_W20_MPS", "dryden_parameters"]
 
@@ -128,7 +128,7 @@ class DrydenTurbulence:
         self.dt = float(dt)
         if isinstance(seed, (list, tuple)):
             if len(seed) != self.n:
-                raise UserInputError(f"seed: {len(seed)} generators for a batch of n = {self.n}; give one per row")
+                raise ArgumentError(f"seed: {len(seed)} generators for a batch of n = {self.n}; give one per row")
             self.rng, self._streams = None, NormalStreams(seed, block)
         else:
             self.rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)

@@ -32,7 +32,7 @@ reported on stderr, rate-limited per kind):
   (``restart``).
 
 Every message fed is accounted for: ``messages = messages_used +
-messages_other`` plus the dropped kinds :data:`DROPPED_KINDS`.
+messages_other`` plus the dropped kinds :data:`~uav_fdi.mavlink.warning_log.DROPPED_KINDS`.
 
 Example
 -------
@@ -48,74 +48,18 @@ Example
 from __future__ import annotations
 
 import math
-import select
-import socket
-import sys
-import time
 from collections import Counter
-from pathlib import Path
 
 import numpy as np
 
-from uav_fdi.errors import UserInputError
-from uav_fdi.mavlink.link import mavlink2, parse_endpoint
+from uav_fdi.mavlink.link import mavlink2
 from uav_fdi.mavlink.telemetry import PARTS, TELEMETRY_COMPONENT, decode_part, measurement
 from uav_fdi.mavlink.tlog import TlogStats, split_records
+from uav_fdi.mavlink.warning_log import WarningLog
 
-__all__ = ["TelemetryMonitor", "WarningLog", "WARNING_KINDS", "DROPPED_KINDS", "open_source", "run_tlog", "run_udp"]
+__all__ = ["TelemetryMonitor"]
 
-#: Every warning the monitor counts, with what it means.
-WARNING_KINDS = {
-    "malformed": "bytes skipped: a frame failed its length or CRC check",
-    "truncated": "the data ended inside a record",
-    "unknown": "message id not in the dialect (skipped)",
-    "invalid": "non-finite or implausible value (message dropped)",
-    "untimed": "VFR_HUD before any timed message (dropped)",
-    "off_grid": "timestamp not on the telemetry rate's grid (used at the nearest sample)",
-    "late": "message for a sample already processed (dropped)",
-    "duplicate": "second copy of a message for one sample (dropped)",
-    "reordered": "message older than the newest one, within the reorder window (used)",
-    "time_jump": "timestamp far from the stream's time (message dropped)",
-    "restart": "the stream's time jumped and stayed there (a reboot, a new flight): diagnosis restarted",
-    "gap": "sample with no telemetry at all",
-    "held": "sample with a missing part, last value held",
-    "suspended": "diagnosis suspended: a part missing for longer than hold_s",
-    "rate": "telemetry rate could not be inferred (100 Hz assumed)",
-}
-#: Warning kinds that count dropped messages (one each).
-DROPPED_KINDS = ("invalid", "untimed", "late", "duplicate", "time_jump")
-_STDERR = object()
 _MAX_ABS = 1e6  # larger values (rad, m/s, m, command) are corrupt, not flight data
-
-
-class WarningLog:
-    """Counts warnings by kind; prints the first of each kind, then at most one per ``interval_s`` of stream time.
-
-    ``stream``: a text file, the default is ``sys.stderr`` at the time of printing; None counts without printing.
-    """
-
-    def __init__(self, stream=_STDERR, interval_s: float = 5.0):
-        self.stream = stream
-        self.interval_s = float(interval_s)
-        self.counts: Counter = Counter()
-        self._last: dict = {}
-
-    def warn(self, kind: str, t, text: str, n: int = 1) -> None:
-        self.counts[kind] += n
-        t = 0.0 if t is None else float(t)
-        last = self._last.get(kind)
-        if self.stream is None or (last is not None and 0.0 <= t - last < self.interval_s):
-            return
-        self._last[kind] = t
-        total = self.counts[kind]
-        self._print(f"monitor: warning: t={t:.2f}s: {text}" + (f" [{kind}: {total} so far]" if total > n else ""))
-
-    def info(self, t, text: str) -> None:
-        if self.stream is not None:
-            self._print(f"monitor: t={0.0 if t is None else t:.2f}s: {text}")
-
-    def _print(self, line: str) -> None:
-        print(line, file=sys.stderr if self.stream is _STDERR else self.stream)
 
 
 class TelemetryMonitor:
@@ -457,63 +401,3 @@ class TelemetryMonitor:
         if self.status is not None:
             out["status"] = self.status.report()
         return out
-
-
-# ---- sources ------------------------------------------------------------------------------------
-def open_source(spec: str, where: str = "--telemetry"):
-    """``("tlog", path)`` for an existing file, ``("udpin", host, port)`` for ``udpin:HOST:PORT``."""
-    spec = str(spec)
-    if spec.startswith("udpin:"):
-        host, port = parse_endpoint(spec, "udpin", where)
-        return "udpin", host, port
-    p = Path(spec)
-    if not p.is_file():
-        raise UserInputError(f"{where}: {spec!r} is neither an existing .tlog file nor udpin:HOST:PORT; "
-                             "give a telemetry log or a UDP address to listen on")
-    return "tlog", p
-
-
-def run_tlog(monitor: TelemetryMonitor, path) -> dict:
-    """Replay a ``.tlog`` through the monitor; returns its result."""
-    try:
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise UserInputError(f"--telemetry: cannot read {path} ({exc.strerror})") from None
-    monitor.feed_tlog(data)
-    return monitor.finish()
-
-
-def run_udp(monitor: TelemetryMonitor, host: str, port: int, timeout_s: float = 10.0, wait_s: float = 60.0,
-            duration_s=None) -> dict:
-    """Listen on ``host:port``: up to ``wait_s`` for the first datagram, then until none came for ``timeout_s``
-    (or ``duration_s`` passed, or Ctrl-C)."""
-    try:
-        info = socket.getaddrinfo(host, port, socket.AF_UNSPEC, socket.SOCK_DGRAM)[0]
-        sock = socket.socket(info[0], socket.SOCK_DGRAM)
-        sock.bind(info[4])
-    except OSError as exc:
-        raise UserInputError(f"--telemetry: cannot listen on {host}:{port} ({exc.strerror or exc}); "
-                             "choose another port") from None
-    try:
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)  # bursts (the kernel caps it)
-    except OSError:
-        pass
-    t0 = time.monotonic()
-    last = None
-    try:
-        while True:
-            now = time.monotonic()
-            if (now - last > timeout_s if last is not None else now - t0 > wait_s) or \
-                    (duration_s is not None and now - t0 > duration_s):
-                break
-            ready, _, _ = select.select([sock], [], [], 0.2)
-            if not ready:
-                continue
-            data = sock.recv(65535)
-            last = time.monotonic()
-            monitor.feed_datagram(data, time.time())
-    except KeyboardInterrupt:
-        monitor.warnings.info(monitor.t_now, "interrupted: finishing")
-    finally:
-        sock.close()
-    return monitor.finish()

@@ -302,7 +302,7 @@ def run_discrete_uidfo(design, Y, U_known=None, *, rate_hz=100.0, y_hold="foh",
     U = (np.zeros((K, obs.n_u)) if U_known is None
          else np.asarray(U_known, dtype=float).reshape(K, obs.n_u))
     if Y.shape[1] != obs.n_y:
-        raise UserInputError(f"Y must have {obs.n_y} columns, got {Y.shape[1]}")
+        raise ArgumentError(f"Y must have {obs.n_y} columns, got {Y.shape[1]}")
     z_init = obs._initial_state(Y[0])
     out = np.zeros((K, design.G.shape[1]))
     out[0] = obs.C_o @ z_init + obs.D_y @ Y[0]

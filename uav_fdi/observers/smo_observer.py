@@ -65,7 +65,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uav_fdi.errors import DesignError, UserInputError
+from uav_fdi.errors import ArgumentError, DesignError, UserInputError
 from uav_fdi.observers.discrete import hold_matrices
 
 __all__ = ["DiscreteSMO", "SMORun", "run_smo", "smo_estimator", "continuous_smo_rhs",
@@ -351,10 +351,10 @@ class DiscreteSMO:
         """
         y = np.asarray(y, dtype=float).ravel()
         if y.shape[0] != self.p:
-            raise UserInputError(f"y must have {self.p} entries, got {y.shape[0]}")
+            raise ArgumentError(f"y must have {self.p} entries, got {y.shape[0]}")
         u = np.zeros(self.n_u) if u_known is None else np.asarray(u_known, dtype=float).ravel()
         if u.shape[0] != self.n_u:
-            raise UserInputError(f"u_known must have {self.n_u} entries, got {u.shape[0]}")
+            raise ArgumentError(f"u_known must have {self.n_u} entries, got {u.shape[0]}")
         if self.x is None:
             self.x = self._initial_state(y)
             self._y_prev = y
@@ -428,7 +428,7 @@ def run_smo(design, Y, U_known=None, *, rate_hz=100.0, rho, delta=1e-4, x0=None,
     Y = np.atleast_2d(np.asarray(Y, dtype=float))
     K = Y.shape[0]
     if Y.shape[1] != obs.p:
-        raise UserInputError(f"Y must have {obs.p} columns, got {Y.shape[1]}")
+        raise ArgumentError(f"Y must have {obs.p} columns, got {Y.shape[1]}")
     U = (np.zeros((K, obs.n_u)) if U_known is None
          else np.asarray(U_known, dtype=float).reshape(K, obs.n_u))
     C = design.C
