@@ -40,9 +40,9 @@ SCENARIOS = {
     "builtin-throttle-cut-hypothesis": _doc(
         "golden-2", "builtin", 14.0, [{"actuator": "throttle", "type": "stuck_at", "t_s": 9.0, "value_pct": 0.0}],
         [{"t_s": 3.0, "airspeed_mps": 27.0}], turbulence="moderate", diagnosis={"method": "hypothesis"}, seed=8),
-    "builtin-rudder-float-no-correction": _doc(
+    "builtin-rudder-float-no-correction-uidfo-throttle": _doc(
         "golden-3", "builtin", 12.0, [{"actuator": "rudder", "type": "float", "t_s": 9.0}],
-        [{"t_s": 9.5, "bank_deg": 25.0}], diagnosis={"correction": False}, seed=5),
+        [{"t_s": 9.5, "bank_deg": 25.0}], diagnosis={"correction": False, "throttle_channel": "uidfo"}, seed=5),
     "jsbsim-aileron-hardover": _doc(
         "golden-4", "jsbsim", 12.0, [{"actuator": "aileron_left", "type": "hardover", "t_s": 9.0, "side": "max"}],
         [{"t_s": 1.0, "bank_deg": 10.0}]),

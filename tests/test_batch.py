@@ -61,10 +61,11 @@ def cfg():
     return load_fdi_defaults("aerosonde")
 
 
-@pytest.fixture(scope="module", params=["accelerometer", "uidfo"])
-def mixed(request, cfg):
-    """The mixed batch and its one-by-one flights, with either throttle channel."""
-    cfg = dataclasses.replace(cfg, throttle_channel=request.param)
+@pytest.fixture(scope="module")
+def mixed(cfg):
+    """The mixed batch and its one-by-one flights (the accelerometer throttle channel of fdi.toml; the paper's
+    UIDFO throttle channel is flown batched and alone by a golden flight, tests/test_golden_flights.py)."""
+    assert cfg.throttle_channel == "accelerometer"
     return fly_batch(MIXED, "builtin", diagnosis_config=cfg), \
         [fly(sc, "builtin", write_log=False, diagnosis_config=cfg) for sc in MIXED]
 
