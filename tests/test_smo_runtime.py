@@ -10,7 +10,7 @@ import pytest
 
 from uav_fdi.observers.smo_examples import (AC_A, AC_B, AC_C, V_49, VT_A, VT_B, VT_C, VT_GN, VT_M, VT_P0,
                       W_491)
-from uav_fdi.errors import DesignError, UserInputError
+from uav_fdi.errors import ArgumentError, DesignError, UserInputError
 from uav_fdi.observers.discrete import hold_matrices
 from uav_fdi.observers.smo_design import design_smo
 from uav_fdi.observers.smo_observer import (DiscreteSMO, ImplicitInjection, implicit_injection,
@@ -155,9 +155,9 @@ def test_estimator_interface(aircraft):
     out = np.array([est.step(Y[k], U[k, :1]) for k in range(len(t))])
     assert out.shape == (600, 1)
     assert np.abs(out[t >= 3.0, 0] - 0.02).max() < 5e-3
-    with pytest.raises(UserInputError, match="y must have 4"):
+    with pytest.raises(ArgumentError, match="y must have 4"):
         est.step(np.zeros(3), np.zeros(1))
-    with pytest.raises(UserInputError, match="u_known must have 1"):
+    with pytest.raises(ArgumentError, match="u_known must have 1"):
         est.step(np.zeros(4), np.zeros(2))
 
 
