@@ -51,17 +51,17 @@ class FaultEvents:
     @property
     def candidates(self):
         """The actuators still in the running: ``[isolated]``, the ambiguity set while detected, or []."""
-        def one(i):
-            if self._isolated[i] is not None:
-                return [self._isolated[i]]
-            return [n for j, n in enumerate(self.names) if self._cands_mask[i, j]]
-        return one(0) if self._single else [one(i) for i in range(len(self._isolated))]
+        if self._single:
+            return list(self._candidates_of(0))
+        return [list(self._candidates_of(i)) for i in range(len(self._isolated))]
+
+    def _candidates_of(self, i: int) -> tuple:
+        iso = self._isolated[i]
+        return (iso,) if iso is not None else tuple(n for j, n in enumerate(self.names) if self._cands_mask[i, j])
 
     def events_of(self, i: int = 0) -> tuple:
         """Flight ``i``'s ``(detection_time_s, isolated, isolation_time_s, candidates)`` (a batch or one flight)."""
-        iso = self._isolated[i]
-        cands = (iso,) if iso is not None else tuple(n for j, n in enumerate(self.names) if self._cands_mask[i, j])
-        return self._detection_time_s[i], iso, self._isolation_time_s[i], cands
+        return self._detection_time_s[i], self._isolated[i], self._isolation_time_s[i], self._candidates_of(i)
 
     @property
     def detected(self):

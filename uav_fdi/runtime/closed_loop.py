@@ -83,6 +83,10 @@ class LoopParts:
     gusts: list = field(default_factory=list)
     hooks: list = None
 
+    def __post_init__(self):
+        if self.hooks is None:
+            self.hooks = [[] for _ in self.scenarios]
+
 
 @dataclass
 class LoopRecord:
@@ -114,7 +118,7 @@ def run_loop(p: LoopParts) -> LoopRecord:
     scs, plant, ap, diag = p.scenarios, p.plant, p.autopilot, p.diagnosis
     N, dt = len(scs), plant.dt
     lead = (N,) if p.batched else ()
-    hooks = p.hooks or [[] for _ in scs]
+    hooks = p.hooks
     n_steps = np.array([int(round(sc.duration_s / dt)) for sc in scs])
     n_max = int(n_steps.max())
     # written at every step: what stays NaN is what a flight does not have (diagnosis, JSBSim's wind)

@@ -365,7 +365,6 @@ def loop_results(parts: LoopParts, record, sched: dict, wall_time_s: float) -> l
     The arrays are views into the loop's record, cut at each flight's length.
     """
     out = []
-    hooks = parts.hooks or [[] for _ in parts.scenarios]
     for i, sc in enumerate(parts.scenarios):
         n = int(record.n_steps[i])
         ix = (i,) if parts.batched else ()
@@ -374,7 +373,7 @@ def loop_results(parts: LoopParts, record, sched: dict, wall_time_s: float) -> l
                            **{k: a[ix][:n] for k, a in record.arrays.items()})
         res.summary = flight_summary(res, sched, record.aborted[i], tuple(sc.extensions.get("fault", ())))
         res.summary["wall_time_s"] = wall_time_s
-        call_hooks(hooks[i], "on_finish", res)
+        call_hooks(parts.hooks[i], "on_finish", res)
         out.append(res)
     return out
 
