@@ -24,7 +24,6 @@ import shlex
 from dataclasses import dataclass
 from pathlib import Path
 
-import control
 import numpy as np
 
 import uav_fdi
@@ -89,8 +88,10 @@ class LinearModel:
     def u0(self) -> np.ndarray:
         return self.trim.u
 
-    def to_statespace(self, C=None) -> control.StateSpace:
+    def to_statespace(self, C=None) -> "control.StateSpace":  # noqa: F821 - imported here: ~2 s, design time only
         """python-control StateSpace with state, input and output names."""
+        import control
+
         C = np.eye(9) if C is None else np.asarray(C)
         outputs = list(self.state_names) if C.shape[0] == 9 and np.allclose(C, np.eye(9)) else None
         return control.ss(

@@ -22,19 +22,43 @@ Example
 [0.9999, 0.9999, 0.9999]
 """
 
-from uav_fdi.observers.scb import (SCB, invariant_zeros_ab08nd, match_eigenvalues,
-                                   observability_staircase, special_coordinate_basis)
-from uav_fdi.observers.tuning import (TuningResult, closed_form_tuning, desired_eigenvalues,
-                                      fmincon_tuning, tuning_cost)
-from uav_fdi.observers.uidfo import DEFAULT_FREE_POLE, UIDFODesign, design_uidfo, free_pole_gain
-from uav_fdi.observers.discrete import (DiscreteUIDFO, discrete_uidfo_statespace, hold_matrices,
-                                        run_discrete_uidfo)
-from uav_fdi.observers.robot_observers import (DetectionObserver, NNObserver, NSOSMObserver,
-                                               SuperTwistingObserver)
-from uav_fdi.observers.two_observer import (DEFAULT_GROUPS, INPUT_NAMES, STATE_NAMES,
-                                            DiscreteTwoObserver, TwoObserverDesign,
-                                            aerosonde_like_linear_model, design_two_observers,
-                                            resolve_inputs, sensor_matrix)
+import importlib
+
+#: Where each public name lives; imported on first use (PEP 562), so that importing one submodule, e.g.
+#: ``uav_fdi.observers.discrete`` in a flight, does not load the design tools (scipy.signal, cvxpy).
+_SOURCES = {
+    "SCB": "scb",
+    "invariant_zeros_ab08nd": "scb",
+    "match_eigenvalues": "scb",
+    "observability_staircase": "scb",
+    "special_coordinate_basis": "scb",
+    "TuningResult": "tuning",
+    "closed_form_tuning": "tuning",
+    "desired_eigenvalues": "tuning",
+    "fmincon_tuning": "tuning",
+    "tuning_cost": "tuning",
+    "DEFAULT_FREE_POLE": "uidfo",
+    "UIDFODesign": "uidfo",
+    "design_uidfo": "uidfo",
+    "free_pole_gain": "uidfo",
+    "DiscreteUIDFO": "discrete",
+    "discrete_uidfo_statespace": "discrete",
+    "hold_matrices": "discrete",
+    "run_discrete_uidfo": "discrete",
+    "DetectionObserver": "robot_observers",
+    "NNObserver": "robot_observers",
+    "NSOSMObserver": "robot_observers",
+    "SuperTwistingObserver": "robot_observers",
+    "DEFAULT_GROUPS": "two_observer",
+    "INPUT_NAMES": "two_observer",
+    "STATE_NAMES": "two_observer",
+    "DiscreteTwoObserver": "two_observer",
+    "TwoObserverDesign": "two_observer",
+    "aerosonde_like_linear_model": "two_observer",
+    "design_two_observers": "two_observer",
+    "resolve_inputs": "two_observer",
+    "sensor_matrix": "two_observer",
+}
 
 __all__ = [
     "SCB", "special_coordinate_basis", "invariant_zeros_ab08nd", "match_eigenvalues",
@@ -47,3 +71,15 @@ __all__ = [
     "DEFAULT_GROUPS",
     "DetectionObserver", "NNObserver", "SuperTwistingObserver", "NSOSMObserver",
 ]
+
+
+def __getattr__(name):
+    if name in _SOURCES:
+        value = getattr(importlib.import_module(f"uav_fdi.observers.{_SOURCES[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'uav_fdi.observers' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_SOURCES))

@@ -29,7 +29,6 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import linear_sum_assignment
-from scipy.signal import place_poles
 
 from uav_fdi.errors import DesignError, UserInputError
 
@@ -328,6 +327,8 @@ def _pick_output_injection(A_uo, A_o, C_o, A12):
         targets[real] -= 0.05 * shift * np.arange(np.count_nonzero(real))
         pp = targets.real if np.all(real) else targets
         try:
+            from scipy.signal import place_poles  # here: importing scipy.signal takes ~2 s
+
             candidates.append(np.real(place_poles(A_o.T, C_o.T, pp).gain_matrix.T))
         except (ValueError, np.linalg.LinAlgError):
             continue

@@ -31,7 +31,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as sla
-from scipy.signal import place_poles
 
 from uav_fdi.errors import DesignError, UserInputError
 from uav_fdi.observers.scb import SCB, as_matrix, match_eigenvalues, special_coordinate_basis
@@ -109,6 +108,8 @@ def free_pole_gain(A_bb, C_b, free_poles=None):
     else:
         real = np.all(np.abs(poles.imag) < 1e-12)
         pp = poles.real if real else poles
+        from scipy.signal import place_poles  # here: importing scipy.signal takes ~2 s
+
         try:
             K_b = place_poles(A_bb.T, C_b.T, pp).gain_matrix.T
         except ValueError as exc:

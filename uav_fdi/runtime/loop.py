@@ -36,6 +36,7 @@ import datetime as _dt
 import hashlib
 import json
 import math
+import pickle
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -44,6 +45,7 @@ import numpy as np
 
 from uav_fdi import __version__
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
+from uav_fdi.design_cache import cached
 from uav_fdi.dynamics.interface import INPUT_UNITS, STATE_NAMES, STATE_UNITS
 from uav_fdi.errors import UserInputError
 from uav_fdi.runtime.closed_loop import RECORDED, LoopParts, departed, departure_message, run_loop
@@ -148,22 +150,48 @@ def build_diagnosis(sc: Scenario, plant, x0, u0, config=None):
     cfg = with_overrides(base, sc.extensions.get("diagnosis", {}))
     if not cfg.enabled:
         return None
-    tp = TrimPoint(aircraft=plant.ac.name, backend=plant.name, airspeed_mps=sc.airspeed_mps,
-                   altitude_m=sc.altitude_m, bank_rad=0.0, x=np.asarray(x0, float), u=np.asarray(u0, float),
-                   psi_dot_rad_s=0.0)
-    lm = linearize(plant, tp)
-    if cfg.estimator == "smo":
-        from uav_fdi.diagnosis.smo_residuals import smo_config, smo_diagnosis
+    def design():
+        tp = TrimPoint(aircraft=plant.ac.name, backend=plant.name, airspeed_mps=sc.airspeed_mps,
+                       altitude_m=sc.altitude_m, bank_rad=0.0, x=np.asarray(x0, float), u=np.asarray(u0, float),
+                       psi_dot_rad_s=0.0)
+        lm = linearize(plant, tp)
+        if cfg.estimator == "smo":
+            from uav_fdi.diagnosis.smo_residuals import smo_config, smo_diagnosis
 
-        diag = smo_diagnosis(lm, plant.ac, sc.rate_hz, smo_config(cfg))
-    else:
-        diag = Diagnosis(lm, plant.ac, sc.rate_hz, cfg)
-    diag.reset(u0)
-    return diag
+            diag = smo_diagnosis(lm, plant.ac, sc.rate_hz, smo_config(cfg))
+        else:
+            diag = Diagnosis(lm, plant.ac, sc.rate_hz, cfg)
+        diag.reset(u0)
+        return diag
+
+    # the settings enter the key as their pickle's digest: DiagnosisConfig holds arrays and nested tables
+    return cached("diagnosis", {**_depends_on(plant), "airspeed_mps": sc.airspeed_mps, "altitude_m": sc.altitude_m,
+                                "rate_hz": sc.rate_hz, "x0": np.asarray(x0, float).tolist(),
+                                "u0": np.asarray(u0, float).tolist(),
+                                "config": hashlib.sha256(pickle.dumps(cfg, protocol=4)).hexdigest()},
+                  design, files=[plant.ac.folder])
+
+
+def _depends_on(plant) -> dict:
+    """What a design on ``plant`` depends on besides its parameters: back-end, step and library versions."""
+    out = {"backend": plant.name, "aircraft": plant.ac.name, "dt": plant.dt, "numpy": np.__version__}
+    if plant.name == "jsbsim":
+        import jsbsim
+
+        out["jsbsim"] = jsbsim.__version__
+    return out
 
 
 def trim_plant(plant, airspeed_mps, altitude_m):
-    """Trim (x, u) of the plant, straight and level."""
+    """Trim (x, u) of the plant, straight and level (from the design cache, :mod:`uav_fdi.design_cache`).
+
+    The plant's state afterwards is not the trim: callers ``reset`` it (a JSBSim reset rebuilds the FDM).
+    """
+    return cached("trim", {**_depends_on(plant), "airspeed_mps": float(airspeed_mps), "altitude_m": float(altitude_m)},
+                  lambda: _trim_plant(plant, airspeed_mps, altitude_m), files=[plant.ac.folder])
+
+
+def _trim_plant(plant, airspeed_mps, altitude_m):
     if plant.name == "jsbsim":
         from uav_fdi.linear.jsbsim_trim import trim_jsbsim
 
@@ -195,10 +223,15 @@ def build_autopilot(sc: Scenario, plant):
             "'aerosonde' and trim.altitude_m = 100; use schedule = \"backend\" (or \"auto\")"
         )
     if mode == "trim-files" or (mode == "auto" and usable and in_range):
-        ap = Autopilot.from_trim_files(plant.name, dt=plant.dt, aircraft=plant.ac)
+        ap = cached("autopilot", {**_depends_on(plant), "source": "trim-files"},
+                    lambda: Autopilot.from_trim_files(plant.name, dt=plant.dt, aircraft=plant.ac),
+                    files=[plant.ac.folder, *files])
         return ap, {"source": "trim-files", "airspeeds_mps": list(SCHEDULE_AIRSPEEDS_MPS),
                     "files": [f.name for f in files]}
-    ap = Autopilot.for_backend(plant, sc.altitude_m, airspeeds=speeds, dt=plant.dt)
+    ap = cached("autopilot", {**_depends_on(plant), "source": "backend", "airspeeds_mps": speeds,
+                              "altitude_m": sc.altitude_m},
+                lambda: Autopilot.for_backend(plant, sc.altitude_m, airspeeds=speeds, dt=plant.dt),
+                files=[plant.ac.folder])
     return ap, {"source": "backend", "airspeeds_mps": speeds, "altitude_m": sc.altitude_m}
 
 
