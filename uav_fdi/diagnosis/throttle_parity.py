@@ -52,6 +52,7 @@ import numpy as np
 
 from uav_fdi.dynamics.aero import AeroModel
 from uav_fdi.dynamics.atmosphere import isa_density
+from uav_fdi.dynamics.one_aircraft import OneAircraft
 
 __all__ = ["ThrottleParity"]
 
@@ -80,6 +81,7 @@ class ThrottleParity:
     def __init__(self, ac, dt: float, lowpass_rad_s: float = 3.0, learn_until_s: float = 0.0):
         self.ac = ac
         self.aero = AeroModel(ac)
+        self._one = OneAircraft(ac)  # one flight: the same force on floats
         self.dt = float(dt)
         self.a = math.exp(-float(lowpass_rad_s) * self.dt)
         self.learn_until_s = float(learn_until_s)
@@ -112,6 +114,11 @@ class ThrottleParity:
 
     def aero_force_x(self, y, surfaces):
         """Aerodynamic body-x force (N) at measured state(s) ``y`` with surface positions ``surfaces`` (6,)/(N, 6)."""
+        if np.ndim(y) == 1 and np.ndim(surfaces) == 1:
+            yl, delta = np.asarray(y, float).tolist(), np.asarray(surfaces, float).tolist()
+            delta[0] = 0.0
+            one = self._one
+            return one.forces_moments(*yl[2:8], delta, one.density(-yl[8]))[0][0]
         y2 = np.atleast_2d(np.asarray(y, float))
         delta = np.array(np.broadcast_to(surfaces, (y2.shape[0], 6)), float)
         delta[:, 0] = 0.0  # thrust is what we solve for

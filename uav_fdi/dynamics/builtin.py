@@ -31,6 +31,7 @@ from uav_fdi.aircraft.params import AircraftParams, load_aircraft
 from uav_fdi.dynamics.actuators import ServoModel
 from uav_fdi.dynamics.aero import AeroModel
 from uav_fdi.dynamics.atmosphere import G0, isa_density
+from uav_fdi.dynamics.one_aircraft import OneAircraft
 from uav_fdi.errors import ArgumentError, UserInputError
 
 __all__ = ["BuiltinBackend", "body_derivatives", "x_to_body", "body_to_x", "x_derivatives"]
@@ -152,6 +153,8 @@ class BuiltinBackend:
         self._servo = ServoModel(self.ac, self.dt)
         self._umin, self._umax = self.ac.u_min, self.ac.u_max
         self.wind_body = None  # (n, 3) air-mass velocity in body axes, m/s; None = still air
+        # one aircraft: the same model on Python floats (numpy's per-call cost dominates 1-element arrays)
+        self._one = OneAircraft(self.ac) if n == 1 else None
 
     def set_wind_body(self, wind) -> None:
         """Air-mass velocity in body axes (n, 3) in m/s, held over the next steps."""
@@ -182,8 +185,19 @@ class BuiltinBackend:
     def _f(self, s):
         return body_derivatives(s, self._delta, self.ac, self.aero, self.wind_body)
 
+    def _wind_one(self):
+        return (0.0, 0.0, 0.0) if self.wind_body is None else self.wind_body[0].tolist()
+
     def step(self, n: int = 1) -> None:
         dt = self.dt
+        if self._one is not None:
+            s, wind = self._s[0].tolist(), self._wind_one()
+            for _ in range(n):
+                self._step_actuators()
+                s = self._one.rk4(s, self._delta[0].tolist(), wind, dt)
+                self.time_s += dt
+            self._s = np.array([s])
+            return
         for _ in range(n):
             self._step_actuators()
             s = self._s
@@ -196,6 +210,9 @@ class BuiltinBackend:
 
     def state(self) -> np.ndarray:
         """X, with V, alpha and beta relative to the air mass."""
+        if self._one is not None:
+            s = self._s[0].tolist()
+            return np.array([s[0], s[1], *self._one.air_data(s, self._wind_one()), s[6], s[7], s[8], s[11]])
         x = body_to_x(self._s, self.wind_body)
         return x[0] if self.n == 1 else x
 
@@ -209,6 +226,11 @@ class BuiltinBackend:
 
     def specific_force(self) -> np.ndarray:
         """Body-axis specific force (m/s^2) at the current state and actuator positions (wind included)."""
+        if self._one is not None:
+            one, s = self._one, self._s[0].tolist()
+            force, _ = one.forces_moments(*one.air_data(s, self._wind_one()), s[6], s[7], s[8],
+                                          self._delta[0].tolist(), one.density(-s[11]))
+            return np.array(force) / self.ac.mass_kg
         x = body_to_x(self._s, self.wind_body)
         force, _ = self.aero.forces_moments(x[:, 2], x[:, 3], x[:, 4], x[:, 5:8], self._delta,
                                             isa_density(-x[:, 8]))
