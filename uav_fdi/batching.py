@@ -29,7 +29,12 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["matvec", "dot", "stack_last", "NormalStreams", "per_flight"]
+try:  # the ufunc itself: np.clip's Python wrapper costs several times the work on a 6-element array
+    from numpy._core.umath import clip
+except ImportError:  # numpy < 2
+    from numpy.core.umath import clip
+
+__all__ = ["matvec", "dot", "stack_last", "clip", "NormalStreams", "per_flight"]
 
 
 def matvec(M, v) -> np.ndarray:

@@ -54,7 +54,7 @@ from pathlib import Path
 import numpy as np
 import scipy.linalg as sla
 
-from uav_fdi.batching import matvec, stack_last
+from uav_fdi.batching import clip, matvec, stack_last
 from uav_fdi.control.lateral import LAT_INPUT_INDEX, LAT_STATE_INDEX, coordinated_turn_offsets, design_lateral
 from uav_fdi.control.longitudinal import (
     LON_INPUT_INDEX,
@@ -212,14 +212,29 @@ class Autopilot:
         self.inertial_alpha = INERTIAL_ALPHA
         self.filter = MeasurementFilter(dt)
         self._fm_cache = {}
-        names = ("K_lon", "Ki_lon", "K_lat", "Ki_lat", "x0", "u0", "turn_dx", "turn_du", "rate_ff")
-        vals = [(p.lon.K, p.lon.Ki, p.lat.K, p.lat.Ki, p.x0, p.u0, p.turn_dx, p.turn_du, p.rate_ff)
-                for p in self.points]
+        names = ("K_lon", "Ki_lon", "K_lat", "Ki_lat", "x0", "u0", "turn_dx", "turn_du", "rate_ff", "K", "Ki")
+        vals = [(p.lon.K, p.lon.Ki, p.lat.K, p.lat.Ki, p.x0, p.u0, p.turn_dx, p.turn_du, p.rate_ff,
+                 *self._full_gains(p)) for p in self.points]
         vals = vals + vals[-1:] if len(vals) == 1 else vals  # two rows even for one point: (1 - 0) a + 0 a
         # the schedule's values stacked by point: interpolation is (1 - w) v[j] + w v[j + 1]
         self._stacks = {n: np.stack([v[i] for v in vals]) for i, n in enumerate(names)}
         #: last state estimate fed back (nine-state X)
         self.x_hat = np.full(9, np.nan)
+        self._lon_mask = np.isin(np.arange(6), self._lon_u)
+        self._sched_last = (None, None)  # (airspeed, scheduled values) of the last one-flight step
+
+    def _full_gains(self, p):
+        """Both loops' gains as one (6, 9) state gain and one (6, 3) integrator gain (``xi = [xi_lon, xi_lat]``).
+
+        ``u = u0 - K e - Ki xi`` then gives both loops in two products; the
+        entries outside each loop's rows and columns are exact zeros.
+        """
+        K, Ki = np.zeros((6, 9)), np.zeros((6, 3))
+        K[np.ix_(self._lon_u, self._lon_x)] = p.lon.K
+        K[np.ix_(self._lat_u, self._lat_x)] = p.lat.K
+        Ki[np.ix_(self._lon_u, [0, 1])] = p.lon.Ki
+        Ki[np.ix_(self._lat_u, [2])] = p.lat.Ki
+        return K, Ki
 
     # ------------------------------------------------------------ builders
 
@@ -292,7 +307,12 @@ class Autopilot:
         """
         sigma = np.asarray(airspeed_mps, float)
         if sigma.ndim == 0:
-            return self._interpolated(float(sigma))
+            v = float(sigma)
+            last_v, last = self._sched_last
+            if v != last_v:  # the reference airspeed mostly holds still: interpolate when it moves
+                last = self._interpolated(v)
+                self._sched_last = (v, last)
+            return last
         keys, index = np.unique(sigma, return_inverse=True)  # interpolate at the distinct airspeeds only
         if len(keys) == 1:
             return self._interpolated(float(keys[0]))
@@ -359,7 +379,7 @@ class Autopilot:
         self.xi_lat = np.zeros(lead + (1,))
         g = self.scheduled(airspeed_mps)
         self.u = np.broadcast_to(g["u0"] + bank_rad * g["turn_du"], lead + (6,)).copy()
-        self.u_bar = np.clip(self.u, self.u_min, self.u_max)
+        self.u_bar = clip(self.u, self.u_min, self.u_max)
         x0 = g["x0"] + bank_rad * g["turn_dx"]
         x0[2], x0[8] = airspeed_mps, -altitude_m
         self.filter.reset(np.broadcast_to(x0, lead + (9,)))
@@ -379,10 +399,13 @@ class Autopilot:
         self.prefilter.step(self.target)
         ref, rate = self.prefilter.value, self.prefilter.rate
         V_r, h_r, phi_r = ref[..., 0], ref[..., 1], ref[..., 2]
-        g = self.scheduled(V_r)
-        x0 = g["x0"] + phi_r[..., None] * g["turn_dx"]
-        u0 = g["u0"] + phi_r[..., None] * g["turn_du"]
-        ff = matvec(g["rate_ff"], stack_last([rate[..., 0], -rate[..., 1]]))
+        g = self.scheduled(V_r)  # shared, not to be changed in place
+        single = y.ndim == 1
+        phi_c = phi_r if single else phi_r[..., None]
+        x0 = g["x0"] + phi_c * g["turn_dx"]
+        u0 = g["u0"] + phi_c * g["turn_du"]
+        rates = np.array([rate[0], -rate[1]]) if single else stack_last([rate[..., 0], -rate[..., 1]])
+        ff = matvec(g["rate_ff"], rates)
         x0[..., 3] += ff[..., 0]
         x0[..., 1] += ff[..., 1]
         u0[..., 0] += ff[..., 2]
@@ -393,17 +416,16 @@ class Autopilot:
         x_hat = (self.filter.feedback_estimate(y) if self.inertial_alpha else self.filter.estimate(y)) \
             if self.use_filter else y
         e = x_hat - x0
-        u = u0.copy()
-        lon_u, lat_u = self._lon_u, self._lat_u
-        u[..., lon_u] = u0[..., lon_u] - matvec(g["K_lon"], e[..., self._lon_x]) - matvec(g["Ki_lon"], self.xi_lon)
-        u[..., lat_u] = u0[..., lat_u] - matvec(g["K_lat"], e[..., self._lat_x]) - matvec(g["Ki_lat"], self.xi_lat)
-        u_bar = np.clip(u, self.u_min, self.u_max)
+        xi = np.concatenate([self.xi_lon, self.xi_lat], axis=-1)
+        u = u0 - matvec(g["K"], e) - matvec(g["Ki"], xi)
+        u_bar = clip(u, self.u_min, self.u_max)
         sat = u_bar != u
         # conditional integration (anti-windup): hold a loop's integrators while it saturates
-        hold_lon = sat[..., lon_u].any(axis=-1)[..., None]
-        hold_lat = sat[..., lat_u].any(axis=-1)[..., None]
-        self.xi_lon = np.where(hold_lon, self.xi_lon,
-                               self.xi_lon + self.dt * stack_last([V_r - y[..., 2], -h_r - x_hat[..., 8]]))
+        hold_lon = (sat & self._lon_mask).any(axis=-1)[..., None]
+        hold_lat = (sat & ~self._lon_mask).any(axis=-1)[..., None]
+        err_lon = np.array([V_r - y[2], -h_r - x_hat[8]]) if single else \
+            stack_last([V_r - y[..., 2], -h_r - x_hat[..., 8]])
+        self.xi_lon = np.where(hold_lon, self.xi_lon, self.xi_lon + self.dt * err_lon)
         self.xi_lat = np.where(hold_lat, self.xi_lat, self.xi_lat + self.dt * (phi_r - y[..., 0])[..., None])
         self.u, self.u_bar, self.x_hat = u, u_bar, x_hat
         if self.use_filter:

@@ -110,6 +110,8 @@ class DiscreteHFilter:
         Eh = scipy.linalg.expm(0.5 * M)
         self.Phi, self.Gam = E[:n, :n], E[:n, n:]
         self.Oz, self.Ou = C @ Eh[:n, :n], C @ Eh[:n, n:]
+        self._M = np.block([[self.Oz, self.Ou], [self.Phi, self.Gam]])  # [out; x_next] = M [x; u]
+        self._n_out = self.Oz.shape[0]
         self.x = np.zeros(n)
 
     def reset(self, u0=None, n=None):
@@ -121,8 +123,9 @@ class DiscreteHFilter:
             self.x = np.zeros(k) if u0 is None else np.linalg.solve(np.eye(k) - self.Phi, self.Gam @ u0)
 
     def step(self, u):
-        out = matvec(self.Oz, self.x) + matvec(self.Ou, u)
-        self.x = matvec(self.Phi, self.x) + matvec(self.Gam, u)
+        v = matvec(self._M, np.concatenate([self.x, np.broadcast_to(u, self.x.shape[:-1] + np.shape(u)[-1:])],
+                                           axis=-1))
+        out, self.x = v[..., :self._n_out], v[..., self._n_out:]
         return out
 
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from uav_fdi.aircraft.params import AircraftParams
+from uav_fdi.batching import clip
 
 __all__ = ["ServoModel"]
 
@@ -33,6 +34,7 @@ class ServoModel:
         self.u_min, self.u_max = ac.u_min, ac.u_max
         self.lag = np.exp(-self.dt / ac.time_constants_s)
         self.max_step = ac.rate_limits * self.dt
+        self._gain, self._neg_step = 1.0 - self.lag, -self.max_step
         self.position = None
 
     def reset(self, position) -> None:
@@ -40,9 +42,9 @@ class ServoModel:
 
     def next_position(self, position, command) -> np.ndarray:
         """Position one step after ``position`` under ``command`` (pure function)."""
-        target = np.clip(command, self.u_min, self.u_max)
-        change = np.clip((target - position) * (1.0 - self.lag), -self.max_step, self.max_step)
-        return np.clip(position + change, self.u_min, self.u_max)
+        target = clip(command, self.u_min, self.u_max)
+        change = clip((target - position) * self._gain, self._neg_step, self.max_step)
+        return clip(position + change, self.u_min, self.u_max)
 
     def step(self, command) -> np.ndarray:
         self.position = self.next_position(self.position, command)

@@ -170,6 +170,10 @@ class DiscreteUIDFO:
         self.Oy1 = self.C_o @ Y1o + wy1 * self.D_y
         self.Ou0 = self.C_o @ U0o
         self.Ou1 = self.C_o @ U1o
+        # both recursions as one product: [d_hat_k; z_k] = M [z_{k-1}; y_{k-1}; y_k; u_{k-1}; u_k]
+        self._M = np.block([[self.Oz, self.Oy0, self.Oy1, self.Ou0, self.Ou1],
+                            [self.Phi, self.Y0, self.Y1, self.U0, self.U1]])
+        self._n_d = self.Oz.shape[0]
         self._z0 = None if z0 is None else np.asarray(z0, dtype=float).copy()
         self.reset()
 
@@ -216,11 +220,11 @@ class DiscreteUIDFO:
             self.z = self._initial_state(y)
             d_hat = matvec(self.C_o, self.z) + matvec(self.D_y, y)
         else:
-            yp, up, z = self._y_prev, self._u_prev, self.z
-            d_hat = (matvec(self.Oz, z) + matvec(self.Oy0, yp) + matvec(self.Oy1, y) + matvec(self.Ou0, up)
-                     + matvec(self.Ou1, u))
-            self.z = (matvec(self.Phi, z) + matvec(self.Y0, yp) + matvec(self.Y1, y) + matvec(self.U0, up)
-                      + matvec(self.U1, u))
+            if self._y_prev.shape != y.shape or self._u_prev.shape != u.shape:
+                raise ArgumentError(f"y, u_known: shapes {y.shape}, {u.shape} differ from the previous sample's "
+                                    f"{self._y_prev.shape}, {self._u_prev.shape}")
+            out = matvec(self._M, np.concatenate([self.z, self._y_prev, y, self._u_prev, u], axis=-1))
+            d_hat, self.z = out[..., :self._n_d], out[..., self._n_d:]
         self._y_prev = y
         self._u_prev = u
         return d_hat
