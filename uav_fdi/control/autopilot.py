@@ -52,7 +52,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import scipy.linalg as sla
 
 from uav_fdi.batching import clip, matvec, stack_last
 from uav_fdi.control.lateral import LAT_INPUT_INDEX, LAT_STATE_INDEX, coordinated_turn_offsets, design_lateral
@@ -64,6 +63,9 @@ from uav_fdi.control.longitudinal import (
 )
 from uav_fdi.control.measurement_filter import FilterModel, MeasurementFilter
 from uav_fdi.errors import UserInputError
+from uav_fdi.lazy import lazy_module
+
+sla = lazy_module("scipy.linalg")
 
 __all__ = ["Autopilot", "SchedulePoint", "ReferenceFilter", "rate_feedforward", "PREFILTER_RAD_S",
            "SCHEDULE_AIRSPEEDS_MPS", "TRIM_DIR"]
@@ -221,6 +223,8 @@ class Autopilot:
         #: last state estimate fed back (nine-state X)
         self.x_hat = np.full(9, np.nan)
         self._lon_mask = np.isin(np.arange(6), self._lon_u)
+        for p in self.points:  # the schedule points' filter discretisations, made now (and kept by the design cache)
+            p.filter_model.zoh(self.dt)
         self._sched_last = (None, None)  # (airspeed, scheduled values) of the last one-flight step
 
     def _full_gains(self, p):

@@ -27,8 +27,6 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg as sla
-from scipy.optimize import linear_sum_assignment
 
 from uav_fdi.errors import DesignError
 from uav_fdi.control.eigen_requests import _parse_eigenvalues, _parse_vectors
@@ -36,6 +34,10 @@ from uav_fdi.control.eigen_tolerances import SAME_EIG_RTOL, SINGULAR_RCOND, UNCO
 from uav_fdi.control.integrators import augment_with_integrators, split_augmented_gain
 from uav_fdi.control.subspaces import (_as_system, _complex_basis, _real_subspace, _rotate_pair, _scale,
                                        allowable_subspace, eigenvector_angle_deg, uncontrollable_eigenvalues)
+from uav_fdi.lazy import lazy_module
+
+sla = lazy_module("scipy.linalg")
+so = lazy_module("scipy.optimize")
 
 __all__ = [
     "EigenstructureResult",
@@ -431,7 +433,7 @@ def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
             Vc[:, partner[i]] = np.conj(v)
 
     cl = np.linalg.eigvals(A - B @ K)
-    r, cidx = linear_sum_assignment(np.abs(lams[:, None] - cl[None, :]))
+    r, cidx = so.linear_sum_assignment(np.abs(lams[:, None] - cl[None, :]))
     cl_matched = np.empty(n, dtype=complex)
     cl_matched[r] = cl[cidx]
     err = np.abs(cl_matched - lams) / np.maximum(1.0, np.abs(lams))

@@ -87,10 +87,14 @@ Example
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-import scipy.linalg as sla
 
 from uav_fdi.batching import dot, matvec, stack_last
+from uav_fdi.lazy import lazy_module
+
+sla = lazy_module("scipy.linalg")
 
 __all__ = ["MeasurementFilter", "FilterModel", "FILTER_STATE_INDEX", "GYRO_INDEX", "FILTER_GAINS_RAD_S",
            "HEIGHT_FILTER_RAD_S", "kinematics", "climb_rate", "alpha_from_climb", "GRAVITY"]
@@ -112,11 +116,17 @@ def _columns(x, k):
     return [float(v) for v in x[:k]] if x.ndim == 1 else [x[..., i] for i in range(k)]
 
 
+def _trig(v):
+    # one flight's floats take math's functions (numpy's cost a microsecond per call on a scalar)
+    return math if isinstance(v, float) else np
+
+
 def climb_rate(x):
     """Kinematic climb rate ``h' = V S`` and the gradient of ``h'`` w.r.t. (phi, theta, V, alpha, beta)."""
     phi, th, V, a, b = _columns(x, 5)
-    sph, cph, sth, cth = np.sin(phi), np.cos(phi), np.sin(th), np.cos(th)
-    sa, ca, sb, cb = np.sin(a), np.cos(a), np.sin(b), np.cos(b)
+    m = _trig(phi)
+    sph, cph, sth, cth = m.sin(phi), m.cos(phi), m.sin(th), m.cos(th)
+    sa, ca, sb, cb = m.sin(a), m.cos(a), m.sin(b), m.cos(b)
     S = ca * cb * sth - sb * sph * cth - sa * cb * cph * cth
     grad = stack_last([
         V * (-sb * cph * cth + sa * cb * sph * cth),
@@ -135,6 +145,12 @@ def alpha_from_climb(hdot, x) -> float:
     ``cos b (sin th cos a - cos ph cos th sin a) = hdot / V + sin b sin ph cos th``.
     """
     phi, th, V, _, b = _columns(x, 5)
+    if isinstance(phi, float) and np.ndim(hdot) == 0:
+        hdot = float(hdot)
+        c = hdot / V + math.sin(b) * math.sin(phi) * math.cos(th)
+        s_, k = math.sin(th), math.cos(phi) * math.cos(th)
+        R = math.cos(b) * math.hypot(s_, k)
+        return math.atan2(s_, k) - math.asin(min(max(c / R, -1.0), 1.0))
     c = hdot / V + np.sin(b) * np.sin(phi) * np.cos(th)
     s_, k = np.sin(th), np.cos(phi) * np.cos(th)
     R = np.cos(b) * np.hypot(s_, k)
@@ -149,14 +165,15 @@ def kinematics(x) -> np.ndarray:
     """
     phi, th, V, a, b, p, q, r = _columns(x, 8)
     g = GRAVITY
-    sph, cph, sth, cth = np.sin(phi), np.cos(phi), np.sin(th), np.cos(th)
-    sa, ca, sb, cb = np.sin(a), np.cos(a), np.sin(b), np.cos(b)
-    hdot, _ = climb_rate(x)
+    m = _trig(phi)
+    sph, cph, sth, cth = m.sin(phi), m.cos(phi), m.sin(th), m.cos(th)
+    sa, ca, sb, cb = m.sin(a), m.cos(a), m.sin(b), m.cos(b)
+    hdot = V * (ca * cb * sth - sb * sph * cth - sa * cb * cph * cth)  # climb_rate(x)[0]
     return stack_last([
-        p + (q * sph + r * cph) * np.tan(th),
+        p + (q * sph + r * cph) * m.tan(th),
         q * cph - r * sph,
         -g * hdot / V,
-        q - np.tan(b) * (p * ca + r * sa) + g / (V * cb) * (ca * cph * cth + sa * sth),
+        q - m.tan(b) * (p * ca + r * sa) + g / (V * cb) * (ca * cph * cth + sa * sth),
         p * sa - r * ca + g / V * (ca * sb * sth + cb * sph * cth - sa * sb * cph * cth),
     ])
 
@@ -232,6 +249,14 @@ class FilterModel:
                 pairs = [m.zoh(dt) for m in models]
                 self._zoh[dt] = tuple(np.stack([p[i] for p in pairs])[index] for i in range(2))
         return self._zoh[dt]
+
+    @property
+    def A_zz(self) -> np.ndarray:
+        """The filter states' block of the trim Jacobian, ``F + L`` (computed once)."""
+        a = self.__dict__.get("_A_zz")
+        if a is None:
+            a = self.__dict__["_A_zz"] = self.F + self.L
+        return a
 
     def derivative(self, x, u) -> np.ndarray:
         """Model derivative of (phi, theta, V, alpha, beta) at the nine-state ``x`` and input ``u``."""
@@ -311,7 +336,7 @@ class MeasurementFilter:
         xdot = model.derivative(x, u)
         # z' = xdot + L (y - z) = F z + w,  F = A_zz - L,  w = xdot - A_zz z + L y (held over the step)
         zi = list(FILTER_STATE_INDEX)
-        w = xdot - matvec(model.F + model.L, self.z) + matvec(model.L, y[..., zi])
+        w = xdot - matvec(model.A_zz, self.z) + matvec(model.L, y[..., zi])
         # height: inertial vertical acceleration = d/dt of the kinematic climb rate along the force-driven
         # model derivative (in a gust the wind terms cancel); raw air data, filtered attitude
         xa = y.copy()

@@ -24,9 +24,11 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
-import scipy.linalg
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
+from uav_fdi.lazy import lazy_module
+
+scipy_linalg = lazy_module("scipy.linalg")
 
 __all__ = [
     "DONT_CARE",
@@ -102,7 +104,7 @@ def residual_noise_std(gen, sensor_sigma) -> np.ndarray:
         F[nz + ny:, nz:nz + ny] = (1 - a)[:, None] * Oy0
         F[nz + ny:, nz + ny:] = np.diag(a)
         Gw[nz + ny:] = (1 - a)[:, None] * Oy1
-        P = scipy.linalg.solve_discrete_lyapunov(F, Gw @ R @ Gw.T)
+        P = scipy_linalg.solve_discrete_lyapunov(F, Gw @ R @ Gw.T)
         # r_lp_k itself is a state
         out[est] = np.sqrt(np.clip(np.diag(P[nz + ny:, nz + ny:]), 0, None))
     return out

@@ -45,7 +45,6 @@ from __future__ import annotations
 import copy
 
 import numpy as np
-import scipy.linalg
 
 from uav_fdi.batching import matvec
 from uav_fdi.diagnosis.config import (DEFAULT_BANDWIDTHS_RAD_S, DEFAULT_FREE_POLE_RAD_S, DEFAULT_GUST_BANDWIDTH_RAD_S,
@@ -55,6 +54,9 @@ from uav_fdi.errors import UserInputError
 from uav_fdi.observers.discrete import DiscreteUIDFO
 from uav_fdi.observers.two_observer import DEFAULT_GROUPS
 from uav_fdi.observers.uidfo import design_uidfo
+from uav_fdi.lazy import lazy_module
+
+scipy_linalg = lazy_module("scipy.linalg")
 
 __all__ = ["ResidualGenerator", "DiscreteHFilter", "gust_states", "resolve_groups", "unknown_input_matrix",
            "DEFAULT_BANDWIDTHS_RAD_S", "DEFAULT_FREE_POLE_RAD_S"]
@@ -106,8 +108,8 @@ class DiscreteHFilter:
         n, m = B.shape
         M = np.zeros((n + m, n + m))
         M[:n, :n], M[:n, n:] = A * h, B * h
-        E = scipy.linalg.expm(M)
-        Eh = scipy.linalg.expm(0.5 * M)
+        E = scipy_linalg.expm(M)
+        Eh = scipy_linalg.expm(0.5 * M)
         self.Phi, self.Gam = E[:n, :n], E[:n, n:]
         self.Oz, self.Ou = C @ Eh[:n, :n], C @ Eh[:n, n:]
         self._M = np.block([[self.Oz, self.Ou], [self.Phi, self.Gam]])  # [out; x_next] = M [x; u]

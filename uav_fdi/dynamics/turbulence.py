@@ -44,10 +44,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg as sla
 
 from uav_fdi.batching import NormalStreams
 from uav_fdi.errors import ArgumentError, UserInputError
+from uav_fdi.lazy import lazy_module
+
+sla = lazy_module("scipy.linalg")
 
 __all__ = ["DrydenTurbulence", "TURBULENCE_W20_MPS", "dryden_parameters"]
 

@@ -24,13 +24,15 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.dynamics.aero import lift_coefficient
 from uav_fdi.dynamics.atmosphere import G0, isa_density
 from uav_fdi.errors import TrimError, UserInputError
 from uav_fdi.validation import MAX_AIRSPEED_MPS
+from uav_fdi.lazy import lazy_module
+
+so = lazy_module("scipy.optimize")
 
 __all__ = ["TrimPoint", "trim", "validate_condition", "surface_vector", "stall_speed_mps", "make_backend", "trim_vectors", "trim_residuals", "RESIDUAL_NAMES"]
 
@@ -148,7 +150,7 @@ def trim(backend, airspeed_mps: float, altitude_m: float, bank_rad: float = 0.0,
     if z0 is None:
         z0 = np.array([0.05, 0.05, G0 * math.tan(phi) / V, 0.3, 0.0, 0.0, 0.0])
     z0 = np.clip(np.asarray(z0, float), np.array(lb) + 1e-9, np.array(ub) - 1e-9)
-    sol = least_squares(residual, z0, bounds=(lb, ub), xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
+    sol = so.least_squares(residual, z0, bounds=(lb, ub), xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
     x, u = trim_vectors(sol.x, V, Z, phi)
     res = trim_residuals(backend, x, u)
     worst = max(abs(v) for v in res.values())

@@ -34,10 +34,12 @@ from __future__ import annotations
 import copy
 
 import numpy as np
-import scipy.linalg as sla
 
 from uav_fdi.batching import matvec
 from uav_fdi.errors import ArgumentError, UserInputError
+from uav_fdi.lazy import lazy_module
+
+sla = lazy_module("scipy.linalg")
 
 __all__ = ["hold_matrices", "DiscreteUIDFO", "run_discrete_uidfo", "discrete_uidfo_statespace"]
 

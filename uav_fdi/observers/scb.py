@@ -27,10 +27,12 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg as sla
-from scipy.optimize import linear_sum_assignment
 
 from uav_fdi.errors import DesignError, UserInputError
+from uav_fdi.lazy import lazy_module
+
+sla = lazy_module("scipy.linalg")
+so = lazy_module("scipy.optimize")
 
 __all__ = [
     "SCB",
@@ -86,7 +88,7 @@ def match_eigenvalues(a, b):
     if a.size == 0:
         return a, b
     cost = np.abs(a[:, None] - b[None, :])
-    i, j = linear_sum_assignment(cost)
+    i, j = so.linear_sum_assignment(cost)
     return a[i], b[j]
 
 

@@ -19,10 +19,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg as sla
-from scipy.optimize import minimize
 
 from uav_fdi.errors import DesignError, UserInputError
+from uav_fdi.lazy import lazy_module
+
+sla = lazy_module("scipy.linalg")
+so = lazy_module("scipy.optimize")
 
 __all__ = [
     "TuningResult",
@@ -253,11 +255,11 @@ def _fmincon_congruent(Gamma3, lam, w, gamma, x0, method, maxiter, minor_margin,
     bounds = [(-30.0, 5.0)] * q + [(-30.0, 5.0) if k in set(diag_pos) else (None, None)
                                    for k in range(len(il[0]))]
     if method == "SLSQP":
-        res = minimize(cost, x0, method="SLSQP", bounds=bounds, constraints=[{"type": "ineq", "fun": cons}],
+        res = so.minimize(cost, x0, method="SLSQP", bounds=bounds, constraints=[{"type": "ineq", "fun": cons}],
                        options={"maxiter": maxiter, "ftol": 1e-16})
     else:
         from scipy.optimize import NonlinearConstraint
-        res = minimize(cost, x0, method="trust-constr", bounds=bounds,
+        res = so.minimize(cost, x0, method="trust-constr", bounds=bounds,
                        constraints=[NonlinearConstraint(cons, 0.0, np.inf)], options={"maxiter": maxiter})
     F_d, P_d, _ = unpack(res.x)
     P_d = 0.5 * (P_d + P_d.T)
@@ -375,11 +377,11 @@ def fmincon_tuning(Gamma3, bandwidth_rad_s, *, gamma=1.0, x0=None, method="SLSQP
     x0 = np.asarray(x0, dtype=float)
     constraint = {"type": "ineq", "fun": cons}
     if method == "SLSQP":
-        res = minimize(cost, x0, method="SLSQP", constraints=[constraint],
+        res = so.minimize(cost, x0, method="SLSQP", constraints=[constraint],
                        options={"maxiter": maxiter, "ftol": 1e-14})
     else:
         from scipy.optimize import NonlinearConstraint
-        res = minimize(cost, x0, method="trust-constr",
+        res = so.minimize(cost, x0, method="trust-constr",
                        constraints=[NonlinearConstraint(cons, 0.0, np.inf)],
                        options={"maxiter": maxiter})
     F_d, P_d = unpack(res.x)

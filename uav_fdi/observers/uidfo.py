@@ -30,11 +30,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg as sla
 
 from uav_fdi.errors import DesignError, UserInputError
 from uav_fdi.observers.scb import SCB, as_matrix, match_eigenvalues, special_coordinate_basis
 from uav_fdi.observers.tuning import TuningResult, closed_form_tuning, fmincon_tuning
+from uav_fdi.lazy import lazy_module
+
+sla = lazy_module("scipy.linalg")
 
 __all__ = ["UIDFODesign", "design_uidfo", "DEFAULT_FREE_POLE", "free_pole_gain"]
 
