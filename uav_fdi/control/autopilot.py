@@ -311,16 +311,18 @@ class Autopilot:
         """
         sigma = np.asarray(airspeed_mps, float)
         if sigma.ndim == 0:
-            v = float(sigma)
-            last_v, last = self._sched_last
-            if v != last_v:  # the reference airspeed mostly holds still: interpolate when it moves
-                last = self._interpolated(v)
-                self._sched_last = (v, last)
-            return last
+            return self._at(float(sigma))
         keys, index = np.unique(sigma, return_inverse=True)  # interpolate at the distinct airspeeds only
         if len(keys) == 1:
-            return self._interpolated(float(keys[0]))
+            return self._at(float(keys[0]))
         return {n: v[index.reshape(sigma.shape)] for n, v in self._interpolated(keys).items()}
+
+    def _at(self, v: float) -> dict:
+        last_v, last = self._sched_last
+        if v != last_v:  # the reference airspeed mostly holds still: interpolate when it moves
+            last = self._interpolated(v)
+            self._sched_last = (v, last)
+        return last
 
     def _interpolated(self, sigma):
         j, w = self._segment(sigma)
