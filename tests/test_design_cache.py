@@ -130,3 +130,26 @@ def test_a_cached_start_flies_what_a_fresh_one_flies(cache, backend, monkeypatch
     for other in (second, third, first):
         for k in ("x_true", "u_bar", "u_hat", "residual", "mu"):
             np.testing.assert_array_equal(getattr(other, k), getattr(fresh, k), err_msg=k)
+
+
+def test_a_warm_start_loads_no_design_library(tmp_path):
+    """With the designs cached, a flight imports neither python-control nor scipy's design modules."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from uav_fdi.runtime.scenario import parse_scenario\n"
+        "from uav_fdi.runtime.loop import fly\n"
+        "sc = parse_scenario({'name': 'w', 'duration_s': 0.05, 'backend': 'jsbsim',\n"
+        "                     'trim': {'airspeed_mps': 25.0, 'altitude_m': 100.0}})\n"
+        "fly(sc, write_log=False)\n"
+        "heavy = [m for m in ('control', 'scipy.signal', 'scipy.optimize', 'cvxpy') if m in sys.modules\n"
+        "         and type(sys.modules[m]).__name__ != '_LazyModule']\n"
+        "print(','.join(heavy) or 'none')\n")
+    env = dict(os.environ, UAV_FDI_CACHE_DIR=str(tmp_path / "cache"))
+    runs = [subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
+            for _ in range(2)]
+    assert all(r.returncode == 0 for r in runs), runs[-1].stderr[-2000:]
+    assert "scipy.optimize" in runs[0].stdout  # cold: the trim and the designs ran
+    assert runs[1].stdout.strip() == "none"

@@ -150,26 +150,33 @@ def build_diagnosis(sc: Scenario, plant, x0, u0, config=None):
     cfg = with_overrides(base, sc.extensions.get("diagnosis", {}))
     if not cfg.enabled:
         return None
+    run_cfg = cfg
+    if cfg.estimator == "smo":
+        from uav_fdi.diagnosis.smo_residuals import smo_config, smo_diagnosis
+
+        run_cfg = smo_config(cfg)
+
     def design():
         tp = TrimPoint(aircraft=plant.ac.name, backend=plant.name, airspeed_mps=sc.airspeed_mps,
                        altitude_m=sc.altitude_m, bank_rad=0.0, x=np.asarray(x0, float), u=np.asarray(u0, float),
                        psi_dot_rad_s=0.0)
         lm = linearize(plant, tp)
         if cfg.estimator == "smo":
-            from uav_fdi.diagnosis.smo_residuals import smo_config, smo_diagnosis
-
-            diag = smo_diagnosis(lm, plant.ac, sc.rate_hz, smo_config(cfg))
+            diag = smo_diagnosis(lm, plant.ac, sc.rate_hz, run_cfg)
         else:
-            diag = Diagnosis(lm, plant.ac, sc.rate_hz, cfg)
+            diag = Diagnosis(lm, plant.ac, sc.rate_hz, run_cfg)
         diag.reset(u0)
         return diag
 
     # the settings enter the key as their pickle's digest: DiagnosisConfig holds arrays and nested tables
-    return cached("diagnosis", {**_depends_on(plant), "airspeed_mps": sc.airspeed_mps, "altitude_m": sc.altitude_m,
+    diag = cached("diagnosis", {**_depends_on(plant), "airspeed_mps": sc.airspeed_mps, "altitude_m": sc.altitude_m,
                                 "rate_hz": sc.rate_hz, "x0": np.asarray(x0, float).tolist(),
                                 "u0": np.asarray(u0, float).tolist(),
                                 "config": hashlib.sha256(pickle.dumps(cfg, protocol=4)).hexdigest()},
                   design, files=[plant.ac.folder])
+    # the settings object itself, as without the cache (the cached design was built from an equal one)
+    diag.config = run_cfg
+    return diag
 
 
 def _depends_on(plant) -> dict:
