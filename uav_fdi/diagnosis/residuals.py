@@ -190,6 +190,8 @@ class ResidualGenerator:
             self.h_filters.append(DiscreteHFilter(Ao, -o.T @ o.G[:, :q], Co[:q], self.h))
         lp = np.asarray(residual_lowpass_rad_s, float)
         self._lp_a = np.where(lp > 0, np.exp(-lp * self.h), 0.0)
+        self._index = [np.array(g, dtype=np.intp) for g in self.groups]
+        self._C_is_identity = self.C.shape == (9, 9) and np.array_equal(self.C, np.eye(9))
         self._c_a = float(np.exp(-correction_lowpass_rad_s * self.h)) if correction_lowpass_rad_s > 0 else 0.0
         self.reset()
 
@@ -240,15 +242,19 @@ class ResidualGenerator:
         (u_hat, r) : (ndarray, ndarray)
             Estimated positions (absolute) and residuals, both (6,) (or (N, 6)).
         """
-        dy = matvec(self.C, np.asarray(y, float) - self.lm.x0)
-        du = np.asarray(u_expected, float) - self.lm.u0
-        known = np.where(self.corrected, self.u_hat_lp - self.lm.u0, du)
-        d_hat = np.zeros(du.shape)
-        r = np.zeros(du.shape)
+        x0, u0 = self.lm.x0, self.lm.u0
+        dy = np.asarray(y, float) - x0
+        if not self._C_is_identity:
+            dy = matvec(self.C, dy)
+        du = np.asarray(u_expected, float) - u0
+        known = np.where(self.corrected, self.u_hat_lp - u0, du) if self.corrected.any() else du
+        d_hat = np.empty(du.shape)  # the two groups split the six actuators: every entry is written
+        r = np.empty(du.shape)
         for k in range(2):
-            est, kn = self.groups[k], self.groups[1 - k]
-            d_hat[..., est] = self.observers[k].step(dy, known[..., kn])[..., :len(est)]
-            r[..., est] = d_hat[..., est] - self.h_filters[k].step(du[..., est])
+            est, kn = self._index[k], self._index[1 - k]
+            d_k = self.observers[k].step(dy, known[..., kn])[..., :len(est)]
+            d_hat[..., est] = d_k
+            r[..., est] = d_k - self.h_filters[k].step(du[..., est])
         self._r_lp = self._lp_a * self._r_lp + (1.0 - self._lp_a) * r
         self.u_hat = self.lm.u0 + d_hat
         self.u_hat_lp = self._c_a * self.u_hat_lp + (1.0 - self._c_a) * self.u_hat

@@ -139,6 +139,7 @@ def run_loop(p: LoopParts) -> LoopRecord:
         for i in rows:
             ends[i] = (ap.flight(i), None if diag is None else diag.flight(i)) if p.batched else (ap, diag)
             live[i] = False
+        return int(n_steps[live].min()) if live.any() else n_max  # the next step at which a flight ends
 
     for i, sc in enumerate(scs):
         call_hooks(hooks[i], "on_start", FlightStart(
@@ -146,13 +147,15 @@ def run_loop(p: LoopParts) -> LoopRecord:
             u0=np.asarray(p.u0, float), diagnosis=diag, plant=_PlantRow(plant, i) if p.batched else plant))
     any_hooks = any(hooks)
     u_prev = None
+    next_end = int(n_steps.min())
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # departed flights of a batch fly on
         for k in range(n_max):
             tk = t[k]
-            end(np.flatnonzero(live & (n_steps <= k)))
-            if not live.any():
-                break
-            for i in np.flatnonzero(t_next <= tk + 1e-9):
+            if k >= next_end:
+                next_end = end(np.flatnonzero(live & (n_steps <= k)))
+                if not live.any():
+                    break
+            for i in (np.flatnonzero(t_next <= tk + 1e-9) if t_next.min() <= tk + 1e-9 else ()):
                 while ci[i] < len(cmds[i]) and cmds[i][ci[i]].t_s <= tk + 1e-9:
                     c = cmds[i][ci[i]]
                     ap.set_reference(c.airspeed_mps, c.altitude_m, None if c.bank_deg is None
@@ -168,12 +171,13 @@ def run_loop(p: LoopParts) -> LoopRecord:
                 rec["wind_body"][..., k, :] = wind if p.batched else wind[0]
             x = np.asarray(plant.state(), float).reshape(lead + (9,))
             gone = np.flatnonzero(live & np.atleast_1d(departed(x)))
-            for i in gone:
-                aborted[i] = departure_message(tk, x[i] if p.batched else x)
-                n_steps[i] = k
-            end(gone)
-            if not live.any():
-                break
+            if gone.size:
+                for i in gone:
+                    aborted[i] = departure_message(tk, x[i] if p.batched else x)
+                    n_steps[i] = k
+                next_end = end(gone)
+                if not live.any():
+                    break
             y = p.sensors.measure(x, tk)
             f_meas = p.accel.measure(np.asarray(plant.specific_force()).reshape(lead + (3,)), tk)
             pos = np.asarray(plant.actuator_positions()).reshape(lead + (6,))
