@@ -17,6 +17,10 @@ from ``--before-commit`` with ``git worktree`` unless a folder is given; the
 * **batched**: ``fly_batch`` of N built-in flights of 12.5 s with the
   diagnosis on (``scenarios/campaigns/surfaces-200.toml``'s faults), as
   flight-minutes per wall-minute;
+* **monitor**: ``uav-fdi monitor`` reading the telemetry ``.tlog`` of a
+  built-in flight as fast as it can, for a short and a long flight; the
+  difference per 100 Hz frame, times 100, is the share of one core it needs
+  to follow live 100 Hz telemetry;
 * **per-step profile**: microseconds per step of each part of the loop
   (plant, sensors, autopilot, diagnosis and its parts), from a 20 s flight with
   each part's method wrapped by a timer (the wrappers add about 1 us a call).
@@ -168,6 +172,15 @@ class Tree:
             raise RuntimeError(f"{self.label}: uav-fdi fly failed: {out.stderr[-2000:]}")
         return wall
 
+    def cli_process(self, *argv) -> float:
+        t = time.perf_counter()
+        out = subprocess.run([sys.executable, "-m", "uav_fdi.cli", *map(str, argv)], env=self.env, cwd=self.root,
+                             capture_output=True, text=True, timeout=3600)
+        wall = time.perf_counter() - t
+        if out.returncode:
+            raise RuntimeError(f"{self.label}: uav-fdi {argv[0]} failed: {out.stderr[-2000:]}")
+        return wall
+
     def clear_cache(self) -> None:
         if self.cache.is_dir():
             for p in self.cache.rglob("*.pickle"):
@@ -213,6 +226,21 @@ def measure(args) -> dict:
         for b in ("jsbsim", "builtin"):
             prof = json.loads(t.python(PROFILE, b, "20", json.dumps(flight_doc(b, 20.0))))
             res[t.label][f"{b}_profile_us"] = prof["us_per_step"]
+    # the monitor: telemetry of a short and a long built-in flight (flown once, by the "after" tree)
+    tlogs = {}
+    for secs in (5.0, 45.0):
+        folder = work / f"tlog-{secs:.0f}"
+        folder.mkdir()
+        sc = work / f"monitor-{secs:.0f}.toml"
+        sc.write_text(_toml(flight_doc("builtin", secs, f"monitor{secs:.0f}")))
+        trees[1].cli_process("fly", sc, "--log-dir", folder, "--telemetry", "none")
+        (tlogs[secs],) = folder.glob("*-telemetry.tlog")
+    for r in range(rep):
+        for t in trees:
+            walls = [t.cli_process("monitor", "--telemetry", tlogs[secs], "--json") for secs in (5.0, 45.0)]
+            per_frame = (walls[1] - walls[0]) / (40.0 * 100)
+            res[t.label]["monitor_core_share_100hz"] = min(res[t.label].get("monitor_core_share_100hz", 1e9),
+                                                          per_frame * 100)
     n = args.batch or (200 if args.quick else 1000)
     docs = json.dumps(batch_docs(n))
     for t in trees:
@@ -243,6 +271,8 @@ def report(res: dict) -> str:
     row("start-up, warm design cache (one-step flight)", "startup_warm_s", goal="<= 1 s")
     row(f"batched built-in, N = {a['batch_n']}: flight-min per wall-min", "batch_flight_min_per_wall_min",
         fmt="{:.0f}", goal="10 x before")
+    row("monitor: share of one core to follow 100 Hz telemetry", "monitor_core_share_100hz", fmt="{:.1%}",
+        goal="<= 10 %")
     lines += ["", "| ratio | before | after |", "|---|---|---|"]
     for be in ("jsbsim", "builtin"):
         bare = lambda d: d["bare_jsbsim_s"] * steps / 6000  # noqa: E731
