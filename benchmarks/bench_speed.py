@@ -103,10 +103,11 @@ print(json.dumps({"steps": n, "fly_s": total, "us_per_step": {k: v / n * 1e6 for
 
 BATCH = """
 import json, sys, time
+sys.path.insert(0, sys.argv[2])  # this script's folder, for batch_docs (the tree under test does the flying)
+from bench_speed import batch_docs
 from uav_fdi.runtime.batch import fly_batch
 from uav_fdi.runtime.scenario import parse_scenario
-docs = json.loads(sys.argv[1])
-scs = [parse_scenario(d) for d in docs]
+scs = [parse_scenario(d) for d in batch_docs(int(sys.argv[1]))]
 fly_batch(scs[:2])  # imports and designs outside the timing
 t = time.perf_counter(); out = fly_batch(scs); wall = time.perf_counter() - t
 print(json.dumps({"wall_s": wall, "flight_s": sum(float(r.t[-1] + 0.01) for r in out)}))
@@ -199,6 +200,15 @@ def _before_tree(args, work: Path) -> Path:
 def measure(args) -> dict:
     work = Path(tempfile.mkdtemp(prefix="bench-speed-"))
     trees = [Tree("before", _before_tree(args, work), work), Tree("after", REPO, work)]
+    try:
+        return _measure(args, work, trees)
+    finally:
+        if not args.before:
+            subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(trees[0].root)],
+                           capture_output=True)
+
+
+def _measure(args, work, trees) -> dict:
     dur = 20.0 if args.quick else 60.0
     rep = 1 if args.quick else args.repeat
     logs = work / "logs"
@@ -242,9 +252,8 @@ def measure(args) -> dict:
             res[t.label]["monitor_core_share_100hz"] = min(res[t.label].get("monitor_core_share_100hz", 1e9),
                                                           per_frame * 100)
     n = args.batch or (200 if args.quick else 1000)
-    docs = json.dumps(batch_docs(n))
     for t in trees:
-        out = json.loads(t.python(BATCH, docs))
+        out = json.loads(t.python(BATCH, str(n), str(Path(__file__).resolve().parent)))
         res[t.label]["batch_n"] = n
         res[t.label]["batch_flight_min_per_wall_min"] = out["flight_s"] / out["wall_s"]
         res[t.label]["batch_wall_s"] = out["wall_s"]
