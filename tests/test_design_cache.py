@@ -153,3 +153,15 @@ def test_a_warm_start_loads_no_design_library(tmp_path):
     assert all(r.returncode == 0 for r in runs), runs[-1].stderr[-2000:]
     assert "scipy.optimize" in runs[0].stdout  # cold: the trim and the designs ran
     assert runs[1].stdout.strip() == "none"
+
+
+def test_edited_parameters_in_memory_give_a_new_trim(cache):
+    import dataclasses
+
+    from uav_fdi.aircraft.params import load_aircraft
+
+    ac = load_aircraft("aerosonde")
+    x1, _ = trim_plant(BuiltinBackend(ac), 25.0, 100.0)
+    heavier = dataclasses.replace(ac, mass_kg=ac.mass_kg * 1.05)  # same files, other parameters
+    x2, _ = trim_plant(BuiltinBackend(heavier), 25.0, 100.0)
+    assert dc.stats["built"] == 2 and x2[1] != x1[1]  # another pitch attitude

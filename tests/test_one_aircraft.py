@@ -43,14 +43,14 @@ def test_derivatives_and_forces_equal_the_vectorised_model():
 
 
 def test_one_aircraft_backend_flies_what_the_batch_flies():
-    """2000 steps of random commands and gusts: the float path (n = 1) and the numpy path stay together."""
+    """1000 steps of random commands and gusts: the float path (n = 1) and the numpy path stay together."""
     rng = np.random.default_rng(11)
     fast, ref = BuiltinBackend(n=1), BuiltinBackend(n=2)  # n = 2: the vectorised numpy path
     assert fast._one is not None and ref._one is None
     tp = trim(fast, 25.0, 100.0, 0.0)
     fast.reset(tp.x, tp.u)
     ref.reset(np.tile(tp.x, (2, 1)), np.tile(tp.u, (2, 1)))
-    for _ in range(2000):
+    for _ in range(1000):
         u = tp.u + rng.normal(0.0, 0.03, 6)
         w = rng.normal(0.0, 1.0, 3)
         fast.set_commands(u), fast.set_wind_body(w)

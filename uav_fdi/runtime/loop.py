@@ -181,7 +181,9 @@ def build_diagnosis(sc: Scenario, plant, x0, u0, config=None):
 
 def _depends_on(plant) -> dict:
     """What a design on ``plant`` depends on besides its parameters: back-end, step and library versions."""
-    out = {"backend": plant.name, "aircraft": plant.ac.name, "dt": plant.dt, "numpy": np.__version__}
+    # the parameters as loaded too, not only their files: a caller may fly a plant with edited parameters
+    out = {"backend": plant.name, "aircraft": plant.ac.name, "dt": plant.dt, "numpy": np.__version__,
+           "parameters": hashlib.sha256(pickle.dumps(plant.ac, protocol=4)).hexdigest()}
     if plant.name == "jsbsim":
         import jsbsim
 
