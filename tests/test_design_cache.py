@@ -165,3 +165,22 @@ def test_edited_parameters_in_memory_give_a_new_trim(cache):
     heavier = dataclasses.replace(ac, mass_kg=ac.mass_kg * 1.05)  # same files, other parameters
     x2, _ = trim_plant(BuiltinBackend(heavier), 25.0, 100.0)
     assert dc.stats["built"] == 2 and x2[1] != x1[1]  # another pitch attitude
+
+
+def test_the_diagnosis_design_does_not_depend_on_the_plants_history(cache, monkeypatch):
+    """A trim from the cache leaves the plant untrimmed: the observers must come out the same."""
+    from uav_fdi.runtime.loop import _trim_plant, build_diagnosis, build_plant
+
+    sc = parse_scenario({"name": "h", "duration_s": 1.0, "backend": "jsbsim", "seed": 1,
+                         "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0}})
+    trimmed, _ = build_plant(sc, "jsbsim")
+    x0, u0 = _trim_plant(trimmed, 25.0, 100.0)  # this plant has just run JSBSim's trim
+    a = build_diagnosis(sc, trimmed, x0, u0)
+    monkeypatch.setenv("UAV_FDI_CACHE_DIR", "none")  # b designed anew, not read back
+    dc.clear()
+    fresh, _ = build_plant(sc, "jsbsim")  # this one has run nothing
+    b = build_diagnosis(sc, fresh, x0, u0)
+    assert dc.stats["built"] == 1
+    for oa, ob in zip(a.gen.observers, b.gen.observers):
+        np.testing.assert_array_equal(oa._M, ob._M)
+    np.testing.assert_array_equal(a.config.thresholds, b.config.thresholds)

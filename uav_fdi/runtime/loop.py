@@ -160,6 +160,9 @@ def build_diagnosis(sc: Scenario, plant, x0, u0, config=None):
         tp = TrimPoint(aircraft=plant.ac.name, backend=plant.name, airspeed_mps=sc.airspeed_mps,
                        altitude_m=sc.altitude_m, bank_rad=0.0, x=np.asarray(x0, float), u=np.asarray(u0, float),
                        psi_dot_rad_s=0.0)
+        # from the trim itself, not from whatever the plant did before: JSBSim's finite differences
+        # differ by ~3e-10 between a just-trimmed FDM and a fresh one (a trim from the cache leaves it fresh)
+        plant.reset(x0, u0)
         lm = linearize(plant, tp)
         if cfg.estimator == "smo":
             diag = smo_diagnosis(lm, plant.ac, sc.rate_hz, run_cfg)
