@@ -171,12 +171,15 @@ class ImplicitInjection:
         sig = min(sig, hi)
         for _ in range(self.max_iter):
             f, df, _ = self._phi(sig, w)
+            if f == 0.0:  # the root itself (a bisection from here would walk away from it and back)
+                break
             if f > 0:
                 hi = sig
             else:
                 lo = sig
             new = sig - f / df if df > 0 else np.nan
-            if not (lo < new < hi):
+            # the bracket's ends included: a Newton step below the resolution of sig gives new == sig == lo
+            if not (lo <= new <= hi):
                 new = 0.5 * (lo + hi) if np.isfinite(hi) else 2.0 * max(sig, 1e-300)
             if abs(new - sig) <= self.rtol * new:
                 sig = new
