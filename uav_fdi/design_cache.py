@@ -128,6 +128,7 @@ def _usable_dir() -> Path | None:
 
 
 def _read(path: Path, key_text: str):
+    """(payload, object) of a disk entry, or None; the object is unpickled here once, to check the entry."""
     try:
         with open(path, "rb") as fh:
             if not _private(os.fstat(fh.fileno())):
@@ -135,8 +136,7 @@ def _read(path: Path, key_text: str):
             stored_key, payload = pickle.load(fh)
         if stored_key != key_text:
             return None
-        pickle.loads(payload)  # an entry whose classes changed shape fails here, not in the caller
-        return payload
+        return payload, pickle.loads(payload)  # an entry whose classes changed shape fails here, not in the caller
     except FileNotFoundError:
         return None
     except Exception:  # a torn or foreign entry: rebuilt and replaced
@@ -190,20 +190,20 @@ def cached(kind: str, params, build, files=(), disk: bool = True):
         return pickle.loads(payload)
     d = _usable_dir() if disk else None
     path = None if d is None else d / f"{kind}-{key[:40]}.pickle"
-    if path is not None:
-        payload = _read(path, key_text)
-        if payload is not None:
-            stats["disk"] += 1
-    if payload is None:
-        obj = build()
-        payload = pickle.dumps(obj, protocol=pickle.HIGHEST_PROTOCOL)
+    entry = None if path is None else _read(path, key_text)
+    if entry is not None:
+        payload, obj = entry
+        stats["disk"] += 1
+    else:
+        payload = pickle.dumps(build(), protocol=pickle.HIGHEST_PROTOCOL)
+        obj = pickle.loads(payload)  # the caller gets a copy, as on every other path
         stats["built"] += 1
         if path is not None:
             _write(d, path, key_text, payload)
     _MEMORY[key] = payload
     while len(_MEMORY) > MEMORY_ENTRIES:
         _MEMORY.popitem(last=False)
-    return pickle.loads(payload)
+    return obj
 
 
 def clear(disk: bool = False) -> None:
