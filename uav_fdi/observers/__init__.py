@@ -12,6 +12,8 @@ Public API re-exported from the submodules:
   :class:`TwoObserverDesign`, :class:`DiscreteTwoObserver`
 * :mod:`.robot_observers` -- the robot fault-diagnosis paper's :class:`DetectionObserver`,
   :class:`NNObserver`, :class:`SuperTwistingObserver`, :class:`NSOSMObserver`
+* :mod:`.super_twisting` -- :class:`DiscreteSuperTwisting` (implicit discretisation,
+  the UAV's SOSM estimator), :func:`implicit_super_twisting`, :func:`levant_gains`
 
 Example
 -------
@@ -49,6 +51,9 @@ _SOURCES = {
     "NNObserver": "robot_observers",
     "NSOSMObserver": "robot_observers",
     "SuperTwistingObserver": "robot_observers",
+    "DiscreteSuperTwisting": "super_twisting",
+    "implicit_super_twisting": "super_twisting",
+    "levant_gains": "super_twisting",
     "DEFAULT_GROUPS": "two_observer",
     "INPUT_NAMES": "two_observer",
     "STATE_NAMES": "two_observer",
