@@ -126,11 +126,24 @@ def test_nonlinear_stuck_at(flown, backend, actuator, turbulence):
 # ------------------------------------------------------------------ SMO thresholds
 
 
-def test_committed_calibration_is_consistent():
-    """fdi.toml's [smo] floors and kappa follow from the committed peaks by calibrate_smo's formulas."""
+def _committed(estimator):
+    """(calibration record, fdi.toml floors attribute, kappa attribute, config function) of ``estimator``."""
+    if estimator == "smo":
+        from uav_fdi.diagnosis.smo_residuals import SMO_CALIBRATION, smo_config
+
+        return SMO_CALIBRATION, "smo_sigma", "smo_kappa", smo_config
+    from uav_fdi.diagnosis.sosm_residuals import SOSM_CALIBRATION, sosm_config
+
+    return SOSM_CALIBRATION, "sosm_sigma", "sosm_kappa", sosm_config
+
+
+@pytest.mark.parametrize("estimator", ["smo", "sosm"])
+def test_committed_calibration_is_consistent(estimator):
+    """fdi.toml's [smo] / [sosm] floors and kappa follow from the committed peaks by calibrate_smo's formulas."""
     from uav_fdi.diagnosis.config import load_fdi_defaults
-    from uav_fdi.diagnosis.smo_residuals import SMO_CALIBRATION as C, smo_config
     from uav_fdi.studies.calibrate import KAPPA_MIN
+
+    C, sigma_attr, kappa_attr, smo_config = _committed(estimator)
 
     def pairs(v):  # right/left aileron and elevator take the larger value of their pair
         v = np.array(v, dtype=float)
@@ -142,11 +155,11 @@ def test_committed_calibration_is_consistent():
     per = np.array([[C["peak_by_backend"][b][a] for a in ACTUATOR_NAMES] for b in C["backends"]])
     np.testing.assert_allclose(peak, pairs(per.max(axis=0)))
     toml = load_fdi_defaults("aerosonde")
-    floors = np.array(toml.smo_sigma) * T._USER
+    floors = np.array(getattr(toml, sigma_attr)) * T._USER
     np.testing.assert_allclose(floors, C["margin"] * peak, atol=1.5e-3)
     need = np.array([C["kappa_needed"][a] for a in ACTUATOR_NAMES])
     np.testing.assert_allclose(need, pairs(need))
-    kappa = np.array(toml.smo_kappa)
+    kappa = np.array(getattr(toml, kappa_attr))
     np.testing.assert_allclose(kappa, np.maximum(C["kappa_margin"] * need, KAPPA_MIN), atol=1.5e-3)
     assert floors[1] == floors[2] and floors[3] == floors[4] and kappa[1] == kappa[2] and kappa[3] == kappa[4]
     for channel in ("uidfo", "accelerometer"):
@@ -161,13 +174,16 @@ def test_committed_calibration_is_consistent():
                                                                        base.rms_window_s)
 
 
-def test_calibration_reproduces_committed_peaks():
+@pytest.mark.parametrize("estimator", ["smo", "sosm"])
+def test_calibration_reproduces_committed_peaks(estimator):
     """A 15 s calm-air calibration flight (seed 11, 25 m/s, built-in) is the start of one of the committed
     60 s flights, so its persistence-filtered peaks cannot exceed the committed built-in peaks."""
-    from uav_fdi.diagnosis.smo_residuals import SMO_CALIBRATION
     from uav_fdi.studies.calibrate import calibrate_smo
 
-    cal = calibrate_smo(backends=("builtin",), airspeeds=(25.0,), seeds=(11,), turbulence=(), duration_s=15.0)
+    SMO_CALIBRATION = _committed(estimator)[0]
+    cal = calibrate_smo(backends=("builtin",), airspeeds=(25.0,), seeds=(11,), turbulence=(), duration_s=15.0,
+                        estimator=estimator)
+    assert cal["estimator"] == estimator
     assert len(cal["flights"]) == 1 and cal["flights"][0]["turbulence"] == "none"
     flight = np.array([cal["flights"][0]["peak"][a] for a in ACTUATOR_NAMES])
     committed = np.array([SMO_CALIBRATION["peak_by_backend"]["builtin"][a] for a in ACTUATOR_NAMES])

@@ -9,7 +9,7 @@ A scenario may override a few switches::
     enabled = true          # run the observers and the logic (default true)
     correction = true       # feed the isolated actuator's estimate to the other observer
     table = "derived"       # derived | paper (Table I)
-    estimator = "uidfo"     # uidfo | smo (sliding mode observers, uav_fdi.diagnosis.smo_residuals)
+    estimator = "uidfo"     # uidfo | smo (sliding mode, diagnosis.smo_residuals) | sosm (super-twisting, diagnosis.sosm_residuals)
     throttle_channel = "accelerometer"  # accelerometer (parity on the body-x force) | uidfo (the paper's)
     threshold_scale = 1.0   # multiply every threshold
     method = "hypothesis"   # hypothesis (whitened single-fault tests) | thresholds (per-channel, the paper's)
@@ -44,7 +44,7 @@ TABLES = ("derived", "paper")
 #: Largest threshold_scale of a scenario's [diagnosis] table (beyond it detection could never fire).
 MAX_THRESHOLD_SCALE = 1e3
 _SWITCHES = {"enabled", "correction", "table", "threshold_scale", "estimator", "throttle_channel", "method"}
-ESTIMATORS = ("uidfo", "smo")
+ESTIMATORS = ("uidfo", "smo", "sosm")
 #: Detection and isolation logic: uav_fdi.diagnosis.hypothesis or uav_fdi.diagnosis.logic.
 METHODS = ("hypothesis", "thresholds")
 #: Where the throttle residual comes from (uav_fdi.diagnosis.throttle_parity for "accelerometer").
@@ -125,6 +125,8 @@ class DiagnosisConfig:
     hypothesis: HypothesisSettings = field(default_factory=HypothesisSettings)
     smo_sigma: tuple | None = None  # fdi.toml [smo]: thresholds and kappa of the SMO residuals (estimator "smo")
     smo_kappa: tuple | None = None
+    sosm_sigma: tuple | None = None  # fdi.toml [sosm]: the same for the super-twisting residuals (estimator "sosm")
+    sosm_kappa: tuple | None = None
     noise_model: dict | None = field(default=None, repr=False)  # back-end name -> NoiseModel
     source: str = "built-in defaults"
     notes: dict = field(default_factory=dict)
@@ -261,6 +263,8 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
             hypothesis=_hypothesis_settings(doc, path),
             smo_sigma=_vec6(doc["smo"], "threshold", "smo", deg=True) if "smo" in doc else None,
             smo_kappa=_vec6(doc["smo"], "kappa", "smo", deg=False) if "smo" in doc else None,
+            sosm_sigma=_vec6(doc["sosm"], "threshold", "sosm", deg=True) if "sosm" in doc else None,
+            sosm_kappa=_vec6(doc["sosm"], "kappa", "sosm", deg=False) if "sosm" in doc else None,
             source=str(path),
             notes=dict(doc.get("calibration", {})),
         )
@@ -284,7 +288,9 @@ _HEADER = ("Diagnosis defaults for this aircraft, written by `uav-fdi calibrate`
 _COMMENTS = {("logic", "method"): "hypothesis (whitened single-fault tests) | thresholds (per channel, the paper's)",
              ("hypothesis",): "uav_fdi.diagnosis.hypothesis; floors and detect_chi2 per back-end in residual_noise.json",
              ("smo",): "thresholds of the sliding mode observers' residuals ([diagnosis] estimator = \"smo\"): "
-                       "calibrate_smo, docs/smo-vs-uidfo.md"}
+                       "calibrate_smo, docs/smo-vs-uidfo.md",
+             ("sosm",): "thresholds of the super-twisting observers' residuals ([diagnosis] estimator = \"sosm\"): "
+                        "calibrate_smo(estimator=\"sosm\"), docs/estimators.md"}
 
 
 #: What of a calibration's notes fdi.toml keeps (the rest, e.g. every flight's record, is the report's).
@@ -324,6 +330,8 @@ def fdi_document(cfg: DiagnosisConfig) -> dict:
     }
     if cfg.smo_sigma is not None:
         doc["smo"] = {"threshold": _user(cfg.smo_sigma, user), "kappa": _user(cfg.smo_kappa, one)}
+    if cfg.sosm_sigma is not None:
+        doc["sosm"] = {"threshold": _user(cfg.sosm_sigma, user), "kappa": _user(cfg.sosm_kappa, one)}
     cal = {k: notes[k] for k in _CALIBRATION_NOTES if k in notes}
     if isinstance(notes.get("design_choice"), dict):
         cal["design_choice"] = {k: notes["design_choice"][k] for k in _DESIGN_NOTES if k in notes["design_choice"]}

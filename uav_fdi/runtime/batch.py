@@ -100,7 +100,7 @@ def _group_key(sc, backend, designs):
     if backend != "builtin" or any(k not in BATCHED_TABLES for k in sc.extensions):
         return None
     cfg = designs.diagnosis_config(sc)
-    if cfg.enabled and cfg.estimator != "uidfo":
+    if cfg.enabled and cfg.estimator == "smo":  # the SMO bank runs one flight at a time
         return None
     _, sched = designs.autopilot(sc)
     return ("batch", sc.aircraft, sc.rate_hz, sc.airspeed_mps, sc.altitude_m, sc.sensor_rate_hz or sc.rate_hz,

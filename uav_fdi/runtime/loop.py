@@ -155,6 +155,10 @@ def build_diagnosis(sc: Scenario, plant, x0, u0, config=None):
         from uav_fdi.diagnosis.smo_residuals import smo_config, smo_diagnosis
 
         run_cfg = smo_config(cfg)
+    elif cfg.estimator == "sosm":
+        from uav_fdi.diagnosis.sosm_residuals import sosm_config, sosm_diagnosis
+
+        run_cfg = sosm_config(cfg)
 
     def design():
         tp = TrimPoint(aircraft=plant.ac.name, backend=plant.name, airspeed_mps=sc.airspeed_mps,
@@ -166,6 +170,8 @@ def build_diagnosis(sc: Scenario, plant, x0, u0, config=None):
         lm = linearize(plant, tp)
         if cfg.estimator == "smo":
             diag = smo_diagnosis(lm, plant.ac, sc.rate_hz, run_cfg)
+        elif cfg.estimator == "sosm":
+            diag = sosm_diagnosis(lm, plant.ac, sc.rate_hz, run_cfg)
         else:
             diag = Diagnosis(lm, plant.ac, sc.rate_hz, run_cfg)
         diag.reset(u0)

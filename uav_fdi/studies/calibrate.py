@@ -236,8 +236,11 @@ def _pair_max(v):
 
 def calibrate_smo(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(20.0, 25.0, 30.0),
                   turbulence=("light", "moderate"), seeds=(11, 12, 13), duration_s=60.0, margin=1.25,
-                  kappa_margin=1.5, symmetric_pairs=True, progress=None) -> dict:
-    """Threshold floors and kappa of the SMO residuals, by steps 2 and 3 of ``uav-fdi calibrate``.
+                  kappa_margin=1.5, symmetric_pairs=True, progress=None, estimator="smo") -> dict:
+    """Threshold floors and kappa of the SMO (or SOSM) residuals, by steps 2 and 3 of ``uav-fdi calibrate``.
+
+    ``estimator`` is ``"smo"`` (``fdi.toml`` ``[smo]``) or ``"sosm"`` (the
+    super-twisting bank, ``[sosm]``); the method is the same for both.
 
     The flights, manoeuvres and formulas are those of
     :func:`calibrate` (its helpers are reused), with
@@ -285,7 +288,11 @@ def calibrate_smo(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeed
     t0 = time.perf_counter()
     # the throttle entries are the SMO's own throttle residual (throttle_channel "uidfo": the observer's);
     # with the accelerometer channel smo_config keeps fdi.toml's throttle values instead
-    base = dataclasses.replace(load_fdi_defaults(aircraft), estimator="smo", throttle_channel="uidfo")
+    if estimator not in ("smo", "sosm"):
+        raise ValueError(f"estimator: 'smo' or 'sosm', got {estimator!r}")
+    base = dataclasses.replace(load_fdi_defaults(aircraft), estimator=estimator, throttle_channel="uidfo")
+    if estimator == "sosm" and base.sosm_sigma is None:  # a first calibration: the residuals do not use them
+        base = dataclasses.replace(base, sosm_sigma=base.sigma, sosm_kappa=base.kappa)
     arm = base.arm_after_s
     flights = []
     by_backend = calm_air_peaks(base, backends, airspeeds, seeds, duration_s, flights, progress)
@@ -305,6 +312,7 @@ def calibrate_smo(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeed
             "peak_by_backend": {be: user(v) for be, v in by_backend.items()},
             "kappa": dict(zip(ACTUATOR_NAMES, kappa.round(3).tolist())),
             "kappa_needed": dict(zip(ACTUATOR_NAMES, kappa_needed.round(3).tolist())),
+            "estimator": estimator,
             "margin": margin, "kappa_margin": kappa_margin, "symmetric_pairs": bool(symmetric_pairs),
             "backends": list(backends),
             "airspeeds_mps": list(airspeeds), "turbulence": ["none", *turbulence], "seeds": list(seeds),
