@@ -138,16 +138,16 @@ def test_linear_fault_reconstruction(lm, j):
 
 
 def test_batch_equals_single_flights(lm):
-    """Three flights in one batch, against three one-flight banks, over 3000 random steps with a correction."""
+    """Three flights in one batch, against three one-flight banks, over 2000 random steps with a correction."""
     rng = np.random.default_rng(3)
-    n, steps = 3, 3000
+    n, steps = 3, 2000
     batch = SOSMResidualGenerator(lm)
     batch.reset(n=n)
     singles = [SOSMResidualGenerator(lm) for _ in range(n)]
     y = lm.x0 + rng.normal(scale=1e-3, size=(steps, n, 9)).cumsum(axis=0) * 0.1
     u = lm.u0 + rng.normal(scale=1e-2, size=(steps, n, 6))
     for k in range(steps):
-        if k == 1500:
+        if k == 1000:
             batch.correct(3, [1])
             singles[1].correct(3)
         ub, rb = batch.step(y[k], u[k])

@@ -58,7 +58,7 @@ from uav_fdi.lazy import lazy_module
 
 scipy_linalg = lazy_module("scipy.linalg")
 
-__all__ = ["ResidualGenerator", "DiscreteHFilter", "gust_states", "resolve_groups", "unknown_input_matrix",
+__all__ = ["ResidualGenerator", "CorrectionInputs", "DiscreteHFilter", "gust_states", "resolve_groups", "unknown_input_matrix",
            "DEFAULT_BANDWIDTHS_RAD_S", "DEFAULT_FREE_POLE_RAD_S"]
 
 
@@ -131,7 +131,29 @@ class DiscreteHFilter:
         return out
 
 
-class ResidualGenerator:
+class CorrectionInputs:
+    """What the diagnosis calls on a residual bank around a correction (the paper's Fig. 6).
+
+    A bank keeps ``corrected`` (a (6,) or (N, 6) mask), ``u_hat`` and
+    ``u_hat_lp``; its step feeds ``u_hat_lp`` of a corrected actuator to the
+    observer that takes it as known.
+    """
+
+    def correct(self, actuator: int, flights=None) -> None:
+        """From now on, feed the estimate of ``actuator`` to the observer that takes it as known.
+
+        In a batch, ``flights`` (indices) chooses the flights (default all).
+        """
+        self.corrected[Ellipsis if flights is None else flights, actuator] = True
+
+    def replace_estimate(self, actuator: int, value) -> None:
+        """Take the estimate of ``actuator`` from another channel (the accelerometer throttle) for this sample:
+        it is what :meth:`correct` then feeds to the other observer."""
+        self.u_hat[..., actuator] = value
+        self.u_hat_lp[..., actuator] = value
+
+
+class ResidualGenerator(CorrectionInputs):
     """The two discrete UIDFOs with their H filters and the servo model's prediction.
 
     Parameters
@@ -220,19 +242,6 @@ class ResidualGenerator:
         for k in ("u_hat", "u_hat_lp", "r", "_r_lp", "corrected"):
             setattr(out, k, getattr(self, k)[i].copy())
         return out
-
-    def correct(self, actuator: int, flights=None) -> None:
-        """From now on, feed the estimate of ``actuator`` to the observer that takes it as known.
-
-        In a batch, ``flights`` (indices) chooses the flights (default all).
-        """
-        self.corrected[Ellipsis if flights is None else flights, actuator] = True
-
-    def replace_estimate(self, actuator: int, value) -> None:
-        """Take the estimate of ``actuator`` from another channel (the accelerometer throttle) for this sample:
-        it is what :meth:`correct` then feeds to the other observer."""
-        self.u_hat[..., actuator] = value
-        self.u_hat_lp[..., actuator] = value
 
     def step(self, y, u_expected):
         """One sample: measurement ``y`` and expected positions over the interval just ended.

@@ -80,7 +80,7 @@ import math
 
 import numpy as np
 
-from uav_fdi.diagnosis.residuals import resolve_groups, unknown_input_matrix
+from uav_fdi.diagnosis.residuals import CorrectionInputs, resolve_groups, unknown_input_matrix
 from uav_fdi.dynamics.interface import STATE_NAMES
 from uav_fdi.errors import UserInputError
 from uav_fdi.observers.super_twisting import DiscreteSuperTwisting
@@ -102,7 +102,7 @@ DEFAULT_MEASUREMENT_SIGMA = tuple(math.radians(v) if k in (0, 1, 3, 4, 5, 6, 7) 
 DEFAULT_RATE_BOUNDS = (2.0,) + (math.radians(200.0),) * 5
 
 
-class SOSMResidualGenerator:
+class SOSMResidualGenerator(CorrectionInputs):
     """Two implicit super-twisting observers with the interface of ResidualGenerator (module docstring).
 
     Parameters
@@ -195,19 +195,6 @@ class SOSMResidualGenerator:
             v = getattr(self, k)
             setattr(out, k, None if v is None else v[i].copy())
         return out
-
-    def correct(self, actuator: int, flights=None) -> None:
-        """From now on, feed the estimate of ``actuator`` to the observer that takes it as known.
-
-        In a batch, ``flights`` (indices) chooses the flights (default all).
-        """
-        self.corrected[Ellipsis if flights is None else flights, actuator] = True
-
-    def replace_estimate(self, actuator: int, value) -> None:
-        """Take this sample's estimate of ``actuator`` from another channel (the accelerometer throttle);
-        :meth:`correct` then feeds it to the other observer."""
-        self.u_hat[..., actuator] = value
-        self.u_hat_lp[..., actuator] = value
 
     def step(self, y, u_expected):
         """One sample: measurement ``y`` and expected positions over the interval just ended.
