@@ -3,6 +3,7 @@
 Usage (from the repository root)::
 
     python benchmarks/estimator_comparison.py [--out docs/estimators.md] [--calibrate] [--quick]
+    python benchmarks/estimator_comparison.py --jsbsim-campaign
 
 Two sets of flights, each flown once per ``[diagnosis] estimator``:
 
@@ -22,6 +23,11 @@ RMSE.  ``--calibrate`` first reruns the SOSM threshold calibration
 prints the values to commit in ``fdi.toml`` ``[sosm]``; the comparison always
 flies the committed values.  ``--quick`` flies the built-in isolation cases only
 (a smoke run of the script).
+
+``--jsbsim-campaign`` flies instead the 25 m/s third of ``scenarios/campaigns/jsbsim-360.toml`` (light and
+moderate turbulence, two seeds, every actuator and its five fault types: 120 faulted flights) with each
+estimator and the thresholds method, and with the UIDFO and the hypothesis method, and prints the table
+(docs/diagnosis.md quotes it): the isolation table's single seed at one airspeed is not the general case.
 """
 
 from __future__ import annotations
@@ -74,16 +80,23 @@ def table_specs(backends, fault_free=True):
     return out
 
 
-def campaign_records(est, workers=2):
-    """The surfaces-200 campaign flown with ``estimator``: its records (one per flight) and wall time."""
+def campaign_records(est, workers=2, path=CAMPAIGN, method=None, airspeeds_mps=None, fault_free=True):
+    """A campaign (default surfaces-200) flown with ``estimator`` (and ``method``): its records and wall time.
+
+    ``airspeeds_mps`` replaces the spec's swept airspeeds; ``fault_free=False`` drops its fault-free flights.
+    """
     from uav_fdi.campaign.results import read_results
     from uav_fdi.campaign.runner import run_campaign
     from uav_fdi.campaign.spec import parse_campaign
 
-    doc = tomllib.loads(CAMPAIGN.read_text())
-    doc["campaign"]["name"] = f"surfaces-200-{est}"
-    doc["base"]["diagnosis"] = {"estimator": est}
-    spec = parse_campaign(doc, source=str(CAMPAIGN), base_dir=CAMPAIGN.parent)
+    doc = tomllib.loads(path.read_text())
+    doc["campaign"]["name"] = f"{doc['campaign']['name']}-{est}" + (f"-{method}" if method else "")
+    doc["base"]["diagnosis"] = {"estimator": est, **({"method": method} if method else {})}
+    if airspeeds_mps is not None:
+        doc["sweep"]["airspeed_mps"] = list(airspeeds_mps)
+    if not fault_free:
+        doc.pop("fault_free", None)
+    spec = parse_campaign(doc, source=str(path), base_dir=path.parent)
     with tempfile.TemporaryDirectory() as out:
         t0 = time.perf_counter()
         run_campaign(spec, out, workers=workers, figures=False, timeseries=False, stream=open("/dev/null", "w"))
@@ -192,12 +205,30 @@ def calibration_section(cal, cfg):
     return L
 
 
+def jsbsim_campaign_table():
+    """``--jsbsim-campaign``: the JSBSim campaign's 25 m/s third per estimator and method, as markdown rows."""
+    path = ROOT / "scenarios" / "campaigns" / "jsbsim-360.toml"
+    rows = list(_STATS_HEAD)
+    for est, method in [(e, "thresholds") for e in ESTIMATORS] + [("uidfo", "hypothesis")]:
+        recs, wall = campaign_records(est, path=path, method=method, airspeeds_mps=[25.0], fault_free=False)
+        st = outcome_stats([r["summary"] for r in recs if "summary" in r])
+        rows.append(_stats_row(f"{LABEL[est]}, {method}", st) + f" <!-- {wall:.0f} s -->")
+        for w in st["wrong_cases"]:
+            print(f"  {LABEL[est]}, {method}, wrong: {w}", flush=True)
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=str(ROOT / "docs" / "estimators.md"))
     ap.add_argument("--calibrate", action="store_true", help="rerun the SOSM threshold calibration first")
     ap.add_argument("--quick", action="store_true", help="built-in isolation cells only, no campaign")
+    ap.add_argument("--jsbsim-campaign", action="store_true",
+                    help="only the 25 m/s third of the JSBSim campaign per estimator; print the table")
     args = ap.parse_args(argv)
+    if args.jsbsim_campaign:
+        print("\n".join(jsbsim_campaign_table()))
+        return
     cal = None
     if args.calibrate:
         from uav_fdi.studies.calibrate import calibrate_smo
