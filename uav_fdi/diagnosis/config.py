@@ -37,7 +37,7 @@ from uav_fdi.validation import known_keys, number, read_text
 
 __all__ = ["DiagnosisConfig", "HypothesisSettings", "load_fdi_defaults", "parse_diagnosis_table", "TABLES",
            "THROTTLE_CHANNELS", "METHODS", "fdi_file", "noise_model_file", "NoiseModel", "load_noise_model",
-           "write_fdi_toml", "fdi_document", "DEFAULT_BANDWIDTHS_RAD_S", "DEFAULT_FREE_POLE_RAD_S",
+           "write_fdi_toml", "fdi_document", "with_estimator_thresholds", "DEFAULT_BANDWIDTHS_RAD_S", "DEFAULT_FREE_POLE_RAD_S",
            "DEFAULT_GUST_BANDWIDTH_RAD_S", "DEFAULT_RESIDUAL_LOWPASS_RAD_S"]
 
 TABLES = ("derived", "paper")
@@ -425,3 +425,30 @@ def parse_diagnosis_table(value, where: str = "[diagnosis]") -> dict:
 
 def with_overrides(cfg: DiagnosisConfig, overrides: dict) -> DiagnosisConfig:
     return replace(cfg, **overrides)
+
+
+def with_estimator_thresholds(cfg: DiagnosisConfig, estimator: str, measured_by: str) -> DiagnosisConfig:
+    """``cfg`` with the calibrated floors and kappa of ``estimator`` (``fdi.toml`` ``[smo]`` or ``[sosm]``).
+
+    With ``throttle_channel = "accelerometer"`` the throttle residual is the
+    parity equation's: its floor and kappa stay those of ``cfg``.  The
+    method becomes ``"thresholds"``: the hypothesis tests need the UIDFOs'
+    known-input paths.  ``measured_by`` is the command that calibrates them
+    (named in the error when the table is missing).
+
+    Example
+    -------
+    >>> c = with_estimator_thresholds(load_fdi_defaults("aerosonde"), "sosm", "")
+    >>> c.method, c.kappa[1] == load_fdi_defaults("aerosonde").sosm_kappa[1]
+    ('thresholds', True)
+    """
+    sigma, kappa = getattr(cfg, f"{estimator}_sigma"), getattr(cfg, f"{estimator}_kappa")
+    if sigma is None or kappa is None:
+        raise UserInputError(f"{cfg.source}: no [{estimator}] thresholds for estimator = \"{estimator}\"; add the "
+                             f"[{estimator}] table (threshold and kappa per actuator; `{measured_by}` measures them) "
+                             "or use estimator = \"uidfo\"")
+    sigma, kappa = list(sigma), list(kappa)
+    if cfg.throttle_channel == "accelerometer":
+        sigma[0], kappa[0] = cfg.sigma[0], cfg.kappa[0]
+    return replace(cfg, sigma=tuple(sigma), kappa=tuple(kappa), method="thresholds",
+                   source=f"{cfg.source} + {estimator.upper()} floors and kappa")

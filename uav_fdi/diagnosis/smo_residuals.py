@@ -60,8 +60,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from uav_fdi.diagnosis.config import with_estimator_thresholds
 from uav_fdi.diagnosis.residuals import resolve_groups, unknown_input_matrix
-from uav_fdi.errors import ArgumentError, UserInputError
+from uav_fdi.errors import ArgumentError
 from uav_fdi.observers.smo_design import design_smo
 from uav_fdi.observers.smo_observer import DiscreteSMO
 from uav_fdi.observers.two_observer import DEFAULT_GROUPS
@@ -340,16 +341,4 @@ def smo_config(cfg):
     >>> round(c.sigma[5] * 180 / 3.141592653589793, 3), c.kappa[1]
     (0.371, 6.619)
     """
-    import dataclasses
-
-    if cfg.smo_sigma is None or cfg.smo_kappa is None:
-        raise UserInputError(f"{cfg.source}: no [smo] thresholds for estimator = \"smo\"; add the [smo] table "
-                             "(threshold and kappa per actuator; `python benchmarks/smo_comparison.py --calibrate` "
-                             "measures them) or use estimator = \"uidfo\"")
-    sigma, kappa = list(cfg.smo_sigma), list(cfg.smo_kappa)
-    if cfg.throttle_channel == "accelerometer":
-        sigma[0], kappa[0] = cfg.sigma[0], cfg.kappa[0]
-    sigma, kappa = tuple(sigma), tuple(kappa)
-    # the hypothesis tests need the UIDFOs' known-input paths: the SMO bank keeps the per-channel thresholds
-    return dataclasses.replace(cfg, sigma=sigma, kappa=kappa, method="thresholds",
-                               source=f"{cfg.source} + SMO floors and kappa")
+    return with_estimator_thresholds(cfg, "smo", "python benchmarks/smo_comparison.py --calibrate")

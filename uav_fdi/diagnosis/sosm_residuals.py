@@ -75,19 +75,16 @@ True
 from __future__ import annotations
 
 import copy
-import dataclasses
 import math
 
 import numpy as np
 
+from uav_fdi.diagnosis.config import with_estimator_thresholds
 from uav_fdi.diagnosis.residuals import CorrectionInputs, resolve_groups, unknown_input_matrix
 from uav_fdi.dynamics.interface import STATE_NAMES
-from uav_fdi.errors import UserInputError
+from uav_fdi.observers.discrete import hold_matrices
 from uav_fdi.observers.super_twisting import DiscreteSuperTwisting
-from uav_fdi.lazy import lazy_module
 from uav_fdi.observers.two_observer import DEFAULT_GROUPS
-
-scipy_linalg = lazy_module("scipy.linalg")
 
 __all__ = ["SOSMResidualGenerator", "dc_signatures_sosm", "sosm_diagnosis", "sosm_config",
            "DEFAULT_SOSM_LOWPASS_RAD_S", "DEFAULT_RATE_BOUNDS", "DEFAULT_MEASUREMENT_SIGMA", "SOSM_CALIBRATION"]
@@ -147,7 +144,7 @@ class SOSMResidualGenerator(CorrectionInputs):
         rates = np.asarray(rate_bounds, float)
         B, n = lm.B, lm.B.shape[0]
         gust_all = np.eye(n)[:, [STATE_NAMES.index(g) for g in ("V", "alpha", "beta")]]
-        Phi, Gam = _zoh(lm.A, np.hstack([B, gust_all]), h)
+        Phi, Gam, _ = hold_matrices(lm.A, np.hstack([B, gust_all]), h)  # the zero-order hold: Phi, Gam
         self._Phi_minus_I = Phi - np.eye(n)
         self._index = [np.array(g, dtype=np.intp) for g in self.groups]
         self._pre_a = float(np.exp(-prefilter_rad_s * h)) if prefilter_rad_s > 0 else 0.0
@@ -266,15 +263,6 @@ def _second_difference_gain(a, n_terms=2000):
     return float(np.sqrt(np.sum(d2 * d2)))
 
 
-def _zoh(A, B, h):
-    """``Phi = e^{A h}`` and ``Gamma = int_0^h e^{A s} ds B``: the exact step with the input held."""
-    n, m = B.shape
-    E = np.zeros((n + m, n + m))
-    E[:n, :n], E[:n, n:] = A * h, B * h
-    E = scipy_linalg.expm(E)
-    return E[:n, :n], E[:n, n:]
-
-
 def sosm_diagnosis(lm, ac, rate_hz=100.0, config=None, **gen_kwargs):
     """A :class:`~uav_fdi.diagnosis.monitor.Diagnosis` whose residuals come from the super-twisting bank.
 
@@ -313,13 +301,4 @@ def sosm_config(cfg):
     With ``throttle_channel = "accelerometer"`` the throttle residual is the
     parity equation's: its floor and kappa stay those of ``cfg``.
     """
-    if cfg.sosm_sigma is None or cfg.sosm_kappa is None:
-        raise UserInputError(f"{cfg.source}: no [sosm] thresholds for estimator = \"sosm\"; add the [sosm] table "
-                             "(threshold and kappa per actuator; `python benchmarks/estimator_comparison.py "
-                             "--calibrate` measures them) or use estimator = \"uidfo\"")
-    sigma, kappa = list(cfg.sosm_sigma), list(cfg.sosm_kappa)
-    if cfg.throttle_channel == "accelerometer":
-        sigma[0], kappa[0] = cfg.sigma[0], cfg.kappa[0]
-    # the hypothesis tests need the UIDFOs' known-input paths: this bank keeps the per-channel thresholds
-    return dataclasses.replace(cfg, sigma=tuple(sigma), kappa=tuple(kappa), method="thresholds",
-                               source=f"{cfg.source} + SOSM floors and kappa")
+    return with_estimator_thresholds(cfg, "sosm", "python benchmarks/estimator_comparison.py --calibrate")
