@@ -25,6 +25,7 @@ import numpy as np
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 
 __all__ = [
+    "SENSOR_NAMES",
     "STATE_NAMES",
     "STATE_UNITS",
     "STATE_DESCRIPTIONS",
@@ -36,6 +37,8 @@ __all__ = [
 ]
 
 STATE_NAMES = ("phi", "theta", "V", "alpha", "beta", "p", "q", "r", "Z")
+#: The measured channels a sensor fault can name: the nine states and the accelerometer's x axis.
+SENSOR_NAMES = (*STATE_NAMES, "accel_x")
 STATE_UNITS = ("rad", "rad", "m/s", "rad", "rad", "rad/s", "rad/s", "rad/s", "m")
 STATE_DESCRIPTIONS = (
     "bank angle",

@@ -41,9 +41,10 @@ import numpy as np
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.errors import UserInputError
+from uav_fdi.runtime.sensor_faults import SensorFault, parse_sensor_fault
 from uav_fdi.validation import known_keys
 
-__all__ = ["FAULT_TYPES", "Fault", "FaultInjector", "parse_faults"]
+__all__ = ["FAULT_TYPES", "Fault", "FaultInjector", "parse_faults", "SensorFault"]
 
 FAULT_TYPES = ("stuck", "stuck_at", "float", "hardover", "loss_of_effectiveness", "bias", "drift")
 _NEEDS_VALUE = ("stuck_at", "bias", "drift")
@@ -102,16 +103,26 @@ def _num(t: dict, key: str, where: str) -> float:
 def parse_faults(value, where: str = "[[fault]]") -> tuple[Fault, ...]:
     """Validate ``[[fault]]`` tables; every error names the key and the fix.
 
+    Tables that name a ``sensor`` are sensor faults
+    (:mod:`uav_fdi.runtime.sensor_faults`); they follow the actuator faults in
+    the result, and :func:`~uav_fdi.runtime.scenario.parse_scenario` files them
+    under ``extensions["sensor_fault"]``.
+
     Onsets against the flight's duration are checked by
     :func:`uav_fdi.runtime.scenario.parse_scenario`, which knows the duration.
     """
     if not isinstance(value, list):
         raise UserInputError(f"{where}: write faults as [[fault]] tables (an array of tables)")
-    faults = []
+    faults, sensors = [], []
     for k, t in enumerate(value):
         w = f"{where}[{k}]"
         if not isinstance(t, dict):
-            raise UserInputError(f"{w}: expected a table with actuator, type and t_s")
+            raise UserInputError(f"{w}: expected a table with actuator (or sensor), type and t_s")
+        if "sensor" in t:
+            if "actuator" in t:
+                raise UserInputError(f"{w}: names both an actuator and a sensor; one fault per table")
+            sensors.append(parse_sensor_fault(t, w))
+            continue
         known_keys(t, sorted(_KEYS), w, place="in a [[fault]] table")
         for key in ("actuator", "type", "t_s"):
             if key not in t:
@@ -182,7 +193,11 @@ def parse_faults(value, where: str = "[[fault]]") -> tuple[Fault, ...]:
         if f.actuator in seen:
             raise UserInputError(f"{where}: two faults on {f.actuator}; give at most one fault per actuator")
         seen[f.actuator] = f
-    return tuple(faults)
+    names = [f.sensor for f in sensors]
+    for n in names:
+        if names.count(n) > 1:
+            raise UserInputError(f"{where}: two faults on sensor {n}; give at most one fault per sensor")
+    return tuple(faults) + tuple(sensors)
 
 
 class FaultInjector:

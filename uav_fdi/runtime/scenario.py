@@ -283,6 +283,15 @@ def parse_scenario(doc: dict, source="<dict>") -> Scenario:
             if not array and not isinstance(val, dict):
                 c.fail(key, f"must be a table: write a [{key}] section")
             ext[key] = parser(val, f"scenario {source}: {key}")
+    if "fault" in ext:  # [[fault]] tables naming a sensor are the sensor faults
+        sensor = tuple(f for f in ext["fault"] if hasattr(f, "sensor"))
+        ext["fault"] = tuple(f for f in ext["fault"] if not hasattr(f, "sensor"))
+        if sensor:
+            ext["sensor_fault"] = sensor
+    for f in ext.get("sensor_fault", ()):
+        if f.t_s >= duration:
+            c.fail("fault.t_s", f"sensor {f.sensor}: onset {f.t_s:g} s is not before the end of the flight "
+                                 f"(duration_s = {duration:g}); choose an earlier onset")
     for k, f in enumerate(ext.get("fault", ())):
         if getattr(f, "t_s", 0.0) >= duration:
             c.fail(f"fault[{k}].t_s", f"onset {f.t_s:g} s is not before the end of the flight (duration_s = "
