@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uav_fdi.diagnosis.sensor_monitor import SENSOR_USER_UNITS, SensorMonitorSettings
 from uav_fdi.aircraft.params import ACTUATOR_NAMES, aircraft_dir
 from uav_fdi.errors import UserInputError
 from uav_fdi.validation import known_keys, number, read_text
@@ -43,7 +44,8 @@ __all__ = ["DiagnosisConfig", "HypothesisSettings", "load_fdi_defaults", "parse_
 TABLES = ("derived", "paper")
 #: Largest threshold_scale of a scenario's [diagnosis] table (beyond it detection could never fire).
 MAX_THRESHOLD_SCALE = 1e3
-_SWITCHES = {"enabled", "correction", "table", "threshold_scale", "estimator", "throttle_channel", "method"}
+_SWITCHES = {"enabled", "correction", "table", "threshold_scale", "estimator", "throttle_channel", "method",
+             "sensor_monitor"}
 ESTIMATORS = ("uidfo", "smo", "sosm")
 #: Detection and isolation logic: uav_fdi.diagnosis.hypothesis or uav_fdi.diagnosis.logic.
 METHODS = ("hypothesis", "thresholds")
@@ -123,6 +125,8 @@ class DiagnosisConfig:
     throttle_channel: str = "uidfo"
     method: str = "thresholds"
     hypothesis: HypothesisSettings = field(default_factory=HypothesisSettings)
+    sensors: SensorMonitorSettings | None = None  # fdi.toml [sensors]: the sensor monitor's settings
+    sensor_monitor: bool = False  # run the sensor monitor ([diagnosis] sensor_monitor = true; needs ``sensors``)
     smo_sigma: tuple | None = None  # fdi.toml [smo]: thresholds and kappa of the SMO residuals (estimator "smo")
     smo_kappa: tuple | None = None
     sosm_sigma: tuple | None = None  # fdi.toml [sosm]: the same for the super-twisting residuals (estimator "sosm")
@@ -200,6 +204,34 @@ def _hypothesis_settings(doc: dict, path) -> HypothesisSettings:
     return HypothesisSettings(beta=float(beta), **kw)
 
 
+#: fdi.toml [sensors] keys in user units -> (SensorMonitorSettings field, user-to-SI factor)
+_SENSOR_KEYS = {
+    "kinematic_rad_s": ("kinematic_rad_s", 1.0), "gyro_bias_threshold_deg_s": ("gyro_bias_threshold_rad_s", math.pi / 180),
+    "force_lowpass_rad_s": ("force_lowpass_rad_s", 1.0), "lift_threshold_N": ("lift_threshold_N", 1.0),
+    "side_threshold_N": ("side_threshold_N", 1.0), "climb_rad_s": ("climb_rad_s", 1.0),
+    "climb_threshold_mps": ("climb_threshold_mps", 1.0), "noise_window_s": ("noise_window_s", 1.0),
+    "frozen_s": ("frozen_s", 1.0), "persist_s": ("persist_s", 1.0), "isolate_hold_s": ("isolate_hold_s", 1.0),
+    "pre_alarm": ("pre_alarm", 1.0), "settle_s": ("settle_s", 1.0),
+}
+
+
+def _sensor_settings(doc: dict, path, arm_after_s: float) -> SensorMonitorSettings | None:
+    """fdi.toml ``[sensors]`` (user units) as :class:`SensorMonitorSettings`; None without the table."""
+    if "sensors" not in doc:
+        return None
+    tab, where = doc["sensors"], f"{path}: sensors"
+    known_keys(tab, sorted([*_SENSOR_KEYS, "noise_rms"]), "sensors", prefix=f"{path}: ")
+    kw = {}
+    for key, (name, scale) in _SENSOR_KEYS.items():
+        kw[name] = _num(tab, key, where, 0.0, 1e6) * scale
+    rms = tab["noise_rms"]
+    if not isinstance(rms, dict) or set(rms) != set(SENSOR_USER_UNITS):
+        raise UserInputError(f"{where}.noise_rms: give one value for each of {', '.join(SENSOR_USER_UNITS)}")
+    kw["noise_threshold"] = tuple((_num(rms, n, f"{where}.noise_rms", 0.0, 1e6) / u) ** 2
+                                  for n, u in SENSOR_USER_UNITS.items())
+    return SensorMonitorSettings(arm_after_s=arm_after_s, **kw)
+
+
 def _vec6(table: dict, key: str, where: str, deg: bool) -> tuple:
     """Six values given per actuator: throttle in percent, surfaces in degrees."""
     sub = table.get(key)
@@ -261,6 +293,7 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
                                      f"{path}: observers.throttle_channel"),
             method=_choice(logic.get("method", "thresholds"), METHODS, f"{path}: logic.method"),
             hypothesis=_hypothesis_settings(doc, path),
+            sensors=_sensor_settings(doc, path, _num(logic, "arm_after_s", f"{path}: logic", 0.0, 3600.0)),
             smo_sigma=_vec6(doc["smo"], "threshold", "smo", deg=True) if "smo" in doc else None,
             smo_kappa=_vec6(doc["smo"], "kappa", "smo", deg=False) if "smo" in doc else None,
             sosm_sigma=_vec6(doc["sosm"], "threshold", "sosm", deg=True) if "sosm" in doc else None,
@@ -285,7 +318,9 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
 
 _HEADER = ("Diagnosis defaults for this aircraft, written by `uav-fdi calibrate` (see docs/diagnosis.md).",
            "Thresholds and reference faults: throttle in percent, surfaces in degrees.")
-_COMMENTS = {("logic", "method"): "hypothesis (whitened single-fault tests) | thresholds (per channel, the paper's)",
+_COMMENTS = {("sensors",): "uav_fdi.diagnosis.sensor_monitor: sensor faults told from actuator faults; thresholds "
+                          "measured by benchmarks/sensor_faults.py --calibrate (docs/sensors.md)",
+             ("logic", "method"): "hypothesis (whitened single-fault tests) | thresholds (per channel, the paper's)",
              ("hypothesis",): "uav_fdi.diagnosis.hypothesis; floors and detect_chi2 per back-end in residual_noise.json",
              ("smo",): "thresholds of the sliding mode observers' residuals ([diagnosis] estimator = \"smo\"): "
                        "calibrate_smo, docs/smo-vs-uidfo.md",
@@ -328,6 +363,11 @@ def fdi_document(cfg: DiagnosisConfig) -> dict:
                        "isolate_hold_s": h.isolate_hold_s, "beta": h.beta},
         "table": {"reference_fault": _user(cfg.delta_ref, user)},
     }
+    if cfg.sensors is not None:
+        st = cfg.sensors
+        doc["sensors"] = {key: getattr(st, name) / scale for key, (name, scale) in _SENSOR_KEYS.items()}
+        doc["sensors"]["noise_rms"] = {n: math.sqrt(v) * u for (n, u), v in zip(SENSOR_USER_UNITS.items(),
+                                                                               st.noise_threshold)}
     if cfg.smo_sigma is not None:
         doc["smo"] = {"threshold": _user(cfg.smo_sigma, user), "kappa": _user(cfg.smo_kappa, one)}
     if cfg.sosm_sigma is not None:
@@ -346,7 +386,9 @@ def _merge(table, values: dict, path=()) -> None:
 
     for key, value in values.items():
         here = path + (key,)
-        if isinstance(value, dict) and not (len(path) >= 1 and set(value) == set(ACTUATOR_NAMES)):
+        one_line = len(path) >= 1 and set(value if isinstance(value, dict) else ()) in (set(ACTUATOR_NAMES),
+                                                                                     set(SENSOR_USER_UNITS))
+        if isinstance(value, dict) and not one_line:
             if key not in table:
                 table[key] = tomlkit.table()
                 if here in _COMMENTS:
@@ -405,7 +447,7 @@ def parse_diagnosis_table(value, where: str = "[diagnosis]") -> dict:
     """Validate a scenario's ``[diagnosis]`` table (switches only)."""
     known_keys(value, sorted(_SWITCHES), where.strip("[]"))
     out = {}
-    for key in ("enabled", "correction"):
+    for key in ("enabled", "correction", "sensor_monitor"):
         if key in value:
             if not isinstance(value[key], bool):
                 raise UserInputError(f"{where}.{key}: expected true or false, got {value[key]!r}")

@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import copy
 
+import numpy as np
+
 from uav_fdi.batching import per_flight
 
 __all__ = ["FaultEvents"]
@@ -47,6 +49,17 @@ class FaultEvents:
     signature = per_flight("signature", "logic states at the isolation")
     flag_times = per_flight("flag_times", "(t, actuator name) each time an alarm rose")
     isolated_index = per_flight("isolated_index", "index of the isolated actuator (-1: not isolated)")
+
+    _inhibit = None  # (N,) bool: no isolation is made where set (a sensor alarm stands)
+
+    def inhibit(self, mask) -> None:
+        """Make no isolation in the flights where ``mask`` is true (one bool, or (N,)), until called again."""
+        n = len(self._isolated)
+        self._inhibit = np.broadcast_to(np.asarray(mask, bool), (n,)).copy()
+
+    def _allowed(self, rows):
+        """Which of the flights ``rows`` may isolate now."""
+        return np.ones(len(rows), dtype=bool) if self._inhibit is None else ~self._inhibit[rows]
 
     @property
     def candidates(self):
@@ -79,5 +92,7 @@ class FaultEvents:
             setattr(out, k, getattr(self, k)[i:i + 1].copy())
         for k in self._LISTS:
             setattr(out, k, [copy.deepcopy(getattr(self, k)[i])])
+        if self._inhibit is not None:
+            out._inhibit = self._inhibit[i:i + 1].copy()
         self._copy_extra(out, i)
         return out

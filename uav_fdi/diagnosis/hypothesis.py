@@ -292,6 +292,7 @@ class HypothesisLogic(FaultEvents):
     def reset(self, n=None):
         self._single = n is None
         N = 1 if n is None else int(n)
+        self._inhibit = None
         self.bank.reset(n=N)
         H = len(self.names) + 1
         self._ebar = np.zeros((N, H, 6))
@@ -430,7 +431,7 @@ class HypothesisLogic(FaultEvents):
         same = (cand >= 0) & (cand == self._cand[rows])
         self._cand_count[rows] = np.where(same, self._cand_count[rows] + 1, np.where(cand >= 0, 1, 0))
         self._cand[rows] = cand
-        for a in np.flatnonzero((cand >= 0) & (self._cand_count[rows] >= self.n_hold)):
+        for a in np.flatnonzero((cand >= 0) & (self._cand_count[rows] >= self.n_hold) & self._allowed(rows)):
             i, j = rows[a], int(cand[a])
             self._isolated_index[i] = j
             self._isolated[i] = self.names[j]

@@ -130,6 +130,7 @@ class IsolationLogic(FaultEvents):
         """Initial state; ``n``: a batch of n flights."""
         self._single = n is None
         N = 1 if n is None else int(n)
+        self._inhibit = None
         m = len(self.floor)
         self._sigma = np.tile(self.floor, (N, 1))
         self._ms = np.zeros((N, m))  # running mean square of the (delayed) residuals
@@ -214,7 +215,7 @@ class IsolationLogic(FaultEvents):
         same = (cand >= 0) & (cand == self._cand[rows])
         count = np.where(same, self._cand_count[rows] + 1, np.where(cand >= 0, 1, 0))
         self._cand[rows], self._cand_count[rows] = cand, count
-        for a in np.flatnonzero((cand >= 0) & (count >= self.n_hold)):
+        for a in np.flatnonzero((cand >= 0) & (count >= self.n_hold) & self._allowed(rows)):
             i, j = rows[a], int(cand[a])
             self._isolated_index[i] = j
             self._isolated[i] = self.names[j]

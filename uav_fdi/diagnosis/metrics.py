@@ -27,7 +27,7 @@ import numpy as np
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 
-__all__ = ["DEPARTURE", "departure_time", "flight_metrics"]
+__all__ = ["DEPARTURE", "departure_time", "flight_metrics", "sensor_metrics"]
 
 #: Deviation that counts as an actuator having departed: throttle 10 %, surfaces 2 deg.
 DEPARTURE = np.array([0.10] + [math.radians(2.0)] * 5)
@@ -40,9 +40,12 @@ def departure_time(t, deviation) -> float | None:
     return float(t[np.argmax(hit)]) if hit.any() else None
 
 
-def flight_metrics(t, u_pos, u_expected, u_hat, logic, faults, table_name) -> dict:
-    """The diagnosis part of a flight's summary: departure, detection and isolation times and delays, false alarms, candidates and estimation RMSE."""
-    onset = min((f.t_s for f in faults), default=None)
+def flight_metrics(t, u_pos, u_expected, u_hat, logic, faults, table_name, onset_faults=()) -> dict:
+    """The diagnosis part of a flight's summary: departure, detection and isolation times and delays, false alarms, candidates and estimation RMSE.
+
+    ``onset_faults`` (the sensor faults) count for the first onset, not for the departure.
+    """
+    onset = min((f.t_s for f in (*faults, *onset_faults)), default=None)
     t_dep = departure_time(t, u_pos - u_expected) if faults else None
     flags_before = [ft for ft in logic.flag_times if onset is None or ft[0] < onset]
     start = (onset + 1.0) if onset is not None else 1.0
@@ -70,3 +73,34 @@ def flight_metrics(t, u_pos, u_expected, u_hat, logic, faults, table_name) -> di
         "estimation_rmse_deg": rmse,
         "estimation_rmse_units": "throttle %, surfaces deg",
     }
+
+
+def sensor_metrics(summary: dict, report: dict, t, x_true, x_used, sensor_faults) -> dict:
+    """The sensor monitor's part of a flight's summary, and the top-level verdict with it.
+
+    ``sensor_diagnosis`` is the monitor's report plus, for an isolated sensor,
+    ``reconstruction_rms`` (the reconstructed channel against the truth from
+    the isolation + 1 s to the end, user units).  When a sensor is isolated it
+    is the flight's verdict: ``isolated`` (``sensor:<name>``), ``candidates``
+    and ``isolation_time_s`` are the monitor's, ``actuator_isolated`` keeps the
+    actuator logic's own (None when the sensor alarm held it back).
+    """
+    from uav_fdi.dynamics.interface import SENSOR_NAMES
+
+    out = {"sensor_diagnosis": dict(report), "actuator_isolated": summary.get("isolated")}
+    iso = report["isolated"]
+    if iso is not None:
+        j = SENSOR_NAMES.index(iso.split(":", 1)[1])
+        if j < 9 and x_used is not None:
+            m = t >= report["isolation_time_s"] + 1.0
+            scale = -1.0 if j == 8 else (1.0 if j == 2 else 180.0 / math.pi)
+            err = scale * (x_used[m, j] - x_true[m, j])
+            out["sensor_diagnosis"]["reconstruction_rms"] = float(np.sqrt(np.mean(err ** 2))) if m.any() else None
+        out.update(isolated=iso, candidates=[iso], isolation_time_s=report["isolation_time_s"])
+        det = [d for d in (summary.get("detection_time_s"), report["detected_at_s"]) if d is not None]
+        onset = min((f.t_s for f in sensor_faults), default=None)
+        out["detection_time_s"] = min(det)
+        out["detected"] = onset is None or out["detection_time_s"] >= onset
+    elif report["candidates"] and summary.get("isolated") is None:
+        out["candidates"] = list(report["candidates"])
+    return out

@@ -42,6 +42,7 @@ from uav_fdi.diagnosis.incidence import PAPER_TABLE_I, dc_signatures, derive_tab
 from uav_fdi.diagnosis.hypothesis import HypothesisBank, HypothesisLogic
 from uav_fdi.diagnosis.logic import IsolationLogic
 from uav_fdi.diagnosis.residuals import ResidualGenerator
+from uav_fdi.diagnosis.sensor_monitor import SensorMonitor
 from uav_fdi.diagnosis.throttle_parity import ThrottleParity
 from uav_fdi.dynamics.actuators import ServoModel
 from uav_fdi.errors import UserInputError
@@ -85,6 +86,11 @@ class Diagnosis:
                                         G=None if c.table == "paper" else self.G)
         self.corrected_at_s = None
         self.correction, self._corrected = np.array([c.correction]), np.zeros(1, dtype=bool)
+        if c.sensor_monitor and c.sensors is None:
+            raise UserInputError(f"{c.source}: sensor_monitor = true needs the [sensors] table of fdi.toml (the "
+                                 "monitor's thresholds); add it (benchmarks/sensor_faults.py --calibrate measures "
+                                 "them) or set [diagnosis] sensor_monitor = false")
+        self.sensors = SensorMonitor(ac, self.dt, settings=c.sensors) if c.sensor_monitor else None
 
     def _hypothesis_logic(self, c):
         if c.noise_model is None:
@@ -108,8 +114,11 @@ class Diagnosis:
                                margin=h.margin, isolate_hold_s=h.isolate_hold_s, persist_s=c.persist_s,
                                rms_window_s=c.rms_window_s, arm_after_s=c.arm_after_s, beta=h.beta)
 
-    def reset(self, u0=None, n=None, correction=None):
-        """Initial state (actuators at ``u0``); ``n``: a batch of n flights, ``correction`` (n,) per flight."""
+    def reset(self, u0=None, n=None, correction=None, sensor_noise=True):
+        """Initial state (actuators at ``u0``); ``n``: a batch of n flights, ``correction`` (n,) per flight.
+
+        ``sensor_noise`` (per flight in a batch): whether the sensors are noisy (the sensor monitor's
+        frozen-output test needs noise)."""
         if n is None:
             self.gen.reset()
         else:
@@ -124,6 +133,13 @@ class Diagnosis:
         self.correction = np.broadcast_to(self.config.correction if correction is None else correction,
                                           (len(self._corrected_at_s),)).astype(bool)
         self._corrected = np.zeros(len(self._corrected_at_s), dtype=bool)
+        lead = () if n is None else (n,)
+        self._u_exp = np.array(np.broadcast_to(u0, lead + (6,)), float)
+        self._u_hat = self._u_exp.copy()
+        self.y_used = None
+        if self.sensors is not None:
+            self.sensors.reset(self.lm.x0, n=n)
+            self.sensors.set_noise(sensor_noise)
 
     def flight(self, i: int) -> "Diagnosis":
         """Flight ``i`` of a batch as a one-flight diagnosis (its state copied)."""
@@ -139,16 +155,26 @@ class Diagnosis:
         out.gen = self.gen.flight(i)
         if self.parity is not None:
             out.parity = self.parity.flight(i)
+        if self.sensors is not None:
+            out.sensors = self.sensors.flight(i)
+        out._u_exp, out._u_hat = self._u_exp[i].copy(), self._u_hat[i].copy()
         return out
 
-    def step(self, t, y, u_bar_prev, f_x=None):
+    def step(self, t, y, u_bar_prev, f_x=None, f=None):
         """One sample at time ``t``: measurement, the command sent at the previous sample, body-x specific force.
 
         ``u_bar_prev`` is None at the first sample (the actuators sit at their
         reset positions).  ``f_x`` (m/s^2; (N,) in a batch) is the measured
         body-x specific force, needed when the throttle channel is the
-        accelerometer.  Returns ``(u_hat, r, mu)``.
+        accelerometer.  ``f`` ((3,) or (N, 3)), the whole measured specific
+        force, runs the sensor monitor first (when configured): the observers
+        then see its reconstructed measurements, :attr:`y_used`, and the logic
+        makes no isolation while a sensor alarm stands.  Returns ``(u_hat, r, mu)``.
         """
+        if self.sensors is not None and f is not None:
+            y = self.sensors.step(t, y, f, self._u_exp, self._u_hat)
+            self.logic.inhibit(self.sensors.inhibit_mask(t))
+        self.y_used = y
         u_exp = self.servo.position if u_bar_prev is None else self.servo.step(u_bar_prev)
         u_hat, r = self.gen.step(y, u_exp)
         shift = None
@@ -171,5 +197,7 @@ class Diagnosis:
                 self.parity.correct(int(iso[i]), flights)
             self._corrected[i] = True
             self._corrected_at_s[i] = float(t)
+        if self.sensors is not None:
+            self._u_exp, self._u_hat = np.array(u_exp, float), np.array(u_hat, float)
         return u_hat, r, mu
 

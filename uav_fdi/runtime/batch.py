@@ -195,7 +195,8 @@ def _fly_group(scs, designs, hooks) -> list:
                           seed=[np.random.default_rng([sc.seed, 3]) for sc in scs],
                           bias=np.array([accel_bias(sc) for sc in scs]))
     if diag is not None:
-        diag.reset(u0, n=N, correction=[designs.diagnosis_config(sc).correction for sc in scs])
+        diag.reset(u0, n=N, correction=[designs.diagnosis_config(sc).correction for sc in scs],
+                   sensor_noise=[sc.sensor_noise for sc in scs])
     ap.reset(sc0.airspeed_mps, sc0.altitude_m, 0.0, n=N)
     parts = LoopParts(scenarios=scs, backend="builtin", plant=plant, sensors=sensors, accel=accel, autopilot=ap,
                       diagnosis=diag, injector=FaultInjector(faults, plant.ac.u_min, plant.ac.u_max), x0=x0, u0=u0,

@@ -10,8 +10,10 @@ loop) build their parts (:class:`LoopParts`) and hand them to
     x_k   = plant.state()                      true state; a departed flight ends here
     y_k   = sensors.measure(x_k, t_k)          measured state
     f_k   = accelerometer.measure(plant.specific_force(), t_k)
-    diagnosis.step(t_k, y_k, u_bar_{k-1}, f_k[0])  estimates, residuals, logic states
-    u_bar = autopilot.update(y_k)              saturated command (u: unsaturated)
+    (y_k, f_k) = sensor_faults.apply(t_k, y_k, f_k)   faulty sensors (one flight)
+    diagnosis.step(t_k, y_k, u_bar_{k-1}, f_k)  sensor monitor, estimates, residuals, logic states
+    u_bar = autopilot.update(y_used_k)         saturated command (u: unsaturated), on the measurements
+                                               as the sensor monitor reconstructs them
     u_applied = faults.apply(t_k, u_bar, positions); plant.set_commands(u_applied)
     record; hooks.on_step; plant.step(1)
 
@@ -44,9 +46,9 @@ __all__ = ["LoopParts", "LoopRecord", "run_loop", "RECORDED", "DIAGNOSIS_ARRAYS"
 #: The per-step arrays of a flight and their widths.
 RECORDED = (("x_true", 9), ("x_meas", 9), ("u_cmd", 6), ("u_bar", 6), ("u_pos", 6), ("reference", 3),
             ("reference_filtered", 3), ("wind_body", 3), ("u_applied", 6), ("u_expected", 6), ("u_hat", 6),
-            ("residual", 6), ("mu", 6), ("accel_meas", 3))
+            ("residual", 6), ("mu", 6), ("accel_meas", 3), ("x_used", 9))
 #: The arrays only the diagnosis writes (NaN without one).
-DIAGNOSIS_ARRAYS = ("u_expected", "u_hat", "residual", "mu")
+DIAGNOSIS_ARRAYS = ("u_expected", "u_hat", "residual", "mu", "x_used")
 
 
 def departed(x):
@@ -82,6 +84,7 @@ class LoopParts:
     batched: bool
     gusts: list = field(default_factory=list)
     hooks: list = None
+    sensor_faults: object = None
 
     def __post_init__(self):
         if self.hooks is None:
@@ -180,12 +183,17 @@ def run_loop(p: LoopParts) -> LoopRecord:
                     break
             y = p.sensors.measure(x, tk)
             f_meas = p.accel.measure(np.asarray(plant.specific_force()).reshape(lead + (3,)), tk)
+            if p.sensor_faults:
+                y, f_meas = p.sensor_faults.apply(tk, y, f_meas)
             pos = np.asarray(plant.actuator_positions()).reshape(lead + (6,))
             if diag is not None:
-                u_hat, r, mu = diag.step(tk, y, u_prev, f_x=f_meas[..., 0])
+                u_hat, r, mu = diag.step(tk, y, u_prev, f_x=f_meas[..., 0], f=f_meas)
                 rec["u_expected"][..., k, :], rec["u_hat"][..., k, :] = diag.servo.position, u_hat
                 rec["residual"][..., k, :], rec["mu"][..., k, :] = r, mu
-            u_bar = ap.update(y)
+                rec["x_used"][..., k, :] = y_used = diag.y_used
+            else:
+                y_used = y
+            u_bar = ap.update(y_used)
             u_applied = p.injector.apply(tk, u_bar, pos)
             plant.set_commands(u_applied)
             u_prev = u_bar

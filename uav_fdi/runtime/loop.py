@@ -85,6 +85,7 @@ class FlightResult:
     residual: np.ndarray = None
     mu: np.ndarray = None
     accel_meas: np.ndarray = None
+    x_used: np.ndarray = None
     diagnosis: object = field(default=None, repr=False)
     summary: dict = field(default_factory=dict)
     log_path: Path | None = None
@@ -398,15 +399,22 @@ def flight_summary(res: FlightResult, sched: dict, aborted, faults) -> dict:
         "wall_time_s": None,
     }
     if diag is not None:
-        from uav_fdi.diagnosis.metrics import flight_metrics
+        from uav_fdi.diagnosis.metrics import flight_metrics, sensor_metrics
 
+        sensor_faults = sc.extensions.get("sensor_fault", ())
         summary.update(flight_metrics(t, res.u_pos, res.u_expected, res.u_hat, diag.logic, faults,
-                                      diag.config.table))
+                                      diag.config.table, onset_faults=sensor_faults))
+        if diag.sensors is not None:
+            summary.update(sensor_metrics(summary, diag.sensors.report(), t, res.x_true, res.x_used,
+                                          sensor_faults))
         summary["correction"] = diag.config.correction
         summary["corrected_at_s"] = diag.corrected_at_s
         summary["thresholds"] = diag.config.thresholds.tolist()
     elif faults:
         summary["faults"] = [f.to_dict() for f in faults]
+    sensor_faults = sc.extensions.get("sensor_fault", ())
+    if sensor_faults:
+        summary["sensor_faults"] = [f.to_dict() for f in sensor_faults]
     return summary
 
 
@@ -439,6 +447,7 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
     stream.  The recorded arrays are those of the module docstring.
     """
     from uav_fdi.runtime.faults import FaultInjector
+    from uav_fdi.runtime.sensor_faults import SensorFaultInjector
     from uav_fdi.runtime.sensors import Accelerometer, Sensors
 
     backend = backend or sc.backend
@@ -450,6 +459,8 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
     ap, sched = build_autopilot(sc, plant)
     x0, u0 = trim_plant(plant, sc.airspeed_mps, sc.altitude_m)
     diag = build_diagnosis(sc, plant, x0, u0, diagnosis_config)
+    if diag is not None and diag.sensors is not None:
+        diag.sensors.set_noise(sc.sensor_noise)
     plant.reset(x0, u0)
     dt = plant.dt
     sensors = Sensors(noise=sc.sensor_noise, rate_hz=sc.sensor_rate_hz or sc.rate_hz, dt=dt,
@@ -459,7 +470,9 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
     ap.reset(sc.airspeed_mps, sc.altitude_m, 0.0)
     parts = LoopParts(scenarios=[sc], backend=backend, plant=plant, sensors=sensors, accel=accel, autopilot=ap,
                       diagnosis=diag, injector=FaultInjector(faults, plant.ac.u_min, plant.ac.u_max), x0=x0, u0=u0,
-                      batched=False, gusts=[] if gust is None else [(np.array([0]), gust)], hooks=[list(hooks)])
+                      batched=False, gusts=[] if gust is None else [(np.array([0]), gust)], hooks=[list(hooks)],
+                      sensor_faults=SensorFaultInjector(sc.extensions.get("sensor_fault", ()),
+                                                        seed=np.random.default_rng([sc.seed, 4])))
     record = run_loop(parts)
     res = loop_results(parts, record, sched, round(time.perf_counter() - wall0, 3))[0]
     if write_log:

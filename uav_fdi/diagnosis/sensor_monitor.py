@@ -1,0 +1,433 @@
+"""Sensor faults told from actuator faults: residuals that no actuator moves.
+
+The actuator diagnosis trusts its measurements: a pitot bias reads to the
+UIDFOs as a throttle or elevator fault.  The sensor monitor checks the
+measurements against relations in which the actuators do not appear, or
+appear only through their *estimated* positions:
+
+1. **Attitude kinematics** (gyros against the attitude estimate).  Euler's
+   equations ``phi' = p + tan(theta) (q sin(phi) + r cos(phi))`` and
+   ``theta' = q cos(phi) - r sin(phi)`` hold whatever the aircraft, the air
+   and the actuators do.  A second-order complementary filter per angle
+   integrates the right-hand side from the gyros and follows the measured
+   angle with a proportional-integral correction (natural frequency
+   ``kinematic_rad_s``, damping 1); its integral state ``k`` is the rate the
+   gyros are missing.  A bias ``(b_p, b_q, b_r)`` gives ``k = -M (b_p, b_q,
+   b_r)`` with ``M = [[1, tan(theta) sin(phi), tan(theta) cos(phi)], [0,
+   cos(phi), -sin(phi)]]``; each gyro hypothesis is fitted by least squares.
+   In level flight ``r``'s column is nearly ``tan(theta)`` times ``p``'s: an
+   ``r`` bias is seen only ``tan(theta)`` as strongly as a ``p`` bias.
+2. **Air-data force parity** (pitot and vanes against the accelerometer).  The
+   accelerometer measures the body specific force; the aerodynamic model
+   evaluated at the *measured* airspeed, angles and rates, with the surfaces
+   at their *estimated* positions (the UIDFOs' ``u_hat``, which follow a
+   faulty surface), predicts it.  Gusts cancel (the vanes and the pitot see
+   the air as the wings do) and an actuator fault is explained by ``u_hat``;
+   an air-data fault is not.  The lift axis (``z``) sees airspeed and
+   alpha, the side axis (``y``) sideslip.  Airspeed and alpha are told apart by
+   solving the lift equation for each (``V_hat``, ``alpha_hat``) and checking
+   the drag axis (``x``, with the expected throttle): the hypothesis whose
+   reconstruction balances it wins.
+3. **Height rate** (barometer against the air-data climb rate
+   ``V (cos a cos b sin t - sin b sin f cos t - sin a cos b cos f cos t)``), in
+   the same complementary form (``baro_rad_s``).  Vertical gusts are in it as
+   they are in the climb rate: a drift slower than the mean vertical wind is
+   not seen (docs/sensors.md).
+4. **Frozen output.**  With sensor noise on, a live sensor never repeats its
+   sample; a channel that holds its value for ``frozen_s`` is stuck.
+
+Each family's statistic is a low-passed residual over its calibrated
+threshold.  While any exceeds 1 the monitor's ``alarm`` stands, and the
+actuator logic makes no isolation (:attr:`FaultEvents.inhibit`).  When one
+sensor hypothesis holds for ``isolate_hold_s`` the monitor isolates
+``sensor:<name>``, estimates the fault and from then on hands the loop the
+**reconstructed** measurement (:meth:`SensorMonitor.corrected`): the gyro
+minus its estimated bias; airspeed, alpha or sideslip from the force
+equations; height from the integrated climb rate.
+
+Example
+-------
+>>> import numpy as np
+>>> from uav_fdi.aircraft.params import load_aircraft
+>>> from uav_fdi.dynamics.builtin import BuiltinBackend
+>>> from uav_fdi.linear.trim import trim
+>>> plant = BuiltinBackend()
+>>> tp = trim(plant, 25.0, 100.0, 0.0)
+>>> plant.reset(tp.x, tp.u)
+>>> mon = SensorMonitor(plant.ac, dt=0.01, noise=False, settings=SensorMonitorSettings(arm_after_s=0.0))
+>>> mon.reset(tp.x)
+>>> f = plant.specific_force()
+>>> for k in range(500):
+...     y = tp.x.copy(); y[6] += np.radians(2.0)             # a q gyro reading 2 deg/s high
+...     _ = mon.step(k * 0.01, y, f, tp.u, tp.u)
+>>> mon.isolated, round(float(np.degrees(mon.estimate)), 1)
+('sensor:q', 2.0)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from uav_fdi.batching import per_flight
+from uav_fdi.dynamics.aero import AeroModel
+from uav_fdi.dynamics.atmosphere import isa_density
+from uav_fdi.dynamics.interface import SENSOR_NAMES
+
+__all__ = ["SensorMonitor", "SensorMonitorSettings", "FAMILIES", "SENSOR_USER_UNITS"]
+
+_PHI, _THETA, _V, _ALPHA, _BETA, _P, _Q, _R, _Z, _AX = range(10)
+_GYROS = (_P, _Q, _R)
+_D = 180.0 / math.pi
+#: The channels' user units in fdi.toml [sensors] noise_rms: SI to user factor (Z in m, accel_x in m/s^2).
+SENSOR_USER_UNITS = {"phi": _D, "theta": _D, "V": 1.0, "alpha": _D, "beta": _D, "p": _D, "q": _D, "r": _D, "Z": 1.0,
+                     "accel_x": 1.0}
+#: channel -> (SI to user units, unit) of a fault estimate; Z as a height error (Z = -h)
+_USER = {_PHI: (_D, "deg"), _THETA: (_D, "deg"), _V: (1.0, "m/s"), _ALPHA: (_D, "deg"), _BETA: (_D, "deg"),
+         _P: (_D, "deg/s"), _Q: (_D, "deg/s"), _R: (_D, "deg/s"), _Z: (-1.0, "m (height)")}
+#: The residual families, in the order of :attr:`SensorMonitor.statistics`.
+FAMILIES = ("kinematic", "lift", "side", "climb", "noise", "frozen")
+
+
+@dataclass(frozen=True)
+class SensorMonitorSettings:
+    """Thresholds (SI) and time constants of the monitor; the calibrated values live in ``fdi.toml`` ``[sensors]``.
+
+    ``noise_threshold``: per channel (phi ... Z, accel_x), the mean square of the
+    sample-to-sample difference above which the channel is noisier than its
+    sensor (SI units squared).
+    """
+
+    kinematic_rad_s: float = 1.5
+    gyro_bias_threshold_rad_s: float = math.radians(0.5)
+    force_lowpass_rad_s: float = 3.0
+    lift_threshold_N: float = 12.0
+    side_threshold_N: float = 6.0
+    climb_rad_s: float = 0.3
+    climb_threshold_mps: float = 1.0
+    noise_window_s: float = 0.5
+    noise_threshold: tuple = field(default=(1e-4,) * 10)
+    frozen_s: float = 0.25
+    persist_s: float = 0.05
+    isolate_hold_s: float = 0.2
+    arm_after_s: float = 8.0
+    pre_alarm: float = 0.5
+    settle_s: float = 3.0
+
+    def to_dict(self) -> dict:
+        return {f.name: (list(getattr(self, f.name)) if f.name == "noise_threshold" else getattr(self, f.name))
+                for f in fields(self)}
+
+
+class SensorMonitor:
+    """The residual families, the sensor hypotheses and the reconstruction (see the module docstring).
+
+    One flight: ``step`` takes ``y`` (9,), ``f`` (3,), ``u_exp`` and ``u_hat``
+    (6,).  A batch: ``reset(x0, n=N)``, then (N, 9), (N, 3), (N, 6) arrays.
+
+    Parameters
+    ----------
+    ac : AircraftParams
+    dt : float
+        Sample period, s.
+    noise : bool or array of bool
+        Whether the sensors are noisy (the frozen-output test needs noise), per flight in a batch.
+    settings : SensorMonitorSettings
+    """
+
+    detection_time_s = per_flight("detection_time_s", "time of the first sensor alarm (None: none)")
+    isolated = per_flight("isolated", "the isolated sensor, 'sensor:<name>' (None: none)")
+    isolation_time_s = per_flight("isolation_time_s", "time of the sensor isolation")
+    candidates = per_flight("candidates", "the sensors still in the running while the alarm stands")
+    alarm = per_flight("alarm", "whether the sensor alarm stands (the actuator logic makes no isolation then)")
+    _single = True
+
+    def __init__(self, ac, dt: float, noise=True, settings: SensorMonitorSettings | None = None):
+        self.ac = ac
+        self.aero = AeroModel(ac)
+        self.dt = float(dt)
+        self.noise = noise
+        self.s = settings or SensorMonitorSettings()
+        w = self.s.kinematic_rad_s
+        self._l1, self._l2 = 2.0 * w, w * w
+        wc = self.s.climb_rad_s
+        self._c1, self._c2 = 2.0 * wc, wc * wc
+        self._a_f = math.exp(-self.s.force_lowpass_rad_s * self.dt)
+        self._ctrl3 = self.aero._ctrl[:3]  # (CL, CD, CY) per unit of each actuator
+        self._a_n = math.exp(-self.dt / self.s.noise_window_s)
+        self._noise_thr = np.asarray(self.s.noise_threshold, float)
+        self._thr = np.array([self.s.gyro_bias_threshold_rad_s, self.s.lift_threshold_N, self.s.side_threshold_N,
+                              self.s.climb_threshold_mps])
+        self.reset()
+
+    # -- state ----------------------------------------------------------------------------------------
+    def reset(self, x0=None, n=None) -> None:
+        self._single = n is None
+        N = 1 if n is None else int(n)
+        x0 = np.zeros(9) if x0 is None else np.asarray(x0, float)
+        X = np.broadcast_to(x0, (N, 9))
+        self._noisy = np.broadcast_to(np.asarray(self.noise, bool), (N,)).copy()
+        self._att = X[:, [_PHI, _THETA]].copy()   # integrated attitude
+        self._k = np.zeros((N, 2))                 # the attitude rates the gyros miss
+        self._h = -X[:, _Z].copy()                 # integrated height
+        self._hk = np.zeros(N)                     # the climb rate the air data miss, m/s
+        self._rho_h = np.zeros((N, 3, 6))          # low-passed force parity per hypothesis, N
+        self._rho = np.zeros((N, 3))               # ... of the hypothesis that explains the most
+        self._alt = np.zeros((N, 2))               # low-passed drag-axis parity under H_V, H_alpha
+        self._hat = X[:, [_V, _ALPHA, _BETA]].copy()  # low-passed V, alpha, beta from the force equations
+        self._last = None
+        self._msd = np.zeros((N, 10))              # running mean square of sample-to-sample differences
+        self._same = np.zeros((N, 10), dtype=int)
+        self._over = np.zeros(N, dtype=int)
+        self._cand = np.full(N, -1)
+        self._cand_n = np.zeros(N, dtype=int)
+        self._alarm = np.zeros(N, dtype=bool)
+        self._index = np.full(N, -1)
+        self._detection_time_s = [None] * N
+        self._isolated = [None] * N
+        self._isolation_time_s = [None] * N
+        self._candidates = [[] for _ in range(N)]
+        self._M = np.zeros((N, 2, 3))
+        self._y = X.copy()
+        self._stats = np.zeros((N, len(FAMILIES)))
+
+    def set_noise(self, noise) -> None:
+        """Whether the sensors are noisy (one flag, or one per flight): the frozen-output test needs noise."""
+        self.noise = noise
+        self._noisy = np.broadcast_to(np.asarray(noise, bool), self._noisy.shape).copy()
+
+    _ROWS = ("_rho_h", "_noisy", "_att", "_k", "_h", "_hk", "_rho", "_alt", "_hat", "_last", "_msd", "_same", "_over",
+             "_cand", "_cand_n", "_alarm", "_index", "_M", "_y", "_stats")
+    _LISTS = ("_detection_time_s", "_isolated", "_isolation_time_s", "_candidates")
+
+    def flight(self, i: int) -> "SensorMonitor":
+        """Flight ``i`` of a batch as a one-flight monitor (state copied)."""
+        import copy
+
+        out = copy.copy(self)
+        out._single = True
+        for k in self._ROWS:
+            v = getattr(self, k)
+            setattr(out, k, None if v is None else v[i:i + 1].copy())
+        for k in self._LISTS:
+            setattr(out, k, [copy.deepcopy(getattr(self, k)[i])])
+        return out
+
+    def inhibit_mask(self, t: float) -> np.ndarray:
+        """(N,) where the actuator logic must not isolate: a sensor statistic above ``pre_alarm``, the alarm,
+        or less than ``settle_s`` since a sensor isolation (the observers settle on the reconstruction)."""
+        iso_t = np.array([np.inf if v is None else v for v in self._isolation_time_s])
+        return (self._alarm | (self._stats.max(axis=1) > self.s.pre_alarm) & (self._index < 0)
+                | ((self._index >= 0) & (t - iso_t < self.s.settle_s)))
+
+    def report(self, i: int = 0) -> dict:
+        """Flight ``i``'s sensor diagnosis for the summary (the estimate in user units, named by its key)."""
+        j = int(self._index[i])
+        est = None
+        if 0 <= j <= _Z:
+            y = self._y[i:i + 1]
+            scale, unit = _USER[j]
+            est = {"value": float(scale * (y[0, j] - self.corrected(y, rows=[i])[0, j])), "unit": unit}
+        return {"detected_at_s": self._detection_time_s[i], "isolated": self._isolated[i],
+                "isolation_time_s": self._isolation_time_s[i], "candidates": list(self._candidates[i]),
+                "fault_estimate": est}
+
+    @property
+    def statistics(self):
+        """Each family's statistic over its threshold at the last sample (a dict; 1 is the threshold)."""
+        st = self._stats[0] if self._single else self._stats
+        return dict(zip(FAMILIES, st.T if not self._single else st))
+
+    # -- residual families ----------------------------------------------------------------------------
+    def _kinematics(self, Y):
+        phi, th = Y[:, _PHI], Y[:, _THETA]
+        p, q, r = Y[:, _P], Y[:, _Q], Y[:, _R]
+        sp, cp, tt = np.sin(phi), np.cos(phi), np.tan(th)
+        rate = np.stack([p + tt * (q * sp + r * cp), q * cp - r * sp], axis=1)
+        e = Y[:, [_PHI, _THETA]] - self._att
+        e[:, 0] = np.remainder(e[:, 0] + math.pi, 2 * math.pi) - math.pi
+        self._k = self._k + self.dt * self._l2 * e
+        self._att = self._att + self.dt * (rate + self._k + self._l1 * e)
+        M = self._M
+        M[:, 0, 0], M[:, 0, 1], M[:, 0, 2] = 1.0, tt * sp, tt * cp
+        M[:, 1, 0], M[:, 1, 1], M[:, 1, 2] = 0.0, cp, -sp
+        return np.linalg.norm(self._k, axis=1)
+
+    def _forces(self, Y, F_meas, u_exp, u_hat):
+        """Force parities under each single-actuator hypothesis; the one that explains the most is kept.
+
+        Before an isolation the UIDFOs' estimate of a *healthy* surface carries
+        the other half's fault (its observer is fed a wrong known input), so the
+        surfaces are taken as expected except one, at its estimate: hypothesis
+        ``h`` (0 healthy, ``j`` = 1..5 surface ``j``).  An actuator fault is
+        explained by its own hypothesis; an air-data fault by none.  The force
+        coefficients are linear in the surfaces, so hypothesis ``j`` moves the
+        healthy parity by that surface's force derivative times its residual.
+        """
+        ac, N = self.ac, Y.shape[0]
+        rho_air = isa_density(-Y[:, _Z])
+        mf = ac.mass_kg * F_meas
+        da = 1e-4
+        # one model call: expected surfaces at the measured state, and alpha + da for the lift slope
+        F, _ = self.aero.forces_moments(np.tile(Y[:, _V], 2), np.concatenate([Y[:, _ALPHA], Y[:, _ALPHA] + da]),
+                                        np.tile(Y[:, _BETA], 2), np.tile(Y[:, 5:8], (2, 1)), np.tile(u_exp, (2, 1)),
+                                        np.tile(rho_air, 2))
+        F0, dFz = F[:N], (F[N:, 2] - F[:N, 2]) / da
+        qS = 0.5 * rho_air * Y[:, _V] ** 2 * ac.wing_area_m2
+        ca, sa = np.cos(Y[:, _ALPHA]), np.sin(Y[:, _ALPHA])
+        dC = (u_hat - u_exp)[:, None, :] * self._ctrl3[None]          # (N, 3, 6): dCL, dCD, dCY per surface
+        dF = qS[:, None, None] * np.stack([-dC[:, 1] * ca[:, None] + dC[:, 0] * sa[:, None], dC[:, 2],
+                                           -dC[:, 1] * sa[:, None] - dC[:, 0] * ca[:, None]], axis=1)
+        dF[..., 0] = 0.0                                               # h = 0: healthy (the throttle is not a force here)
+        par = (mf - F0)[:, :, None] - dF                              # (N, 3, 6)
+        a = self._a_f
+        self._rho_h = a * self._rho_h + (1.0 - a) * par
+        score = np.maximum(np.abs(self._rho_h[:, 2]) / self._thr[1], np.abs(self._rho_h[:, 1]) / self._thr[2])
+        best = np.argmin(score, axis=1)
+        rows = np.arange(N)
+        self._rho = self._rho_h[rows, :, best]
+        Fb = F0 + dF[rows, :, best]
+        # the lift equation solved for V (lift ~ V^2) and for alpha (one Newton step on the lift slope)
+        ratio = np.where(Fb[:, 2] < 0, mf[:, 2] / np.where(Fb[:, 2] < 0, Fb[:, 2], -1.0), 1.0)
+        vh = Y[:, _V] * np.sqrt(np.clip(ratio, 0.05, 20.0))
+        ah = Y[:, _ALPHA] + (mf[:, 2] - Fb[:, 2]) / np.where(dFz != 0, dFz, -1.0)
+        sb = np.array(u_exp, float)
+        sb[rows, best] = u_hat[rows, best]
+        F2, _ = self.aero.forces_moments(np.concatenate([vh, Y[:, _V]]), np.concatenate([Y[:, _ALPHA], ah]),
+                                         np.tile(Y[:, _BETA], 2), np.tile(Y[:, 5:8], (2, 1)), np.tile(sb, (2, 1)),
+                                         np.tile(rho_air, 2))
+        dFy = ac.aero["CY_beta"] * qS
+        bh = Y[:, _BETA] + (mf[:, 1] - Fb[:, 1]) / np.where(dFy != 0, dFy, 1.0)
+        self._alt = a * self._alt + (1.0 - a) * (mf[:, :1] - np.stack([F2[:N, 0], F2[N:, 0]], axis=1))
+        self._hat = a * self._hat + (1.0 - a) * np.stack([vh, ah, bh], axis=1)
+
+    def _climb(self, Y):
+        phi, th, V, al, be = Y[:, _PHI], Y[:, _THETA], Y[:, _V], Y[:, _ALPHA], Y[:, _BETA]
+        ca, sa, cb, sb = np.cos(al), np.sin(al), np.cos(be), np.sin(be)
+        hdot = V * (ca * cb * np.sin(th) - sb * np.sin(phi) * np.cos(th) - sa * cb * np.cos(phi) * np.cos(th))
+        e = -Y[:, _Z] - self._h
+        e[self._index == _Z] = 0.0  # an isolated barometer no longer steers the height: air data alone
+        self._hk = np.where(self._index == _Z, 0.0, self._hk + self.dt * self._c2 * e)
+        self._h = self._h + self.dt * (hdot + self._hk + self._c1 * e)
+        return np.abs(self._hk)
+
+    def _samples(self, Y, F_meas):
+        v = np.concatenate([Y, F_meas[:, :1]], axis=1)
+        if self._last is None:
+            self._last = v
+        d = v - self._last
+        d[:, _PHI] = np.remainder(d[:, _PHI] + math.pi, 2 * math.pi) - math.pi
+        self._same = np.where(d == 0.0, self._same + 1, 0)
+        self._msd = self._a_n * self._msd + (1.0 - self._a_n) * d * d
+        self._last = v
+        frozen = (self._same * self.dt >= self.s.frozen_s) & self._noisy[:, None]
+        return frozen, self._msd / self._noise_thr
+
+    # -- step ------------------------------------------------------------------------------------------
+    def step(self, t: float, y, f, u_exp, u_hat):
+        """Update with this sample; returns the measurements to use (reconstructed once a sensor is isolated)."""
+        N = len(self._index)
+        Y = np.asarray(y, float).reshape(N, 9)
+        F_meas = np.asarray(f, float).reshape(N, 3)
+        self._y = Y
+        kin = self._kinematics(Y)
+        self._forces(Y, F_meas, np.asarray(u_exp, float).reshape(N, 6), np.asarray(u_hat, float).reshape(N, 6))
+        climb = self._climb(Y)
+        frozen, noise = self._samples(Y, F_meas)
+        st = self._stats
+        st[:, 0] = kin / self._thr[0]
+        st[:, 1] = np.abs(self._rho[:, 2]) / self._thr[1]
+        st[:, 2] = np.abs(self._rho[:, 1]) / self._thr[2]
+        st[:, 3] = climb / self._thr[3]
+        st[:, 4] = noise.max(axis=1)
+        st[:, 5] = frozen.any(axis=1) * 2.0
+        out = self.corrected(Y)
+        if t < self.s.arm_after_s:
+            return out.reshape(np.shape(y))
+        live = self._index < 0
+        over = live & (st.max(axis=1) > 1.0)
+        self._over = np.where(over, self._over + 1, 0)
+        rise = self._over * self.dt >= self.s.persist_s
+        for i in np.flatnonzero(rise & ~self._alarm & live):
+            if self._detection_time_s[i] is None:
+                self._detection_time_s[i] = float(t)
+        self._alarm = np.where(live, rise, self._alarm)
+        for i in np.flatnonzero(live & ~self._alarm & (self._cand >= 0)):
+            self._cand[i], self._cand_n[i], self._candidates[i] = -1, 0, []
+        for i in np.flatnonzero(self._alarm & live):
+            cands = self._hypotheses(i, frozen[i], noise[i])
+            self._candidates[i] = [f"sensor:{SENSOR_NAMES[c]}" for c in cands]
+            one = cands[0] if len(cands) == 1 else -1
+            self._cand_n[i] = self._cand_n[i] + 1 if (one >= 0 and one == self._cand[i]) else int(one >= 0)
+            self._cand[i] = one
+            if one >= 0 and self._cand_n[i] * self.dt >= self.s.isolate_hold_s:
+                self._isolated[i] = f"sensor:{SENSOR_NAMES[one]}"
+                self._isolation_time_s[i] = float(t)
+                self._index[i] = one
+                out[i] = self.corrected(Y[i:i + 1], rows=[i])[0]
+        return out.reshape(np.shape(y))
+
+    def _hypotheses(self, i, frozen, noise) -> list:
+        """Candidate sensors of flight ``i`` (indices into SENSOR_NAMES)."""
+        if frozen.any():
+            return [int(c) for c in np.flatnonzero(frozen)]
+        st = self._stats[i]
+        fam = int(np.argmax(st[:5]))
+        if fam == 4:
+            return [int(np.argmax(noise))]
+        if fam == 0:
+            M, k, thr = self._M[i], self._k[i], self._thr[0]
+            fits = []
+            for j, g in enumerate(_GYROS):
+                c = M[:, j]
+                cc = float(c @ c)
+                b = -float(c @ k) / cc if cc > 1e-12 else 0.0
+                miss = float(np.linalg.norm(-k - c * b)) / thr
+                fits.append((miss, g, b))
+            # a gyro bias beyond 30 deg/s is not a bias (the rate would be far off its range)
+            ok = sorted(x for x in fits if x[0] < 0.5 and abs(x[2]) < math.radians(30.0))
+            if len(ok) > 1 and ok[1][0] - ok[0][0] < 0.3:
+                return [x[1] for x in ok]
+            return [ok[0][1]] if ok else []
+        if fam == 2:
+            return [_BETA]
+        if fam == 3:
+            return [_Z]
+        # lift: airspeed or alpha, by the drag axis each reconstruction leaves
+        dv, da = np.abs(self._alt[i])
+        return [_V] if dv < da else [_ALPHA]
+
+    def _gyro_bias(self, rows, g):
+        c = self._M[rows, :, _GYROS.index(g)]
+        cc = np.sum(c * c, axis=-1)
+        return -np.sum(c * self._k[rows], axis=-1) / np.where(cc > 1e-12, cc, 1.0)
+
+    @property
+    def estimate(self):
+        """The isolated sensor's current fault estimate (SI: reading minus reconstruction), None before."""
+        def one(i):
+            j = self._index[i]
+            if j < 0 or j > _Z:
+                return None
+            y = self._y[i:i + 1]
+            return float(y[0, j] - self.corrected(y, rows=[i])[0, j])
+        return one(0) if self._single else [one(i) for i in range(len(self._index))]
+
+    def corrected(self, y, rows=None) -> np.ndarray:
+        """``y`` (rows ``rows`` of the batch) with each isolated sensor's reading replaced by its reconstruction."""
+        Y = np.array(y, float).reshape(-1, 9)
+        rows = np.arange(len(self._index)) if rows is None else np.asarray(rows)
+        idx = self._index[rows]
+        if not (idx >= 0).any():
+            return Y
+        for a in np.flatnonzero(idx >= 0):
+            i, j = rows[a], idx[a]
+            if j in _GYROS:
+                Y[a, j] -= self._gyro_bias([i], j)[0]
+            elif j in (_V, _ALPHA, _BETA):
+                Y[a, j] = self._hat[i, (_V, _ALPHA, _BETA).index(j)]
+            elif j == _Z:
+                Y[a, j] = -self._h[i]
+        return Y
