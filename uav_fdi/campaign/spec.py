@@ -483,7 +483,8 @@ def parse_campaign(doc: dict, source="<dict>", base_dir=None, confirm=None) -> C
         sc = load_scenario(p)
         d = copy.deepcopy(sc.document)
         d.setdefault("backend", sc.backend)
-        flights.append((d, {"scenario": str(f)}, not sc.extensions.get("fault"), str(p)))
+        flights.append((d, {"scenario": str(f)}, not (sc.extensions.get("fault") or sc.extensions.get("sensor_fault")),
+                        str(p)))
 
     out, seen, cache = [], {}, {}
     for i, (d, axes, free, src) in enumerate(flights):
@@ -491,7 +492,7 @@ def parse_campaign(doc: dict, source="<dict>", base_dir=None, confirm=None) -> C
         sc = parse_scenario(d, source=where)
         enabled, arm, fdi_path = _arming(sc, cache)
         if enabled and not free:
-            onset = min(x.t_s for x in sc.extensions["fault"])
+            onset = min(x.t_s for x in (*sc.extensions.get("fault", ()), *sc.extensions.get("sensor_fault", ())))
             if onset <= arm:
                 key = "sweep.onset_s" if src is None else f"campaign.scenarios: {src}: fault t_s"
                 c.fail(key, f"onset {onset:g} s is not after the diagnosis arms (arm_after_s = {arm:g} s in "

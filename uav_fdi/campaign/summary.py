@@ -147,10 +147,12 @@ def campaign_summary(records, name=None, spec_id=None, n_flights=None) -> dict:
     failed = [r for r in recs if r.get("error")]
     flown = [r for r in recs if not r.get("error")]
     diagnosed = [r for r in flown if "detected" in r["summary"]]
-    faulted, free = [], []
+    faulted, free, sensor = [], [], []
     for r in diagnosed:
         faults = sorted(r["summary"]["faults"], key=lambda f: (f["t_s"], f["actuator"]))
-        if faults:
+        if r["summary"].get("sensor_faults") and not faults:  # tabulated apart: neither actuator faults nor fault-free
+            sensor.append(r)
+        elif faults:
             faulted.append({**r, "_actuator": "+".join(f["actuator"] for f in faults),
                             "_type": "+".join(f["type"] for f in faults)})
         else:
@@ -176,6 +178,12 @@ def campaign_summary(records, name=None, spec_id=None, n_flights=None) -> dict:
         "campaign": name, "spec_id": spec_id, "n_flights": n_flights if n_flights is not None else len(recs),
         "finished": len(recs), "failed": len(failed), "undiagnosed": len(flown) - len(diagnosed),
         "faulted_flights": len(faulted), "fault_free_flights": len(free),
+        "sensor_fault_flights": {"flights": len(sensor),
+                                 "isolated_right": sum(r["summary"].get("isolated") == "sensor:" +
+                                                       r["summary"]["sensor_faults"][0]["sensor"] for r in sensor),
+                                 "read_as_actuator": sum(r["summary"].get("isolated") is not None and not
+                                                         str(r["summary"]["isolated"]).startswith("sensor:")
+                                                         for r in sensor)},
         "groups": groups, "all_faults": total,
         "confusion": {
             "rows": actuators, "columns": list(OUTCOMES), "all": _confusion(faulted, actuators),

@@ -19,31 +19,39 @@ appear only through their *estimated* positions:
    ``r`` bias is seen only ``tan(theta)`` as strongly as a ``p`` bias.
 2. **Air-data force parity** (pitot and vanes against the accelerometer).  The
    accelerometer measures the body specific force; the aerodynamic model
-   evaluated at the *measured* airspeed, angles and rates, with the surfaces
-   at their *estimated* positions (the UIDFOs' ``u_hat``, which follow a
-   faulty surface), predicts it.  Gusts cancel (the vanes and the pitot see
-   the air as the wings do) and an actuator fault is explained by ``u_hat``;
-   an air-data fault is not.  The lift axis (``z``) sees airspeed and
-   alpha, the side axis (``y``) sideslip.  Airspeed and alpha are told apart by
-   solving the lift equation for each (``V_hat``, ``alpha_hat``) and checking
-   the drag axis (``x``, with the expected throttle): the hypothesis whose
-   reconstruction balances it wins.
-3. **Height rate** (barometer against the air-data climb rate
+   evaluated at the *measured* airspeed, angles and rates predicts it.  Gusts
+   cancel (the vanes and the pitot see the air as the wings do).  The surfaces
+   are taken as expected except one, at the UIDFOs' estimate (hypothesis ``j``
+   for each surface, and "healthy"), and the hypothesis that explains the
+   force best is kept: an actuator fault is explained by its own hypothesis,
+   an air-data fault by none.  (All estimates at once would not do: before an
+   isolation the estimate of a *healthy* mirrored surface carries the other
+   half's fault.)  The lift axis (``z``) sees airspeed and alpha, the side axis
+   (``y``) sideslip.  Airspeed and alpha are told apart by solving the lift
+   equation for each (``V_hat``, ``alpha_hat``) and checking the drag axis
+   (``x``, with the expected throttle): the reconstruction that balances it wins.
+3. **Climb rate** (barometer against the air-data climb rate
    ``V (cos a cos b sin t - sin b sin f cos t - sin a cos b cos f cos t)``), in
-   the same complementary form (``baro_rad_s``).  Vertical gusts are in it as
-   they are in the climb rate: a drift slower than the mean vertical wind is
-   not seen (docs/sensors.md).
-4. **Frozen output.**  With sensor noise on, a live sensor never repeats its
-   sample; a channel that holds its value for ``frozen_s`` is stuck.
+   the same complementary form (``climb_rad_s``); its integral state is the climb
+   rate the barometer adds.  Vertical gusts are in it as they are in the climb
+   rate: a drift slower than the mean vertical wind is not seen (docs/sensors.md).
+4. **Frozen and noisy outputs.**  With sensor noise on, a live sensor never
+   repeats its sample: a channel that holds its value for ``frozen_s`` is stuck.
+   A channel whose mean square second difference (sample to sample, over
+   ``noise_window_s``) exceeds its ``noise_threshold`` is noisier than its sensor.
 
-Each family's statistic is a low-passed residual over its calibrated
-threshold.  While any exceeds 1 the monitor's ``alarm`` stands, and the
-actuator logic makes no isolation (:attr:`FaultEvents.inhibit`).  When one
-sensor hypothesis holds for ``isolate_hold_s`` the monitor isolates
-``sensor:<name>``, estimates the fault and from then on hands the loop the
-**reconstructed** measurement (:meth:`SensorMonitor.corrected`): the gyro
-minus its estimated bias; airspeed, alpha or sideslip from the force
-equations; height from the integrated climb rate.
+Each family's statistic is its residual over its calibrated threshold.  While
+any exceeds 1 (for ``persist_s``) the monitor's ``alarm`` stands; above
+``pre_alarm`` of it, during the alarm and for ``settle_s`` after a sensor
+isolation the actuator logic makes no isolation (:meth:`inhibit_mask`,
+:meth:`FaultEvents.inhibit`).  When one sensor hypothesis holds for
+``isolate_hold_s`` the monitor isolates ``sensor:<name>``, estimates the fault
+(:attr:`estimate`) and from then on hands the loop the **reconstructed**
+measurement (:meth:`SensorMonitor.corrected`): the gyro minus its estimated
+bias; airspeed, alpha or sideslip from the force equations; height from the
+integrated air-data climb rate.  A faulty attitude (phi, theta) or
+accelerometer channel is isolated but not reconstructed, and a noisy channel
+keeps its noise.
 
 Example
 -------
@@ -75,6 +83,7 @@ from uav_fdi.batching import per_flight
 from uav_fdi.dynamics.aero import AeroModel
 from uav_fdi.dynamics.atmosphere import isa_density
 from uav_fdi.dynamics.interface import SENSOR_NAMES
+from uav_fdi.dynamics.one_aircraft import OneAircraft
 
 __all__ = ["SensorMonitor", "SensorMonitorSettings", "FAMILIES", "SENSOR_USER_UNITS"]
 
@@ -95,25 +104,27 @@ FAMILIES = ("kinematic", "lift", "side", "climb", "noise", "frozen")
 class SensorMonitorSettings:
     """Thresholds (SI) and time constants of the monitor; the calibrated values live in ``fdi.toml`` ``[sensors]``.
 
+    The defaults are the Aerosonde's committed values (except the noise test).
+
     ``noise_threshold``: per channel (phi ... Z, accel_x), the mean square of the
-    sample-to-sample difference above which the channel is noisier than its
-    sensor (SI units squared).
+    second difference of successive samples above which the channel is noisier
+    than its sensor (SI units squared); infinite (no test) by default.
     """
 
     kinematic_rad_s: float = 1.5
     gyro_bias_threshold_rad_s: float = math.radians(0.5)
     force_lowpass_rad_s: float = 3.0
-    lift_threshold_N: float = 12.0
-    side_threshold_N: float = 6.0
-    climb_rad_s: float = 0.3
-    climb_threshold_mps: float = 1.0
+    lift_threshold_N: float = 16.0
+    side_threshold_N: float = 8.0
+    climb_rad_s: float = 0.1
+    climb_threshold_mps: float = 2.5
     noise_window_s: float = 0.5
-    noise_threshold: tuple = field(default=(1e-4,) * 10)
+    noise_threshold: tuple = field(default=(math.inf,) * 10)  # off until calibrated (fdi.toml [sensors])
     frozen_s: float = 0.25
     persist_s: float = 0.05
     isolate_hold_s: float = 0.2
     arm_after_s: float = 8.0
-    pre_alarm: float = 0.5
+    pre_alarm: float = 0.6
     settle_s: float = 3.0
 
     def to_dict(self) -> dict:
@@ -156,6 +167,7 @@ class SensorMonitor:
         self._c1, self._c2 = 2.0 * wc, wc * wc
         self._a_f = math.exp(-self.s.force_lowpass_rad_s * self.dt)
         self._ctrl3 = self.aero._ctrl[:3]  # (CL, CD, CY) per unit of each actuator
+        self._one = OneAircraft(ac)
         self._a_n = math.exp(-self.dt / self.s.noise_window_s)
         self._noise_thr = np.asarray(self.s.noise_threshold, float)
         self._thr = np.array([self.s.gyro_bias_threshold_rad_s, self.s.lift_threshold_N, self.s.side_threshold_N,
@@ -178,6 +190,7 @@ class SensorMonitor:
         self._alt = np.zeros((N, 2))               # low-passed drag-axis parity under H_V, H_alpha
         self._hat = X[:, [_V, _ALPHA, _BETA]].copy()  # low-passed V, alpha, beta from the force equations
         self._last = None
+        self._dlast = np.zeros((N, 10))
         self._msd = np.zeros((N, 10))              # running mean square of sample-to-sample differences
         self._same = np.zeros((N, 10), dtype=int)
         self._over = np.zeros(N, dtype=int)
@@ -198,7 +211,7 @@ class SensorMonitor:
         self.noise = noise
         self._noisy = np.broadcast_to(np.asarray(noise, bool), self._noisy.shape).copy()
 
-    _ROWS = ("_rho_h", "_noisy", "_att", "_k", "_h", "_hk", "_rho", "_alt", "_hat", "_last", "_msd", "_same", "_over",
+    _ROWS = ("_rho_h", "_noisy", "_att", "_k", "_h", "_hk", "_rho", "_alt", "_hat", "_last", "_dlast", "_msd", "_same", "_over",
              "_cand", "_cand_n", "_alarm", "_index", "_M", "_y", "_stats")
     _LISTS = ("_detection_time_s", "_isolated", "_isolation_time_s", "_candidates")
 
@@ -267,6 +280,8 @@ class SensorMonitor:
         healthy parity by that surface's force derivative times its residual.
         """
         ac, N = self.ac, Y.shape[0]
+        if N == 1:
+            return self._forces_one(Y[0], F_meas[0], u_exp[0], u_hat[0])
         rho_air = isa_density(-Y[:, _Z])
         mf = ac.mass_kg * F_meas
         da = 1e-4
@@ -303,6 +318,55 @@ class SensorMonitor:
         self._alt = a * self._alt + (1.0 - a) * (mf[:, :1] - np.stack([F2[:N, 0], F2[N:, 0]], axis=1))
         self._hat = a * self._hat + (1.0 - a) * np.stack([vh, ah, bh], axis=1)
 
+    def _forces_one(self, y, f, u_exp, u_hat):
+        """:meth:`_forces` for one flight on floats (the same arithmetic; the vector form costs 1 ms a step)."""
+        one, ac, a = self._one, self.ac, self._a_f
+        V, al, be, p, q, r = (float(v) for v in y[2:8])
+        rho_air = one.density(-float(y[_Z]))
+        ue = [float(v) for v in u_exp]
+        m = ac.mass_kg
+        mf = (m * float(f[0]), m * float(f[1]), m * float(f[2]))
+        da = 1e-4
+        F0 = one.forces_moments(V, al, be, p, q, r, ue, rho_air)[0]
+        Fz_da = one.forces_moments(V, al + da, be, p, q, r, ue, rho_air)[0][2]
+        qS = 0.5 * rho_air * (V * V) * ac.wing_area_m2
+        ca, sa = math.cos(al), math.sin(al)
+        ctrl = self._ctrl3
+        rh = self._rho_h[0]
+        par = (mf[0] - F0[0], mf[1] - F0[1], mf[2] - F0[2])
+        best, best_score, dFb = 0, math.inf, (0.0, 0.0, 0.0)
+        tz, ty = self._thr[1], self._thr[2]
+        for j in range(6):
+            if j == 0:
+                d = (0.0, 0.0, 0.0)
+            else:
+                dl = float(u_hat[j]) - ue[j]
+                cl, cd, cy = ctrl[0, j] * dl, ctrl[1, j] * dl, ctrl[2, j] * dl
+                d = (qS * (-cd * ca + cl * sa), qS * cy, qS * (-cd * sa - cl * ca))
+            for i in range(3):
+                rh[i, j] = a * rh[i, j] + (1.0 - a) * (par[i] - d[i])
+            score = max(abs(rh[2, j]) / tz, abs(rh[1, j]) / ty)
+            if score < best_score:
+                best, best_score, dFb = j, score, d
+        self._rho[0] = rh[:, best]
+        Fb = (F0[0] + dFb[0], F0[1] + dFb[1], F0[2] + dFb[2])
+        ratio = mf[2] / Fb[2] if Fb[2] < 0 else 1.0
+        vh = V * math.sqrt(min(max(ratio, 0.05), 20.0))
+        dFz = (Fz_da - F0[2]) / da
+        ah = al + (mf[2] - Fb[2]) / (dFz if dFz != 0 else -1.0)
+        sb = list(ue)
+        sb[best] = float(u_hat[best])
+        Fv = one.forces_moments(vh, al, be, p, q, r, sb, rho_air)[0][0]
+        Fa = one.forces_moments(V, ah, be, p, q, r, sb, rho_air)[0][0]
+        dFy = ac.aero["CY_beta"] * qS
+        bh = be + (mf[1] - Fb[1]) / (dFy if dFy != 0 else 1.0)
+        alt, hat = self._alt[0], self._hat[0]
+        alt[0] = a * alt[0] + (1.0 - a) * (mf[0] - Fv)
+        alt[1] = a * alt[1] + (1.0 - a) * (mf[0] - Fa)
+        hat[0] = a * hat[0] + (1.0 - a) * vh
+        hat[1] = a * hat[1] + (1.0 - a) * ah
+        hat[2] = a * hat[2] + (1.0 - a) * bh
+
     def _climb(self, Y):
         phi, th, V, al, be = Y[:, _PHI], Y[:, _THETA], Y[:, _V], Y[:, _ALPHA], Y[:, _BETA]
         ca, sa, cb, sb = np.cos(al), np.sin(al), np.cos(be), np.sin(be)
@@ -320,8 +384,11 @@ class SensorMonitor:
         d = v - self._last
         d[:, _PHI] = np.remainder(d[:, _PHI] + math.pi, 2 * math.pi) - math.pi
         self._same = np.where(d == 0.0, self._same + 1, 0)
-        self._msd = self._a_n * self._msd + (1.0 - self._a_n) * d * d
-        self._last = v
+        # second differences: white noise has 6 sigma^2 of them, a manoeuvre's smooth motion almost none
+        # (first differences of the rate gyros in a rudder hard-over are ten times their noise)
+        d2 = d - self._dlast
+        self._msd = self._a_n * self._msd + (1.0 - self._a_n) * d2 * d2
+        self._last, self._dlast = v, d
         frozen = (self._same * self.dt >= self.s.frozen_s) & self._noisy[:, None]
         return frozen, self._msd / self._noise_thr
 

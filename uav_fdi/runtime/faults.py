@@ -41,6 +41,7 @@ import numpy as np
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.errors import UserInputError
+from uav_fdi.runtime.fault_values import MAX_DRIFT_RATE_PER_S, drift_rate, finite_number  # noqa: F401
 from uav_fdi.runtime.sensor_faults import SensorFault, parse_sensor_fault
 from uav_fdi.validation import known_keys
 
@@ -53,8 +54,6 @@ _KEYS = {"actuator", "type", "t_s", "value_deg", "value_pct", "effectiveness", "
 #: up to the second pair (a study of impossible positions, still finite).
 MAX_VALUE_DEG, MAX_VALUE_PCT = 90.0, 100.0
 MAX_BEYOND_DEG, MAX_BEYOND_PCT = 360.0, 1000.0
-#: Fastest drift, 1/s.
-MAX_DRIFT_RATE_PER_S = 1000.0
 
 
 @dataclass(frozen=True)
@@ -93,13 +92,6 @@ class Fault:
         return d
 
 
-def _num(t: dict, key: str, where: str) -> float:
-    v = t[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise UserInputError(f"{where}.{key}: expected a finite number, got {v!r}")
-    return float(v)
-
-
 def parse_faults(value, where: str = "[[fault]]") -> tuple[Fault, ...]:
     """Validate ``[[fault]]`` tables; every error names the key and the fix.
 
@@ -132,7 +124,7 @@ def parse_faults(value, where: str = "[[fault]]") -> tuple[Fault, ...]:
             raise UserInputError(f"{w}.actuator: unknown actuator {act!r}; choose one of {', '.join(ACTUATOR_NAMES)}")
         if typ not in FAULT_TYPES:
             raise UserInputError(f"{w}.type: unknown fault type {typ!r}; choose one of {', '.join(FAULT_TYPES)}")
-        t_s = _num(t, "t_s", w)
+        t_s = finite_number(t, "t_s", w)
         if t_s < 0:
             raise UserInputError(f"{w}.t_s: onset must be >= 0 s, got {t_s}")
         throttle = act == "throttle"
@@ -146,7 +138,7 @@ def parse_faults(value, where: str = "[[fault]]") -> tuple[Fault, ...]:
         if typ in _NEEDS_VALUE:
             if unit_key not in t:
                 raise UserInputError(f"{w}.{unit_key}: missing; a {typ} fault needs {unit_key}")
-            raw = _num(t, unit_key, w)
+            raw = finite_number(t, unit_key, w)
             if throttle:
                 top = MAX_BEYOND_PCT if beyond else MAX_VALUE_PCT
                 lo = 0.0 if (typ == "stuck_at" and not beyond) else -top
@@ -165,21 +157,12 @@ def parse_faults(value, where: str = "[[fault]]") -> tuple[Fault, ...]:
         if typ == "loss_of_effectiveness":
             if "effectiveness" not in t:
                 raise UserInputError(f"{w}.effectiveness: missing; give the remaining effectiveness 0..1")
-            eff = _num(t, "effectiveness", w)
+            eff = finite_number(t, "effectiveness", w)
             if not 0.0 <= eff < 1.0:
                 raise UserInputError(f"{w}.effectiveness: must be in [0, 1), got {eff}")
         elif "effectiveness" in t:
             raise UserInputError(f"{w}.effectiveness: only for loss_of_effectiveness faults; remove it")
-        rate = 0.0
-        if typ == "drift":
-            if "rate_per_s" not in t:
-                raise UserInputError(f"{w}.rate_per_s: missing; a drift fault needs rate_per_s > 0")
-            rate = _num(t, "rate_per_s", w)
-            if not 0 < rate <= MAX_DRIFT_RATE_PER_S:
-                raise UserInputError(f"{w}.rate_per_s: {rate:g} is out of range; allowed: (0, "
-                                     f"{MAX_DRIFT_RATE_PER_S:g}] 1/s")
-        elif "rate_per_s" in t:
-            raise UserInputError(f"{w}.rate_per_s: only for drift faults; remove it")
+        rate = drift_rate(t, w, typ)
         side = "max"
         if typ == "hardover":
             side = t.get("side", "max")

@@ -43,6 +43,7 @@ import numpy as np
 
 from uav_fdi.dynamics.interface import SENSOR_NAMES
 from uav_fdi.errors import UserInputError
+from uav_fdi.runtime.fault_values import drift_rate, finite_number
 from uav_fdi.validation import known_keys
 
 __all__ = ["SENSOR_NAMES", "SENSOR_FAULT_TYPES", "SENSOR_UNITS", "SensorFault", "SensorFaultInjector",
@@ -61,7 +62,6 @@ _MAX_VALUE = {"value_deg": 90.0, "value_mps": 50.0, "value_deg_s": 360.0, "value
 _VALUE_KEYS = tuple(sorted(set(k for k, _ in SENSOR_UNITS.values())))
 _KEYS = ("sensor", "type", "t_s", "rate_per_s", *_VALUE_KEYS)
 _NEEDS_VALUE = ("bias", "drift", "noise")
-MAX_DRIFT_RATE_PER_S = 1000.0
 
 
 @dataclass(frozen=True)
@@ -95,13 +95,6 @@ class SensorFault:
         return d
 
 
-def _num(t: dict, key: str, where: str) -> float:
-    v = t[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise UserInputError(f"{where}.{key}: expected a finite number, got {v!r}")
-    return float(v)
-
-
 def parse_sensor_fault(t: dict, where: str) -> SensorFault:
     """Validate one ``[[fault]]`` table that names a ``sensor``; every error names the key and the fix."""
     known_keys(t, sorted(_KEYS), where, place="in a sensor [[fault]] table")
@@ -114,7 +107,7 @@ def parse_sensor_fault(t: dict, where: str) -> SensorFault:
     if typ not in SENSOR_FAULT_TYPES:
         raise UserInputError(f"{where}.type: unknown sensor fault type {typ!r}; choose one of "
                              f"{', '.join(SENSOR_FAULT_TYPES)}")
-    t_s = _num(t, "t_s", where)
+    t_s = finite_number(t, "t_s", where)
     if t_s < 0:
         raise UserInputError(f"{where}.t_s: onset must be >= 0 s, got {t_s}")
     key, scale = SENSOR_UNITS[s]
@@ -125,7 +118,7 @@ def parse_sensor_fault(t: dict, where: str) -> SensorFault:
     if typ in _NEEDS_VALUE:
         if key not in t:
             raise UserInputError(f"{where}.{key}: missing; a {typ} fault on {s} needs {key}")
-        raw = _num(t, key, where)
+        raw = finite_number(t, key, where)
         top = _MAX_VALUE[key]
         lo = 0.0 if typ == "noise" else -top
         if not lo <= raw <= top or (typ == "noise" and raw == 0.0):
@@ -136,17 +129,7 @@ def parse_sensor_fault(t: dict, where: str) -> SensorFault:
     elif key in t:
         raise UserInputError(f"{where}.{key}: not used by a stuck fault (it holds the reading at the onset); "
                              "remove it")
-    rate = 0.0
-    if typ == "drift":
-        if "rate_per_s" not in t:
-            raise UserInputError(f"{where}.rate_per_s: missing; a drift fault needs rate_per_s > 0 (1/s)")
-        rate = _num(t, "rate_per_s", where)
-        if not 0 < rate <= MAX_DRIFT_RATE_PER_S:
-            raise UserInputError(f"{where}.rate_per_s: {rate:g} is out of range; allowed: (0, "
-                                 f"{MAX_DRIFT_RATE_PER_S:g}] 1/s")
-    elif "rate_per_s" in t:
-        raise UserInputError(f"{where}.rate_per_s: only for drift faults; remove it")
-    return SensorFault(s, typ, t_s, value, rate)
+    return SensorFault(s, typ, t_s, value, drift_rate(t, where, typ))
 
 
 class SensorFaultInjector:
