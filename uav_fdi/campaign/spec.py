@@ -87,6 +87,7 @@ FLIGHT_AXES = {
     "correction": (("diagnosis", "correction"), "bool", None),
     "threshold_scale": (("diagnosis", "threshold_scale"), "number", None),
     "method": (("diagnosis", "method"), "string", None),
+    "sensor_monitor": (("diagnosis", "sensor_monitor"), "bool", None),
     "seed": (("seed",), "seed", None),
 }
 #: Fault axes: name -> (value kind, allowed values or None).

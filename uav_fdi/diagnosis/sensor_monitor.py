@@ -169,6 +169,7 @@ class SensorMonitor:
         self._ctrl3 = self.aero._ctrl[:3]  # (CL, CD, CY) per unit of each actuator
         self._one = OneAircraft(ac)
         self._a_n = math.exp(-self.dt / self.s.noise_window_s)
+        self._a_m = math.exp(-self.dt / 1.0)
         self._noise_thr = np.asarray(self.s.noise_threshold, float)
         self._thr = np.array([self.s.gyro_bias_threshold_rad_s, self.s.lift_threshold_N, self.s.side_threshold_N,
                               self.s.climb_threshold_mps])
@@ -203,8 +204,10 @@ class SensorMonitor:
         self._isolation_time_s = [None] * N
         self._candidates = [[] for _ in range(N)]
         self._M = np.zeros((N, 2, 3))
+        self._M_lp = None                          # M low-passed over 1 s: the kinematic fit waits while it moves
         self._y = X.copy()
         self._stats = np.zeros((N, len(FAMILIES)))
+        self._family = np.full(N, -1)              # the family that made the isolation
 
     def set_noise(self, noise) -> None:
         """Whether the sensors are noisy (one flag, or one per flight): the frozen-output test needs noise."""
@@ -212,7 +215,7 @@ class SensorMonitor:
         self._noisy = np.broadcast_to(np.asarray(noise, bool), self._noisy.shape).copy()
 
     _ROWS = ("_rho_h", "_noisy", "_att", "_k", "_h", "_hk", "_rho", "_alt", "_hat", "_last", "_dlast", "_msd", "_same", "_over",
-             "_cand", "_cand_n", "_alarm", "_index", "_M", "_y", "_stats")
+             "_cand", "_cand_n", "_alarm", "_index", "_M", "_M_lp", "_y", "_stats", "_family")
     _LISTS = ("_detection_time_s", "_isolated", "_isolation_time_s", "_candidates")
 
     def flight(self, i: int) -> "SensorMonitor":
@@ -239,7 +242,7 @@ class SensorMonitor:
         """Flight ``i``'s sensor diagnosis for the summary (the estimate in user units, named by its key)."""
         j = int(self._index[i])
         est = None
-        if 0 <= j <= _Z:
+        if 0 <= j <= _Z and self._family[i] != 4:  # a noisy channel has no fault size to estimate
             y = self._y[i:i + 1]
             scale, unit = _USER[j]
             est = {"value": float(scale * (y[0, j] - self.corrected(y, rows=[i])[0, j])), "unit": unit}
@@ -255,6 +258,8 @@ class SensorMonitor:
 
     # -- residual families ----------------------------------------------------------------------------
     def _kinematics(self, Y):
+        if Y.shape[0] == 1:
+            return self._kinematics_one(Y[0])
         phi, th = Y[:, _PHI], Y[:, _THETA]
         p, q, r = Y[:, _P], Y[:, _Q], Y[:, _R]
         sp, cp, tt = np.sin(phi), np.cos(phi), np.tan(th)
@@ -267,6 +272,24 @@ class SensorMonitor:
         M[:, 0, 0], M[:, 0, 1], M[:, 0, 2] = 1.0, tt * sp, tt * cp
         M[:, 1, 0], M[:, 1, 1], M[:, 1, 2] = 0.0, cp, -sp
         return np.linalg.norm(self._k, axis=1)
+
+    def _kinematics_one(self, y):
+        """:meth:`_kinematics` for one flight on floats."""
+        phi, th, p, q, r = float(y[_PHI]), float(y[_THETA]), float(y[_P]), float(y[_Q]), float(y[_R])
+        sp, cp, tt = math.sin(phi), math.cos(phi), math.tan(th)
+        att, k, dt = self._att[0], self._k[0], self.dt
+        e0 = phi - att[0]
+        e0 = (e0 + math.pi) % (2 * math.pi) - math.pi
+        e1 = th - att[1]
+        k0 = k[0] + dt * self._l2 * e0
+        k1 = k[1] + dt * self._l2 * e1
+        k[0], k[1] = k0, k1
+        att[0] = att[0] + dt * ((p + tt * (q * sp + r * cp)) + k0 + self._l1 * e0)
+        att[1] = att[1] + dt * ((q * cp - r * sp) + k1 + self._l1 * e1)
+        M = self._M[0]
+        M[0, 0], M[0, 1], M[0, 2] = 1.0, tt * sp, tt * cp
+        M[1, 0], M[1, 1], M[1, 2] = 0.0, cp, -sp
+        return np.array([math.hypot(k0, k1)])
 
     def _forces(self, Y, F_meas, u_exp, u_hat):
         """Force parities under each single-actuator hypothesis; the one that explains the most is kept.
@@ -368,6 +391,8 @@ class SensorMonitor:
         hat[2] = a * hat[2] + (1.0 - a) * bh
 
     def _climb(self, Y):
+        if Y.shape[0] == 1:
+            return self._climb_one(Y[0])
         phi, th, V, al, be = Y[:, _PHI], Y[:, _THETA], Y[:, _V], Y[:, _ALPHA], Y[:, _BETA]
         ca, sa, cb, sb = np.cos(al), np.sin(al), np.cos(be), np.sin(be)
         hdot = V * (ca * cb * np.sin(th) - sb * np.sin(phi) * np.cos(th) - sa * cb * np.cos(phi) * np.cos(th))
@@ -376,6 +401,21 @@ class SensorMonitor:
         self._hk = np.where(self._index == _Z, 0.0, self._hk + self.dt * self._c2 * e)
         self._h = self._h + self.dt * (hdot + self._hk + self._c1 * e)
         return np.abs(self._hk)
+
+    def _climb_one(self, y):
+        """:meth:`_climb` for one flight on floats."""
+        phi, th, V, al, be = (float(v) for v in y[:5])
+        ca, sa, cb, sb = math.cos(al), math.sin(al), math.cos(be), math.sin(be)
+        hdot = V * (ca * cb * math.sin(th) - sb * math.sin(phi) * math.cos(th) - sa * cb * math.cos(phi) * math.cos(th))
+        h, hk = float(self._h[0]), float(self._hk[0])
+        if self._index[0] == _Z:
+            e, hk = 0.0, 0.0
+        else:
+            e = -float(y[_Z]) - h
+            hk = hk + self.dt * self._c2 * e
+        self._hk[0] = hk
+        self._h[0] = h + self.dt * (hdot + hk + self._c1 * e)
+        return np.array([abs(hk)])
 
     def _samples(self, Y, F_meas):
         v = np.concatenate([Y, F_meas[:, :1]], axis=1)
@@ -400,6 +440,7 @@ class SensorMonitor:
         F_meas = np.asarray(f, float).reshape(N, 3)
         self._y = Y
         kin = self._kinematics(Y)
+        self._M_lp = self._M.copy() if self._M_lp is None else self._a_m * self._M_lp + (1.0 - self._a_m) * self._M
         self._forces(Y, F_meas, np.asarray(u_exp, float).reshape(N, 6), np.asarray(u_hat, float).reshape(N, 6))
         climb = self._climb(Y)
         frozen, noise = self._samples(Y, F_meas)
@@ -430,6 +471,7 @@ class SensorMonitor:
             self._cand_n[i] = self._cand_n[i] + 1 if (one >= 0 and one == self._cand[i]) else int(one >= 0)
             self._cand[i] = one
             if one >= 0 and self._cand_n[i] * self.dt >= self.s.isolate_hold_s:
+                self._family[i] = int(np.argmax(st[i, :5])) if not frozen[i].any() else 5
                 self._isolated[i] = f"sensor:{SENSOR_NAMES[one]}"
                 self._isolation_time_s[i] = float(t)
                 self._index[i] = one
@@ -446,6 +488,10 @@ class SensorMonitor:
             return [int(np.argmax(noise))]
         if fam == 0:
             M, k, thr = self._M[i], self._k[i], self._thr[0]
+            # the fit compares k, which settles in about 2 s, with the kinematic matrix of *now*: while the
+            # attitude moves (a roll-in, a roll-out) an r bias seen in the bank fits q after it; wait
+            if np.max(np.abs(M - self._M_lp[i])) > 0.05:
+                return []
             fits = []
             for j, g in enumerate(_GYROS):
                 c = M[:, j]
