@@ -10,7 +10,9 @@ Recorded (one row per step, SI, radians): ``t``, ``x_true``, ``x_meas``,
 actuator positions at ``t_k``), ``reference`` (commanded airspeed m/s,
 altitude m, bank rad), ``reference_filtered`` (after the prefilter) and
 ``wind_body`` (built-in gusts, m/s; NaN on JSBSim, whose turbulence is
-internal), ``accel_meas`` (the accelerometer: measured body specific force, m/s^2).
+internal), ``accel_meas`` (the accelerometer: measured body specific force, m/s^2),
+``x_used`` (the measurements the observers and the autopilot used: ``x_meas``, or the sensor
+monitor's reconstruction once it has isolated a sensor; NaN without a diagnosis).
 
 Tracking figures use the true state against the commanded (step)
 reference, only at times when the last command (or the start) is at least
@@ -357,6 +359,9 @@ def _write_log(res: FlightResult, log_dir: Path) -> None:
         columns[key] = inputs
     arrays["mu"] = res.mu
     columns["mu"] = [f"mu_{n} (0/1)" for n in ACTUATOR_NAMES]
+    if res.diagnosis is not None and getattr(res.diagnosis, "sensors", None) is not None:
+        arrays["x_used"] = res.x_used  # the measurements as the sensor monitor reconstructed them
+        columns["x_used"] = columns["x_meas"]
     with open(npz, "wb") as fh:
         np.savez_compressed(fh, columns=np.array(json.dumps(columns)),
                             scenario=np.array(json.dumps(res.scenario.document, default=str)),
