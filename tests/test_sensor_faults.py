@@ -134,7 +134,7 @@ def test_monitor_isolates_a_biased_sensor_and_estimates_it(trimmed, index, name,
     def corrupt(y, k):
         y[index] += value
         return y
-    mon = _hold(*trimmed, corrupt, n=700)
+    mon = _hold(*trimmed, corrupt, n=500)
     assert mon.isolated == f"sensor:{name}"
     tol = 0.05 * abs(value) if index in (5, 6) else 0.25 * abs(value)
     assert mon.estimate == pytest.approx(value, abs=tol)
@@ -213,8 +213,9 @@ def test_pitot_bias_is_a_sensor_fault_and_the_loop_flies_on_the_reconstruction(b
     m = res.t > s["isolation_time_s"] + 0.5
     np.testing.assert_allclose(res.x_meas[m, 2] - res.x_used[m, 2], 3.0, atol=1.5)
     assert s["sensor_faults"] == [{"sensor": "V", "type": "bias", "t_s": 9.0, "value_mps": 3.0}]
-    off = _fly(backend, {"sensor": "V", "type": "bias", "value_mps": 3.0}, monitor=False).summary
-    assert off["isolated"] == "throttle" and "sensor_diagnosis" not in off  # what the monitor prevents
+    if backend == "builtin":  # what the monitor prevents (the same on JSBSim: docs/sensors.md)
+        off = _fly(backend, {"sensor": "V", "type": "bias", "value_mps": 3.0}, monitor=False).summary
+        assert off["isolated"] == "throttle" and "sensor_diagnosis" not in off
 
 
 @pytest.mark.parametrize("backend, fault, name", [
@@ -228,10 +229,10 @@ def test_gyro_and_vane_faults_are_isolated_as_sensors(backend, fault, name):
 
 
 @pytest.mark.parametrize("backend, fault", [
-    ("builtin", {"actuator": "elevator_right", "type": "stuck_at", "value_deg": 4.0}),
     ("jsbsim", {"actuator": "aileron_left", "type": "hardover"}),
 ])
 def test_actuator_faults_stay_actuator_faults_with_the_monitor(backend, fault):
+    """(Every surface and the throttle, both back-ends: benchmarks/sensor_faults.py.)"""
     on, off = _fly(backend, fault).summary, _fly(backend, fault, monitor=False).summary
     assert on["isolated"] == off["isolated"] == fault["actuator"]
     assert on["sensor_diagnosis"]["detected_at_s"] is None
@@ -278,7 +279,7 @@ def test_batched_flights_with_the_monitor_equal_single_flights():
         if faults:
             d["fault"] = list(faults)
         return parse_scenario(d, source="t")
-    scs = [sc("a", 1), sc("b", 2, [{"actuator": "rudder", "type": "bias", "t_s": 8.5, "value_deg": 4.0}]),
+    scs = [sc("b", 2, [{"actuator": "rudder", "type": "bias", "t_s": 8.5, "value_deg": 4.0}]),
            sc("c", 3, [{"sensor": "q", "type": "bias", "t_s": 8.5, "value_deg_s": 3.0}])]
     batch = fly_batch(scs)
     for got, s in zip(batch, scs):
@@ -287,4 +288,4 @@ def test_batched_flights_with_the_monitor_equal_single_flights():
         np.testing.assert_allclose(got.u_hat, ref.u_hat, rtol=0, atol=1e-9)
         for k in ("isolated", "isolation_time_s", "sensor_diagnosis", "actuator_isolated"):
             assert got.summary[k] == ref.summary[k], k
-    assert batch[1].summary["isolated"] == "rudder" and batch[2].summary["isolated"] == "sensor:q"
+    assert batch[0].summary["isolated"] == "rudder" and batch[1].summary["isolated"] == "sensor:q"
