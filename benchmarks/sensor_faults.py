@@ -158,13 +158,13 @@ def main(argv=None) -> int:
                 pk = np.max([o["peaks"] for k, o in res.items() if k[0] == kind and k[1] == be], axis=0)
                 print(f"| {be} | {kind} | " + " | ".join(f"{v:.3g}" for v in pk[:4]) + " |")
         print("units: kinematic rad/s, lift N, side N, climb m/s\n")
-        from uav_fdi.diagnosis.sensor_monitor import SENSOR_USER_UNITS
+        from uav_fdi.dynamics.interface import SENSOR_USER_UNITS
         print("RMS second difference, peak over both sets (user units: deg, m/s, deg/s, m, m/s^2):\n")
         print("| back-end | " + " | ".join(SENSOR_USER_UNITS) + " |")
         print("|---|" + "---|" * len(SENSOR_USER_UNITS))
         for be in a.backends:
             pk = np.max([o["msd"] for k, o in res.items() if k[1] == be], axis=0)
-            print(f"| {be} | " + " | ".join(f"{math.sqrt(v) * u:.3g}" for v, u in zip(pk, SENSOR_USER_UNITS.values()))
+            print(f"| {be} | " + " | ".join(f"{math.sqrt(v) * abs(u[0]):.3g}" for v, u in zip(pk, SENSOR_USER_UNITS.values()))
                   + " |")
         print(f"wall {wall:.0f} s for {len(jobs)} flights on {a.workers} workers")
         return 0

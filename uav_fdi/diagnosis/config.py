@@ -31,7 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
-from uav_fdi.diagnosis.sensor_monitor import SENSOR_USER_UNITS, SensorMonitorSettings
+from uav_fdi.diagnosis.sensor_monitor import SensorMonitorSettings
+from uav_fdi.dynamics.interface import SENSOR_USER_UNITS
 from uav_fdi.aircraft.params import ACTUATOR_NAMES, aircraft_dir
 from uav_fdi.errors import UserInputError
 from uav_fdi.validation import known_keys, number, read_text
@@ -227,7 +228,7 @@ def _sensor_settings(doc: dict, path, arm_after_s: float) -> SensorMonitorSettin
     rms = tab["noise_rms"]
     if not isinstance(rms, dict) or set(rms) != set(SENSOR_USER_UNITS):
         raise UserInputError(f"{where}.noise_rms: give one value for each of {', '.join(SENSOR_USER_UNITS)}")
-    kw["noise_threshold"] = tuple((_num(rms, n, f"{where}.noise_rms", 0.0, 1e6) / u) ** 2
+    kw["noise_threshold"] = tuple((_num(rms, n, f"{where}.noise_rms", 0.0, 1e6) / abs(u[0])) ** 2
                                   for n, u in SENSOR_USER_UNITS.items())
     return SensorMonitorSettings(arm_after_s=arm_after_s, **kw)
 
@@ -366,7 +367,7 @@ def fdi_document(cfg: DiagnosisConfig) -> dict:
     if cfg.sensors is not None:
         st = cfg.sensors
         doc["sensors"] = {key: getattr(st, name) / scale for key, (name, scale) in _SENSOR_KEYS.items()}
-        doc["sensors"]["noise_rms"] = {n: math.sqrt(v) * u for (n, u), v in zip(SENSOR_USER_UNITS.items(),
+        doc["sensors"]["noise_rms"] = {n: math.sqrt(v) * abs(u[0]) for (n, u), v in zip(SENSOR_USER_UNITS.items(),
                                                                                st.noise_threshold)}
     if cfg.smo_sigma is not None:
         doc["smo"] = {"threshold": _user(cfg.smo_sigma, user), "kappa": _user(cfg.smo_kappa, one)}

@@ -85,7 +85,7 @@ def sensor_metrics(summary: dict, report: dict, t, x_true, x_used, sensor_faults
     and ``isolation_time_s`` are the monitor's, ``actuator_isolated`` keeps the
     actuator logic's own (None when the sensor alarm held it back).
     """
-    from uav_fdi.dynamics.interface import SENSOR_NAMES
+    from uav_fdi.dynamics.interface import SENSOR_NAMES, SENSOR_USER_UNITS
 
     out = {"sensor_diagnosis": dict(report), "actuator_isolated": summary.get("isolated")}
     iso = report["isolated"]
@@ -93,8 +93,7 @@ def sensor_metrics(summary: dict, report: dict, t, x_true, x_used, sensor_faults
         j = SENSOR_NAMES.index(iso.split(":", 1)[1])
         if j < 9 and x_used is not None:
             m = t >= report["isolation_time_s"] + 1.0
-            scale = -1.0 if j == 8 else (1.0 if j == 2 else 180.0 / math.pi)
-            err = scale * (x_used[m, j] - x_true[m, j])
+            err = SENSOR_USER_UNITS[SENSOR_NAMES[j]][0] * (x_used[m, j] - x_true[m, j])
             out["sensor_diagnosis"]["reconstruction_rms"] = float(np.sqrt(np.mean(err ** 2))) if m.any() else None
         out.update(isolated=iso, candidates=[iso], isolation_time_s=report["isolation_time_s"])
         det = [d for d in (summary.get("detection_time_s"), report["detected_at_s"]) if d is not None]

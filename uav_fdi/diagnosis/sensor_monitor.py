@@ -82,20 +82,13 @@ import numpy as np
 from uav_fdi.batching import per_flight
 from uav_fdi.dynamics.aero import AeroModel
 from uav_fdi.dynamics.atmosphere import isa_density
-from uav_fdi.dynamics.interface import SENSOR_NAMES
+from uav_fdi.dynamics.interface import SENSOR_NAMES, SENSOR_USER_UNITS
 from uav_fdi.dynamics.one_aircraft import OneAircraft
 
-__all__ = ["SensorMonitor", "SensorMonitorSettings", "FAMILIES", "SENSOR_USER_UNITS"]
+__all__ = ["SensorMonitor", "SensorMonitorSettings", "FAMILIES"]
 
-_PHI, _THETA, _V, _ALPHA, _BETA, _P, _Q, _R, _Z, _AX = range(10)
+_PHI, _THETA, _V, _ALPHA, _BETA, _P, _Q, _R, _Z = range(9)
 _GYROS = (_P, _Q, _R)
-_D = 180.0 / math.pi
-#: The channels' user units in fdi.toml [sensors] noise_rms: SI to user factor (Z in m, accel_x in m/s^2).
-SENSOR_USER_UNITS = {"phi": _D, "theta": _D, "V": 1.0, "alpha": _D, "beta": _D, "p": _D, "q": _D, "r": _D, "Z": 1.0,
-                     "accel_x": 1.0}
-#: channel -> (SI to user units, unit) of a fault estimate; Z as a height error (Z = -h)
-_USER = {_PHI: (_D, "deg"), _THETA: (_D, "deg"), _V: (1.0, "m/s"), _ALPHA: (_D, "deg"), _BETA: (_D, "deg"),
-         _P: (_D, "deg/s"), _Q: (_D, "deg/s"), _R: (_D, "deg/s"), _Z: (-1.0, "m (height)")}
 #: The residual families, in the order of :attr:`SensorMonitor.statistics`.
 FAMILIES = ("kinematic", "lift", "side", "climb", "noise", "frozen")
 
@@ -239,13 +232,11 @@ class SensorMonitor:
                 | ((self._index >= 0) & (t - iso_t < self.s.settle_s)))
 
     def report(self, i: int = 0) -> dict:
-        """Flight ``i``'s sensor diagnosis for the summary (the estimate in user units, named by its key)."""
-        j = int(self._index[i])
-        est = None
-        if 0 <= j <= _Z and self._family[i] != 4:  # a noisy channel has no fault size to estimate
-            y = self._y[i:i + 1]
-            scale, unit = _USER[j]
-            est = {"value": float(scale * (y[0, j] - self.corrected(y, rows=[i])[0, j])), "unit": unit}
+        """Flight ``i``'s sensor diagnosis for the summary (the estimate in user units, named by its unit)."""
+        est = self._fault_estimate(i)
+        if est is not None:
+            to_user, unit, _ = SENSOR_USER_UNITS[SENSOR_NAMES[self._index[i]]]
+            est = {"value": to_user * est, "unit": unit}
         return {"detected_at_s": self._detection_time_s[i], "isolated": self._isolated[i],
                 "isolation_time_s": self._isolation_time_s[i], "candidates": list(self._candidates[i]),
                 "fault_estimate": est}
@@ -517,16 +508,19 @@ class SensorMonitor:
         cc = np.sum(c * c, axis=-1)
         return -np.sum(c * self._k[rows], axis=-1) / np.where(cc > 1e-12, cc, 1.0)
 
+    def _fault_estimate(self, i: int):
+        """Flight ``i``'s reading minus reconstruction of the isolated sensor (SI); None before an isolation,
+        for the accelerometer, and for a noisy channel (no fault size to estimate)."""
+        j = self._index[i]
+        if j < 0 or j > _Z or self._family[i] == 4:
+            return None
+        y = self._y[i:i + 1]
+        return float(y[0, j] - self.corrected(y, rows=[i])[0, j])
+
     @property
     def estimate(self):
         """The isolated sensor's current fault estimate (SI: reading minus reconstruction), None before."""
-        def one(i):
-            j = self._index[i]
-            if j < 0 or j > _Z:
-                return None
-            y = self._y[i:i + 1]
-            return float(y[0, j] - self.corrected(y, rows=[i])[0, j])
-        return one(0) if self._single else [one(i) for i in range(len(self._index))]
+        return self._fault_estimate(0) if self._single else [self._fault_estimate(i) for i in range(len(self._index))]
 
     def corrected(self, y, rows=None) -> np.ndarray:
         """``y`` (rows ``rows`` of the batch) with each isolated sensor's reading replaced by its reconstruction."""

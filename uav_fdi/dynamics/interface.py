@@ -18,6 +18,8 @@ Example
 
 from __future__ import annotations
 
+import math
+
 from typing import Protocol
 
 import numpy as np
@@ -26,6 +28,7 @@ from uav_fdi.aircraft.params import ACTUATOR_NAMES
 
 __all__ = [
     "SENSOR_NAMES",
+    "SENSOR_USER_UNITS",
     "STATE_NAMES",
     "STATE_UNITS",
     "STATE_DESCRIPTIONS",
@@ -39,6 +42,15 @@ __all__ = [
 STATE_NAMES = ("phi", "theta", "V", "alpha", "beta", "p", "q", "r", "Z")
 #: The measured channels a sensor fault can name: the nine states and the accelerometer's x axis.
 SENSOR_NAMES = (*STATE_NAMES, "accel_x")
+#: Each sensor's user unit: name -> (user units per SI unit, unit, the fault value key).  Z is given as a
+#: height (Z = -h), hence -1.
+SENSOR_USER_UNITS = {
+    "phi": (180.0 / math.pi, "deg", "value_deg"), "theta": (180.0 / math.pi, "deg", "value_deg"),
+    "V": (1.0, "m/s", "value_mps"), "alpha": (180.0 / math.pi, "deg", "value_deg"),
+    "beta": (180.0 / math.pi, "deg", "value_deg"), "p": (180.0 / math.pi, "deg/s", "value_deg_s"),
+    "q": (180.0 / math.pi, "deg/s", "value_deg_s"), "r": (180.0 / math.pi, "deg/s", "value_deg_s"),
+    "Z": (-1.0, "m (height)", "value_m"), "accel_x": (1.0, "m/s^2", "value_mps2"),
+}
 STATE_UNITS = ("rad", "rad", "m/s", "rad", "rad", "rad/s", "rad/s", "rad/s", "m")
 STATE_DESCRIPTIONS = (
     "bank angle",

@@ -41,25 +41,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from uav_fdi.dynamics.interface import SENSOR_NAMES
+from uav_fdi.dynamics.interface import SENSOR_NAMES, SENSOR_USER_UNITS
 from uav_fdi.errors import UserInputError
 from uav_fdi.runtime.fault_values import drift_rate, finite_number
 from uav_fdi.validation import known_keys
 
-__all__ = ["SENSOR_NAMES", "SENSOR_FAULT_TYPES", "SENSOR_UNITS", "SensorFault", "SensorFaultInjector",
+__all__ = ["SENSOR_NAMES", "SENSOR_FAULT_TYPES", "SensorFault", "SensorFaultInjector",
            "parse_sensor_fault"]
 
 SENSOR_FAULT_TYPES = ("bias", "drift", "stuck", "noise")
-#: sensor -> (value key, SI per user unit).  Z is a height in the key (Z = -h).
-SENSOR_UNITS = {
-    "phi": ("value_deg", math.pi / 180), "theta": ("value_deg", math.pi / 180), "V": ("value_mps", 1.0),
-    "alpha": ("value_deg", math.pi / 180), "beta": ("value_deg", math.pi / 180),
-    "p": ("value_deg_s", math.pi / 180), "q": ("value_deg_s", math.pi / 180), "r": ("value_deg_s", math.pi / 180),
-    "Z": ("value_m", -1.0), "accel_x": ("value_mps2", 1.0),
-}
 #: Largest |value| per user unit: beyond these a value is a typo, not a sensor fault.
 _MAX_VALUE = {"value_deg": 90.0, "value_mps": 50.0, "value_deg_s": 360.0, "value_m": 1000.0, "value_mps2": 100.0}
-_VALUE_KEYS = tuple(sorted(set(k for k, _ in SENSOR_UNITS.values())))
+_VALUE_KEYS = tuple(sorted(set(k for _, _, k in SENSOR_USER_UNITS.values())))
 _KEYS = ("sensor", "type", "t_s", "rate_per_s", *_VALUE_KEYS)
 _NEEDS_VALUE = ("bias", "drift", "noise")
 
@@ -88,8 +81,8 @@ class SensorFault:
         """The fault as a user would write it (user units)."""
         d = {"sensor": self.sensor, "type": self.type, "t_s": self.t_s}
         if self.type in _NEEDS_VALUE:
-            key, scale = SENSOR_UNITS[self.sensor]
-            d[key] = self.value / scale + 0.0
+            to_user, _, key = SENSOR_USER_UNITS[self.sensor]
+            d[key] = self.value * to_user + 0.0
         if self.type == "drift":
             d["rate_per_s"] = self.rate_per_s
         return d
@@ -110,7 +103,7 @@ def parse_sensor_fault(t: dict, where: str) -> SensorFault:
     t_s = finite_number(t, "t_s", where)
     if t_s < 0:
         raise UserInputError(f"{where}.t_s: onset must be >= 0 s, got {t_s}")
-    key, scale = SENSOR_UNITS[s]
+    to_user, _, key = SENSOR_USER_UNITS[s]
     for other in _VALUE_KEYS:
         if other != key and other in t:
             raise UserInputError(f"{where}.{other}: not the unit of sensor {s!r}; give {key} instead")
@@ -125,7 +118,7 @@ def parse_sensor_fault(t: dict, where: str) -> SensorFault:
             what = "(0" if typ == "noise" else f"[{lo:g}"
             raise UserInputError(f"{where}.{key}: {raw:g} is out of range for a {typ} fault; allowed: "
                                  f"{what}, {top:g}]")
-        value = raw * scale
+        value = raw / to_user
     elif key in t:
         raise UserInputError(f"{where}.{key}: not used by a stuck fault (it holds the reading at the onset); "
                              "remove it")
