@@ -226,6 +226,12 @@ class Autopilot:
         for p in self.points:  # the schedule points' filter discretisations, made now (and kept by the design cache)
             p.filter_model.zoh(self.dt)
         self._sched_last = (None, None)  # (airspeed, scheduled values) of the last one-flight step
+        #: the reconfigured law flown instead of the schedule (:meth:`reconfigure`), or None
+        self.law = None
+        self._blend = None  # bumpless transfer: the offset still added to the law's command
+        self._blend_decay = 1.0
+        self._locked = np.zeros(3, bool)  # reference channels set_reference leaves alone
+        self._limits = None  # (bank_max_rad, altitude_lo_m, altitude_hi_m) of the conservative mode
 
     def _full_gains(self, p):
         """Both loops' gains as one (6, 9) state gain and one (6, 3) integrator gain (``xi = [xi_lon, xi_lat]``).
@@ -371,11 +377,44 @@ class Autopilot:
         """
         rows = Ellipsis if flights is None else flights
         for i, v in enumerate((airspeed_mps, altitude_m, bank_rad)):
-            if v is not None:
+            if v is not None and not self._locked[i]:
                 self.target[rows, i] = float(v)
+        if self._limits is not None:
+            bank, lo, hi = self._limits
+            self.target[..., 2] = np.clip(self.target[..., 2], -bank, bank)
+            self.target[..., 1] = np.clip(self.target[..., 1], lo, hi)
+
+    def limit_references(self, bank_max_rad: float, altitude_lo_m: float, altitude_hi_m: float) -> None:
+        """Clamp the bank and height references, now and for every later :meth:`set_reference` (one flight)."""
+        self._limits = (float(bank_max_rad), float(altitude_lo_m), float(altitude_hi_m))
+        self.set_reference()
+
+    def reconfigure(self, law, blend_s: float = 1.0) -> None:
+        """Fly ``law`` (a :class:`~uav_fdi.control.reconfigure.ReconfiguredLaw`) from the next step on (one flight).
+
+        The switch is bumpless: at the first step of the law the integrators
+        are set to the values that bring its command closest to the last one
+        sent, and what is left of the difference is added and decays with the
+        time constant ``blend_s``.  The airspeed reference is set to the law's
+        trim airspeed and locked (and the height reference too when the law
+        does not track the height: a glide).  Reference limits of a
+        conservative mode are lifted: the law is for the isolated failure.
+        """
+        if self.target.ndim != 1:
+            raise ValueError("reconfigure: one flight only (not a batch)")
+        self.law = law
+        self._blend = None
+        self._blend_decay = float(np.exp(-self.dt / blend_s)) if blend_s > 0 else 0.0
+        self._limits = None
+        self._locked = np.zeros(3, bool)
+        self.set_reference(airspeed_mps=law.airspeed_mps)
+        self._locked = np.array([True, "Z" not in law.tracked, False])
 
     def reset(self, airspeed_mps, altitude_m, bank_rad=0.0, n=None) -> None:
-        """Start at steady references (prefilter at rest, integrators zero); ``n``: a batch of n flights."""
+        """Start at steady references (prefilter at rest, integrators zero, the healthy schedule, no reference
+        limits); ``n``: a batch of n flights."""
+        self.law, self._blend, self._limits = None, None, None
+        self._locked = np.zeros(3, bool)
         self.target = np.array([airspeed_mps, altitude_m, bank_rad], float)
         if n is not None:
             self.target = np.tile(self.target, (n, 1))
@@ -405,6 +444,8 @@ class Autopilot:
         self.prefilter.step(self.target)
         ref, rate = self.prefilter.value, self.prefilter.rate
         V_r, h_r, phi_r = ref[..., 0], ref[..., 1], ref[..., 2]
+        if self.law is not None:
+            return self._update_law(y, V_r, h_r, phi_r, rate)
         g = self.scheduled(V_r)  # shared, not to be changed in place
         single = y.ndim == 1
         phi_c = phi_r if single else phi_r[..., None]
@@ -438,11 +479,46 @@ class Autopilot:
             self.filter.step(y, u_bar, self.filter_model(V_r))
         return u_bar.copy()
 
+    def _update_law(self, y, V_r, h_r, phi_r, rate) -> np.ndarray:
+        """:meth:`update` with the reconfigured law (one flight); the bank reference is about the trim's bank."""
+        L = self.law
+        rates = np.array([rate[0], -rate[1]])
+        x0 = L.x0 + phi_r * L.turn_dx + L.ff_x @ rates
+        u0 = L.u0 + phi_r * L.turn_du + L.ff_u @ rates
+        x_hat = self.filter.estimate(y) if self.use_filter else y
+        x0[2] = V_r if "V" in L.tracked else L.x0[2]
+        x0[8] = -h_r if "Z" in L.tracked else x_hat[8]
+        c = u0 - L.K @ (x_hat - x0)
+        xi = np.concatenate([self.xi_lon, self.xi_lat])
+        healthy = np.arange(6) != L.failed
+        if self._blend is None:  # first step of the law: integrators closest to the last command, the rest blended
+            tr = L.tracks
+            sol = np.linalg.lstsq(L.Ki[np.ix_(healthy, tr)], (c - self.u_bar)[healthy], rcond=None)[0]
+            xi = np.zeros(3)
+            xi[tr] = sol
+            self.xi_lon, self.xi_lat = xi[:2].copy(), xi[2:].copy()
+            self._blend = np.where(healthy, self.u_bar - (c - L.Ki @ xi), 0.0)
+        u = c - L.Ki @ xi + self._blend
+        self._blend = self._blend * self._blend_decay
+        u[L.failed] = L.position
+        u_bar = clip(u, self.u_min, self.u_max)
+        # anti-windup: the allocation mixes the axes (pitch moves the ailerons too), so any healthy actuator
+        # at its limit holds every integrator
+        if not ((u_bar != u) & healthy).any():
+            err = np.array([V_r - y[2], -h_r - x_hat[8], phi_r + L.x0[0] - y[0]]) * L.tracks
+            self.xi_lon = self.xi_lon + self.dt * err[:2]
+            self.xi_lat = self.xi_lat + self.dt * err[2:]
+        self.u, self.u_bar, self.x_hat = u, u_bar, x_hat
+        if self.use_filter:
+            self.filter.step(y, u_bar, self.filter_model(V_r))
+        return u_bar.copy()
+
     def flight(self, i: int) -> "Autopilot":
         """Flight ``i`` of a batch as a one-flight autopilot (its state copied)."""
         out = copy.copy(self)
         for k in ("target", "xi_lon", "xi_lat", "u", "u_bar", "x_hat"):
             setattr(out, k, getattr(self, k)[i].copy())
+        out._locked = self._locked.copy()
         out.prefilter = copy.copy(self.prefilter)
         out.prefilter.state = self.prefilter.state[i].copy()
         out.filter = copy.copy(self.filter)
