@@ -1,13 +1,15 @@
 """Closed-loop runtime: plant, sensors, controllers, fault injection and the diagnosis.
 
 Importing the package registers the scenario tables of the later layers:
-``[[fault]]`` (:mod:`uav_fdi.runtime.faults`) and ``[diagnosis]``
-(:mod:`uav_fdi.diagnosis.config`).
+``[[fault]]`` (:mod:`uav_fdi.runtime.faults`), ``[diagnosis]``
+(:mod:`uav_fdi.diagnosis.config`) and ``[ftc]`` (:mod:`uav_fdi.runtime.ftc`).
 """
 
 from uav_fdi.diagnosis.config import parse_diagnosis_table
 from uav_fdi.runtime.faults import parse_faults
+from uav_fdi.runtime.ftc import parse_ftc_table
 from uav_fdi.runtime.scenario import register_table
 
 register_table("fault", parse_faults, array=True)
 register_table("diagnosis", parse_diagnosis_table)
+register_table("ftc", parse_ftc_table)

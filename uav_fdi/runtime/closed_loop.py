@@ -12,6 +12,8 @@ loop) build their parts (:class:`LoopParts`) and hand them to
     f_k   = accelerometer.measure(plant.specific_force(), t_k)
     (y_k, f_k) = sensor_faults.apply(t_k, y_k, f_k)   faulty sensors (one flight)
     diagnosis.step(t_k, y_k, u_bar_{k-1}, f_k)  sensor monitor, estimates, residuals, logic states
+    ftc.step(t_k, diagnosis, u_hat_k, autopilot)  (one flight, [ftc] reconfigure) a reconfiguration or the
+                                               conservative mode after an isolation or an ambiguity
     u_bar = autopilot.update(y_used_k)         saturated command (u: unsaturated), on the measurements
                                                as the sensor monitor reconstructs them
     u_applied = faults.apply(t_k, u_bar, positions); plant.set_commands(u_applied)
@@ -85,6 +87,7 @@ class LoopParts:
     gusts: list = field(default_factory=list)
     hooks: list = None
     sensor_faults: object = None
+    ftc: object = None  # FaultTolerance (one flight) or None
 
     def __post_init__(self):
         if self.hooks is None:
@@ -192,7 +195,9 @@ def run_loop(p: LoopParts) -> LoopRecord:
                 rec["residual"][..., k, :], rec["mu"][..., k, :] = r, mu
                 rec["x_used"][..., k, :] = y_used = diag.y_used
             else:
-                y_used = y
+                u_hat, y_used = None, y
+            if p.ftc is not None:
+                p.ftc.step(tk, diag, u_hat, ap)
             u_bar = ap.update(y_used)
             u_applied = p.injector.apply(tk, u_bar, pos)
             plant.set_commands(u_applied)
@@ -205,13 +210,13 @@ def run_loop(p: LoopParts) -> LoopRecord:
             if any_hooks:
                 for i in np.flatnonzero(live):
                     if hooks[i]:
-                        call_hooks(hooks[i], "on_step", _sample(rec, row(i, k), k, tk, diag, i))
+                        call_hooks(hooks[i], "on_step", _sample(rec, row(i, k), k, tk, diag, i, p.ftc))
             plant.step(1)
     end(np.flatnonzero(live))
     return LoopRecord(t=t, arrays=rec, n_steps=n_steps, aborted=aborted, ends=ends)
 
 
-def _sample(rec, ix, k, tk, diag, i) -> StepSample:
+def _sample(rec, ix, k, tk, diag, i, ftc=None) -> StepSample:
     """Flight ``i``'s :class:`StepSample` at step ``k`` (``ix``: its index into the recorded arrays)."""
     has = diag is not None
     det, iso, iso_t, cands = diag.logic.events_of(i) if has else (None, None, None, ())
@@ -219,4 +224,5 @@ def _sample(rec, ix, k, tk, diag, i) -> StepSample:
                       accel_meas=rec["accel_meas"][ix], u_bar=rec["u_bar"][ix], u_applied=rec["u_applied"][ix],
                       u_pos=rec["u_pos"][ix], u_hat=rec["u_hat"][ix] if has else None,
                       residual=rec["residual"][ix] if has else None, mu=rec["mu"][ix] if has else None,
-                      detected_at_s=det, isolated=iso, isolated_at_s=iso_t, candidates=tuple(cands))
+                      detected_at_s=det, isolated=iso, isolated_at_s=iso_t, candidates=tuple(cands),
+                      ftc_mode="nominal" if ftc is None else ftc.mode)

@@ -71,6 +71,7 @@ class StepSample:
     isolated: str | None
     isolated_at_s: float | None
     candidates: tuple = ()   # the ambiguity set while detected and not isolated (see FaultEvents.candidates)
+    ftc_mode: str = "nominal"    # the fault-tolerance mode (uav_fdi.runtime.ftc.FTC_MODES)
 
 
 def call_hooks(hooks, method: str, arg) -> None:

@@ -423,6 +423,36 @@ def flight_summary(res: FlightResult, sched: dict, aborted, faults) -> dict:
     return summary
 
 
+def build_ftc(sc: Scenario, plant):
+    """The scenario's fault-tolerance supervisor (``[ftc] reconfigure = true``), or None."""
+    st = sc.extensions.get("ftc")
+    if st is None or not st.reconfigure:
+        return None
+    from uav_fdi.linear.trim import make_backend
+    from uav_fdi.runtime.ftc import FaultTolerance
+
+    return FaultTolerance(st, make_backend("builtin", sc.aircraft, rate_hz=sc.rate_hz), sc.altitude_m, plant.dt)
+
+
+def ftc_summary(res, ftc) -> dict:
+    """``ftc_mode``, ``reconfigured_at_s``, the plan and ``post_fault_tracking`` (also without reconfiguration)."""
+    from uav_fdi.runtime.ftc import SETTLE_AFTER_S, post_fault_tracking
+
+    out = ftc.report() if ftc is not None else {"ftc_mode": "nominal", "reconfigured_at_s": None,
+                                                "conservative_at_s": None, "ftc_events": []}
+    s = res.summary
+    start = next((v for v in (out["reconfigured_at_s"], out["conservative_at_s"], s.get("isolation_time_s"))
+                  if v is not None), None)
+    if start is None:
+        onsets = [f.t_s for f in res.scenario.extensions.get("fault", ())]
+        start = min(onsets) if onsets else None
+    plan = out.get("reconfiguration") or {}
+    out["post_fault_tracking"] = post_fault_tracking(
+        res.t, res.x_true, res.reference_filtered, None if start is None else start + SETTLE_AFTER_S,
+        bank_command_times=[c.t_s for c in res.scenario.commands if c.bank_deg is not None], bank_offset_rad=math.radians(plan.get("trim_bank_deg", 0.0)), track_height=out["ftc_mode"] != "glide")
+    return out
+
+
 def loop_results(parts: LoopParts, record, sched: dict, wall_time_s: float) -> list:
     """One :class:`FlightResult` per flight of a flown loop (summary filled, ``on_finish`` hooks called).
 
@@ -436,6 +466,8 @@ def loop_results(parts: LoopParts, record, sched: dict, wall_time_s: float) -> l
         res = FlightResult(scenario=sc, backend=parts.backend, t=record.t[:n], autopilot=ap, diagnosis=diag,
                            **{k: a[ix][:n] for k, a in record.arrays.items()})
         res.summary = flight_summary(res, sched, record.aborted[i], tuple(sc.extensions.get("fault", ())))
+        if "ftc" in sc.extensions:
+            res.summary.update(ftc_summary(res, parts.ftc))
         res.summary["wall_time_s"] = wall_time_s
         call_hooks(parts.hooks[i], "on_finish", res)
         out.append(res)
@@ -477,7 +509,8 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
                       diagnosis=diag, injector=FaultInjector(faults, plant.ac.u_min, plant.ac.u_max), x0=x0, u0=u0,
                       batched=False, gusts=[] if gust is None else [(np.array([0]), gust)], hooks=[list(hooks)],
                       sensor_faults=SensorFaultInjector(sc.extensions.get("sensor_fault", ()),
-                                                        seed=np.random.default_rng([sc.seed, 4])))
+                                                        seed=np.random.default_rng([sc.seed, 4])),
+                      ftc=build_ftc(sc, plant))
     record = run_loop(parts)
     res = loop_results(parts, record, sched, round(time.perf_counter() - wall0, 3))[0]
     if write_log:

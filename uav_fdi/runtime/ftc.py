@@ -1,0 +1,224 @@
+"""Fault-tolerant flight: reconfigure the autopilot after an isolation, never on a guess.
+
+The scenario contract::
+
+    [ftc]
+    reconfigure = true          # default false: the healthy autopilot flies on
+    ambiguity_hold_s = 1.0      # an ambiguity set held this long enters the conservative mode
+    conservative_bank_deg = 10  # the conservative mode's bank limit
+    conservative_height_m = 5   # ... and height band about the height held
+    blend_s = 1.0               # bumpless transfer's time constant
+    estimate_settle_s = 1.0     # the reconfiguration waits this long after the isolation ...
+    estimate_window_s = 0.5     # ... and takes the mean estimate over this last window
+
+Per step (after the diagnosis, before the autopilot), :class:`FaultTolerance`
+reads the actuator logic's events:
+
+* an **isolation** of one actuator: ``estimate_settle_s`` later (the corrected
+  observer's estimate is still moving at the isolation), its position is the
+  mean of the UIDFOs' estimate over the last ``estimate_window_s`` (never the
+  true position);
+  :func:`~uav_fdi.control.reconfigure.plan_reconfiguration` re-trims the
+  built-in model (the design model, on the aircraft's aerodynamic data) with it
+  held there and designs the law; the autopilot switches to it bumplessly
+  (mode ``"reconfigured"``, or ``"glide"`` after a throttle loss).  No trim: the
+  mode is ``"conservative"`` and the reason is reported.
+* an **ambiguity set** (two or more candidates, e.g. the two aileron halves)
+  held for ``ambiguity_hold_s``: mode ``"conservative"``: wings level, the
+  height held, later bank and height commands clamped.  A later isolation still
+  reconfigures.
+* a sensor isolation (``sensor:<name>``): no action; the actuator logic is held
+  while a sensor alarm stands, so no reconfiguration follows it.
+
+After the reconfiguration the diagnosis keeps its isolation: its observers are
+not redesigned with the held actuator as a known input, so a second fault is
+not diagnosed (see docs/ftc.md).
+
+Example
+-------
+>>> parse_ftc_table({"reconfigure": True}, "[ftc]").reconfigure
+True
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from uav_fdi.aircraft.params import ACTUATOR_NAMES
+from uav_fdi.errors import DesignError, TrimError, UserInputError
+from uav_fdi.validation import known_keys, number
+
+__all__ = ["FtcSettings", "parse_ftc_table", "FaultTolerance", "FTC_MODES", "post_fault_tracking", "SETTLE_AFTER_S"]
+
+#: The modes ``fly --json`` reports in ``ftc_mode``.
+FTC_MODES = ("nominal", "reconfigured", "conservative", "glide")
+#: ``post_fault_tracking`` starts this long after the isolation (or the onset).
+SETTLE_AFTER_S = 5.0
+
+
+@dataclass(frozen=True)
+class FtcSettings:
+    """The ``[ftc]`` table (SI inside: radians, metres, seconds)."""
+
+    reconfigure: bool = False
+    ambiguity_hold_s: float = 1.0
+    conservative_bank_rad: float = math.radians(10.0)
+    conservative_height_m: float = 5.0
+    blend_s: float = 1.0
+    estimate_window_s: float = 0.5
+    estimate_settle_s: float = 1.0
+
+
+_KEYS = ("reconfigure", "ambiguity_hold_s", "conservative_bank_deg", "conservative_height_m", "blend_s",
+         "estimate_window_s", "estimate_settle_s")
+
+
+def parse_ftc_table(value, where: str = "[ftc]") -> FtcSettings:
+    """Validate a scenario's ``[ftc]`` table."""
+    field = where.strip("[]")
+    if not isinstance(value, dict):
+        raise UserInputError(f"{field}: expected a table, e.g. [ftc] reconfigure = true")
+    known_keys(value, _KEYS, field)
+    rec = value.get("reconfigure", False)
+    if not isinstance(rec, bool):
+        raise UserInputError(f"{field}.reconfigure: expected true or false, got {rec!r}")
+    kw = {"reconfigure": rec}
+    for key, lo, hi, unit in (("ambiguity_hold_s", 0.0, 60.0, "s"), ("conservative_height_m", 0.0, 100.0, "m"),
+                              ("blend_s", 0.0, 30.0, "s"), ("estimate_window_s", 0.0, 10.0, "s"),
+                              ("estimate_settle_s", 0.0, 30.0, "s")):
+        if key in value:
+            kw[key] = number(value[key], f"{field}.{key}", lo=lo, hi=hi, unit=unit)
+    if "conservative_bank_deg" in value:
+        kw["conservative_bank_rad"] = math.radians(number(value["conservative_bank_deg"],
+                                                          f"{field}.conservative_bank_deg", lo=0.0, hi=45.0,
+                                                          unit="deg"))
+    return FtcSettings(**kw)
+
+
+class FaultTolerance:
+    """The supervisor of one flight: watches the diagnosis, decides the mode, reconfigures the autopilot.
+
+    Parameters
+    ----------
+    settings : FtcSettings
+    design_backend
+        The model re-trimmed and linearised at a reconfiguration (the built-in
+        back-end of the flight's aircraft).
+    altitude_m : float
+        Altitude of the re-trim.
+    dt : float
+        Loop period, s.
+    """
+
+    def __init__(self, settings: FtcSettings, design_backend, altitude_m: float, dt: float):
+        self.settings = settings
+        self.backend = design_backend
+        self.altitude_m = float(altitude_m)
+        self.dt = float(dt)
+        self.mode = "nominal"
+        self.reconfigured_at_s = None
+        self.conservative_at_s = None
+        self.plan = None
+        self.reason = None
+        self.events = []
+        n = max(1, int(round(settings.estimate_window_s / dt)))
+        self._u_hat = np.full((n, 6), np.nan)
+        self._k = 0
+        self._ambiguous_since = None
+        self._gave_up = False  # an isolation that could not be reconfigured is not retried
+
+    def step(self, t: float, diagnosis, u_hat, autopilot) -> None:
+        """One step: after ``diagnosis.step`` (whose estimate is ``u_hat``), before ``autopilot.update``."""
+        if u_hat is not None:
+            self._u_hat[self._k % len(self._u_hat)] = u_hat
+            self._k += 1
+        if self.mode in ("reconfigured", "glide") or self._gave_up or diagnosis is None:
+            return
+        det, iso, iso_t, cands = diagnosis.logic.events_of(0)
+        if iso in ACTUATOR_NAMES:
+            if t - iso_t >= self.settings.estimate_settle_s - 1e-9:
+                self._reconfigure(t, ACTUATOR_NAMES.index(iso), autopilot)
+            return
+        if det is not None and len(cands) >= 2:
+            if self._ambiguous_since is None:
+                self._ambiguous_since = t
+            if self.mode == "nominal" and t - self._ambiguous_since >= self.settings.ambiguity_hold_s - 1e-9:
+                self._conservative(t, autopilot, f"ambiguity {{{', '.join(cands)}}}")
+        else:
+            self._ambiguous_since = None
+
+    def _estimate(self, j: int) -> float:
+        v = self._u_hat[: min(self._k, len(self._u_hat)), j]
+        v = v[np.isfinite(v)]
+        lo, hi = self.backend.ac.u_min[j], self.backend.ac.u_max[j]
+        return float(np.clip(v.mean(), lo, hi)) if v.size else float("nan")
+
+    def _reconfigure(self, t, j, autopilot) -> None:
+        from uav_fdi.control.reconfigure import plan_reconfiguration
+
+        pos = self._estimate(j)
+        V = float(autopilot.reference[0])
+        try:
+            if not math.isfinite(pos):
+                raise TrimError(f"no estimate of {ACTUATOR_NAMES[j]}'s position")
+            plan = plan_reconfiguration(self.backend, j, pos, V, self.altitude_m)
+        except (TrimError, DesignError) as e:
+            self.reason = f"{ACTUATOR_NAMES[j]} isolated but not reconfigured: {e}"
+            if self.mode == "nominal":
+                self._conservative(t, autopilot, self.reason)
+            self._gave_up = True
+            return
+        autopilot.reconfigure(plan.law, blend_s=self.settings.blend_s)
+        self.plan, self.mode, self.reconfigured_at_s = plan, plan.mode, float(t)
+        self.events.append({"t_s": float(t), "mode": plan.mode, "actuator": ACTUATOR_NAMES[j],
+                            "estimated_position": pos})
+
+    def _conservative(self, t, autopilot, reason) -> None:
+        s = self.settings
+        h = float(autopilot.reference[1])
+        autopilot.set_reference(altitude_m=h, bank_rad=0.0)
+        autopilot.limit_references(s.conservative_bank_rad, h - s.conservative_height_m, h + s.conservative_height_m)
+        self.mode, self.conservative_at_s = "conservative", float(t)
+        self.events.append({"t_s": float(t), "mode": "conservative", "reason": reason})
+
+    def report(self) -> dict:
+        """The summary's FTC entries (``post_fault_tracking`` is added by the caller from the record)."""
+        out = {"ftc_mode": self.mode, "reconfigured_at_s": self.reconfigured_at_s,
+               "conservative_at_s": self.conservative_at_s, "ftc_events": self.events}
+        if self.plan is not None:
+            out["reconfiguration"] = self.plan.to_dict()
+        if self.reason:
+            out["ftc_reason"] = self.reason
+        return out
+
+
+#: The bank error counts from this long after each bank command (the bank loop's settling).
+BANK_SETTLE_S = 5.0
+
+
+def post_fault_tracking(t, x_true, reference, start_s, bank_command_times=(), bank_offset_rad=0.0,
+                        track_height=True) -> dict:
+    """Tracking from ``start_s`` to the end: airspeed RMS (m/s), height and bank max abs errors (m, deg).
+
+    Errors are against the autopilot's prefiltered references.  The bank error
+    counts only :data:`BANK_SETTLE_S` after each of ``bank_command_times``
+    (after settling), about the reference plus ``bank_offset_rad`` (the
+    reconfigured trim's bank: a stuck rudder is flown straight with a wing
+    down).  ``track_height`` False (a glide): no height error (None).
+    """
+    t = np.asarray(t)
+    ok = t >= (np.inf if start_s is None else start_s - 1e-9)
+    if not ok.any():
+        return {"from_s": start_s, "airspeed_rms_mps": None, "altitude_max_abs_m": None, "bank_max_abs_deg": None}
+    settled = ok.copy()
+    for tc in bank_command_times:
+        settled &= ~((t >= tc - 1e-9) & (t < tc + BANK_SETTLE_S - 1e-9))
+    x, r = np.asarray(x_true), np.asarray(reference)
+    bank = np.abs(x[settled, 0] - r[settled, 2] - bank_offset_rad)
+    return {"from_s": float(start_s),
+            "airspeed_rms_mps": float(np.sqrt(np.mean((x[ok, 2] - r[ok, 0]) ** 2))),
+            "altitude_max_abs_m": float(np.max(np.abs(-x[ok, 8] - r[ok, 1]))) if track_height else None,
+            "bank_max_abs_deg": float(np.degrees(bank.max())) if bank.size else None}
