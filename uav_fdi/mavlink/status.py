@@ -17,7 +17,10 @@ STATUSTEXT                 on events   WARNING on detection, CRITICAL on isolati
                                        WARNING ``FDI ambiguous t=10.52s ail_r|ail_l``
                                        when an ambiguity set (two or more
                                        candidates, nothing isolated) has held for
-                                       ``ambiguity_hold_s``, once per set
+                                       ``ambiguity_hold_s``, once per set; CRITICAL
+                                       ``FTC reconfigured t=11.36s elev_l`` (or
+                                       ``glide``, ``conservative``) when the
+                                       fault-tolerance mode changes
 =========================  ==========  ===============================================
 
 ``time_boot_ms`` / ``time_usec`` are the simulated time since the flight
@@ -40,9 +43,10 @@ from __future__ import annotations
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.mavlink.link import Channel, Every, check_rate, mavlink2, time_boot_ms, time_usec
+from uav_fdi.runtime.ftc import FTC_MODES
 
 __all__ = ["StatusStream", "RESIDUAL_NAMES", "SHORT_NAMES", "MASK_NAME", "fault_mask", "MASK_DETECTED", "MASK_SUSPENDED",
-           "MASK_ISOLATED_SHIFT", "STATUS_COMPONENT"]
+           "MASK_ISOLATED_SHIFT", "MASK_FTC_SHIFT", "STATUS_COMPONENT"]
 
 #: NAMED_VALUE_FLOAT names of the residuals (at most 10 characters, MAVLink's limit).
 RESIDUAL_NAMES = {"throttle": "r_thr", "aileron_right": "r_ail_r", "aileron_left": "r_ail_l",
@@ -57,11 +61,15 @@ MASK_ISOLATED_SHIFT = 8
 MASK_DETECTED = 1 << 16
 #: Bit 17: the diagnosis is suspended (monitor: sensor dropout).
 MASK_SUSPENDED = 1 << 17
+#: Bits 18-19: the fault-tolerance mode, its index in FTC_MODES (0 nominal, 1 reconfigured, 2 conservative, 3 glide).
+MASK_FTC_SHIFT = 18
+
 STATUS_COMPONENT = mavlink2.MAV_COMP_ID_ONBOARD_COMPUTER
 
 
-def fault_mask(mu, isolated, detected, suspended=False) -> int:
-    """The ``fdi_mask`` integer: mu bits 0-5, isolated actuator bits 8-13, detected bit 16, suspended bit 17."""
+def fault_mask(mu, isolated, detected, suspended=False, ftc_mode="nominal") -> int:
+    """The ``fdi_mask`` integer: mu bits 0-5, isolated actuator bits 8-13, detected bit 16, suspended bit 17,
+    the fault-tolerance mode in bits 18-19."""
     m = 0 if mu is None else sum(1 << i for i, v in enumerate(mu) if v)
     if isolated is not None:
         m |= 1 << (MASK_ISOLATED_SHIFT + ACTUATOR_NAMES.index(isolated))
@@ -69,7 +77,7 @@ def fault_mask(mu, isolated, detected, suspended=False) -> int:
         m |= MASK_DETECTED
     if suspended:
         m |= MASK_SUSPENDED
-    return m
+    return m | FTC_MODES.index(ftc_mode) << MASK_FTC_SHIFT
 
 
 def _detection_text(t, flagged) -> str:
@@ -129,6 +137,7 @@ class StatusStream:
         self._detected = self._isolated = False
         self.ambiguity_hold_s = float(ambiguity_hold_s)
         self._ambiguity, self._ambiguity_since, self._reported = (), 0.0, set()
+        self._ftc_mode = "nominal"
         self.events: list[tuple[float, int, str]] = []
 
     # flight hook
@@ -138,7 +147,7 @@ class StatusStream:
 
     def on_step(self, s) -> None:
         self.update(s.t, s.u_hat, s.residual, s.mu, s.detected_at_s, s.isolated, s.isolated_at_s,
-                    candidates=s.candidates)
+                    candidates=s.candidates, ftc_mode=s.ftc_mode)
 
     def on_finish(self, res) -> None:
         self.close()
@@ -146,7 +155,7 @@ class StatusStream:
 
     # the stream
     def update(self, t, u_hat, residual, mu, detected_at_s, isolated, isolated_at_s, suspended=False,
-               candidates=()) -> None:
+               candidates=(), ftc_mode="nominal") -> None:
         """One sample of the diagnosis at simulated time ``t`` (None entries: nothing to report).
 
         ``candidates``: the logic's ambiguity set (its ``candidates``); two or more while nothing is
@@ -171,6 +180,10 @@ class StatusStream:
         if isolated is not None and not self._isolated:
             self._isolated = True
             self.text(t, mavlink2.MAV_SEVERITY_CRITICAL, f"FDI {isolated} fault isolated t={isolated_at_s:.2f}s")
+        if ftc_mode != self._ftc_mode:
+            self._ftc_mode = ftc_mode
+            who = f" {SHORT_NAMES.get(isolated, isolated)}" if isolated is not None and ftc_mode != "conservative" else ""
+            self.text(t, mavlink2.MAV_SEVERITY_CRITICAL, f"FTC {ftc_mode} t={t:.2f}s{who}")
         if not self._every.due(t):
             return
         ms = time_boot_ms(t)
@@ -180,7 +193,8 @@ class StatusStream:
             for a, v in zip(ACTUATOR_NAMES, residual):
                 send(mav.named_value_float_encode(ms, RESIDUAL_NAMES[a].encode(), float(v)), t)
         send(mav.named_value_int_encode(ms, MASK_NAME.encode(),
-                                        fault_mask(mu, isolated, detected_at_s is not None, suspended)), t)
+                                        fault_mask(mu, isolated, detected_at_s is not None, suspended, ftc_mode)),
+             t)
 
     def text(self, t, severity: int, text: str) -> None:
         """A STATUSTEXT (at most 50 characters) at simulated time ``t``."""
