@@ -10,7 +10,7 @@ def _run_demo(args) -> int:
     from uav_fdi.validation import writable_folder
 
     out = writable_folder(args.out_dir, "--out-dir")
-    run_demo(backend=args.backend, out_dir=out)
+    run_demo(backend=args.backend, out_dir=out, ftc=args.ftc)
     return 0
 
 
@@ -23,4 +23,6 @@ def register(sub) -> None:
     p.add_argument("--backend", choices=["builtin", "jsbsim"], default=None,
                    help="dynamics back-end (default: the scenario's, jsbsim)")
     p.add_argument("--out-dir", default="logs/demo", help="output folder (default logs/demo)")
+    p.add_argument("--ftc", action="store_true",
+                   help="fly it a third time with [ftc] reconfigure = true and add its figures (docs/ftc.md)")
     p.set_defaults(func=_run_demo)

@@ -5,7 +5,11 @@ at 20 s, right elevator locked at 0 deg at 40 s, 60 s; JSBSim by default)
 twice: with the correction switched off (the paper's Fig. 5: observer 2,
 fed the wrong right-elevator command, mis-estimates the left surfaces) and
 on (Fig. 6).  Writes both flight logs and two six-panel figures (true and
-estimated positions) into ``logs/demo/`` and prints the summary.
+estimated positions) into ``logs/demo/`` and prints the summary.  With
+``ftc=True`` (``uav-fdi demo --ftc``) a third flight adds the reconfiguration
+(``[ftc] reconfigure = true``, :mod:`uav_fdi.runtime.ftc`): its positions
+figure and ``ftc_tracking.png``, airspeed, height and bank against their
+references with the correction alone and with the reconfiguration.
 
 Example
 -------
@@ -27,7 +31,7 @@ from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.runtime.loop import fly
 from uav_fdi.runtime.scenario import load_scenario
 
-__all__ = ["paper_scenario", "run_demo", "plot_positions"]
+__all__ = ["paper_scenario", "run_demo", "plot_positions", "plot_tracking"]
 
 SCENARIO = "paper-elevator-lock.toml"
 
@@ -73,22 +77,71 @@ def plot_positions(res, path: Path, title: str) -> Path:
     return path
 
 
-def run_demo(backend: str | None = None, out_dir=None, stream=None) -> dict:
-    """Fly the scenario without and with correction; write logs and figures; return the summaries."""
+def plot_tracking(runs: dict, path: Path, title: str) -> Path:
+    """Airspeed, height and bank of each flight of ``runs`` ({label: FlightResult}) against its references."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
+    rows = [(lambda x: x[:, 2], 0, "airspeed (m/s)"), (lambda x: -x[:, 8], 1, "height (m)"),
+            (lambda x: np.degrees(x[:, 0]), 2, "bank (deg)")]
+    for (label, res), color in zip(runs.items(), ("tab:red", "tab:blue", "tab:green")):
+        for ax, (get, k, name) in zip(axes, rows):
+            ref = res.reference_filtered[:, k] * (180.0 / math.pi if k == 2 else 1.0)
+            ax.plot(res.t, get(res.x_true), color=color, lw=1.1, label=label)
+            ax.plot(res.t, ref, color=color, lw=0.8, ls="--")
+            ax.set_ylabel(name)
+            ax.grid(alpha=0.3)
+        t_r = res.summary.get("reconfigured_at_s")
+        if t_r is not None:
+            for ax in axes:
+                ax.axvline(t_r, color=color, lw=0.6, ls=":")
+    for f in next(iter(runs.values())).scenario.extensions.get("fault", ()):
+        for ax in axes:
+            ax.axvline(f.t_s, color="k", lw=0.6, ls=":")
+    axes[0].legend(loc="best", fontsize=8)
+    axes[-1].set_xlabel("t (s)  (dashed: references; dotted: the fault and the reconfiguration)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def run_demo(backend: str | None = None, out_dir=None, stream=None, ftc: bool = False) -> dict:
+    """Fly the scenario without and with correction (and with the reconfiguration: ``ftc``); write logs and
+    figures; return the summaries."""
+    from uav_fdi.runtime.ftc import FtcSettings
+
     stream = stream or sys.stdout
     out = Path(out_dir) if out_dir else Path("logs") / "demo"
     out.mkdir(parents=True, exist_ok=True)
     base = paper_scenario()
     results = {}
-    for corr in (False, True):
+    runs = [("without_correction", False, False), ("with_correction", True, False)]
+    if ftc:
+        runs.append(("with_reconfiguration", True, True))
+    figures = {"without_correction": "fig5_without_correction.png", "with_correction": "fig6_with_correction.png",
+               "with_reconfiguration": "fig7_with_reconfiguration.png"}
+    for key, corr, reconf in runs:
         diag = dict(base.extensions.get("diagnosis", {}), correction=corr)
-        sc = dataclasses.replace(base, name=f"{base.name}-{'corrected' if corr else 'uncorrected'}",
-                                 extensions=dict(base.extensions, diagnosis=diag))
+        ext = dict(base.extensions, diagnosis=diag)
+        if ftc:  # all three report ftc_mode and post_fault_tracking
+            ext["ftc"] = FtcSettings(reconfigure=reconf)
+        suffix = {"without_correction": "uncorrected", "with_correction": "corrected",
+                  "with_reconfiguration": "reconfigured"}[key]
+        sc = dataclasses.replace(base, name=f"{base.name}-{suffix}", extensions=ext)
         res = fly(sc, backend=backend, log_dir=out)
-        fig = plot_positions(res, out / f"{'fig6_with' if corr else 'fig5_without'}_correction.png",
-                             f"{sc.name} ({res.backend}): true vs estimated actuator positions")
+        fig = plot_positions(res, out / figures[key], f"{sc.name} ({res.backend}): true vs estimated actuator positions")
         res.summary["figure"] = str(fig)
-        results["with_correction" if corr else "without_correction"] = res
+        results[key] = res
+    if ftc:
+        fig = plot_tracking({"correction only": results["with_correction"],
+                             "with reconfiguration": results["with_reconfiguration"]}, out / "ftc_tracking.png",
+                            f"{base.name} ({results['with_correction'].backend}): tracking after the fault")
+        results["with_reconfiguration"].summary["tracking_figure"] = str(fig)
     _print_summary(results, stream)
     return {k: v.summary for k, v in results.items()}
 
@@ -125,3 +178,14 @@ def _print_summary(results, w):
         p(f"  {key.replace('_', ' ')}: RMS estimation error of the other observer from isolation + 1 s: "
           + ", ".join(f"{k} {v:.2f} deg" for k, v in rms.items()) + "\n")
         p(f"    log {res.summary.get('log')}, figure {res.summary.get('figure')}\n")
+        tr = res.summary.get("post_fault_tracking")
+        if tr is not None:
+            p(f"    ftc mode {res.summary['ftc_mode']} (reconfigured at {sec(res.summary['reconfigured_at_s'])}); "
+              f"from {sec(tr['from_s'])}: airspeed RMS {_num(tr['airspeed_rms_mps'])} m/s, height error max "
+              f"{_num(tr['altitude_max_abs_m'])} m, bank error max {_num(tr['bank_max_abs_deg'])} deg\n")
+    if "with_reconfiguration" in results:
+        p(f"  tracking figure {results['with_reconfiguration'].summary['tracking_figure']}\n")
+
+
+def _num(v):
+    return "-" if v is None else f"{v:.2f}"
