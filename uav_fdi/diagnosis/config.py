@@ -213,6 +213,9 @@ _SENSOR_KEYS = {
     "climb_threshold_mps": ("climb_threshold_mps", 1.0), "noise_window_s": ("noise_window_s", 1.0),
     "frozen_s": ("frozen_s", 1.0), "persist_s": ("persist_s", 1.0), "isolate_hold_s": ("isolate_hold_s", 1.0),
     "pre_alarm": ("pre_alarm", 1.0), "settle_s": ("settle_s", 1.0),
+    "angle_window_s": ("angle_window_s", 1.0), "angle_ramp_deg_s": ("angle_ramp_rad_s", math.pi / 180),
+    "angle_threshold_deg": ("angle_threshold_rad", math.pi / 180), "thrust_rad_s": ("thrust_rad_s", 1.0),
+    "thrust_threshold_mps2": ("thrust_threshold_mps2", 1.0),
 }
 
 

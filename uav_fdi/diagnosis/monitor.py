@@ -174,6 +174,8 @@ class Diagnosis:
         if self.sensors is not None and f is not None:
             y = self.sensors.step(t, y, f, self._u_exp, self._u_hat)
             self.logic.inhibit(self.sensors.inhibit_mask(t))
+            if f_x is not None:
+                f_x = self.sensors.corrected_f_x(f_x)
         self.y_used = y
         u_exp = self.servo.position if u_bar_prev is None else self.servo.step(u_bar_prev)
         u_hat, r = self.gen.step(y, u_exp)

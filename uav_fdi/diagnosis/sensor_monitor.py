@@ -17,6 +17,12 @@ appear only through their *estimated* positions:
    cos(phi), -sin(phi)]]``; each gyro hypothesis is fitted by least squares.
    In level flight ``r``'s column is nearly ``tan(theta)`` times ``p``'s: an
    ``r`` bias is seen only ``tan(theta)`` as strongly as a ``p`` bias.
+   A gyro bias and a step in an attitude channel both move ``k`` at first; they
+   are told apart by **dead reckoning**: from the moment the statistic leaves
+   its quiet level the gyros alone are integrated, and the measured attitude
+   minus that is fitted by a line over ``angle_window_s``.  A gyro bias makes it
+   a ramp (slope ``-M b``), a step in phi or theta a constant (the step, which
+   is then subtracted from the channel).
 2. **Air-data force parity** (pitot and vanes against the accelerometer).  The
    accelerometer measures the body specific force; the aerodynamic model
    evaluated at the *measured* airspeed, angles and rates predicts it.  Gusts
@@ -35,7 +41,15 @@ appear only through their *estimated* positions:
    the same complementary form (``climb_rad_s``); its integral state is the climb
    rate the barometer adds.  Vertical gusts are in it as they are in the climb
    rate: a drift slower than the mean vertical wind is not seen (docs/sensors.md).
-4. **Frozen and noisy outputs.**  With sensor noise on, a live sensor never
+4. **Thrust axis** (accelerometer against the pitot): ``V' = f . e_V - g sin(gamma)``
+   in constant wind, in the complementary form (``thrust_rad_s``); its integral
+   state is the acceleration the accelerometer adds along the air velocity.  A
+   thrust change moves both sides, an ``accel_x`` bias only one.  Gusts move the
+   airspeed without the accelerometer: over 3 s the airspeed-rate mismatch of
+   fault-free flight reaches 0.5-0.7 m/s^2 in light and 1.0-1.5 m/s^2 in
+   moderate turbulence, so the filter is slow (10 s) and a bias of 0.5 m/s^2,
+   the size of those gusts, is not seen (docs/sensors.md).
+5. **Frozen and noisy outputs.**  With sensor noise on, a live sensor never
    repeats its sample: a channel that holds its value for ``frozen_s`` is stuck.
    A channel whose mean square second difference (sample to sample, over
    ``noise_window_s``) exceeds its ``noise_threshold`` is noisier than its sensor.
@@ -49,9 +63,11 @@ isolation the actuator logic makes no isolation (:meth:`inhibit_mask`,
 (:attr:`estimate`) and from then on hands the loop the **reconstructed**
 measurement (:meth:`SensorMonitor.corrected`): the gyro minus its estimated
 bias; airspeed, alpha or sideslip from the force equations; height from the
-integrated air-data climb rate.  A faulty attitude (phi, theta) or
-accelerometer channel is isolated but not reconstructed, and a noisy channel
-keeps its noise.
+integrated air-data climb rate; phi or theta minus its step; the accelerometer
+minus its estimated bias (the throttle parity then uses it).  A **frozen** gyro is
+reconstructed by a model-aided observer (:meth:`SensorMonitor._frozen_gyros`): the
+kinematic filter's bias estimate follows a frozen rate a second late, and the
+bank loop does not survive that lag.  A noisy channel keeps its noise.
 
 Example
 -------
@@ -90,7 +106,11 @@ __all__ = ["SensorMonitor", "SensorMonitorSettings", "FAMILIES"]
 _PHI, _THETA, _V, _ALPHA, _BETA, _P, _Q, _R, _Z = range(9)
 _GYROS = (_P, _Q, _R)
 #: The residual families, in the order of :attr:`SensorMonitor.statistics`.
-FAMILIES = ("kinematic", "lift", "side", "climb", "noise", "frozen")
+FAMILIES = ("kinematic", "lift", "side", "climb", "thrust", "noise", "frozen")
+_KIN, _LIFT, _SIDE, _CLIMB, _THRUST, _NOISE, _FROZEN = range(len(FAMILIES))
+#: Below this fraction of its threshold the kinematic statistic is quiet: the gyro dead reckoning restarts.
+_KIN_QUIET = 0.3
+_G = 9.80665
 
 
 @dataclass(frozen=True)
@@ -111,6 +131,11 @@ class SensorMonitorSettings:
     side_threshold_N: float = 8.0
     climb_rad_s: float = 0.1
     climb_threshold_mps: float = 2.5
+    angle_window_s: float = 1.0
+    angle_ramp_rad_s: float = math.radians(0.25)
+    angle_threshold_rad: float = math.radians(1.0)
+    thrust_rad_s: float = 0.1
+    thrust_threshold_mps2: float = 0.55
     noise_window_s: float = 0.5
     noise_threshold: tuple = field(default=(math.inf,) * 10)  # off until calibrated (fdi.toml [sensors])
     frozen_s: float = 0.25
@@ -158,6 +183,8 @@ class SensorMonitor:
         self._l1, self._l2 = 2.0 * w, w * w
         wc = self.s.climb_rad_s
         self._c1, self._c2 = 2.0 * wc, wc * wc
+        wt = self.s.thrust_rad_s
+        self._t1, self._t2 = 2.0 * wt, wt * wt
         self._a_f = math.exp(-self.s.force_lowpass_rad_s * self.dt)
         self._ctrl3 = self.aero._ctrl[:3]  # (CL, CD, CY) per unit of each actuator
         self._one = OneAircraft(ac)
@@ -165,7 +192,7 @@ class SensorMonitor:
         self._a_m = math.exp(-self.dt / 1.0)
         self._noise_thr = np.asarray(self.s.noise_threshold, float)
         self._thr = np.array([self.s.gyro_bias_threshold_rad_s, self.s.lift_threshold_N, self.s.side_threshold_N,
-                              self.s.climb_threshold_mps])
+                              self.s.climb_threshold_mps, self.s.thrust_threshold_mps2])
         self.reset()
 
     # -- state ----------------------------------------------------------------------------------------
@@ -179,6 +206,14 @@ class SensorMonitor:
         self._k = np.zeros((N, 2))                 # the attitude rates the gyros miss
         self._h = -X[:, _Z].copy()                 # integrated height
         self._hk = np.zeros(N)                     # the climb rate the air data miss, m/s
+        self._vp = X[:, _V].copy()                 # airspeed integrated from the accelerometer
+        self._vk = np.zeros(N)                     # the acceleration along the air velocity it misses, m/s^2
+        self._rate = np.zeros((N, 2))              # attitude rates from the gyros (Euler's equations)
+        self._dr = X[:, [_PHI, _THETA]].copy()     # gyro dead reckoning since the kinematic statistic rose
+        self._dr_t0 = np.zeros(N)
+        self._dr_sum = np.zeros((N, 7))            # sums for the line fit: n, t, t^2, D_phi, D_theta, tD_phi, tD_theta
+        self._angle_bias = np.zeros(N)             # an isolated attitude channel's step, rad
+        self._gyro_obs = np.zeros((N, 2))          # a frozen gyro's observer: (phi, theta or beta) and the rate
         self._rho_h = np.zeros((N, 3, 6))          # low-passed force parity per hypothesis, N
         self._rho = np.zeros((N, 3))               # ... of the hypothesis that explains the most
         self._alt = np.zeros((N, 2))               # low-passed drag-axis parity under H_V, H_alpha
@@ -207,7 +242,8 @@ class SensorMonitor:
         self.noise = noise
         self._noisy = np.broadcast_to(np.asarray(noise, bool), self._noisy.shape).copy()
 
-    _ROWS = ("_rho_h", "_noisy", "_att", "_k", "_h", "_hk", "_rho", "_alt", "_hat", "_last", "_dlast", "_msd", "_same", "_over",
+    _ROWS = ("_rho_h", "_noisy", "_att", "_k", "_h", "_hk", "_vp", "_vk", "_rate", "_dr", "_dr_t0", "_dr_sum",
+             "_angle_bias", "_gyro_obs", "_rho", "_alt", "_hat", "_last", "_dlast", "_msd", "_same", "_over",
              "_cand", "_cand_n", "_alarm", "_index", "_M", "_M_lp", "_y", "_stats", "_family")
     _LISTS = ("_detection_time_s", "_isolated", "_isolation_time_s", "_candidates")
 
@@ -255,6 +291,7 @@ class SensorMonitor:
         p, q, r = Y[:, _P], Y[:, _Q], Y[:, _R]
         sp, cp, tt = np.sin(phi), np.cos(phi), np.tan(th)
         rate = np.stack([p + tt * (q * sp + r * cp), q * cp - r * sp], axis=1)
+        self._rate = rate
         e = Y[:, [_PHI, _THETA]] - self._att
         e[:, 0] = np.remainder(e[:, 0] + math.pi, 2 * math.pi) - math.pi
         self._k = self._k + self.dt * self._l2 * e
@@ -275,8 +312,10 @@ class SensorMonitor:
         k0 = k[0] + dt * self._l2 * e0
         k1 = k[1] + dt * self._l2 * e1
         k[0], k[1] = k0, k1
-        att[0] = att[0] + dt * ((p + tt * (q * sp + r * cp)) + k0 + self._l1 * e0)
-        att[1] = att[1] + dt * ((q * cp - r * sp) + k1 + self._l1 * e1)
+        r0, r1 = p + tt * (q * sp + r * cp), q * cp - r * sp
+        self._rate[0, 0], self._rate[0, 1] = r0, r1
+        att[0] = att[0] + dt * (r0 + k0 + self._l1 * e0)
+        att[1] = att[1] + dt * (r1 + k1 + self._l1 * e1)
         M = self._M[0]
         M[0, 0], M[0, 1], M[0, 2] = 1.0, tt * sp, tt * cp
         M[1, 0], M[1, 1], M[1, 2] = 0.0, cp, -sp
@@ -408,6 +447,104 @@ class SensorMonitor:
         self._h[0] = h + self.dt * (hdot + hk + self._c1 * e)
         return np.array([abs(hk)])
 
+    def _dead_reckoning(self, t, Y, quiet):
+        """Gyro-only attitude since the kinematic statistic rose, and the line fit of measured minus it.
+
+        A gyro bias makes ``D = measured - dead-reckoned`` a ramp (slope ``-M b``);
+        a step in an attitude channel makes it a constant (the step), which the
+        PI filter's integral alone cannot tell from a short gyro bias.
+        """
+        if quiet.any():
+            self._dr[quiet] = self._att[quiet]
+            self._dr_t0[quiet] = t
+            self._dr_sum[quiet] = 0.0
+        live = ~quiet
+        if not live.any():
+            return
+        self._dr[live] += self.dt * self._rate[live]
+        D = Y[live][:, [_PHI, _THETA]] - self._dr[live]
+        D[:, 0] = np.remainder(D[:, 0] + math.pi, 2 * math.pi) - math.pi
+        tau = (t - self._dr_t0[live])[:, None]
+        self._dr_sum[live] += np.concatenate([np.ones_like(tau), tau, tau * tau, D, tau * D], axis=1)
+
+    def _line_fit(self, i):
+        """(slope (2,), mean (2,)) of ``D`` over flight ``i``'s dead-reckoning window; None while it is short."""
+        n, st, stt = self._dr_sum[i, :3]
+        sd, std = self._dr_sum[i, 3:5], self._dr_sum[i, 5:7]
+        den = n * stt - st * st
+        if n < 3 or den <= 0.0:
+            return None
+        return (n * std - st * sd) / den, sd / n
+
+    def _thrust(self, Y, F_meas):
+        """The accelerometer's specific force along the air velocity against the pitot's airspeed rate.
+
+        ``V' = f . e_V - g sin(gamma)`` (constant wind) with ``e_V`` the air
+        velocity's direction in body axes: a complementary filter integrates it
+        and follows the pitot; its integral state is the acceleration the
+        accelerometer adds along ``e_V`` (an ``accel_x`` bias ``b`` gives about
+        ``b cos(alpha) cos(beta)``).  A thrust change moves both sides alike.
+        Gusts are in it as the wind's rate of change.
+        """
+        phi, th, V, al, be = (Y[:, k] for k in range(5))
+        ca, sa, cb, sb = np.cos(al), np.sin(al), np.cos(be), np.sin(be)
+        fw = F_meas[:, 0] * ca * cb + F_meas[:, 1] * sb + F_meas[:, 2] * sa * cb
+        sg = ca * cb * np.sin(th) - sb * np.sin(phi) * np.cos(th) - sa * cb * np.cos(phi) * np.cos(th)
+        e = V - self._vp
+        e[self._index == _V] = 0.0  # an isolated pitot no longer steers it
+        self._vk = self._vk + self.dt * self._t2 * e
+        self._vp = self._vp + self.dt * (fw - _G * sg + self._vk + self._t1 * e)
+        return np.abs(self._vk)
+
+    #: Natural frequency (rad/s) of a frozen gyro's observer (damping 1).
+    GYRO_OBSERVER_RAD_S = 6.0
+
+    def _frozen_gyros(self, Y, F_meas, u_exp):
+        """Advance the observer of each flight whose isolated gyro is frozen.
+
+        The rate's derivative is Euler's rotational equation with the
+        aerodynamic moments of the model at the measured air data, the other
+        gyros and the *expected* surface positions (the commands through the
+        servo model; the UIDFOs' estimates are made from the faulty gyro, and
+        fed back they make the two estimators a loop that diverges).  No
+        linearisation: its trim offsets alone put 1-3 deg/s on the rate.  The correction is the
+        attitude angle the rate drives (phi for p, theta for q) or, for r, the
+        sideslip (``beta' = (f_y + g cos(theta) sin(phi)) / V + p sin(alpha) - r cos(alpha)``).
+        """
+        rows = np.flatnonzero(np.isin(self._index, _GYROS) & (self._family == _FROZEN))
+        if not rows.size:
+            return
+        one = self._one
+        J, Ji = one.J, one.Jinv
+        w = self.GYRO_OBSERVER_RAD_S
+        l1, l2 = 2.0 * w, w * w
+        for i in rows:
+            j, o = int(self._index[i]), self._gyro_obs[i]
+            y = [float(v) for v in Y[i]]
+            y[j] = float(o[1])
+            phi, th, V, al, be, p, q, r = y[:8]
+            V = max(V, 1.0)
+            _, mom = one.forces_moments(V, al, be, p, q, r, [float(v) for v in u_exp[i]], one.density(-y[_Z]))
+            wv = (p, q, r)
+            Jw = [sum(J[a][b] * wv[b] for b in range(3)) for a in range(3)]
+            gyro = (wv[1] * Jw[2] - wv[2] * Jw[1], wv[2] * Jw[0] - wv[0] * Jw[2], wv[0] * Jw[1] - wv[1] * Jw[0])
+            k = _GYROS.index(j)
+            rate_dot = sum(Ji[k][b] * (mom[b] - gyro[b]) for b in range(3))
+            if j == _P:
+                meas, aux_rate, gain = phi, p + math.tan(th) * (q * math.sin(phi) + r * math.cos(phi)), 1.0
+            elif j == _Q:
+                meas, aux_rate, gain = th, q * math.cos(phi) - r * math.sin(phi), math.cos(phi)
+            else:
+                meas = be
+                aux_rate = (float(F_meas[i, 1]) + _G * math.cos(th) * math.sin(phi)) / V + p * math.sin(al) \
+                    - r * math.cos(al)
+                gain = -math.cos(al)
+            e = meas - o[0]
+            if j == _P:
+                e = (e + math.pi) % (2 * math.pi) - math.pi
+            o[0] += self.dt * (aux_rate + l1 * e)
+            o[1] += self.dt * (rate_dot + l2 * e / gain)
+
     def _samples(self, Y, F_meas):
         v = np.concatenate([Y, F_meas[:, :1]], axis=1)
         if self._last is None:
@@ -433,15 +570,20 @@ class SensorMonitor:
         kin = self._kinematics(Y)
         self._M_lp = self._M.copy() if self._M_lp is None else self._a_m * self._M_lp + (1.0 - self._a_m) * self._M
         self._forces(Y, F_meas, np.asarray(u_exp, float).reshape(N, 6), np.asarray(u_hat, float).reshape(N, 6))
-        climb = self._climb(Y)
+        Yc = self.corrected(Y) if (self._index >= 0).any() else Y  # the air-data filters on the reconstruction
+        climb = self._climb(Yc)
+        thrust = self._thrust(Yc, F_meas)
         frozen, noise = self._samples(Y, F_meas)
         st = self._stats
-        st[:, 0] = kin / self._thr[0]
-        st[:, 1] = np.abs(self._rho[:, 2]) / self._thr[1]
-        st[:, 2] = np.abs(self._rho[:, 1]) / self._thr[2]
-        st[:, 3] = climb / self._thr[3]
-        st[:, 4] = noise.max(axis=1)
-        st[:, 5] = frozen.any(axis=1) * 2.0
+        st[:, _KIN] = kin / self._thr[0]
+        st[:, _LIFT] = np.abs(self._rho[:, 2]) / self._thr[1]
+        st[:, _SIDE] = np.abs(self._rho[:, 1]) / self._thr[2]
+        st[:, _CLIMB] = climb / self._thr[3]
+        st[:, _THRUST] = thrust / self._thr[4]
+        st[:, _NOISE] = noise.max(axis=1)
+        st[:, _FROZEN] = frozen.any(axis=1) * 2.0
+        self._dead_reckoning(t, Y, (st[:, _KIN] < _KIN_QUIET) | (self._index >= 0))
+        self._frozen_gyros(Y, F_meas, np.asarray(u_exp, float).reshape(N, 6))
         out = self.corrected(Y)
         if t < self.s.arm_after_s:
             return out.reshape(np.shape(y))
@@ -456,28 +598,47 @@ class SensorMonitor:
         for i in np.flatnonzero(live & ~self._alarm & (self._cand >= 0)):
             self._cand[i], self._cand_n[i], self._candidates[i] = -1, 0, []
         for i in np.flatnonzero(self._alarm & live):
-            cands = self._hypotheses(i, frozen[i], noise[i])
+            cands = self._hypotheses(i, frozen[i], noise[i], t)
             self._candidates[i] = [f"sensor:{SENSOR_NAMES[c]}" for c in cands]
             one = cands[0] if len(cands) == 1 else -1
             self._cand_n[i] = self._cand_n[i] + 1 if (one >= 0 and one == self._cand[i]) else int(one >= 0)
             self._cand[i] = one
             if one >= 0 and self._cand_n[i] * self.dt >= self.s.isolate_hold_s:
-                self._family[i] = int(np.argmax(st[i, :5])) if not frozen[i].any() else 5
+                self._family[i] = int(np.argmax(st[i, :_FROZEN])) if not frozen[i].any() else _FROZEN
+                if one in (_PHI, _THETA) and self._family[i] == _KIN:
+                    self._angle_bias[i] = self._line_fit(i)[1][(_PHI, _THETA).index(one)]
+                if one in _GYROS and self._family[i] == _FROZEN:  # the observer starts at the frozen reading
+                    aux = {_P: _PHI, _Q: _THETA, _R: _BETA}[one]
+                    self._gyro_obs[i] = (Y[i, aux], Y[i, one])
                 self._isolated[i] = f"sensor:{SENSOR_NAMES[one]}"
                 self._isolation_time_s[i] = float(t)
                 self._index[i] = one
                 out[i] = self.corrected(Y[i:i + 1], rows=[i])[0]
         return out.reshape(np.shape(y))
 
-    def _hypotheses(self, i, frozen, noise) -> list:
+    def _hypotheses(self, i, frozen, noise, t) -> list:
         """Candidate sensors of flight ``i`` (indices into SENSOR_NAMES)."""
         if frozen.any():
             return [int(c) for c in np.flatnonzero(frozen)]
         st = self._stats[i]
-        fam = int(np.argmax(st[:5]))
-        if fam == 4:
+        fam = int(np.argmax(st[:_FROZEN]))
+        if fam == _NOISE:
             return [int(np.argmax(noise))]
-        if fam == 0:
+        if fam == _THRUST:
+            return [len(SENSOR_NAMES) - 1]  # accel_x
+        if fam == _KIN:
+            # a gyro bias is a ramp of measured minus dead-reckoned attitude, an attitude step a constant:
+            # wait for the window that tells them apart (attitude noise ~0.3 deg: the slope's error is
+            # ~0.1 deg/s over 1 s)
+            if t - self._dr_t0[i] < self.s.angle_window_s - 1e-9:
+                return []
+            fit = self._line_fit(i)
+            if fit is None:
+                return []
+            slope, level = fit
+            if np.linalg.norm(slope) < self.s.angle_ramp_rad_s:
+                j = int(np.argmax(np.abs(level)))
+                return [(_PHI, _THETA)[j]] if abs(level[j]) >= self.s.angle_threshold_rad else []
             M, k, thr = self._M[i], self._k[i], self._thr[0]
             # the fit compares k, which settles in about 2 s, with the kinematic matrix of *now*: while the
             # attitude moves (a roll-in, a roll-out) an r bias seen in the bank fits q after it; wait
@@ -495,9 +656,9 @@ class SensorMonitor:
             if len(ok) > 1 and ok[1][0] - ok[0][0] < 0.3:
                 return [x[1] for x in ok]
             return [ok[0][1]] if ok else []
-        if fam == 2:
+        if fam == _SIDE:
             return [_BETA]
-        if fam == 3:
+        if fam == _CLIMB:
             return [_Z]
         # lift: airspeed or alpha, by the drag axis each reconstruction leaves
         dv, da = np.abs(self._alt[i])
@@ -512,8 +673,11 @@ class SensorMonitor:
         """Flight ``i``'s reading minus reconstruction of the isolated sensor (SI); None before an isolation,
         for the accelerometer, and for a noisy channel (no fault size to estimate)."""
         j = self._index[i]
-        if j < 0 or j > _Z or self._family[i] == 4:
+        if j < 0 or self._family[i] == _NOISE:
             return None
+        if j > _Z:  # accel_x: the integral state along e_V, back to the body x axis
+            y = self._y[i]
+            return float(-self._vk[i] / max(math.cos(y[_ALPHA]) * math.cos(y[_BETA]), 0.5))
         y = self._y[i:i + 1]
         return float(y[0, j] - self.corrected(y, rows=[i])[0, j])
 
@@ -531,10 +695,22 @@ class SensorMonitor:
             return Y
         for a in np.flatnonzero(idx >= 0):
             i, j = rows[a], idx[a]
-            if j in _GYROS:
+            if j in _GYROS and self._family[i] == _FROZEN:
+                Y[a, j] = self._gyro_obs[i, 1]
+            elif j in _GYROS:
                 Y[a, j] -= self._gyro_bias([i], j)[0]
             elif j in (_V, _ALPHA, _BETA):
                 Y[a, j] = self._hat[i, (_V, _ALPHA, _BETA).index(j)]
             elif j == _Z:
                 Y[a, j] = -self._h[i]
+            elif j in (_PHI, _THETA) and self._family[i] == _KIN:
+                Y[a, j] -= self._angle_bias[i]
         return Y
+
+    def corrected_f_x(self, f_x):
+        """The body-x specific force (m/s^2; (N,) in a batch) with an isolated ``accel_x`` bias removed."""
+        f = np.array(f_x, float).reshape(-1)
+        for i in np.flatnonzero(self._index == len(SENSOR_NAMES) - 1):
+            if self._family[i] == _THRUST:
+                f[i] -= self._fault_estimate(i)
+        return f.reshape(np.shape(f_x))
