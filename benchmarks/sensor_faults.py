@@ -43,12 +43,17 @@ SENSOR_CASES = [
     ("p gyro bias +2 deg/s", dict(sensor="p", type="bias", value_deg_s=2.0)),
     ("r gyro bias +2 deg/s", dict(sensor="r", type="bias", value_deg_s=2.0)),
     ("pitot noise 1 m/s", dict(sensor="V", type="noise", value_mps=1.0)),
+    ("phi bias +3 deg", dict(sensor="phi", type="bias", value_deg=3.0)),
+    ("theta bias -3 deg", dict(sensor="theta", type="bias", value_deg=-3.0)),
+    ("p gyro frozen", dict(sensor="p", type="stuck")),
+    ("q gyro frozen", dict(sensor="q", type="stuck")),
+    ("r gyro frozen", dict(sensor="r", type="stuck")),
+    ("accel_x bias +1 m/s^2", dict(sensor="accel_x", type="bias", value_mps2=1.0)),
 ]
 ACTUATOR_CASES = [dict(actuator="throttle", type="stuck_at", value_pct=25.0)] + [
     dict(actuator=a, type=t, **({"value_deg": 4.0} if t == "stuck_at" else {}))
     for a in ("aileron_right", "aileron_left", "elevator_right", "elevator_left", "rudder")
     for t in ("stuck_at", "hardover", "float")]
-RAW = {"gyro_bias_threshold_deg_s": 1.0, "lift_threshold_N": 1.0, "side_threshold_N": 1.0, "climb_threshold_mps": 1.0}
 
 
 def _doc(backend, fault, turbulence, seed, airspeed, duration, monitor):
@@ -105,7 +110,8 @@ def _fly(job):
         base = load_fdi_defaults("aerosonde")
         cfg = dataclasses.replace(base, sensors=dataclasses.replace(
             base.sensors, gyro_bias_threshold_rad_s=1.0, lift_threshold_N=1.0, side_threshold_N=1.0,
-            climb_threshold_mps=1.0, noise_threshold=(1.0,) * 10, pre_alarm=math.inf, arm_after_s=math.inf))
+            climb_threshold_mps=1.0, thrust_threshold_mps2=1.0, noise_threshold=(1.0,) * 10, pre_alarm=math.inf,
+            arm_after_s=math.inf))
     t0 = time.perf_counter()
     res = fly(parse_scenario(_doc(backend, fault, turbulence, seed, airspeed, duration, monitor), source="bench"),
               write_log=False, diagnosis_config=cfg)
@@ -151,13 +157,13 @@ def main(argv=None) -> int:
     wall = time.perf_counter() - t0
     if a.calibrate:
         from uav_fdi.diagnosis.sensor_monitor import FAMILIES
-        print("| back-end | set | " + " | ".join(FAMILIES[:4]) + " |")
-        print("|---|---|---|---|---|---|")
+        print("| back-end | set | " + " | ".join(FAMILIES[:5]) + " |")
+        print("|---|---|---|---|---|---|---|")
         for be in a.backends:
             for kind in ("actuator", "free"):
                 pk = np.max([o["peaks"] for k, o in res.items() if k[0] == kind and k[1] == be], axis=0)
-                print(f"| {be} | {kind} | " + " | ".join(f"{v:.3g}" for v in pk[:4]) + " |")
-        print("units: kinematic rad/s, lift N, side N, climb m/s\n")
+                print(f"| {be} | {kind} | " + " | ".join(f"{v:.3g}" for v in pk[:5]) + " |")
+        print("units: kinematic rad/s, lift N, side N, climb m/s, thrust m/s^2\n")
         from uav_fdi.dynamics.interface import SENSOR_USER_UNITS
         print("RMS second difference, peak over both sets (user units: deg, m/s, deg/s, m, m/s^2):\n")
         print("| back-end | " + " | ".join(SENSOR_USER_UNITS) + " |")

@@ -142,6 +142,48 @@ def test_monitor_isolates_a_biased_sensor_and_estimates_it(trimmed, index, name,
     assert abs(fixed[index] - trimmed[1].x[index]) <= tol
 
 
+@pytest.mark.parametrize("index, name, value", [(0, "phi", 3 * D), (1, "theta", -2.5 * D)])
+def test_an_attitude_step_is_the_attitude_sensor_not_a_gyro(trimmed, index, name, value):
+    """A step in phi or theta moves the kinematic filter's integral as a gyro bias does at first; the dead
+    reckoning tells them apart (measured minus gyro-integrated attitude: a constant, not a ramp)."""
+    def corrupt(y, k):
+        if k >= 100:
+            y[index] += value
+        return y
+    mon = _hold(*trimmed, corrupt, n=400)
+    assert mon.isolated == f"sensor:{name}"
+    assert mon.estimate == pytest.approx(value, abs=0.1 * abs(value))
+    fixed = mon.corrected(corrupt(trimmed[1].x.copy(), 200))[0]
+    assert abs(fixed[index] - trimmed[1].x[index]) <= 0.1 * abs(value)
+
+
+def test_a_gyro_bias_after_a_quiet_start_is_still_the_gyro(trimmed):
+    def corrupt(y, k):
+        if k >= 100:
+            y[5] += 2 * D
+        return y
+    mon = _hold(*trimmed, corrupt, n=500)
+    assert mon.isolated == "sensor:p" and mon.estimate == pytest.approx(2 * D, abs=0.1 * D)
+
+
+def test_an_accelerometer_bias_is_isolated_and_removed_from_f_x(trimmed):
+    """The thrust-axis filter: the accelerometer against the pitot's airspeed rate (slow: about 20 s)."""
+    plant, tp = trimmed
+    plant.reset(tp.x, tp.u)
+    f = np.asarray(plant.specific_force(), float)
+    mon = SensorMonitor(load_aircraft(), 0.01, noise=False, settings=SensorMonitorSettings(arm_after_s=0.0))
+    mon.reset(tp.x)
+    bias = np.array([1.0, 0.0, 0.0])
+    for k in range(4000):
+        mon.step(k * 0.01, tp.x, f + (bias if k >= 100 else 0.0), tp.u, tp.u)
+        if mon.isolated:
+            break
+    assert mon.isolated == "sensor:accel_x" and 5.0 < mon.isolation_time_s < 30.0
+    assert mon.estimate == pytest.approx(1.0, abs=0.5)
+    assert mon.corrected_f_x(f[0] + 1.0) == pytest.approx(f[0] + 1.0 - mon.estimate)
+    assert mon.corrected(tp.x)[0] == pytest.approx(tp.x)  # the states are untouched
+
+
 def test_monitor_flags_a_frozen_channel_only_with_noise(trimmed):
     def frozen_alpha(y, k):
         y[3] = 0.07
@@ -226,6 +268,17 @@ def test_gyro_and_vane_faults_are_isolated_as_sensors(backend, fault, name):
     s = _fly(backend, fault).summary
     assert s["isolated"] == name and s["isolation_time_s"] - 9.0 < 2.0
     assert s["actuator_isolated"] is None
+
+
+def test_a_frozen_roll_gyro_is_reconstructed_by_the_model_aided_observer():
+    """Without the observer the loop flew on the kinematic filter's late bias estimate: 100 deg/s RMS error and a
+    roll oscillation; with it the reconstruction follows the true rate."""
+    res = _fly("builtin", {"sensor": "p", "type": "stuck"}, duration=16.0)
+    s = res.summary
+    assert s["isolated"] == "sensor:p" and s["aborted"] is None
+    assert s["sensor_diagnosis"]["reconstruction_rms"] < 2.0  # deg/s
+    m = res.t > s["isolation_time_s"] + 1.0
+    assert np.degrees(np.abs(res.x_true[m, 5]).max()) < 20.0  # no roll oscillation
 
 
 @pytest.mark.parametrize("backend, fault", [
