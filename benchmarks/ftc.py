@@ -10,9 +10,10 @@ then the isolation table's manoeuvres (a 20 deg bank at 14 s, level at 22 s, +10
 Faults per actuator: ``stuck_at`` +8 deg and -8 deg (the throttle: stuck at 40 % and cut to 0 %)
 and ``hardover`` (to the maximum).  Each flight is flown with ``[ftc] reconfigure = false`` and
 ``true``; the tracking is ``post_fault_tracking`` (from the reconfiguration, or the isolation, or the
-onset, + 5 s).  A reconfigured flight succeeds when it does not depart, its height stays within
-+-3 m, its airspeed RMS is at most 1 m/s (a glide and a held throttle excepted: the airspeed is then
-the thrust's) and its bank is within 3 deg of the command after settling.
+onset, + 5 s).  A reconfigured flight succeeds as :func:`uav_fdi.runtime.ftc.reconfiguration_success`
+says: it does not depart, its height stays within +-3 m (a glide excepted), its airspeed RMS is at most
+1 m/s (a held throttle excepted: the airspeed is then the thrust's) and its bank is within 3 deg of the
+command after settling.
 """
 
 from __future__ import annotations
@@ -62,18 +63,6 @@ def _fly(job):
     return out
 
 
-def success(o) -> bool:
-    """The reconfigured flight's criteria (module docstring)."""
-    tr = o["post_fault_tracking"]
-    if o["aborted"] or o["ftc_mode"] not in ("reconfigured", "glide"):
-        return False
-    thrust_held = (o.get("reconfiguration") or {}).get("tracked") != ["V", "Z", "phi"]
-    ok_v = thrust_held or (tr["airspeed_rms_mps"] is not None and tr["airspeed_rms_mps"] <= 1.0)
-    ok_h = o["ftc_mode"] == "glide" or (tr["altitude_max_abs_m"] is not None and tr["altitude_max_abs_m"] <= 3.0)
-    ok_b = tr["bank_max_abs_deg"] is not None and tr["bank_max_abs_deg"] <= 3.0
-    return bool(ok_v and ok_h and ok_b)
-
-
 def _cells(o):
     tr = o["post_fault_tracking"]
     if tr["from_s"] is None:  # no fault: the tracking from 15 s
@@ -91,6 +80,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=3)
     ap.add_argument("--workers", type=int, default=2)
     a = ap.parse_args(argv)
+    from uav_fdi.runtime.ftc import reconfiguration_success
+
     jobs, keys = [], []
     for be in a.backends:
         jobs.append((be, None, None, a.airspeed, a.seed, False))  # the same flight without a fault
@@ -128,7 +119,7 @@ def main(argv=None) -> int:
                 else:
                     what = (on.get("ftc_reason") or "-").split(": ", 1)[-1][:160]
                 isolated = on["isolated"] in ACTUATORS
-                ok = success(on)
+                ok = reconfiguration_success(on)
                 wins += ok and isolated
                 total += isolated
                 verdict = ("yes" if ok else "no") if isolated else "n/a (not isolated)"

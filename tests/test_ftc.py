@@ -156,9 +156,10 @@ def test_design_reconfigured_rejects(lm_aileron, failed, tracked, pattern):
 
 def test_level_airspeed_for_throttle(backend, healthy):
     """The healthy trim's throttle gives back its airspeed; no thrust flies level nowhere."""
-    v = level_airspeed_for_throttle(backend, H0, float(healthy.u[0]), V0)
+    grid = (22.0, 24.0, 26.0, 28.0)
+    v = level_airspeed_for_throttle(backend, H0, float(healthy.u[0]), V0, grid)
     assert v is not None and abs(v - V0) <= 0.3
-    assert level_airspeed_for_throttle(backend, H0, 0.0, V0) is None
+    assert level_airspeed_for_throttle(backend, H0, 0.0, V0, grid) is None
 
 
 # ------------------------------------------------------------------ bumpless switch

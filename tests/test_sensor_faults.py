@@ -273,7 +273,7 @@ def test_gyro_and_vane_faults_are_isolated_as_sensors(backend, fault, name):
 def test_a_frozen_roll_gyro_is_reconstructed_by_the_model_aided_observer():
     """Without the observer the loop flew on the kinematic filter's late bias estimate: 100 deg/s RMS error and a
     roll oscillation; with it the reconstruction follows the true rate."""
-    res = _fly("builtin", {"sensor": "p", "type": "stuck"}, duration=16.0)
+    res = _fly("builtin", {"sensor": "p", "type": "stuck"}, duration=13.0)
     s = res.summary
     assert s["isolated"] == "sensor:p" and s["aborted"] is None
     assert s["sensor_diagnosis"]["reconstruction_rms"] < 2.0  # deg/s

@@ -133,6 +133,25 @@ def _group(recs, actuator, fault_type) -> dict:
     }
 
 
+def _ftc(recs) -> dict | None:
+    """Fault-tolerant flight over the flights with an ``[ftc]`` table: modes, success, post-fault tracking."""
+    from uav_fdi.runtime.ftc import FTC_MODES, reconfiguration_success
+
+    f = [r for r in recs if "ftc_mode" in r["summary"]]
+    if not f:
+        return None
+    rec = [r for r in f if r["summary"]["ftc_mode"] in ("reconfigured", "glide")]
+    track = {k: _stats([r["summary"]["post_fault_tracking"][k] for r in rec
+                        if r["summary"]["post_fault_tracking"].get(k) is not None])
+             for k in ("airspeed_rms_mps", "altitude_max_abs_m", "bank_max_abs_deg")}
+    return {"flights": len(f), "modes": {m: sum(r["summary"]["ftc_mode"] == m for r in f) for m in FTC_MODES},
+            "reconfigured": len(rec), "succeeded": sum(reconfiguration_success(r["summary"]) for r in rec),
+            "reconfigured_on_wrong_isolation": sum(
+                r["summary"].get("isolated") not in [x["actuator"] for x in r["summary"].get("faults", ())]
+                for r in rec),
+            "post_fault_tracking_reconfigured": track}
+
+
 def _confusion(recs, rows) -> list:
     m = np.zeros((len(rows), len(OUTCOMES)), int)
     for r in recs:
@@ -184,7 +203,7 @@ def campaign_summary(records, name=None, spec_id=None, n_flights=None) -> dict:
                                  "read_as_actuator": sum(r["summary"].get("isolated") is not None and not
                                                          str(r["summary"]["isolated"]).startswith("sensor:")
                                                          for r in sensor)},
-        "groups": groups, "all_faults": total,
+        "groups": groups, "all_faults": total, "ftc": _ftc(diagnosed),
         "confusion": {
             "rows": actuators, "columns": list(OUTCOMES), "all": _confusion(faulted, actuators),
             "by_fault_type": {t: _confusion([r for r in faulted if r["_type"] == t], actuators) for t in types},
@@ -237,6 +256,16 @@ def format_summary(s: dict) -> str:
         out.append(f"fault-free: {ff['flights']} flights, {ff['monitored_hours']:.3f} monitored flight hours, "
                    f"{ff['false_alarms']} false alarms ({_fmt(ff['false_alarms_per_hour'], '.1f')} per hour), "
                    f"{ff['flights_with_alarm']} flights with an alarm, {ff['false_isolations']} false isolations")
+    ft = s.get("ftc")
+    if ft:
+        tr = ft["post_fault_tracking_reconfigured"]
+        out.append(f"fault-tolerant flight: {ft['flights']} flights, modes "
+                   + ", ".join(f"{m} {n}" for m, n in ft["modes"].items())
+                   + f"; {ft['succeeded']} of {ft['reconfigured']} reconfigurations met the limits, "
+                   f"{ft['reconfigured_on_wrong_isolation']} on a wrong isolation; median airspeed RMS "
+                   f"{_fmt(tr['airspeed_rms_mps']['median'])} m/s, height error max "
+                   f"{_fmt(tr['altitude_max_abs_m']['max'], '.1f')} m, bank error max "
+                   f"{_fmt(tr['bank_max_abs_deg']['max'], '.1f')} deg")
     for f in s["failures"]:
         out.append(f"FAILED {f['name']}: {f['error']}")
     return "\n".join(out) + "\n"

@@ -252,10 +252,10 @@ RECONFIGURATION_AIRSPEEDS_MPS = (20.0, 22.5, 25.0, 27.5, 30.0)
 THROTTLE_SCAN_MPS = tuple(float(v) for v in range(18, 39))
 
 
-def level_airspeed_for_throttle(backend, altitude_m, throttle, airspeed_mps):
+def level_airspeed_for_throttle(backend, altitude_m, throttle, airspeed_mps, airspeeds_mps=THROTTLE_SCAN_MPS):
     """The airspeed nearest ``airspeed_mps`` whose healthy level trim needs exactly ``throttle``, or None.
 
-    Interpolated in the healthy trims' throttle over :data:`THROTTLE_SCAN_MPS`
+    Interpolated in the healthy trims' throttle over ``airspeeds_mps``
     (the throttle a level trim needs is the drag curve: one airspeed on each of
     its sides at most).
     """
@@ -263,7 +263,7 @@ def level_airspeed_for_throttle(backend, altitude_m, throttle, airspeed_mps):
     from uav_fdi.linear.trim import trim
 
     pts = []
-    for v in THROTTLE_SCAN_MPS:
+    for v in airspeeds_mps:
         try:
             pts.append((v, float(trim(backend, v, altitude_m, 0.0).u[0])))
         except TrimError:

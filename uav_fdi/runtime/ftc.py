@@ -51,7 +51,8 @@ from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.errors import DesignError, TrimError, UserInputError
 from uav_fdi.validation import known_keys, number
 
-__all__ = ["FtcSettings", "parse_ftc_table", "FaultTolerance", "FTC_MODES", "post_fault_tracking", "SETTLE_AFTER_S"]
+__all__ = ["FtcSettings", "parse_ftc_table", "FaultTolerance", "FTC_MODES", "post_fault_tracking", "SETTLE_AFTER_S",
+           "reconfiguration_success", "SUCCESS_LIMITS"]
 
 #: The modes ``fly --json`` reports in ``ftc_mode``.
 FTC_MODES = ("nominal", "reconfigured", "conservative", "glide")
@@ -222,3 +223,27 @@ def post_fault_tracking(t, x_true, reference, start_s, bank_command_times=(), ba
             "airspeed_rms_mps": float(np.sqrt(np.mean((x[ok, 2] - r[ok, 0]) ** 2))),
             "altitude_max_abs_m": float(np.max(np.abs(-x[ok, 8] - r[ok, 1]))) if track_height else None,
             "bank_max_abs_deg": float(np.degrees(bank.max())) if bank.size else None}
+
+
+#: The criteria of a successful reconfiguration: height error (m), airspeed RMS (m/s), bank error (deg).
+SUCCESS_LIMITS = {"altitude_max_abs_m": 3.0, "airspeed_rms_mps": 1.0, "bank_max_abs_deg": 3.0}
+
+
+def reconfiguration_success(summary: dict) -> bool:
+    """Whether a flight's reconfiguration met :data:`SUCCESS_LIMITS` (False when it was not reconfigured).
+
+    No departure; the height within 3 m (a glide excepted), the airspeed RMS at
+    most 1 m/s (a held throttle excepted: the airspeed is then the thrust's),
+    the bank within 3 deg of the command after settling.
+    """
+    tr = summary.get("post_fault_tracking") or {}
+    if summary.get("aborted") or summary.get("ftc_mode") not in ("reconfigured", "glide"):
+        return False
+    thrust_held = (summary.get("reconfiguration") or {}).get("tracked") != ["V", "Z", "phi"]
+
+    def within(key):
+        v = tr.get(key)
+        return v is not None and v <= SUCCESS_LIMITS[key]
+    return bool((thrust_held or within("airspeed_rms_mps")) and (summary["ftc_mode"] == "glide"
+                                                                 or within("altitude_max_abs_m"))
+                and within("bank_max_abs_deg"))
