@@ -5,7 +5,7 @@ Run from the repository root::
     python benchmarks/sensor_faults.py              # the tables of docs/sensors.md ("Sensor faults on the UAV")
     python benchmarks/sensor_faults.py --calibrate  # the statistics' peaks behind fdi.toml [sensors]
 
-Every flight: 36 s at the scenario's airspeed and 100 m, sensor noise, a fault at 10 s, then the
+Every flight: 36 s (the slow baro drift: 90 s) at the scenario's airspeed and 100 m, sensor noise, a fault at 10 s, then the
 manoeuvres of the fault-free campaign (a 20 deg bank at 14 s, level at 22 s, +10 m at 26 s).
 
 1. **Sensor faults** (light turbulence), flown twice: with the sensor monitor
@@ -36,8 +36,9 @@ SENSOR_CASES = [
     ("pitot frozen", dict(sensor="V", type="stuck")),
     ("alpha vane stuck", dict(sensor="alpha", type="stuck")),
     ("q gyro bias +2 deg/s", dict(sensor="q", type="bias", value_deg_s=2.0)),
-    ("baro drift to +20 m (0.4 m/s at onset)", dict(sensor="Z", type="drift", value_m=20.0, rate_per_s=0.02)),
+    ("baro drift to +20 m (0.4 m/s at onset), 90 s flight", dict(sensor="Z", type="drift", value_m=20.0, rate_per_s=0.02)),
     ("baro drift to +40 m (4 m/s at onset)", dict(sensor="Z", type="drift", value_m=40.0, rate_per_s=0.1)),
+    ("baro bias +15 m", dict(sensor="Z", type="bias", value_m=15.0)),
     ("alpha vane bias +3 deg", dict(sensor="alpha", type="bias", value_deg=3.0)),
     ("beta vane bias +3 deg", dict(sensor="beta", type="bias", value_deg=3.0)),
     ("p gyro bias +2 deg/s", dict(sensor="p", type="bias", value_deg_s=2.0)),
@@ -110,7 +111,8 @@ def _fly(job):
         base = load_fdi_defaults("aerosonde")
         cfg = dataclasses.replace(base, sensors=dataclasses.replace(
             base.sensors, gyro_bias_threshold_rad_s=1.0, lift_threshold_N=1.0, side_threshold_N=1.0,
-            climb_threshold_mps=1.0, thrust_threshold_mps2=1.0, noise_threshold=(1.0,) * 10, pre_alarm=math.inf,
+            climb_threshold_mps=1.0, thrust_threshold_mps2=1.0, baro_gps_threshold_m=1.0, noise_threshold=(1.0,) * 10,
+            pre_alarm=math.inf,
             arm_after_s=math.inf))
     t0 = time.perf_counter()
     res = fly(parse_scenario(_doc(backend, fault, turbulence, seed, airspeed, duration, monitor), source="bench"),
@@ -142,7 +144,7 @@ def main(argv=None) -> int:
         if not a.calibrate:
             for name, f in SENSOR_CASES:
                 for mon in (True, False):
-                    jobs.append((be, f, "light", a.seed, a.airspeed, 36.0, mon, False))
+                    jobs.append((be, f, "light", a.seed, a.airspeed, 90.0 if "90 s" in name else 36.0, mon, False))
                     keys.append(("sensor", be, name, mon))
         for f in ACTUATOR_CASES:
             for mon in ((True,) if a.calibrate else (True, False)):
@@ -157,13 +159,13 @@ def main(argv=None) -> int:
     wall = time.perf_counter() - t0
     if a.calibrate:
         from uav_fdi.diagnosis.sensor_monitor import FAMILIES
-        print("| back-end | set | " + " | ".join(FAMILIES[:5]) + " |")
-        print("|---|---|---|---|---|---|---|")
+        print("| back-end | set | " + " | ".join(FAMILIES[:6]) + " |")
+        print("|---|---|" + "---|" * 6)
         for be in a.backends:
             for kind in ("actuator", "free"):
                 pk = np.max([o["peaks"] for k, o in res.items() if k[0] == kind and k[1] == be], axis=0)
-                print(f"| {be} | {kind} | " + " | ".join(f"{v:.3g}" for v in pk[:5]) + " |")
-        print("units: kinematic rad/s, lift N, side N, climb m/s, thrust m/s^2\n")
+                print(f"| {be} | {kind} | " + " | ".join(f"{v:.3g}" for v in pk[:6]) + " |")
+        print("units: kinematic rad/s, lift N, side N, climb m/s, thrust m/s^2, baro-GPS m\n")
         from uav_fdi.dynamics.interface import SENSOR_USER_UNITS
         print("RMS second difference, peak over both sets (user units: deg, m/s, deg/s, m, m/s^2):\n")
         print("| back-end | " + " | ".join(SENSOR_USER_UNITS) + " |")

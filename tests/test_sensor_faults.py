@@ -184,6 +184,46 @@ def test_an_accelerometer_bias_is_isolated_and_removed_from_f_x(trimmed):
     assert mon.corrected(tp.x)[0] == pytest.approx(tp.x)  # the states are untouched
 
 
+def test_a_baro_drift_is_seen_against_the_gps_and_the_height_follows_the_gps(trimmed):
+    """The barometer drifts 0.5 m/s from 1 s: the low-passed baro-GPS difference crosses 10 m about 20 s later
+    (a drift the climb-rate test does not see); without a GPS height nothing is isolated."""
+    plant, tp = trimmed
+    plant.reset(tp.x, tp.u)
+    f = np.asarray(plant.specific_force(), float)
+
+    def run(gps):
+        mon = SensorMonitor(load_aircraft(), 0.01, noise=False, settings=SensorMonitorSettings(arm_after_s=0.0))
+        mon.reset(tp.x)
+        for k in range(4000):
+            y = tp.x.copy()
+            y[8] -= 0.5 * max(0.0, k * 0.01 - 1.0)  # the height reads high
+            mon.step(k * 0.01, y, f, tp.u, tp.u, h_gps=-tp.x[8] if gps else None)
+        return mon, y
+    mon, y = run(True)
+    assert mon.isolated == "sensor:Z" and 15.0 < mon.isolation_time_s < 35.0
+    assert -mon.estimate == pytest.approx(0.5 * 39.0, abs=1.0)  # reading minus reconstruction in Z: 19.5 m high
+    assert mon.corrected(y)[0][8] == pytest.approx(tp.x[8], abs=0.5)
+    assert run(False)[0].isolated is None
+
+
+def test_gps_height_sensor():
+    from uav_fdi.runtime.sensors import GPS_HEIGHT_WANDER_M, GpsAltimeter
+
+    x = np.zeros(9)
+    x[8] = -100.0
+    assert GpsAltimeter(noise=False).measure(x, 0.0) == 100.0
+    g = GpsAltimeter(noise=True, dt=0.01, seed=4)
+    h = np.array([g.measure(x, k * 0.01) for k in range(60000)])  # 10 minutes
+    assert np.count_nonzero(np.diff(h)) <= 3001  # 5 Hz, held between samples
+    assert 0.5 * GPS_HEIGHT_WANDER_M < np.std(h) < 2.0 * GPS_HEIGHT_WANDER_M
+    batch = GpsAltimeter(noise=[True, False], dt=0.01, seed=[np.random.default_rng(7), np.random.default_rng(8)])
+    one = GpsAltimeter(noise=True, dt=0.01, seed=np.random.default_rng(7))
+    X = np.tile(x, (2, 1))
+    for k in range(1000):
+        hb = batch.measure(X, k * 0.01)
+        assert hb[0] == one.measure(x, k * 0.01) and hb[1] == 100.0
+
+
 def test_monitor_flags_a_frozen_channel_only_with_noise(trimmed):
     def frozen_alpha(y, k):
         y[3] = 0.07

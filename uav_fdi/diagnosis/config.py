@@ -215,7 +215,8 @@ _SENSOR_KEYS = {
     "pre_alarm": ("pre_alarm", 1.0), "settle_s": ("settle_s", 1.0),
     "angle_window_s": ("angle_window_s", 1.0), "angle_ramp_deg_s": ("angle_ramp_rad_s", math.pi / 180),
     "angle_threshold_deg": ("angle_threshold_rad", math.pi / 180), "thrust_rad_s": ("thrust_rad_s", 1.0),
-    "thrust_threshold_mps2": ("thrust_threshold_mps2", 1.0),
+    "thrust_threshold_mps2": ("thrust_threshold_mps2", 1.0), "baro_gps_lowpass_s": ("baro_gps_lowpass_s", 1.0),
+    "baro_gps_threshold_m": ("baro_gps_threshold_m", 1.0),
 }
 
 

@@ -160,7 +160,7 @@ class Diagnosis:
         out._u_exp, out._u_hat = self._u_exp[i].copy(), self._u_hat[i].copy()
         return out
 
-    def step(self, t, y, u_bar_prev, f_x=None, f=None):
+    def step(self, t, y, u_bar_prev, f_x=None, f=None, h_gps=None):
         """One sample at time ``t``: measurement, the command sent at the previous sample, body-x specific force.
 
         ``u_bar_prev`` is None at the first sample (the actuators sit at their
@@ -169,10 +169,11 @@ class Diagnosis:
         accelerometer.  ``f`` ((3,) or (N, 3)), the whole measured specific
         force, runs the sensor monitor first (when configured): the observers
         then see its reconstructed measurements, :attr:`y_used`, and the logic
-        makes no isolation while a sensor alarm stands.  Returns ``(u_hat, r, mu)``.
+        makes no isolation while a sensor alarm stands.  ``h_gps`` (m, up; (N,) in a batch), the GPS height,
+        is the monitor's height reference for the barometer.  Returns ``(u_hat, r, mu)``.
         """
         if self.sensors is not None and f is not None:
-            y = self.sensors.step(t, y, f, self._u_exp, self._u_hat)
+            y = self.sensors.step(t, y, f, self._u_exp, self._u_hat, h_gps=h_gps)
             self.logic.inhibit(self.sensors.inhibit_mask(t))
             if f_x is not None:
                 f_x = self.sensors.corrected_f_x(f_x)

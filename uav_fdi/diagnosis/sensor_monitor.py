@@ -49,7 +49,12 @@ appear only through their *estimated* positions:
    fault-free flight reaches 0.5-0.7 m/s^2 in light and 1.0-1.5 m/s^2 in
    moderate turbulence, so the filter is slow (10 s) and a bias of 0.5 m/s^2,
    the size of those gusts, is not seen (docs/sensors.md).
-5. **Frozen and noisy outputs.**  With sensor noise on, a live sensor never
+5. **Barometer against GPS** (when the loop has a GPS height, ``h_gps``): their
+   difference, low-passed over ``baro_gps_lowpass_s``; the GPS error wanders
+   slowly (a Gauss-Markov process of 2 m), so the threshold is its 5 sigma, and
+   only a drift of some 10 m is seen.  After a barometer isolation the height is
+   the air-data climb rate integrated and steered by the GPS.
+6. **Frozen and noisy outputs.**  With sensor noise on, a live sensor never
    repeats its sample: a channel that holds its value for ``frozen_s`` is stuck.
    A channel whose mean square second difference (sample to sample, over
    ``noise_window_s``) exceeds its ``noise_threshold`` is noisier than its sensor.
@@ -106,8 +111,8 @@ __all__ = ["SensorMonitor", "SensorMonitorSettings", "FAMILIES"]
 _PHI, _THETA, _V, _ALPHA, _BETA, _P, _Q, _R, _Z = range(9)
 _GYROS = (_P, _Q, _R)
 #: The residual families, in the order of :attr:`SensorMonitor.statistics`.
-FAMILIES = ("kinematic", "lift", "side", "climb", "thrust", "noise", "frozen")
-_KIN, _LIFT, _SIDE, _CLIMB, _THRUST, _NOISE, _FROZEN = range(len(FAMILIES))
+FAMILIES = ("kinematic", "lift", "side", "climb", "thrust", "baro", "noise", "frozen")
+_KIN, _LIFT, _SIDE, _CLIMB, _THRUST, _BARO, _NOISE, _FROZEN = range(len(FAMILIES))
 #: Below this fraction of its threshold the kinematic statistic is quiet: the gyro dead reckoning restarts.
 _KIN_QUIET = 0.3
 _G = 9.80665
@@ -136,6 +141,8 @@ class SensorMonitorSettings:
     angle_threshold_rad: float = math.radians(1.0)
     thrust_rad_s: float = 0.1
     thrust_threshold_mps2: float = 0.55
+    baro_gps_lowpass_s: float = 10.0
+    baro_gps_threshold_m: float = 10.0
     noise_window_s: float = 0.5
     noise_threshold: tuple = field(default=(math.inf,) * 10)  # off until calibrated (fdi.toml [sensors])
     frozen_s: float = 0.25
@@ -192,7 +199,8 @@ class SensorMonitor:
         self._a_m = math.exp(-self.dt / 1.0)
         self._noise_thr = np.asarray(self.s.noise_threshold, float)
         self._thr = np.array([self.s.gyro_bias_threshold_rad_s, self.s.lift_threshold_N, self.s.side_threshold_N,
-                              self.s.climb_threshold_mps, self.s.thrust_threshold_mps2])
+                              self.s.climb_threshold_mps, self.s.thrust_threshold_mps2, self.s.baro_gps_threshold_m])
+        self._a_g = math.exp(-self.dt / self.s.baro_gps_lowpass_s)
         self.reset()
 
     # -- state ----------------------------------------------------------------------------------------
@@ -214,6 +222,8 @@ class SensorMonitor:
         self._dr_sum = np.zeros((N, 7))            # sums for the line fit: n, t, t^2, D_phi, D_theta, tD_phi, tD_theta
         self._angle_bias = np.zeros(N)             # an isolated attitude channel's step, rad
         self._gyro_obs = np.zeros((N, 2))          # a frozen gyro's observer: (phi, theta or beta) and the rate
+        self._bg = np.zeros(N)                     # low-passed barometric minus GPS height, m
+        self._hg = np.full(N, np.nan)              # the last GPS height (NaN: none)
         self._rho_h = np.zeros((N, 3, 6))          # low-passed force parity per hypothesis, N
         self._rho = np.zeros((N, 3))               # ... of the hypothesis that explains the most
         self._alt = np.zeros((N, 2))               # low-passed drag-axis parity under H_V, H_alpha
@@ -243,7 +253,7 @@ class SensorMonitor:
         self._noisy = np.broadcast_to(np.asarray(noise, bool), self._noisy.shape).copy()
 
     _ROWS = ("_rho_h", "_noisy", "_att", "_k", "_h", "_hk", "_vp", "_vk", "_rate", "_dr", "_dr_t0", "_dr_sum",
-             "_angle_bias", "_gyro_obs", "_rho", "_alt", "_hat", "_last", "_dlast", "_msd", "_same", "_over",
+             "_angle_bias", "_gyro_obs", "_bg", "_hg", "_rho", "_alt", "_hat", "_last", "_dlast", "_msd", "_same", "_over",
              "_cand", "_cand_n", "_alarm", "_index", "_M", "_M_lp", "_y", "_stats", "_family")
     _LISTS = ("_detection_time_s", "_isolated", "_isolation_time_s", "_candidates")
 
@@ -264,7 +274,10 @@ class SensorMonitor:
         """(N,) where the actuator logic must not isolate: a sensor statistic above ``pre_alarm``, the alarm,
         or less than ``settle_s`` since a sensor isolation (the observers settle on the reconstruction)."""
         iso_t = np.array([np.inf if v is None else v for v in self._isolation_time_s])
-        return (self._alarm | (self._stats.max(axis=1) > self.s.pre_alarm) & (self._index < 0)
+        # the baro-GPS statistic is left out of the pre-alarm: it moves with the GPS wander, over minutes, and a
+        # barometer fault moves no actuator residual
+        fast = np.delete(self._stats, _BARO, axis=1)
+        return (self._alarm | (fast.max(axis=1) > self.s.pre_alarm) & (self._index < 0)
                 | ((self._index >= 0) & (t - iso_t < self.s.settle_s)))
 
     def report(self, i: int = 0) -> dict:
@@ -427,8 +440,10 @@ class SensorMonitor:
         ca, sa, cb, sb = np.cos(al), np.sin(al), np.cos(be), np.sin(be)
         hdot = V * (ca * cb * np.sin(th) - sb * np.sin(phi) * np.cos(th) - sa * cb * np.cos(phi) * np.cos(th))
         e = -Y[:, _Z] - self._h
-        e[self._index == _Z] = 0.0  # an isolated barometer no longer steers the height: air data alone
-        self._hk = np.where(self._index == _Z, 0.0, self._hk + self.dt * self._c2 * e)
+        # an isolated barometer no longer steers the height: the GPS does, else the air data alone
+        lost = self._index == _Z
+        e[lost] = np.where(np.isfinite(self._hg[lost]), self._hg[lost] - self._h[lost], 0.0)
+        self._hk = np.where(lost & ~np.isfinite(self._hg), 0.0, self._hk + self.dt * self._c2 * e)
         self._h = self._h + self.dt * (hdot + self._hk + self._c1 * e)
         return np.abs(self._hk)
 
@@ -439,7 +454,12 @@ class SensorMonitor:
         hdot = V * (ca * cb * math.sin(th) - sb * math.sin(phi) * math.cos(th) - sa * cb * math.cos(phi) * math.cos(th))
         h, hk = float(self._h[0]), float(self._hk[0])
         if self._index[0] == _Z:
-            e, hk = 0.0, 0.0
+            hg = float(self._hg[0])
+            if math.isfinite(hg):
+                e = hg - h
+                hk = hk + self.dt * self._c2 * e
+            else:
+                e, hk = 0.0, 0.0
         else:
             e = -float(y[_Z]) - h
             hk = hk + self.dt * self._c2 * e
@@ -561,12 +581,18 @@ class SensorMonitor:
         return frozen, self._msd / self._noise_thr
 
     # -- step ------------------------------------------------------------------------------------------
-    def step(self, t: float, y, f, u_exp, u_hat):
-        """Update with this sample; returns the measurements to use (reconstructed once a sensor is isolated)."""
+    def step(self, t: float, y, f, u_exp, u_hat, h_gps=None):
+        """Update with this sample; returns the measurements to use (reconstructed once a sensor is isolated).
+
+        ``h_gps`` (m, up; (N,) in a batch): the GPS height, the barometer's reference (None: no GPS).
+        """
         N = len(self._index)
         Y = np.asarray(y, float).reshape(N, 9)
         F_meas = np.asarray(f, float).reshape(N, 3)
         self._y = Y
+        if h_gps is not None:
+            self._hg = np.asarray(h_gps, float).reshape(N)
+            self._bg = self._a_g * self._bg + (1.0 - self._a_g) * (-Y[:, _Z] - self._hg)
         kin = self._kinematics(Y)
         self._M_lp = self._M.copy() if self._M_lp is None else self._a_m * self._M_lp + (1.0 - self._a_m) * self._M
         self._forces(Y, F_meas, np.asarray(u_exp, float).reshape(N, 6), np.asarray(u_hat, float).reshape(N, 6))
@@ -580,6 +606,7 @@ class SensorMonitor:
         st[:, _SIDE] = np.abs(self._rho[:, 1]) / self._thr[2]
         st[:, _CLIMB] = climb / self._thr[3]
         st[:, _THRUST] = thrust / self._thr[4]
+        st[:, _BARO] = np.abs(self._bg) / self._thr[5]
         st[:, _NOISE] = noise.max(axis=1)
         st[:, _FROZEN] = frozen.any(axis=1) * 2.0
         self._dead_reckoning(t, Y, (st[:, _KIN] < _KIN_QUIET) | (self._index >= 0))
@@ -607,6 +634,8 @@ class SensorMonitor:
                 self._family[i] = int(np.argmax(st[i, :_FROZEN])) if not frozen[i].any() else _FROZEN
                 if one in (_PHI, _THETA) and self._family[i] == _KIN:
                     self._angle_bias[i] = self._line_fit(i)[1][(_PHI, _THETA).index(one)]
+                if one == _Z and np.isfinite(self._hg[i]):  # the height restarts from the GPS it follows from now
+                    self._h[i], self._hk[i] = self._hg[i], 0.0
                 if one in _GYROS and self._family[i] == _FROZEN:  # the observer starts at the frozen reading
                     aux = {_P: _PHI, _Q: _THETA, _R: _BETA}[one]
                     self._gyro_obs[i] = (Y[i, aux], Y[i, one])
@@ -626,6 +655,8 @@ class SensorMonitor:
             return [int(np.argmax(noise))]
         if fam == _THRUST:
             return [len(SENSOR_NAMES) - 1]  # accel_x
+        if fam == _BARO:
+            return [_Z]
         if fam == _KIN:
             # a gyro bias is a ramp of measured minus dead-reckoned attitude, an attitude step a constant:
             # wait for the window that tells them apart (attitude noise ~0.3 deg: the slope's error is

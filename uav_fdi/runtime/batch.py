@@ -168,7 +168,7 @@ def _fly_group(scs, designs, hooks) -> list:
     from uav_fdi.dynamics.builtin import BuiltinBackend
     from uav_fdi.dynamics.turbulence import DrydenTurbulence
     from uav_fdi.runtime.faults import FaultInjector
-    from uav_fdi.runtime.sensors import Accelerometer, Sensors
+    from uav_fdi.runtime.sensors import Accelerometer, GpsAltimeter, Sensors
 
     wall0 = time.perf_counter()
     sc0, N = scs[0], len(scs)
@@ -184,7 +184,8 @@ def _fly_group(scs, designs, hooks) -> list:
     for i, sc in enumerate(scs):
         if sc.turbulence != "none":
             levels.setdefault(sc.turbulence, []).append(i)
-    # per-flight generators seeded as fly() seeds them: gusts [seed, 1], sensors [seed, 2], accelerometer [seed, 3]
+    # per-flight generators seeded as fly() seeds them: gusts [seed, 1], sensors [seed, 2], accelerometer [seed, 3],
+    # GPS [seed, 5]
     gusts = [(np.array(rows), DrydenTurbulence(level, sc0.airspeed_mps, sc0.altitude_m, dt, n=len(rows),
                                                 seed=[np.random.default_rng([scs[i].seed, 1]) for i in rows]))
              for level, rows in levels.items()]
@@ -200,7 +201,10 @@ def _fly_group(scs, designs, hooks) -> list:
     ap.reset(sc0.airspeed_mps, sc0.altitude_m, 0.0, n=N)
     parts = LoopParts(scenarios=scs, backend="builtin", plant=plant, sensors=sensors, accel=accel, autopilot=ap,
                       diagnosis=diag, injector=FaultInjector(faults, plant.ac.u_min, plant.ac.u_max), x0=x0, u0=u0,
-                      batched=True, gusts=gusts, hooks=hooks)
+                      batched=True, gusts=gusts, hooks=hooks,
+                      gps=GpsAltimeter(noise=[sc.sensor_noise for sc in scs], dt=dt,
+                                       seed=[np.random.default_rng([sc.seed, 5]) for sc in scs])
+                      if diag is not None and diag.sensors is not None else None)
     record = run_loop(parts)
     out = loop_results(parts, record, sched, round((time.perf_counter() - wall0) / N, 3))
     for res in out:

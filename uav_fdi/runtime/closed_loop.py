@@ -11,7 +11,8 @@ loop) build their parts (:class:`LoopParts`) and hand them to
     y_k   = sensors.measure(x_k, t_k)          measured state
     f_k   = accelerometer.measure(plant.specific_force(), t_k)
     (y_k, f_k) = sensor_faults.apply(t_k, y_k, f_k)   faulty sensors (one flight)
-    diagnosis.step(t_k, y_k, u_bar_{k-1}, f_k)  sensor monitor, estimates, residuals, logic states
+    h_gps_k = gps.measure(x_k, t_k)            (with the sensor monitor) the GPS height
+    diagnosis.step(t_k, y_k, u_bar_{k-1}, f_k, h_gps_k)  sensor monitor, estimates, residuals, logic states
     ftc.step(t_k, diagnosis, u_hat_k, autopilot)  (one flight, [ftc] reconfigure) a reconfiguration or the
                                                conservative mode after an isolation or an ambiguity
     u_bar = autopilot.update(y_used_k)         saturated command (u: unsaturated), on the measurements
@@ -88,6 +89,7 @@ class LoopParts:
     hooks: list = None
     sensor_faults: object = None
     ftc: object = None  # FaultTolerance (one flight) or None
+    gps: object = None  # GpsAltimeter (the sensor monitor's height reference) or None
 
     def __post_init__(self):
         if self.hooks is None:
@@ -190,7 +192,8 @@ def run_loop(p: LoopParts) -> LoopRecord:
                 y, f_meas = p.sensor_faults.apply(tk, y, f_meas)
             pos = np.asarray(plant.actuator_positions()).reshape(lead + (6,))
             if diag is not None:
-                u_hat, r, mu = diag.step(tk, y, u_prev, f_x=f_meas[..., 0], f=f_meas)
+                h_gps = None if p.gps is None else p.gps.measure(x, tk)
+                u_hat, r, mu = diag.step(tk, y, u_prev, f_x=f_meas[..., 0], f=f_meas, h_gps=h_gps)
                 rec["u_expected"][..., k, :], rec["u_hat"][..., k, :] = diag.servo.position, u_hat
                 rec["residual"][..., k, :], rec["mu"][..., k, :] = r, mu
                 rec["x_used"][..., k, :] = y_used = diag.y_used

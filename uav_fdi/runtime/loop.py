@@ -485,7 +485,7 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
     """
     from uav_fdi.runtime.faults import FaultInjector
     from uav_fdi.runtime.sensor_faults import SensorFaultInjector
-    from uav_fdi.runtime.sensors import Accelerometer, Sensors
+    from uav_fdi.runtime.sensors import Accelerometer, GpsAltimeter, Sensors
 
     backend = backend or sc.backend
     if write_log:  # before the flight: a flight is not flown for minutes and then lost at the write
@@ -510,7 +510,9 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
                       batched=False, gusts=[] if gust is None else [(np.array([0]), gust)], hooks=[list(hooks)],
                       sensor_faults=SensorFaultInjector(sc.extensions.get("sensor_fault", ()),
                                                         seed=np.random.default_rng([sc.seed, 4])),
-                      ftc=build_ftc(sc, plant))
+                      ftc=build_ftc(sc, plant),
+                      gps=GpsAltimeter(noise=sc.sensor_noise, dt=dt, seed=np.random.default_rng([sc.seed, 5]))
+                      if diag is not None and diag.sensors is not None else None)
     record = run_loop(parts)
     res = loop_results(parts, record, sched, round(time.perf_counter() - wall0, 3))[0]
     if write_log:

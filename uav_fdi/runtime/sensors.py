@@ -49,11 +49,20 @@ from uav_fdi.batching import NormalStreams
 from uav_fdi.dynamics.interface import STATE_NAMES
 from uav_fdi.errors import UserInputError
 
-__all__ = ["Sensors", "Accelerometer", "NOISE_SIGMA", "NOISE_SIGMA_USER", "ACCEL_SIGMA_MPS2", "noise_table"]
+__all__ = ["Sensors", "Accelerometer", "GpsAltimeter", "NOISE_SIGMA", "NOISE_SIGMA_USER", "ACCEL_SIGMA_MPS2",
+           "GPS_RATE_HZ", "GPS_HEIGHT_SIGMA_M", "GPS_HEIGHT_WANDER_M", "GPS_HEIGHT_WANDER_S", "noise_table"]
 
 _D = math.pi / 180.0
 #: Default white-noise standard deviations of X, SI (rad, m/s, rad/s, m).
 NOISE_SIGMA = np.array([0.2 * _D, 0.2 * _D, 0.2, 0.5 * _D, 0.5 * _D, 0.13 * _D, 0.13 * _D, 0.13 * _D, 0.5])
+#: GPS height: sample rate (Hz), white noise (m), and a slowly wandering error, a first-order Gauss-Markov process of
+#: this standard deviation (m) and time constant (s).  A u-blox M8/M9-class receiver: about 2.5 m CEP horizontal,
+#: vertical about twice that, most of it slow (satellite geometry, ionosphere); Beard & McLain (2012, sec. 7.5)
+#: model the GPS error as Gauss-Markov with a time constant of 1100 s; assumed values.
+GPS_RATE_HZ = 5.0
+GPS_HEIGHT_SIGMA_M = 0.7
+GPS_HEIGHT_WANDER_M = 2.0
+GPS_HEIGHT_WANDER_S = 100.0
 #: White-noise standard deviation of a MEMS accelerometer axis, m/s^2 (Beard & McLain 2012, sec. 7.2: 0.0025 g).
 ACCEL_SIGMA_MPS2 = 0.0025 * 9.80665
 #: Same in user units (deg, m/s, deg/s, m), for documentation and reports.
@@ -180,3 +189,38 @@ class Accelerometer(Sensors):
                  block=1024):
         super().__init__(noise=noise, rate_hz=rate_hz, dt=dt, seed=seed, sigma=np.full(3, float(sigma_mps2)),
                          bias=bias, block=block)
+
+
+class GpsAltimeter:
+    """GPS height (m, up): the true height, a Gauss-Markov wander and white noise, at :data:`GPS_RATE_HZ`.
+
+    The height reference that the barometer can be checked against
+    (:mod:`uav_fdi.diagnosis.sensor_monitor`).  It is sampled on its own
+    generator(s) (a batch: one per flight, as :class:`Sensors`), and held
+    between samples.  Without noise it reads the true height.
+
+    Example
+    -------
+    >>> g = GpsAltimeter(noise=False)
+    >>> float(g.measure(np.array([0, 0, 25, 0, 0, 0, 0, 0, -100.0]), 0.0))
+    100.0
+    """
+
+    def __init__(self, noise=True, dt=0.01, seed=0, rate_hz=GPS_RATE_HZ, sigma_m=GPS_HEIGHT_SIGMA_M,
+                 wander_m=GPS_HEIGHT_WANDER_M, wander_s=GPS_HEIGHT_WANDER_S):
+        self._s = Sensors(noise=noise, rate_hz=min(float(rate_hz), 1.0 / dt), dt=dt, seed=seed,
+                          sigma=[float(sigma_m), 1.0])
+        self._a = math.exp(-1.0 / (self._s.rate_hz * float(wander_s)))
+        self._b = float(wander_m) * math.sqrt(1.0 - self._a * self._a)
+        self._wander_m = float(wander_m)
+        self._gm = None
+        self._sample_t = None
+
+    def measure(self, x, t: float):
+        """The GPS height at ``t`` of the true nine-state ``x`` (a float, or (N,) in a batch)."""
+        x = np.asarray(x, float)
+        before = self._s._next_t
+        n = self._s.measure(np.zeros(x.shape[:-1] + (2,)), t)
+        if self._s._next_t != before:  # a new sample: the wander advances (it starts stationary)
+            self._gm = self._wander_m * n[..., 1] if self._gm is None else self._a * self._gm + self._b * n[..., 1]
+        return -x[..., 8] + self._gm + n[..., 0]
