@@ -79,8 +79,8 @@ def _patch_once():
         return
     orig = sm.SensorMonitor.step
 
-    def step(self, t, *a):
-        out = orig(self, t, *a)
+    def step(self, t, *a, **kw):
+        out = orig(self, t, *a, **kw)
         f = _PEAKS["fault"]
         if t >= 8.0 and (not f or "sensor" not in f or t < 10.0):
             np.maximum(_PEAKS["peaks"], self._stats[0], out=_PEAKS["peaks"])
