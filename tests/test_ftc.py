@@ -287,7 +287,7 @@ def test_supervisor_stays_nominal(backend, ap, healthy, events):
     assert ftc.mode == "nominal" and ap.law is None and ftc.events == []
     assert ap.target[2] == 5 * D
     assert ftc.report() == {"ftc_mode": "nominal", "reconfigured_at_s": None, "conservative_at_s": None,
-                            "ftc_events": []}
+                            "ftc_events": [], "ftc_limited": None}
 
 
 # ------------------------------------------------------------------ [ftc]
@@ -341,3 +341,15 @@ def test_batch_flies_ftc_scenarios_alone():
     scs = [parse_scenario({**SCENARIO, "name": n, **extra}, source="t") for n, extra in
            (("a", {}), ("b", {"ftc": {"reconfigure": True}}), ("c", {}), ("d", {"ftc": {}}))]
     assert batch_groups(scs, "builtin") == [[0, 2], [1], [3]]
+
+
+def test_authority_margin_of_a_trim():
+    """1 with every healthy surface centred, 0 at a limit; the held actuator does not count."""
+    from uav_fdi.control.reconfigure import ReconfigurationPlan
+
+    lo, hi = np.array([0.0] + [-0.4] * 5), np.array([1.0] + [0.4] * 5)
+    u = np.array([0.3, 0.4, 0.0, 0.0, 0.0, 0.0])
+    assert ReconfigurationPlan.margin_of(u, 1, lo, hi) == pytest.approx(1.0)
+    u[3] = -0.3
+    assert ReconfigurationPlan.margin_of(u, 1, lo, hi) == pytest.approx(0.25)
+    assert ReconfigurationPlan.margin_of(u, 3, lo, hi) == pytest.approx(0.0)  # now aileron_right counts

@@ -82,6 +82,8 @@ _MOMENT_ROWS = (5, 6, 7)  # p, q, r in X
 #: Below this fraction of the healthy yaw effectiveness (travel-weighted) the yaw input is dropped (a lost
 #: rudder: the ailerons' adverse yaw is no yaw control) and the Dutch roll keeps its open-loop eigenvalues.
 WEAK_YAW_FRACTION = 0.25
+#: Weight of the ailerons (relative to their travel) in the pitch column of the allocation.
+AILERON_PITCH_WEIGHT = 0.2
 
 
 @dataclass
@@ -125,24 +127,28 @@ class ReconfiguredLaw:
 def allocation_matrix(B, failed: int, travel) -> np.ndarray:
     """(6, 6) map from the virtual inputs (columns of :data:`_VIRTUAL`) to U, without actuator ``failed``.
 
-    The moment columns are ``W (M W)^+`` over the remaining surfaces (``M``: the
-    roll, pitch and yaw rows of ``B``; ``W``: their travels), so that ``M P = I``
-    where the remaining surfaces span the three moments.
+    Each moment column is ``W_k (M W_k)^+ e_k`` over the remaining surfaces
+    (``M``: the roll, pitch and yaw rows of ``B``; ``W_k``: their travels), so
+    that ``M P = I`` where the remaining surfaces span the three moments.  The
+    pitch column weighs the ailerons by :data:`AILERON_PITCH_WEIGHT`: pitch
+    comes from the elevators first, and the ailerons keep their travel for roll
+    (with the full weight, a saturating pitch demand after an elevator loss took
+    the ailerons with it and the aircraft departed in roll, JSBSim, 22 m/s).
     """
     B = np.asarray(B, float)
     surf = [j for j in range(1, 6) if j != failed]
-    W = np.diag(np.asarray(travel, float)[surf])
+    travel = np.asarray(travel, float)
     M = B[np.ix_(_MOMENT_ROWS, surf)]
-    Pm = W @ np.linalg.pinv(M @ W)
+    w_all = travel[1:]
+    yaw = np.linalg.norm(M[2] * travel[surf]) >= WEAK_YAW_FRACTION * np.linalg.norm(B[_MOMENT_ROWS[2], 1:] * w_all)
+    axes = 3 if yaw else 2  # a lost rudder: roll and pitch only
     P = np.zeros((6, 6))
-    w_all = np.asarray(travel, float)[1:]
-    if np.linalg.norm(M[2] * np.diag(W)) < WEAK_YAW_FRACTION * np.linalg.norm(B[_MOMENT_ROWS[2], 1:] * w_all):
-        Pm = W @ np.linalg.pinv(M[:2] @ W)  # roll and pitch only
-        Pm = np.column_stack([Pm, np.zeros(len(surf))])
     if failed != 0:
         P[0, _VIRTUAL["throttle"]] = 1.0
-    for k, axis in enumerate(("roll", "pitch", "yaw")):
-        P[surf, _VIRTUAL[axis]] = Pm[:, k]
+    for k, axis in enumerate(("roll", "pitch", "yaw")[:axes]):
+        w = travel[surf] * np.where((np.array(surf) <= 2) & (axis == "pitch"), AILERON_PITCH_WEIGHT, 1.0)
+        W = np.diag(w)
+        P[surf, _VIRTUAL[axis]] = (W @ np.linalg.pinv(M[:axes] @ W))[:, k]
     return P
 
 
@@ -294,6 +300,16 @@ class ReconfigurationPlan:
     not_trimmed: list
     sink_rate_mps: float | None
     design_s: float = 0.0
+    margin: float = 1.0
+
+    @staticmethod
+    def margin_of(u, failed, u_min, u_max) -> float:
+        """The authority the trim ``u`` leaves: the smallest distance of a healthy surface to its limit, as a
+        fraction of its half-travel (1: centred, 0: at a limit)."""
+        u, lo, hi = (np.asarray(v, float) for v in (u, u_min, u_max))
+        surf = [j for j in range(1, 6) if j != failed]
+        half, mid = (hi - lo)[surf] / 2.0, (hi + lo)[surf] / 2.0
+        return float(np.min(1.0 - np.abs(u[surf] - mid) / half))
 
     def to_dict(self) -> dict:
         import math
@@ -305,7 +321,7 @@ class ReconfigurationPlan:
                 "trim_alpha_deg": math.degrees(tp_x[3]), "trim_throttle": float(tp_u[0]),
                 "trim_surfaces_deg": [math.degrees(v) for v in tp_u[1:]],
                 "tracked": list(self.law.tracked), "not_trimmed": list(self.not_trimmed),
-                "sink_rate_mps": self.sink_rate_mps, "design_s": self.design_s}
+                "sink_rate_mps": self.sink_rate_mps, "design_s": self.design_s, "authority_margin": self.margin}
 
 
 def plan_reconfiguration(backend, failed: int, position: float, airspeed_mps: float, altitude_m: float,
@@ -353,4 +369,5 @@ def plan_reconfiguration(backend, failed: int, position: float, airspeed_mps: fl
             mode, tracked = ("glide" if sink > 0 else "reconfigured"), ("V", "phi")
     law = design_reconfigured(linearize(backend, tp), failed, tracked, travel=travel)
     return ReconfigurationPlan(law=law, mode=mode, requested_airspeed_mps=float(airspeed_mps), not_trimmed=tried,
-                               sink_rate_mps=sink, design_s=round(time.perf_counter() - t0, 3))
+                               sink_rate_mps=sink, design_s=round(time.perf_counter() - t0, 3),
+                               margin=ReconfigurationPlan.margin_of(tp.u, failed, backend.ac.u_min, backend.ac.u_max))

@@ -56,6 +56,9 @@ __all__ = ["FtcSettings", "parse_ftc_table", "FaultTolerance", "FTC_MODES", "pos
 
 #: The modes ``fly --json`` reports in ``ftc_mode``.
 FTC_MODES = ("nominal", "reconfigured", "conservative", "glide")
+#: Below this authority margin of the fault trim (``ReconfigurationPlan.margin``) the reconfigured flight keeps the
+#: conservative mode's reference limits.
+MIN_MARGIN = 0.25
 #: ``post_fault_tracking`` starts this long after the isolation (or the onset).
 SETTLE_AFTER_S = 5.0
 
@@ -130,6 +133,7 @@ class FaultTolerance:
         self._k = 0
         self._ambiguous_since = None
         self._gave_up = False  # an isolation that could not be reconfigured is not retried
+        self.limited = None  # why the reconfigured flight keeps reference limits, or None
 
     def step(self, t: float, diagnosis, u_hat, autopilot) -> None:
         """One step: after ``diagnosis.step`` (whose estimate is ``u_hat``), before ``autopilot.update``."""
@@ -173,6 +177,14 @@ class FaultTolerance:
             self._gave_up = True
             return
         autopilot.reconfigure(plan.law, blend_s=self.settings.blend_s)
+        if plan.margin < MIN_MARGIN:  # the trim leaves no authority to manoeuvre: hold the wings level
+            s = self.settings
+            h = float(autopilot.reference[1])
+            autopilot.set_reference(altitude_m=h, bank_rad=0.0)
+            autopilot.limit_references(s.conservative_bank_rad, h - s.conservative_height_m,
+                                       h + s.conservative_height_m)
+            self.limited = (f"the trim leaves {100 * plan.margin:.0f} % of the travel of its most used surface: "
+                            f"bank and height commands limited")
         self.plan, self.mode, self.reconfigured_at_s = plan, plan.mode, float(t)
         self.events.append({"t_s": float(t), "mode": plan.mode, "actuator": ACTUATOR_NAMES[j],
                             "estimated_position": pos})
@@ -193,6 +205,7 @@ class FaultTolerance:
             out["reconfiguration"] = self.plan.to_dict()
         if self.reason:
             out["ftc_reason"] = self.reason
+        out["ftc_limited"] = self.limited
         return out
 
 

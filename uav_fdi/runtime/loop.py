@@ -439,7 +439,7 @@ def ftc_summary(res, ftc) -> dict:
     from uav_fdi.runtime.ftc import SETTLE_AFTER_S, post_fault_tracking
 
     out = ftc.report() if ftc is not None else {"ftc_mode": "nominal", "reconfigured_at_s": None,
-                                                "conservative_at_s": None, "ftc_events": []}
+                                                "conservative_at_s": None, "ftc_events": [], "ftc_limited": None}
     s = res.summary
     start = next((v for v in (out["reconfigured_at_s"], out["conservative_at_s"], s.get("isolation_time_s"))
                   if v is not None), None)
