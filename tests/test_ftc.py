@@ -353,3 +353,20 @@ def test_authority_margin_of_a_trim():
     u[3] = -0.3
     assert ReconfigurationPlan.margin_of(u, 1, lo, hi) == pytest.approx(0.25)
     assert ReconfigurationPlan.margin_of(u, 3, lo, hi) == pytest.approx(0.0)  # now aileron_right counts
+
+
+def test_status_stream_reports_the_ftc_mode():
+    """The mode in fdi_mask bits 18-19 and a CRITICAL STATUSTEXT when it changes (once per change)."""
+    from uav_fdi.mavlink.link import mavlink2
+    from uav_fdi.mavlink.status import MASK_FTC_SHIFT, StatusStream, fault_mask
+
+    assert fault_mask(None, None, False, ftc_mode="glide") >> MASK_FTC_SHIFT == 3
+    assert fault_mask(None, "elevator_left", True, ftc_mode="reconfigured") >> MASK_FTC_SHIFT & 3 == 1
+    s = StatusStream()
+    z = np.zeros(6)
+    for k in range(300):
+        t = k * 0.01
+        mode = "nominal" if t < 1.0 else "reconfigured"
+        s.update(t, z, z, np.zeros(6, int), 0.5, "elevator_left", 0.6, ftc_mode=mode)
+    texts = [(sev, txt) for _, sev, txt in s.events if txt.startswith("FTC")]
+    assert texts == [(mavlink2.MAV_SEVERITY_CRITICAL, "FTC reconfigured t=1.00s elev_l")]
