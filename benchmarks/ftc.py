@@ -102,7 +102,6 @@ def main(argv=None) -> int:
     wins = total = 0
     for be in a.backends:
         ref = res[(be, None, None, False)]
-        tr = ref["post_fault_tracking"]
         print(f"| {be} | none | no fault (reference, from 15 s) | - | nominal | {_cells(ref)[0]} | {_cells(ref)[1]} | "
               f"{_cells(ref)[2]} | - | - |")
         for act in ACTUATORS:

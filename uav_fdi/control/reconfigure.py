@@ -44,6 +44,8 @@ Example
 
 from __future__ import annotations
 
+import math
+import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -66,7 +68,7 @@ from uav_fdi.control.longitudinal import (
     design_longitudinal,
     design_pi_loop,
 )
-from uav_fdi.errors import DesignError
+from uav_fdi.errors import DesignError, TrimError
 
 __all__ = ["ReconfiguredLaw", "ReconfigurationPlan", "design_reconfigured", "plan_reconfiguration", "allocation_matrix",
            "level_airspeed_for_throttle", "TRACKED_INDEX", "TRACKINGS", "RECONFIGURATION_AIRSPEEDS_MPS", "THROTTLE_SCAN_MPS"]
@@ -265,7 +267,6 @@ def level_airspeed_for_throttle(backend, altitude_m, throttle, airspeed_mps, air
     (the throttle a level trim needs is the drag curve: one airspeed on each of
     its sides at most).
     """
-    from uav_fdi.errors import TrimError
     from uav_fdi.linear.trim import trim
 
     pts = []
@@ -312,8 +313,6 @@ class ReconfigurationPlan:
         return float(np.min(1.0 - np.abs(u[surf] - mid) / half))
 
     def to_dict(self) -> dict:
-        import math
-
         tp_x, tp_u = self.law.x0, self.law.u0
         return {"mode": self.mode, "failed_position": self.law.position, "requested_airspeed_mps":
                 self.requested_airspeed_mps, "airspeed_mps": self.law.airspeed_mps,
@@ -340,9 +339,6 @@ def plan_reconfiguration(backend, failed: int, position: float, airspeed_mps: fl
     TrimError
         When nothing trims (the surface cannot be balanced at any airspeed tried).
     """
-    import time
-
-    from uav_fdi.errors import TrimError
     from uav_fdi.linear.fault_trim import best_glide, nearest_fixed_trim, trim_fixed
     from uav_fdi.linear.linearize import linearize
 

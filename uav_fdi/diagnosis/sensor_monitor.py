@@ -103,7 +103,7 @@ import numpy as np
 from uav_fdi.batching import per_flight
 from uav_fdi.dynamics.aero import AeroModel
 from uav_fdi.dynamics.atmosphere import isa_density
-from uav_fdi.dynamics.interface import SENSOR_NAMES, SENSOR_USER_UNITS
+from uav_fdi.dynamics.interface import SENSOR_NAMES, SENSOR_USER_UNITS, flight_path_sine
 from uav_fdi.dynamics.one_aircraft import OneAircraft
 
 __all__ = ["SensorMonitor", "SensorMonitorSettings", "FAMILIES"]
@@ -436,9 +436,7 @@ class SensorMonitor:
     def _climb(self, Y):
         if Y.shape[0] == 1:
             return self._climb_one(Y[0])
-        phi, th, V, al, be = Y[:, _PHI], Y[:, _THETA], Y[:, _V], Y[:, _ALPHA], Y[:, _BETA]
-        ca, sa, cb, sb = np.cos(al), np.sin(al), np.cos(be), np.sin(be)
-        hdot = V * (ca * cb * np.sin(th) - sb * np.sin(phi) * np.cos(th) - sa * cb * np.cos(phi) * np.cos(th))
+        hdot = Y[:, _V] * flight_path_sine(Y[:, _PHI], Y[:, _THETA], Y[:, _ALPHA], Y[:, _BETA])
         e = -Y[:, _Z] - self._h
         # an isolated barometer no longer steers the height: the GPS does, else the air data alone
         lost = self._index == _Z
@@ -450,8 +448,7 @@ class SensorMonitor:
     def _climb_one(self, y):
         """:meth:`_climb` for one flight on floats."""
         phi, th, V, al, be = (float(v) for v in y[:5])
-        ca, sa, cb, sb = math.cos(al), math.sin(al), math.cos(be), math.sin(be)
-        hdot = V * (ca * cb * math.sin(th) - sb * math.sin(phi) * math.cos(th) - sa * cb * math.cos(phi) * math.cos(th))
+        hdot = V * flight_path_sine(phi, th, al, be)
         h, hk = float(self._h[0]), float(self._hk[0])
         if self._index[0] == _Z:
             hg = float(self._hg[0])
@@ -509,7 +506,7 @@ class SensorMonitor:
         phi, th, V, al, be = (Y[:, k] for k in range(5))
         ca, sa, cb, sb = np.cos(al), np.sin(al), np.cos(be), np.sin(be)
         fw = F_meas[:, 0] * ca * cb + F_meas[:, 1] * sb + F_meas[:, 2] * sa * cb
-        sg = ca * cb * np.sin(th) - sb * np.sin(phi) * np.cos(th) - sa * cb * np.cos(phi) * np.cos(th)
+        sg = flight_path_sine(phi, th, al, be)
         e = V - self._vp
         e[self._index == _V] = 0.0  # an isolated pitot no longer steers it
         self._vk = self._vk + self.dt * self._t2 * e

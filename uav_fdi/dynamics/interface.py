@@ -27,6 +27,7 @@ import numpy as np
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 
 __all__ = [
+    "flight_path_sine",
     "SENSOR_NAMES",
     "SENSOR_USER_UNITS",
     "STATE_NAMES",
@@ -106,3 +107,19 @@ class Backend(Protocol):
 
     def derivatives(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """dX/dt at state X with actuator positions u (actuators bypassed)."""
+
+
+def flight_path_sine(phi, theta, alpha, beta):
+    """Sine of the flight-path angle in still air: the climb rate over the airspeed.
+
+    ``cos a cos b sin th - sin b sin ph cos th - sin a cos b cos ph cos th``
+    (the down component of the air velocity, rotated from body axes).  Floats
+    take :mod:`math` (numpy costs a microsecond a call on a scalar), arrays numpy.
+
+    >>> flight_path_sine(0.0, 0.1, 0.1, 0.0)
+    0.0
+    """
+    m = math if isinstance(alpha, float) else np
+    ca, sa, cb, sb = m.cos(alpha), m.sin(alpha), m.cos(beta), m.sin(beta)
+    cth = m.cos(theta)
+    return ca * cb * m.sin(theta) - sb * m.sin(phi) * cth - sa * cb * m.cos(phi) * cth

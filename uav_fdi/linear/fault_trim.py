@@ -31,6 +31,7 @@ import math
 
 import numpy as np
 
+from uav_fdi.dynamics.interface import flight_path_sine
 from uav_fdi.errors import TrimError
 from uav_fdi.lazy import lazy_module
 from uav_fdi.linear.trim import TrimPoint, stall_speed_mps, trim, trim_residuals, validate_condition
@@ -200,7 +201,5 @@ def best_glide(backend, altitude_m, fixed, airspeeds_mps):
 
 def flight_path_angle(x) -> float:
     """Flight-path angle (rad, up positive) of the state ``x`` in still air."""
-    phi, th, _, a, b = x[:5]
-    s = (math.cos(a) * math.cos(b) * math.sin(th) - math.sin(b) * math.sin(phi) * math.cos(th)
-         - math.sin(a) * math.cos(b) * math.cos(phi) * math.cos(th))
-    return math.asin(max(-1.0, min(1.0, s)))
+    phi, th, _, a, b = (float(v) for v in x[:5])
+    return math.asin(max(-1.0, min(1.0, flight_path_sine(phi, th, a, b))))

@@ -178,22 +178,22 @@ class FaultTolerance:
             return
         autopilot.reconfigure(plan.law, blend_s=self.settings.blend_s)
         if plan.margin < MIN_MARGIN:  # the trim leaves no authority to manoeuvre: hold the wings level
-            s = self.settings
-            h = float(autopilot.reference[1])
-            autopilot.set_reference(altitude_m=h, bank_rad=0.0)
-            autopilot.limit_references(s.conservative_bank_rad, h - s.conservative_height_m,
-                                       h + s.conservative_height_m)
+            self._hold_level(autopilot)
             self.limited = (f"the trim leaves {100 * plan.margin:.0f} % of the travel of its most used surface: "
                             f"bank and height commands limited")
         self.plan, self.mode, self.reconfigured_at_s = plan, plan.mode, float(t)
         self.events.append({"t_s": float(t), "mode": plan.mode, "actuator": ACTUATOR_NAMES[j],
                             "estimated_position": pos})
 
-    def _conservative(self, t, autopilot, reason) -> None:
+    def _hold_level(self, autopilot) -> None:
+        """Wings level, the height held, and the conservative mode's limits on later commands."""
         s = self.settings
         h = float(autopilot.reference[1])
         autopilot.set_reference(altitude_m=h, bank_rad=0.0)
         autopilot.limit_references(s.conservative_bank_rad, h - s.conservative_height_m, h + s.conservative_height_m)
+
+    def _conservative(self, t, autopilot, reason) -> None:
+        self._hold_level(autopilot)
         self.mode, self.conservative_at_s = "conservative", float(t)
         self.events.append({"t_s": float(t), "mode": "conservative", "reason": reason})
 
