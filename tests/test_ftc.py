@@ -11,6 +11,7 @@ from numpy.testing import assert_allclose, assert_array_equal
 
 from uav_fdi.control.autopilot import Autopilot
 from uav_fdi.control.reconfigure import allocation_matrix, design_reconfigured, level_airspeed_for_throttle
+from uav_fdi.diagnosis.config import load_fdi_defaults
 from uav_fdi.dynamics.builtin import BuiltinBackend
 from uav_fdi.errors import DesignError, TrimError, UserInputError
 from uav_fdi.linear.fault_trim import AUTHORITY_MARGIN, trim_fixed
@@ -218,8 +219,16 @@ class _Logic:
 
 
 class _Diagnosis:
+    """Stand-in for the diagnosis: its events, and the hold / re-arm the supervisor asks of it."""
+
     def __init__(self, events):
         self.logic = _Logic(events)
+        self.holds = []
+        self.rearmed_at_s = [[]]
+
+    def hold(self, actuator, value, t, lm=None):
+        self.holds.append((actuator, value, t, lm))
+        self.rearmed_at_s[0].append(t + 3.0)
 
 
 def _run(ftc, diag, ap, y, k0, k1, u_hat=None, check=None):
@@ -271,6 +280,21 @@ def test_supervisor_ambiguity_then_isolation(backend, ap, healthy):
     assert rep["reconfiguration"]["failed_position"] == pytest.approx(8 * D, abs=1e-9)
     assert ap.law.position == rep["reconfiguration"]["failed_position"]
     assert [e["mode"] for e in rep["ftc_events"]] == ["conservative", "reconfigured"]
+    # the diagnosis holds the same estimate as a known input (no model given here: it keeps its design)
+    assert diag.holds == [(2, pytest.approx(8 * D, abs=1e-9), 13.0, None)]
+    # until it has re-armed, its latched first isolation is not a second fault
+    _run(ftc, diag, ap, y, 1301, 1600)
+    assert ftc.mode == "reconfigured" and ftc.second_fault is None
+    diag.logic.events = (None, None, None, ())
+    _run(ftc, diag, ap, y, 1600, 1700)
+    assert ftc.mode == "reconfigured"
+    diag.logic.events = (17.0, "rudder", 17.4, ("rudder",))
+    ftc.step(17.4, diag, None, ap)
+    rep = ftc.report()
+    assert rep["ftc_mode"] == "conservative" and rep["second_fault"]["isolated"] == "rudder"
+    assert ap.law is not None and ap.law.failed == 2  # the one-held law flies on, within the limits
+    assert ap.target[2] == 0.0  # wings level
+    assert "rudder isolated" in rep["ftc_events"][-1]["reason"]
 
 
 @pytest.mark.parametrize("events", [
@@ -287,7 +311,7 @@ def test_supervisor_stays_nominal(backend, ap, healthy, events):
     assert ftc.mode == "nominal" and ap.law is None and ftc.events == []
     assert ap.target[2] == 5 * D
     assert ftc.report() == {"ftc_mode": "nominal", "reconfigured_at_s": None, "conservative_at_s": None,
-                            "ftc_events": [], "ftc_limited": None}
+                            "ftc_events": [], "ftc_limited": None, "second_fault": None}
 
 
 # ------------------------------------------------------------------ [ftc]
@@ -320,21 +344,30 @@ def test_scenario_ftc_error_names_the_field():
 
 # ------------------------------------------------------------------ one flight
 
-def test_flight_stuck_elevator_reconfigured():
-    """Isolated, reconfigured one settle time later on the estimate, the height held within 3 m."""
-    doc = {"name": "t", "backend": "builtin", "duration_s": 25.0, "seed": 3,
+def test_flight_stuck_elevator_reconfigured_then_a_second_fault():
+    """Isolated, reconfigured one settle time later on the estimate, the height held within 3 m; the diagnosis,
+    redesigned about the fault trim, then isolates a rudder bias, and the supervisor goes conservative."""
+    doc = {"name": "t", "backend": "builtin", "duration_s": 32.0, "seed": 3,
            "trim": {"airspeed_mps": V0, "altitude_m": H0},
            "environment": {"sensor_noise": True, "turbulence": "light"},
-           "fault": [{"actuator": "elevator_left", "type": "stuck_at", "t_s": 10.0, "value_deg": 8.0}],
+           "fault": [{"actuator": "elevator_left", "type": "stuck_at", "t_s": 10.0, "value_deg": 8.0},
+                     {"actuator": "rudder", "type": "bias", "t_s": 28.0, "value_deg": 5.0}],
            "ftc": {"reconfigure": True}}
     s = fly(parse_scenario(doc, source="t"), write_log=False).summary
-    assert s["isolated"] == "elevator_left" and s["aborted"] is None
-    assert s["ftc_mode"] == "reconfigured"
+    assert s["isolated"] == "elevator_left" and s["candidates"] == ["elevator_left"] and s["aborted"] is None
     assert 1.0 - 1e-9 <= s["reconfigured_at_s"] - s["isolation_time_s"] <= 1.0 + DT + 1e-9
     plan = s["reconfiguration"]
     assert abs(plan["failed_position"] - 8 * D) <= 1 * D
-    assert s["ftc_events"][-1]["estimated_position"] == plan["failed_position"]
+    rec = s["ftc_events"][0]
+    assert rec["mode"] == "reconfigured" and rec["estimated_position"] == plan["failed_position"]
+    arm_s = load_fdi_defaults("aerosonde").arm_after_s
+    assert rec["diagnosis"] == "redesigned" and rec["diagnosis_armed_at_s"] == pytest.approx(s["reconfigured_at_s"] + arm_s)
     assert s["post_fault_tracking"]["altitude_max_abs_m"] <= 3.0
+    ev = s["diagnosis_events"]
+    assert [e["isolated"] for e in ev] == ["elevator_left", "rudder"]  # nothing between the two
+    assert 28.0 <= ev[1]["detection_time_s"] and ev[1]["isolation_time_s"] <= 29.5
+    assert s["second_fault"]["isolated"] == "rudder"
+    assert s["ftc_mode"] == "conservative" and "rudder isolated" in s["ftc_events"][-1]["reason"]
 
 
 def test_batch_flies_ftc_scenarios_alone():

@@ -302,6 +302,7 @@ class ReconfigurationPlan:
     sink_rate_mps: float | None
     design_s: float = 0.0
     margin: float = 1.0
+    trim: object = None  # the TrimPoint the law is designed about
 
     @staticmethod
     def margin_of(u, failed, u_min, u_max) -> float:
@@ -366,4 +367,5 @@ def plan_reconfiguration(backend, failed: int, position: float, airspeed_mps: fl
     law = design_reconfigured(linearize(backend, tp), failed, tracked, travel=travel)
     return ReconfigurationPlan(law=law, mode=mode, requested_airspeed_mps=float(airspeed_mps), not_trimmed=tried,
                                sink_rate_mps=sink, design_s=round(time.perf_counter() - t0, 3),
-                               margin=ReconfigurationPlan.margin_of(tp.u, failed, backend.ac.u_min, backend.ac.u_max))
+                               margin=ReconfigurationPlan.margin_of(tp.u, failed, backend.ac.u_min, backend.ac.u_max),
+                               trim=tp)

@@ -9,6 +9,14 @@ monitor), among them ``candidates``, the ambiguity set, and the same
 one-flight logic.  A subclass lists its per-flight arrays in ``_ROWS`` and
 its per-flight Python values in ``_LISTS``.
 
+Re-arming (after a fault-tolerant reconfiguration holds the isolated actuator
+at a known position, :meth:`~uav_fdi.diagnosis.monitor.Diagnosis.hold`):
+:meth:`FaultEvents.rearm` files the flight's detection and isolation under
+``past_events`` and clears them, so that a second fault is detected and
+isolated like a first.  The noise statistics the thresholds rest on (listed
+in a subclass's ``_STATS``) are kept; :meth:`FaultEvents.freeze_statistics`
+stops them learning from the residuals of the switch-over.
+
 Example
 -------
 >>> import numpy as np
@@ -35,6 +43,12 @@ class FaultEvents:
 
     _ROWS: tuple = ()
     _LISTS: tuple = ()
+    #: Rows of ``_ROWS`` that :meth:`rearm` keeps (the noise statistics); the others go back to their reset value.
+    _STATS: tuple = ()
+    #: Rows whose reset value is -1 (the others: 0 / False).
+    _MINUS_ONE = ("_cand", "_isolated_index")
+    #: Lists that grow over the whole flight (the others reset to None).
+    _GROWING = ("_flag_times", "_past_events")
     _single = True
     #: The ``[diagnosis] method`` this logic implements.
     method: str = ""
@@ -50,7 +64,10 @@ class FaultEvents:
     flag_times = per_flight("flag_times", "(t, actuator name) each time an alarm rose")
     isolated_index = per_flight("isolated_index", "index of the isolated actuator (-1: not isolated)")
 
+    past_events = per_flight("past_events", "earlier detections and isolations, cleared by :meth:`rearm` (dicts)")
+
     _inhibit = None  # (N,) bool: no isolation is made where set (a sensor alarm stands)
+    _frozen_until = None  # (N,) s: the noise statistics learn nothing before this time
 
     def inhibit(self, mask) -> None:
         """Make no isolation in the flights where ``mask`` is true (one bool, or (N,)), until called again."""
@@ -60,6 +77,53 @@ class FaultEvents:
     def _allowed(self, rows):
         """Which of the flights ``rows`` may isolate now."""
         return np.ones(len(rows), dtype=bool) if self._inhibit is None else ~self._inhibit[rows]
+
+    def _lists_reset(self, N: int) -> None:
+        for k in self._LISTS:
+            setattr(self, k, [[] for _ in range(N)] if k in self._GROWING else [None] * N)
+        self._frozen_until = None
+
+    def _learning(self, t: float, quiet):
+        """``quiet`` (N,) restricted to the flights whose statistics are not frozen at ``t``."""
+        return quiet if self._frozen_until is None else quiet & (t >= self._frozen_until)
+
+    def _rows_of(self, flights):
+        n = len(self._isolated)
+        return np.arange(n) if flights is None else np.atleast_1d(np.asarray(flights, dtype=np.intp))
+
+    def freeze_statistics(self, until_s: float, flights=None) -> None:
+        """The noise statistics of ``flights`` (None: all) learn nothing before ``until_s``."""
+        if self._frozen_until is None:
+            self._frozen_until = np.full(len(self._isolated), -np.inf)
+        self._frozen_until[self._rows_of(flights)] = float(until_s)
+
+    def rearm(self, flights=None) -> None:
+        """File each flight's detection and isolation under ``past_events`` and clear them (see module docstring)."""
+        rows = self._rows_of(flights)
+        for i in rows:
+            if self._detection_time_s[i] is not None:
+                sig = self._signature[i]
+                self._past_events[i].append({
+                    "detection_time_s": self._detection_time_s[i], "first_flag": self._first_flag[i],
+                    "isolated": self._isolated[i], "isolation_time_s": self._isolation_time_s[i],
+                    "signature": None if sig is None else [int(v) for v in sig]})
+        for k in self._ROWS:
+            if k not in self._STATS:
+                getattr(self, k)[rows] = -1 if k in self._MINUS_ONE else 0
+        for k in self._LISTS:
+            if k not in self._GROWING:
+                lst = getattr(self, k)
+                for i in rows:
+                    lst[i] = None
+        self._rearm_extra(rows)
+
+    def carry_history(self, past_events, flag_times) -> None:
+        """A one-flight logic that replaces another (a redesign) takes over its events and alarm times."""
+        self._past_events[0] = list(past_events)
+        self._flag_times[0] = list(flag_times)
+
+    def _rearm_extra(self, rows) -> None:
+        """Clear the subclass's state outside ``_ROWS`` for ``rows`` (e.g. filter states)."""
 
     @property
     def candidates(self):
@@ -94,5 +158,7 @@ class FaultEvents:
             setattr(out, k, [copy.deepcopy(getattr(self, k)[i])])
         if self._inhibit is not None:
             out._inhibit = self._inhibit[i:i + 1].copy()
+        if self._frozen_until is not None:
+            out._frozen_until = self._frozen_until[i:i + 1].copy()
         self._copy_extra(out, i)
         return out

@@ -240,6 +240,13 @@ class HypothesisBank:
         out._s = self._s[i].copy()
         return out
 
+    def clear(self, flights=None) -> None:
+        """Zero the filter states of ``flights`` (None: all; one bank without a batch axis: all)."""
+        if flights is None or self._s.ndim == 1:
+            self._s[...] = 0.0
+        else:
+            self._s[flights] = 0.0
+
     def step(self, r, parity_shift=None) -> np.ndarray:
         """``eps`` (..., 7, 6) for this sample's residuals ``r`` (..., 6).
 
@@ -260,7 +267,9 @@ class HypothesisLogic(FaultEvents):
 
     _ROWS = ("_ebar", "_ms", "_w", "_W", "_sig0", "_alarm", "_above", "_below", "_cand_count", "_cand",
              "_isolated_index", "_detected", "_J", "_mu", "_cands_mask", "_pred", "_D")
-    _LISTS = ("_detection_time_s", "_first_flag", "_isolated", "_isolation_time_s", "_signature", "_flag_times")
+    _LISTS = ("_detection_time_s", "_first_flag", "_isolated", "_isolation_time_s", "_signature", "_flag_times",
+              "_past_events")
+    _STATS = ("_ms", "_w", "_W", "_sig0")
     method = "hypothesis"
     uses_parity_shift = True
 
@@ -281,6 +290,7 @@ class HypothesisLogic(FaultEvents):
         self.update_every = int(update_every)
         self._a = float(np.exp(-dt * update_every / rms_window_s))
         self.n_delay = max(1, int(round(rms_delay_s / (dt * update_every))))
+        self.rms_delay_s = float(rms_delay_s)
         self.arm_after_s = float(arm_after_s)
         self.beta = float(beta)
         if detector not in ("glr", "chi2"):
@@ -314,13 +324,15 @@ class HypothesisLogic(FaultEvents):
         self._cands_mask = np.zeros((N, H - 1), dtype=bool)
         self._pred = np.zeros((N, H, 6))
         self._D = np.zeros(N)
-        for k in self._LISTS:
-            setattr(self, k, [[] for _ in range(N)] if k == "_flag_times" else [None] * N)
+        self._lists_reset(N)
         self._update_weights(np.ones(N, dtype=bool), np.zeros((N, H, 6)))
 
     def _copy_extra(self, out, i: int) -> None:
         out.bank = self.bank.flight(i)
         out._hist = self._hist[:, i:i + 1].copy()
+
+    def _rearm_extra(self, rows) -> None:
+        self.bank.clear(rows)
 
     @property
     def statistic(self):
@@ -381,7 +393,7 @@ class HypothesisLogic(FaultEvents):
             old = self._hist[slot].copy()
             self._hist[slot] = self._ebar
             if self._k // self.update_every > self.n_delay:
-                quiet = ~self._alarm
+                quiet = self._learning(t, ~self._alarm)
                 if quiet.any():
                     a = self._a
                     q = np.flatnonzero(quiet)

@@ -103,7 +103,8 @@ class IsolationLogic(FaultEvents):
     _ROWS = ("_sigma", "_ms", "_w", "_r_avg", "_avg_w", "_mu", "_above", "_below", "_cand", "_cand_count",
              "_isolated_index", "_detected", "_cands_mask")
     _LISTS = ("_misfit", "_detection_time_s", "_first_flag", "_isolated", "_isolation_time_s", "_signature",
-              "_flag_times")
+              "_flag_times", "_past_events")
+    _STATS = ("_sigma", "_ms", "_w")
     method = "thresholds"
 
     sigma = per_flight("sigma", "current thresholds (6,)")
@@ -122,6 +123,7 @@ class IsolationLogic(FaultEvents):
         self._a = float(np.exp(-dt / tau_s))
         self.arm_after_s = float(arm_after_s)
         self.n_delay = max(1, int(round(rms_delay_s / dt)))
+        self.rms_delay_s = float(rms_delay_s)
         self._b = float(np.exp(-dt / average_s))
         self.chi2_margin = float(chi2_margin)
         self.reset()
@@ -147,8 +149,7 @@ class IsolationLogic(FaultEvents):
         self._isolated_index = np.full(N, -1)
         self._detected = np.zeros(N, dtype=bool)
         self._cands_mask = np.zeros((N, m), dtype=bool)  # consistent columns at the last match
-        for k in self._LISTS:
-            setattr(self, k, [[] for _ in range(N)] if k == "_flag_times" else [None] * N)
+        self._lists_reset(N)
 
     def step(self, t, r, parity_shift=None):
         """Update with the residual vector at time ``t`` ((N, 6) in a batch); returns mu (int array).
@@ -162,7 +163,7 @@ class IsolationLogic(FaultEvents):
             self._hist[slot] = R
             self._k += 1
             if self._k > self.n_delay:
-                quiet = ~self._mu.any(axis=1)
+                quiet = self._learning(t, ~self._mu.any(axis=1))
                 if quiet.any():
                     ms = self._a * self._ms + (1.0 - self._a) * old ** 2
                     w = self._a * self._w + (1.0 - self._a)  # weight so far: unbiased early RMS

@@ -52,7 +52,14 @@ def flight_metrics(t, u_pos, u_expected, u_hat, logic, faults, table_name, onset
     m = t >= start
     err = (u_hat - u_pos) * _TO_USER
     rmse = {a: (float(np.sqrt(np.mean(err[m, i] ** 2))) if m.any() else None) for i, a in enumerate(ACTUATOR_NAMES)}
-    det = logic.detection_time_s
+    # after a re-arm (a held actuator, uav_fdi.diagnosis.monitor.Diagnosis.hold) the summary's events stay the
+    # first fault's; every detection and isolation, in order, is in "diagnosis_events"
+    now = {"detection_time_s": logic.detection_time_s, "first_flag": logic.first_flag, "isolated": logic.isolated,
+           "isolation_time_s": logic.isolation_time_s,
+           "signature": None if logic.signature is None else [int(v) for v in logic.signature]}
+    history = list(logic.past_events) + ([now] if now["detection_time_s"] is not None else [])
+    first = history[0] if history else now
+    det = first["detection_time_s"]
     return {
         "faults": [f.to_dict() for f in faults],
         "table": table_name,
@@ -61,15 +68,16 @@ def flight_metrics(t, u_pos, u_expected, u_hat, logic, faults, table_name, onset
         "departure_time_s": t_dep,
         # negative when the diagnosis flags a deviation smaller than the 2 deg / 10 % departure
         "detection_delay_s": (det - t_dep) if (det is not None and t_dep is not None) else None,
-        "first_flag": logic.first_flag,
-        "isolated": logic.isolated,
+        "first_flag": first["first_flag"],
+        "isolated": first["isolated"],
         # the hypotheses still in the running: the isolated actuator, an ambiguity set, or [] (nothing detected)
-        "candidates": list(logic.candidates),
+        "candidates": list(logic.candidates) if not logic.past_events else [first["isolated"]],
         "method": logic.method,
-        "isolation_time_s": logic.isolation_time_s,
+        "isolation_time_s": first["isolation_time_s"],
+        "diagnosis_events": history,
         "false_alarms": len(flags_before),
         "false_alarm_flags": [{"t_s": ft[0], "actuator": ft[1]} for ft in flags_before[:20]],
-        "signature": None if logic.signature is None else dict(zip(ACTUATOR_NAMES, map(int, logic.signature))),
+        "signature": None if first["signature"] is None else dict(zip(ACTUATOR_NAMES, first["signature"])),
         "estimation_rmse_deg": rmse,
         "estimation_rmse_units": "throttle %, surfaces deg",
     }

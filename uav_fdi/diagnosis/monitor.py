@@ -8,6 +8,18 @@ configuration's ``throttle_channel`` is ``"accelerometer"``; the isolation logic
 states, detection and isolation; after an isolation (if enabled) the other
 observer is corrected with the isolated actuator's estimate.
 
+A second fault (after a fault-tolerant reconfiguration): :meth:`Diagnosis.hold`
+makes the isolated actuator a **known constant input** at its held (estimated)
+position: both observers are fed that position (its own observer's residual
+then checks that it stays there; the other observer's correction ends), and
+``rearm_after_s`` later, when the observers have settled on it, the logic is
+re-armed (:meth:`~uav_fdi.diagnosis.events.FaultEvents.rearm`): a second fault
+is detected and isolated with the same signatures as a first, and a held
+actuator that moves again is isolated as itself.  The observers' matrices are
+not redesigned: with the held position known, the unknown-input decoupling of
+every other actuator is unchanged, and keeping the held actuator's channel
+watches the stuck surface.
+
 Batches: ``reset(u0, n=N)`` runs N flights on one design (the observers, H
 filters and signatures are designed once); :meth:`Diagnosis.step` then takes
 ``y`` (N, 9) and ``u_bar_prev`` (N, 6), and ``correction`` may differ per
@@ -36,6 +48,7 @@ import dataclasses
 
 import numpy as np
 
+from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.batching import per_flight
 from uav_fdi.diagnosis.config import DiagnosisConfig, load_fdi_defaults
 from uav_fdi.diagnosis.incidence import PAPER_TABLE_I, dc_signatures, derive_table
@@ -64,35 +77,53 @@ class Diagnosis:
         signature matrix G."""
         self.config = config or load_fdi_defaults(ac.folder)
         c = self.config
-        self.lm = lm
+        self.ac = ac
         self.dt = 1.0 / float(rate_hz)
-        self.gen = generator if generator is not None else ResidualGenerator(
-            lm, rate_hz, bandwidths_rad_s=c.bandwidths_rad_s, free_pole_rad_s=c.free_pole_rad_s,
-            gust_decoupling=c.gust_decoupling, gust_bandwidth_rad_s=c.gust_bandwidth_rad_s,
-            residual_lowpass_rad_s=c.residual_lowpass_rad_s)
         self.servo = ServoModel(ac, self.dt)
-        self.G = signatures(self.gen)
         if c.throttle_channel == "accelerometer":
             self.parity = ThrottleParity(ac, self.dt, lowpass_rad_s=c.bandwidths_rad_s[0])
-            self.G[0] = self.parity.signature_row(lm.x0, lm.u0)
-        self.derived_table = derive_table(self.G, c.thresholds, c.delta_ref)
-        self.table = PAPER_TABLE_I if c.table == "paper" else self.derived_table
-        if c.method == "hypothesis":
-            self.logic = self._hypothesis_logic(c)
-        else:
-            self.logic = IsolationLogic(self.table, c.thresholds, self.dt, persist_s=c.persist_s,
-                                        isolate_hold_s=c.isolate_hold_s, kappa=c.kappa, tau_s=c.rms_window_s,
-                                        arm_after_s=c.arm_after_s,
-                                        G=None if c.table == "paper" else self.G)
+        # the accelerometer offset is learned while the first design is not armed (healthy by assumption)
+        self._learn_until_s = c.arm_after_s
+        self._signatures = signatures
+        self.redesigned_at_s = None
+        self._design(lm, generator)
         self.corrected_at_s = None
-        self.correction, self._corrected = np.array([c.correction]), np.zeros(1, dtype=bool)
+        self.correction, self._corrected = np.array([c.correction]), np.zeros((1, 6), dtype=bool)
+        self._held, self._held_value, self._rearm_at = np.zeros((1, 6), dtype=bool), np.zeros((1, 6)), [None]
+        self.rearmed_at_s = [[]]  # per flight: when the logic arms again after each hold
         if c.sensor_monitor and c.sensors is None:
             raise UserInputError(f"{c.source}: sensor_monitor = true needs the [sensors] table of fdi.toml (the "
                                  "monitor's thresholds); add it (benchmarks/sensor_faults.py --calibrate measures "
                                  "them) or set [diagnosis] sensor_monitor = false")
         self.sensors = SensorMonitor(ac, self.dt, settings=c.sensors) if c.sensor_monitor else None
 
-    def _hypothesis_logic(self, c):
+    def _design(self, lm, generator=None, arm_after_s=None):
+        """Observers (unless ``generator`` is given), signatures, table and logic about ``lm``."""
+        c = self.config
+        self.lm = lm
+        self.gen = generator if generator is not None else ResidualGenerator(
+            lm, 1.0 / self.dt, bandwidths_rad_s=c.bandwidths_rad_s, free_pole_rad_s=c.free_pole_rad_s,
+            gust_decoupling=c.gust_decoupling, gust_bandwidth_rad_s=c.gust_bandwidth_rad_s,
+            residual_lowpass_rad_s=c.residual_lowpass_rad_s)
+        self.G = self._signatures(self.gen)
+        if self.parity is not None:
+            self.G[0] = self.parity.signature_row(lm.x0, lm.u0)
+        self.derived_table = derive_table(self.G, c.thresholds, c.delta_ref)
+        self.table = PAPER_TABLE_I if c.table == "paper" else self.derived_table
+        arm = c.arm_after_s if arm_after_s is None else float(arm_after_s)
+        if c.method == "hypothesis":
+            self.logic = self._hypothesis_logic(c, arm)
+        else:
+            self.logic = IsolationLogic(self.table, c.thresholds, self.dt, persist_s=c.persist_s,
+                                        isolate_hold_s=c.isolate_hold_s, kappa=c.kappa, tau_s=c.rms_window_s,
+                                        arm_after_s=arm, G=None if c.table == "paper" else self.G)
+
+    @property
+    def redesignable(self) -> bool:
+        """Whether :meth:`hold` can redesign the observers about a new trim (the two-UIDFO generator)."""
+        return isinstance(self.gen, ResidualGenerator)
+
+    def _hypothesis_logic(self, c, arm_after_s):
         if c.noise_model is None:
             raise UserInputError(f"{c.source}: method \"hypothesis\" needs a residual noise model "
                                  "(residual_noise.json beside fdi.toml); run `uav-fdi calibrate`, or set "
@@ -112,7 +143,7 @@ class Diagnosis:
         return HypothesisLogic(bank, noise.at(self.lm.trim.airspeed_mps), self.dt, window_s=h.window_s,
                                detect_chi2=noise.detect_chi2 * scale, consistent_chi2=h.consistent_chi2,
                                margin=h.margin, isolate_hold_s=h.isolate_hold_s, persist_s=c.persist_s,
-                               rms_window_s=c.rms_window_s, arm_after_s=c.arm_after_s, beta=h.beta)
+                               rms_window_s=c.rms_window_s, arm_after_s=arm_after_s, beta=h.beta)
 
     def reset(self, u0=None, n=None, correction=None, sensor_noise=True):
         """Initial state (actuators at ``u0``); ``n``: a batch of n flights, ``correction`` (n,) per flight.
@@ -132,7 +163,10 @@ class Diagnosis:
         self._corrected_at_s = [None] * (1 if n is None else n)
         self.correction = np.broadcast_to(self.config.correction if correction is None else correction,
                                           (len(self._corrected_at_s),)).astype(bool)
-        self._corrected = np.zeros(len(self._corrected_at_s), dtype=bool)
+        N = len(self._corrected_at_s)
+        self._corrected = np.zeros((N, 6), dtype=bool)
+        self._held, self._held_value, self._rearm_at = np.zeros((N, 6), dtype=bool), np.zeros((N, 6)), [None] * N
+        self.rearmed_at_s = [[] for _ in range(N)]
         lead = () if n is None else (n,)
         self._u_exp = np.array(np.broadcast_to(u0, lead + (6,)), float)
         self._u_hat = self._u_exp.copy()
@@ -149,6 +183,8 @@ class Diagnosis:
         out._corrected_at_s = [self._corrected_at_s[i]]
         out.correction = self.correction[i:i + 1].copy()
         out._corrected = self._corrected[i:i + 1].copy()
+        out._held, out._held_value = self._held[i:i + 1].copy(), self._held_value[i:i + 1].copy()
+        out._rearm_at, out.rearmed_at_s = [self._rearm_at[i]], [list(self.rearmed_at_s[i])]
         out.config = dataclasses.replace(self.config, correction=bool(self.correction[i]))
         out.servo = copy.copy(self.servo)
         out.servo.position = self.servo.position[i].copy()
@@ -159,6 +195,64 @@ class Diagnosis:
             out.sensors = self.sensors.flight(i)
         out._u_exp, out._u_hat = self._u_exp[i].copy(), self._u_hat[i].copy()
         return out
+
+    @property
+    def held(self):
+        """Names of the actuators held at a known position (:meth:`hold`); one tuple per flight in a batch."""
+        names = [self.held_of(i) for i in range(len(self._held))]
+        return names[0] if self._single else names
+
+    def held_of(self, i: int = 0) -> tuple:
+        """Flight ``i``'s held actuators (a batch or one flight)."""
+        return tuple(a for a, h in zip(ACTUATOR_NAMES, self._held[i]) if h)
+
+    def hold(self, actuator: int, value: float, t: float, lm=None, rearm_after_s: float = 3.0, flights=None) -> None:
+        """From ``t`` on, actuator ``actuator`` is a known input held at ``value`` (SI); see the module docstring.
+
+        ``lm``: the linear model about the trim flown with it held (its ``u0`` holds ``value``).  The
+        observers, signatures and logic are then redesigned about it, and the new logic arms after the
+        configuration's ``arm_after_s`` (its noise statistics warm up as at the start of a flight); the
+        earlier events are kept in its ``past_events``.  Without ``lm`` (or with an estimator that cannot
+        be redesigned) the design is kept and the logic re-arms ``rearm_after_s`` later.
+        ``flights``: indices in a batch (None: all; a redesign is for one flight).
+        """
+        rows = np.arange(len(self._rearm_at)) if flights is None else np.atleast_1d(flights)
+        self._held[rows, actuator] = True
+        self._held_value[rows, actuator] = float(value)
+        self._corrected[rows, actuator] = False
+        if self.parity is not None:
+            self.parity.corrected[Ellipsis if self._single else rows, actuator] = False
+        if lm is not None and self.redesignable:
+            if not self._single:
+                raise ValueError("Diagnosis.hold: a redesign is for a one-flight diagnosis")
+            self._redesign(lm, float(t))
+            return
+        self.gen.corrected[Ellipsis if self._single else rows, actuator] = False
+        for i in rows:
+            self._rearm_at[i] = float(t) + float(rearm_after_s)
+            self.rearmed_at_s[i].append(self._rearm_at[i])
+        self.logic.freeze_statistics(float(t) + float(rearm_after_s) + self.logic.rms_delay_s,
+                                     None if self._single else rows)
+
+    def _redesign(self, lm, t: float) -> None:
+        old = self.logic
+        past = list(old.past_events)
+        det, iso, iso_t, _ = old.events_of(0)
+        if det is not None:
+            sig = old.signature
+            past.append({"detection_time_s": det, "first_flag": old.first_flag, "isolated": iso,
+                         "isolation_time_s": iso_t, "signature": None if sig is None else [int(v) for v in sig]})
+        # the new observers start at the new trim; their transient has decayed when the new logic arms
+        self._design(lm, arm_after_s=t + self.config.arm_after_s)
+        self.logic.carry_history(past, old.flag_times)
+        self.redesigned_at_s = t
+        self.rearmed_at_s[0].append(t + self.config.arm_after_s)
+
+    def _rearm_due(self, t) -> None:
+        due = [i for i, ta in enumerate(self._rearm_at) if ta is not None and t >= ta - 1e-9]
+        for i in due:
+            self.logic.rearm(None if self._single else [i])
+            self._rearm_at[i] = None
 
     def step(self, t, y, u_bar_prev, f_x=None, f=None, h_gps=None):
         """One sample at time ``t``: measurement, the command sent at the previous sample, body-x specific force.
@@ -179,6 +273,9 @@ class Diagnosis:
                 f_x = self.sensors.corrected_f_x(f_x)
         self.y_used = y
         u_exp = self.servo.position if u_bar_prev is None else self.servo.step(u_bar_prev)
+        if self._held.any():
+            u_exp = np.where(self._held[0] if self._single else self._held, self._held_value[0] if self._single
+                             else self._held_value, u_exp)
         u_hat, r = self.gen.step(y, u_exp)
         shift = None
         if self.parity is not None:
@@ -187,19 +284,24 @@ class Diagnosis:
             if self.logic.uses_parity_shift:  # each surface moved by its residual (its fault, through H, under its hypothesis)
                 shift = self.parity.hypothesis_shift(y, u_exp, u_exp + r)
             # the accelerometer offset is learned while the logic is not armed (healthy by assumption)
-            thr, r_thr = self.parity.step(t, y, f_x, u_exp, u_hat, learn=t < self.logic.arm_after_s)
+            thr, r_thr = self.parity.step(t, y, f_x, u_exp, u_hat, learn=t < self._learn_until_s)
             self.gen.replace_estimate(0, thr)
             u_hat, r = self.gen.u_hat, r.copy()
             r[..., 0] = r_thr
+        if any(ta is not None for ta in self._rearm_at):
+            self._rearm_due(t)
         mu = self.logic.step(t, r, shift)
         iso = np.atleast_1d(self.logic.isolated_index)
-        for i in np.flatnonzero(self.correction & (iso >= 0) & ~self._corrected):
+        rows = np.arange(len(iso))
+        j = np.maximum(iso, 0)
+        for i in np.flatnonzero(self.correction & (iso >= 0) & ~self._corrected[rows, j] & ~self._held[rows, j]):
             flights = None if self._single else [i]
             self.gen.correct(int(iso[i]), flights)
             if self.parity is not None:
                 self.parity.correct(int(iso[i]), flights)
-            self._corrected[i] = True
-            self._corrected_at_s[i] = float(t)
+            self._corrected[i, iso[i]] = True
+            if self._corrected_at_s[i] is None:
+                self._corrected_at_s[i] = float(t)
         if self.sensors is not None:
             self._u_exp, self._u_hat = np.array(u_exp, float), np.array(u_hat, float)
         return u_hat, r, mu

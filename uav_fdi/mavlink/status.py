@@ -55,7 +55,8 @@ RESIDUAL_NAMES = {"throttle": "r_thr", "aileron_right": "r_ail_r", "aileron_left
 SHORT_NAMES = {a: n[2:] for a, n in RESIDUAL_NAMES.items()}
 #: NAMED_VALUE_INT name of the fault bit mask.
 MASK_NAME = "fdi_mask"
-#: Bits 0-5: logic state mu of each actuator (ACTUATOR_NAMES order); bits 8-13: the isolated actuator.
+#: Bits 0-5: logic state mu of each actuator (ACTUATOR_NAMES order); bits 8-13: the isolated actuators (a first
+#: fault held by the fault-tolerant reconfiguration keeps its bit while a second one is diagnosed).
 MASK_ISOLATED_SHIFT = 8
 #: Bit 16: a fault has been detected (latched).
 MASK_DETECTED = 1 << 16
@@ -69,10 +70,10 @@ STATUS_COMPONENT = mavlink2.MAV_COMP_ID_ONBOARD_COMPUTER
 
 def fault_mask(mu, isolated, detected, suspended=False, ftc_mode="nominal") -> int:
     """The ``fdi_mask`` integer: mu bits 0-5, isolated actuator bits 8-13, detected bit 16, suspended bit 17,
-    the fault-tolerance mode in bits 18-19."""
+    the fault-tolerance mode in bits 18-19.  ``isolated``: a name, a sequence of names, or None."""
     m = 0 if mu is None else sum(1 << i for i, v in enumerate(mu) if v)
-    if isolated is not None:
-        m |= 1 << (MASK_ISOLATED_SHIFT + ACTUATOR_NAMES.index(isolated))
+    for name in (() if isolated is None else (isolated,) if isinstance(isolated, str) else isolated):
+        m |= 1 << (MASK_ISOLATED_SHIFT + ACTUATOR_NAMES.index(name))
     if detected:
         m |= MASK_DETECTED
     if suspended:
@@ -134,7 +135,8 @@ class StatusStream:
         self.channel = Channel(sysid, STATUS_COMPONENT, output, tlog)
         self._hb = Every(self.heartbeat_hz)
         self._every = Every(self.rate_hz)
-        self._detected = self._isolated = False
+        self._detected = False
+        self._isolated = set()  # names already announced
         self.ambiguity_hold_s = float(ambiguity_hold_s)
         self._ambiguity, self._ambiguity_since, self._reported = (), 0.0, set()
         self._ftc_mode = "nominal"
@@ -147,7 +149,7 @@ class StatusStream:
 
     def on_step(self, s) -> None:
         self.update(s.t, s.u_hat, s.residual, s.mu, s.detected_at_s, s.isolated, s.isolated_at_s,
-                    candidates=s.candidates, ftc_mode=s.ftc_mode)
+                    candidates=s.candidates, ftc_mode=s.ftc_mode, held=s.held)
 
     def on_finish(self, res) -> None:
         self.close()
@@ -155,15 +157,16 @@ class StatusStream:
 
     # the stream
     def update(self, t, u_hat, residual, mu, detected_at_s, isolated, isolated_at_s, suspended=False,
-               candidates=(), ftc_mode="nominal") -> None:
+               candidates=(), ftc_mode="nominal", held=()) -> None:
         """One sample of the diagnosis at simulated time ``t`` (None entries: nothing to report).
 
         ``candidates``: the logic's ambiguity set (its ``candidates``); two or more while nothing is
         isolated are reported by a STATUSTEXT once the set has held for ``ambiguity_hold_s``.
+        ``held``: actuators isolated earlier and held by the reconfiguration (they keep their mask bits).
         """
         mav, send = self.channel.mav, self.channel.send
         if self._hb.due(t):
-            state = mavlink2.MAV_STATE_CRITICAL if isolated is not None else mavlink2.MAV_STATE_ACTIVE
+            state = mavlink2.MAV_STATE_CRITICAL if isolated is not None or held else mavlink2.MAV_STATE_ACTIVE
             send(mav.heartbeat_encode(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID,
                                       0, 0, state), t)
         if detected_at_s is not None and not self._detected:
@@ -177,8 +180,8 @@ class StatusStream:
               and t - self._ambiguity_since >= self.ambiguity_hold_s - 1e-9):
             self._reported.add(ambiguity)
             self.text(t, mavlink2.MAV_SEVERITY_WARNING, _ambiguity_text(self._ambiguity_since, ambiguity))
-        if isolated is not None and not self._isolated:
-            self._isolated = True
+        if isolated is not None and isolated not in self._isolated:
+            self._isolated.add(isolated)
             self.text(t, mavlink2.MAV_SEVERITY_CRITICAL, f"FDI {isolated} fault isolated t={isolated_at_s:.2f}s")
         if ftc_mode != self._ftc_mode:
             self._ftc_mode = ftc_mode
@@ -193,7 +196,8 @@ class StatusStream:
             for a, v in zip(ACTUATOR_NAMES, residual):
                 send(mav.named_value_float_encode(ms, RESIDUAL_NAMES[a].encode(), float(v)), t)
         send(mav.named_value_int_encode(ms, MASK_NAME.encode(),
-                                        fault_mask(mu, isolated, detected_at_s is not None, suspended, ftc_mode)),
+                                        fault_mask(mu, (*held, *(() if isolated is None else (isolated,))),
+                                                   detected_at_s is not None or bool(held), suspended, ftc_mode)),
              t)
 
     def text(self, t, severity: int, text: str) -> None:

@@ -228,4 +228,5 @@ def _sample(rec, ix, k, tk, diag, i, ftc=None) -> StepSample:
                       u_pos=rec["u_pos"][ix], u_hat=rec["u_hat"][ix] if has else None,
                       residual=rec["residual"][ix] if has else None, mu=rec["mu"][ix] if has else None,
                       detected_at_s=det, isolated=iso, isolated_at_s=iso_t, candidates=tuple(cands),
-                      ftc_mode="nominal" if ftc is None else ftc.mode)
+                      ftc_mode="nominal" if ftc is None else ftc.mode,
+                      held=diag.held_of(i) if has else ())

@@ -30,9 +30,15 @@ reads the actuator logic's events:
 * a sensor isolation (``sensor:<name>``): no action; the actuator logic is held
   while a sensor alarm stands, so no reconfiguration follows it.
 
-After the reconfiguration the diagnosis keeps its isolation: its observers are
-not redesigned with the held actuator as a known input, so a second fault is
-not diagnosed (see docs/ftc.md).
+At the reconfiguration the diagnosis is redesigned about the fault trim, on
+the flight's own back-end, with the failed actuator a known input at the same
+held position (:meth:`~uav_fdi.diagnosis.monitor.Diagnosis.hold`); it arms
+again after ``arm_after_s`` of ``fdi.toml``.  A **second fault** then detected and
+isolated (another actuator, or the held one moving again) is reported
+(``ftc_events``, ``second_fault``) and gives the conservative mode: the
+reconfigured law is designed for one held actuator, so it keeps flying, with
+the wings held level and the references limited.  A second ambiguity does the
+same.  There is no reconfiguration for two failed actuators.
 
 Example
 -------
@@ -115,11 +121,16 @@ class FaultTolerance:
         Altitude of the re-trim.
     dt : float
         Loop period, s.
+    diagnosis_model : callable, optional
+        ``TrimPoint -> LinearModel`` of the flight's own back-end: the diagnosis is
+        redesigned about the fault trim on it.  None: the diagnosis keeps its design
+        and re-arms.
     """
 
-    def __init__(self, settings: FtcSettings, design_backend, altitude_m: float, dt: float):
+    def __init__(self, settings: FtcSettings, design_backend, altitude_m: float, dt: float, diagnosis_model=None):
         self.settings = settings
         self.backend = design_backend
+        self.diagnosis_model = diagnosis_model
         self.altitude_m = float(altitude_m)
         self.dt = float(dt)
         self.mode = "nominal"
@@ -134,18 +145,24 @@ class FaultTolerance:
         self._ambiguous_since = None
         self._gave_up = False  # an isolation that could not be reconfigured is not retried
         self.limited = None  # why the reconfigured flight keeps reference limits, or None
+        self.second_fault = None  # what the re-armed diagnosis found after the reconfiguration
 
     def step(self, t: float, diagnosis, u_hat, autopilot) -> None:
         """One step: after ``diagnosis.step`` (whose estimate is ``u_hat``), before ``autopilot.update``."""
         if u_hat is not None:
             self._u_hat[self._k % len(self._u_hat)] = u_hat
             self._k += 1
-        if self.mode in ("reconfigured", "glide") or self._gave_up or diagnosis is None:
+        if diagnosis is None or self._gave_up:
             return
         det, iso, iso_t, cands = diagnosis.logic.events_of(0)
+        if self.mode in ("reconfigured", "glide") or self.second_fault is not None:
+            armed = diagnosis.rearmed_at_s[0]  # before it, the logic's events are still the first fault's
+            if self.second_fault is None and det is not None and armed and t >= armed[-1] - 1e-9:
+                self._after_reconfiguration(t, det, iso, cands, autopilot)
+            return
         if iso in ACTUATOR_NAMES:
             if t - iso_t >= self.settings.estimate_settle_s - 1e-9:
-                self._reconfigure(t, ACTUATOR_NAMES.index(iso), autopilot)
+                self._reconfigure(t, ACTUATOR_NAMES.index(iso), autopilot, diagnosis)
             return
         if det is not None and len(cands) >= 2:
             if self._ambiguous_since is None:
@@ -161,7 +178,26 @@ class FaultTolerance:
         lo, hi = self.backend.ac.u_min[j], self.backend.ac.u_max[j]
         return float(np.clip(v.mean(), lo, hi)) if v.size else float("nan")
 
-    def _reconfigure(self, t, j, autopilot) -> None:
+    def _after_reconfiguration(self, t, det, iso, cands, autopilot) -> None:
+        """The re-armed diagnosis (detection ``det``) after the reconfiguration: a second isolation, or an
+        ambiguity held ``ambiguity_hold_s``, gives the conservative mode."""
+        if iso is None:
+            if len(cands) < 2:
+                self._ambiguous_since = None
+                return
+            if self._ambiguous_since is None:
+                self._ambiguous_since = t
+            if t - self._ambiguous_since < self.settings.ambiguity_hold_s - 1e-9:
+                return
+            what = f"ambiguity {{{', '.join(cands)}}}"
+        else:
+            what = f"{iso} isolated" + (" again (the held actuator moved)" if iso == ACTUATOR_NAMES[self.plan.law.failed] else "")
+        self.second_fault = {"t_s": float(t), "detection_time_s": float(det), "isolated": iso,
+                             "candidates": list(cands)}
+        self._conservative(t, autopilot, f"second fault after the reconfiguration: {what}; the law is "
+                                         f"designed for one held actuator")
+
+    def _reconfigure(self, t, j, autopilot, diagnosis=None) -> None:
         from uav_fdi.control.reconfigure import plan_reconfiguration
 
         pos = self._estimate(j)
@@ -177,13 +213,19 @@ class FaultTolerance:
             self._gave_up = True
             return
         autopilot.reconfigure(plan.law, blend_s=self.settings.blend_s)
+        if diagnosis is not None:
+            lm = None if self.diagnosis_model is None else self.diagnosis_model(plan.trim)
+            diagnosis.hold(j, pos, t, lm=lm)
         if plan.margin < MIN_MARGIN:  # the trim leaves no authority to manoeuvre: hold the wings level
             self._hold_level(autopilot)
             self.limited = (f"the trim leaves {100 * plan.margin:.0f} % of the travel of its most used surface: "
                             f"bank and height commands limited")
         self.plan, self.mode, self.reconfigured_at_s = plan, plan.mode, float(t)
-        self.events.append({"t_s": float(t), "mode": plan.mode, "actuator": ACTUATOR_NAMES[j],
-                            "estimated_position": pos})
+        event = {"t_s": float(t), "mode": plan.mode, "actuator": ACTUATOR_NAMES[j], "estimated_position": pos}
+        if diagnosis is not None:
+            event["diagnosis"] = "redesigned" if getattr(diagnosis, "redesigned_at_s", None) == t else "re-armed"
+            event["diagnosis_armed_at_s"] = diagnosis.rearmed_at_s[0][-1] if diagnosis.rearmed_at_s[0] else None
+        self.events.append(event)
 
     def _hold_level(self, autopilot) -> None:
         """Wings level, the height held, and the conservative mode's limits on later commands."""
@@ -206,6 +248,7 @@ class FaultTolerance:
         if self.reason:
             out["ftc_reason"] = self.reason
         out["ftc_limited"] = self.limited
+        out["second_fault"] = self.second_fault
         return out
 
 

@@ -72,6 +72,7 @@ class StepSample:
     isolated_at_s: float | None
     candidates: tuple = ()   # the ambiguity set while detected and not isolated (see FaultEvents.candidates)
     ftc_mode: str = "nominal"    # the fault-tolerance mode (uav_fdi.runtime.ftc.FTC_MODES)
+    held: tuple = ()         # actuators held at a known position after a reconfiguration (Diagnosis.hold)
 
 
 def call_hooks(hooks, method: str, arg) -> None:

@@ -34,6 +34,8 @@ Example
 
 from __future__ import annotations
 
+import dataclasses
+
 import datetime as _dt
 import hashlib
 import json
@@ -428,10 +430,18 @@ def build_ftc(sc: Scenario, plant):
     st = sc.extensions.get("ftc")
     if st is None or not st.reconfigure:
         return None
+    from uav_fdi.linear.linearize import linearize
     from uav_fdi.linear.trim import make_backend
     from uav_fdi.runtime.ftc import FaultTolerance
 
-    return FaultTolerance(st, make_backend("builtin", sc.aircraft, rate_hz=sc.rate_hz), sc.altitude_m, plant.dt)
+    design = make_backend("builtin", sc.aircraft, rate_hz=sc.rate_hz)
+
+    def diagnosis_model(tp):
+        """The flight's own back-end linearised about the fault trim (JSBSim: another instance, not the plant)."""
+        own = design if plant.name == "builtin" else make_backend(plant.name, sc.aircraft, rate_hz=sc.rate_hz)
+        return linearize(own, dataclasses.replace(tp, backend=plant.name))
+
+    return FaultTolerance(st, design, sc.altitude_m, plant.dt, diagnosis_model=diagnosis_model)
 
 
 def ftc_summary(res, ftc) -> dict:

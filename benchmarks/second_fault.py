@@ -1,0 +1,107 @@
+"""A second fault after a reconfiguration: what the re-armed diagnosis finds (issue 18).
+
+Run from the repository root::
+
+    python benchmarks/second_fault.py                       # both back-ends, 25 m/s, seed 3
+    python benchmarks/second_fault.py --backends builtin --seed 9 --workers 2
+
+Every flight: 45 s at the airspeed and 100 m, light turbulence, sensor noise, ``[ftc] reconfigure =
+true``; a first fault at 10 s (one the reconfiguration flies: a surface stuck at 8 deg, or the throttle
+stuck at 40 %), the isolation table's manoeuvres (a 20 deg bank at 14 s, level at 22 s, +10 m at 26 s),
+then at 30 s a second fault on each other actuator (a 5 deg bias, the throttle stuck at 60 %),
+or none.  After the reconfiguration the diagnosis holds the first actuator as a known input at its
+estimated position and re-arms ``rearm_after_s`` (3 s) later
+(:meth:`uav_fdi.diagnosis.monitor.Diagnosis.hold`).  The table gives, per flight: the second
+detection and isolation (or the ambiguity set), the delay from the second onset, the FTC mode at the
+end, and whether the flight departed.  With no second fault, any second event is a false alarm.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from multiprocessing import Pool
+
+MANOEUVRES = [{"t_s": 14.0, "bank_deg": 20.0}, {"t_s": 22.0, "bank_deg": 0.0}, {"t_s": 26.0, "altitude_m": 110.0}]
+ACTUATORS = ("throttle", "aileron_right", "aileron_left", "elevator_right", "elevator_left", "rudder")
+FIRST = [("aileron_right", {"type": "stuck_at", "value_deg": 8.0}),
+         ("elevator_left", {"type": "stuck_at", "value_deg": 8.0}),
+         ("rudder", {"type": "stuck_at", "value_deg": -8.0}),
+         ("throttle", {"type": "stuck_at", "value_pct": 40.0})]
+SECOND_ONSET_S = 30.0
+
+
+def second_fault_of(actuator):
+    if actuator == "throttle":
+        return {"type": "stuck_at", "value_pct": 60.0}
+    return {"type": "bias", "value_deg": 5.0}
+
+
+def _fly(job):
+    from uav_fdi.threads import limit_blas_threads
+
+    limit_blas_threads()
+    from uav_fdi.runtime.loop import fly
+    from uav_fdi.runtime.scenario import parse_scenario
+
+    backend, first, first_fault, second, airspeed, seed = job
+    faults = [dict(actuator=first, t_s=10.0, **first_fault)]
+    if second is not None:
+        faults.append(dict(actuator=second, t_s=SECOND_ONSET_S, **second_fault_of(second)))
+    doc = {"name": "second-fault", "backend": backend, "duration_s": 45.0, "seed": seed,
+           "trim": {"airspeed_mps": airspeed, "altitude_m": 100.0},
+           "environment": {"sensor_noise": True, "turbulence": "light"}, "command": MANOEUVRES,
+           "fault": faults, "ftc": {"reconfigure": True}}
+    t0 = time.perf_counter()
+    s = fly(parse_scenario(doc, source="bench"), write_log=False).summary
+    keys = ("isolated", "diagnosis_events", "ftc_mode", "reconfigured_at_s", "second_fault", "aborted",
+            "post_fault_tracking")
+    return {**{k: s.get(k) for k in keys}, "wall_s": time.perf_counter() - t0}
+
+
+def verdict(job, o):
+    """(second-event text, delay text, right?) of one flight."""
+    second = job[3]
+    later = o["diagnosis_events"][1:]
+    if o["reconfigured_at_s"] is None:
+        return "not reconfigured", "-", None
+    if not later:
+        return ("nothing (missed)" if second else "nothing"), "-", second is None
+    ev = later[0]
+    what = ev["isolated"] or "detected, not isolated"
+    if second is None or ev["detection_time_s"] < SECOND_ONSET_S:
+        return f"false alarm: {what} at {ev['detection_time_s']:.1f} s", "-", False
+    delay = (ev["isolation_time_s"] or ev["detection_time_s"]) - SECOND_ONSET_S
+    return what, f"{delay:.2f}", ev["isolated"] == second
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--backends", nargs="+", default=["builtin", "jsbsim"])
+    ap.add_argument("--airspeed", type=float, default=25.0)
+    ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--workers", type=int, default=1)
+    args = ap.parse_args(argv)
+    jobs = [(b, first, ff, second, args.airspeed, args.seed) for b in args.backends for first, ff in FIRST
+            for second in (None, *[a for a in ACTUATORS if a != first])]
+    t0 = time.perf_counter()
+    with Pool(args.workers) as pool:
+        outs = pool.map(_fly, jobs, chunksize=1)
+    print(f"{len(jobs)} flights, {time.perf_counter() - t0:.0f} s on {args.workers} worker(s); airspeed "
+          f"{args.airspeed:g} m/s, seed {args.seed}, second fault at {SECOND_ONSET_S:g} s\n")
+    print("| back-end | first fault | second fault | second event | delay (s) | right | FTC mode at the end | departed |")
+    print("|---|---|---|---|---|---|---|---|")
+    right = total = 0
+    for job, o in zip(jobs, outs):
+        what, delay, ok = verdict(job, o)
+        first = f"{job[1]} {next(iter(v for k, v in job[2].items() if k.startswith('value')))}"
+        total += ok is not None
+        right += bool(ok)
+        print(f"| {job[0]} | {first} | {job[3] or 'none'} | {what} | {delay} | {'yes' if ok else 'no' if ok is not None else '-'} "
+              f"| {o['ftc_mode']} | {'yes' if o['aborted'] else 'no'} |")
+    print(f"\n{right} of {total} reconfigured flights right (second fault isolated, or nothing when there is none)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
