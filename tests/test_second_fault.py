@@ -139,16 +139,19 @@ def _linear_flight(diag, lm, t0, n, bias=None, held=None, held_from_s=0.0):
     return np.array(res)
 
 
-def test_hold_redesigns_about_the_fault_trim(fault_lm):
+@pytest.mark.parametrize("method", ["hypothesis", "thresholds"])
+def test_hold_redesigns_about_the_fault_trim(fault_lm, method):
     """Redesigned about the trim with the held half, the diagnosis sees nothing in healthy flight although
     the held half is commanded elsewhere, arms after arm_after_s, and then isolates a second fault."""
     lm25 = trim_and_linearize("builtin", 25.0, 100.0)
-    cfg = dataclasses.replace(load_fdi_defaults("aerosonde"), throttle_channel="uidfo", sensor_monitor=False)
+    cfg = dataclasses.replace(load_fdi_defaults("aerosonde"), throttle_channel="uidfo", sensor_monitor=False,
+                              method="thresholds", method_after_reconfiguration=method)
     diag = Diagnosis(lm25, load_aircraft(), 100.0, cfg)
     diag.reset()
-    assert diag.redesignable
+    assert diag.redesignable and diag.logic.method == "thresholds"
     held = float(fault_lm.u0[4])
     diag.hold(4, held, 12.0, lm=fault_lm)
+    assert diag.logic.method == method
     assert diag.lm is fault_lm and diag.gen.lm is fault_lm and diag.redesigned_at_s == 12.0
     assert diag.held == ("elevator_left",)
     assert diag.rearmed_at_s == [[12.0 + cfg.arm_after_s]] and diag.logic.arm_after_s == 12.0 + cfg.arm_after_s
@@ -191,3 +194,15 @@ def test_status_keeps_the_held_bit_and_announces_the_second_isolation():
                  0.2 if t < 0.5 else 1.5, held=() if t < 0.5 else ("elevator_left",))
     texts = [txt for _, _, txt in s.events if "isolated" in txt]
     assert texts == ["FDI elevator_left fault isolated t=0.20s", "FDI rudder fault isolated t=1.50s"]
+
+
+def test_method_after_reconfiguration_is_validated():
+    from uav_fdi.diagnosis.config import parse_diagnosis_table
+    from uav_fdi.errors import UserInputError
+
+    assert load_fdi_defaults("aerosonde").method_after_reconfiguration == "hypothesis"
+    assert parse_diagnosis_table({"method_after_reconfiguration": "thresholds"}) == {
+        "method_after_reconfiguration": "thresholds"}
+    with pytest.raises(UserInputError,
+                       match=r"\[diagnosis\]\.method_after_reconfiguration: .guess. is not one of hypothesis, thresholds"):
+        parse_diagnosis_table({"method_after_reconfiguration": "guess"})

@@ -13,6 +13,7 @@ A scenario may override a few switches::
     throttle_channel = "accelerometer"  # accelerometer (parity on the body-x force) | uidfo (the paper's)
     threshold_scale = 1.0   # multiply every threshold
     method = "hypothesis"   # hypothesis (whitened single-fault tests) | thresholds (per-channel, the paper's)
+    method_after_reconfiguration = "hypothesis"  # the logic of the diagnosis redesigned after a reconfiguration
 
 Example
 -------
@@ -46,7 +47,7 @@ TABLES = ("derived", "paper")
 #: Largest threshold_scale of a scenario's [diagnosis] table (beyond it detection could never fire).
 MAX_THRESHOLD_SCALE = 1e3
 _SWITCHES = {"enabled", "correction", "table", "threshold_scale", "estimator", "throttle_channel", "method",
-             "sensor_monitor"}
+             "sensor_monitor", "method_after_reconfiguration"}
 ESTIMATORS = ("uidfo", "smo", "sosm")
 #: Detection and isolation logic: uav_fdi.diagnosis.hypothesis or uav_fdi.diagnosis.logic.
 METHODS = ("hypothesis", "thresholds")
@@ -125,6 +126,9 @@ class DiagnosisConfig:
     estimator: str = "uidfo"
     throttle_channel: str = "uidfo"
     method: str = "thresholds"
+    # the logic of the diagnosis redesigned about a fault trim (Diagnosis.hold): a wrong second isolation on an
+    # aircraft already flying on five actuators costs more than an ambiguity (docs/ftc.md)
+    method_after_reconfiguration: str = "hypothesis"
     hypothesis: HypothesisSettings = field(default_factory=HypothesisSettings)
     sensors: SensorMonitorSettings | None = None  # fdi.toml [sensors]: the sensor monitor's settings
     sensor_monitor: bool = False  # run the sensor monitor ([diagnosis] sensor_monitor = true; needs ``sensors``)
@@ -297,6 +301,8 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
             throttle_channel=_choice(obs.get("throttle_channel", "uidfo"), THROTTLE_CHANNELS,
                                      f"{path}: observers.throttle_channel"),
             method=_choice(logic.get("method", "thresholds"), METHODS, f"{path}: logic.method"),
+            method_after_reconfiguration=_choice(logic.get("method_after_reconfiguration", "hypothesis"), METHODS,
+                                                 f"{path}: logic.method_after_reconfiguration"),
             hypothesis=_hypothesis_settings(doc, path),
             sensors=_sensor_settings(doc, path, _num(logic, "arm_after_s", f"{path}: logic", 0.0, 3600.0)),
             smo_sigma=_vec6(doc["smo"], "threshold", "smo", deg=True) if "smo" in doc else None,
@@ -326,6 +332,7 @@ _HEADER = ("Diagnosis defaults for this aircraft, written by `uav-fdi calibrate`
 _COMMENTS = {("sensors",): "uav_fdi.diagnosis.sensor_monitor: sensor faults told from actuator faults; thresholds "
                           "measured by benchmarks/sensor_faults.py --calibrate (docs/sensors.md)",
              ("logic", "method"): "hypothesis (whitened single-fault tests) | thresholds (per channel, the paper's)",
+             ("logic", "method_after_reconfiguration"): "the logic after a reconfiguration (docs/ftc.md)",
              ("hypothesis",): "uav_fdi.diagnosis.hypothesis; floors and detect_chi2 per back-end in residual_noise.json",
              ("smo",): "thresholds of the sliding mode observers' residuals ([diagnosis] estimator = \"smo\"): "
                        "calibrate_smo, docs/smo-vs-uidfo.md",
@@ -363,7 +370,7 @@ def fdi_document(cfg: DiagnosisConfig) -> dict:
                       "throttle_channel": cfg.throttle_channel},
         "logic": {"threshold": _user(cfg.sigma, user), "kappa": _user(cfg.kappa, one), "rms_window_s": cfg.rms_window_s,
                   "arm_after_s": cfg.arm_after_s, "persist_s": cfg.persist_s, "isolate_hold_s": cfg.isolate_hold_s,
-                  "method": cfg.method},
+                  "method": cfg.method, "method_after_reconfiguration": cfg.method_after_reconfiguration},
         "hypothesis": {"window_s": h.window_s, "consistent_chi2": h.consistent_chi2, "margin": h.margin,
                        "isolate_hold_s": h.isolate_hold_s, "beta": h.beta},
         "table": {"reference_fault": _user(cfg.delta_ref, user)},
@@ -458,7 +465,7 @@ def parse_diagnosis_table(value, where: str = "[diagnosis]") -> dict:
                 raise UserInputError(f"{where}.{key}: expected true or false, got {value[key]!r}")
             out[key] = value[key]
     for key, allowed in (("table", TABLES), ("estimator", ESTIMATORS), ("throttle_channel", THROTTLE_CHANNELS),
-                         ("method", METHODS)):
+                         ("method", METHODS), ("method_after_reconfiguration", METHODS)):
         if key in value:
             out[key] = _choice(value[key], allowed, f"{where}.{key}")
     if "threshold_scale" in value:

@@ -111,7 +111,11 @@ class Diagnosis:
         self.derived_table = derive_table(self.G, c.thresholds, c.delta_ref)
         self.table = PAPER_TABLE_I if c.table == "paper" else self.derived_table
         arm = c.arm_after_s if arm_after_s is None else float(arm_after_s)
-        if c.method == "hypothesis":
+        method = c.method
+        if arm_after_s is not None:  # a redesign: the hypothesis tests where their noise model covers the back-end
+            covered = c.noise_model is not None and lm.trim.backend in c.noise_model
+            method = c.method_after_reconfiguration if covered else c.method
+        if method == "hypothesis":
             self.logic = self._hypothesis_logic(c, arm)
         else:
             self.logic = IsolationLogic(self.table, c.thresholds, self.dt, persist_s=c.persist_s,

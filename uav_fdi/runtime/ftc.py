@@ -225,6 +225,7 @@ class FaultTolerance:
         if diagnosis is not None:
             event["diagnosis"] = "redesigned" if getattr(diagnosis, "redesigned_at_s", None) == t else "re-armed"
             event["diagnosis_armed_at_s"] = diagnosis.rearmed_at_s[0][-1] if diagnosis.rearmed_at_s[0] else None
+            event["diagnosis_method"] = diagnosis.logic.method
         self.events.append(event)
 
     def _hold_level(self, autopilot) -> None:
