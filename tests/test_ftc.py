@@ -126,7 +126,7 @@ def test_design_reconfigured_assigns_and_stabilises(backend, fault_trim, travel,
     """Failed rows zero; achieved = assigned; the 12-state loop on the physical B is stable."""
     lm = linearize(backend, fault_trim(index, value))
     law = design_reconfigured(lm, index, travel=travel)
-    assert law.failed == index and law.position == value and law.tracks.all()
+    assert law.failed == (index,) and law.positions == (value,) and law.tracks.all()
     assert_array_equal(law.K[index], 0.0)
     assert_array_equal(law.Ki[index], 0.0)
     rows = law.table()
@@ -148,7 +148,9 @@ def test_design_reconfigured_assigns_and_stabilises(backend, fault_trim, travel,
 @pytest.mark.parametrize("failed, tracked, pattern", [
     (1, ("Z", "phi"), r"a held surface tracks \('V', 'Z', 'phi'\)"),
     (1, ("V", "Z"), r"tracked outputs \('V', 'Z'\) not supported"),
-    (6, ("V", "Z", "phi"), r"failed actuator index 6 is not in 0\.\.5"),
+    (6, ("V", "Z", "phi"), r"failed actuators 6 must be distinct indices in 0\.\.5"),
+    ((2, 2), ("V", "Z", "phi"), r"failed actuators \(2, 2\) must be distinct"),
+    ((0, 2), ("Z", "phi"), r"two held actuators must both be surfaces"),
 ])
 def test_design_reconfigured_rejects(lm_aileron, failed, tracked, pattern):
     with pytest.raises(DesignError, match=pattern):
@@ -181,12 +183,12 @@ def test_reconfigure_is_bumpless_and_blend_decays(backend, ap, healthy, travel):
     assert abs(u_prev[1]) > 1e-3
     law = design_reconfigured(linearize(backend, trim_fixed(backend, V0, H0, {1: float(u_prev[1])})), 1,
                               travel=travel)
-    assert law.position == u_prev[1]
+    assert law.positions[0] == u_prev[1]
     ap.reconfigure(law, blend_s=1.0)
     u1 = ap.update(y)
     healthy_ix = np.arange(6) != 1
     assert_allclose(u1[healthy_ix], u_prev[healthy_ix], rtol=0, atol=1e-9)
-    assert u1[1] == law.position
+    assert u1[1] == law.positions[0]
     b1 = ap._blend.copy()
     assert np.abs(b1).max() > 1e-6 and b1[1] == 0.0  # something left to blend, never on the held actuator
     n = 500
@@ -194,7 +196,7 @@ def test_reconfigure_is_bumpless_and_blend_decays(backend, ap, healthy, travel):
         u = ap.update(y)
     assert_allclose(ap._blend, b1 * math.exp(-DT / 1.0) ** n, rtol=1e-9, atol=1e-15)
     assert np.abs(ap._blend).max() < 1e-2 * np.abs(b1).max()
-    assert u[1] == law.position
+    assert u[1] == law.positions[0]
 
 
 def test_reconfigure_locks_the_airspeed(backend, ap, fault_trim, travel):
@@ -209,6 +211,8 @@ def test_reconfigure_locks_the_airspeed(backend, ap, fault_trim, travel):
 
 class _Logic:
     """Stand-in for the diagnosis' actuator logic: the event tuple the supervisor reads."""
+
+    method = "thresholds"
 
     def __init__(self, events):
         self.events = events
@@ -274,11 +278,11 @@ def test_supervisor_ambiguity_then_isolation(backend, ap, healthy):
     _run(ftc, diag, ap, y, 1200, 1300, u_hat=u_hat, check=still_conservative)
     ftc.step(13.0, diag, u_hat(13.0), ap)
     assert ftc.mode == "reconfigured" and ftc.reconfigured_at_s == 13.0
-    assert ap.law is not None and ap.law.failed == 2
+    assert ap.law is not None and ap.law.failed == (2,)
     rep = ftc.report()
     assert rep["ftc_mode"] == "reconfigured"
     assert rep["reconfiguration"]["failed_position"] == pytest.approx(8 * D, abs=1e-9)
-    assert ap.law.position == rep["reconfiguration"]["failed_position"]
+    assert ap.law.positions[0] == rep["reconfiguration"]["failed_position"]
     assert [e["mode"] for e in rep["ftc_events"]] == ["conservative", "reconfigured"]
     # the diagnosis holds the same estimate as a known input (no model given here: it keeps its design)
     assert diag.holds == [(2, pytest.approx(8 * D, abs=1e-9), 13.0, None)]
@@ -288,13 +292,14 @@ def test_supervisor_ambiguity_then_isolation(backend, ap, healthy):
     diag.logic.events = (None, None, None, ())
     _run(ftc, diag, ap, y, 1600, 1700)
     assert ftc.mode == "reconfigured"
-    diag.logic.events = (17.0, "rudder", 17.4, ("rudder",))
+    diag.logic.events = (17.0, "aileron_left", 17.4, ("aileron_left",))  # the held half moves again
     ftc.step(17.4, diag, None, ap)
     rep = ftc.report()
-    assert rep["ftc_mode"] == "conservative" and rep["second_fault"]["isolated"] == "rudder"
-    assert ap.law is not None and ap.law.failed == 2  # the one-held law flies on, within the limits
+    assert rep["ftc_mode"] == "conservative" and rep["second_fault"]["isolated"] == "aileron_left"
+    assert ap.law is not None and ap.law.failed == (2,)  # the one-held law flies on, within the limits
     assert ap.target[2] == 0.0  # wings level
-    assert "rudder isolated" in rep["ftc_events"][-1]["reason"]
+    assert "aileron_left isolated again (the held actuator moved)" in rep["ftc_events"][-1]["reason"]
+    assert len(diag.holds) == 1
 
 
 @pytest.mark.parametrize("events", [
@@ -346,7 +351,7 @@ def test_scenario_ftc_error_names_the_field():
 
 def test_flight_stuck_elevator_reconfigured_then_a_second_fault():
     """Isolated, reconfigured one settle time later on the estimate, the height held within 3 m; the diagnosis,
-    redesigned about the fault trim, then isolates a rudder bias, and the supervisor goes conservative."""
+    redesigned about the fault trim, then isolates a rudder bias, and the aircraft is reconfigured on four."""
     doc = {"name": "t", "backend": "builtin", "duration_s": 32.0, "seed": 3,
            "trim": {"airspeed_mps": V0, "altitude_m": H0},
            "environment": {"sensor_noise": True, "turbulence": "light"},
@@ -356,18 +361,21 @@ def test_flight_stuck_elevator_reconfigured_then_a_second_fault():
     s = fly(parse_scenario(doc, source="t"), write_log=False).summary
     assert s["isolated"] == "elevator_left" and s["candidates"] == ["elevator_left"] and s["aborted"] is None
     assert 1.0 - 1e-9 <= s["reconfigured_at_s"] - s["isolation_time_s"] <= 1.0 + DT + 1e-9
-    plan = s["reconfiguration"]
-    assert abs(plan["failed_position"] - 8 * D) <= 1 * D
     rec = s["ftc_events"][0]
-    assert rec["mode"] == "reconfigured" and rec["estimated_position"] == plan["failed_position"]
+    assert rec["mode"] == "reconfigured" and abs(rec["estimated_position"] - 8 * D) <= 1 * D
     arm_s = load_fdi_defaults("aerosonde").arm_after_s
     assert rec["diagnosis"] == "redesigned" and rec["diagnosis_armed_at_s"] == pytest.approx(s["reconfigured_at_s"] + arm_s)
     assert s["post_fault_tracking"]["altitude_max_abs_m"] <= 3.0
     ev = s["diagnosis_events"]
     assert [e["isolated"] for e in ev] == ["elevator_left", "rudder"]  # nothing between the two
     assert 28.0 <= ev[1]["detection_time_s"] and ev[1]["isolation_time_s"] <= 29.5
-    assert s["second_fault"]["isolated"] == "rudder"
-    assert s["ftc_mode"] == "conservative" and "rudder isolated" in s["ftc_events"][-1]["reason"]
+    second = s["second_fault"]
+    assert second["isolated"] == "rudder"
+    assert 1.0 - 1e-9 <= second["reconfigured_at_s"] - ev[1]["isolation_time_s"] <= 1.0 + DT + 1e-9
+    plan = s["reconfiguration"]  # the last: both held at their estimates
+    assert s["ftc_mode"] == "reconfigured" and s["ftc_events"][-1]["held"] == ["elevator_left", "rudder"]
+    assert plan["held_positions"]["elevator_left"] == rec["estimated_position"]
+    assert plan["held_positions"]["rudder"] == s["ftc_events"][-1]["estimated_position"] == plan["failed_position"]
 
 
 def test_batch_flies_ftc_scenarios_alone():

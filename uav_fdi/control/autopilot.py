@@ -490,7 +490,7 @@ class Autopilot:
         x0[8] = -h_r if "Z" in L.tracked else x_hat[8]
         c = u0 - L.K @ (x_hat - x0)
         xi = np.concatenate([self.xi_lon, self.xi_lat])
-        healthy = np.arange(6) != L.failed
+        healthy = L.healthy
         if self._blend is None:  # first step of the law: integrators closest to the last command, the rest blended
             tr = L.tracks
             sol = np.linalg.lstsq(L.Ki[np.ix_(healthy, tr)], (c - self.u_bar)[healthy], rcond=None)[0]
@@ -500,7 +500,7 @@ class Autopilot:
             self._blend = np.where(healthy, self.u_bar - (c - L.Ki @ xi), 0.0)
         u = c - L.Ki @ xi + self._blend
         self._blend = self._blend * self._blend_decay
-        u[L.failed] = L.position
+        u[list(L.failed)] = L.positions
         u_bar = clip(u, self.u_min, self.u_max)
         # anti-windup: the allocation mixes the axes (pitch moves the ailerons too), so any healthy actuator
         # at its limit holds every integrator

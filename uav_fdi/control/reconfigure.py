@@ -24,6 +24,10 @@ surfaces at once puts large gains on the weak directions (the differential
 elevator's roll is 6 % of an aileron's); the allocation gives each weak
 surface only the share its effectiveness earns.
 
+A second failure (after a first reconfiguration) is flown the same way with
+both surfaces held: ``failed`` is then a pair of indices, the allocation spans
+the four surfaces left, and the fault trim holds both.
+
 A lost throttle leaves the longitudinal loop one virtual input (pitch), so it
 tracks one output: the height where level flight still trims at the held
 throttle (the airspeed is then the trim's), else the airspeed of the best glide
@@ -50,6 +54,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.control.autopilot import rate_feedforward
 from uav_fdi.control.lateral import (
     LAT_EIGENVALUES,
@@ -71,7 +76,7 @@ from uav_fdi.control.longitudinal import (
 from uav_fdi.errors import DesignError, TrimError
 
 __all__ = ["ReconfiguredLaw", "ReconfigurationPlan", "design_reconfigured", "plan_reconfiguration", "allocation_matrix",
-           "level_airspeed_for_throttle", "TRACKED_INDEX", "TRACKINGS", "RECONFIGURATION_AIRSPEEDS_MPS", "THROTTLE_SCAN_MPS"]
+           "level_airspeed_for_throttle", "held_indices", "TRACKED_INDEX", "TRACKINGS", "RECONFIGURATION_AIRSPEEDS_MPS", "THROTTLE_SCAN_MPS"]
 
 #: Position of each tracked output's integrator in the autopilot's ``xi = [xi_V, xi_Z, xi_phi]``.
 TRACKED_INDEX = {"V": 0, "Z": 1, "phi": 2}
@@ -88,20 +93,35 @@ WEAK_YAW_FRACTION = 0.25
 AILERON_PITCH_WEIGHT = 0.2
 
 
+def held_indices(failed) -> tuple:
+    """The held actuators' indices, sorted: ``failed`` is one index or a sequence of them.
+
+    Example
+    -------
+    >>> held_indices(3), held_indices([5, 1])
+    ((3,), (1, 5))
+    """
+    out = (int(failed),) if np.ndim(failed) == 0 else tuple(sorted(int(j) for j in failed))
+    if not out or len(set(out)) != len(out) or not all(0 <= j < 6 for j in out):
+        raise DesignError(f"reconfiguration: failed actuators {failed!r} must be distinct indices in 0..5")
+    return out
+
+
 @dataclass
 class ReconfiguredLaw:
-    """A PI law about a trim with one actuator held, in the healthy autopilot's form.
+    """A PI law about a trim with one actuator (or two) held, in the healthy autopilot's form.
 
     ``u = u0 + phi_c turn_du + ff_u rates - K (x_hat - x0) - Ki xi`` with
     ``x0 = trim x + phi_c turn_dx + ff_x rates`` (the tracked entries replaced
     by the references), ``rates = (V', Z')`` of the prefiltered references and
-    ``phi_c`` the commanded bank.  ``K[failed]``, ``Ki[failed]`` and the
-    feed-forward rows of the failed actuator are zero; ``u0[failed]`` is the
-    held position.  ``allocation`` (6, 6) maps the virtual inputs to U.
+    ``phi_c`` the commanded bank.  ``failed`` holds the held actuators' indices
+    (sorted); their rows of ``K``, ``Ki`` and the feed-forwards are zero and
+    ``u0[failed]`` (``positions``) are the held positions.  ``allocation`` (6, 6)
+    maps the virtual inputs to U.
     """
 
-    failed: int
-    position: float
+    failed: tuple
+    positions: tuple
     tracked: tuple
     x0: np.ndarray
     u0: np.ndarray
@@ -117,6 +137,11 @@ class ReconfiguredLaw:
     lat: LoopDesign = field(repr=False)
 
     @property
+    def healthy(self) -> np.ndarray:
+        """(6,) bool: the actuators the law moves."""
+        return ~np.isin(np.arange(6), self.failed)
+
+    @property
     def tracks(self) -> np.ndarray:
         """(3,) bool: which of ``xi = [xi_V, xi_Z, xi_phi]`` the law integrates."""
         return np.array([n in self.tracked for n in TRACKED_INDEX])
@@ -126,8 +151,8 @@ class ReconfiguredLaw:
         return [dict(loop=d.name, **row) for d in (self.lon, self.lat) for row in d.table()]
 
 
-def allocation_matrix(B, failed: int, travel) -> np.ndarray:
-    """(6, 6) map from the virtual inputs (columns of :data:`_VIRTUAL`) to U, without actuator ``failed``.
+def allocation_matrix(B, failed, travel) -> np.ndarray:
+    """(6, 6) map from the virtual inputs (columns of :data:`_VIRTUAL`) to U, without the actuator(s) ``failed``.
 
     Each moment column is ``W_k (M W_k)^+ e_k`` over the remaining surfaces
     (``M``: the roll, pitch and yaw rows of ``B``; ``W_k``: their travels), so
@@ -138,14 +163,15 @@ def allocation_matrix(B, failed: int, travel) -> np.ndarray:
     the ailerons with it and the aircraft departed in roll, JSBSim, 22 m/s).
     """
     B = np.asarray(B, float)
-    surf = [j for j in range(1, 6) if j != failed]
+    failed = held_indices(failed)
+    surf = [j for j in range(1, 6) if j not in failed]
     travel = np.asarray(travel, float)
     M = B[np.ix_(_MOMENT_ROWS, surf)]
     w_all = travel[1:]
     yaw = np.linalg.norm(M[2] * travel[surf]) >= WEAK_YAW_FRACTION * np.linalg.norm(B[_MOMENT_ROWS[2], 1:] * w_all)
     axes = 3 if yaw else 2  # a lost rudder: roll and pitch only
     P = np.zeros((6, 6))
-    if failed != 0:
+    if 0 not in failed:
         P[0, _VIRTUAL["throttle"]] = 1.0
     for k, axis in enumerate(("roll", "pitch", "yaw")[:axes]):
         w = travel[surf] * np.where((np.array(surf) <= 2) & (axis == "pitch"), AILERON_PITCH_WEIGHT, 1.0)
@@ -197,16 +223,16 @@ def _embed(d, rows=6, cols=9):
     return K
 
 
-def design_reconfigured(lm, failed: int, tracked=("V", "Z", "phi"), travel=None, lon_eigenvalues=None,
+def design_reconfigured(lm, failed, tracked=("V", "Z", "phi"), travel=None, lon_eigenvalues=None,
                         lat_eigenvalues=None) -> ReconfiguredLaw:
-    """The healthy loops' design about ``lm`` (a trim with actuator ``failed`` held) on the other five.
+    """The healthy loops' design about ``lm`` (a trim with actuator ``failed`` held) on the others.
 
     Parameters
     ----------
     lm : LinearModel
         Nine-state model about the fault trim (:func:`~uav_fdi.linear.fault_trim.trim_fixed`).
-    failed : int
-        Index in U of the held actuator.
+    failed : int or sequence of int
+        Index in U of the held actuator (or the indices of two held surfaces).
     tracked : tuple of str
         One of :data:`TRACKINGS`: ``("V", "Z", "phi")`` for a surface, ``("Z", "phi")`` or
         ``("V", "phi")`` for the throttle.
@@ -222,16 +248,19 @@ def design_reconfigured(lm, failed: int, tracked=("V", "Z", "phi"), travel=None,
     tracked = tuple(tracked)
     if tracked not in TRACKINGS:
         raise DesignError(f"reconfiguration: tracked outputs {tracked} not supported; use one of {TRACKINGS}")
-    if not 0 <= int(failed) < 6:
-        raise DesignError(f"reconfiguration: failed actuator index {failed} is not in 0..5")
-    if (failed == 0) == (tracked == TRACKINGS[0]):
+    failed = held_indices(failed)
+    throttle = 0 in failed
+    if throttle and len(failed) > 1:
+        raise DesignError("reconfiguration: a held throttle is flown with the five surfaces; two held actuators "
+                          "must both be surfaces")
+    if throttle == (tracked == TRACKINGS[0]):
         raise DesignError("reconfiguration: a held throttle tracks ('Z', 'phi') or ('V', 'phi'); a held surface "
                           "tracks ('V', 'Z', 'phi')")
     B = np.asarray(lm.B, float)
     P = allocation_matrix(B, failed, np.ones(6) if travel is None else travel)
     lm_v = replace(lm, B=B @ P)
-    lon = design_longitudinal(lm_v, lon_eigenvalues) if failed != 0 else _throttle_loop(lm_v, tracked,
-                                                                                        lon_eigenvalues)
+    lon = design_longitudinal(lm_v, lon_eigenvalues) if not throttle else _throttle_loop(lm_v, tracked,
+                                                                                         lon_eigenvalues)
     lat = design_lateral(lm_v, lat_eigenvalues) if P[:, _VIRTUAL["yaw"]].any() else _roll_only_loop(lm_v,
                                                                                                    lat_eigenvalues)
     K = P @ (_embed(lon) + _embed(lat))
@@ -242,12 +271,13 @@ def design_reconfigured(lm, failed: int, tracked=("V", "Z", "phi"), travel=None,
     Ki = P @ Ki_v
     turn_dx, turn_du_v = coordinated_turn_offsets(lm_v)
     ff_x, ff_u_v = np.zeros((9, 2)), np.zeros((6, 2))
-    if failed != 0:
+    if not throttle:
         F = rate_feedforward(lm_v)  # [d alpha, d theta, d throttle, d pitch] per (V', Z')
         ff_x[3], ff_x[1] = F[0], F[1]
         ff_u_v[_VIRTUAL["throttle"]], ff_u_v[_VIRTUAL["pitch"]] = F[2], F[3]
     x0, u0 = np.array(lm.trim.x, float), np.array(lm.trim.u, float)
-    return ReconfiguredLaw(failed=int(failed), position=float(u0[failed]), tracked=tracked, x0=x0, u0=u0, K=K,
+    return ReconfiguredLaw(failed=failed, positions=tuple(float(u0[j]) for j in failed), tracked=tracked, x0=x0,
+                           u0=u0, K=K,
                            Ki=Ki, turn_dx=turn_dx, turn_du=P @ turn_du_v, ff_x=ff_x, ff_u=P @ ff_u_v,
                            airspeed_mps=float(lm.trim.airspeed_mps), allocation=P, lon=lon, lat=lat)
 
@@ -303,19 +333,28 @@ class ReconfigurationPlan:
     design_s: float = 0.0
     margin: float = 1.0
     trim: object = None  # the TrimPoint the law is designed about
+    actuator: int = -1  # the actuator whose failure this plan answers (the law may hold an earlier one too)
+
+    @property
+    def position(self) -> float:
+        """The held position of :attr:`actuator`."""
+        return self.law.positions[self.law.failed.index(self.actuator)]
 
     @staticmethod
     def margin_of(u, failed, u_min, u_max) -> float:
         """The authority the trim ``u`` leaves: the smallest distance of a healthy surface to its limit, as a
-        fraction of its half-travel (1: centred, 0: at a limit)."""
+        fraction of its half-travel (1: centred, 0: at a limit).  ``failed``: one index or several."""
         u, lo, hi = (np.asarray(v, float) for v in (u, u_min, u_max))
-        surf = [j for j in range(1, 6) if j != failed]
+        held = held_indices(failed)
+        surf = [j for j in range(1, 6) if j not in held]
         half, mid = (hi - lo)[surf] / 2.0, (hi + lo)[surf] / 2.0
         return float(np.min(1.0 - np.abs(u[surf] - mid) / half))
 
     def to_dict(self) -> dict:
         tp_x, tp_u = self.law.x0, self.law.u0
-        return {"mode": self.mode, "failed_position": self.law.position, "requested_airspeed_mps":
+        return {"mode": self.mode, "failed_position": self.position,
+                "held_positions": {ACTUATOR_NAMES[j]: v for j, v in zip(self.law.failed, self.law.positions)},
+                "requested_airspeed_mps":
                 self.requested_airspeed_mps, "airspeed_mps": self.law.airspeed_mps,
                 "trim_bank_deg": math.degrees(tp_x[0]), "trim_sideslip_deg": math.degrees(tp_x[4]),
                 "trim_alpha_deg": math.degrees(tp_x[3]), "trim_throttle": float(tp_u[0]),
@@ -325,8 +364,11 @@ class ReconfigurationPlan:
 
 
 def plan_reconfiguration(backend, failed: int, position: float, airspeed_mps: float, altitude_m: float,
-                         airspeeds_mps=RECONFIGURATION_AIRSPEEDS_MPS) -> ReconfigurationPlan:
+                         airspeeds_mps=RECONFIGURATION_AIRSPEEDS_MPS, held=None) -> ReconfigurationPlan:
     """Re-trim with actuator ``failed`` held at ``position`` (its estimate) and design the law about it.
+
+    ``held``: ``{index: position}`` of actuators held by an earlier reconfiguration (a second failure;
+    surfaces only), held too.
 
     A surface: the level trim at ``airspeed_mps``, else at the nearest of
     ``airspeeds_mps`` that trims.  The throttle: a level trim at the airspeed
@@ -344,7 +386,11 @@ def plan_reconfiguration(backend, failed: int, position: float, airspeed_mps: fl
     from uav_fdi.linear.linearize import linearize
 
     t0 = time.perf_counter()
-    fixed = {int(failed): float(position)}
+    held = dict(held or {})
+    if held and (0 in held or failed == 0):
+        raise TrimError("no reconfiguration for a second failure with the throttle held: the law flies a held "
+                        "throttle on all five surfaces")
+    fixed = {**{int(j): float(v) for j, v in held.items()}, int(failed): float(position)}
     travel = np.asarray(backend.ac.u_max, float) - np.asarray(backend.ac.u_min, float)
     sink, mode, tracked = None, "reconfigured", ("V", "Z", "phi")
     if failed != 0:
@@ -364,8 +410,9 @@ def plan_reconfiguration(backend, failed: int, position: float, airspeed_mps: fl
         if tp is None:
             tp, sink = best_glide(backend, altitude_m, fixed, airspeeds_mps)
             mode, tracked = ("glide" if sink > 0 else "reconfigured"), ("V", "phi")
-    law = design_reconfigured(linearize(backend, tp), failed, tracked, travel=travel)
+    law = design_reconfigured(linearize(backend, tp), tuple(fixed), tracked, travel=travel)
     return ReconfigurationPlan(law=law, mode=mode, requested_airspeed_mps=float(airspeed_mps), not_trimmed=tried,
                                sink_rate_mps=sink, design_s=round(time.perf_counter() - t0, 3),
-                               margin=ReconfigurationPlan.margin_of(tp.u, failed, backend.ac.u_min, backend.ac.u_max),
-                               trim=tp)
+                               margin=ReconfigurationPlan.margin_of(tp.u, tuple(fixed), backend.ac.u_min,
+                                                                    backend.ac.u_max),
+                               trim=tp, actuator=int(failed))

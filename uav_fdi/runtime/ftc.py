@@ -33,12 +33,17 @@ reads the actuator logic's events:
 At the reconfiguration the diagnosis is redesigned about the fault trim, on
 the flight's own back-end, with the failed actuator a known input at the same
 held position (:meth:`~uav_fdi.diagnosis.monitor.Diagnosis.hold`); it arms
-again after ``arm_after_s`` of ``fdi.toml``.  A **second fault** then detected and
-isolated (another actuator, or the held one moving again) is reported
-(``ftc_events``, ``second_fault``) and gives the conservative mode: the
-reconfigured law is designed for one held actuator, so it keeps flying, with
-the wings held level and the references limited.  A second ambiguity does the
-same.  There is no reconfiguration for two failed actuators.
+again after ``arm_after_s`` of ``fdi.toml``.  A **second fault** then detected is
+reported (``ftc_events``, ``second_fault``):
+
+* another surface isolated (the first failure a surface too): the aircraft is
+  re-trimmed with both held and flown by a law on the four surfaces left, as
+  after the first (mode ``"reconfigured"``; ``second_fault.reconfigured_at_s``).
+  Nothing trims: ``"conservative"``;
+* the held actuator isolated again (it moved), a failure with the throttle
+  among the two, a third failure, or a second ambiguity held
+  ``ambiguity_hold_s``: the conservative mode (the law flies on, the wings
+  held level and the references limited).
 
 Example
 -------
@@ -146,6 +151,7 @@ class FaultTolerance:
         self._gave_up = False  # an isolation that could not be reconfigured is not retried
         self.limited = None  # why the reconfigured flight keeps reference limits, or None
         self.second_fault = None  # what the re-armed diagnosis found after the reconfiguration
+        self.held = {}  # index -> held position of the actuators the flown law holds
 
     def step(self, t: float, diagnosis, u_hat, autopilot) -> None:
         """One step: after ``diagnosis.step`` (whose estimate is ``u_hat``), before ``autopilot.update``."""
@@ -155,22 +161,26 @@ class FaultTolerance:
         if diagnosis is None or self._gave_up:
             return
         det, iso, iso_t, cands = diagnosis.logic.events_of(0)
-        if self.mode in ("reconfigured", "glide") or self.second_fault is not None:
-            armed = diagnosis.rearmed_at_s[0]  # before it, the logic's events are still the first fault's
-            if self.second_fault is None and det is not None and armed and t >= armed[-1] - 1e-9:
-                self._after_reconfiguration(t, det, iso, cands, autopilot)
+        if self.held:
+            armed = diagnosis.rearmed_at_s[0]  # before it, the logic's events are still the last fault's
+            if det is not None and armed and t >= armed[-1] - 1e-9:
+                self._after_reconfiguration(t, det, iso, iso_t, cands, autopilot, diagnosis)
             return
         if iso in ACTUATOR_NAMES:
             if t - iso_t >= self.settings.estimate_settle_s - 1e-9:
                 self._reconfigure(t, ACTUATOR_NAMES.index(iso), autopilot, diagnosis)
             return
-        if det is not None and len(cands) >= 2:
-            if self._ambiguous_since is None:
-                self._ambiguous_since = t
-            if self.mode == "nominal" and t - self._ambiguous_since >= self.settings.ambiguity_hold_s - 1e-9:
-                self._conservative(t, autopilot, f"ambiguity {{{', '.join(cands)}}}")
-        else:
+        if self._ambiguity_held(t, det, cands) and self.mode == "nominal":
+            self._conservative(t, autopilot, f"ambiguity {{{', '.join(cands)}}}")
+
+    def _ambiguity_held(self, t, det, cands) -> bool:
+        """Whether an ambiguity set has stood ``ambiguity_hold_s`` (the clock restarts when it goes)."""
+        if det is None or len(cands) < 2:
             self._ambiguous_since = None
+            return False
+        if self._ambiguous_since is None:
+            self._ambiguous_since = t
+        return t - self._ambiguous_since >= self.settings.ambiguity_hold_s - 1e-9
 
     def _estimate(self, j: int) -> float:
         v = self._u_hat[: min(self._k, len(self._u_hat)), j]
@@ -178,26 +188,35 @@ class FaultTolerance:
         lo, hi = self.backend.ac.u_min[j], self.backend.ac.u_max[j]
         return float(np.clip(v.mean(), lo, hi)) if v.size else float("nan")
 
-    def _after_reconfiguration(self, t, det, iso, cands, autopilot) -> None:
-        """The re-armed diagnosis (detection ``det``) after the reconfiguration: a second isolation, or an
-        ambiguity held ``ambiguity_hold_s``, gives the conservative mode."""
+    def _after_reconfiguration(self, t, det, iso, iso_t, cands, autopilot, diagnosis) -> None:
+        """The re-armed diagnosis after a reconfiguration (see the module docstring)."""
         if iso is None:
-            if len(cands) < 2:
-                self._ambiguous_since = None
-                return
-            if self._ambiguous_since is None:
-                self._ambiguous_since = t
-            if t - self._ambiguous_since < self.settings.ambiguity_hold_s - 1e-9:
-                return
-            what = f"ambiguity {{{', '.join(cands)}}}"
-        else:
-            what = f"{iso} isolated" + (" again (the held actuator moved)" if iso == ACTUATOR_NAMES[self.plan.law.failed] else "")
-        self.second_fault = {"t_s": float(t), "detection_time_s": float(det), "isolated": iso,
-                             "candidates": list(cands)}
-        self._conservative(t, autopilot, f"second fault after the reconfiguration: {what}; the law is "
-                                         f"designed for one held actuator")
+            if self._ambiguity_held(t, det, cands) and self.second_fault is None:
+                self.second_fault = {"t_s": float(t), "detection_time_s": float(det), "isolated": None,
+                                     "candidates": list(cands)}
+                self._conservative(t, autopilot, f"second fault after the reconfiguration: ambiguity "
+                                                 f"{{{', '.join(cands)}}}")
+            return
+        j = ACTUATOR_NAMES.index(iso)
+        if self.second_fault is None or self.second_fault["isolated"] != iso:
+            self.second_fault = {"t_s": float(t), "detection_time_s": float(det), "isolated": iso,
+                                 "candidates": list(cands)}
+        why = None
+        if j in self.held:
+            why = f"{iso} isolated again (the held actuator moved)"
+        elif len(self.held) >= 2:
+            why = f"{iso} isolated with {len(self.held)} actuators held already"
+        elif j == 0 or 0 in self.held:
+            why = f"{iso} isolated; no reconfiguration for two failures with the throttle among them"
+        if why is not None:
+            self._conservative(t, autopilot, f"second fault after the reconfiguration: {why}")
+            self._gave_up = True
+        elif t - iso_t >= self.settings.estimate_settle_s - 1e-9:
+            if self._reconfigure(t, j, autopilot, diagnosis):
+                self.second_fault["reconfigured_at_s"] = float(t)
 
-    def _reconfigure(self, t, j, autopilot, diagnosis=None) -> None:
+    def _reconfigure(self, t, j, autopilot, diagnosis=None) -> bool:
+        """Re-trim with actuator ``j`` held (and those held already) and fly the new law; False if nothing trims."""
         from uav_fdi.control.reconfigure import plan_reconfiguration
 
         pos = self._estimate(j)
@@ -205,28 +224,34 @@ class FaultTolerance:
         try:
             if not math.isfinite(pos):
                 raise TrimError(f"no estimate of {ACTUATOR_NAMES[j]}'s position")
-            plan = plan_reconfiguration(self.backend, j, pos, V, self.altitude_m)
+            plan = plan_reconfiguration(self.backend, j, pos, V, self.altitude_m, held=self.held)
         except (TrimError, DesignError) as e:
             self.reason = f"{ACTUATOR_NAMES[j]} isolated but not reconfigured: {e}"
-            if self.mode == "nominal":
+            if self.mode != "conservative":
                 self._conservative(t, autopilot, self.reason)
             self._gave_up = True
-            return
+            return False
         autopilot.reconfigure(plan.law, blend_s=self.settings.blend_s)
+        self.held[j] = pos
         if diagnosis is not None:
             lm = None if self.diagnosis_model is None else self.diagnosis_model(plan.trim)
             diagnosis.hold(j, pos, t, lm=lm)
+        self.limited = None
         if plan.margin < MIN_MARGIN:  # the trim leaves no authority to manoeuvre: hold the wings level
             self._hold_level(autopilot)
             self.limited = (f"the trim leaves {100 * plan.margin:.0f} % of the travel of its most used surface: "
                             f"bank and height commands limited")
-        self.plan, self.mode, self.reconfigured_at_s = plan, plan.mode, float(t)
-        event = {"t_s": float(t), "mode": plan.mode, "actuator": ACTUATOR_NAMES[j], "estimated_position": pos}
+        self.plan, self.mode = plan, plan.mode
+        if self.reconfigured_at_s is None:
+            self.reconfigured_at_s = float(t)
+        event = {"t_s": float(t), "mode": plan.mode, "actuator": ACTUATOR_NAMES[j], "estimated_position": pos,
+                 "held": [ACTUATOR_NAMES[i] for i in plan.law.failed]}
         if diagnosis is not None:
             event["diagnosis"] = "redesigned" if getattr(diagnosis, "redesigned_at_s", None) == t else "re-armed"
             event["diagnosis_armed_at_s"] = diagnosis.rearmed_at_s[0][-1] if diagnosis.rearmed_at_s[0] else None
             event["diagnosis_method"] = diagnosis.logic.method
         self.events.append(event)
+        return True
 
     def _hold_level(self, autopilot) -> None:
         """Wings level, the height held, and the conservative mode's limits on later commands."""
