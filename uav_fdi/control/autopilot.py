@@ -68,10 +68,15 @@ from uav_fdi.lazy import lazy_module
 sla = lazy_module("scipy.linalg")
 
 __all__ = ["Autopilot", "SchedulePoint", "ReferenceFilter", "rate_feedforward", "PREFILTER_RAD_S",
-           "SCHEDULE_AIRSPEEDS_MPS", "TRIM_DIR"]
+           "SCHEDULE_AIRSPEEDS_MPS", "TRIM_DIR", "ENERGY_FILTER_GAINS_RAD_S"]
 
 #: Natural frequency (rad/s) of the reference prefilter: airspeed, height, bank.
 PREFILTER_RAD_S = (1.2, 0.5, 3.0)
+#: Measurement-filter gains (phi, theta, V, alpha, beta; rad/s) of the ``airspeed_loop = "energy"`` design: the
+#: airspeed estimate follows the pitot at 5 rad/s instead of 1 (with 1 rad/s the estimate lags the gusts and
+#: was the largest single part of the airspeed error in turbulence; 10 rad/s gained little more and put 1.4 %
+#: of sample-to-sample noise on the throttle).  The other channels as in FILTER_GAINS_RAD_S.
+ENERGY_FILTER_GAINS_RAD_S = (1.0, 1.0, 5.0, 1.0, 10.0)
 #: Feed back the inertial angle of attack (from the filtered climb rate) instead of the vane's.
 INERTIAL_ALPHA = False
 #: Airspeeds of the default gain schedule (the committed trim points).
@@ -127,8 +132,8 @@ class SchedulePoint:
 
     @classmethod
     def from_linear_model(cls, lm, lon_eigenvalues=None, lat_eigenvalues=None,
-                          filter_gains=None) -> "SchedulePoint":
-        lon = design_longitudinal(lm, lon_eigenvalues)
+                          filter_gains=None, airspeed_loop="throttle") -> "SchedulePoint":
+        lon = design_longitudinal(lm, lon_eigenvalues, airspeed_loop=airspeed_loop)
         lat = design_lateral(lm, lat_eigenvalues)
         dx, du = coordinated_turn_offsets(lm)
         x0, u0 = np.array(lm.trim.x, float), np.array(lm.trim.u, float)
@@ -250,9 +255,17 @@ class Autopilot:
 
     @classmethod
     def from_linear_models(cls, models, aircraft, dt, lon_eigenvalues=None, lat_eigenvalues=None,
-                           filter_gains=None, **kw) -> "Autopilot":
-        """Design at each linear model (list of LinearModel); eigenvalue dicts as in the loop designers."""
-        pts = [SchedulePoint.from_linear_model(lm, lon_eigenvalues, lat_eigenvalues, filter_gains) for lm in models]
+                           filter_gains=None, airspeed_loop="throttle", **kw) -> "Autopilot":
+        """Design at each linear model (list of LinearModel); eigenvalue dicts as in the loop designers.
+
+        ``airspeed_loop``: the longitudinal structure, ``"throttle"`` (default) or ``"energy"``
+        (:func:`~uav_fdi.control.longitudinal.design_longitudinal`); ``"energy"`` also takes
+        :data:`ENERGY_FILTER_GAINS_RAD_S` for the measurement filter unless ``filter_gains`` is given.
+        """
+        if airspeed_loop == "energy" and filter_gains is None:
+            filter_gains = ENERGY_FILTER_GAINS_RAD_S
+        pts = [SchedulePoint.from_linear_model(lm, lon_eigenvalues, lat_eigenvalues, filter_gains, airspeed_loop)
+               for lm in models]
         return cls(pts, aircraft.u_min, aircraft.u_max, dt, **kw)
 
     @classmethod

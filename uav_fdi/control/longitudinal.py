@@ -56,6 +56,10 @@ __all__ = [
     "LON_INPUTS",
     "LON_INPUT_INDEX",
     "LON_EIGENVALUES",
+    "AIRSPEED_LOOPS",
+    "ENERGY_EIGENVALUES",
+    "ENERGY_SPLIT",
+    "GRAVITY",
     "effective_input_basis",
 ]
 
@@ -76,6 +80,24 @@ LON_EIGENVALUES = {
     "airspeed": (-0.5, -0.8),
     "height": (-1.3, -1.6, -2.0),
 }
+
+#: The longitudinal designs: ``"throttle"`` (airspeed modes on the throttle, decoupled from the height; the
+#: default) and ``"energy"`` (total-energy structure, :func:`design_longitudinal`).
+AIRSPEED_LOOPS = ("throttle", "energy")
+#: Default closed-loop eigenvalues (rad/s) of the ``"energy"`` design: "airspeed" names the two total-energy
+#: modes.  Measured on JSBSim, 26 m/s, moderate turbulence (docs/ftc.md, "The airspeed loop in rough air"):
+#: total-energy poles faster than (-1, -1.5) were no better (the throttle sits at zero a third of the time),
+#: and height poles (-1.5, -1.8, -2.2) instead of (-1.3, -1.6, -2.0) took back the height that the faster
+#: airspeed loop had cost on the built-in model.
+ENERGY_EIGENVALUES = {
+    "short_period": (-5.0 + 5.0j, -5.0 - 5.0j),
+    "airspeed": (-1.0, -1.5),
+    "height": (-1.5, -1.8, -2.2),
+}
+#: ``c`` of the ``"energy"`` eigenvectors: the total-energy modes ask for ``Z = -c V0 / g`` with ``V = 1``;
+#: 1 keeps the energy balance (TECS), 0 gives the decoupled ``"throttle"`` vectors (:func:`design_longitudinal`).
+ENERGY_SPLIT = 1.0
+GRAVITY = 9.80665
 
 #: Relative singular-value threshold below which an input direction counts as absent.
 INPUT_RANK_RTOL = 1e-6
@@ -223,7 +245,7 @@ def _eigs(spec, default):
     return {k: tuple(complex(v) for v in spec.get(k, default[k])) for k in default}
 
 
-def design_longitudinal(lm, eigenvalues=None) -> LoopDesign:
+def design_longitudinal(lm, eigenvalues=None, airspeed_loop="throttle", energy_split=None) -> LoopDesign:
     """Longitudinal PI loop (airspeed and height) for a linear model.
 
     Parameters
@@ -232,7 +254,25 @@ def design_longitudinal(lm, eigenvalues=None) -> LoopDesign:
         Nine-state model about a trim (``lm.A``, ``lm.B``, ``lm.trim``).
     eigenvalues : dict, optional
         ``{"short_period": (pair), "airspeed": (2 values), "height": (3
-        values)}`` in rad/s; defaults :data:`LON_EIGENVALUES`.
+        values)}`` in rad/s; defaults :data:`LON_EIGENVALUES` (``"throttle"``)
+        or :data:`ENERGY_EIGENVALUES` (``"energy"``).
+    airspeed_loop : {"throttle", "energy"}
+        ``"throttle"`` (default): the two airspeed modes have ``Z = 0`` and
+        the three height modes ``V = 0`` (airspeed on the throttle alone).
+        ``"energy"``: the airspeed modes become total-energy modes.  With the
+        specific energy ``E = V0 V - g Z`` and the energy balance ``D = -g Z
+        - V0 V`` (``V0`` the trim airspeed, ``Z`` down), they ask for ``V = 1,
+        Z = -c V0 / g`` (``c`` = ``energy_split``, default
+        :data:`ENERGY_SPLIT` = 1: ``D = 0``, the throttle changes the total
+        energy while the elevator keeps the balance, as in TECS).  The
+        height modes keep ``V = 0``: asking them for ``E = 0`` as well (the
+        full TECS split) was measured worse in turbulence, because the
+        height errors of the vertical gusts then turn into airspeed errors
+        (docs/ftc.md).  Eigenvalues default to :data:`ENERGY_EIGENVALUES`
+        (faster total-energy and height modes).  Still two masked entries
+        per vector, met exactly.
+    energy_split : float, optional
+        ``c`` above (``"energy"`` only).
 
     Returns
     -------
@@ -240,10 +280,24 @@ def design_longitudinal(lm, eigenvalues=None) -> LoopDesign:
         Gains for states ``[V, alpha, theta, q, Z]``, integrators on ``V``
         and ``Z``, inputs ``[throttle, elevator_right, elevator_left]``.
     """
-    ev = _eigs(eigenvalues, LON_EIGENVALUES)
+    if airspeed_loop not in AIRSPEED_LOOPS:
+        raise DesignError(f"airspeed_loop: unknown value {airspeed_loop!r}; choose one of "
+                          f"{', '.join(repr(a) for a in AIRSPEED_LOOPS)}")
+    energy = airspeed_loop == "energy"
+    if energy_split is not None and not energy:
+        raise DesignError("energy_split: only with airspeed_loop = 'energy'")
+    ev = _eigs(eigenvalues, ENERGY_EIGENVALUES if energy else LON_EIGENVALUES)
     if len(ev["short_period"]) != 2 or len(ev["airspeed"]) != 2 or len(ev["height"]) != 3:
         raise DesignError("eigenvalues: give 2 short_period (a pair), 2 airspeed and 3 height values")
     nan = np.nan
+    if energy:
+        c = ENERGY_SPLIT if energy_split is None else float(energy_split)
+        V0 = float(lm.trim.airspeed_mps)
+        z_energy = -c * V0 / GRAVITY
+        mode_v = "total_energy"
+    else:
+        z_energy = 0
+        mode_v = "airspeed"
     # augmented state: V, alpha, theta, q, Z, xi_V, xi_Z
     lams, vecs, masks, names = [], [], [], []
     for lam in ev["short_period"]:
@@ -253,9 +307,9 @@ def design_longitudinal(lm, eigenvalues=None) -> LoopDesign:
         names.append("short_period")
     for lam in ev["airspeed"]:
         lams.append(lam)
-        vecs.append(np.array([1, nan, nan, nan, 0, nan, nan], dtype=complex))
+        vecs.append(np.array([1, nan, nan, nan, z_energy, nan, nan], dtype=complex))
         masks.append(np.array([1, 0, 0, 0, 1, 0, 0], bool))
-        names.append("airspeed")
+        names.append(mode_v)
     for lam in ev["height"]:
         lams.append(lam)
         vecs.append(np.array([0, nan, nan, nan, 1, nan, nan], dtype=complex))

@@ -80,7 +80,8 @@ class _Designs:
 
     def autopilot(self, sc):
         """(autopilot, schedule description) of ``build_autopilot``, one per distinct schedule input."""
-        key = ("ap", sc.aircraft, sc.rate_hz, sc.altitude_m, sc.schedule, tuple(_schedule_speeds(sc)))
+        key = ("ap", sc.aircraft, sc.rate_hz, sc.altitude_m, sc.schedule, tuple(_schedule_speeds(sc)),
+               sc.airspeed_loop)
         return self._get(key, lambda: build_autopilot(sc, self.plant(sc)))
 
     def trim(self, sc):

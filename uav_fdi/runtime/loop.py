@@ -243,17 +243,19 @@ def build_autopilot(sc: Scenario, plant):
             f"controller.schedule: 'trim-files' needs trim/{plant.name}_{{20,25,30}}mps_100m.json, aircraft "
             "'aerosonde' and trim.altitude_m = 100; use schedule = \"backend\" (or \"auto\")"
         )
+    # the default design keeps its cache key and schedule description; another airspeed loop is in both
+    loop = {} if sc.airspeed_loop == "throttle" else {"airspeed_loop": sc.airspeed_loop}
     if mode == "trim-files" or (mode == "auto" and usable and in_range):
-        ap = cached("autopilot", {**_depends_on(plant), "source": "trim-files"},
-                    lambda: Autopilot.from_trim_files(plant.name, dt=plant.dt, aircraft=plant.ac),
+        ap = cached("autopilot", {**_depends_on(plant), "source": "trim-files", **loop},
+                    lambda: Autopilot.from_trim_files(plant.name, dt=plant.dt, aircraft=plant.ac, **loop),
                     files=[plant.ac.folder, *files])
         return ap, {"source": "trim-files", "airspeeds_mps": list(SCHEDULE_AIRSPEEDS_MPS),
-                    "files": [f.name for f in files]}
+                    "files": [f.name for f in files], **loop}
     ap = cached("autopilot", {**_depends_on(plant), "source": "backend", "airspeeds_mps": speeds,
-                              "altitude_m": sc.altitude_m},
-                lambda: Autopilot.for_backend(plant, sc.altitude_m, airspeeds=speeds, dt=plant.dt),
+                              "altitude_m": sc.altitude_m, **loop},
+                lambda: Autopilot.for_backend(plant, sc.altitude_m, airspeeds=speeds, dt=plant.dt, **loop),
                 files=[plant.ac.folder])
-    return ap, {"source": "backend", "airspeeds_mps": speeds, "altitude_m": sc.altitude_m}
+    return ap, {"source": "backend", "airspeeds_mps": speeds, "altitude_m": sc.altitude_m, **loop}
 
 
 def tracking_errors(t, x_true, reference, command_times, settle_s=SETTLE_S) -> dict:

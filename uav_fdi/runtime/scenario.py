@@ -19,6 +19,7 @@
     bias = { Z_m = 0.5 }          # fixed biases, keys as in NOISE_SIGMA_USER, and accel_x_mps2 ... accel_z_mps2
     [controller]                  # optional
     schedule = "auto"             # auto | trim-files | backend
+    airspeed_loop = "throttle"    # throttle (default) | energy (docs/ftc.md, "The airspeed loop in rough air")
     [[command]]                   # reference changes, time-ordered
     t_s = 10.0
     airspeed_mps = 27.0           # any of airspeed_mps, altitude_m, bank_deg
@@ -53,11 +54,14 @@ from uav_fdi.errors import UserInputError
 from uav_fdi.validation import MAX_AIRSPEED_MPS, MAX_ALTITUDE_M, MAX_FLIGHT_NAME_LEN, check_name, known_keys, read_bytes
 
 __all__ = ["Scenario", "Command", "load_scenario", "parse_scenario", "register_table", "BACKENDS",
-           "TURBULENCE_LEVELS", "SCHEDULES"]
+           "TURBULENCE_LEVELS", "SCHEDULES", "AIRSPEED_LOOPS"]
 
 BACKENDS = ("builtin", "jsbsim")
 TURBULENCE_LEVELS = ("none", "light", "moderate", "severe")
 SCHEDULES = ("auto", "trim-files", "backend")
+#: The longitudinal designs (:data:`uav_fdi.control.longitudinal.AIRSPEED_LOOPS`; not imported, to keep this
+#: module light).
+AIRSPEED_LOOPS = ("throttle", "energy")
 BIAS_KEYS = ("phi_deg", "theta_deg", "V_mps", "alpha_deg", "beta_deg", "p_deg_s", "q_deg_s", "r_deg_s", "Z_m")
 #: Accelerometer biases (body axes, m/s^2), in the same ``[sensors] bias`` table.
 ACCEL_BIAS_KEYS = ("accel_x_mps2", "accel_y_mps2", "accel_z_mps2")
@@ -114,6 +118,7 @@ class Scenario:
     sensor_rate_hz: float | None = None
     sensor_bias: dict = field(default_factory=dict)
     schedule: str = "auto"
+    airspeed_loop: str = "throttle"
     commands: list = field(default_factory=list)
     extensions: dict = field(default_factory=dict)
     path: Path | None = None
@@ -244,8 +249,9 @@ def parse_scenario(doc: dict, source="<dict>") -> Scenario:
     bias = {k: c.number(bias, k, "sensors.bias.", lo=-BIAS_LIMITS[k], hi=BIAS_LIMITS[k], unit=_unit(k)) for k in bias}
 
     ctl = c.table(doc, "controller")
-    c.unknown(ctl, ("schedule",), "controller.")
+    c.unknown(ctl, ("schedule", "airspeed_loop"), "controller.")
     schedule = c.string(ctl, "schedule", "controller.", choices=SCHEDULES, default="auto")
+    airspeed_loop = c.string(ctl, "airspeed_loop", "controller.", choices=AIRSPEED_LOOPS, default="throttle")
 
     cmds_raw = doc.get("command", [])
     if not isinstance(cmds_raw, list) or not all(isinstance(x, dict) for x in cmds_raw):
@@ -314,7 +320,7 @@ def parse_scenario(doc: dict, source="<dict>") -> Scenario:
     return Scenario(
         name=name, duration_s=duration, airspeed_mps=v0, altitude_m=h0, backend=backend, aircraft=aircraft,
         rate_hz=rate, seed=seed, turbulence=turb, sensor_noise=noise, sensor_rate_hz=srate, sensor_bias=bias,
-        schedule=schedule, commands=commands, extensions=ext, document=copy.deepcopy(dict(doc)),
+        schedule=schedule, airspeed_loop=airspeed_loop, commands=commands, extensions=ext, document=copy.deepcopy(dict(doc)),
     )
 
 
