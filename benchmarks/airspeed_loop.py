@@ -4,6 +4,7 @@ Run from the repository root::
 
     python benchmarks/airspeed_loop.py                       # JSBSim and built-in, 26 m/s, moderate, seeds 1-5, 60 s
     python benchmarks/airspeed_loop.py --airspeed 22 --turbulence light --backends builtin
+    python benchmarks/airspeed_loop.py --steps               # still-air steps: scenarios/airspeed-step.toml, height-step.toml
 
 Every flight: straight and level at the airspeed and 100 m, sensor noise on, the turbulence level, the
 seed.  Figures (true state against the prefiltered references, over the whole flight):
@@ -13,6 +14,10 @@ seed.  Figures (true state against the prefiltered references, over the whole fl
 * ``thr@0``: fraction of the time the throttle command sits at its lower limit (0);
 * ``dthr``: sample-to-sample standard deviation of the throttle command (0..1);
 * ``delev``: the same for the right elevator, deg.
+
+``--steps``: the fault-free still-air step scenarios (no turbulence, no sensor noise) with each loop: the
+step's overshoot, its settling time (last entry into +-0.2 m/s or +-0.5 m of the new reference), the other
+channel's largest excursion, and the summary's ``max_abs_tracking_error`` (15 s after the command).
 
 The flights run one at a time (the machine's cores are shared); ``--jobs N`` runs N in parallel.
 """
@@ -49,6 +54,49 @@ def _fly(job):
             "delev": math.degrees(float(np.diff(r.u_bar[:, 3]).std())), "aborted": r.summary["aborted"]}
 
 
+STEP_FILES = ("scenarios/airspeed-step.toml", "scenarios/height-step.toml")
+
+
+def _step(job):
+    import numpy as np
+
+    from uav_fdi.runtime.loop import fly
+    from uav_fdi.runtime.scenario import load_scenario
+
+    backend, loop, path = job
+    sc = load_scenario(path)
+    sc.airspeed_loop = loop
+    r = fly(sc, backend, write_log=False)
+    t, V, h = r.t, r.x_true[:, 2], -r.x_true[:, 8]
+    c = sc.commands[0]
+    after = t >= c.t_s
+    if c.airspeed_mps is not None:
+        y, y0, y1, tol, other, o0 = V, sc.airspeed_mps, c.airspeed_mps, 0.2, h, sc.altitude_m
+    else:
+        y, y0, y1, tol, other, o0 = h, sc.altitude_m, c.altitude_m, 0.5, V, sc.airspeed_mps
+    sign = np.sign(y1 - y0)
+    out = np.flatnonzero(after & (np.abs(y - y1) > tol))
+    settle = float(t[out[-1]] + r.t[1] - c.t_s) if out.size else 0.0
+    return {"overshoot": float(max(0.0, (sign * (y[after] - y1)).max())), "settle_s": settle,
+            "coupling": float(np.abs(other - o0).max()), "tracking": r.summary["max_abs_tracking_error"],
+            "aborted": r.summary["aborted"]}
+
+
+def steps(backends):
+    jobs = [(b, loop, f) for f in STEP_FILES for b in backends for loop in LOOPS]
+    print("still-air steps (no turbulence, no sensor noise); settling: last entry into +-0.2 m/s or +-0.5 m")
+    print("| scenario | back-end | loop | overshoot | settling (s) | other channel max dev | max abs error after 15 s "
+          "(V m/s, h m) |")
+    print("|---|---|---|---|---|---|---|")
+    for j in jobs:
+        r = _step(j)
+        unit, other = ("m/s", "m") if "airspeed" in j[2] else ("m", "m/s")
+        tr = r["tracking"]
+        flag = "" if r["aborted"] is None else " (departure)"
+        print(f"| {j[2].split('/')[-1]} | {j[0]} | {j[1]}{flag} | {r['overshoot']:.3f} {unit} | {r['settle_s']:.2f} | "
+              f"{r['coupling']:.3f} {other} | {tr['airspeed_mps']:.3f}, {tr['altitude_m']:.3f} |")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--backends", nargs="+", default=["jsbsim", "builtin"], choices=["jsbsim", "builtin"])
@@ -57,7 +105,10 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5])
     ap.add_argument("--duration", type=float, default=60.0, help="s (default 60)")
     ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--steps", action="store_true", help="the still-air step scenarios instead")
     a = ap.parse_args(argv)
+    if a.steps:
+        return steps(a.backends)
     jobs = [(b, loop, a.airspeed, a.turbulence, s, a.duration) for b in a.backends for loop in LOOPS for s in a.seeds]
     t0 = time.perf_counter()
     if a.jobs > 1:

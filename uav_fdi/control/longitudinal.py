@@ -17,6 +17,15 @@ allowable subspaces cannot also zero it).  Every allowable subspace has
 dimension two (the effective inputs), so two masked entries per vector are
 met exactly and the reported angles are zero.
 
+Total energy (opt-in, ``airspeed_loop="energy"``; scenario key ``[controller]
+airspeed_loop``).  The two airspeed modes are asked for the energy balance
+instead of ``Z = 0``: ``Z = -V0 / g`` per unit of ``V`` (``D = -g Z - V0 V =
+0``, TECS: the throttle changes the total energy, the elevator keeps the
+balance); the height modes keep ``V = 0``.  Its eigenvalues
+(:data:`ENERGY_EIGENVALUES`) are faster, and the autopilot pairs it with a
+faster airspeed estimate (``autopilot.ENERGY_FILTER_GAINS_RAD_S``).  The
+default ``"throttle"`` design is unchanged.
+
 Split surfaces.  In the longitudinal subsystem the right and left elevator
 columns of ``B`` are equal: the differential elevator moves no longitudinal
 state.  The design is therefore made on the effective input directions
