@@ -124,3 +124,11 @@ def test_lower_airspeed_error_in_moderate_turbulence():
         out[loop] = (np.sqrt(np.mean(e ** 2)), np.abs(-r.x_true[:, 8] - 100.0).max())
     assert out["energy"][0] < 0.9 * out["throttle"][0], out
     assert out["energy"][1] < 3.0, out
+
+
+def test_scenario_and_design_list_the_same_airspeed_loops():
+    """The scenario module keeps its own copy of the choices (it stays light to import): they must agree."""
+    from uav_fdi.control.longitudinal import AIRSPEED_LOOPS as designs
+    from uav_fdi.runtime.scenario import AIRSPEED_LOOPS as choices
+
+    assert choices == designs
