@@ -199,6 +199,28 @@ def test_reconfigure_is_bumpless_and_blend_decays(backend, ap, healthy, travel):
     assert u[1] == law.positions[0]
 
 
+def test_a_held_actuator_keeps_its_last_command(backend, ap, healthy, travel):
+    """The law holds the failed actuator's command where it was (a biased surface then stays at its estimate),
+    not at the estimated position; a second law keeps that frozen command and freezes the newly held one."""
+    y = _offset_state(healthy)
+    for _ in range(50):
+        ap.update(y)
+    last = ap.u_bar.copy()
+    estimate = float(last[1]) + 5 * D  # a +5 deg bias: the surface sits 5 deg from its command
+    law = design_reconfigured(linearize(backend, trim_fixed(backend, V0, H0, {1: estimate})), 1, travel=travel)
+    ap.reconfigure(law)
+    for _ in range(20):
+        u = ap.update(y)
+        assert u[1] == last[1]
+    last5 = float(u[5])
+    both = {1: estimate, 5: last5 + 2 * D}
+    law2 = design_reconfigured(linearize(backend, trim_fixed(backend, V0, H0, both)), (1, 5), travel=travel)
+    ap.reconfigure(law2)
+    for _ in range(20):
+        u = ap.update(y)
+        assert u[1] == last[1] and u[5] == last5
+
+
 def test_reconfigure_locks_the_airspeed(backend, ap, fault_trim, travel):
     law = design_reconfigured(linearize(backend, fault_trim(1, 8 * D)), 1, travel=travel)
     ap.reconfigure(law)

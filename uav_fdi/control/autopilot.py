@@ -235,6 +235,7 @@ class Autopilot:
         self.law = None
         self._blend = None  # bumpless transfer: the offset still added to the law's command
         self._blend_decay = 1.0
+        self._frozen = {}  # held actuator -> the command it keeps (reconfigure)
         self._locked = np.zeros(3, bool)  # reference channels set_reference leaves alone
         self._limits = None  # (bank_max_rad, altitude_lo_m, altitude_hi_m) of the conservative mode
 
@@ -412,9 +413,16 @@ class Autopilot:
         trim airspeed and locked (and the height reference too when the law
         does not track the height: a glide).  Reference limits of a
         conservative mode are lifted: the law is for the isolated failure.
+
+        A held actuator keeps the **last command** it was sent (a newly held one: the command of this
+        step; one held by an earlier law: its frozen command), not its estimated position: a stuck
+        surface ignores it either way, and one with a bias or a loss of effectiveness then stays where
+        its position was estimated (commanding the estimate would move it by the bias again).
         """
         if self.target.ndim != 1:
             raise ValueError("reconfigure: one flight only (not a batch)")
+        frozen = {} if self.law is None else self._frozen
+        self._frozen = {j: frozen.get(j, float(self.u_bar[j])) for j in law.failed}
         self.law = law
         self._blend = None
         self._blend_decay = float(np.exp(-self.dt / blend_s)) if blend_s > 0 else 0.0
@@ -427,6 +435,7 @@ class Autopilot:
         """Start at steady references (prefilter at rest, integrators zero, the healthy schedule, no reference
         limits); ``n``: a batch of n flights."""
         self.law, self._blend, self._limits = None, None, None
+        self._frozen = {}  # held actuator -> the command it keeps (reconfigure)
         self._locked = np.zeros(3, bool)
         self.target = np.array([airspeed_mps, altitude_m, bank_rad], float)
         if n is not None:
@@ -513,7 +522,8 @@ class Autopilot:
             self._blend = np.where(healthy, self.u_bar - (c - L.Ki @ xi), 0.0)
         u = c - L.Ki @ xi + self._blend
         self._blend = self._blend * self._blend_decay
-        u[list(L.failed)] = L.positions
+        for j, v in self._frozen.items():
+            u[j] = v
         u_bar = clip(u, self.u_min, self.u_max)
         # anti-windup: the allocation mixes the axes (pitch moves the ailerons too), so any healthy actuator
         # at its limit holds every integrator
@@ -532,6 +542,7 @@ class Autopilot:
         for k in ("target", "xi_lon", "xi_lat", "u", "u_bar", "x_hat"):
             setattr(out, k, getattr(self, k)[i].copy())
         out._locked = self._locked.copy()
+        out._frozen = dict(self._frozen)
         out.prefilter = copy.copy(self.prefilter)
         out.prefilter.state = self.prefilter.state[i].copy()
         out.filter = copy.copy(self.filter)
