@@ -24,8 +24,8 @@ import math
 import time
 from multiprocessing import Pool
 
-MANOEUVRES = [{"t_s": 14.0, "bank_deg": 20.0}, {"t_s": 22.0, "bank_deg": 0.0}, {"t_s": 26.0, "altitude_m": 110.0}]
-ACTUATORS = ("throttle", "aileron_right", "aileron_left", "elevator_right", "elevator_left", "rudder")
+from ftc import ACTUATORS, MANOEUVRES  # benchmarks/ftc.py: the same manoeuvres after the first fault
+
 FIRST = [("aileron_right", {"type": "stuck_at", "value_deg": 8.0}),
          ("elevator_left", {"type": "stuck_at", "value_deg": 8.0}),
          ("rudder", {"type": "stuck_at", "value_deg": -8.0}),

@@ -15,6 +15,21 @@ def committed_model(backend="builtin", airspeed_mps=25):
     return lm.A, lm.B
 
 
+def committed_trim_params():
+    """``pytest.param`` of every committed trim/ linear model of our aircraft (path, id ``backend-airspeed``)."""
+    import pytest
+
+    from uav_fdi.linear.linearize import trim_file_name
+
+    out = []
+    for b in ("builtin", "jsbsim"):
+        for v in (20, 25, 30):
+            p = TRIM_DIR / trim_file_name(b, v, 100)
+            if p.is_file():
+                out.append(pytest.param(p, id=f"{b}-{v}"))
+    return out
+
+
 def random_transformation(rng, k, spread=1.0):
     """Random nonsingular k x k matrix with condition number <= 10**spread."""
     Q1 = np.linalg.qr(rng.standard_normal((k, k)))[0]

@@ -10,19 +10,10 @@ from uav_fdi.dynamics.turbulence import DrydenTurbulence, dryden_parameters
 from uav_fdi.errors import DesignError, UserInputError
 from uav_fdi.linear.linearize import load_linear_model, trim_file_name
 from uav_fdi.control.autopilot import TRIM_DIR
+from models import committed_trim_params
 
 
-def _models():
-    out = []
-    for b in ("builtin", "jsbsim"):
-        for v in (20, 25, 30):
-            p = TRIM_DIR / trim_file_name(b, v, 100)
-            if p.is_file():
-                out.append(pytest.param(p, id=f"{b}-{v}"))
-    return out
-
-
-@pytest.fixture(scope="module", params=_models())
+@pytest.fixture(scope="module", params=committed_trim_params())
 def designs(request):
     lm = load_linear_model(request.param)
     return lm, design_longitudinal(lm), design_lateral(lm)
