@@ -209,9 +209,13 @@ def test_a_held_actuator_keeps_its_last_command(backend, ap, healthy, travel):
     estimate = float(last[1]) + 5 * D  # a +5 deg bias: the surface sits 5 deg from its command
     law = design_reconfigured(linearize(backend, trim_fixed(backend, V0, H0, {1: estimate})), 1, travel=travel)
     ap.reconfigure(law)
+    ref = copy.deepcopy(ap)
+    ref._frozen = {1: estimate}  # the same law commanding the estimate: the same filter input
     for _ in range(20):
         u = ap.update(y)
-        assert u[1] == last[1]
+        assert u[1] == last[1] and ref.update(y)[1] == estimate
+    # the measurement filter's model takes the held aileron where it is, not where it is commanded
+    assert_array_equal(ap.filter.z, ref.filter.z)
     last5 = float(u[5])
     both = {1: estimate, 5: last5 + 2 * D}
     law2 = design_reconfigured(linearize(backend, trim_fixed(backend, V0, H0, both)), (1, 5), travel=travel)

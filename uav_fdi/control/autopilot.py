@@ -532,8 +532,10 @@ class Autopilot:
             self.xi_lon = self.xi_lon + self.dt * err[:2]
             self.xi_lat = self.xi_lat + self.dt * err[2:]
         self.u, self.u_bar, self.x_hat = u, u_bar, x_hat
-        if self.use_filter:
-            self.filter.step(y, u_bar, self.filter_model(V_r))
+        if self.use_filter:  # the filter's model takes the held actuators where they are, not their frozen commands
+            at = u_bar.copy()
+            at[list(L.failed)] = L.positions
+            self.filter.step(y, at, self.filter_model(V_r))
         return u_bar.copy()
 
     def flight(self, i: int) -> "Autopilot":
