@@ -140,7 +140,7 @@ def _ftc(recs) -> dict | None:
     f = [r for r in recs if "ftc_mode" in r["summary"]]
     if not f:
         return None
-    rec = [r for r in f if r["summary"]["ftc_mode"] in ("reconfigured", "glide")]
+    rec = [r for r in f if r["summary"].get("reconfigured_at_s") is not None]
     track = {k: _stats([r["summary"]["post_fault_tracking"][k] for r in rec
                         if r["summary"]["post_fault_tracking"].get(k) is not None])
              for k in ("airspeed_rms_mps", "altitude_max_abs_m", "bank_max_abs_deg")}
@@ -149,6 +149,8 @@ def _ftc(recs) -> dict | None:
             "reconfigured_on_wrong_isolation": sum(
                 r["summary"].get("isolated") not in [x["actuator"] for x in r["summary"].get("faults", ())]
                 for r in rec),
+            # what the re-armed diagnosis found after the reconfiguration (a false alarm in a one-fault flight)
+            "second_faults": sum(r["summary"].get("second_fault") is not None for r in f),
             "post_fault_tracking_reconfigured": track}
 
 
@@ -262,7 +264,8 @@ def format_summary(s: dict) -> str:
         out.append(f"fault-tolerant flight: {ft['flights']} flights, modes "
                    + ", ".join(f"{m} {n}" for m, n in ft["modes"].items())
                    + f"; {ft['succeeded']} of {ft['reconfigured']} reconfigurations met the limits, "
-                   f"{ft['reconfigured_on_wrong_isolation']} on a wrong isolation; median airspeed RMS "
+                   f"{ft['reconfigured_on_wrong_isolation']} on a wrong isolation, "
+                   f"{ft.get('second_faults', 0)} with a second fault diagnosed after it; median airspeed RMS "
                    f"{_fmt(tr['airspeed_rms_mps']['median'])} m/s, height error max "
                    f"{_fmt(tr['altitude_max_abs_m']['max'], '.1f')} m, bank error max "
                    f"{_fmt(tr['bank_max_abs_deg']['max'], '.1f')} deg")

@@ -316,16 +316,26 @@ def reconfiguration_success(summary: dict) -> bool:
 
     No departure; the height within 3 m (a glide excepted), the airspeed RMS at
     most 1 m/s (a held throttle excepted: the airspeed is then the thrust's),
-    the bank within 3 deg of the command after settling.
+    the bank within 3 deg of the command after settling.  A flight that went
+    conservative after its reconfiguration (a second fault) is judged the same way.
+
+    Example
+    -------
+    >>> ok = {"reconfigured_at_s": 11.0, "aborted": None, "ftc_mode": "reconfigured",
+    ...       "reconfiguration": {"mode": "reconfigured", "tracked": ["V", "Z", "phi"]},
+    ...       "post_fault_tracking": {"airspeed_rms_mps": 0.5, "altitude_max_abs_m": 1.2, "bank_max_abs_deg": 2.0}}
+    >>> reconfiguration_success(ok), reconfiguration_success({**ok, "reconfigured_at_s": None})
+    (True, False)
     """
     tr = summary.get("post_fault_tracking") or {}
-    if summary.get("aborted") or summary.get("ftc_mode") not in ("reconfigured", "glide"):
+    plan = summary.get("reconfiguration") or {}
+    if summary.get("aborted") or summary.get("reconfigured_at_s") is None:
         return False
-    thrust_held = (summary.get("reconfiguration") or {}).get("tracked") != ["V", "Z", "phi"]
+    thrust_held = plan.get("tracked") != ["V", "Z", "phi"]
 
     def within(key):
         v = tr.get(key)
         return v is not None and v <= SUCCESS_LIMITS[key]
-    return bool((thrust_held or within("airspeed_rms_mps")) and (summary["ftc_mode"] == "glide"
+    return bool((thrust_held or within("airspeed_rms_mps")) and (plan.get("mode") == "glide"
                                                                  or within("altitude_max_abs_m"))
                 and within("bank_max_abs_deg"))
