@@ -151,6 +151,7 @@ def test_design_reconfigured_assigns_and_stabilises(backend, fault_trim, travel,
     (6, ("V", "Z", "phi"), r"failed actuators 6 must be distinct indices in 0\.\.5"),
     ((2, 2), ("V", "Z", "phi"), r"failed actuators \(2, 2\) must be distinct"),
     ((0, 2), ("Z", "phi"), r"two held actuators must both be surfaces"),
+    ((3, 4), ("V", "Z", "phi"), r"elevator_right, elevator_left held the surfaces left have \d+ % of the pitch"),
 ])
 def test_design_reconfigured_rejects(lm_aileron, failed, tracked, pattern):
     with pytest.raises(DesignError, match=pattern):

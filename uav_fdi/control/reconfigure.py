@@ -91,6 +91,10 @@ _MOMENT_ROWS = (5, 6, 7)  # p, q, r in X
 WEAK_YAW_FRACTION = 0.25
 #: Weight of the ailerons (relative to their travel) in the pitch column of the allocation.
 AILERON_PITCH_WEIGHT = 0.2
+#: Below this fraction of the healthy pitch effectiveness (travel-weighted) no law is designed: with both
+#: elevator halves held the collective ailerons keep about 20 % of it, and the one such flight measured
+#: (built-in, 25 m/s, docs/ftc.md) departed, where the conservative mode on one held half had flown on.
+WEAK_PITCH_FRACTION = 0.25
 
 
 def held_indices(failed) -> tuple:
@@ -257,7 +261,15 @@ def design_reconfigured(lm, failed, tracked=("V", "Z", "phi"), travel=None, lon_
         raise DesignError("reconfiguration: a held throttle tracks ('Z', 'phi') or ('V', 'phi'); a held surface "
                           "tracks ('V', 'Z', 'phi')")
     B = np.asarray(lm.B, float)
-    P = allocation_matrix(B, failed, np.ones(6) if travel is None else travel)
+    w = np.ones(6) if travel is None else np.asarray(travel, float)
+    surf = [j for j in range(1, 6) if j not in failed]
+    q = _MOMENT_ROWS[1]
+    pitch = np.linalg.norm(B[q, surf] * w[surf]) / np.linalg.norm(B[q, 1:] * w[1:])
+    if pitch < WEAK_PITCH_FRACTION:
+        raise DesignError(f"reconfiguration: with {', '.join(ACTUATOR_NAMES[j] for j in failed)} held the "
+                          f"surfaces left have {100 * pitch:.0f} % of the pitch authority (at least "
+                          f"{100 * WEAK_PITCH_FRACTION:.0f} % needed)")
+    P = allocation_matrix(B, failed, w)
     lm_v = replace(lm, B=B @ P)
     lon = design_longitudinal(lm_v, lon_eigenvalues) if not throttle else _throttle_loop(lm_v, tracked,
                                                                                          lon_eigenvalues)
