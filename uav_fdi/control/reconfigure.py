@@ -76,7 +76,7 @@ from uav_fdi.control.longitudinal import (
 from uav_fdi.errors import DesignError, TrimError
 
 __all__ = ["ReconfiguredLaw", "ReconfigurationPlan", "design_reconfigured", "plan_reconfiguration", "allocation_matrix",
-           "level_airspeed_for_throttle", "held_indices", "TRACKED_INDEX", "TRACKINGS", "RECONFIGURATION_AIRSPEEDS_MPS", "THROTTLE_SCAN_MPS"]
+           "level_airspeed_for_throttle", "held_indices", "RECONFIGURED_LAT_EIGENVALUES", "TRACKED_INDEX", "TRACKINGS", "RECONFIGURATION_AIRSPEEDS_MPS", "THROTTLE_SCAN_MPS"]
 
 #: Position of each tracked output's integrator in the autopilot's ``xi = [xi_V, xi_Z, xi_phi]``.
 TRACKED_INDEX = {"V": 0, "Z": 1, "phi": 2}
@@ -91,6 +91,11 @@ _MOMENT_ROWS = (5, 6, 7)  # p, q, r in X
 WEAK_YAW_FRACTION = 0.25
 #: Weight of the ailerons (relative to their travel) in the pitch column of the allocation.
 AILERON_PITCH_WEIGHT = 0.2
+#: Lateral eigenvalues (rad/s) of a reconfigured law: the healthy loop's (:data:`LAT_EIGENVALUES`) with the bank
+#: modes at -4, -6 instead of -2, -3.  JSBSim's roll gusts left 3.1-3.8 deg of bank error after settling in the
+#: reconfigured flights with the healthy ones (25 m/s, light turbulence; rudder stuck at +8 deg: 3.8, 3.4 and
+#: 2.8 deg with the bank modes at (-2, -3), (-3, -4.5) and (-4, -6); docs/ftc.md).
+RECONFIGURED_LAT_EIGENVALUES = {**LAT_EIGENVALUES, "bank": (-4.0, -6.0)}
 #: Below this fraction of the healthy pitch effectiveness (travel-weighted) no law is designed: with both
 #: elevator halves held the collective ailerons keep about 20 % of it, and the one such flight measured
 #: (built-in, 25 m/s, docs/ftc.md) departed, where the conservative mode on one held half had flown on.
@@ -243,13 +248,14 @@ def design_reconfigured(lm, failed, tracked=("V", "Z", "phi"), travel=None, lon_
     travel : array_like (6,), optional
         Actuator travels (``u_max - u_min``) weighting the allocation; default ones.
     lon_eigenvalues, lat_eigenvalues : dict, optional
-        As in the healthy loops.
+        As in the healthy loops; the lateral default is :data:`RECONFIGURED_LAT_EIGENVALUES`.
 
     Returns
     -------
     ReconfiguredLaw
     """
     tracked = tuple(tracked)
+    lat_eigenvalues = RECONFIGURED_LAT_EIGENVALUES if lat_eigenvalues is None else lat_eigenvalues
     if tracked not in TRACKINGS:
         raise DesignError(f"reconfiguration: tracked outputs {tracked} not supported; use one of {TRACKINGS}")
     failed = held_indices(failed)
