@@ -34,27 +34,37 @@ def faults_of(actuator):
             ("stuck -8 deg", {"type": "stuck_at", "value_deg": -8.0}), ("hardover", {"type": "hardover"})]
 
 
-def _fly(job):
+def flight_doc(name, backend, airspeed, seed, duration_s, faults, reconfigure):
+    """The benchmarks' scenario: level at the airspeed and 100 m, light turbulence, sensor noise, the manoeuvres."""
+    doc = {"name": name, "backend": backend, "duration_s": duration_s, "seed": seed,
+           "trim": {"airspeed_mps": airspeed, "altitude_m": 100.0},
+           "environment": {"sensor_noise": True, "turbulence": "light"}, "command": MANOEUVRES,
+           "ftc": {"reconfigure": reconfigure}}
+    if faults:
+        doc["fault"] = list(faults)
+    return doc
+
+
+def fly_and_pick(doc, keys):
+    """Fly ``doc`` (one BLAS thread); returns (scenario, result, the summary's ``keys`` and ``wall_s``)."""
     from uav_fdi.threads import limit_blas_threads
 
     limit_blas_threads()
     from uav_fdi.runtime.loop import fly
     from uav_fdi.runtime.scenario import parse_scenario
 
-    backend, actuator, fault, airspeed, seed, reconfigure = job
-    doc = {"name": "ftc", "backend": backend, "duration_s": 40.0, "seed": seed,
-           "trim": {"airspeed_mps": airspeed, "altitude_m": 100.0},
-           "environment": {"sensor_noise": True, "turbulence": "light"}, "command": MANOEUVRES,
-           "ftc": {"reconfigure": reconfigure}}
-    if actuator is not None:
-        doc["fault"] = [dict(actuator=actuator, t_s=10.0, **fault)]
     t0 = time.perf_counter()
     sc = parse_scenario(doc, source="bench")
     r = fly(sc, write_log=False)
-    s = r.summary
-    keys = ("isolated", "isolation_time_s", "ftc_mode", "reconfigured_at_s", "post_fault_tracking", "aborted",
-            "reconfiguration", "ftc_reason")
-    out = {**{k: s.get(k) for k in keys}, "wall_s": time.perf_counter() - t0}
+    return sc, r, {**{k: r.summary.get(k) for k in keys}, "wall_s": time.perf_counter() - t0}
+
+
+def _fly(job):
+    backend, actuator, fault, airspeed, seed, reconfigure = job
+    faults = [] if actuator is None else [dict(actuator=actuator, t_s=10.0, **fault)]
+    sc, r, out = fly_and_pick(flight_doc("ftc", backend, airspeed, seed, 40.0, faults, reconfigure),
+                              ("isolated", "isolation_time_s", "ftc_mode", "reconfigured_at_s", "post_fault_tracking",
+                               "aborted", "reconfiguration", "ftc_reason"))
     if actuator is None:  # the reference: the same window as a fault at 10 s isolated at once (+ 5 s)
         from uav_fdi.runtime.ftc import post_fault_tracking
 

@@ -24,7 +24,7 @@ import math
 import time
 from multiprocessing import Pool
 
-from ftc import ACTUATORS, MANOEUVRES  # benchmarks/ftc.py: the same manoeuvres after the first fault
+from ftc import ACTUATORS, flight_doc, fly_and_pick  # benchmarks/ftc.py: the same flights and manoeuvres
 
 FIRST = [("aileron_right", {"type": "stuck_at", "value_deg": 8.0}),
          ("elevator_left", {"type": "stuck_at", "value_deg": 8.0}),
@@ -40,27 +40,14 @@ def second_fault_of(actuator):
 
 
 def _fly(job):
-    from uav_fdi.threads import limit_blas_threads
-
-    limit_blas_threads()
-    from uav_fdi.runtime.loop import fly
-    from uav_fdi.runtime.scenario import parse_scenario
-
     backend, first, first_fault, second, airspeed, seed = job
     faults = [dict(actuator=first, t_s=10.0, **first_fault)]
     if second is not None:
         faults.append(dict(actuator=second, t_s=SECOND_ONSET_S, **second_fault_of(second)))
-    doc = {"name": "second-fault", "backend": backend, "duration_s": 50.0, "seed": seed,
-           "trim": {"airspeed_mps": airspeed, "altitude_m": 100.0},
-           "environment": {"sensor_noise": True, "turbulence": "light"}, "command": MANOEUVRES,
-           "fault": faults, "ftc": {"reconfigure": True}}
-    t0 = time.perf_counter()
-    sc = parse_scenario(doc, source="bench")
-    r = fly(sc, write_log=False)
+    _, r, out = fly_and_pick(flight_doc("second-fault", backend, airspeed, seed, 50.0, faults, True),
+                             ("isolated", "diagnosis_events", "ftc_mode", "reconfigured_at_s", "second_fault",
+                              "aborted", "post_fault_tracking", "ftc_events"))
     s = r.summary
-    keys = ("isolated", "diagnosis_events", "ftc_mode", "reconfigured_at_s", "second_fault", "aborted",
-            "post_fault_tracking", "ftc_events")
-    out = {**{k: s.get(k) for k in keys}, "wall_s": time.perf_counter() - t0}
     if s.get("second_fault") and not s.get("aborted"):  # the tracking from the second event + 5 s
         from uav_fdi.runtime.ftc import SETTLE_AFTER_S, post_fault_tracking
 

@@ -170,6 +170,8 @@ def allocation_matrix(B, failed, travel) -> np.ndarray:
     comes from the elevators first, and the ailerons keep their travel for roll
     (with the full weight, a saturating pitch demand after an elevator loss took
     the ailerons with it and the aircraft departed in roll, JSBSim, 22 m/s).
+    Surfaces left with less than :data:`WEAK_PITCH_FRACTION` of the healthy
+    pitch effectiveness raise a :class:`~uav_fdi.errors.DesignError`.
     """
     B = np.asarray(B, float)
     failed = held_indices(failed)
@@ -177,6 +179,11 @@ def allocation_matrix(B, failed, travel) -> np.ndarray:
     travel = np.asarray(travel, float)
     M = B[np.ix_(_MOMENT_ROWS, surf)]
     w_all = travel[1:]
+    pitch = np.linalg.norm(M[1] * travel[surf]) / np.linalg.norm(B[_MOMENT_ROWS[1], 1:] * w_all)
+    if pitch < WEAK_PITCH_FRACTION:
+        raise DesignError(f"reconfiguration: with {', '.join(ACTUATOR_NAMES[j] for j in failed)} held the "
+                          f"surfaces left have {100 * pitch:.0f} % of the pitch authority (at least "
+                          f"{100 * WEAK_PITCH_FRACTION:.0f} % needed)")
     yaw = np.linalg.norm(M[2] * travel[surf]) >= WEAK_YAW_FRACTION * np.linalg.norm(B[_MOMENT_ROWS[2], 1:] * w_all)
     axes = 3 if yaw else 2  # a lost rudder: roll and pitch only
     P = np.zeros((6, 6))
@@ -267,15 +274,7 @@ def design_reconfigured(lm, failed, tracked=("V", "Z", "phi"), travel=None, lon_
         raise DesignError("reconfiguration: a held throttle tracks ('Z', 'phi') or ('V', 'phi'); a held surface "
                           "tracks ('V', 'Z', 'phi')")
     B = np.asarray(lm.B, float)
-    w = np.ones(6) if travel is None else np.asarray(travel, float)
-    surf = [j for j in range(1, 6) if j not in failed]
-    q = _MOMENT_ROWS[1]
-    pitch = np.linalg.norm(B[q, surf] * w[surf]) / np.linalg.norm(B[q, 1:] * w[1:])
-    if pitch < WEAK_PITCH_FRACTION:
-        raise DesignError(f"reconfiguration: with {', '.join(ACTUATOR_NAMES[j] for j in failed)} held the "
-                          f"surfaces left have {100 * pitch:.0f} % of the pitch authority (at least "
-                          f"{100 * WEAK_PITCH_FRACTION:.0f} % needed)")
-    P = allocation_matrix(B, failed, w)
+    P = allocation_matrix(B, failed, np.ones(6) if travel is None else travel)
     lm_v = replace(lm, B=B @ P)
     lon = design_longitudinal(lm_v, lon_eigenvalues) if not throttle else _throttle_loop(lm_v, tracked,
                                                                                          lon_eigenvalues)

@@ -97,16 +97,19 @@ class FaultEvents:
             self._frozen_until = np.full(len(self._isolated), -np.inf)
         self._frozen_until[self._rows_of(flights)] = float(until_s)
 
+    def event_of(self, i: int = 0) -> dict:
+        """Flight ``i``'s current detection and isolation as ``past_events`` files them (times None: none)."""
+        sig = self._signature[i]
+        return {"detection_time_s": self._detection_time_s[i], "first_flag": self._first_flag[i],
+                "isolated": self._isolated[i], "isolation_time_s": self._isolation_time_s[i],
+                "signature": None if sig is None else [int(v) for v in sig]}
+
     def rearm(self, flights=None) -> None:
         """File each flight's detection and isolation under ``past_events`` and clear them (see module docstring)."""
         rows = self._rows_of(flights)
         for i in rows:
             if self._detection_time_s[i] is not None:
-                sig = self._signature[i]
-                self._past_events[i].append({
-                    "detection_time_s": self._detection_time_s[i], "first_flag": self._first_flag[i],
-                    "isolated": self._isolated[i], "isolation_time_s": self._isolation_time_s[i],
-                    "signature": None if sig is None else [int(v) for v in sig]})
+                self._past_events[i].append(self.event_of(i))
         for k in self._ROWS:
             if k not in self._STATS:
                 getattr(self, k)[rows] = -1 if k in self._MINUS_ONE else 0

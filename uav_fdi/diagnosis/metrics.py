@@ -54,9 +54,7 @@ def flight_metrics(t, u_pos, u_expected, u_hat, logic, faults, table_name, onset
     rmse = {a: (float(np.sqrt(np.mean(err[m, i] ** 2))) if m.any() else None) for i, a in enumerate(ACTUATOR_NAMES)}
     # after a re-arm (a held actuator, uav_fdi.diagnosis.monitor.Diagnosis.hold) the summary's events stay the
     # first fault's; every detection and isolation, in order, is in "diagnosis_events"
-    now = {"detection_time_s": logic.detection_time_s, "first_flag": logic.first_flag, "isolated": logic.isolated,
-           "isolation_time_s": logic.isolation_time_s,
-           "signature": None if logic.signature is None else [int(v) for v in logic.signature]}
+    now = logic.event_of(0)
     history = list(logic.past_events) + ([now] if now["detection_time_s"] is not None else [])
     first = history[0] if history else now
     det = first["detection_time_s"]

@@ -223,7 +223,6 @@ class Diagnosis:
         rows = np.arange(len(self._rearm_at)) if flights is None else np.atleast_1d(flights)
         self._held[rows, actuator] = True
         self._held_value[rows, actuator] = float(value)
-        self._corrected[rows, actuator] = False
         if self.parity is not None:
             self.parity.corrected[Ellipsis if self._single else rows, actuator] = False
         if lm is not None and self.redesignable:
@@ -240,15 +239,10 @@ class Diagnosis:
 
     def _redesign(self, lm, t: float) -> None:
         old = self.logic
-        past = list(old.past_events)
-        det, iso, iso_t, _ = old.events_of(0)
-        if det is not None:
-            sig = old.signature
-            past.append({"detection_time_s": det, "first_flag": old.first_flag, "isolated": iso,
-                         "isolation_time_s": iso_t, "signature": None if sig is None else [int(v) for v in sig]})
+        old.rearm()  # files the isolation that led here
         # the new observers start at the new trim; their transient has decayed when the new logic arms
         self._design(lm, arm_after_s=t + self.config.arm_after_s)
-        self.logic.carry_history(past, old.flag_times)
+        self.logic.carry_history(old.past_events, old.flag_times)
         self.redesigned_at_s = t
         self.rearmed_at_s[0].append(t + self.config.arm_after_s)
 

@@ -35,7 +35,6 @@ Example
 from __future__ import annotations
 
 import dataclasses
-
 import datetime as _dt
 import hashlib
 import json
