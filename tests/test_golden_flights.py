@@ -2,7 +2,12 @@
 
 The golden file was written before the closed-loop step was made one
 (``runtime/closed_loop.py``) and pins what both entry points give: arrays to
-1e-9 (relative 1e-9), events (detection, isolation, correction) exactly.
+1e-9 (relative 1e-9), events (detection, isolation, correction) exactly.  The
+observers' outputs (``u_hat`` and the residual) are pinned to 1e-8 absolute:
+estimating an unknown input amplifies rounding, so on another CPU (OpenBLAS
+picks its kernels per CPU) they move by about 1e-9 rad while the flown states
+agree to 3e-13 (measured: the committed file, flown on a newer machine, an
+AMD EPYC with numpy 2.4.6: 1.22-1.33e-9 on u_hat and the residual).
 A batch also runs each flight's hooks as ``fly`` runs them.
 """
 
@@ -26,6 +31,9 @@ def _jsbsim_available():
 
 
 GOLDEN = dict(np.load(G.FILE))
+#: Arrays computed by the observers, and their tolerance across CPUs (rad; see the module docstring).
+OBSERVER_OUTPUTS = ("u_hat", "residual")
+OBSERVER_ATOL = 1e-8
 BUILTIN = [n for n, d in G.SCENARIOS.items() if d["backend"] == "builtin"]
 
 
@@ -33,7 +41,8 @@ def _check(name, res):
     got = G.extract(res)
     assert str(got["events"]) == str(GOLDEN[f"{name}/events"]), name
     for k in G.ARRAYS:
-        np.testing.assert_allclose(got[k], GOLDEN[f"{name}/{k}"], rtol=1e-9, atol=1e-9, err_msg=f"{name}: {k}")
+        atol = OBSERVER_ATOL if k in OBSERVER_OUTPUTS else 1e-9
+        np.testing.assert_allclose(got[k], GOLDEN[f"{name}/{k}"], rtol=1e-9, atol=atol, err_msg=f"{name}: {k}")
 
 
 @pytest.mark.parametrize("name", list(G.SCENARIOS))
