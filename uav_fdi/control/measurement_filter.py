@@ -101,6 +101,7 @@ __all__ = ["MeasurementFilter", "FilterModel", "FILTER_STATE_INDEX", "GYRO_INDEX
 
 #: Positions in X of the filtered states phi, theta, V, alpha, beta (Z has its own filter).
 FILTER_STATE_INDEX = (0, 1, 2, 3, 4)
+_Z = slice(0, 5)  # FILTER_STATE_INDEX as a slice (a view, not a fancy-index copy, in the step)
 #: Positions in X of the gyro rates p, q, r (used directly).
 GYRO_INDEX = (5, 6, 7)
 #: Output-injection gains L (rad/s) for phi, theta, V, alpha, beta.
@@ -113,7 +114,7 @@ GRAVITY = 9.80665
 def _columns(x, k):
     # one flight: Python floats (the scalar arithmetic it always was); a batch: (N,) columns
     x = np.asarray(x, float)
-    return [float(v) for v in x[:k]] if x.ndim == 1 else [x[..., i] for i in range(k)]
+    return x[:k].tolist() if x.ndim == 1 else [x[..., i] for i in range(k)]
 
 
 def _trig(v):
@@ -258,10 +259,19 @@ class FilterModel:
             a = self.__dict__["_A_zz"] = self.F + self.L
         return a
 
-    def derivative(self, x, u) -> np.ndarray:
-        """Model derivative of (phi, theta, V, alpha, beta) at the nine-state ``x`` and input ``u``."""
+    def derivative(self, x, u, input_term=None) -> np.ndarray:
+        """Model derivative of (phi, theta, V, alpha, beta) at the nine-state ``x`` and input ``u``.
+
+        ``input_term``: ``B_z (u - u0)`` when the caller has it (two derivatives at one input).
+        """
         dx = np.asarray(x, float) - self.x0
-        return kinematics(x) - self.f0 + matvec(self.A_aero, dx) + matvec(self.B_z, np.asarray(u, float) - self.u0)
+        if input_term is None:
+            input_term = self.input_term(u)
+        return kinematics(x) - self.f0 + matvec(self.A_aero, dx) + input_term
+
+    def input_term(self, u) -> np.ndarray:
+        """``B_z (u - u0)``: the input's part of :meth:`derivative`."""
+        return matvec(self.B_z, np.asarray(u, float) - self.u0)
 
 
 class MeasurementFilter:
@@ -302,7 +312,7 @@ class MeasurementFilter:
     def estimate(self, y) -> np.ndarray:
         """Nine-state estimate: filtered attitude, air data and height with the measured gyro rates."""
         x = np.asarray(y, float).copy()
-        x[..., list(FILTER_STATE_INDEX)] = self.z
+        x[..., _Z] = self.z
         x[..., 8] = -self.hz[..., 0]
         return x
 
@@ -333,17 +343,17 @@ class MeasurementFilter:
             self._model = model
         y = np.asarray(y, float)
         x = self.estimate(y)
-        xdot = model.derivative(x, u)
+        bu = model.input_term(u)
+        xdot = model.derivative(x, u, bu)
         # z' = xdot + L (y - z) = F z + w,  F = A_zz - L,  w = xdot - A_zz z + L y (held over the step)
-        zi = list(FILTER_STATE_INDEX)
-        w = xdot - matvec(model.A_zz, self.z) + matvec(model.L, y[..., zi])
+        w = xdot - matvec(model.A_zz, self.z) + matvec(model.L, y[..., _Z])
         # height: inertial vertical acceleration = d/dt of the kinematic climb rate along the force-driven
         # model derivative (in a gust the wind terms cancel); raw air data, filtered attitude
         xa = y.copy()
         xa[..., :2] = self.z[..., :2]
         _, grad = climb_rate(xa)
         acc = np.zeros(y.shape[:-1] + (3,))
-        acc[..., 1] = dot(grad, model.derivative(xa, u))
+        acc[..., 1] = dot(grad, model.derivative(xa, u, bu))
         h_m = -y[..., 8]
         self.hz = matvec(self._Phi_h, self.hz) + matvec(self._Gam_h, self.k_h * h_m[..., None] + acc)
         self.z = matvec(self._Phi, self.z) + matvec(self._Gam, w)

@@ -119,7 +119,7 @@ class IsolationLogic(FaultEvents):
         self.names = tuple(names)
         self.n_on = max(1, int(round(persist_s / dt)))
         self.n_hold = max(1, int(round(isolate_hold_s / dt)))
-        self.kappa = np.broadcast_to(np.asarray(kappa, float), self.floor.shape).copy()
+        self.kappa = kappa
         self._a = float(np.exp(-dt / tau_s))
         self.arm_after_s = float(arm_after_s)
         self.n_delay = max(1, int(round(rms_delay_s / dt)))
@@ -127,6 +127,17 @@ class IsolationLogic(FaultEvents):
         self._b = float(np.exp(-dt / average_s))
         self.chi2_margin = float(chi2_margin)
         self.reset()
+
+    @property
+    def kappa(self) -> np.ndarray:
+        """Multiplier of the running RMS in each threshold (6,), read-only; 0 everywhere: fixed thresholds."""
+        return self._kappa
+
+    @kappa.setter
+    def kappa(self, value) -> None:
+        self._kappa = np.broadcast_to(np.asarray(value, float), self.floor.shape).copy()
+        self._kappa.setflags(write=False)
+        self._adaptive = bool(np.any(self._kappa > 0))
 
     def reset(self, n=None):
         """Initial state; ``n``: a batch of n flights."""
@@ -157,7 +168,7 @@ class IsolationLogic(FaultEvents):
         ``parity_shift`` is not used (the argument keeps one logic interface).
         """
         R = np.asarray(r, float).reshape(self._mu.shape)
-        if np.any(self.kappa > 0):
+        if self._adaptive:
             slot = self._k % self.n_delay
             old = self._hist[slot].copy()
             self._hist[slot] = R

@@ -125,8 +125,9 @@ class DiscreteHFilter:
             self.x = np.zeros(k) if u0 is None else np.linalg.solve(np.eye(k) - self.Phi, self.Gam @ u0)
 
     def step(self, u):
-        v = matvec(self._M, np.concatenate([self.x, np.broadcast_to(u, self.x.shape[:-1] + np.shape(u)[-1:])],
-                                           axis=-1))
+        if np.shape(u)[:-1] != self.x.shape[:-1]:
+            u = np.broadcast_to(u, self.x.shape[:-1] + np.shape(u)[-1:])
+        v = matvec(self._M, np.concatenate([self.x, u], axis=-1))
         out, self.x = v[..., :self._n_out], v[..., self._n_out:]
         return out
 

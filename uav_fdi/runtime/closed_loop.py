@@ -54,10 +54,16 @@ RECORDED = (("x_true", 9), ("x_meas", 9), ("u_cmd", 6), ("u_bar", 6), ("u_pos", 
 DIAGNOSIS_ARRAYS = ("u_expected", "u_hat", "residual", "mu", "x_used")
 
 
+_BANK_LIMIT_RAD = math.radians(90)
+
+
 def departed(x):
     """True where the true state ``x`` (9,) or (N, 9) ends a flight: not finite, V <= 1 m/s or |phi| > 90 deg."""
     x = np.asarray(x, float)
-    return ~np.all(np.isfinite(x), axis=-1) | (x[..., 2] <= 1.0) | (np.abs(x[..., 0]) > math.radians(90))
+    if x.ndim == 1:  # one flight: Python floats (numpy's reductions cost microseconds on nine numbers)
+        v = x.tolist()
+        return not (all(map(math.isfinite, v)) and v[2] > 1.0 and abs(v[0]) <= _BANK_LIMIT_RAD)
+    return ~np.all(np.isfinite(x), axis=-1) | (x[..., 2] <= 1.0) | (np.abs(x[..., 0]) > _BANK_LIMIT_RAD)
 
 
 def departure_message(t: float, x) -> str:
