@@ -286,7 +286,7 @@ class Diagnosis:
             self.gen.replace_estimate(0, thr)
             u_hat, r = self.gen.u_hat, r.copy()
             r[..., 0] = r_thr
-        if any(ta is not None for ta in self._rearm_at):
+        if self._rearm_at.count(None) != len(self._rearm_at):  # a re-arm pending (list.count: no Python loop)
             self._rearm_due(t)
         mu = self.logic.step(t, r, shift)
         iso = np.atleast_1d(self.logic.isolated_index)

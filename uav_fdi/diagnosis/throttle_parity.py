@@ -118,7 +118,7 @@ class ThrottleParity:
             yl, delta = np.asarray(y, float).tolist(), np.asarray(surfaces, float).tolist()
             delta[0] = 0.0
             one = self._one
-            return one.forces_moments(*yl[2:8], delta, one.density(-yl[8]))[0][0]
+            return one.force_x(yl[2], yl[3], yl[6], delta, one.density(-yl[8]))
         y2 = np.atleast_2d(np.asarray(y, float))
         delta = np.array(np.broadcast_to(surfaces, (y2.shape[0], 6)), float)
         delta[:, 0] = 0.0  # thrust is what we solve for

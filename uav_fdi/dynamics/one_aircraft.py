@@ -26,6 +26,7 @@ True
 from __future__ import annotations
 
 import math
+from operator import mul
 
 from uav_fdi.aircraft.params import AircraftParams
 from uav_fdi.dynamics.aero import AeroModel
@@ -49,13 +50,9 @@ class OneAircraft:
         self.k = {k: float(v) for k, v in a.items() if isinstance(v, (int, float))}
         self.induced = math.pi * float(ac.oswald_efficiency) * float(ac.aspect_ratio)
 
-    def coefficients(self, V, alpha, beta, p, q, r, delta):
-        """(CL, CD, CY, Cl, Cm, Cn) as :meth:`.aero.AeroModel.coefficients`."""
+    def _lift_drag(self, alpha, qn, d_lift, d_drag):
+        """(CL, CD) at ``alpha``, normalised pitch rate ``qn`` and the surfaces' lift and drag increments."""
         k = self.k
-        qn = self.c * q / (2.0 * V)
-        pn = self.b * p / (2.0 * V)
-        rn = self.b * r / (2.0 * V)
-        d = [sum(delta[j] * row[j] for j in range(6)) for row in self.ctrl]
         M, a0 = k["stall_blend_M"], k["stall_alpha0_rad"]
         e1 = math.exp(min(max(-M * (alpha - a0), -700.0), 700.0))
         e2 = math.exp(min(max(M * (alpha + a0), -700.0), 700.0))
@@ -64,8 +61,19 @@ class OneAircraft:
         sin_a = math.sin(alpha)
         sign = math.copysign(1.0, alpha) if alpha else 0.0
         flat_plate = 2.0 * sign * (sin_a * sin_a) * math.cos(alpha)
-        CL = (1.0 - s) * linear + s * flat_plate + k["CL_q"] * qn + d[0]
-        CD = k["CD_p"] + (linear * linear) / self.induced + k["CD_q"] * qn + d[1]
+        CL = (1.0 - s) * linear + s * flat_plate + k["CL_q"] * qn + d_lift
+        CD = k["CD_p"] + (linear * linear) / self.induced + k["CD_q"] * qn + d_drag
+        return CL, CD
+
+    def coefficients(self, V, alpha, beta, p, q, r, delta):
+        """(CL, CD, CY, Cl, Cm, Cn) as :meth:`.aero.AeroModel.coefficients`."""
+        k = self.k
+        qn = self.c * q / (2.0 * V)
+        pn = self.b * p / (2.0 * V)
+        rn = self.b * r / (2.0 * V)
+        # each increment summed from 0 in the order of the surfaces, as the generator sum it replaces
+        d = [sum(map(mul, delta, row)) for row in self.ctrl]
+        CL, CD = self._lift_drag(alpha, qn, d[0], d[1])
         CY = k["CY0"] + k["CY_beta"] * beta + k["CY_p"] * pn + k["CY_r"] * rn + d[2]
         Cl = k["Cl0"] + k["Cl_beta"] * beta + k["Cl_p"] * pn + k["Cl_r"] * rn + d[3]
         Cm = k["Cm0"] + k["Cm_alpha"] * alpha + k["Cm_q"] * qn + d[4]
@@ -80,6 +88,14 @@ class OneAircraft:
         force = (qS * (-CD * ca + CL * sa) + self.T_max * delta[0], qS * CY, qS * (-CD * sa - CL * ca))
         moment = (qS * self.b * Cl, qS * self.c * Cm, qS * self.b * Cn)
         return force, moment
+
+    def force_x(self, V, alpha, q, delta, rho):
+        """Body-x force (N), thrust included: ``forces_moments(...)[0][0]``, computing only what it needs."""
+        ctrl = self.ctrl
+        CL, CD = self._lift_drag(alpha, self.c * q / (2.0 * V), sum(map(mul, delta, ctrl[0])),
+                                 sum(map(mul, delta, ctrl[1])))
+        qS = 0.5 * rho * (V * V) * self.S
+        return qS * (-CD * math.cos(alpha) + CL * math.sin(alpha)) + self.T_max * delta[0]
 
     @staticmethod
     def density(altitude_m):

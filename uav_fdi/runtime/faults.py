@@ -233,6 +233,7 @@ class FaultInjector:
                 else:
                     self._value[i, j] = f.value
                 self._rate[i, j] = f.rate_per_s
+        self._first_onset = float(self._onset.min())  # inf without faults
         self._masks = {k: self._kind == FAULT_TYPES.index(k) for k in FAULT_TYPES}
         self._drift = [tuple(ij) for ij in np.argwhere(self._masks["drift"])]
         self.reset()
@@ -245,7 +246,7 @@ class FaultInjector:
     def apply(self, t: float, u_cmd, positions) -> np.ndarray:
         """Command reaching the actuators at time ``t`` (``positions``: true, for ``stuck``)."""
         u = np.array(u_cmd, dtype=float)
-        if not np.any(t >= self._onset):
+        if t < self._first_onset:
             return u
         U = u.reshape(-1, 6)  # a view: writes go to u
         on = t >= self._onset
