@@ -262,7 +262,7 @@ class ResidualGenerator(CorrectionInputs):
         r = np.empty(du.shape)
         for k in range(2):
             est, kn = self._index[k], self._index[1 - k]
-            d_k = self.observers[k].step(dy, known[..., kn])[..., :len(est)]
+            d_k = self.observers[k].advance(dy, known[..., kn])[..., :len(est)]
             d_hat[..., est] = d_k
             r[..., est] = d_k - self.h_filters[k].step(du[..., est])
         self._r_lp = self._lp_a * self._r_lp + (1.0 - self._lp_a) * r

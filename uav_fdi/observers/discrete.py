@@ -218,13 +218,20 @@ class DiscreteUIDFO:
         u = np.zeros(y.shape[:-1] + (self.n_u,)) if u_known is None else np.asarray(u_known, dtype=float)
         if u.shape[-1:] != (self.n_u,) or u.ndim > 2:
             raise ArgumentError(f"u_known must have shape ({self.n_u},) or (N, {self.n_u}), got {u.shape}")
+        if self.z is not None and (self._y_prev.shape != y.shape or self._u_prev.shape != u.shape):
+            raise ArgumentError(f"y, u_known: shapes {y.shape}, {u.shape} differ from the previous sample's "
+                                f"{self._y_prev.shape}, {self._u_prev.shape}")
+        return self.advance(y, u)
+
+    def advance(self, y, u):
+        """:meth:`step` for inputs already checked: float arrays ``y`` and ``u`` of the previous sample's shapes.
+
+        The residual generator calls it at every sample; :meth:`step` checks its arguments, then calls it.
+        """
         if self.z is None:
             self.z = self._initial_state(y)
             d_hat = matvec(self.C_o, self.z) + matvec(self.D_y, y)
         else:
-            if self._y_prev.shape != y.shape or self._u_prev.shape != u.shape:
-                raise ArgumentError(f"y, u_known: shapes {y.shape}, {u.shape} differ from the previous sample's "
-                                    f"{self._y_prev.shape}, {self._u_prev.shape}")
             out = matvec(self._M, np.concatenate([self.z, self._y_prev, y, self._u_prev, u], axis=-1))
             d_hat, self.z = out[..., :self._n_d], out[..., self._n_d:]
         self._y_prev = y
