@@ -48,9 +48,9 @@ Example
 
 from __future__ import annotations
 
+import html  # escape (&, <, >) as xml.sax.saxutils does; saxutils itself loads urllib and http (30-50 ms)
 import math
 from pathlib import Path
-from xml.sax.saxutils import escape
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES, AircraftParams
 from uav_fdi.aircraft.surfaces import control_derivatives
@@ -432,7 +432,7 @@ def _aircraft_xml(ac: AircraftParams) -> str:
         f'<fdm_config name="{ac.name}" version="2.0" release="BETA">',
         "  <fileheader>",
         "    <author>uav_fdi</author>",
-        f"    <description>{escape(ac.description)}</description>",
+        f"    <description>{html.escape(ac.description, quote=False)}</description>",
         "  </fileheader>",
         "  <!-- non-rotating sphere, R = 1e9 m, GM = g0 R^2: flat-earth-like, no Coriolis -->",
         '  <planet name="flat-earth-approximation">',

@@ -112,13 +112,13 @@ def run(args) -> int:
 
     from uav_fdi.runtime.loop import check_log_dir
 
-    from uav_fdi.mavlink.link import check_rate
-
     check_options(args)
     sc = load_scenario(args.scenario)
     for v, where in ((args.status_rate_hz, "--status-rate-hz"), (args.heartbeat_hz, "--heartbeat-hz"),
                      (args.telemetry_rate_hz, "--telemetry-rate-hz")):
         if v is not None:
+            from uav_fdi.mavlink.link import check_rate  # pymavlink loads only for a MAVLink flight (30 ms)
+
             check_rate(v, where, sc.rate_hz)
     check_log_dir(args.log_dir)  # all options checked: only now is the log folder made
     res = _fly(args, sc)
