@@ -13,7 +13,9 @@ from ``--before-commit`` with ``git worktree`` unless a folder is given; the
   the throttle channel and the logic, an elevator fault at 30 s) and its
   flight loop alone (``wall_time_s`` minus the start-up, from a profile run);
 * **start-up**: a whole ``uav-fdi fly`` process of a one-step flight, with an
-  empty design cache (cold) and with the cache of the previous run (warm);
+  empty design cache (cold) and with the cache of the previous run (warm).
+  Each tree's bytecode is compiled once, into a folder of the run
+  (``PYTHONPYCACHEPREFIX``), as an installed package has it;
 * **batched**: ``fly_batch`` of N built-in flights of 12.5 s with the
   diagnosis on (``scenarios/campaigns/surfaces-200.toml``'s faults), as
   flight-minutes per wall-minute;
@@ -153,7 +155,13 @@ class Tree:
     def __init__(self, label: str, root: Path, work: Path):
         self.label, self.root = label, Path(root)
         self.cache = work / f"cache-{label}"
-        self.env = dict(os.environ, PYTHONPATH=str(self.root), UAV_FDI_CACHE_DIR=str(self.cache))
+        # bytecode compiled once into a folder of the run, as an installed package has it (pip compiles at
+        # install): with PYTHONDONTWRITEBYTECODE set, every process would compile the tree (~0.1 s)
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        self.env = dict(env, PYTHONPATH=str(self.root), UAV_FDI_CACHE_DIR=str(self.cache),
+                        PYTHONPYCACHEPREFIX=str(work / f"pycache-{label}"))
+        subprocess.run([sys.executable, "-m", "compileall", "-q", str(self.root / "uav_fdi")], env=self.env,
+                       check=True, capture_output=True)
 
     def python(self, code: str, *args, timeout=3600) -> str:
         out = subprocess.run([sys.executable, "-c", textwrap.dedent(code), *args], env=self.env, cwd=self.root,
@@ -221,6 +229,7 @@ def _measure(args, work, trees) -> dict:
     one_step.write_text(_toml(flight_doc("jsbsim", 0.01, "startup")))
     res = {t.label: {} for t in trees}
     for t in trees:
+        t.fly_process(one_step, logs)  # untimed, from a cold cache: the bytecode of every module it loads
         res[t.label]["bare_jsbsim_s"] = float(t.python(BARE))
     for r in range(rep):
         for t in trees:  # alternating: both trees see the same machine load

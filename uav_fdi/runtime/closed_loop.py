@@ -66,6 +66,10 @@ def departed(x):
     return ~np.all(np.isfinite(x), axis=-1) | (x[..., 2] <= 1.0) | (np.abs(x[..., 0]) > _BANK_LIMIT_RAD)
 
 
+def _empty(shape, _fill):
+    return np.empty(shape)
+
+
 def departure_message(t: float, x) -> str:
     """The summary's ``aborted`` text for a departure at ``t`` in state ``x``."""
     return f"departure at t = {t:.2f} s (state {np.asarray(x).round(3).tolist()})"
@@ -104,7 +108,10 @@ class LoopParts:
 
 @dataclass
 class LoopRecord:
-    """What :func:`run_loop` flew: arrays with the parts' leading axis, each flight's length and end state."""
+    """What :func:`run_loop` flew: arrays with the parts' leading axis, each flight's length and end state.
+
+    A flight's rows from ``n_steps[i]`` on are undefined (memory the loop did not write): read ``[:n_steps[i]]``.
+    """
 
     t: np.ndarray
     arrays: dict
@@ -136,7 +143,13 @@ def run_loop(p: LoopParts) -> LoopRecord:
     n_steps = np.array([int(round(sc.duration_s / dt)) for sc in scs])
     n_max = int(n_steps.max())
     # written at every step: what stays NaN is what a flight does not have (diagnosis, JSBSim's wind)
-    rec = {k: np.full(lead + (n_max, w), np.nan) for k, w in RECORDED}
+    record_wind = p.backend == "builtin"
+    # what the loop writes at every step it flies is allocated, not filled: a flight's rows are read only up to
+    # its end, and every row before it is written (the fill of N x steps x 87 floats cost ~10 % of a batch)
+    unwritten = set() if diag is not None else set(DIAGNOSIS_ARRAYS)
+    if not record_wind:
+        unwritten.add("wind_body")
+    rec = {k: (np.full if k in unwritten else _empty)(lead + (n_max, w), np.nan) for k, w in RECORDED}
     t = np.arange(n_max) * dt
     cmds = [list(sc.commands) for sc in scs]
     ci = np.zeros(N, dtype=int)
@@ -146,7 +159,6 @@ def run_loop(p: LoopParts) -> LoopRecord:
     live = np.ones(N, dtype=bool)
     ends = [None] * N
     wind = np.zeros((N, 3))
-    record_wind = p.backend == "builtin"
     row = (lambda i, k: (i, k)) if p.batched else (lambda i, k: (k,))
 
     def end(rows):
