@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from uav_fdi.aircraft.params import aircraft_dir
-from uav_fdi.diagnosis.config import fdi_document, load_fdi_defaults, write_fdi_toml
+from uav_fdi.diagnosis.config import DiagnosisConfig, fdi_document, load_fdi_defaults, write_fdi_toml
+from uav_fdi.errors import UserInputError
 
 
 @pytest.fixture
@@ -65,4 +66,15 @@ def test_a_rewrite_keeps_the_users_comments_and_layout(aircraft):
     assert "persist_s = 0.07 # 5 samples at 100 Hz" in out or "persist_s = 0.07  # 5 samples at 100 Hz" in out
     assert out.index("[observers]") < out.index("[logic]") < out.index("[hypothesis]") < out.index("[table]")
     assert load_fdi_defaults(aircraft).persist_s == 0.07
+    assert not list(aircraft.glob("*.tmp"))
+
+
+def test_an_unparseable_file_is_left_as_it_is(aircraft):
+    path = aircraft / "fdi.toml"
+    text = path.read_text() + "\n[logic\npersist_s = 0.05  # a hand edit gone wrong\n"
+    path.write_text(text)
+    cfg = DiagnosisConfig()
+    with pytest.raises(UserInputError, match=r"fdi\.toml: not valid TOML .*file is unchanged"):
+        write_fdi_toml(cfg, path)
+    assert path.read_text() == text
     assert not list(aircraft.glob("*.tmp"))

@@ -424,6 +424,8 @@ def _merge(table, values: dict, path=()) -> None:
 def write_fdi_toml(cfg: DiagnosisConfig, path) -> Path:
     """Write ``cfg`` as ``fdi.toml`` (atomically); an existing file keeps its comments and layout.
 
+    An existing file that is not valid TOML is left as it is: :class:`~uav_fdi.errors.UserInputError`.
+
     What is written is what :func:`load_fdi_defaults` reads back (to the six
     significant digits the file shows).  The residual noise model is a file
     of its own (:func:`~uav_fdi.diagnosis.noise_model.write_noise_model`).
@@ -441,8 +443,9 @@ def write_fdi_toml(cfg: DiagnosisConfig, path) -> Path:
     path = Path(path)
     try:
         doc = tomlkit.parse(path.read_text()) if path.is_file() else None
-    except tomlkit.exceptions.ParseError:
-        doc = None  # an unreadable file is replaced, not merged
+    except tomlkit.exceptions.ParseError as exc:  # the user's file stays as it is: nothing written is lost
+        raise UserInputError(f"{path}: not valid TOML ({exc}); nothing was written and the file is unchanged: "
+                             "repair it, or move it away to write a new one") from None
     if doc is None:
         doc = tomlkit.document()
         for line in _HEADER:
