@@ -147,6 +147,7 @@ def test_tlog_rereads_with_the_same_counts(live):
     msgs = []
     while (m := log.recv_match()) is not None:
         msgs.append(m)
+    log.close()
     assert _counts(msgs) == _counts(rx.msgs)
     assert log.mav.total_receive_errors == 0
     # record stamps: epoch + simulated time
@@ -185,6 +186,7 @@ def test_unreachable_port_never_blocks_the_flight_and_drops_are_counted(tmp_path
     n = 0
     while log.recv_match() is not None:
         n += 1
+    log.close()
     assert n == res.summary["mavlink_status"]["messages"]
 
 
