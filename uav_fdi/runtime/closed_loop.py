@@ -66,10 +66,6 @@ def departed(x):
     return ~np.all(np.isfinite(x), axis=-1) | (x[..., 2] <= 1.0) | (np.abs(x[..., 0]) > _BANK_LIMIT_RAD)
 
 
-def _empty(shape, _fill):
-    return np.empty(shape)
-
-
 def departure_message(t: float, x) -> str:
     """The summary's ``aborted`` text for a departure at ``t`` in state ``x``."""
     return f"departure at t = {t:.2f} s (state {np.asarray(x).round(3).tolist()})"
@@ -145,11 +141,12 @@ def run_loop(p: LoopParts) -> LoopRecord:
     # written at every step: what stays NaN is what a flight does not have (diagnosis, JSBSim's wind)
     record_wind = p.backend == "builtin"
     # what the loop writes at every step it flies is allocated, not filled: a flight's rows are read only up to
-    # its end, and every row before it is written (the fill of N x steps x 87 floats cost ~10 % of a batch)
+    # its end, and every row before it is written (np.full took 1.1 s of a profiled 14 s batch of 1000 flights)
     unwritten = set() if diag is not None else set(DIAGNOSIS_ARRAYS)
     if not record_wind:
         unwritten.add("wind_body")
-    rec = {k: (np.full if k in unwritten else _empty)(lead + (n_max, w), np.nan) for k, w in RECORDED}
+    rec = {k: np.full(lead + (n_max, w), np.nan) if k in unwritten else np.empty(lead + (n_max, w))
+           for k, w in RECORDED}
     t = np.arange(n_max) * dt
     cmds = [list(sc.commands) for sc in scs]
     ci = np.zeros(N, dtype=int)
