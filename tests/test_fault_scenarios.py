@@ -321,3 +321,16 @@ def test_adaptive_threshold_follows_noise_level():
         logic.step(0.01 * k, rng.normal(0, 0.5, 1))
     assert not logic.detected
     assert 2.0 < float(logic.sigma[0]) < 3.0
+
+
+def test_kappa_is_read_only_and_setting_it_switches_the_adaptive_thresholds():
+    logic = _logic()
+    assert not logic._adaptive
+    with pytest.raises(ValueError, match="read-only"):
+        logic.kappa[0] = 5.0  # an in-place write could not switch the cached flag: refused
+    logic.kappa = (0.0, 6.0, 0.0)
+    assert logic._adaptive and logic.kappa.tolist() == [0.0, 6.0, 0.0]
+    logic.reset()
+    # a steady 0.5 on b: 6 x its running RMS (3.0) lifts b's threshold above its 1.0 floor; a's stays
+    _run(logic, [[0.0, 0.5, 0.0]] * 400)
+    assert logic.sigma[1] > 1.0 and logic.sigma[0] == 1.0

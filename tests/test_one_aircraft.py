@@ -42,6 +42,19 @@ def test_derivatives_and_forces_equal_the_vectorised_model():
     np.testing.assert_allclose(np.array([m for _, m in fm]), M, rtol=1e-12, atol=1e-9)
 
 
+def test_force_x_is_the_body_x_force_of_forces_moments():
+    """The parity's shortcut computes exactly (bit for bit) the first entry of the whole force."""
+    rng = np.random.default_rng(5)
+    one = OneAircraft(AC)
+    s = _random_states(rng, 2000)
+    delta = np.clip(rng.uniform(-0.6, 1.0, (2000, 6)), AC.u_min, AC.u_max)
+    for i in range(2000):
+        V, alpha, beta = one.air_data(s[i].tolist(), [0.0, 0.0, 0.0])
+        rho = one.density(-s[i, 11])
+        d = delta[i].tolist()
+        assert one.force_x(V, alpha, s[i, 7], d, rho) == one.forces_moments(V, alpha, beta, *s[i, 6:9], d, rho)[0][0]
+
+
 def test_one_aircraft_backend_flies_what_the_batch_flies():
     """1000 steps of random commands and gusts: the float path (n = 1) and the numpy path stay together."""
     rng = np.random.default_rng(11)
