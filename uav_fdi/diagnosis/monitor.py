@@ -252,6 +252,19 @@ class Diagnosis:
             self.logic.rearm(None if self._single else [i])
             self._rearm_at[i] = None
 
+    def _correct_isolated(self, t, iso) -> None:
+        """Feed each newly isolated actuator's estimate to the other observer (flights with correction on)."""
+        rows = np.arange(len(iso))
+        j = np.maximum(iso, 0)
+        for i in np.flatnonzero(self.correction & (iso >= 0) & ~self._corrected[rows, j] & ~self._held[rows, j]):
+            flights = None if self._single else [i]
+            self.gen.correct(int(iso[i]), flights)
+            if self.parity is not None:
+                self.parity.correct(int(iso[i]), flights)
+            self._corrected[i, iso[i]] = True
+            if self._corrected_at_s[i] is None:
+                self._corrected_at_s[i] = float(t)
+
     def step(self, t, y, u_bar_prev, f_x=None, f=None, h_gps=None):
         """One sample at time ``t``: measurement, the command sent at the previous sample, body-x specific force.
 
@@ -290,16 +303,8 @@ class Diagnosis:
             self._rearm_due(t)
         mu = self.logic.step(t, r, shift)
         iso = np.atleast_1d(self.logic.isolated_index)
-        rows = np.arange(len(iso))
-        j = np.maximum(iso, 0)
-        for i in np.flatnonzero(self.correction & (iso >= 0) & ~self._corrected[rows, j] & ~self._held[rows, j]):
-            flights = None if self._single else [i]
-            self.gen.correct(int(iso[i]), flights)
-            if self.parity is not None:
-                self.parity.correct(int(iso[i]), flights)
-            self._corrected[i, iso[i]] = True
-            if self._corrected_at_s[i] is None:
-                self._corrected_at_s[i] = float(t)
+        if iso.max() >= 0:  # most samples isolate nothing, and then there is nothing to correct
+            self._correct_isolated(t, iso)
         if self.sensors is not None:
             self._u_exp, self._u_hat = np.array(u_exp, float), np.array(u_hat, float)
         return u_hat, r, mu
