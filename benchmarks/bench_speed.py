@@ -230,9 +230,10 @@ def _measure(args, work, trees) -> dict:
     res = {t.label: {} for t in trees}
     for t in trees:
         t.fly_process(one_step, logs)  # untimed, from a cold cache: the bytecode of every module it loads
-        res[t.label]["bare_jsbsim_s"] = float(t.python(BARE))
     for r in range(rep):
         for t in trees:  # alternating: both trees see the same machine load
+            # bare JSBSim in every round, the best kept: one reading swung by 2x on this shared machine
+            res[t.label]["bare_jsbsim_s"] = min(res[t.label].get("bare_jsbsim_s", 1e9), float(t.python(BARE)))
             t.clear_cache()
             cold = t.fly_process(one_step, logs)
             warm = t.fly_process(one_step, logs)
