@@ -25,7 +25,8 @@ from ``--before-commit`` with ``git worktree`` unless a folder is given; the
   to follow live 100 Hz telemetry;
 * **per-step profile**: microseconds per step of each part of the loop
   (plant, sensors, autopilot, diagnosis and its parts), from a 20 s flight with
-  each part's method wrapped by a timer (the wrappers add about 1 us a call).
+  each part's method wrapped by a timer (the wrappers add about 1 us a call);
+  each part's best over ``--repeat`` alternating runs.
 
 ::
 
@@ -242,10 +243,13 @@ def _measure(args, work, trees) -> dict:
             for b in ("jsbsim", "builtin"):
                 v = t.fly_process(scen[b], logs)
                 res[t.label][f"{b}_flight_s"] = min(res[t.label].get(f"{b}_flight_s", 1e9), v)
-    for t in trees:
-        for b in ("jsbsim", "builtin"):
-            prof = json.loads(t.python(PROFILE, b, "20", json.dumps(flight_doc(b, 20.0))))
-            res[t.label][f"{b}_profile_us"] = prof["us_per_step"]
+    for r in range(rep):  # alternating too, each part's best kept (one profile alone moved by 50 % here)
+        for t in trees:
+            for b in ("jsbsim", "builtin"):
+                prof = json.loads(t.python(PROFILE, b, "20", json.dumps(flight_doc(b, 20.0))))["us_per_step"]
+                best = res[t.label].setdefault(f"{b}_profile_us", {})
+                for part, us in prof.items():
+                    best[part] = min(best.get(part, 1e18), us)
     # the monitor: telemetry of a short and a long built-in flight (flown once, by the "after" tree)
     tlogs = {}
     for secs in (5.0, 45.0):
