@@ -70,6 +70,11 @@ sla = lazy_module("scipy.linalg")
 __all__ = ["Autopilot", "SchedulePoint", "ReferenceFilter", "rate_feedforward", "PREFILTER_RAD_S",
            "SCHEDULE_AIRSPEEDS_MPS", "TRIM_DIR", "ENERGY_FILTER_GAINS_RAD_S"]
 
+# where the rows of rate_feedforward (alpha, theta, throttle, elevator) go: x0[alpha], x0[theta], u0[throttle], both
+# elevator halves of u0
+_FF_X, _FF_FROM_X = np.array([3, 1]), np.array([0, 1])
+_FF_U, _FF_FROM_U = np.array([0, 3, 4]), np.array([2, 3, 3])
+
 #: Natural frequency (rad/s) of the reference prefilter: airspeed, height, bank.
 PREFILTER_RAD_S = (1.2, 0.5, 3.0)
 #: Measurement-filter gains (phi, theta, V, alpha, beta; rad/s) of the ``airspeed_loop = "energy"`` design: the
@@ -228,6 +233,7 @@ class Autopilot:
         #: last state estimate fed back (nine-state X)
         self.x_hat = np.full(9, np.nan)
         self._lon_mask = np.isin(np.arange(6), self._lon_u)
+        self._lon_list = self._lon_mask.tolist()
         for p in self.points:  # the schedule points' filter discretisations, made now (and kept by the design cache)
             p.filter_model.zoh(self.dt)
         self._sched_last = (None, None)  # (airspeed, scheduled values) of the last one-flight step
@@ -474,12 +480,9 @@ class Autopilot:
         x0 = g["x0"] + phi_c * g["turn_dx"]
         u0 = g["u0"] + phi_c * g["turn_du"]
         rates = np.array([rate[0], -rate[1]]) if single else stack_last([rate[..., 0], -rate[..., 1]])
-        ff = matvec(g["rate_ff"], rates)
-        x0[..., 3] += ff[..., 0]
-        x0[..., 1] += ff[..., 1]
-        u0[..., 0] += ff[..., 2]
-        u0[..., 3] += ff[..., 3]
-        u0[..., 4] += ff[..., 3]
+        ff = matvec(g["rate_ff"], rates)  # (alpha, theta, throttle, elevators) feed-forward of the reference rates
+        x0[..., _FF_X] += ff[..., _FF_FROM_X]
+        u0[..., _FF_U] += ff[..., _FF_FROM_U]
         x0[..., 2] = V_r
         x0[..., 8] = -h_r
         x_hat = (self.filter.feedback_estimate(y) if self.inertial_alpha else self.filter.estimate(y)) \
@@ -490,16 +493,28 @@ class Autopilot:
         u_bar = clip(u, self.u_min, self.u_max)
         sat = u_bar != u
         # conditional integration (anti-windup): hold a loop's integrators while it saturates
-        hold_lon = (sat & self._lon_mask).any(axis=-1)[..., None]
-        hold_lat = (sat & ~self._lon_mask).any(axis=-1)[..., None]
-        err_lon = np.array([V_r - y[2], -h_r - x_hat[8]]) if single else \
-            stack_last([V_r - y[..., 2], -h_r - x_hat[..., 8]])
-        self.xi_lon = np.where(hold_lon, self.xi_lon, self.xi_lon + self.dt * err_lon)
-        self.xi_lat = np.where(hold_lat, self.xi_lat, self.xi_lat + self.dt * (phi_r - y[..., 0])[..., None])
+        if single:  # the same update on Python booleans (numpy's masks cost more than the arithmetic)
+            sat_lon, sat_lat = self._saturated_loops(sat)
+            if not sat_lon:
+                self.xi_lon = self.xi_lon + self.dt * np.array([V_r - y[2], -h_r - x_hat[8]])
+            if not sat_lat:
+                self.xi_lat = self.xi_lat + self.dt * (phi_r - y[..., 0])[..., None]
+        else:
+            hold_lon = (sat & self._lon_mask).any(axis=-1)[..., None]
+            hold_lat = (sat & ~self._lon_mask).any(axis=-1)[..., None]
+            err_lon = stack_last([V_r - y[..., 2], -h_r - x_hat[..., 8]])
+            self.xi_lon = np.where(hold_lon, self.xi_lon, self.xi_lon + self.dt * err_lon)
+            self.xi_lat = np.where(hold_lat, self.xi_lat, self.xi_lat + self.dt * (phi_r - y[..., 0])[..., None])
         self.u, self.u_bar, self.x_hat = u, u_bar, x_hat
         if self.use_filter:
             self.filter.step(y, u_bar, self.filter_model(V_r))
         return u_bar.copy()
+
+    def _saturated_loops(self, sat) -> tuple:
+        """(longitudinal, lateral): whether any of the loop's actuators saturates, from one flight's (6,) mask."""
+        flags = sat.tolist()
+        lon = self._lon_list
+        return any(f for f, m in zip(flags, lon) if m), any(f for f, m in zip(flags, lon) if not m)
 
     def _update_law(self, y, V_r, h_r, phi_r, rate) -> np.ndarray:
         """:meth:`update` with the reconfigured law (one flight); the bank reference is about the trim's bank."""
