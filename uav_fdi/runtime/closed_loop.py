@@ -104,10 +104,7 @@ class LoopParts:
 
 @dataclass
 class LoopRecord:
-    """What :func:`run_loop` flew: arrays with the parts' leading axis, each flight's length and end state.
-
-    A flight's rows from ``n_steps[i]`` on are undefined (memory the loop did not write): read ``[:n_steps[i]]``.
-    """
+    """What :func:`run_loop` flew: arrays with the parts' leading axis, each flight's length and end state."""
 
     t: np.ndarray
     arrays: dict
@@ -139,14 +136,7 @@ def run_loop(p: LoopParts) -> LoopRecord:
     n_steps = np.array([int(round(sc.duration_s / dt)) for sc in scs])
     n_max = int(n_steps.max())
     # written at every step: what stays NaN is what a flight does not have (diagnosis, JSBSim's wind)
-    record_wind = p.backend == "builtin"
-    # what the loop writes at every step it flies is allocated, not filled: a flight's rows are read only up to
-    # its end, and every row before it is written (np.full took 1.1 s of a profiled 14 s batch of 1000 flights)
-    unwritten = set() if diag is not None else set(DIAGNOSIS_ARRAYS)
-    if not record_wind:
-        unwritten.add("wind_body")
-    rec = {k: np.full(lead + (n_max, w), np.nan) if k in unwritten else np.empty(lead + (n_max, w))
-           for k, w in RECORDED}
+    rec = {k: np.full(lead + (n_max, w), np.nan) for k, w in RECORDED}
     t = np.arange(n_max) * dt
     cmds = [list(sc.commands) for sc in scs]
     ci = np.zeros(N, dtype=int)
@@ -156,6 +146,7 @@ def run_loop(p: LoopParts) -> LoopRecord:
     live = np.ones(N, dtype=bool)
     ends = [None] * N
     wind = np.zeros((N, 3))
+    record_wind = p.backend == "builtin"
     row = (lambda i, k: (i, k)) if p.batched else (lambda i, k: (k,))
 
     def end(rows):
