@@ -1,8 +1,9 @@
 """uav-fdi alfa on the shipped excerpt: detection, isolation, no logged outputs, bad input, model files.
 
-The shipped model (aircraft/carbonz-t28/model.json) was identified from the full logs of all 31
-flights of ../shared/data/alfa, these three included, and its thresholds from the 10 fault-free
-flights; the leave-one-out figures are in docs/alfa.md (benchmarks/alfa_eval.py).
+Everything here runs on the excerpt shipped in tests/data/alfa-excerpt (three flights). The shipped
+model (aircraft/carbonz-t28/model.json) was identified from the full logs of the 31 ALFA flights of
+the project's data folder, these three included, and its thresholds from the 10 fault-free flights;
+the leave-one-out figures are in docs/alfa.md (benchmarks/alfa_eval.py, given that folder).
 """
 
 import json
