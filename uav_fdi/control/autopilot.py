@@ -62,6 +62,7 @@ from uav_fdi.control.longitudinal import (
     design_longitudinal,
 )
 from uav_fdi.control.measurement_filter import FilterModel, MeasurementFilter
+from uav_fdi.control.one_flight import filter_step, mv, prefilter_step, rows_of
 from uav_fdi.errors import UserInputError
 from uav_fdi.lazy import lazy_module
 
@@ -164,6 +165,8 @@ class ReferenceFilter:
             Bc = np.array([0.0, w * w])
             M = sla.expm(np.block([[Ac, Bc[:, None]], [np.zeros((1, 3))]]) * self.dt)
             self._Ad[i], self._Bd[i] = M[:2, :2], M[:2, 2]
+        #: per channel ((Ad00, Ad01, Ad10, Ad11), (Bd0, Bd1)) as floats, for the one-flight step
+        self.floats = tuple((tuple(self._Ad[i].ravel().tolist()), tuple(self._Bd[i].tolist())) for i in range(k))
         self.state = np.zeros((k, 2))
 
     def reset(self, values) -> None:
@@ -221,6 +224,9 @@ class Autopilot:
         self.u = np.zeros(6)
         self.u_bar = np.zeros(6)
         self.use_filter = bool(measurement_filter)
+        #: one flight on its schedule steps on Python floats (:mod:`uav_fdi.control.one_flight`); False: the array
+        #: code, which batches run and which the float step is tested against
+        self.float_step = True
         self.inertial_alpha = INERTIAL_ALPHA
         self.filter = MeasurementFilter(dt)
         self._fm_cache = {}
@@ -237,6 +243,7 @@ class Autopilot:
         for p in self.points:  # the schedule points' filter discretisations, made now (and kept by the design cache)
             p.filter_model.zoh(self.dt)
         self._sched_last = (None, None)  # (airspeed, scheduled values) of the last one-flight step
+        self._sched_floats = (None, None)  # the same values as floats (the one-flight step on floats)
         #: the reconfigured law flown instead of the schedule (:meth:`reconfigure`), or None
         self.law = None
         self._blend = None  # bumpless transfer: the offset still added to the law's command
@@ -348,6 +355,15 @@ class Autopilot:
         if v != last_v:  # the reference airspeed mostly holds still: interpolate when it moves
             last = self._interpolated(v)
             self._sched_last = (v, last)
+        return last
+
+    def _floats_at(self, v: float) -> tuple:
+        """:meth:`_at` as rows of floats: (K, Ki, x0, u0, turn_dx, turn_du, rate_ff)."""
+        last_v, last = self._sched_floats
+        if v != last_v:
+            g = self._at(v)
+            last = tuple(rows_of(g[n]) for n in ("K", "Ki", "x0", "u0", "turn_dx", "turn_du", "rate_ff"))
+            self._sched_floats = (v, last)
         return last
 
     def _interpolated(self, sigma):
@@ -469,6 +485,8 @@ class Autopilot:
         The reference prefilter advances by one step first.
         """
         y = np.asarray(y, float)
+        if self.float_step and y.ndim == 1 and self.law is None and self.use_filter and not self.inertial_alpha:
+            return self._update_one(y)
         self.prefilter.step(self.target)
         ref, rate = self.prefilter.value, self.prefilter.rate
         V_r, h_r, phi_r = ref[..., 0], ref[..., 1], ref[..., 2]
@@ -509,6 +527,41 @@ class Autopilot:
         if self.use_filter:
             self.filter.step(y, u_bar, self.filter_model(V_r))
         return u_bar.copy()
+
+    def _update_one(self, y: np.ndarray) -> np.ndarray:
+        """:meth:`update` of one flight on its schedule, in Python floats (:mod:`uav_fdi.control.one_flight`):
+        the same steps in the same order, with the matrix products summed on floats."""
+        yl = y.tolist()
+        (V_r, V_rate), (h_r, h_rate), (phi_r, _) = prefilter_step(self.prefilter, self.target.tolist())
+        K, Ki, gx0, gu0, turn_dx, turn_du, rate_ff = self._floats_at(V_r)
+        x0 = [a + phi_r * b for a, b in zip(gx0, turn_dx)]
+        u0 = [a + phi_r * b for a, b in zip(gu0, turn_du)]
+        ff = mv(rate_ff, (V_rate, -h_rate))  # rows (alpha, theta, throttle, elevators): see _FF_X, _FF_U
+        x0[3] += ff[0]
+        x0[1] += ff[1]
+        u0[0] += ff[2]
+        u0[3] += ff[3]
+        u0[4] += ff[3]
+        x0[2] = V_r
+        x0[8] = -h_r
+        flt = self.filter
+        x_hat = yl.copy()  # flt.estimate(y)
+        x_hat[0:5] = flt.z.tolist()
+        x_hat[8] = -float(flt.hz[0])
+        e = [a - b for a, b in zip(x_hat, x0)]
+        xi_lon, xi_lat = self.xi_lon.tolist(), self.xi_lat.tolist()
+        u = [a - b - c for a, b, c in zip(u0, mv(K, e), mv(Ki, xi_lon + xi_lat))]
+        u_bar = [min(max(v, lo), hi) for v, lo, hi in zip(u, self.u_min.tolist(), self.u_max.tolist())]
+        sat = [a != b for a, b in zip(u_bar, u)]
+        lon = self._lon_list
+        dt = self.dt
+        if not any(f for f, m in zip(sat, lon) if m):
+            self.xi_lon = np.array([xi_lon[0] + dt * (V_r - yl[2]), xi_lon[1] + dt * (-h_r - x_hat[8])])
+        if not any(f for f, m in zip(sat, lon) if not m):
+            self.xi_lat = np.array([xi_lat[0] + dt * (phi_r - yl[0])])
+        self.u, self.u_bar, self.x_hat = np.array(u), np.array(u_bar), np.array(x_hat)
+        filter_step(flt, yl, u_bar, self.filter_model(V_r))
+        return np.array(u_bar)
 
     def _saturated_loops(self, sat) -> tuple:
         """(longitudinal, lateral): whether any of the loop's actuators saturates, from one flight's (6,) mask."""

@@ -97,7 +97,8 @@ from uav_fdi.lazy import lazy_module
 sla = lazy_module("scipy.linalg")
 
 __all__ = ["MeasurementFilter", "FilterModel", "FILTER_STATE_INDEX", "GYRO_INDEX", "FILTER_GAINS_RAD_S",
-           "HEIGHT_FILTER_RAD_S", "kinematics", "climb_rate", "alpha_from_climb", "GRAVITY"]
+           "HEIGHT_FILTER_RAD_S", "kinematics", "kinematic_terms", "climb_rate", "climb_terms", "alpha_from_climb",
+           "GRAVITY"]
 
 #: Positions in X of the filtered states phi, theta, V, alpha, beta (Z has its own filter).
 FILTER_STATE_INDEX = (0, 1, 2, 3, 4)
@@ -124,18 +125,24 @@ def _trig(v):
 
 def climb_rate(x):
     """Kinematic climb rate ``h' = V S`` and the gradient of ``h'`` w.r.t. (phi, theta, V, alpha, beta)."""
-    phi, th, V, a, b = _columns(x, 5)
-    m = _trig(phi)
+    cols = _columns(x, 5)
+    hdot, grad = climb_terms(*cols, _trig(cols[0]))
+    return hdot, stack_last(grad)
+
+
+def climb_terms(phi, th, V, a, b, m):
+    """:func:`climb_rate` on columns (floats, or (N,) arrays) with ``m`` = :mod:`math` or numpy:
+    ``(hdot, [d hdot / d phi, theta, V, alpha, beta])``."""
     sph, cph, sth, cth = m.sin(phi), m.cos(phi), m.sin(th), m.cos(th)
     sa, ca, sb, cb = m.sin(a), m.cos(a), m.sin(b), m.cos(b)
     S = ca * cb * sth - sb * sph * cth - sa * cb * cph * cth
-    grad = stack_last([
+    grad = [
         V * (-sb * cph * cth + sa * cb * sph * cth),
         V * (ca * cb * cth + sb * sph * sth + sa * cb * cph * sth),
         S,
         V * (-sa * cb * sth - ca * cb * cph * cth),
         V * (-ca * sb * sth - cb * sph * cth + sa * sb * cph * cth),
-    ])
+    ]
     return V * S, grad
 
 
@@ -164,19 +171,23 @@ def kinematics(x) -> np.ndarray:
 
     ``x`` is the nine-state X (SI, rad); returns five derivatives.
     """
-    phi, th, V, a, b, p, q, r = _columns(x, 8)
+    cols = _columns(x, 8)
+    return stack_last(kinematic_terms(*cols, _trig(cols[0])))
+
+
+def kinematic_terms(phi, th, V, a, b, p, q, r, m) -> list:
+    """:func:`kinematics` on columns (floats, or (N,) arrays) with ``m`` = :mod:`math` or numpy."""
     g = GRAVITY
-    m = _trig(phi)
     sph, cph, sth, cth = m.sin(phi), m.cos(phi), m.sin(th), m.cos(th)
     sa, ca, sb, cb = m.sin(a), m.cos(a), m.sin(b), m.cos(b)
     hdot = V * (ca * cb * sth - sb * sph * cth - sa * cb * cph * cth)  # climb_rate(x)[0]
-    return stack_last([
+    return [
         p + (q * sph + r * cph) * m.tan(th),
         q * cph - r * sph,
         -g * hdot / V,
         q - m.tan(b) * (p * ca + r * sa) + g / (V * cb) * (ca * cph * cth + sa * sth),
         p * sa - r * ca + g / V * (ca * sb * sth + cb * sph * cth - sa * sb * cph * cth),
-    ])
+    ]
 
 
 def _kin_jacobian(x0, h=1e-6) -> np.ndarray:
@@ -298,6 +309,10 @@ class MeasurementFilter:
         self.k_h = np.array([3 * w, 3 * w * w, w ** 3])
         Fh = np.array([[-self.k_h[0], 1.0, 0.0], [-self.k_h[1], 0.0, 1.0], [-self.k_h[2], 0.0, 0.0]])
         self._Phi_h, self._Gam_h = _expm_zoh(Fh, self.dt)
+        # the same as floats, for the one-flight step (uav_fdi.control.one_flight)
+        self.k_h_floats = tuple(self.k_h.tolist())
+        self.Phi_h_rows = tuple(map(tuple, self._Phi_h.tolist()))
+        self.Gam_h_rows = tuple(map(tuple, self._Gam_h.tolist()))
         self.z = np.zeros(5)
         self.hz = np.zeros(3)  # height (m, up), inertial climb rate (m/s), acceleration bias (m/s^2)
         self._model = None
