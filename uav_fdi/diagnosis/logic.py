@@ -168,6 +168,8 @@ class IsolationLogic(FaultEvents):
         ``parity_shift`` is not used (the argument keeps one logic interface).
         """
         R = np.asarray(r, float).reshape(self._mu.shape)
+        if self._single:
+            return self._step_one(t, R)
         if self._adaptive:
             slot = self._k % self.n_delay
             old = self._hist[slot].copy()
@@ -205,6 +207,43 @@ class IsolationLogic(FaultEvents):
             pending = np.flatnonzero(raised & (self._isolated_index < 0))
             if pending.size:
                 self._match(t, R, pending)
+        return self.mu
+
+    def _step_one(self, t, R):
+        """:meth:`step` of one flight: the same arithmetic, its flags and counters on Python values (numpy's
+        masks and reductions on six entries cost more than the work)."""
+        if self._adaptive:
+            slot = self._k % self.n_delay
+            old = self._hist[slot].copy()
+            self._hist[slot] = R
+            self._k += 1
+            frozen = self._frozen_until
+            if self._k > self.n_delay and not self._mu.any() and (frozen is None or t >= frozen[0]):
+                ms = self._a * self._ms + (1.0 - self._a) * old ** 2
+                w = self._a * self._w + (1.0 - self._a)  # weight so far: unbiased early RMS
+                self._ms, self._w = ms, w
+                self._sigma = np.maximum(self.floor, self.kappa * np.sqrt(ms / w[:, None]))
+        if t < self.arm_after_s:
+            return self.mu
+        over = (np.abs(R[0]) > self._sigma[0]).tolist()
+        mu, n_on = self._mu[0].tolist(), self.n_on
+        above = [a + 1 if o else 0 for a, o in zip(self._above[0].tolist(), over)]
+        below = [0 if o else b + 1 for b, o in zip(self._below[0].tolist(), over)]
+        self._above, self._below = np.array([above]), np.array([below])
+        rise = [m == 0 and a >= n_on for m, a in zip(mu, above)]
+        fall = [m == 1 and b >= n_on for m, b in zip(mu, below)]
+        if any(rise):
+            names = [self.names[j] for j, x in enumerate(rise) if x]
+            self._flag_times[0].extend((float(t), n) for n in names)
+            if not self._detected[0]:  # a first raised state is a rise
+                self._detected[0] = True
+                self._detection_time_s[0] = float(t)
+                self._first_flag[0] = names[0]
+        if any(rise) or any(fall):
+            mu = [1 if x else 0 if f else m for m, x, f in zip(mu, rise, fall)]
+            self._mu = np.array([mu])
+        if any(mu) and self._isolated_index[0] < 0:
+            self._match(t, R, np.zeros(1, dtype=np.intp))
         return self.mu
 
     def _match(self, t, R, rows):
