@@ -143,6 +143,8 @@ class ThrottleParity:
         if u_hat is not None and self.corrected.any():
             surfaces = np.where(self.corrected, u_hat, u_expected)
         est = self.estimate(y, f_x, surfaces)
+        if u_expected.ndim == 1:  # one flight: the same arithmetic on Python floats
+            return self._step_one(t, float(est), float(u_expected[0]), learn)
         if (t < self.learn_until_s) if learn is None else learn:
             self._offset_sum = self._offset_sum + (est - u_expected[..., 0])
             self._offset_n += 1
@@ -153,6 +155,17 @@ class ThrottleParity:
         if self._hat_lp.ndim == 0:
             return float(self._hat_lp), float(self._hat_lp - self._exp_lp)
         return self._hat_lp.copy(), self._hat_lp - self._exp_lp
+
+    def _step_one(self, t, est: float, expected: float, learn):
+        """The end of :meth:`step` for one flight, its states as Python floats (0-d arrays after a reset)."""
+        if (t < self.learn_until_s) if learn is None else learn:
+            self._offset_n += 1
+            self._offset_sum = float(self._offset_sum) + (est - expected)
+            self.offset = self._offset_sum / self._offset_n
+        a = self.a
+        self._hat_lp = hat = a * float(self._hat_lp) + (1.0 - a) * (est - float(self.offset))
+        self._exp_lp = exp = a * float(self._exp_lp) + (1.0 - a) * expected
+        return hat, hat - exp
 
     def hypothesis_shift(self, y, u_expected, u_hat) -> np.ndarray:
         """Change of the unfiltered estimate, per surface ``j``, had surface ``j`` been at ``u_hat_j`` (..., 6).
