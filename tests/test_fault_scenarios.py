@@ -212,6 +212,29 @@ def test_injector_several_faults():
     assert u[5] == 0.0 and u[0] == pytest.approx(0.3)
 
 
+def test_one_flight_injector_equals_the_batch_code_for_every_type():
+    """The one-flight path (floats, fault by fault) gives exactly the batch's rows, every fault type at once."""
+    faults = parse_faults([
+        {"actuator": "throttle", "type": "loss_of_effectiveness", "t_s": 0.3, "effectiveness": 0.4},
+        {"actuator": "aileron_right", "type": "stuck", "t_s": 0.5},
+        {"actuator": "aileron_left", "type": "drift", "t_s": 0.7, "value_deg": -6.0, "rate_per_s": 0.8},
+        {"actuator": "elevator_right", "type": "bias", "t_s": 0.9, "value_deg": 3.0},
+        {"actuator": "elevator_left", "type": "hardover", "t_s": 1.1, "side": "min"},
+        {"actuator": "rudder", "type": "stuck_at", "t_s": 1.3, "value_deg": 4.0}])
+    floated = parse_faults([{"actuator": "rudder", "type": "float", "t_s": 0.2}])
+    rng = np.random.default_rng(8)
+    for fl in (faults, floated):
+        one, batch = FaultInjector(fl, U_MIN, U_MAX), FaultInjector([fl, ()], U_MIN, U_MAX)
+        for k in range(300):
+            t = 0.01 * k
+            cmd, pos = CMD + rng.normal(0.0, 0.1, 6), POS + rng.normal(0.0, 0.1, 6)
+            got = one.apply(t, cmd, pos)
+            ref = batch.apply(t, np.stack([cmd, cmd]), np.stack([pos, pos]))
+            np.testing.assert_array_equal(got, ref[0])
+            np.testing.assert_array_equal(ref[1], cmd)
+        assert not np.array_equal(got, cmd)
+
+
 def test_injector_default_limits_are_the_aircraft_s():
     from uav_fdi.aircraft.params import load_aircraft
 

@@ -302,9 +302,8 @@ class Diagnosis:
         if self._rearm_at.count(None) != len(self._rearm_at):  # a re-arm pending (list.count: no Python loop)
             self._rearm_due(t)
         mu = self.logic.step(t, r, shift)
-        iso = np.atleast_1d(self.logic.isolated_index)
-        if iso.max() >= 0:  # most samples isolate nothing, and then there is nothing to correct
-            self._correct_isolated(t, iso)
+        if self.logic._isolated_index.max() >= 0:  # most samples isolate nothing: nothing to correct
+            self._correct_isolated(t, np.atleast_1d(self.logic.isolated_index))
         if self.sensors is not None:
             self._u_exp, self._u_hat = np.array(u_exp, float), np.array(u_hat, float)
         return u_hat, r, mu

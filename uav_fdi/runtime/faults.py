@@ -236,6 +236,9 @@ class FaultInjector:
         self._first_onset = float(self._onset.min())  # inf without faults
         self._masks = {k: self._kind == FAULT_TYPES.index(k) for k in FAULT_TYPES}
         self._drift = [tuple(ij) for ij in np.argwhere(self._masks["drift"])]
+        # one flight: (actuator, type, onset, value, rate) of each fault, for the float step (_apply_one)
+        self._one = [(int(j), FAULT_TYPES[self._kind[0, j]], float(self._onset[0, j]), float(self._value[0, j]),
+                      float(self._rate[0, j])) for j in np.flatnonzero(self._kind[0] >= 0)] if self._single else None
         self.reset()
 
     def active(self, t: float) -> list:
@@ -248,6 +251,8 @@ class FaultInjector:
         u = np.array(u_cmd, dtype=float)
         if t < self._first_onset:
             return u
+        if self._single and u.ndim == 1:
+            return self._apply_one(t, u, positions)
         U = u.reshape(-1, 6)  # a view: writes go to u
         on = t >= self._onset
         m = self._masks
@@ -266,6 +271,28 @@ class FaultInjector:
             if t >= self._onset[i, j]:
                 U[i, j] = U[i, j] + self._value[i, j] * (1.0 - math.exp(-self._rate[i, j] * (t - self._onset[i, j])))
         return u
+
+    def _apply_one(self, t: float, u: np.ndarray, positions) -> np.ndarray:
+        """:meth:`apply` of one flight after the first onset: the same arithmetic on Python floats, fault by
+        fault (at most one per actuator, so the order of the types does not matter)."""
+        v = u.tolist()
+        for j, kind, onset, value, rate in self._one:
+            if t < onset:
+                continue
+            if kind == "stuck":
+                if not self._latched[0, j]:
+                    self._stuck[0, j] = float(np.asarray(positions, float).reshape(6)[j])
+                    self._latched[0, j] = True
+                v[j] = float(self._stuck[0, j])
+            elif kind == "loss_of_effectiveness":
+                v[j] = value * v[j]
+            elif kind == "bias":
+                v[j] = v[j] + value
+            elif kind == "drift":
+                v[j] = v[j] + value * (1.0 - math.exp(-rate * (t - onset)))
+            else:  # stuck_at, float, hardover: a fixed value
+                v[j] = value
+        return np.array(v)
 
     def reset(self) -> None:
         self._stuck = np.zeros(self._onset.shape)
