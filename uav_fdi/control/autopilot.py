@@ -62,7 +62,7 @@ from uav_fdi.control.longitudinal import (
     design_longitudinal,
 )
 from uav_fdi.control.measurement_filter import FilterModel, MeasurementFilter
-from uav_fdi.control.one_flight import filter_step, mv, prefilter_step, rows_of
+from uav_fdi.control.one_flight import filter_step, prefilter_step
 from uav_fdi.errors import UserInputError
 from uav_fdi.lazy import lazy_module
 
@@ -243,7 +243,7 @@ class Autopilot:
         for p in self.points:  # the schedule points' filter discretisations, made now (and kept by the design cache)
             p.filter_model.zoh(self.dt)
         self._sched_last = (None, None)  # (airspeed, scheduled values) of the last one-flight step
-        self._sched_floats = (None, None)  # the same values as floats (the one-flight step on floats)
+        self._sched_law = (None, None)  # (airspeed, the law as one matrix) of the last one-flight float step
         #: the reconfigured law flown instead of the schedule (:meth:`reconfigure`), or None
         self.law = None
         self._blend = None  # bumpless transfer: the offset still added to the law's command
@@ -357,13 +357,22 @@ class Autopilot:
             self._sched_last = (v, last)
         return last
 
-    def _floats_at(self, v: float) -> tuple:
-        """:meth:`_at` as rows of floats: (K, Ki, x0, u0, turn_dx, turn_du, rate_ff)."""
-        last_v, last = self._sched_floats
+    def _law_at(self, v: float) -> np.ndarray:
+        """The scheduled law at airspeed ``v`` as one (6, 18) matrix ``G`` (cached while ``v`` holds):
+        ``u = G [x_hat (9), xi (3), phi_r, V_r', -h_r', V_r, -h_r, 1]`` is :meth:`update`'s unsaturated command
+        (x0 and u0 with the turn offsets and the rate feed-forward, x0's airspeed and height the references)."""
+        last_v, last = self._sched_law
         if v != last_v:
             g = self._at(v)
-            last = tuple(rows_of(g[n]) for n in ("K", "Ki", "x0", "u0", "turn_dx", "turn_du", "rate_ff"))
-            self._sched_floats = (v, last)
+            K, Ki = g["K"], g["Ki"]
+            keep = np.ones(9)
+            keep[[2, 8]] = 0.0  # x0's airspeed and height are the references, not the trim's
+            ffx, ffu = np.zeros((9, 2)), np.zeros((6, 2))
+            ffx[_FF_X] = g["rate_ff"][_FF_FROM_X]
+            ffu[_FF_U] = g["rate_ff"][_FF_FROM_U]
+            last = np.column_stack([-K, -Ki, g["turn_du"] + K @ (keep * g["turn_dx"]), ffu + K @ (keep[:, None] * ffx),
+                                    K[:, 2], K[:, 8], g["u0"] + K @ (keep * g["x0"])])
+            self._sched_law = (v, last)
         return last
 
     def _interpolated(self, sigma):
@@ -530,38 +539,26 @@ class Autopilot:
 
     def _update_one(self, y: np.ndarray) -> np.ndarray:
         """:meth:`update` of one flight on its schedule, in Python floats (:mod:`uav_fdi.control.one_flight`):
-        the same steps in the same order, with the matrix products summed on floats."""
+        the same steps, the law's linear part as one product (:meth:`_law_at`)."""
         yl = y.tolist()
         (V_r, V_rate), (h_r, h_rate), (phi_r, _) = prefilter_step(self.prefilter, self.target.tolist())
-        K, Ki, gx0, gu0, turn_dx, turn_du, rate_ff = self._floats_at(V_r)
-        x0 = [a + phi_r * b for a, b in zip(gx0, turn_dx)]
-        u0 = [a + phi_r * b for a, b in zip(gu0, turn_du)]
-        ff = mv(rate_ff, (V_rate, -h_rate))  # rows (alpha, theta, throttle, elevators): see _FF_X, _FF_U
-        x0[3] += ff[0]
-        x0[1] += ff[1]
-        u0[0] += ff[2]
-        u0[3] += ff[3]
-        u0[4] += ff[3]
-        x0[2] = V_r
-        x0[8] = -h_r
         flt = self.filter
         x_hat = yl.copy()  # flt.estimate(y)
         x_hat[0:5] = flt.z.tolist()
         x_hat[8] = -float(flt.hz[0])
-        e = [a - b for a, b in zip(x_hat, x0)]
         xi_lon, xi_lat = self.xi_lon.tolist(), self.xi_lat.tolist()
-        u = [a - b - c for a, b, c in zip(u0, mv(K, e), mv(Ki, xi_lon + xi_lat))]
-        u_bar = [min(max(v, lo), hi) for v, lo, hi in zip(u, self.u_min.tolist(), self.u_max.tolist())]
-        sat = [a != b for a, b in zip(u_bar, u)]
-        lon = self._lon_list
+        u = self._law_at(V_r) @ np.array(x_hat + xi_lon + xi_lat + [phi_r, V_rate, -h_rate, V_r, -h_r, 1.0])
+        u_bar = clip(u, self.u_min, self.u_max)
+        ub = u_bar.tolist()
+        sat = [a != b for a, b in zip(ub, u.tolist())]
         dt = self.dt
-        if not any(f for f, m in zip(sat, lon) if m):
+        if not any(map(sat.__getitem__, self._lon_u)):  # anti-windup: hold a loop's integrators while it saturates
             self.xi_lon = np.array([xi_lon[0] + dt * (V_r - yl[2]), xi_lon[1] + dt * (-h_r - x_hat[8])])
-        if not any(f for f, m in zip(sat, lon) if not m):
+        if not any(map(sat.__getitem__, self._lat_u)):
             self.xi_lat = np.array([xi_lat[0] + dt * (phi_r - yl[0])])
-        self.u, self.u_bar, self.x_hat = np.array(u), np.array(u_bar), np.array(x_hat)
-        filter_step(flt, yl, u_bar, self.filter_model(V_r))
-        return np.array(u_bar)
+        self.u, self.u_bar, self.x_hat = u, u_bar, np.array(x_hat)
+        filter_step(flt, yl, ub, self.filter_model(V_r))
+        return u_bar.copy()
 
     def _saturated_loops(self, sat) -> tuple:
         """(longitudinal, lateral): whether any of the loop's actuators saturates, from one flight's (6,) mask."""

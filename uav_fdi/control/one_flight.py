@@ -32,7 +32,7 @@ import numpy as np
 
 from uav_fdi.control.measurement_filter import FilterModel, climb_terms, kinematic_terms
 
-__all__ = ["mv", "rows_of", "filter_floats", "filter_step", "prefilter_step"]
+__all__ = ["mv", "rows_of", "filter_matrix", "filter_step", "prefilter_step"]
 
 
 def rows_of(M) -> tuple:
@@ -46,52 +46,71 @@ def mv(rows, v) -> list:
     return [sum(map(mul, r, v)) for r in rows]
 
 
-def filter_floats(model: FilterModel, dt: float) -> tuple:
-    """The model's data as floats, made once per model and step:
-    ``(x0, u0, f0, A_aero, B_z, A_zz, L, Phi, Gam)`` (``L`` the gains' diagonal)."""
-    cache = model.__dict__.setdefault("_floats", {})
-    out = cache.get(dt)
-    if out is None:
-        Phi, Gam = model.zoh(dt)
-        out = cache[dt] = (rows_of(model.x0), rows_of(model.u0), rows_of(model.f0), rows_of(model.A_aero),
-                           rows_of(model.B_z), rows_of(model.A_zz), tuple(np.diag(model.L).tolist()),
-                           rows_of(Phi), rows_of(Gam))
-    return out
+# the filter step's linear part as one product of the vector
+# q = [z (5), y (9), hz (3), u (6), kinematics(x) (5), 1]
+_Q_Z, _Q_Y, _Q_H, _Q_U, _Q_K, _Q_1 = 0, 5, 14, 17, 23, 28
+_Q_LEN = 29
+
+
+def filter_matrix(model: FilterModel, dt: float, flt) -> np.ndarray:
+    """The linear part of :meth:`MeasurementFilter.step` as one (13, 29) matrix, made once per model and step.
+
+    Rows: the next ``z`` (5); the next ``hz`` without the acceleration term (3); the model derivative at
+    the raw air data without its kinematics, ``A_aero (xa - x0) + B_z (u - u0) - f0`` (5).  Columns: ``q``.
+    """
+    cache = model.__dict__.setdefault("_one_flight", {})
+    M = cache.get(dt)
+    if M is not None:
+        return M
+    Phi, Gam = model.zoh(dt)
+    n = _Q_LEN
+
+    def sel(rows):  # selection matrix: row i picks q[rows[i]] (a negative index: minus q[-index - 1])
+        S = np.zeros((len(rows), n))
+        for i, c in enumerate(rows):
+            S[i, c if c >= 0 else -c - 1] = 1.0 if c >= 0 else -1.0
+        return S
+
+    one = np.zeros(n)
+    one[_Q_1] = 1.0
+    S_z = sel(range(_Q_Z, _Q_Z + 5))
+    S_x = sel([*range(_Q_Z, _Q_Z + 5), _Q_Y + 5, _Q_Y + 6, _Q_Y + 7, -(_Q_H + 0) - 1])  # the estimate (x8 = -h)
+    S_xa = sel([_Q_Z, _Q_Z + 1, *range(_Q_Y + 2, _Q_Y + 9)])  # filtered attitude, raw air data and height
+    S_u = sel(range(_Q_U, _Q_U + 6))
+    S_k = sel(range(_Q_K, _Q_K + 5))
+    S_yz = sel(range(_Q_Y, _Q_Y + 5))
+    S_h = sel(range(_Q_H, _Q_H + 3))
+    inputs = model.B_z @ (S_u - np.outer(model.u0, one)) - np.outer(model.f0, one)
+    xdot = S_k + model.A_aero @ (S_x - np.outer(model.x0, one)) + inputs
+    w = xdot - model.A_zz @ S_z + model.L @ S_yz
+    M_z = Phi @ S_z + Gam @ w
+    h_m = np.zeros(n)
+    h_m[_Q_Y + 8] = -1.0  # the baro height
+    M_h = flt._Phi_h @ S_h + flt._Gam_h @ np.outer(flt.k_h, h_m)
+    D = model.A_aero @ (S_xa - np.outer(model.x0, one)) + inputs
+    M = cache[dt] = np.vstack([M_z, M_h, D])
+    return M
 
 
 def filter_step(flt, y: list, u: list, model: FilterModel) -> None:
     """:meth:`MeasurementFilter.step` for one flight: ``y`` (9 floats) at ``t_k``, ``u`` (6 floats) held.
 
     ``flt`` is the :class:`~uav_fdi.control.measurement_filter.MeasurementFilter`; its ``z`` and ``hz``
-    are read and replaced by new arrays.
+    are read and replaced by new arrays.  The linear part is one product (:func:`filter_matrix`); the
+    kinematics, the climb-rate gradient and the acceleration they give are computed on floats.
     """
-    x0, u0, f0, A_aero, B_z, A_zz, L, Phi, Gam = filter_floats(model, flt.dt)
-    z = flt.z.tolist()
-    hz = flt.hz.tolist()
-    x = y.copy()  # estimate(y): filtered attitude and air data, filtered height, measured rates
-    x[0:5] = z
-    x[8] = -hz[0]
-    du = [a - b for a, b in zip(u, u0)]
-    bu = mv(B_z, du)
-    xdot = _derivative(x, x0, f0, A_aero, bu)
-    # z' = xdot + L (y - z) = F z + w,  F = A_zz - L,  w = xdot - A_zz z + L y (held over the step)
-    w = [a - b + c * d for a, b, c, d in zip(xdot, mv(A_zz, z), L, y)]
-    xa = y.copy()  # raw air data, filtered attitude
-    xa[0:2] = z[0:2]
+    M = filter_matrix(model, flt.dt, flt)
+    z, hz = flt.z.tolist(), flt.hz.tolist()
+    kin = kinematic_terms(*z, y[5], y[6], y[7], math)  # at the estimate: filtered attitude and air data
+    o = (M @ np.array(z + y + hz + u + kin + [1.0])).tolist()
+    # height: inertial vertical acceleration = d/dt of the kinematic climb rate along the model derivative at
+    # the raw air data and the filtered attitude (in a gust the wind terms cancel)
+    xa = [z[0], z[1], *y[2:8]]
     _, grad = climb_terms(*xa[:5], math)
-    acc = sum(map(mul, grad, _derivative(xa, x0, f0, A_aero, bu)))
-    h_m = -y[8]
-    k1, k2, k3 = flt.k_h_floats
-    drive = (k1 * h_m, k2 * h_m + acc, k3 * h_m)
-    flt.hz = np.array([a + b for a, b in zip(mv(flt.Phi_h_rows, hz), mv(flt.Gam_h_rows, drive))])
-    flt.z = np.array([a + b for a, b in zip(mv(Phi, z), mv(Gam, w))])
-
-
-def _derivative(x, x0, f0, A_aero, bu) -> list:
-    # FilterModel.derivative: kinematics(x) - f0 + A_aero (x - x0) + B_z (u - u0)
-    dx = [a - b for a, b in zip(x, x0)]
-    kin = kinematic_terms(*x[:8], math)
-    return [k - f + a + b for k, f, a, b in zip(kin, f0, mv(A_aero, dx), bu)]
+    acc = sum(map(mul, grad, [a + b for a, b in zip(kinematic_terms(*xa, math), o[8:13])]))
+    g1 = flt.Gam_h_rows
+    flt.z = np.array(o[0:5])
+    flt.hz = np.array([o[5] + g1[0][1] * acc, o[6] + g1[1][1] * acc, o[7] + g1[2][1] * acc])
 
 
 def prefilter_step(pf, targets: list) -> list:
