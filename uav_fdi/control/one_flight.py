@@ -1,26 +1,30 @@
-"""The autopilot's step for one flight, in plain floats: what :meth:`Autopilot.update` and
-:meth:`MeasurementFilter.step` compute when there is no batch axis.
+"""The autopilot's step for one flight: what :meth:`Autopilot.update` and :meth:`MeasurementFilter.step`
+compute when there is no batch axis, with a few products instead of about a hundred numpy calls.
 
 Why.  For one flight every array in the autopilot's step holds 2 to 9
 numbers, and each numpy call costs about 1-3 us, nearly all of it call
 overhead: about a hundred of them made the update 106-144 us, a fifth of a
-JSBSim flight step (``docs/speed.md``).  The same arithmetic on Python
-floats, with the matrices kept as tuples of rows, costs a fraction of that.
+JSBSim flight step (``docs/speed.md``).  Here the linear parts are each one
+matrix product, made once per scheduled model (the law:
+:meth:`Autopilot._law_at`; the filter: :func:`filter_matrix`), and the rest
+(the kinematics, the climb-rate gradient, the saturation and the anti-windup
+flags) is Python floats with :mod:`math`.
 
-The arithmetic follows the array code line by line and in the same order;
-only the matrix-vector products may be summed in another order than numpy's
-(BLAS), so the two agree to rounding, not bit for bit.
-``tests/test_one_flight.py`` flies both side by side for thousands of steps.
+The products sum the same terms in another order, so the float step agrees
+with the array code to rounding, not bit for bit: ``tests/test_one_flight.py``
+flies both side by side for thousands of steps.
 :class:`~uav_fdi.control.autopilot.Autopilot` takes this path for one flight
 on its gain schedule (no reconfigured law) with the measurement filter and the
-vane's angle of attack fed back, the defaults; every other case keeps the
-array code.
+vane's angle of attack fed back, the defaults; every other case, and every
+batch, runs the array code.
 
 Example
 -------
->>> rows = ((1.0, 2.0), (3.0, 4.0))
->>> mv(rows, [1.0, 1.0])
-[3.0, 7.0]
+>>> from uav_fdi.control.measurement_filter import MeasurementFilter
+>>> from uav_fdi.control.autopilot import Autopilot
+>>> ap = Autopilot.from_trim_files("builtin")
+>>> filter_matrix(ap.points[1].filter_model, ap.dt, MeasurementFilter(ap.dt)).shape
+(13, 29)
 """
 
 from __future__ import annotations
@@ -32,18 +36,7 @@ import numpy as np
 
 from uav_fdi.control.measurement_filter import FilterModel, climb_terms, kinematic_terms
 
-__all__ = ["mv", "rows_of", "filter_matrix", "filter_step", "prefilter_step"]
-
-
-def rows_of(M) -> tuple:
-    """A matrix as a tuple of rows of Python floats (a vector as a tuple of floats)."""
-    a = np.asarray(M, float)
-    return tuple(map(tuple, a.tolist())) if a.ndim == 2 else tuple(a.tolist())
-
-
-def mv(rows, v) -> list:
-    """``M @ v`` on floats: ``rows`` from :func:`rows_of`, ``v`` a sequence of floats."""
-    return [sum(map(mul, r, v)) for r in rows]
+__all__ = ["filter_matrix", "filter_step", "prefilter_step"]
 
 
 # the filter step's linear part as one product of the vector
@@ -108,9 +101,9 @@ def filter_step(flt, y: list, u: list, model: FilterModel) -> None:
     xa = [z[0], z[1], *y[2:8]]
     _, grad = climb_terms(*xa[:5], math)
     acc = sum(map(mul, grad, [a + b for a, b in zip(kinematic_terms(*xa, math), o[8:13])]))
-    g1 = flt.Gam_h_rows
+    g1 = flt.gam_h_acc
     flt.z = np.array(o[0:5])
-    flt.hz = np.array([o[5] + g1[0][1] * acc, o[6] + g1[1][1] * acc, o[7] + g1[2][1] * acc])
+    flt.hz = np.array([o[5] + g1[0] * acc, o[6] + g1[1] * acc, o[7] + g1[2] * acc])
 
 
 def prefilter_step(pf, targets: list) -> list:
