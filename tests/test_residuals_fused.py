@@ -1,8 +1,8 @@
-"""The residual generator's one-product step (no correction) against its per-observer code.
+"""The residual generator's one-product step against its per-observer code.
 
 The fused product must compute what the two observers and the two H filters compute one by one, over
-thousands of steps, for one flight and for a batch, across switches to the corrected (per-observer) code and
-back, and a flight taken out of a batch after fused steps must go on as that flight of the batch.
+thousands of steps, for one flight and for a batch, with and without a correction (an estimate fed to the
+other observer), and a flight taken out of a batch after fused steps must go on as that flight of the batch.
 """
 
 from __future__ import annotations
@@ -40,16 +40,16 @@ def test_fused_step_equals_the_observers_one_by_one(lm):
     real = fused._fused_step
     fused._fused_step = lambda *a: calls.__setitem__("fused", calls["fused"] + 1) or real(*a)
     for k in range(6000):
-        if k == 2000:  # elevator_left's estimate is fed to the other observer: the per-observer code runs
+        if k == 2000:  # elevator_left's estimate is fed to the other observer
             fused.correct(4), ref.correct(4)
-        if k == 3000:  # correction off again (as Diagnosis.hold does): back to the product
+        if k == 3000:  # correction off again (as Diagnosis.hold does)
             fused.corrected[:] = False
             ref.corrected[:] = False
         y, u = _inputs(lm, rng)
         (ua, ra), (ub, rb) = fused.step(y, u), ref.step(y, u)
         np.testing.assert_allclose(ua, ub, rtol=1e-12, atol=1e-12, err_msg=f"u_hat at {k}")
         np.testing.assert_allclose(ra, rb, rtol=1e-12, atol=1e-12, err_msg=f"r at {k}")
-    assert calls["fused"] == 6000 - 1 - 1000  # every step but the first and the corrected ones
+    assert calls["fused"] == 6000 - 1  # every step but the first
     for oa, ob in zip(fused.observers, ref.observers):
         np.testing.assert_allclose(oa.z, ob.z, rtol=1e-12, atol=1e-12)
     fused._sync_observers()
@@ -62,7 +62,7 @@ def test_fused_batch_and_a_flight_taken_out_of_it(lm):
     rng = np.random.default_rng(9)
     for k in range(1500):
         if k == 500:
-            fused.correct(1, flights=[2]), ref.correct(1, flights=[2])  # one flight corrects: no product
+            fused.correct(1, flights=[2]), ref.correct(1, flights=[2])  # one flight corrects
         y, u = _inputs(lm, rng, (4,))
         (ua, ra), (ub, rb) = fused.step(y, u), ref.step(y, u)
         np.testing.assert_allclose(ra, rb, rtol=1e-12, atol=1e-12, err_msg=f"r at {k}")
@@ -88,4 +88,4 @@ def test_fused_matrix_is_zero_at_the_trim(lm):
     rows, cols = g._fused.shape
     z = sum(o.Phi.shape[0] for o in g.observers)
     x = sum(f.Phi.shape[0] for f in g.h_filters)
-    assert (rows, cols) == (12 + z + x, z + x + 2 * 9 + 2 * 6)
+    assert (rows, cols) == (12 + z + x, z + x + 2 * 9 + 3 * 6)

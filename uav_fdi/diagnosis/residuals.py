@@ -217,15 +217,16 @@ class ResidualGenerator(CorrectionInputs):
         self._C_is_identity = self.C.shape == (9, 9) and np.array_equal(self.C, np.eye(9))
         self._c_a = float(np.exp(-correction_lowpass_rad_s * self.h)) if correction_lowpass_rad_s > 0 else 0.0
         self._fused = self._fused_matrix()
-        #: steps without correction take the one-product form (:meth:`_fused_matrix`); False: the per-observer
-        #: code, which a correction runs and which the product is tested against
+        #: every step after the first is one product (:meth:`_fused_matrix`); False: the per-observer code, which
+        #: the first step runs and which the product is tested against
         self.fused = True
         self.reset()
 
     def _fused_matrix(self) -> np.ndarray:
-        """Both observers and both H filters as one product, for a step without correction (known = du):
-        ``[d_hat; r; z_1; z_2; x_1; x_2] = M [z_1; z_2; x_1; x_2; dy_prev; dy; du_prev; du]``
-        (d_hat and the unfiltered r in actuator order).  One product instead of a dozen small numpy calls."""
+        """Both observers and both H filters as one product:
+        ``[d_hat; r; z_1; z_2; x_1; x_2] = M [z_1; z_2; x_1; x_2; dy_prev; dy; known_prev; known; du]``
+        (d_hat and the unfiltered r in actuator order; ``known``: the observers' known inputs, ``du`` except
+        where a correction feeds an estimate).  One product instead of a dozen small numpy calls."""
         obs, hf = self.observers, self.h_filters
         nz = [o.Phi.shape[0] for o in obs]
         nx = [f.Phi.shape[0] for f in hf]
@@ -233,7 +234,7 @@ class ResidualGenerator(CorrectionInputs):
         c_z = np.cumsum([0] + nz)  # column offsets: z_1, z_2, then x_1, x_2, dy_prev, dy, du_prev, du
         c_x = c_z[-1] + np.cumsum([0] + nx)
         c_yp, c_y = c_x[-1], c_x[-1] + ny
-        c_up, c_u = c_y + ny, c_y + ny + 6
+        c_kp, c_k, c_u = c_y + ny, c_y + ny + 6, c_y + ny + 12
         r_z = 12 + np.cumsum([0] + nz)  # row offsets: d_hat (6), r (6), z_1, z_2, x_1, x_2
         r_x = r_z[-1] + np.cumsum([0] + nx)
         M = np.zeros((r_x[-1], c_u + 6))
@@ -242,7 +243,7 @@ class ResidualGenerator(CorrectionInputs):
             q, n_d = len(est), obs[k]._n_d
             Mo, Mh = obs[k]._M, hf[k]._M  # Mo columns: z, y_prev, y, u_prev, u; Mh columns: x, u
             cols = np.concatenate([np.arange(c_z[k], c_z[k + 1]), np.arange(c_yp, c_yp + ny), np.arange(c_y, c_y + ny),
-                                   c_up + kn, c_u + kn])
+                                   c_kp + kn, c_k + kn])
             M[np.ix_(est, cols)] = Mo[:q]
             M[np.ix_(r_z[k] + np.arange(nz[k]), cols)] = Mo[n_d:]
             M[np.ix_(6 + est, cols)] = Mo[:q]
@@ -302,11 +303,10 @@ class ResidualGenerator(CorrectionInputs):
         if not self._C_is_identity:
             dy = matvec(self.C, dy)
         du = np.asarray(u_expected, float) - u0
-        correcting = self.corrected.any()
-        if self.fused and not correcting and self.observers[0].z is not None and self.observers[1].z is not None:
-            return self._fused_step(dy, du)
+        known = np.where(self.corrected, self.u_hat_lp - u0, du) if self.corrected.any() else du
+        if self.fused and self.observers[0].z is not None and self.observers[1].z is not None:
+            return self._fused_step(dy, du, known)
         self._sync_observers()
-        known = np.where(self.corrected, self.u_hat_lp - u0, du) if correcting else du
         self._known_prev = known
         d_hat = np.empty(du.shape)  # the two groups split the six actuators: every entry is written
         r = np.empty(du.shape)
@@ -321,16 +321,16 @@ class ResidualGenerator(CorrectionInputs):
         self.r = self._r_lp
         return self.u_hat, self.r
 
-    def _fused_step(self, dy, du):
-        """:meth:`step` without correction, as one product (:meth:`_fused_matrix`)."""
+    def _fused_step(self, dy, du, known):
+        """:meth:`step` as one product (:meth:`_fused_matrix`)."""
         o1, o2 = self.observers
         h1, h2 = self.h_filters
-        v = matvec(self._fused, np.concatenate([o1.z, o2.z, h1.x, h2.x, o1._y_prev, dy, self._known_prev, du],
+        v = matvec(self._fused, np.concatenate([o1.z, o2.z, h1.x, h2.x, o1._y_prev, dy, self._known_prev, known, du],
                                                axis=-1))
         (a, b, c), (_, e, f) = self._fused_rows
         o1.z, o2.z, h1.x, h2.x = v[..., a:b], v[..., b:c], v[..., c:e], v[..., e:f]
         o1._y_prev = o2._y_prev = dy
-        self._known_prev = du
+        self._known_prev = known
         self._u_prev_stale = True
         self._r_lp = self._lp_a * self._r_lp + (1.0 - self._lp_a) * v[..., 6:12]
         self.u_hat = self.lm.u0 + v[..., :6]
