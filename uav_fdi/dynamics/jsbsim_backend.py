@@ -263,10 +263,11 @@ class JSBSimBackend:
 
     def _write_commands(self, u) -> None:
         u = np.asarray(u, dtype=float).reshape(6)
-        if not np.all(np.isfinite(u)):
+        values = u.tolist()
+        if not all(map(math.isfinite, values)):
             raise UserInputError(f"u: actuator commands must be finite, got {u}")
-        for node, v in zip(self._cmd_nodes, u):
-            node.set_double_value(float(v))
+        for node, v in zip(self._cmd_nodes, values):
+            node.set_double_value(v)
 
     def _init_state(self, x, u, psi: float = 0.0) -> None:
         """Set the IC to X, psi and the actuators to u, and run the models once."""
@@ -348,7 +349,7 @@ class JSBSimBackend:
 
     def state(self) -> np.ndarray:
         """X = [phi, theta, V, alpha, beta, p, q, r, Z] (SI)."""
-        s = self._raw()
+        s = [n.get_double_value() for n in self._state_nodes[:9]]
         return np.array([s[0], s[1], s[2] * FT, s[3], s[4], s[5], s[6], s[7], -s[8] * FT])
 
     def full_state(self) -> np.ndarray:
@@ -368,8 +369,9 @@ class JSBSimBackend:
         JSBSim computes the forces at the start of its last step, so this lags
         :meth:`state` by one step (0.01 m/s^2 at 100 Hz in the manoeuvres of the tests).
         """
-        f = np.array([n.get_double_value() for n in self._force_nodes]) * LBF
-        return (f[:3] + f[3:]) / self.ac.mass_kg
+        f = [n.get_double_value() for n in self._force_nodes]
+        m = self.ac.mass_kg
+        return np.array([(f[0] * LBF + f[3] * LBF) / m, (f[1] * LBF + f[4] * LBF) / m, (f[2] * LBF + f[5] * LBF) / m])
 
     def body_accelerations(self, x, u) -> np.ndarray:
         """(u-dot, v-dot, w-dot, p-dot, q-dot, r-dot) in SI at X with actuator positions u.
