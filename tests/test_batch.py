@@ -190,6 +190,18 @@ def test_normal_streams_equal_step_by_step_draws():
             np.testing.assert_array_equal(got, np.array([refs[i].standard_normal(k) for i in rows]).reshape(-1, k))
 
 
+@pytest.mark.parametrize("level", ["light", "moderate", "severe"])
+def test_one_gust_history_float_step_equals_the_batch_code(level):
+    """n = 1 steps on floats with one draw per step: the numbers and the gusts of the per-channel array code."""
+    one = DrydenTurbulence(level, 22.0, 150.0, 0.01, n=1, seed=np.random.default_rng(4))
+    ref = DrydenTurbulence(level, 22.0, 150.0, 0.01, n=1, seed=np.random.default_rng(4))
+    for _ in range(5000):
+        for i, (Ad, Sq, _, _) in enumerate(ref._filters):  # the batch code of DrydenTurbulence.step
+            ref._x[i] = ref._x[i] @ Ad.T + ref._normal(Sq.shape[1]) @ Sq.T
+        np.testing.assert_array_equal(one.step(), ref.value())
+    assert one.rng.standard_normal() == ref.rng.standard_normal()  # both streams at the same place
+
+
 def test_batched_gusts_and_sensors_equal_one_flight_each():
     seeds = [3, 11, 12]
     g = DrydenTurbulence("moderate", 25.0, 100.0, 0.01, n=3, seed=[np.random.default_rng([s, 1]) for s in seeds],

@@ -43,6 +43,8 @@ from __future__ import annotations
 
 import math
 
+from operator import mul
+
 import numpy as np
 
 from uav_fdi.batching import NormalStreams
@@ -145,6 +147,7 @@ class DrydenTurbulence:
             Ad, Qd = _van_loan(A, B, self.dt)
             P = sla.solve_continuous_lyapunov(A, -B @ B.T)  # stationary covariance
             self._filters.append((Ad, _sqrtm_psd(Qd), C, _sqrtm_psd(P)))
+        self._one = None  # the filters as float rows, for the one-history step (made at its first step)
         self.reset()
 
     def _normal(self, k):
@@ -162,6 +165,28 @@ class DrydenTurbulence:
                 Ad, Sq, C, Sp = f
                 self._x.append(self._normal(Sp.shape[1]) @ Sp.T)
 
+    def _step_one(self) -> np.ndarray:
+        """:meth:`step` of one gust history on Python floats: the channels' normals in one draw (the same
+        numbers, in the same order, as one draw per channel), the filters' products summed on floats."""
+        if self._one is None:
+            self._one = [None if f is None else tuple(tuple(map(tuple, np.atleast_2d(a).tolist())) for a in f[:3])
+                         for f in self._filters]
+            self._one_k = sum(0 if f is None else f[1].shape[1] for f in self._filters)
+        w = self.rng.standard_normal(self._one_k).tolist()
+        out, j = [0.0, 0.0, 0.0], 0
+        for i, f in enumerate(self._one):
+            if f is None:
+                continue
+            Ad, Sq, C = f
+            x = self._x[i][0].tolist()
+            k = len(Sq[0])
+            e = w[j:j + k]
+            j += k
+            x = [sum(map(mul, a, x)) + sum(map(mul, q, e)) for a, q in zip(Ad, Sq)]
+            self._x[i] = np.array([x])
+            out[i] = sum(map(mul, x, C[0]))
+        return np.array([out])
+
     def value(self) -> np.ndarray:
         """Current gust velocities (n, 3), m/s, body axes."""
         out = np.zeros((self.n, 3))
@@ -172,6 +197,8 @@ class DrydenTurbulence:
 
     def step(self) -> np.ndarray:
         """Advance one sample; return the gust velocities (n, 3) in m/s."""
+        if self.n == 1 and self._streams is None:
+            return self._step_one()
         for i, f in enumerate(self._filters):
             if f is None:
                 continue
