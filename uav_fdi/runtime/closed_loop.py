@@ -141,6 +141,7 @@ def run_loop(p: LoopParts) -> LoopRecord:
     cmds = [list(sc.commands) for sc in scs]
     ci = np.zeros(N, dtype=int)
     t_next = np.array([c[0].t_s if c else np.inf for c in cmds])
+    t_due = float(t_next.min())  # the next reference command of any flight
     ref = np.tile([scs[0].airspeed_mps, scs[0].altitude_m, 0.0], (N, 1))
     aborted = [None] * N
     live = np.ones(N, dtype=bool)
@@ -169,7 +170,7 @@ def run_loop(p: LoopParts) -> LoopRecord:
                 next_end = end(np.flatnonzero(live & (n_steps <= k)))
                 if not live.any():
                     break
-            for i in (np.flatnonzero(t_next <= tk + 1e-9) if t_next.min() <= tk + 1e-9 else ()):
+            for i in (np.flatnonzero(t_next <= tk + 1e-9) if t_due <= tk + 1e-9 else ()):
                 while ci[i] < len(cmds[i]) and cmds[i][ci[i]].t_s <= tk + 1e-9:
                     c = cmds[i][ci[i]]
                     ap.set_reference(c.airspeed_mps, c.altitude_m, None if c.bank_deg is None
@@ -177,6 +178,7 @@ def run_loop(p: LoopParts) -> LoopRecord:
                     ref[i] = ap.target[i] if p.batched else ap.target
                     ci[i] += 1
                 t_next[i] = cmds[i][ci[i]].t_s if ci[i] < len(cmds[i]) else np.inf
+                t_due = float(t_next.min())
             if p.gusts:
                 for rows, g in p.gusts:
                     wind[rows] = g.step()
@@ -184,8 +186,8 @@ def run_loop(p: LoopParts) -> LoopRecord:
             if record_wind:
                 rec["wind_body"][..., k, :] = wind if p.batched else wind[0]
             x = np.asarray(plant.state(), float).reshape(lead + (9,))
-            gone = np.flatnonzero(live & np.atleast_1d(departed(x)))
-            if gone.size:
+            gone = np.flatnonzero(live & departed(x)) if p.batched else (np.zeros(1, int) if departed(x) else ())
+            if len(gone):
                 for i in gone:
                     aborted[i] = departure_message(tk, x[i] if p.batched else x)
                     n_steps[i] = k
