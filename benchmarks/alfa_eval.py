@@ -357,7 +357,9 @@ HONESTY_TEXT = """## What was chosen by looking at failure flights (disclosed)
   failure flights' outcomes.
 - The shipped excerpt (tests/data/alfa-excerpt) was chosen after the first full run: a rudder hard-over and the
   both-ailerons flight, which the method detects and isolates, and a fault-free flight; the first excerpt (an
-  engine cut and a left-aileron flight) had no detection to test.
+  engine cut and a left-aileron flight) had no detection to test. Later the engine-cut flight
+  `carbonZ_2018-07-18-16-22-01_engine_failure_with_emr_traj` was added: it is the one engine cut the default
+  method detects with the shipped model (and it has 5 alarms before its onset).
 - The tests run the shipped model, identified from all 31 flights including the excerpt's; the table above is
   leave-one-out.
 - The ground-truth onset is computed as the dataset README defines it (first `failure_status` message minus the

@@ -1,7 +1,7 @@
 """Write the shipped ALFA excerpt (tests/data/alfa-excerpt) from the full data.
 
 Only the topics and columns uav_fdi.alfa.reader reads, gzip-compressed, for
-three flights.  Values are copied unmodified.
+four flights.  Values are copied unmodified.
 
     python benchmarks/make_alfa_excerpt.py [/work/shared/data/alfa]
 """
@@ -18,6 +18,7 @@ FLIGHTS = [
     "carbonZ_2018-09-11-15-06-34_1_rudder_right_failure",
     "carbonZ_2018-09-11-17-27-13_2_both_ailerons_failure",
     "carbonZ_2018-09-11-14-16-55_no_failure",
+    "carbonZ_2018-07-18-16-22-01_engine_failure_with_emr_traj",
 ]
 OUT = Path(__file__).resolve().parents[1] / "tests" / "data" / "alfa-excerpt"
 

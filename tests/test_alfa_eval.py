@@ -1,6 +1,6 @@
 """uav-fdi alfa on the shipped excerpt: detection, isolation, no logged outputs, bad input, model files.
 
-Everything here runs on the excerpt shipped in tests/data/alfa-excerpt (three flights). The shipped
+Everything here runs on the excerpt shipped in tests/data/alfa-excerpt (four flights). The shipped
 model (aircraft/carbonz-t28/model.json) was identified from the full logs of the 31 ALFA flights of
 the project's data folder, these three included, and its thresholds from the 10 fault-free flights;
 the leave-one-out figures are in docs/alfa.md (benchmarks/alfa_eval.py, given that folder).
@@ -23,6 +23,7 @@ from uav_fdi.errors import UserInputError
 RUDDER = "carbonZ_2018-09-11-15-06-34_1_rudder_right_failure"
 BOTH = "carbonZ_2018-09-11-17-27-13_2_both_ailerons_failure"
 CLEAN = "carbonZ_2018-09-11-14-16-55_no_failure"
+ENGINE = "carbonZ_2018-07-18-16-22-01_engine_failure_with_emr_traj"
 
 
 def _run(argv, capsys):
@@ -56,6 +57,18 @@ def test_rudder_detected_and_isolated_without_outputs(payload):
     assert f["failure"] == "rudder_right" and f["detected"]
     assert 0.0 <= f["detection_delay_s"] <= 1.5 and f["false_alarms"] == 0
     assert f["isolated"] == "rudder" and f["candidates"][0] == "rudder"
+
+
+def test_engine_cut_detected_and_isolated_without_outputs(payload):
+    """The motor cut off: detected on the energy-rate residual and isolated as the throttle, with the logged
+    throttle output (vfr_hud, rc-out) removed.  This is the one engine cut of the 14 that the default method
+    detects (docs/alfa.md); it also raises 5 alarms in this flight before the onset."""
+    flights, _ = payload
+    f = flights[ENGINE]
+    assert f["failure"] == "engine" and f["detected"]
+    assert 0.0 <= f["detection_delay_s"] <= 5.0
+    assert f["detecting_channel"].startswith("energy")
+    assert f["isolated"] == "throttle" and f["candidates"] == ["throttle"]
 
 
 def test_both_ailerons_isolated(payload):
@@ -132,9 +145,9 @@ def test_identification_on_excerpt():
     recs = [read_flight(f) for f in find_flights(excerpt_dir())]
     cmd = identify_commands(recs)
     assert set(cmd.sigma) == {"throttle", "aileron", "elevator", "rudder"}
-    # held-out (leave one of three flights out) error of the roll and yaw laws, normalised PWM
+    # held-out (leave one of the four flights out) error of the roll and yaw laws, normalised PWM
     assert 0 < cmd.sigma["aileron"] < 0.05 and 0 < cmd.sigma["rudder"] < 0.05
-    assert np.isfinite(cmd.sigma["throttle"])  # 3 flights are too few for the throttle law (1.4 here)
+    assert np.isfinite(cmd.sigma["throttle"])  # 4 flights are too few for the throttle law (5.2 here)
     resp = identify_response(recs)
     assert resp.K.shape == (7, 5) and np.all(resp.sigma > 0)
     # the logged rudder hard-over separates the rudder column from the aileron one: yaw rate per rudder > 0
