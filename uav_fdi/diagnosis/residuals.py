@@ -213,6 +213,7 @@ class ResidualGenerator(CorrectionInputs):
             self.h_filters.append(DiscreteHFilter(Ao, -o.T @ o.G[:, :q], Co[:q], self.h))
         lp = np.asarray(residual_lowpass_rad_s, float)
         self._lp_a = np.where(lp > 0, np.exp(-lp * self.h), 0.0)
+        self._lp_b = 1.0 - self._lp_a
         self._index = [np.array(g, dtype=np.intp) for g in self.groups]
         self._C_is_identity = self.C.shape == (9, 9) and np.array_equal(self.C, np.eye(9))
         self._c_a = float(np.exp(-correction_lowpass_rad_s * self.h)) if correction_lowpass_rad_s > 0 else 0.0
@@ -250,7 +251,8 @@ class ResidualGenerator(CorrectionInputs):
             hcols = np.concatenate([np.arange(c_x[k], c_x[k + 1]), c_u + est])
             M[np.ix_(6 + est, hcols)] -= Mh[:q]
             M[np.ix_(r_x[k] + np.arange(nx[k]), hcols)] = Mh[q:]
-        self._fused_rows = (r_z, r_x)
+        # the output's state blocks as slices of Python ints (numpy integers slice more slowly)
+        self._fused_out = tuple(slice(int(a), int(b)) for a, b in zip([*r_z[:-1], *r_x[:-1]], [*r_z[1:], *r_x[1:]]))
         return M
 
     def reset(self, n=None):
@@ -327,12 +329,12 @@ class ResidualGenerator(CorrectionInputs):
         h1, h2 = self.h_filters
         v = matvec(self._fused, np.concatenate([o1.z, o2.z, h1.x, h2.x, o1._y_prev, dy, self._known_prev, known, du],
                                                axis=-1))
-        (a, b, c), (_, e, f) = self._fused_rows
-        o1.z, o2.z, h1.x, h2.x = v[..., a:b], v[..., b:c], v[..., c:e], v[..., e:f]
+        s1, s2, s3, s4 = self._fused_out
+        o1.z, o2.z, h1.x, h2.x = v[..., s1], v[..., s2], v[..., s3], v[..., s4]
         o1._y_prev = o2._y_prev = dy
         self._known_prev = known
         self._u_prev_stale = True
-        self._r_lp = self._lp_a * self._r_lp + (1.0 - self._lp_a) * v[..., 6:12]
+        self._r_lp = self._lp_a * self._r_lp + self._lp_b * v[..., 6:12]
         self.u_hat = self.lm.u0 + v[..., :6]
         self.u_hat_lp = self._c_a * self.u_hat_lp + (1.0 - self._c_a) * self.u_hat
         self.r = self._r_lp
