@@ -243,8 +243,33 @@ class IsolationLogic(FaultEvents):
             mu = [1 if x else 0 if f else m for m, x, f in zip(mu, rise, fall)]
             self._mu = np.array([mu])
         if any(mu) and self._isolated_index[0] < 0:
-            self._match(t, R, np.zeros(1, dtype=np.intp))
+            self._match_one(t, R[0])
         return self.mu
+
+    def _match_one(self, t, r):
+        """:meth:`_match` of one flight (row 0, basic indexing): it runs at every sample from a detection to
+        the isolation, and for the rest of the flight when the fault is never isolated."""
+        b = self._b
+        self._r_avg[0] = b * self._r_avg[0] + (1.0 - b) * r
+        self._avg_w[0] = b * self._avg_w[0] + (1.0 - b)
+        mu = self._mu[0]
+        table = self.table if self.G is None else scaled_table(self.G, r, self._sigma[0])
+        cols = _consistent(table, mu) & (mu == 1)
+        n = int(cols.sum())
+        cand = int(cols.argmax()) if n == 1 else -1
+        if self.G is not None and n > 1:
+            choice = self._least_squares_choice(0, [int(j) for j in np.flatnonzero(cols)])
+            if len(choice) == 1:
+                cand = choice[0]
+                cols = np.arange(cols.shape[0]) == choice[0]
+        self._cands_mask[0] = cols
+        count = int(self._cand_count[0]) + 1 if 0 <= cand == self._cand[0] else (1 if cand >= 0 else 0)
+        self._cand[0], self._cand_count[0] = cand, count
+        if cand >= 0 and count >= self.n_hold and (self._inhibit is None or not self._inhibit[0]):
+            self._isolated_index[0] = cand
+            self._isolated[0] = self.names[cand]
+            self._isolation_time_s[0] = float(t)
+            self._signature[0] = self._mu[0].copy()
 
     def _match(self, t, R, rows):
         """Table matching, candidate persistence and isolation for the flights ``rows``."""
