@@ -232,7 +232,7 @@ class ResidualGenerator(CorrectionInputs):
         nz = [o.Phi.shape[0] for o in obs]
         nx = [f.Phi.shape[0] for f in hf]
         ny = obs[0].n_y
-        c_z = np.cumsum([0] + nz)  # column offsets: z_1, z_2, then x_1, x_2, dy_prev, dy, du_prev, du
+        c_z = np.cumsum([0] + nz)  # column offsets: z_1, z_2, then x_1, x_2, dy_prev, dy, known_prev, known, du
         c_x = c_z[-1] + np.cumsum([0] + nx)
         c_yp, c_y = c_x[-1], c_x[-1] + ny
         c_kp, c_k, c_u = c_y + ny, c_y + ny + 6, c_y + ny + 12
