@@ -15,7 +15,8 @@ import pytest
 from uav_fdi.aircraft.params import load_aircraft
 from uav_fdi.alfa.command import identify_commands
 from uav_fdi.alfa.identify import identify_response, least_squares, loo_least_squares, model_path
-from uav_fdi.alfa.model import detector_from_file
+from uav_fdi.alfa.evaluate import FALSE_ALARM_P, calibrate, extreme_value_threshold
+from uav_fdi.alfa.model import build, detector_from_file
 from uav_fdi.alfa.reader import excerpt_dir, find_flights, read_flight
 from uav_fdi.cli import main
 from uav_fdi.errors import UserInputError
@@ -62,7 +63,7 @@ def test_rudder_detected_and_isolated_without_outputs(payload):
 def test_engine_cut_detected_and_isolated_without_outputs(payload):
     """The motor cut off: detected on the energy-rate residual and isolated as the throttle, with the logged
     throttle output (vfr_hud, rc-out) removed.  This is the one engine cut of the 14 that the default method
-    detects (docs/alfa.md); it also raises 5 alarms in this flight before the onset."""
+    detects (docs/alfa.md); it also raises 4 alarms in this flight before the onset."""
     flights, _ = payload
     f = flights[ENGINE]
     assert f["failure"] == "engine" and f["detected"]
@@ -139,6 +140,29 @@ def test_model_file_and_aircraft_listing(tmp_path):
     bad.write_text("{")
     with pytest.raises(UserInputError, match="not valid JSON"):
         detector_from_file(bad)
+
+
+def test_extreme_value_threshold_is_the_gumbel_quantile():
+    """Fitted to many Gumbel maxima the threshold is the true quantile; an unseen flight passes the threshold
+    fitted to ten others in about p of the cases."""
+    rng = np.random.default_rng(3)
+    mu, beta = np.array([2.0, 5.0]), np.array([0.3, 1.0])
+    peaks = rng.gumbel(mu, beta, size=(20000, 2))
+    truth = mu - beta * np.log(-np.log(1.0 - FALSE_ALARM_P))
+    np.testing.assert_allclose(extreme_value_threshold(peaks), truth, rtol=0.02)
+    few = peaks[:10]
+    assert np.all(extreme_value_threshold(few, p=0.001) > extreme_value_threshold(few))  # rarer: higher
+    # an unseen flight passes the threshold of the other flights in about p of the cases
+    passed = [extreme_value_threshold(peaks[k:k + 10])[0] < peaks[k + 10, 0] for k in range(0, 19000, 11)]
+    assert np.mean(passed) < 4 * FALSE_ALARM_P
+
+
+def test_thresholds_need_three_fault_free_flights():
+    recs = [read_flight(f) for f in find_flights(excerpt_dir())]  # one fault-free flight in the excerpt
+    with pytest.raises(UserInputError, match="at least 3 fault-free flights, got 1"):
+        build(recs)
+    with pytest.raises(UserInputError, match="at least 3 fault-free flights"):
+        calibrate(None, None, [r for r in recs if r.failure is None])
 
 
 def test_identification_on_excerpt():

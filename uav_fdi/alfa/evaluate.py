@@ -12,8 +12,11 @@ Per flight, without reading its logged outputs (rc-out, vfr_hud):
    (:data:`WINDOWS_S`); an alarm when any channel's absolute mean exceeds
    its threshold.  With ``Detector.glr`` also when the 2 s mean log-likelihood
    gain of a failure hypothesis against "healthy" (:func:`glr_increments`)
-   exceeds its threshold.  Thresholds: :data:`THRESHOLD_MARGIN` times the largest value
-   of that statistic over the fault-free flights (nothing else is used to set them);
+   exceeds its threshold.  Thresholds from the fault-free flights only
+   (:func:`extreme_value_threshold`): the largest value of each statistic in
+   each fault-free flight, a Gumbel distribution fitted to those maxima, and the
+   level an unseen fault-free flight passes with probability
+   :data:`FALSE_ALARM_P`;
 4. isolation: for each failure hypothesis of the dataset (engine off, one or both
    ailerons stuck at 0, elevator stuck at 0, rudder stuck at 0 or hard over) the
    residual is recomputed with that actuator's filtered command replaced by the
@@ -32,6 +35,7 @@ Example
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,13 +44,19 @@ from uav_fdi.alfa.command import CommandModel
 from uav_fdi.alfa.identify import RESPONSE_OUTPUTS, ResponseModel, response_measured
 from uav_fdi.alfa.reader import ACTUATORS, FlightRecord
 from uav_fdi.alfa.signals import LP_TAU_S, airborne_mask, flight_signals, lowpass
+from uav_fdi.errors import UserInputError
 
 __all__ = ["HYPOTHESES", "Detector", "FlightResult", "residuals", "calibrate", "evaluate_flight",
-           "summarize", "BASELINE_TAU_S", "WINDOWS_S", "THRESHOLD_MARGIN", "FALSE_ALARM_LEAD_S", "BASELINE"]
+           "summarize", "extreme_value_threshold", "BASELINE_TAU_S", "WINDOWS_S", "FALSE_ALARM_P", "FALSE_ALARM_LEAD_S",
+           "BASELINE", "MIN_FAULT_FREE_FLIGHTS"]
 
 BASELINE_TAU_S = 20.0
 WINDOWS_S = (1.0,)  # (1.0, 3.0) was tried on the 31 flights: no engine detected, more false alarms
-THRESHOLD_MARGIN = 1.2
+#: Probability that an unseen fault-free flight's largest value of a statistic passes its threshold
+#: (:func:`extreme_value_threshold`).  It replaced a fixed 1.2 x the fault-free maximum (docs/alfa.md).
+FALSE_ALARM_P = 0.01
+#: Fault-free flights needed to fit the thresholds' extreme-value distribution.
+MIN_FAULT_FREE_FLIGHTS = 3
 GLR_WINDOW_S = 2.0
 GLR_FLOOR = 1.0            # smallest GLR threshold (mean gain per sample), fixed a priori
 ISOLATION_LOOKBACK_S = 1.0
@@ -173,13 +183,36 @@ class Detector:
 
     def to_dict(self):
         return {"outputs": list(RESPONSE_OUTPUTS), "windows_s": list(WINDOWS_S), "baseline_tau_s": BASELINE_TAU_S,
-                "margin": THRESHOLD_MARGIN, "statistics": stat_names(), "glr_window_s": GLR_WINDOW_S,
+                "false_alarm_p": FALSE_ALARM_P, "statistics": stat_names(), "glr_window_s": GLR_WINDOW_S,
                 "glr_floor": GLR_FLOOR, "thresholds": self.thresholds.tolist(), "sigma_z": self.sigma_z.tolist(),
                 "flights": self.flights}
 
 
+def extreme_value_threshold(peaks, p: float = FALSE_ALARM_P) -> np.ndarray:
+    """Per statistic, the level that an unseen fault-free flight's largest value passes with probability ``p``.
+
+    ``peaks`` (flights, statistics) are the largest values of each statistic in each fault-free flight.  A
+    Gumbel distribution (the limit law of maxima) is fitted to them by moments, ``beta = s sqrt(6) / pi``,
+    ``mu = mean - 0.5772 beta``, and its ``1 - p`` quantile ``mu - beta ln(-ln(1 - p))`` is returned.  (With
+    ten flights and ``p = 0.01`` it lies above their largest value: the largest of ten is near the 0.9 quantile.)
+
+    Example
+    -------
+    >>> float(extreme_value_threshold([[1.0], [1.2], [0.9], [1.1]], p=0.01)[0]) > 1.2
+    True
+    """
+    peaks = np.asarray(peaks, float)
+    beta = peaks.std(axis=0, ddof=1) * math.sqrt(6.0) / math.pi
+    mu = peaks.mean(axis=0) - np.euler_gamma * beta
+    return mu - beta * math.log(-math.log(1.0 - p))
+
+
 def calibrate(cmd: CommandModel, resp: ResponseModel, fault_free) -> Detector:
-    """Thresholds from fault-free flights only: margin x the largest windowed statistic."""
+    """Thresholds from fault-free flights only (:func:`extreme_value_threshold` of each flight's largest
+    windowed statistics)."""
+    if len(fault_free) < MIN_FAULT_FREE_FLIGHTS:
+        raise UserInputError(f"calibrate: the thresholds need at least {MIN_FAULT_FREE_FLIGHTS} fault-free flights "
+                             f"(got {len(fault_free)}); add fault-free flights to the folder")
     peaks, zs = [], []
     for rec in fault_free:
         if rec.failure is not None:
@@ -188,7 +221,7 @@ def calibrate(cmd: CommandModel, resp: ResponseModel, fault_free) -> Detector:
         W = window_stats(R["z"], R["mask"], rec.rate_hz, glr_increments(R, resp))
         peaks.append(np.nanmax(W, axis=0))
         zs.append(R["z"][R["mask"]])
-    thr = THRESHOLD_MARGIN * np.max(peaks, axis=0)
+    thr = extreme_value_threshold(peaks)
     n_ch = n_channel_stats()
     thr[n_ch:] = np.maximum(thr[n_ch:], GLR_FLOOR)
     return Detector(cmd=cmd, resp=resp, sigma_z=np.vstack(zs).std(axis=0), thresholds=thr,
@@ -345,6 +378,6 @@ def summarize(results) -> dict:
     out["all failures"] = block([r for r in results if r.failure is not None])
     out["all"] = block(list(results))
     return {"per_type": out, "baseline_keipour_icra2019": BASELINE,
-            "settings": {"windows_s": list(WINDOWS_S), "threshold_margin": THRESHOLD_MARGIN,
+            "settings": {"windows_s": list(WINDOWS_S), "false_alarm_p": FALSE_ALARM_P,
                          "baseline_tau_s": BASELINE_TAU_S, "filter_tau_s": LP_TAU_S,
                          "false_alarm_lead_s": FALSE_ALARM_LEAD_S, "actuators": list(ACTUATORS)}}

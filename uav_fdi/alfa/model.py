@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from uav_fdi.alfa.command import CommandModel, identify_commands
-from uav_fdi.alfa.evaluate import Detector, calibrate
+from uav_fdi.alfa.evaluate import MIN_FAULT_FREE_FLIGHTS, Detector, calibrate
 from uav_fdi.alfa.identify import (PlantModel, ResponseModel, identify_plant, identify_response, load_model,
                                    save_model)
 from uav_fdi.errors import UserInputError
@@ -28,8 +28,9 @@ def build(records):
     """Identify all models and thresholds from ``records`` (read with outputs). Returns (payload, detector)."""
     records = list(records)
     fault_free = [r for r in records if r.failure is None]
-    if len(fault_free) < 2:
-        raise UserInputError(f"alfa: thresholds need at least 2 fault-free flights, got {len(fault_free)}")
+    if len(fault_free) < MIN_FAULT_FREE_FLIGHTS:
+        raise UserInputError(f"alfa: thresholds need at least {MIN_FAULT_FREE_FLIGHTS} fault-free flights, "
+                             f"got {len(fault_free)}")
     cmd = identify_commands(records)
     resp = identify_response(records)
     det = calibrate(cmd, resp, fault_free)
