@@ -97,3 +97,22 @@ def test_kinematic_terms_on_floats_equal_the_array_form():
         h, g = climb_terms(*xs[i, :5].tolist(), math)
         assert h == pytest.approx(hdot[i], rel=1e-14, abs=1e-14)
         np.testing.assert_allclose(g, grad[i], rtol=1e-14, atol=1e-14)
+
+
+def test_float_step_with_another_height_filter_shares_no_stale_matrix(schedule):
+    """The filter matrix is cached on the scheduled model; another height pole must get its own."""
+    from uav_fdi.control.measurement_filter import MeasurementFilter
+
+    first, _ = _pair(schedule)
+    first.update(schedule.points[1].x0.copy())  # caches the default height filter's matrix on the shared model
+    fast, ref = _pair(schedule)
+    for ap in (fast, ref):
+        ap.filter = MeasurementFilter(ap.dt, height_rad_s=1.0)
+        ap.reset(25.0, 100.0)
+    rng = np.random.default_rng(5)
+    x = schedule.points[1].x0.copy()
+    for k in range(500):
+        y = x + NOISE_SIGMA * rng.standard_normal(9)
+        y[8] -= 0.01 * k  # a climb: the height filter matters
+        np.testing.assert_allclose(fast.update(y), ref.update(y), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(fast.filter.hz, ref.filter.hz, rtol=1e-11, atol=1e-11)

@@ -46,28 +46,30 @@ _Q_LEN = 29
 
 
 def filter_matrix(model: FilterModel, dt: float, flt) -> np.ndarray:
-    """The linear part of :meth:`MeasurementFilter.step` as one (13, 29) matrix, made once per model and step.
+    """The linear part of :meth:`MeasurementFilter.step` as one (13, 29) matrix, made once per model, step
+    and height filter.
 
     Rows: the next ``z`` (5); the next ``hz`` without the acceleration term (3); the model derivative at
     the raw air data without its kinematics, ``A_aero (xa - x0) + B_z (u - u0) - f0`` (5).  Columns: ``q``.
     """
     cache = model.__dict__.setdefault("_one_flight", {})
-    M = cache.get(dt)
+    key = (float(dt), flt.height_rad_s)
+    M = cache.get(key)
     if M is not None:
         return M
     Phi, Gam = model.zoh(dt)
     n = _Q_LEN
 
-    def sel(rows):  # selection matrix: row i picks q[rows[i]] (a negative index: minus q[-index - 1])
-        S = np.zeros((len(rows), n))
-        for i, c in enumerate(rows):
-            S[i, c if c >= 0 else -c - 1] = 1.0 if c >= 0 else -1.0
+    def sel(cols):  # selection matrix: row i picks q[cols[i]]
+        S = np.zeros((len(cols), n))
+        S[np.arange(len(cols)), list(cols)] = 1.0
         return S
 
     one = np.zeros(n)
     one[_Q_1] = 1.0
     S_z = sel(range(_Q_Z, _Q_Z + 5))
-    S_x = sel([*range(_Q_Z, _Q_Z + 5), _Q_Y + 5, _Q_Y + 6, _Q_Y + 7, -(_Q_H + 0) - 1])  # the estimate (x8 = -h)
+    S_x = sel([*range(_Q_Z, _Q_Z + 5), _Q_Y + 5, _Q_Y + 6, _Q_Y + 7, _Q_H])  # the estimate: x8 = -h
+    S_x[8] = -S_x[8]
     S_xa = sel([_Q_Z, _Q_Z + 1, *range(_Q_Y + 2, _Q_Y + 9)])  # filtered attitude, raw air data and height
     S_u = sel(range(_Q_U, _Q_U + 6))
     S_k = sel(range(_Q_K, _Q_K + 5))
@@ -81,7 +83,7 @@ def filter_matrix(model: FilterModel, dt: float, flt) -> np.ndarray:
     h_m[_Q_Y + 8] = -1.0  # the baro height
     M_h = flt._Phi_h @ S_h + flt._Gam_h @ np.outer(flt.k_h, h_m)
     D = model.A_aero @ (S_xa - np.outer(model.x0, one)) + inputs
-    M = cache[dt] = np.vstack([M_z, M_h, D])
+    M = cache[key] = np.vstack([M_z, M_h, D])
     return M
 
 
