@@ -195,6 +195,8 @@ def extreme_value_threshold(peaks, p: float = FALSE_ALARM_P) -> np.ndarray:
     Gumbel distribution (the limit law of maxima) is fitted to them by moments, ``beta = s sqrt(6) / pi``,
     ``mu = mean - 0.5772 beta``, and its ``1 - p`` quantile ``mu - beta ln(-ln(1 - p))`` is returned.  (With
     ten flights and ``p = 0.01`` it lies above their largest value: the largest of ten is near the 0.9 quantile.)
+    Ten flights fit it loosely: on Gumbel data, an unseen flight passed the threshold fitted to ten others in
+    2.7 % of 1728 trials for ``p = 0.01`` (``tests/test_alfa_eval.py``).
 
     Example
     -------
