@@ -239,7 +239,6 @@ class Autopilot:
         #: last state estimate fed back (nine-state X)
         self.x_hat = np.full(9, np.nan)
         self._lon_mask = np.isin(np.arange(6), self._lon_u)
-        self._lon_list = self._lon_mask.tolist()
         for p in self.points:  # the schedule points' filter discretisations, made now (and kept by the design cache)
             p.filter_model.zoh(self.dt)
         self._sched_last = (None, None)  # (airspeed, scheduled values) of the last one-flight step
@@ -520,18 +519,11 @@ class Autopilot:
         u_bar = clip(u, self.u_min, self.u_max)
         sat = u_bar != u
         # conditional integration (anti-windup): hold a loop's integrators while it saturates
-        if single:  # the same update on Python booleans (numpy's masks cost more than the arithmetic)
-            sat_lon, sat_lat = self._saturated_loops(sat)
-            if not sat_lon:
-                self.xi_lon = self.xi_lon + self.dt * np.array([V_r - y[2], -h_r - x_hat[8]])
-            if not sat_lat:
-                self.xi_lat = self.xi_lat + self.dt * (phi_r - y[..., 0])[..., None]
-        else:
-            hold_lon = (sat & self._lon_mask).any(axis=-1)[..., None]
-            hold_lat = (sat & ~self._lon_mask).any(axis=-1)[..., None]
-            err_lon = stack_last([V_r - y[..., 2], -h_r - x_hat[..., 8]])
-            self.xi_lon = np.where(hold_lon, self.xi_lon, self.xi_lon + self.dt * err_lon)
-            self.xi_lat = np.where(hold_lat, self.xi_lat, self.xi_lat + self.dt * (phi_r - y[..., 0])[..., None])
+        hold_lon = (sat & self._lon_mask).any(axis=-1)[..., None]
+        hold_lat = (sat & ~self._lon_mask).any(axis=-1)[..., None]
+        err_lon = stack_last([V_r - y[..., 2], -h_r - x_hat[..., 8]])
+        self.xi_lon = np.where(hold_lon, self.xi_lon, self.xi_lon + self.dt * err_lon)
+        self.xi_lat = np.where(hold_lat, self.xi_lat, self.xi_lat + self.dt * (phi_r - y[..., 0])[..., None])
         self.u, self.u_bar, self.x_hat = u, u_bar, x_hat
         if self.use_filter:
             self.filter.step(y, u_bar, self.filter_model(V_r))
@@ -559,12 +551,6 @@ class Autopilot:
         self.u, self.u_bar, self.x_hat = u, u_bar, np.array(x_hat)
         filter_step(flt, yl, ub, self.filter_model(V_r))
         return u_bar.copy()
-
-    def _saturated_loops(self, sat) -> tuple:
-        """(longitudinal, lateral): whether any of the loop's actuators saturates, from one flight's (6,) mask."""
-        flags = sat.tolist()
-        lon = self._lon_list
-        return any(f for f, m in zip(flags, lon) if m), any(f for f, m in zip(flags, lon) if not m)
 
     def _update_law(self, y, V_r, h_r, phi_r, rate) -> np.ndarray:
         """:meth:`update` with the reconfigured law (one flight); the bank reference is about the trim's bank."""

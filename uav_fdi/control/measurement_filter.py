@@ -309,8 +309,6 @@ class MeasurementFilter:
         self.k_h = np.array([3 * w, 3 * w * w, w ** 3])
         Fh = np.array([[-self.k_h[0], 1.0, 0.0], [-self.k_h[1], 0.0, 1.0], [-self.k_h[2], 0.0, 0.0]])
         self._Phi_h, self._Gam_h = _expm_zoh(Fh, self.dt)
-        #: the acceleration's column of Gamma as floats, for the one-flight step (uav_fdi.control.one_flight)
-        self.gam_h_acc = tuple(self._Gam_h[:, 1].tolist())
         self.z = np.zeros(5)
         self.hz = np.zeros(3)  # height (m, up), inertial climb rate (m/s), acceleration bias (m/s^2)
         self._model = None

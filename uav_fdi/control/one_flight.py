@@ -52,11 +52,16 @@ def filter_matrix(model: FilterModel, dt: float, flt) -> np.ndarray:
     Rows: the next ``z`` (5); the next ``hz`` without the acceleration term (3); the model derivative at
     the raw air data without its kinematics, ``A_aero (xa - x0) + B_z (u - u0) - f0`` (5).  Columns: ``q``.
     """
+    return _filter_data(model, dt, flt)[0]
+
+
+def _filter_data(model: FilterModel, dt: float, flt) -> tuple:
+    """(:func:`filter_matrix`, the height filter's acceleration column as floats), cached on the model."""
     cache = model.__dict__.setdefault("_one_flight", {})
     key = (float(dt), flt.height_rad_s)
-    M = cache.get(key)
-    if M is not None:
-        return M
+    data = cache.get(key)
+    if data is not None:
+        return data
     Phi, Gam = model.zoh(dt)
     n = _Q_LEN
 
@@ -83,8 +88,8 @@ def filter_matrix(model: FilterModel, dt: float, flt) -> np.ndarray:
     h_m[_Q_Y + 8] = -1.0  # the baro height
     M_h = flt._Phi_h @ S_h + flt._Gam_h @ np.outer(flt.k_h, h_m)
     D = model.A_aero @ (S_xa - np.outer(model.x0, one)) + inputs
-    M = cache[key] = np.vstack([M_z, M_h, D])
-    return M
+    data = cache[key] = (np.vstack([M_z, M_h, D]), tuple(flt._Gam_h[:, 1].tolist()))
+    return data
 
 
 def filter_step(flt, y: list, u: list, model: FilterModel) -> None:
@@ -94,7 +99,7 @@ def filter_step(flt, y: list, u: list, model: FilterModel) -> None:
     are read and replaced by new arrays.  The linear part is one product (:func:`filter_matrix`); the
     kinematics, the climb-rate gradient and the acceleration they give are computed on floats.
     """
-    M = filter_matrix(model, flt.dt, flt)
+    M, g1 = _filter_data(model, flt.dt, flt)
     z, hz = flt.z.tolist(), flt.hz.tolist()
     kin = kinematic_terms(*z, y[5], y[6], y[7], math)  # at the estimate: filtered attitude and air data
     o = (M @ np.array(z + y + hz + u + kin + [1.0])).tolist()
@@ -103,7 +108,6 @@ def filter_step(flt, y: list, u: list, model: FilterModel) -> None:
     xa = [z[0], z[1], *y[2:8]]
     _, grad = climb_terms(*xa[:5], math)
     acc = sum(map(mul, grad, [a + b for a, b in zip(kinematic_terms(*xa, math), o[8:13])]))
-    g1 = flt.gam_h_acc
     flt.z = np.array(o[0:5])
     flt.hz = np.array([o[5] + g1[0] * acc, o[6] + g1[1] * acc, o[7] + g1[2] * acc])
 

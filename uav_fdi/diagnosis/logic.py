@@ -130,7 +130,8 @@ class IsolationLogic(FaultEvents):
 
     @property
     def kappa(self) -> np.ndarray:
-        """Multiplier of the running RMS in each threshold (6,), read-only; 0 everywhere: fixed thresholds."""
+        """Multiplier of the running RMS in each threshold (6,), a read-only array (assign ``kappa`` to change it);
+        0 everywhere: fixed thresholds."""
         return self._kappa
 
     @kappa.setter
@@ -168,25 +169,10 @@ class IsolationLogic(FaultEvents):
         ``parity_shift`` is not used (the argument keeps one logic interface).
         """
         R = np.asarray(r, float).reshape(self._mu.shape)
+        if self._adaptive:
+            self._update_statistics(t, R)
         if self._single:
             return self._step_one(t, R)
-        if self._adaptive:
-            slot = self._k % self.n_delay
-            old = self._hist[slot].copy()
-            self._hist[slot] = R
-            self._k += 1
-            if self._k > self.n_delay:
-                quiet = self._learning(t, ~self._mu.any(axis=1))
-                if quiet.any():
-                    ms = self._a * self._ms + (1.0 - self._a) * old ** 2
-                    w = self._a * self._w + (1.0 - self._a)  # weight so far: unbiased early RMS
-                    sig = np.maximum(self.floor, self.kappa * np.sqrt(ms / w[:, None]))
-                    if quiet.all():
-                        self._ms, self._w, self._sigma = ms, w, sig
-                    else:
-                        self._ms = np.where(quiet[:, None], ms, self._ms)
-                        self._w = np.where(quiet, w, self._w)
-                        self._sigma = np.where(quiet[:, None], sig, self._sigma)
         if t < self.arm_after_s:
             return self.mu
         over = np.abs(R) > self._sigma
@@ -209,20 +195,38 @@ class IsolationLogic(FaultEvents):
                 self._match(t, R, pending)
         return self.mu
 
-    def _step_one(self, t, R):
-        """:meth:`step` of one flight: the same arithmetic, its flags and counters on Python values (numpy's
-        masks and reductions on six entries cost more than the work)."""
-        if self._adaptive:
-            slot = self._k % self.n_delay
-            old = self._hist[slot].copy()
-            self._hist[slot] = R
-            self._k += 1
+    def _update_statistics(self, t, R) -> None:
+        """The running RMS behind the adaptive thresholds: fed with the residuals of ``rms_delay_s`` ago, in the
+        flights whose logic is quiet and whose statistics are not frozen."""
+        slot = self._k % self.n_delay
+        old = self._hist[slot].copy()
+        self._hist[slot] = R
+        self._k += 1
+        if self._k <= self.n_delay:
+            return
+        if self._single:  # one flight: the same test on Python values
             frozen = self._frozen_until
-            if self._k > self.n_delay and not self._mu.any() and (frozen is None or t >= frozen[0]):
-                ms = self._a * self._ms + (1.0 - self._a) * old ** 2
-                w = self._a * self._w + (1.0 - self._a)  # weight so far: unbiased early RMS
-                self._ms, self._w = ms, w
-                self._sigma = np.maximum(self.floor, self.kappa * np.sqrt(ms / w[:, None]))
+            if self._mu.any() or (frozen is not None and t < frozen[0]):
+                return
+            quiet = None
+        else:
+            quiet = self._learning(t, ~self._mu.any(axis=1))
+            if not quiet.any():
+                return
+            quiet = None if quiet.all() else quiet
+        ms = self._a * self._ms + (1.0 - self._a) * old ** 2
+        w = self._a * self._w + (1.0 - self._a)  # weight so far: unbiased early RMS
+        sig = np.maximum(self.floor, self.kappa * np.sqrt(ms / w[:, None]))
+        if quiet is None:  # every flight learns
+            self._ms, self._w, self._sigma = ms, w, sig
+        else:
+            self._ms = np.where(quiet[:, None], ms, self._ms)
+            self._w = np.where(quiet, w, self._w)
+            self._sigma = np.where(quiet[:, None], sig, self._sigma)
+
+    def _step_one(self, t, R):
+        """:meth:`step` of one flight after the statistics: the same arithmetic, its flags and counters on Python
+        values (numpy's masks and reductions on six entries cost more than the work)."""
         if t < self.arm_after_s:
             return self.mu
         over = (np.abs(R[0]) > self._sigma[0]).tolist()

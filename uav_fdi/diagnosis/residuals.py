@@ -268,14 +268,12 @@ class ResidualGenerator(CorrectionInputs):
         self._r_lp = np.zeros(lead + (6,))
         self.corrected = np.zeros(lead + (6,), dtype=bool)
         self._known_prev = None  # the known inputs of the last step (both observers'), actuator order
-        self._u_prev_stale = False  # the observers' own previous known inputs lag (the last step was fused)
 
     def _sync_observers(self) -> None:
-        """Give each observer its previous known input after fused steps (which keep only :attr:`_known_prev`)."""
-        if self._u_prev_stale:
+        """Give each observer its previous known input, which the fused step keeps only in :attr:`_known_prev`."""
+        if self._known_prev is not None:
             for k in range(2):
                 self.observers[k]._u_prev = self._known_prev[..., self._index[1 - k]]
-            self._u_prev_stale = False
 
     def flight(self, i: int) -> "ResidualGenerator":
         """Flight ``i`` of a batch as a one-flight generator (its state copied)."""
@@ -333,7 +331,6 @@ class ResidualGenerator(CorrectionInputs):
         o1.z, o2.z, h1.x, h2.x = v[..., s1], v[..., s2], v[..., s3], v[..., s4]
         o1._y_prev = o2._y_prev = dy
         self._known_prev = known
-        self._u_prev_stale = True
         self._r_lp = self._lp_a * self._r_lp + self._lp_b * v[..., 6:12]
         self.u_hat = self.lm.u0 + v[..., :6]
         self.u_hat_lp = self._c_a * self.u_hat_lp + (1.0 - self._c_a) * self.u_hat

@@ -147,7 +147,10 @@ class DrydenTurbulence:
             Ad, Qd = _van_loan(A, B, self.dt)
             P = sla.solve_continuous_lyapunov(A, -B @ B.T)  # stationary covariance
             self._filters.append((Ad, _sqrtm_psd(Qd), C, _sqrtm_psd(P)))
-        self._one = None  # the filters as float rows, for the one-history step (made at its first step)
+        # the filters as float rows and the normals a step draws, for the one-history step (_step_one)
+        self._one = [None if f is None else tuple(tuple(map(tuple, np.atleast_2d(a).tolist())) for a in f[:3])
+                     for f in self._filters]
+        self._one_k = sum(0 if f is None else f[1].shape[1] for f in self._filters)
         self.reset()
 
     def _normal(self, k):
@@ -168,10 +171,6 @@ class DrydenTurbulence:
     def _step_one(self) -> np.ndarray:
         """:meth:`step` of one gust history on Python floats: the channels' normals in one draw (the same
         numbers, in the same order, as one draw per channel), the filters' products summed on floats."""
-        if self._one is None:
-            self._one = [None if f is None else tuple(tuple(map(tuple, np.atleast_2d(a).tolist())) for a in f[:3])
-                         for f in self._filters]
-            self._one_k = sum(0 if f is None else f[1].shape[1] for f in self._filters)
         w = self.rng.standard_normal(self._one_k).tolist()
         out, j = [0.0, 0.0, 0.0], 0
         for i, f in enumerate(self._one):
