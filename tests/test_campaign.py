@@ -6,6 +6,10 @@ import copy
 import csv
 import json
 import math
+import os
+import subprocess
+import sys
+import textwrap
 from pathlib import Path
 
 import numpy as np
@@ -13,11 +17,13 @@ import numpy.testing as npt
 import pytest
 
 from uav_fdi.campaign.results import ResultsFile, read_results
-from uav_fdi.campaign.runner import plan_tasks, run_campaign
+from uav_fdi.campaign import runner
+from uav_fdi.campaign.runner import MAX_AUTO_TASK_BYTES, auto_chunk_size, plan_tasks, run_campaign
 from uav_fdi.campaign.spec import flight_key, load_campaign, parse_campaign
 from uav_fdi.campaign.summary import OUTCOMES, campaign_summary, flight_outcome
 from uav_fdi.cli import main
 from uav_fdi.errors import UserInputError
+from uav_fdi.runtime.closed_loop import RECORD_BYTES_PER_STEP
 from uav_fdi.runtime.loop import fly
 from uav_fdi.runtime.scenario import parse_scenario
 
@@ -121,6 +127,47 @@ def test_tasks_chunk_builtin_flights_and_send_jsbsim_alone():
     assert [[f.backend for f in t] for t in tasks] == [["builtin", "builtin"], ["builtin"], ["jsbsim"], ["jsbsim"],
                                                        ["jsbsim"]]
 
+
+
+def test_automatic_chunks_are_one_per_worker_within_the_memory_cap():
+    assert auto_chunk_size(200, 2) == 100 and auto_chunk_size(7, 4) == 2 and auto_chunk_size(1, 8) == 1
+    for steps in (1250, 6000, 12000, 10**6):
+        chunk = auto_chunk_size(10**6, 2, steps_per_flight=steps)
+        held = chunk * steps * RECORD_BYTES_PER_STEP
+        assert held <= MAX_AUTO_TASK_BYTES or chunk == 1
+        assert (chunk + 1) * steps * RECORD_BYTES_PER_STEP > MAX_AUTO_TASK_BYTES
+    assert auto_chunk_size(1000, 2) == 500  # 1000 flights of 12.5 s: two batches, not ten of 100
+
+
+def test_record_bytes_per_step_is_what_a_flight_records():
+    r = fly(parse_scenario({"name": "x", "duration_s": 0.5, "backend": "builtin",
+                            "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0}}), write_log=False)
+    per_step = [v for k, v in vars(r).items() if isinstance(v, np.ndarray) and v.ndim == 2]
+    assert sum(v.nbytes for v in per_step) == RECORD_BYTES_PER_STEP * len(r.t)
+
+
+def test_campaign_sizes_its_chunks_by_the_longest_flight(monkeypatch):
+    spec = parse_campaign(_spec({"seed": [1, 2], "duration_s": [8.5, 17.0], "backend": ["builtin", "jsbsim"]}))
+    steps = 1700  # the longest flight, 17 s at 100 Hz: two fit the cap (four of the shortest would)
+    monkeypatch.setattr(runner, "MAX_AUTO_TASK_BYTES", 2 * steps * RECORD_BYTES_PER_STEP + 1)
+    assert runner._auto_chunk(spec.flights, 1) == 2
+    assert runner._auto_chunk(spec.flights, 4) == 1  # four built-in flights (the JSBSim ones fly alone)
+
+
+def test_pool_workers_get_one_blas_thread_and_the_parent_keeps_its_environment():
+    code = textwrap.dedent("""
+        import os
+        from uav_fdi.campaign.runner import _Pool
+        pool = _Pool(1)
+        try:
+            print(pool.ex.submit(os.getenv, "OPENBLAS_NUM_THREADS").result(), os.environ.get("OPENBLAS_NUM_THREADS"))
+        finally:
+            pool.close(kill=False)
+    """)
+    env = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == ["1", "None"]
 
 BAD = [
     ("unknown-axis", _spec({"airspeed": [25.0]}), r"sweep\.airspeed: unknown axis \(did you mean 'airspeed_mps'\?\)"),

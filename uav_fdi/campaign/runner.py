@@ -40,6 +40,7 @@ import concurrent.futures as cf
 import functools
 import math
 import multiprocessing
+import multiprocessing.forkserver
 import signal
 import sys
 import threading
@@ -50,15 +51,19 @@ from pathlib import Path
 from uav_fdi.campaign.results import RESULTS_NAME, ResultsFile, read_results
 from uav_fdi.campaign.summary import campaign_summary, write_summary
 from uav_fdi.errors import UserInputError
+from uav_fdi.runtime.closed_loop import RECORD_BYTES_PER_STEP
+from uav_fdi.threads import one_blas_thread_for_children
 
 __all__ = ["run_campaign", "fly_task", "plan_tasks", "auto_chunk_size", "CampaignRun", "CampaignInterrupted",
-           "CampaignFailed", "MAX_AUTO_CHUNK", "OUTPUT_NAMES"]
+           "CampaignFailed", "MAX_AUTO_TASK_BYTES", "OUTPUT_NAMES"]
 
 #: What a campaign writes into its folder besides results.jsonl (a new campaign refuses a folder holding any).
 OUTPUT_NAMES = ("summary.json", "summary.csv", "confusion.csv", "confusion.png", "delays.png", "flights")
 
-#: Largest chunk the automatic choice makes (memory: every flight's time series is held until its chunk ends).
-MAX_AUTO_CHUNK = 100
+#: Time series an automatic chunk may hold (every flight's record is kept until its chunk ends): 512 MiB,
+#: 617 flights of 12.5 s at 100 Hz, 128 of 60 s.  It also bounds what an interruption loses: at most one chunk per
+#: worker, under half a minute of work at the batched speeds of docs/campaigns.md.
+MAX_AUTO_TASK_BYTES = 512 * 2**20
 
 
 class CampaignInterrupted(Exception):
@@ -146,15 +151,29 @@ def fly_task(items, backend: str, log_dir=None) -> list[dict]:
     return out
 
 
-def auto_chunk_size(n_builtin: int, workers: int) -> int:
-    """One task per worker, at most :data:`MAX_AUTO_CHUNK` flights each.
+def auto_chunk_size(n_builtin: int, workers: int, steps_per_flight: float = 1250.0) -> int:
+    """One task per worker, each holding at most :data:`MAX_AUTO_TASK_BYTES` of time series.
 
-    A batched flight costs a small fraction of a flight flown alone
-    (``benchmarks/bench_campaign.py``), so chunks are as large as the
-    memory cap allows; a larger campaign still gets a task every
-    ``MAX_AUTO_CHUNK`` flights, which bounds what an interruption loses.
+    A batch's cost per flight falls with its size (``benchmarks/bench_campaign.py``: about 39 ms a 12.5 s
+    flight at N = 100, 14 ms at N = 1000), so chunks are as large as the workers and the memory cap
+    allow.  ``steps_per_flight`` is the longest flight's duration times its rate; every step records
+    :data:`~uav_fdi.runtime.closed_loop.RECORD_BYTES_PER_STEP` bytes a flight.
+
+    Example
+    -------
+    >>> auto_chunk_size(200, 2), auto_chunk_size(1000, 2), auto_chunk_size(1000, 2, steps_per_flight=12000)
+    (100, 500, 64)
     """
-    return max(1, min(MAX_AUTO_CHUNK, math.ceil(n_builtin / max(1, workers))))
+    cap = MAX_AUTO_TASK_BYTES // max(1, int(steps_per_flight * RECORD_BYTES_PER_STEP))
+    return max(1, min(cap, math.ceil(n_builtin / max(1, workers))))
+
+
+def _auto_chunk(flights, workers: int) -> int:
+    """:func:`auto_chunk_size` for these flights: their built-in count and the longest one's steps."""
+    builtin = [f for f in flights if f.backend == "builtin"]
+    # the docs are validated; the defaults are the scenario's
+    steps = [float(f.doc.get("duration_s", 0.0)) * float(f.doc.get("rate_hz", 100.0)) for f in builtin]
+    return auto_chunk_size(len(builtin), workers, max(steps, default=1.0))
 
 
 def plan_tasks(flights, chunk_size: int) -> list[list]:
@@ -206,6 +225,8 @@ class _Pool:
     def __init__(self, workers):
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(_PRELOAD)
+        with one_blas_thread_for_children():  # the fork server loads numpy: its BLAS threads are set then
+            multiprocessing.forkserver.ensure_running()
         self.workers = workers
         self.ex = cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_worker_init)
         self.futs = {}
@@ -378,8 +399,7 @@ def run_campaign(spec, out, *, workers: int = 1, scheduler: str | None = None, r
     bar = None
     try:
         ex = _executor(workers, scheduler) if pending else _Inline()
-        chunk = chunk_size or spec.chunk_size or auto_chunk_size(sum(f.backend == "builtin" for f in pending),
-                                                                  ex.workers)
+        chunk = chunk_size or spec.chunk_size or _auto_chunk(pending, ex.workers)
         tasks = plan_tasks(pending, chunk)
         inline = isinstance(ex, _Inline)
         n_workers = ex.workers

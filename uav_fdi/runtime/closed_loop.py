@@ -44,12 +44,15 @@ import numpy as np
 
 from uav_fdi.runtime.hooks import FlightStart, StepSample, call_hooks
 
-__all__ = ["LoopParts", "LoopRecord", "run_loop", "RECORDED", "DIAGNOSIS_ARRAYS", "departed", "departure_message"]
+__all__ = ["LoopParts", "LoopRecord", "run_loop", "RECORDED", "RECORD_BYTES_PER_STEP", "DIAGNOSIS_ARRAYS", "departed",
+           "departure_message"]
 
 #: The per-step arrays of a flight and their widths.
 RECORDED = (("x_true", 9), ("x_meas", 9), ("u_cmd", 6), ("u_bar", 6), ("u_pos", 6), ("reference", 3),
             ("reference_filtered", 3), ("wind_body", 3), ("u_applied", 6), ("u_expected", 6), ("u_hat", 6),
             ("residual", 6), ("mu", 6), ("accel_meas", 3), ("x_used", 9))
+#: Bytes a flight's record takes per step (float64).
+RECORD_BYTES_PER_STEP = 8 * sum(w for _, w in RECORDED)
 #: The arrays only the diagnosis writes (NaN without one).
 DIAGNOSIS_ARRAYS = ("u_expected", "u_hat", "residual", "mu", "x_used")
 
