@@ -18,7 +18,10 @@ from ``--before-commit`` with ``git worktree`` unless a folder is given; the
   (``PYTHONPYCACHEPREFIX``), as an installed package has it;
 * **batched**: ``fly_batch`` of N built-in flights of 12.5 s with the
   diagnosis on (``scenarios/campaigns/surfaces-200.toml``'s faults), as
-  flight-minutes per wall-minute;
+  flight-minutes per wall-minute, in one process;
+* **campaign on 2 workers**: a whole ``uav-fdi campaign --workers 2
+  --no-timeseries`` process of the same faults over 24 x ceil(N / 24) flights
+  (the process pool, its automatic chunks and the summary included);
 * **monitor**: ``uav-fdi monitor`` reading the telemetry ``.tlog`` of a
   built-in flight as fast as it can, for a short and a long flight; the
   difference per 100 Hz frame, times 100, is the share of one core it needs
@@ -144,6 +147,16 @@ def batch_docs(n: int) -> list:
     return docs
 
 
+def campaign_doc(n: int) -> dict:
+    """The faults of :func:`batch_docs` as a campaign spec: 24 x ceil(n / 24) built-in flights of 12.5 s."""
+    return {"campaign": {"name": "bench", "timeseries": False},
+            "base": {"backend": "builtin", "duration_s": 12.5, "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0},
+                     "environment": {"turbulence": "light", "sensor_noise": True}},
+            "sweep": {"seed": {"start": 1, "count": -(-n // 24)}, "actuator": list(ACTUATORS),
+                      "fault_type": ["stuck_at", "float", "hardover", "loss_of_effectiveness"], "onset_s": [9.5],
+                      "value_deg": [5.0], "value_pct": [60.0], "effectiveness": [0.5]}}
+
+
 def _toml(doc: dict) -> str:
     import tomlkit
 
@@ -159,6 +172,9 @@ class Tree:
         # bytecode compiled once into a folder of the run, as an installed package has it (pip compiles at
         # install): with PYTHONDONTWRITEBYTECODE set, every process would compile the tree (~0.1 s)
         env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+        # one BLAS thread unless the caller chose, as the `uav-fdi` command sets (uav_fdi.threads): the
+        # snippets below import numpy themselves
+        env = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", **env}
         self.env = dict(env, PYTHONPATH=str(self.root), UAV_FDI_CACHE_DIR=str(self.cache),
                         PYTHONPYCACHEPREFIX=str(work / f"pycache-{label}"))
         subprocess.run([sys.executable, "-m", "compileall", "-q", str(self.root / "uav_fdi")], env=self.env,
@@ -271,6 +287,17 @@ def _measure(args, work, trees) -> dict:
         res[t.label]["batch_n"] = n
         res[t.label]["batch_flight_min_per_wall_min"] = out["flight_s"] / out["wall_s"]
         res[t.label]["batch_wall_s"] = out["wall_s"]
+    camp = work / "campaign.toml"
+    doc = campaign_doc(n)
+    camp.write_text(_toml(doc))
+    n_camp = doc["sweep"]["seed"]["count"] * 24
+    for r in range(rep):
+        for t in trees:
+            out_dir = work / f"campaign-{t.label}-{r}"
+            wall = t.cli_process("campaign", camp, "--workers", 2, "--no-timeseries", "--out", out_dir)
+            res[t.label]["campaign_n"] = n_camp
+            res[t.label]["campaign_flight_min_per_wall_min"] = max(
+                res[t.label].get("campaign_flight_min_per_wall_min", 0.0), n_camp * 12.5 / wall)
     res["flight_duration_s"] = dur
     res["before_tree"] = str(trees[0].root)
     return res
@@ -294,6 +321,9 @@ def report(res: dict) -> str:
     row("start-up, warm design cache (one-step flight)", "startup_warm_s", goal="<= 1 s")
     row(f"batched built-in, N = {a['batch_n']}: flight-min per wall-min", "batch_flight_min_per_wall_min",
         fmt="{:.0f}", goal="10 x before")
+    row(f"campaign, 2 workers, {a['campaign_n']} flights: flight-min per wall-min (whole process)",
+        "campaign_flight_min_per_wall_min", fmt="{:.0f}",
+        goal=f"10 x before's batch = {10 * b['batch_flight_min_per_wall_min']:.0f}")
     row("monitor: share of one core to follow 100 Hz telemetry", "monitor_core_share_100hz", fmt="{:.1%}",
         goal="<= 10 %")
     lines += ["", "| ratio | before | after |", "|---|---|---|"]
