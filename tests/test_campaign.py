@@ -23,6 +23,7 @@ from uav_fdi.campaign.spec import flight_key, load_campaign, parse_campaign
 from uav_fdi.campaign.summary import OUTCOMES, campaign_summary, flight_outcome
 from uav_fdi.cli import main
 from uav_fdi.errors import UserInputError
+from uav_fdi.runtime.batch import batch_groups
 from uav_fdi.runtime.closed_loop import RECORD_BYTES_PER_STEP
 from uav_fdi.runtime.loop import fly
 from uav_fdi.runtime.scenario import parse_scenario
@@ -127,6 +128,19 @@ def test_tasks_chunk_builtin_flights_and_send_jsbsim_alone():
     assert [[f.backend for f in t] for t in tasks] == [["builtin", "builtin"], ["builtin"], ["jsbsim"], ["jsbsim"],
                                                        ["jsbsim"]]
 
+
+def test_tasks_keep_flights_that_batch_together_side_by_side():
+    # correction is free per flight within a group; the airspeed and the threshold scale are not
+    spec = parse_campaign(_spec({"airspeed_mps": [23.0, 27.0], "threshold_scale": [1.0, 1.2],
+                                 "correction": [True, False], "seed": [1, 2]}))
+    assert batch_groups([parse_scenario(f.doc) for f in spec.flights[:4]]) != [[0, 1, 2, 3]]  # spec order mixes
+    tasks = plan_tasks(spec.flights, 4)
+    assert sorted(f.key for t in tasks for f in t) == sorted(f.key for f in spec.flights)
+    assert len(tasks) == 4
+    for t in tasks:  # each chunk is one vectorised group of fly_batch
+        assert batch_groups([parse_scenario(f.doc) for f in t]) == [[0, 1, 2, 3]]
+        assert [f.index for f in t] == sorted(f.index for f in t)
+    assert [t[0].index for t in tasks] == sorted(t[0].index for t in tasks)
 
 
 def test_automatic_chunks_are_one_per_worker_within_the_memory_cap():

@@ -38,6 +38,7 @@ from __future__ import annotations
 import collections
 import concurrent.futures as cf
 import functools
+import json
 import math
 import multiprocessing
 import multiprocessing.forkserver
@@ -176,9 +177,29 @@ def _auto_chunk(flights, workers: int) -> int:
     return auto_chunk_size(len(builtin), workers, max(steps, default=1.0))
 
 
+def _batch_key(f) -> str:
+    """What the flights of one vectorised group share (:func:`~uav_fdi.runtime.batch.batch_groups`), from the doc.
+
+    Read from the document, so only approximately ``fly_batch``'s own key (which
+    also compares the gain schedules): a flight placed next to another group
+    costs speed, never a different result.
+    """
+    d = f.doc
+    diagnosis = {k: v for k, v in (d.get("diagnosis") or {}).items() if k != "correction"}
+    return json.dumps([d.get("aircraft"), d.get("rate_hz"), d.get("trim"), (d.get("sensors") or {}).get("rate_hz"),
+                       diagnosis], sort_keys=True, default=str)
+
+
 def plan_tasks(flights, chunk_size: int) -> list[list]:
-    """Tasks in spec order: built-in flights in chunks of ``chunk_size``, other back-ends one per task."""
-    builtin = [f for f in flights if f.backend == "builtin"]
+    """Tasks: built-in flights in chunks of ``chunk_size``, other back-ends one per task.
+
+    Built-in flights that batch together (same trim, rate and diagnosis
+    settings) are chunked side by side, in spec order within a group: a chunk
+    of one group is one vectorised batch, where a chunk of the spec's order
+    would split into a batch per trim (``surfaces-200.toml`` interleaves two
+    airspeeds).  The tasks are in the order of their first flight in the spec.
+    """
+    builtin = sorted((f for f in flights if f.backend == "builtin"), key=_batch_key)
     tasks = [builtin[i:i + chunk_size] for i in range(0, len(builtin), chunk_size)]
     tasks += [[f] for f in flights if f.backend != "builtin"]
     return sorted(tasks, key=lambda t: t[0].index)
