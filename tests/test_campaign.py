@@ -18,7 +18,7 @@ import pytest
 
 from uav_fdi.campaign.results import ResultsFile, read_results
 from uav_fdi.campaign import runner
-from uav_fdi.campaign.runner import MAX_AUTO_TASK_BYTES, auto_chunk_size, plan_tasks, run_campaign
+from uav_fdi.campaign.runner import plan_tasks, run_campaign
 from uav_fdi.campaign.spec import flight_key, load_campaign, parse_campaign
 from uav_fdi.campaign.summary import OUTCOMES, campaign_summary, flight_outcome
 from uav_fdi.cli import main
@@ -143,14 +143,22 @@ def test_tasks_keep_flights_that_batch_together_side_by_side():
     assert [t[0].index for t in tasks] == sorted(t[0].index for t in tasks)
 
 
-def test_automatic_chunks_are_one_per_worker_within_the_memory_cap():
-    assert auto_chunk_size(200, 2) == 100 and auto_chunk_size(7, 4) == 2 and auto_chunk_size(1, 8) == 1
-    for steps in (1250, 6000, 12000, 10**6):
-        chunk = auto_chunk_size(10**6, 2, steps_per_flight=steps)
-        held = chunk * steps * RECORD_BYTES_PER_STEP
-        assert held <= MAX_AUTO_TASK_BYTES or chunk == 1
-        assert (chunk + 1) * steps * RECORD_BYTES_PER_STEP > MAX_AUTO_TASK_BYTES
-    assert auto_chunk_size(1000, 2) == 500  # 1000 flights of 12.5 s: two batches, not ten of 100
+def _sizes(spec, **kw):
+    return [len(t) for t in plan_tasks(spec.flights, **kw)]
+
+
+def test_automatic_chunks_are_one_per_worker_within_the_memory_cap(monkeypatch):
+    seeds = parse_campaign(_spec({"seed": {"start": 1, "count": 1000}}))
+    assert _sizes(seeds, workers=2) == [500, 500]  # two batches, not ten of 100
+    assert _sizes(seeds, workers=3) == [334, 334, 332]
+    assert _sizes(seeds, workers=1) == [771, 229]  # 512 MiB hold 771 flights of 10 s
+    assert _sizes(seeds, chunk_size=300) == [300, 300, 300, 100]
+    steps = 1000  # 10 s at 100 Hz: the cap below holds 2.5 flights
+    monkeypatch.setattr(runner, "MAX_AUTO_TASK_BYTES", int(2.5 * steps * RECORD_BYTES_PER_STEP))
+    few = parse_campaign(_spec({"seed": [1, 2, 3, 4, 5]}))
+    assert _sizes(few, workers=1) == [2, 2, 1]
+    for t in plan_tasks(few.flights, workers=1):
+        assert len(t) * steps * RECORD_BYTES_PER_STEP <= runner.MAX_AUTO_TASK_BYTES
 
 
 def test_record_bytes_per_step_is_what_a_flight_records():
@@ -160,12 +168,17 @@ def test_record_bytes_per_step_is_what_a_flight_records():
     assert sum(v.nbytes for v in per_step) == RECORD_BYTES_PER_STEP * len(r.t)
 
 
-def test_campaign_sizes_its_chunks_by_the_longest_flight(monkeypatch):
-    spec = parse_campaign(_spec({"seed": [1, 2], "duration_s": [8.5, 17.0], "backend": ["builtin", "jsbsim"]}))
-    steps = 1700  # the longest flight, 17 s at 100 Hz: two fit the cap (four of the shortest would)
+def test_automatic_chunks_keep_lengths_together_and_are_capped_by_the_longest(monkeypatch):
+    spec = parse_campaign(_spec({"seed": [1, 2, 3], "duration_s": [8.5, 9.0, 17.0], "backend": ["builtin", "jsbsim"]}))
+    tasks = plan_tasks(spec.flights, workers=1)
+    lengths = [sorted({f.doc["duration_s"] for f in t}) for t in tasks if t[0].backend == "builtin"]
+    assert lengths == [[8.5, 9.0], [17.0]]  # 17 s is more than MAX_PADDING x 8.5 s: its own chunk
+    assert sum(len(t) for t in tasks) == len(spec.flights)
+    steps = 1700  # with room for two 17 s flights (four of the shortest would fit)
     monkeypatch.setattr(runner, "MAX_AUTO_TASK_BYTES", 2 * steps * RECORD_BYTES_PER_STEP + 1)
-    assert runner._auto_chunk(spec.flights, 1) == 2
-    assert runner._auto_chunk(spec.flights, 4) == 1  # four built-in flights (the JSBSim ones fly alone)
+    long_ones = [len(t) for t in plan_tasks(spec.flights, workers=1) if t[0].doc["duration_s"] == 17.0
+                 and t[0].backend == "builtin"]
+    assert long_ones == [2, 1]
 
 
 def test_pool_workers_get_one_blas_thread_and_the_parent_keeps_its_environment():

@@ -55,8 +55,8 @@ from uav_fdi.errors import UserInputError
 from uav_fdi.runtime.closed_loop import RECORD_BYTES_PER_STEP
 from uav_fdi.threads import one_blas_thread_for_children
 
-__all__ = ["run_campaign", "fly_task", "plan_tasks", "auto_chunk_size", "CampaignRun", "CampaignInterrupted",
-           "CampaignFailed", "MAX_AUTO_TASK_BYTES", "OUTPUT_NAMES"]
+__all__ = ["run_campaign", "fly_task", "plan_tasks", "CampaignRun", "CampaignInterrupted", "CampaignFailed",
+           "MAX_AUTO_TASK_BYTES", "MAX_PADDING", "OUTPUT_NAMES"]
 
 #: What a campaign writes into its folder besides results.jsonl (a new campaign refuses a folder holding any).
 OUTPUT_NAMES = ("summary.json", "summary.csv", "confusion.csv", "confusion.png", "delays.png", "flights")
@@ -65,6 +65,8 @@ OUTPUT_NAMES = ("summary.json", "summary.csv", "confusion.csv", "confusion.png",
 #: 617 flights of 12.5 s at 100 Hz, 128 of 60 s.  It also bounds what an interruption loses: at most one chunk per
 #: worker, under half a minute of work at the batched speeds of docs/campaigns.md.
 MAX_AUTO_TASK_BYTES = 512 * 2**20
+#: An automatic chunk's longest flight is at most this many times its shortest (a batch steps all to the longest).
+MAX_PADDING = 1.25
 
 
 class CampaignInterrupted(Exception):
@@ -91,7 +93,7 @@ class CampaignRun:
     resumed_from: int
     wall_s: float
     workers: int
-    chunk_size: int
+    chunk_size: int  # the largest chunk of built-in flights this run flew (0 without any)
     notes: list = field(default_factory=list)
 
     @property
@@ -152,31 +154,6 @@ def fly_task(items, backend: str, log_dir=None) -> list[dict]:
     return out
 
 
-def auto_chunk_size(n_builtin: int, workers: int, steps_per_flight: float = 1250.0) -> int:
-    """One task per worker, each holding at most :data:`MAX_AUTO_TASK_BYTES` of time series.
-
-    A batch's cost per flight falls with its size (``benchmarks/bench_campaign.py``: about 39 ms a 12.5 s
-    flight at N = 100, 14 ms at N = 1000), so chunks are as large as the workers and the memory cap
-    allow.  ``steps_per_flight`` is the longest flight's duration times its rate; every step records
-    :data:`~uav_fdi.runtime.closed_loop.RECORD_BYTES_PER_STEP` bytes a flight.
-
-    Example
-    -------
-    >>> auto_chunk_size(200, 2), auto_chunk_size(1000, 2), auto_chunk_size(1000, 2, steps_per_flight=12000)
-    (100, 500, 64)
-    """
-    cap = MAX_AUTO_TASK_BYTES // max(1, int(steps_per_flight * RECORD_BYTES_PER_STEP))
-    return max(1, min(cap, math.ceil(n_builtin / max(1, workers))))
-
-
-def _auto_chunk(flights, workers: int) -> int:
-    """:func:`auto_chunk_size` for these flights: their built-in count and the longest one's steps."""
-    builtin = [f for f in flights if f.backend == "builtin"]
-    # the docs are validated; the defaults are the scenario's
-    steps = [float(f.doc.get("duration_s", 0.0)) * float(f.doc.get("rate_hz", 100.0)) for f in builtin]
-    return auto_chunk_size(len(builtin), workers, max(steps, default=1.0))
-
-
 def _batch_key(f) -> str:
     """What the flights of one vectorised group share (:func:`~uav_fdi.runtime.batch.batch_groups`), from the doc.
 
@@ -190,19 +167,57 @@ def _batch_key(f) -> str:
                        diagnosis], sort_keys=True, default=str)
 
 
-def plan_tasks(flights, chunk_size: int) -> list[list]:
-    """Tasks: built-in flights in chunks of ``chunk_size``, other back-ends one per task.
+def _flight_steps(f) -> float:
+    """Duration times rate (the docs are validated; the defaults are the scenario's)."""
+    return float(f.doc.get("duration_s", 0.0)) * float(f.doc.get("rate_hz", 100.0))
+
+
+def plan_tasks(flights, chunk_size: int | None = None, workers: int = 1) -> list[list]:
+    """Tasks: built-in flights in chunks, each flown as one batch; other back-ends one per task.
 
     Built-in flights that batch together (same trim, rate and diagnosis
-    settings) are chunked side by side, in spec order within a group: a chunk
-    of one group is one vectorised batch, where a chunk of the spec's order
-    would split into a batch per trim (``surfaces-200.toml`` interleaves two
-    airspeeds).  The tasks are in the order of their first flight in the spec.
+    settings) are placed side by side, shortest first, so that a chunk is one
+    vectorised batch of flights of similar length (a batch steps every flight
+    to its longest).  With ``chunk_size`` the chunks have that many flights.
+    Without it (automatic), a new chunk starts
+
+    * at a new batch group,
+    * after ``ceil(n_builtin / workers)`` flights (one chunk per worker where memory allows),
+    * where the chunk would hold more than :data:`MAX_AUTO_TASK_BYTES` of time
+      series (its flights padded to its longest, each step
+      :data:`~uav_fdi.runtime.closed_loop.RECORD_BYTES_PER_STEP` bytes a flight),
+    * at a flight more than :data:`MAX_PADDING` times as long as the chunk's first.
+
+    The tasks are in the order of their first flight in the spec.  A batch's cost per flight falls with its
+    size (docs/campaigns.md: about 39 ms a 12.5 s flight at N = 100, 14 ms at N = 1000), hence the large chunks.
+
+    Example
+    -------
+    >>> from uav_fdi.campaign.spec import parse_campaign
+    >>> spec = parse_campaign({"base": {"duration_s": 12.5, "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0}},
+    ...                        "sweep": {"seed": {"start": 1, "count": 1000}}})
+    >>> [len(t) for t in plan_tasks(spec.flights, workers=2)], [len(t) for t in plan_tasks(spec.flights, 300)]
+    ([500, 500], [300, 300, 300, 100])
     """
-    builtin = sorted((f for f in flights if f.backend == "builtin"), key=_batch_key)
-    tasks = [builtin[i:i + chunk_size] for i in range(0, len(builtin), chunk_size)]
+    builtin = sorted(((_batch_key(f), _flight_steps(f), f) for f in flights if f.backend == "builtin"),
+                     key=lambda e: e[:2])
+    if chunk_size:
+        tasks = [[f for _, _, f in builtin[i:i + chunk_size]] for i in range(0, len(builtin), chunk_size)]
+    else:
+        per_worker = math.ceil(len(builtin) / max(1, workers))
+        tasks, cur = [], []
+        for key, steps, f in builtin:  # steps ascend within a group: this flight is the chunk's longest
+            if cur and (key != cur_key or len(cur) >= per_worker or steps > MAX_PADDING * first_steps
+                        or (len(cur) + 1) * steps * RECORD_BYTES_PER_STEP > MAX_AUTO_TASK_BYTES):
+                tasks.append(cur)
+                cur = []
+            if not cur:
+                cur_key, first_steps = key, steps
+            cur.append(f)
+        if cur:
+            tasks.append(cur)
     tasks += [[f] for f in flights if f.backend != "builtin"]
-    return sorted(tasks, key=lambda t: t[0].index)
+    return sorted(tasks, key=lambda t: min(f.index for f in t))
 
 
 # ----------------------------------------------------------------- executors
@@ -359,7 +374,7 @@ def run_campaign(spec, out, *, workers: int = 1, scheduler: str | None = None, r
     resume : bool
         Continue the results already in ``out`` (the same spec only).
     chunk_size, timeseries : optional
-        Override the spec's (``chunk_size`` default: :func:`auto_chunk_size`).
+        Override the spec's (``chunk_size`` default: automatic, :func:`plan_tasks`).
     progress : bool
         A progress bar (flights done, rate, ETA) on ``stream`` (default stderr).
     figures : bool
@@ -420,8 +435,8 @@ def run_campaign(spec, out, *, workers: int = 1, scheduler: str | None = None, r
     bar = None
     try:
         ex = _executor(workers, scheduler) if pending else _Inline()
-        chunk = chunk_size or spec.chunk_size or _auto_chunk(pending, ex.workers)
-        tasks = plan_tasks(pending, chunk)
+        tasks = plan_tasks(pending, chunk_size or spec.chunk_size, ex.workers)
+        chunk = max((len(t) for t in tasks if t[0].backend == "builtin"), default=0)
         inline = isinstance(ex, _Inline)
         n_workers = ex.workers
 

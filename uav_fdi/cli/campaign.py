@@ -136,7 +136,7 @@ def run(args) -> int:
     w(format_summary(res.summary))
     if res.flown:
         w(f"this run: {res.flown} flights in {res.wall_s:.1f} s ({res.flights_per_min:.1f} flights/min, "
-          f"{res.workers} workers, chunks of {res.chunk_size})" +
+          f"{res.workers} workers, chunks of up to {res.chunk_size})" +
           (f", {res.resumed_from} already done" if res.resumed_from else "") + "\n")
     else:
         w(f"nothing to fly: all {res.resumed_from} flights were already done\n")
