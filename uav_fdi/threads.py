@@ -29,9 +29,9 @@ def limit_blas_threads() -> None:
 def one_blas_thread_for_children():
     """Processes started in the block get one BLAS thread where the environment does not choose.
 
-    The parent's environment is restored afterwards.  Two campaign workers
-    with OpenBLAS's default threads each flew N = 500 batches at less than half the
-    speed of one-thread workers on 2 cores (42 against 17 ms a flight).
+    The parent's environment is restored afterwards.  On 2 cores, two processes
+    flying N = 500 batches side by side took 42 ms a flight each with
+    OpenBLAS's default threads, and 17 ms with one thread.
 
     Example
     -------
