@@ -197,6 +197,7 @@ def test_pool_workers_get_one_blas_thread_and_the_parent_keeps_its_environment()
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["1", "None"]
 
+
 BAD = [
     ("unknown-axis", _spec({"airspeed": [25.0]}), r"sweep\.airspeed: unknown axis \(did you mean 'airspeed_mps'\?\)"),
     ("unknown-table", {**_spec({"seed": [1]}), "sweeps": {}}, r"sweeps: unknown table \(did you mean 'sweep'\?\)"),
