@@ -152,8 +152,6 @@ class ThrottleParity:
         a = self.a
         self._hat_lp = a * self._hat_lp + (1.0 - a) * (est - self.offset)
         self._exp_lp = a * self._exp_lp + (1.0 - a) * u_expected[..., 0]
-        if self._hat_lp.ndim == 0:
-            return float(self._hat_lp), float(self._hat_lp - self._exp_lp)
         return self._hat_lp.copy(), self._hat_lp - self._exp_lp
 
     def _step_one(self, t, est: float, expected: float, learn):
