@@ -53,6 +53,7 @@ from uav_fdi.campaign.results import RESULTS_NAME, ResultsFile, read_results
 from uav_fdi.campaign.summary import campaign_summary, write_summary
 from uav_fdi.errors import UserInputError
 from uav_fdi.runtime.closed_loop import RECORD_BYTES_PER_STEP
+from uav_fdi.runtime.scenario import DEFAULT_RATE_HZ
 from uav_fdi.threads import one_blas_thread_for_children
 
 __all__ = ["run_campaign", "fly_task", "plan_tasks", "CampaignRun", "CampaignInterrupted", "CampaignFailed",
@@ -169,7 +170,7 @@ def _batch_key(f) -> str:
 
 def _flight_steps(f) -> float:
     """Duration times rate (the docs are validated; the defaults are the scenario's)."""
-    return float(f.doc.get("duration_s", 0.0)) * float(f.doc.get("rate_hz", 100.0))
+    return float(f.doc.get("duration_s", 0.0)) * float(f.doc.get("rate_hz", DEFAULT_RATE_HZ))
 
 
 def plan_tasks(flights, chunk_size: int | None = None, workers: int = 1) -> list[list]:

@@ -67,7 +67,7 @@ from pathlib import Path
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.errors import UserInputError
 from uav_fdi.runtime.faults import FAULT_TYPES
-from uav_fdi.runtime.scenario import BACKENDS, TURBULENCE_LEVELS, load_scenario, parse_scenario
+from uav_fdi.runtime.scenario import BACKENDS, DEFAULT_RATE_HZ, TURBULENCE_LEVELS, load_scenario, parse_scenario
 from uav_fdi.validation import MAX_NAME_LEN, known_keys, read_bytes, safe_name
 
 __all__ = ["CampaignSpec", "Flight", "FLIGHT_AXES", "FAULT_AXES", "load_campaign", "parse_campaign", "flight_key",
@@ -327,8 +327,8 @@ def _size(c, base, sweep, ff, faults_swept, has_ff, files) -> CampaignSize:
                             "values")
         durations = axes.get("duration_s") or [base.get("duration_s", 0.0)]
         backends = axes.get("backend") or [base.get("backend", "builtin")]
-        rate = base.get("rate_hz", 100.0)
-        rate = rate if isinstance(rate, (int, float)) and not isinstance(rate, bool) else 100.0
+        rate = base.get("rate_hz", DEFAULT_RATE_HZ)
+        rate = rate if isinstance(rate, (int, float)) and not isinstance(rate, bool) else DEFAULT_RATE_HZ
         for b in backends:
             t = k / len(backends) * sum(d for d in durations if isinstance(d, (int, float))) / len(durations)
             sim[b] = sim.get(b, 0.0) + t * rate / 100.0

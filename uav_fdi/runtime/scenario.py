@@ -53,10 +53,12 @@ from typing import Callable
 from uav_fdi.errors import UserInputError
 from uav_fdi.validation import MAX_AIRSPEED_MPS, MAX_ALTITUDE_M, MAX_FLIGHT_NAME_LEN, check_name, known_keys, read_bytes
 
-__all__ = ["Scenario", "Command", "load_scenario", "parse_scenario", "register_table", "BACKENDS",
+__all__ = ["Scenario", "Command", "load_scenario", "parse_scenario", "register_table", "BACKENDS", "DEFAULT_RATE_HZ",
            "TURBULENCE_LEVELS", "SCHEDULES", "AIRSPEED_LOOPS"]
 
 BACKENDS = ("builtin", "jsbsim")
+#: Loop rate of a scenario that gives no ``rate_hz``.
+DEFAULT_RATE_HZ = 100.0
 TURBULENCE_LEVELS = ("none", "light", "moderate", "severe")
 SCHEDULES = ("auto", "trim-files", "backend")
 #: The longitudinal designs (:data:`uav_fdi.control.longitudinal.AIRSPEED_LOOPS`; not imported, to keep this
@@ -111,7 +113,7 @@ class Scenario:
     altitude_m: float
     backend: str = "builtin"
     aircraft: str = "aerosonde"
-    rate_hz: float = 100.0
+    rate_hz: float = DEFAULT_RATE_HZ
     seed: int = 0
     turbulence: str = "none"
     sensor_noise: bool = False
@@ -213,7 +215,7 @@ def parse_scenario(doc: dict, source="<dict>") -> Scenario:
     backend = c.string(doc, "backend", "", choices=BACKENDS, default="builtin")
     aircraft = c.string(doc, "aircraft", "", default="aerosonde")
     duration = c.number(doc, "duration_s", "", required=True, positive=True, unit="s")
-    rate = c.number(doc, "rate_hz", "", default=100.0, lo=MIN_RATE_HZ, hi=MAX_RATE_HZ, unit="Hz")
+    rate = c.number(doc, "rate_hz", "", default=DEFAULT_RATE_HZ, lo=MIN_RATE_HZ, hi=MAX_RATE_HZ, unit="Hz")
     if duration * rate > MAX_STEPS:
         c.fail("duration_s", f"{duration:g} s at {rate:g} Hz is {duration * rate:.3g} steps, more than the "
                              f"{MAX_STEPS:,} a flight may take; give duration_s <= {MAX_STEPS / rate:g} s "
