@@ -128,6 +128,9 @@ def flight_doc(backend: str, duration_s: float, name: str = "bench") -> dict:
 
 
 ACTUATORS = ("throttle", "aileron_right", "aileron_left", "elevator_right", "elevator_left", "rudder")
+#: The batch's faults (each actuator x each type, at 9.5 s) and its flights' duration, as in surfaces-200.toml.
+FAULT_TYPES = ("stuck_at", "float", "hardover", "loss_of_effectiveness")
+BATCH_DURATION_S = 12.5
 
 
 def batch_docs(n: int) -> list:
@@ -135,13 +138,13 @@ def batch_docs(n: int) -> list:
     docs = []
     for k in range(n):
         a = ACTUATORS[k % 6]
-        ftype = ("stuck_at", "float", "hardover", "loss_of_effectiveness")[(k // 6) % 4]
+        ftype = FAULT_TYPES[(k // 6) % 4]
         f = {"actuator": a, "type": ftype, "t_s": 9.5}
         if ftype == "stuck_at":
             f["value_pct" if a == "throttle" else "value_deg"] = 60.0 if a == "throttle" else 5.0
         elif ftype == "loss_of_effectiveness":
             f["effectiveness"] = 0.5
-        docs.append({"name": f"batch-{k}", "duration_s": 12.5, "seed": 1 + k, "backend": "builtin",
+        docs.append({"name": f"batch-{k}", "duration_s": BATCH_DURATION_S, "seed": 1 + k, "backend": "builtin",
                      "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0},
                      "environment": {"turbulence": "light", "sensor_noise": True}, "fault": [f]})
     return docs
@@ -150,10 +153,12 @@ def batch_docs(n: int) -> list:
 def campaign_doc(n: int) -> dict:
     """The faults of :func:`batch_docs` as a campaign spec: 24 x ceil(n / 24) built-in flights of 12.5 s."""
     return {"campaign": {"name": "bench", "timeseries": False},
-            "base": {"backend": "builtin", "duration_s": 12.5, "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0},
+            "base": {"backend": "builtin", "duration_s": BATCH_DURATION_S,
+                     "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0},
                      "environment": {"turbulence": "light", "sensor_noise": True}},
-            "sweep": {"seed": {"start": 1, "count": -(-n // 24)}, "actuator": list(ACTUATORS),
-                      "fault_type": ["stuck_at", "float", "hardover", "loss_of_effectiveness"], "onset_s": [9.5],
+            "sweep": {"seed": {"start": 1, "count": -(-n // (len(ACTUATORS) * len(FAULT_TYPES)))},
+                      "actuator": list(ACTUATORS),
+                      "fault_type": list(FAULT_TYPES), "onset_s": [9.5],
                       "value_deg": [5.0], "value_pct": [60.0], "effectiveness": [0.5]}}
 
 
@@ -172,9 +177,6 @@ class Tree:
         # bytecode compiled once into a folder of the run, as an installed package has it (pip compiles at
         # install): with PYTHONDONTWRITEBYTECODE set, every process would compile the tree (~0.1 s)
         env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
-        # one BLAS thread unless the caller chose, as the `uav-fdi` command sets (uav_fdi.threads): the
-        # snippets below import numpy themselves
-        env = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1", **env}
         self.env = dict(env, PYTHONPATH=str(self.root), UAV_FDI_CACHE_DIR=str(self.cache),
                         PYTHONPYCACHEPREFIX=str(work / f"pycache-{label}"))
         subprocess.run([sys.executable, "-m", "compileall", "-q", str(self.root / "uav_fdi")], env=self.env,
@@ -290,14 +292,14 @@ def _measure(args, work, trees) -> dict:
     camp = work / "campaign.toml"
     doc = campaign_doc(n)
     camp.write_text(_toml(doc))
-    n_camp = doc["sweep"]["seed"]["count"] * 24
+    n_camp = doc["sweep"]["seed"]["count"] * len(ACTUATORS) * len(FAULT_TYPES)
     for r in range(rep):
         for t in trees:
             out_dir = work / f"campaign-{t.label}-{r}"
             wall = t.cli_process("campaign", camp, "--workers", 2, "--no-timeseries", "--out", out_dir)
             res[t.label]["campaign_n"] = n_camp
             res[t.label]["campaign_flight_min_per_wall_min"] = max(
-                res[t.label].get("campaign_flight_min_per_wall_min", 0.0), n_camp * 12.5 / wall)
+                res[t.label].get("campaign_flight_min_per_wall_min", 0.0), n_camp * BATCH_DURATION_S / wall)
     res["flight_duration_s"] = dur
     res["before_tree"] = str(trees[0].root)
     return res
@@ -343,6 +345,11 @@ def report(res: dict) -> str:
 
 
 def main(argv=None) -> int:
+    from uav_fdi.threads import limit_blas_threads
+
+    # every measured process with one BLAS thread unless the caller chose, as the `uav-fdi` command runs (the
+    # snippets import numpy themselves, and inherit this environment)
+    limit_blas_threads()
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--before", help="a source tree to compare with (default: a worktree of --before-commit)")
     p.add_argument("--before-commit", default=START_COMMIT, help=f"default {START_COMMIT} (issue 14's start)")
