@@ -15,7 +15,7 @@ import pytest
 from uav_fdi.aircraft.params import load_aircraft
 from uav_fdi.alfa.command import identify_commands
 from uav_fdi.alfa.identify import identify_response, least_squares, loo_least_squares, model_path
-from uav_fdi.alfa.evaluate import FALSE_ALARM_P, calibrate, extreme_value_threshold
+from uav_fdi.alfa.evaluate import FALSE_ALARM_P, THRUST_STAT, calibrate, extreme_value_threshold, stat_names
 from uav_fdi.alfa.model import build, detector_from_file
 from uav_fdi.alfa.reader import excerpt_dir, find_flights, read_flight
 from uav_fdi.cli import main
@@ -61,22 +61,23 @@ def test_rudder_detected_and_isolated_without_outputs(payload):
 
 
 def test_engine_cut_detected_and_isolated_without_outputs(payload):
-    """The motor cut off: detected on the energy-rate residual and isolated as the throttle, with the logged
-    throttle output (vfr_hud, rc-out) removed.  This is the one engine cut of the 14 that the default method
-    detects (docs/alfa.md); it also raises 4 alarms in this flight before the onset."""
+    """The motor cut off: detected by the thrust-loss CUSUM (energy deficit) and named the throttle, with the
+    logged throttle output (vfr_hud, rc-out) removed."""
     flights, _ = payload
     f = flights[ENGINE]
     assert f["failure"] == "engine" and f["detected"]
     assert 0.0 <= f["detection_delay_s"] <= 5.0
-    assert f["detecting_channel"].startswith("energy")
+    assert f["detecting_channel"] == THRUST_STAT
     assert f["isolated"] == "throttle" and f["candidates"] == ["throttle"]
 
 
-def test_both_ailerons_isolated(payload):
+def test_both_ailerons_never_a_wrong_side(payload):
+    """Both ailerons stuck: detected; the side is not guessed (the pair, or both ailerons as candidates)."""
     flights, _ = payload
     f = flights[BOTH]
     assert f["detected"] and f["false_alarms"] == 0
-    assert f["isolated"] == "aileron_left+aileron_right"
+    assert f["isolated"] in (None, "aileron_left+aileron_right")
+    assert {"aileron_left", "aileron_right"} <= set(f["candidates"])
 
 
 def test_fault_free_flight_and_schema(payload):
@@ -87,7 +88,12 @@ def test_fault_free_flight_and_schema(payload):
             "candidates", "false_alarms"}
     assert all(keys <= set(v) for v in flights.values())
     assert summary["per_type"]["rudder"]["isolation_accuracy"] == 1.0
-    assert summary["baseline_keipour_icra2019"]["all"]["mean_s"] == 2.02
+    # the summary counts what the flights report: detections, false alarms, delays
+    fail = [v for v in flights.values() if v["failure"] is not None]
+    assert summary["per_type"]["all failures"]["detected"] == sum(v["detected"] for v in fail) == 3
+    assert summary["per_type"]["all"]["false_alarms"] == sum(v["false_alarms"] for v in flights.values())
+    delays = [v["detection_delay_s"] for v in fail if v["detected"]]
+    assert summary["per_type"]["all failures"]["delay_max_s"] == pytest.approx(max(delays), abs=1e-3)
 
 
 def test_cli_json_and_figures(stripped, tmp_path, capsys):
@@ -132,7 +138,7 @@ def test_bad_input(tmp_path, capsys):
 def test_model_file_and_aircraft_listing(tmp_path):
     assert model_path().is_file()
     det = detector_from_file()
-    assert det.thresholds.shape == (15,) and np.all(det.thresholds > 0) and len(det.flights) == 10
+    assert det.thresholds.shape == (len(stat_names()),) and np.all(det.thresholds > 0) and len(det.flights) == 10
     assert load_aircraft("aerosonde").name  # the existing aircraft still loads
     with pytest.raises(UserInputError, match="aircraft.toml does not exist"):
         load_aircraft("carbonz-t28")  # a model folder, not a simulated aircraft: a clear error
@@ -173,7 +179,7 @@ def test_identification_on_excerpt():
     assert 0 < cmd.sigma["aileron"] < 0.05 and 0 < cmd.sigma["rudder"] < 0.05
     assert np.isfinite(cmd.sigma["throttle"])  # 4 flights are too few for the throttle law (5.2 here)
     resp = identify_response(recs)
-    assert resp.K.shape == (7, 5) and np.all(resp.sigma > 0)
+    assert resp.K.shape == (8, 5) and np.all(resp.sigma > 0)
     # the logged rudder hard-over separates the rudder column from the aileron one: yaw rate per rudder > 0
     assert resp.K[2, 4] > 0
 

@@ -1,1 +1,1 @@
-"""ALFA real flights (issue 15): reader, identification, intended commands, diagnosis."""
+"""ALFA real flights: reader, identification, intended commands, diagnosis."""

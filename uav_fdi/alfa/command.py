@@ -104,7 +104,7 @@ class CommandModel:
     @classmethod
     def from_dict(cls, d):
         try:
-            return cls(coef={g: np.array(d["coef"][g]) for g in COMMAND_FEATURES},
+            return cls(coef={g: np.array(d["coef"][g], dtype=float) for g in COMMAND_FEATURES},
                        sigma={g: float(d["sigma"][g]) for g in COMMAND_FEATURES}, flights=list(d["flights"]))
         except (KeyError, TypeError, ValueError) as exc:
             raise UserInputError(f"alfa command model: bad or missing field ({exc})") from None

@@ -3,14 +3,18 @@
 Per flight, without reading its logged outputs (rc-out, vfr_hud):
 
 1. intended commands ``u_hat`` from :class:`~uav_fdi.alfa.command.CommandModel`;
-2. predicted rates and specific force ``y_hat = K u_hat + E s`` from
+2. predicted rates, specific force and thrust-minus-drag ``y_hat = K u_hat + E s`` from
    :class:`~uav_fdi.alfa.identify.ResponseModel`; residual ``r = y - y_hat``
-   (six channels: p, q, r, f_x, f_y, f_z), each minus its slow causal mean
+   (p, q, r, f_x, f_y, f_z, energy rate, along-path specific force), each minus its slow causal mean
    (time constant :data:`BASELINE_TAU_S`: trim and wind offsets of the flight)
    and divided by its fault-free standard deviation;
-3. detection: the mean of each normalised residual over the last 1 s
-   (:data:`WINDOWS_S`); an alarm when any channel's absolute mean exceeds
-   its threshold.  With ``Detector.glr`` also when the 2 s mean log-likelihood
+3. detection: the mean of each normalised residual of :data:`DETECT_OUTPUTS`
+   over the last 1 s (:data:`WINDOWS_S`), armed :data:`CHANNEL_ARM_S` after the
+   record start; and the thrust-loss channel, a one-sided CUSUM of the energy
+   deficit (:func:`thrust_cusum`: the mean residual of the energy rate and of
+   the along-path specific force), armed :data:`THRUST_ARM_S` after the record
+   start (every ALFA sequence begins with an idle descent).  An alarm when any
+   statistic exceeds its threshold.  With ``Detector.glr`` also when the 2 s mean log-likelihood
    gain of a failure hypothesis against "healthy" (:func:`glr_increments`)
    exceeds its threshold.  Thresholds from the fault-free flights only
    (:func:`extreme_value_threshold`): the largest value of each statistic in
@@ -25,7 +29,9 @@ Per flight, without reading its logged outputs (rc-out, vfr_hud):
    hypothesis with the smallest normalised squared residual is isolated, provided it
    explains the data better than the healthy hypothesis.  Hypotheses whose
    prediction cannot be told apart (identical signature columns) are both
-   candidates and none is isolated.
+   candidates and none is isolated; the side of an aileron is never guessed
+   (:func:`isolate`).  An alarm of the thrust CUSUM with quiet surface channels
+   (:data:`SURFACE_OUTPUTS`) is named ``throttle``.
 
 Example
 -------
@@ -43,12 +49,14 @@ import numpy as np
 from uav_fdi.alfa.command import CommandModel
 from uav_fdi.alfa.identify import RESPONSE_OUTPUTS, ResponseModel, response_measured
 from uav_fdi.alfa.reader import ACTUATORS, FlightRecord
-from uav_fdi.alfa.signals import LP_TAU_S, airborne_mask, flight_signals, lowpass
+from uav_fdi.alfa.signals import LP_TAU_S, airborne_mask, fault_free_time, flight_signals, lowpass
 from uav_fdi.errors import UserInputError
 
 __all__ = ["HYPOTHESES", "Detector", "FlightResult", "residuals", "calibrate", "evaluate_flight",
            "summarize", "extreme_value_threshold", "BASELINE_TAU_S", "WINDOWS_S", "FALSE_ALARM_P", "FALSE_ALARM_LEAD_S",
-           "BASELINE", "MIN_FAULT_FREE_FLIGHTS"]
+           "BASELINE", "MIN_FAULT_FREE_FLIGHTS", "thrust_deficit", "thrust_cusum", "detection_stats", "isolate",
+           "stat_names", "n_channel_stats", "THRUST_OUTPUTS", "THRUST_ARM_S", "THRUST_MIN_ARMED_S", "CUSUM_DRIFT_MPS2",
+           "DETECT_OUTPUTS", "SURFACE_OUTPUTS", "SIDE_MARGIN", "THRUST_STAT", "CHANNEL_ARM_S"]
 
 BASELINE_TAU_S = 20.0
 WINDOWS_S = (1.0,)  # (1.0, 3.0) was tried on the 31 flights: no engine detected, more false alarms
@@ -62,6 +70,25 @@ GLR_FLOOR = 1.0            # smallest GLR threshold (mean gain per sample), fixe
 ISOLATION_LOOKBACK_S = 1.0
 ISOLATION_HORIZON_S = 2.0
 FALSE_ALARM_LEAD_S = 0.5   # the ground truth lags the injection by up to 0.5 s
+#: Outputs of the response model that measure thrust minus drag per unit mass (the thrust-loss channel).
+THRUST_OUTPUTS = ("energy", "f_path")
+#: The thrust-loss channel is armed this long after the record start: every ALFA sequence begins with an
+#: idle descent (about its first 15 s), the deepest fault-free energy deficit of the data.
+THRUST_ARM_S = 30.0
+#: A fault-free flight enters the thrust channel's threshold only with at least this much armed, fault-free time, s.
+THRUST_MIN_ARMED_S = 10.0
+#: The channel window means are armed this long after the record start (the idle descent and the filters'
+#: start-up transient at the start of every sequence).
+CHANNEL_ARM_S = 15.0
+#: Outputs whose 1 s window means alarm (the thrust outputs alarm through the CUSUM instead).
+DETECT_OUTPUTS = ("p", "q", "r", "f_y", "f_z")
+#: Outputs that a surface failure moves first: "quiet" when none of their statistics is above its threshold.
+SURFACE_OUTPUTS = ("p", "q", "r", "f_y")
+#: A single aileron is named only if the other side's hypothesis explains the isolation window worse by more
+#: than this fraction of the improvement over "healthy"; otherwise both ailerons are the candidates.
+SIDE_MARGIN = 0.1
+#: Drift of the one-sided CUSUM on the energy deficit, m/s^2 (about half the loss of cruise thrust per mass).
+CUSUM_DRIFT_MPS2 = 0.5
 
 #: Hypothesis -> (actuator indices in ACTUATORS, stuck value of the normalised command).
 HYPOTHESES = {
@@ -111,12 +138,47 @@ def residuals(rec: FlightRecord, cmd: CommandModel, resp: ResponseModel, S=None)
     return {"S": S, "u_hat": u_hat, "y": y, "y_hat": y_hat, "r": r, "base": base, "z": z, "mask": mask}
 
 
-def window_stats(z, mask, rate_hz, glr=None):
-    """:func:`window_stat` for each window of :data:`WINDOWS_S`, side by side, then the GLR columns (if given)."""
-    cols = [window_stat(z, mask, int(round(w * rate_hz))) for w in WINDOWS_S]
+def thrust_deficit(R):
+    """The energy deficit, m/s^2: minus the mean of the baseline-removed residuals of :data:`THRUST_OUTPUTS`."""
+    idx = [RESPONSE_OUTPUTS.index(o) for o in THRUST_OUTPUTS]
+    return -np.mean((R["r"] - R["base"])[:, idx], axis=1)
+
+
+def thrust_cusum(R, t_s, rate_hz, *, drift=CUSUM_DRIFT_MPS2, arm_s=THRUST_ARM_S):
+    """One-sided CUSUM of the energy deficit: ``S_k = max(0, S_{k-1} + (d_k - drift) dt)`` (m/s).
+
+    ``d`` is :func:`thrust_deficit`; ``S`` is held at 0 before ``arm_s`` and
+    outside the airborne mask.  ``S`` is the energy lost beyond the drift,
+    expressed as airspeed: it grows by about (deficit - drift) per second after a
+    thrust loss.
+    """
+    d = thrust_deficit(R)
+    dt = 1.0 / rate_hz
+    ok = R["mask"] & np.isfinite(d) & (np.asarray(t_s) >= arm_s)
+    out = np.zeros(len(d))
+    s = 0.0
+    for k in range(len(d)):
+        s = max(0.0, s + (d[k] - drift) * dt) if ok[k] else 0.0
+        out[k] = s
+    return out
+
+
+def window_stats(z, mask, rate_hz, glr=None, thrust=None):
+    """The detection statistics side by side: :func:`window_stat` of each :data:`DETECT_OUTPUTS` channel for each
+    window of :data:`WINDOWS_S`, the thrust CUSUM (:func:`thrust_cusum`, given as ``thrust``; zeros if None), then
+    the GLR columns (if given)."""
+    det = [RESPONSE_OUTPUTS.index(o) for o in DETECT_OUTPUTS]
+    cols = [window_stat(z[:, det], mask, int(round(w * rate_hz))) for w in WINDOWS_S]
+    cols.append((np.zeros(len(z)) if thrust is None else np.asarray(thrust, float))[:, None])
     if glr is not None:
         cols.append(glr_stat(glr, mask, int(round(GLR_WINDOW_S * rate_hz))))
     return np.hstack(cols)
+
+
+def detection_stats(R, rec: FlightRecord, resp: ResponseModel):
+    """All detection statistics of one flight (:func:`window_stats` with the thrust CUSUM and the GLRs)."""
+    return window_stats(R["z"], R["mask"] & (rec.t_s >= CHANNEL_ARM_S), rec.rate_hz, glr_increments(R, resp),
+                        thrust_cusum(R, rec.t_s, rec.rate_hz))
 
 
 def glr_increments(R, resp):
@@ -162,12 +224,18 @@ def window_stat(z, mask, n):
 
 
 def stat_names():
-    """Names of the detection statistics (columns of :func:`window_stats`): channels, then GLRs."""
-    return [f"{o} ({w:g} s)" for w in WINDOWS_S for o in RESPONSE_OUTPUTS] + [f"GLR {h}" for h in HYPOTHESES]
+    """Names of the detection statistics (columns of :func:`window_stats`): channels, thrust CUSUM, then GLRs."""
+    return ([f"{o} ({w:g} s)" for w in WINDOWS_S for o in DETECT_OUTPUTS] + [THRUST_STAT]
+            + [f"GLR {h}" for h in HYPOTHESES])
+
+
+#: Name of the thrust-loss statistic in :func:`stat_names`.
+THRUST_STAT = "energy deficit CUSUM"
 
 
 def n_channel_stats():
-    return len(WINDOWS_S) * len(RESPONSE_OUTPUTS)
+    """Number of statistics that always alarm (channel windows and the thrust CUSUM); the GLRs follow."""
+    return len(WINDOWS_S) * len(DETECT_OUTPUTS) + 1
 
 
 @dataclass
@@ -182,7 +250,8 @@ class Detector:
     glr: bool = False         # also alarm on the per-hypothesis GLR statistics
 
     def to_dict(self):
-        return {"outputs": list(RESPONSE_OUTPUTS), "windows_s": list(WINDOWS_S), "baseline_tau_s": BASELINE_TAU_S,
+        return {"outputs": list(DETECT_OUTPUTS), "thrust_outputs": list(THRUST_OUTPUTS), "thrust_arm_s": THRUST_ARM_S,
+                "channel_arm_s": CHANNEL_ARM_S, "cusum_drift_mps2": CUSUM_DRIFT_MPS2, "windows_s": list(WINDOWS_S), "baseline_tau_s": BASELINE_TAU_S,
                 "false_alarm_p": FALSE_ALARM_P, "statistics": stat_names(), "glr_window_s": GLR_WINDOW_S,
                 "glr_floor": GLR_FLOOR, "thresholds": self.thresholds.tolist(), "sigma_z": self.sigma_z.tolist(),
                 "flights": self.flights}
@@ -203,9 +272,9 @@ def extreme_value_threshold(peaks, p: float = FALSE_ALARM_P) -> np.ndarray:
     >>> float(extreme_value_threshold([[1.0], [1.2], [0.9], [1.1]], p=0.01)[0]) > 1.2
     True
     """
-    peaks = np.asarray(peaks, float)
-    beta = peaks.std(axis=0, ddof=1) * math.sqrt(6.0) / math.pi
-    mu = peaks.mean(axis=0) - np.euler_gamma * beta
+    peaks = np.asarray(peaks, float)  # NaN: a flight without a value of that statistic (left out)
+    beta = np.nanstd(peaks, axis=0, ddof=1) * math.sqrt(6.0) / math.pi
+    mu = np.nanmean(peaks, axis=0) - np.euler_gamma * beta
     return mu - beta * math.log(-math.log(1.0 - p))
 
 
@@ -215,16 +284,26 @@ def calibrate(cmd: CommandModel, resp: ResponseModel, fault_free) -> Detector:
     if len(fault_free) < MIN_FAULT_FREE_FLIGHTS:
         raise UserInputError(f"calibrate: the thresholds need at least {MIN_FAULT_FREE_FLIGHTS} fault-free flights "
                              f"(got {len(fault_free)}); add fault-free flights to the folder")
-    peaks, zs = [], []
+    peaks, zs, thrust_peaks = [], [], []
+    n_ch = n_channel_stats()
     for rec in fault_free:
         if rec.failure is not None:
             raise ValueError(f"calibrate: {rec.name} is not a fault-free flight")
         R = residuals(rec, cmd, resp)
-        W = window_stats(R["z"], R["mask"], rec.rate_hz, glr_increments(R, resp))
-        peaks.append(np.nanmax(W, axis=0))
+        ok = fault_free_time(rec)  # a mislabelled tail never sets a threshold
+        R["mask"] = R["mask"] & ok
+        W = detection_stats(R, rec, resp)
+        peaks.append(np.nanmax(np.where(R["mask"][:, None], W, np.nan), axis=0))
+        armed = R["mask"] & (rec.t_s >= THRUST_ARM_S)
+        if armed.sum() >= THRUST_MIN_ARMED_S * rec.rate_hz:
+            thrust_peaks.append(float(W[armed, n_ch - 1].max()))
         zs.append(R["z"][R["mask"]])
     thr = extreme_value_threshold(peaks)
-    n_ch = n_channel_stats()
+    if len(thrust_peaks) < MIN_FAULT_FREE_FLIGHTS:
+        raise UserInputError(f"calibrate: the thrust-loss threshold needs at least {MIN_FAULT_FREE_FLIGHTS} fault-free "
+                             f"flights with {THRUST_MIN_ARMED_S:g} s of flight after {THRUST_ARM_S:g} s "
+                             f"(got {len(thrust_peaks)})")
+    thr[n_ch - 1] = extreme_value_threshold(np.array(thrust_peaks)[:, None])[0]
     thr[n_ch:] = np.maximum(thr[n_ch:], GLR_FLOOR)
     return Detector(cmd=cmd, resp=resp, sigma_z=np.vstack(zs).std(axis=0), thresholds=thr,
                     flights=[r.name for r in fault_free])
@@ -232,6 +311,8 @@ def calibrate(cmd: CommandModel, resp: ResponseModel, fault_free) -> Detector:
 
 @dataclass
 class FlightResult:
+    """The outcome of :func:`evaluate_flight` on one flight (``to_json`` gives its JSON form)."""
+
     flight: str
     failure: str | None
     failed: tuple
@@ -246,6 +327,9 @@ class FlightResult:
     costs: dict
     alarm_times_s: list
     series: dict
+    unlabelled_from_s: float | None = None
+    unlabelled_alarm_s: float | None = None
+    alarm_channels: list = None  # the statistic furthest above its threshold at each alarm of alarm_times_s
 
     def to_json(self):
         return {"flight": self.flight, "failure": self.failure, "onset_s": _r(self.onset_s),
@@ -254,6 +338,8 @@ class FlightResult:
                 "candidates": self.candidates, "false_alarms": self.false_alarms,
                 "detecting_channel": self.channel, "true_actuators": list(self.failed),
                 "isolation_correct": self.isolation_correct(),
+                "unlabelled_from_s": _r(self.unlabelled_from_s), "unlabelled_alarm_s": _r(self.unlabelled_alarm_s),
+                "alarms": [[_r(t, 2), c] for t, c in zip(self.alarm_times_s, self.alarm_channels or [])],
                 "hypothesis_costs": {k: round(v, 2) for k, v in self.costs.items()}}
 
     def isolation_correct(self):
@@ -292,42 +378,106 @@ def _hypothesis_costs(R, resp, rec, t_alarm):
     return costs
 
 
+_AILERONS = ("aileron_left", "aileron_right", "aileron_left+aileron_right")
+
+
+def isolate(costs):
+    """Isolated actuator(s) and candidates from the hypothesis costs of :func:`_hypothesis_costs`.
+
+    The hypothesis with the smallest cost is isolated if it beats "healthy"; those within 10 % of its
+    improvement are candidates; a tie between different actuators isolates none.  The side of an aileron is
+    never guessed: a single aileron (or the pair) is named only if each other aileron hypothesis costs more by
+    :data:`SIDE_MARGIN` of the improvement; otherwise nothing is isolated and both ailerons are the candidates.
+    Returns ``(isolated or None, candidates)``.
+
+    Parameters
+    ----------
+    costs : dict
+        Hypothesis name (``healthy`` and those of :data:`HYPOTHESES`) -> normalised squared residual.
+
+    Example
+    -------
+    >>> isolate({"healthy": 10.0, "throttle": 2.0, "aileron_left": 9.0, "aileron_right": 9.0,
+    ...          "aileron_left+aileron_right": 9.5, "elevator": 9.0, "rudder_zero": 9.0, "rudder_left": 9.9,
+    ...          "rudder_right": 9.9})
+    ('throttle', ['throttle'])
+    >>> isolate({"healthy": 10.0, "throttle": 9.0, "aileron_left": 4.0, "aileron_right": 4.5,
+    ...          "aileron_left+aileron_right": 6.0, "elevator": 9.0, "rudder_zero": 9.0, "rudder_left": 9.9,
+    ...          "rudder_right": 9.9})
+    (None, ['aileron_left', 'aileron_right'])
+    """
+    hyp = {h: c for h, c in costs.items() if h != "healthy"}
+    best = min(hyp, key=hyp.get)
+    gain = costs["healthy"] - hyp[best]
+    if not gain > 0:
+        return None, []
+    tol = 1e-6 * max(1.0, abs(hyp[best]))
+    near = sorted((h for h, c in hyp.items() if c - hyp[best] <= max(0.1 * gain, tol)), key=hyp.get)
+    candidates = list(dict.fromkeys(_isolated_name(h) for h in near))
+    ties = [h for h in near if hyp[h] - hyp[best] <= tol]
+    isolated = _isolated_name(best) if len({_isolated_name(h) for h in ties}) == 1 else None
+    if best in _AILERONS:
+        others = [hyp[h] - hyp[best] for h in _AILERONS if h != best]
+        if min(others) <= SIDE_MARGIN * gain:
+            isolated = None
+            candidates = ["aileron_left", "aileron_right"] + [c for c in candidates if c not in _AILERONS]
+    return isolated, candidates
+
+
 def evaluate_flight(rec: FlightRecord, det: Detector, *, keep_series=True) -> FlightResult:
-    """Detect and isolate on one flight (read with ``outputs=False`` or not: outputs are ignored)."""
+    """Detect and isolate on one flight (read with ``outputs=False`` or not: outputs are ignored).
+
+    An alarm raised by the thrust-loss CUSUM while every :data:`SURFACE_OUTPUTS` statistic is below its threshold
+    (an energy deficit with quiet surface residuals) is named ``throttle``; any other alarm is isolated by the
+    hypothesis costs (:func:`isolate`).  In a flight with a mislabelled tail (``rec.unlabelled_from_s``) an alarm
+    after that time is reported as ``unlabelled_alarm_s``, not as a false alarm.
+
+    Parameters
+    ----------
+    rec : FlightRecord
+        The flight.
+    det : Detector
+        Models and thresholds.
+    keep_series : bool
+        Keep the time series for the figure.
+    """
     R = residuals(rec, det.cmd, det.resp)
-    W = window_stats(R["z"], R["mask"], rec.rate_hz, glr_increments(R, det.resp))
+    W = detection_stats(R, rec, det.resp)
     over = np.nan_to_num(W / det.thresholds, nan=0.0)
+    n_ch = n_channel_stats()
     if not det.glr:
-        over[:, n_channel_stats():] = 0.0  # GLRs drawn, not used
+        over[:, n_ch:] = 0.0  # GLRs drawn, not used
     alarm = np.any(over > 1.0, axis=1)
     t = rec.t_s
     rising = np.flatnonzero(alarm & ~np.concatenate([[False], alarm[:-1]]))
     alarm_times = [float(t[k]) for k in rising]
+    alarm_channels = [stat_names()[int(np.argmax(over[k]))] for k in rising]
     onset = rec.onset_s
+    unl = rec.unlabelled_from_s if onset is None else None
+    unl_alarm = None
     if onset is None:
-        false_alarms = len(rising)
-        first = None
+        lim = np.inf if unl is None else unl - FALSE_ALARM_LEAD_S
+        false_alarms = int(np.sum(t[rising] < lim))
+        first = int(rising[0]) if rising.size and t[rising[0]] < lim else None
+        if unl is not None:
+            late = rising[t[rising] >= lim]
+            unl_alarm = float(t[late[0]]) if late.size else None
     else:
         false_alarms = int(np.sum(t[rising] < onset - FALSE_ALARM_LEAD_S))
         after = np.flatnonzero(alarm & (t >= onset - FALSE_ALARM_LEAD_S))
         first = int(after[0]) if after.size else None
-    if onset is None and rising.size:
-        first = int(rising[0])
     detected = first is not None and onset is not None
     t_det = float(t[first]) if first is not None else None
     isolated, candidates, costs, channel = None, [], {}, None
     if first is not None:
-        channel = stat_names()[int(np.argmax(over[first]))]
+        names = stat_names()
+        channel = names[int(np.argmax(over[first]))]
         costs = _hypothesis_costs(R, det.resp, rec, t_det)
-        hyp = {h: c for h, c in costs.items() if h != "healthy"}
-        best = min(hyp, key=hyp.get)
-        gain = costs["healthy"] - hyp[best]
-        if gain > 0:
-            tol = 1e-6 * max(1.0, abs(hyp[best]))
-            near = sorted((h for h, c in hyp.items() if c - hyp[best] <= max(0.1 * gain, tol)), key=hyp.get)
-            candidates = list(dict.fromkeys(_isolated_name(h) for h in near))
-            ties = [h for h in near if hyp[h] - hyp[best] <= tol]
-            isolated = _isolated_name(best) if len({_isolated_name(h) for h in ties}) == 1 else None
+        surface = [names.index(f"{o} ({w:g} s)") for w in WINDOWS_S for o in SURFACE_OUTPUTS]
+        if over[first, n_ch - 1] > 1.0 and np.all(over[first, surface] <= 1.0):
+            isolated, candidates = "throttle", ["throttle"]
+        else:
+            isolated, candidates = isolate(costs)
     series = {}
     if keep_series:
         series = {"t_s": t, "x": R["S"]["x"], "ref": R["S"]["ref"], "u_hat": R["u_hat"], "z": R["z"], "W": W,
@@ -337,7 +487,8 @@ def evaluate_flight(rec: FlightRecord, det: Detector, *, keep_series=True) -> Fl
                         detection_delay_s=(t_det - onset) if detected else None,
                         isolated=isolated if onset is not None else None,
                         candidates=candidates if onset is not None else [], false_alarms=false_alarms,
-                        channel=channel, costs=costs, alarm_times_s=alarm_times, series=series)
+                        channel=channel, costs=costs, alarm_times_s=alarm_times, series=series,
+                        unlabelled_from_s=unl, unlabelled_alarm_s=unl_alarm, alarm_channels=alarm_channels)
 
 
 def failure_group(failure):
@@ -381,5 +532,6 @@ def summarize(results) -> dict:
     out["all"] = block(list(results))
     return {"per_type": out, "baseline_keipour_icra2019": BASELINE,
             "settings": {"windows_s": list(WINDOWS_S), "false_alarm_p": FALSE_ALARM_P,
+                         "thrust_arm_s": THRUST_ARM_S, "cusum_drift_mps2": CUSUM_DRIFT_MPS2,
                          "baseline_tau_s": BASELINE_TAU_S, "filter_tau_s": LP_TAU_S,
                          "false_alarm_lead_s": FALSE_ALARM_LEAD_S, "actuators": list(ACTUATORS)}}

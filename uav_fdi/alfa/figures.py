@@ -11,8 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from uav_fdi.alfa.evaluate import stat_names
-from uav_fdi.alfa.identify import RESPONSE_OUTPUTS
+from uav_fdi.alfa.evaluate import n_channel_stats, stat_names
 from uav_fdi.alfa.reader import ACTUATORS
 
 __all__ = ["flight_figure"]
@@ -54,7 +53,7 @@ def flight_figure(result, path) -> Path:
         ax[3].set_ylim(-1.5, 1.5)
     ratio = s["W"] / s["thresholds"]
     for j, name in enumerate(stat_names()):
-        ax[4].plot(t, ratio[:, j], lw=0.9, label=name, ls="-" if j < len(RESPONSE_OUTPUTS) else "--")
+        ax[4].plot(t, ratio[:, j], lw=0.9, label=name, ls="-" if j < n_channel_stats() else "--")
     ax[4].axhline(1.0, color="k", lw=0.8)
     ax[4].set_ylim(0.0, 4.0)  # alarm above 1; larger values clipped
     ax[4].set_ylabel("statistic / threshold\n(solid: channels,\ndashed: GLRs)")

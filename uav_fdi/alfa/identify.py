@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from uav_fdi.alfa.reader import ACTUATORS, FlightRecord
-from uav_fdi.alfa.signals import LP_TAU_S, airborne_mask, flight_signals, logged_commands_f
+from uav_fdi.alfa.signals import LP_TAU_S, airborne_mask, fault_free_time, flight_signals, logged_commands_f
 from uav_fdi.errors import UserInputError
 
 __all__ = ["STATES", "PlantModel", "identify_plant", "ResponseModel", "identify_response", "response_fit",
@@ -95,8 +95,9 @@ def loo_least_squares(blocks):
 
 
 def fault_free_mask(rec: FlightRecord, margin_s: float = 1.0):
-    """Airborne samples known to be fault free (before onset - margin, or all if no failure)."""
-    ok = airborne_mask(rec)
+    """Airborne samples known to be fault free (before onset - margin, or all if no failure; never the
+    mislabelled tail of :func:`~uav_fdi.alfa.reader.label_corrections`)."""
+    ok = airborne_mask(rec) & fault_free_time(rec)
     if rec.onset_s is not None:
         ok &= rec.t_s < rec.onset_s - margin_s
     return ok
@@ -242,8 +243,8 @@ def load_model(path=None) -> dict:
 
 
 #: Outputs of the response model: body rates and specific force.
-RESPONSE_OUTPUTS = ("p", "q", "r", "f_x", "f_y", "f_z", "energy")
-RESPONSE_UNITS = ("rad/s", "rad/s", "rad/s", "m/s^2", "m/s^2", "m/s^2", "m/s^2")
+RESPONSE_OUTPUTS = ("p", "q", "r", "f_x", "f_y", "f_z", "energy", "f_path")
+RESPONSE_UNITS = ("rad/s", "rad/s", "rad/s", "m/s^2", "m/s^2", "m/s^2", "m/s^2", "m/s^2")
 G0 = 9.80665
 
 
@@ -254,14 +255,17 @@ def response_regressors(S, u_f):
 
 
 def response_measured(S):
-    """Measured (filtered) outputs of the response model (K, 7).
+    """Measured (filtered) outputs of the response model (K, 8).
 
-    The last is the specific energy rate over airspeed, ``V' + g h' / V`` (m/s^2):
-    the thrust minus drag per unit mass, which a climb or a dive does not move.
+    The last two are two measurements of the thrust minus drag per unit mass,
+    which a climb or a dive does not move: the specific energy rate over
+    airspeed, ``V' + g h' / V`` (m/s^2, from the airspeed and the GPS climb
+    rate), and the IMU's specific force along the air path
+    (:func:`~uav_fdi.alfa.signals.path_specific_force`).
     """
     V = S["x_f"][:, 0]
     energy = S["xdot_f"][:, 0] + G0 * S["climb_f"] / np.where(V > 1.0, V, np.nan)
-    return np.column_stack([S["x_f"][:, 3:6], S["acc_f"], energy])
+    return np.column_stack([S["x_f"][:, 3:6], S["acc_f"], energy, S["fpath_f"]])
 
 
 @dataclass
@@ -276,9 +280,9 @@ class ResponseModel:
     their mean and each aileron gets half of its column.
     """
 
-    K: np.ndarray        # (7, 5) input columns, order ACTUATORS
-    E: np.ndarray        # (7, 5) roll, |roll|, pitch, airspeed, 1
-    sigma: np.ndarray    # (7,) held-out residual std
+    K: np.ndarray        # (8, 5) input columns, order ACTUATORS
+    E: np.ndarray        # (8, 5) roll, |roll|, pitch, airspeed, 1
+    sigma: np.ndarray    # (8,) held-out residual std
     flights: list
 
     def predict(self, S, u_f):
@@ -293,7 +297,8 @@ class ResponseModel:
     @classmethod
     def from_dict(cls, d):
         try:
-            return cls(K=np.array(d["K"]), E=np.array(d["E"]), sigma=np.array(d["sigma"]), flights=list(d["flights"]))
+            return cls(K=np.array(d["K"], dtype=float), E=np.array(d["E"], dtype=float),
+                       sigma=np.array(d["sigma"], dtype=float), flights=list(d["flights"]))
         except (KeyError, TypeError, ValueError) as exc:
             raise UserInputError(f"alfa response model: bad or missing field ({exc})") from None
 
@@ -312,7 +317,7 @@ def response_mask(rec: FlightRecord, post_fault_s: float = POST_FAULT_S):
     aileron and the rudder from the aileron (equal or proportional in fault-free
     flight).
     """
-    ok = airborne_mask(rec)
+    ok = airborne_mask(rec) & fault_free_time(rec)  # the mislabelled tail: unknown input, left out
     if rec.onset_s is not None:
         ok &= rec.t_s < rec.onset_s + post_fault_s
     return ok

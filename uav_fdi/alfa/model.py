@@ -16,9 +16,9 @@ from __future__ import annotations
 import numpy as np
 
 from uav_fdi.alfa.command import CommandModel, identify_commands
-from uav_fdi.alfa.evaluate import MIN_FAULT_FREE_FLIGHTS, Detector, calibrate
-from uav_fdi.alfa.identify import (PlantModel, ResponseModel, identify_plant, identify_response, load_model,
-                                   save_model)
+from uav_fdi.alfa.evaluate import MIN_FAULT_FREE_FLIGHTS, Detector, calibrate, stat_names
+from uav_fdi.alfa.identify import (RESPONSE_OUTPUTS, PlantModel, ResponseModel, identify_plant, identify_response,
+                                   load_model, model_path, save_model)
 from uav_fdi.errors import UserInputError
 
 __all__ = ["build", "detector_from_file", "plant_from_file"]
@@ -40,23 +40,83 @@ def build(records):
     return payload, det
 
 
+def _model_error(path, key, value, valid):
+    shown = repr(value)
+    if len(shown) > 60:
+        shown = shown[:57] + "..."
+    return UserInputError(f"alfa: model file {path}: {key} = {shown}; expected {valid}; regenerate it with "
+                          "benchmarks/alfa_eval.py --identify")
+
+
+def _vector(d, key, path, n, where):
+    """``d[key]`` as a finite positive float vector of length ``n``, or a :class:`UserInputError` naming it."""
+    valid = f"a list of {n} finite numbers > 0"
+    if key not in d:
+        raise UserInputError(f"alfa: model file {path} has no {where}.{key}; expected {valid}; regenerate it "
+                             "with benchmarks/alfa_eval.py --identify")
+    v = d[key]
+    if not isinstance(v, list) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+        raise _model_error(path, f"{where}.{key}", v, valid)
+    a = np.array(v, dtype=float)
+    if a.shape != (n,):
+        raise _model_error(path, f"{where}.{key}", v, f"{valid} (got {a.size})")
+    bad = np.flatnonzero(~(np.isfinite(a) & (a > 0)))
+    if bad.size:
+        k = int(bad[0])
+        raise _model_error(path, f"{where}.{key}[{k}]", v[k], "a finite number > 0")
+    return a
+
+
+def _section(d, key, path):
+    if not isinstance(d, dict) or key not in d:
+        raise UserInputError(f"alfa: model file {path} has no {key!r} section; expected the sections command_model, "
+                             "response_model, detector and plant_model; regenerate it with "
+                             "benchmarks/alfa_eval.py --identify")
+    if not isinstance(d[key], dict):
+        raise _model_error(path, key, d[key], "an object")
+    return d[key]
+
+
 def detector_from_file(path=None, *, glr=False) -> Detector:
-    """The evaluation's models and thresholds from the model file (``glr``: also alarm on the GLRs)."""
+    """The evaluation's models and thresholds from the model file (``glr``: also alarm on the GLRs).
+
+    Every section is checked before use: the thresholds are one finite positive number per detection statistic
+    (:func:`~uav_fdi.alfa.evaluate.stat_names`), ``sigma_z`` one per residual channel, and a ``plant_model``
+    section must be present; a bad value is a :class:`UserInputError` naming the file, the key, the value and
+    the valid range.
+
+    Parameters
+    ----------
+    path : path, optional
+        The model file (default ``aircraft/carbonz-t28/model.json``).
+    glr : bool
+        Also alarm on the per-hypothesis likelihood ratios.
+    """
+    shown = path if path else model_path()
     d = load_model(path)
+    for key in ("command_model", "response_model", "detector", "plant_model"):
+        _section(d, key, shown)
+    dd = d["detector"]
+    thresholds = _vector(dd, "thresholds", shown, len(stat_names()), "detector")
+    sigma_z = _vector(dd, "sigma_z", shown, len(RESPONSE_OUTPUTS), "detector")
     try:
         cmd = CommandModel.from_dict(d["command_model"])
         resp = ResponseModel.from_dict(d["response_model"])
-        dd = d["detector"]
-        return Detector(cmd=cmd, resp=resp, sigma_z=np.array(dd["sigma_z"]), thresholds=np.array(dd["thresholds"]),
-                        flights=list(dd["flights"]), glr=bool(glr))
+        flights = list(dd["flights"])
     except (KeyError, TypeError) as exc:
-        raise UserInputError(f"alfa: model file has no field {exc}; regenerate it with "
+        raise UserInputError(f"alfa: model file {shown} has no field {exc}; regenerate it with "
                              "benchmarks/alfa_eval.py --identify") from None
+    if resp.K.shape != (len(RESPONSE_OUTPUTS), 5) or resp.sigma.shape != (len(RESPONSE_OUTPUTS),):
+        raise _model_error(shown, "response_model.K", resp.K.shape, f"{len(RESPONSE_OUTPUTS)} x 5 gains and "
+                           f"{len(RESPONSE_OUTPUTS)} sigma values (outputs {', '.join(RESPONSE_OUTPUTS)})")
+    _vector(d["response_model"], "sigma", shown, len(RESPONSE_OUTPUTS), "response_model")
+    return Detector(cmd=cmd, resp=resp, sigma_z=sigma_z, thresholds=thresholds, flights=flights, glr=bool(glr))
 
 
 def plant_from_file(path=None) -> PlantModel:
     """The identified T-28 plant model of a model file (default: the committed ``aircraft/carbonz-t28/model.json``)."""
-    return PlantModel.from_dict(load_model(path)["plant_model"])
+    shown = path if path else model_path()
+    return PlantModel.from_dict(_section(load_model(path), "plant_model", shown))
 
 
 def write(records, path):

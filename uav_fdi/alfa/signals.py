@@ -20,9 +20,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from uav_fdi.alfa.reader import FlightRecord
+from uav_fdi.alfa.reader import FlightRecord, air_velocity
 
-__all__ = ["LP_TAU_S", "lowpass", "cached", "logged_commands_f", "filtered_derivative", "flight_signals", "airborne_mask"]
+__all__ = ["LP_TAU_S", "lowpass", "cached", "logged_commands_f", "filtered_derivative", "flight_signals", "airborne_mask",
+           "path_specific_force", "ned_to_body", "fault_free_time"]
 
 #: Time constant of the common low-pass, s (the servo outputs are logged at 3 Hz).
 LP_TAU_S = 0.5
@@ -65,6 +66,45 @@ def airborne_mask(rec: FlightRecord, settle_s: float = 5.0):
     return ok
 
 
+def fault_free_time(rec: FlightRecord):
+    """Samples not known to be faulty: all, minus the tail of a mislabelled flight (``rec.unlabelled_from_s``)."""
+    if rec.unlabelled_from_s is None:
+        return np.ones(len(rec.t_s), dtype=bool)
+    return rec.t_s < rec.unlabelled_from_s
+
+
+def ned_to_body(v_ned, euler):
+    """Rotate NED vectors (K, 3) into body FRD axes with the roll, pitch, yaw angles (K, 3), rad.
+
+    Example
+    -------
+    >>> ned_to_body(np.array([[1.0, 0.0, 0.0]]), np.array([[0.0, 0.0, np.pi / 2]])).round(12).tolist()
+    [[0.0, -1.0, 0.0]]
+    """
+    phi, th, psi = np.asarray(euler, float).T
+    n, e, d = np.asarray(v_ned, float).T
+    x1, y1 = np.cos(psi) * n + np.sin(psi) * e, -np.sin(psi) * n + np.cos(psi) * e
+    x2, z2 = np.cos(th) * x1 - np.sin(th) * d, np.sin(th) * x1 + np.cos(th) * d
+    y3, z3 = np.cos(phi) * y1 + np.sin(phi) * z2, -np.sin(phi) * y1 + np.cos(phi) * z2
+    return np.column_stack([x2, y3, z3])
+
+
+def path_specific_force(rec: FlightRecord):
+    """The IMU's specific force along the air path, m/s^2: ``f . v_air / |v_air|`` in body axes.
+
+    The air velocity is the GPS ground velocity plus the wind estimate
+    (:func:`~uav_fdi.alfa.reader.air_velocity`), rotated into body axes with the
+    measured attitude.  Kinematically ``f . u = V' + g sin(gamma)``: thrust minus
+    drag per unit mass, ``(T - D)/m``, measured by the accelerometer instead of
+    the GPS and airspeed (so it does not return to zero in a steady glide, as
+    the body-x specific force does).
+    """
+    va = ned_to_body(air_velocity(rec.vel_ned_mps, rec.wind_ned_mps), rec.euler_rad)
+    speed = np.linalg.norm(va, axis=1)
+    u = va / np.where(speed > 1.0, speed, np.nan)[:, None]
+    return np.sum(rec.accel_mps2 * u, axis=1)
+
+
 _CACHE: dict = {}
 
 
@@ -88,8 +128,9 @@ def _flight_signals(rec: FlightRecord, tau=LP_TAU_S):
 
     Returns a dict of arrays (K rows): ``x`` (V, phi, theta, p, q, r), ``x_f``,
     ``xdot_f`` (derivative of x_f), ``acc`` and ``acc_f`` (specific force FRD),
-    ``ref`` (phi_cmd, theta_cmd, V_cmd), ``ref_f`` and ``climb_f`` (filtered
-    climb rate from the GPS velocity).  Reads no logged output.
+    ``ref`` (phi_cmd, theta_cmd, V_cmd), ``ref_f``, ``climb_f`` (filtered
+    climb rate from the GPS velocity) and ``fpath_f`` (filtered
+    :func:`path_specific_force`).  Reads no logged output.
     """
     dt = 1.0 / rec.rate_hz
     x = np.column_stack([rec.airspeed_mps, rec.euler_rad[:, 0], rec.euler_rad[:, 1], rec.omega_radps])
@@ -98,7 +139,7 @@ def _flight_signals(rec: FlightRecord, tau=LP_TAU_S):
     acc_f = lowpass(rec.accel_mps2, dt, tau)
     climb = -rec.vel_ned_mps[:, 2]
     return {"x": x, "x_f": x_f, "xdot_f": filtered_derivative(x, x_f, tau), "acc": rec.accel_mps2,
-            "climb_f": lowpass(climb, dt, tau),
+            "climb_f": lowpass(climb, dt, tau), "fpath_f": lowpass(path_specific_force(rec), dt, tau),
             "acc_f": acc_f, "ref": ref, "ref_f": lowpass(ref, dt, tau)}
 
 
