@@ -1,4 +1,5 @@
-"""`uav-fdi campaign`: process pool, interruption (SIGINT, SIGKILL) and --resume, Dask LocalCluster, bad input."""
+"""`uav-fdi campaign`: process pool, interruption (SIGINT, SIGTERM, SIGKILL) and --resume, write failures, Dask
+LocalCluster, bad input."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import io
 import json
 import os
 import re
+import resource
 import shutil
 import signal
 import subprocess
@@ -222,7 +224,7 @@ def test_bad_output_folder_and_options_exit_2(spec_file, finished, tmp_path):
     afile.write_text("x")
     for args, pattern in (
             (["--out", afile], r"--out: .*a-file is a file, not a folder"),
-            (["--out", afile / "sub"], r"--out: cannot write the results file .*\(Not a directory\)"),
+            (["--out", afile / "sub"], r"--out: .*a-file/sub lies under .*a-file, which is a file, not a folder"),
             (["--out", out], r"--out: .*results\.jsonl already holds 8 finished flights of campaign 'cli'; pass "
                              r"--resume"),
             (["--out", out, "--workers", "0"], r"--workers: expected a positive integer, got '0'"),
@@ -242,3 +244,58 @@ def test_cli_subprocess_error_is_one_line_without_traceback(tmp_path):
                         r"\(arm_after_s = 8 s in .*fdi\.toml\), so the fault could not be detected; give onsets later "
                         r"than 8 s\n", p.stderr), p.stderr
     assert not (tmp_path / "o").exists()  # validated before anything is written
+
+
+# ---- write failures and SIGTERM ------------------------------------------------------------------------------------
+def _file_size_limit(nbytes):
+    def set_limit():  # in the child: what a full disk does to every write, without filling one
+        resource.setrlimit(resource.RLIMIT_FSIZE, (nbytes, resource.RLIM_INFINITY))
+    return set_limit
+
+
+@pytest.mark.parametrize("limit, timeseries", [(10_000, False), (200 * 1024, True), (25_000, False)],
+                         ids=["results-row", "flight-log", "summary-files"])
+def test_write_failure_exit_2_then_resume_completes_in_place(reference, spec_file, tmp_path, limit, timeseries):
+    """Under a file-size limit the run stops with exit 2 and one line; what finished is intact, and --resume after
+    the limit is lifted completes the run in the same folder to the uninterrupted summary, every flight once."""
+    ts = [] if timeseries else ["--no-timeseries"]
+    env = {**ENV, "UAV_FDI_CACHE_DIR": "none"}  # the design cache's own writes would warn under the limit
+    p = subprocess.run([sys.executable, "-m", "uav_fdi.cli", "campaign", str(spec_file), "--out", str(tmp_path),
+                        "--workers", "2", "--chunk-size", "1", *ts], cwd=ROOT, env=env, capture_output=True,
+                       text=True, timeout=300, preexec_fn=_file_size_limit(limit))
+    assert p.returncode == 2, p.stderr
+    assert "Traceback" not in p.stderr
+    errors = [ln for ln in p.stderr.splitlines() if ln.startswith("error:")]
+    assert len(errors) == 1, p.stderr
+    assert re.search(r"\d of 8 flights are saved in .*results\.jsonl: free space, raise the file-size limit or fix the "
+                     r"permissions, then run the same command with --resume", errors[0]), errors[0]
+    results = tmp_path / "results.jsonl"
+    kept = results.read_bytes().splitlines(keepends=True)
+    kept = kept if not kept or kept[-1].endswith(b"\n") else kept[:-1]  # a torn last row is no flight's
+    before = Counter(r["key"] for r in map(json.loads, kept) if r["kind"] == "flight")
+    assert set(before.values()) <= {1} and set(before) <= set(reference["flights"])
+    rc, out, err = _run(spec_file, "--out", tmp_path, "--workers", 2, "--resume", *ts)
+    assert rc == 0, err
+    assert results.read_bytes().startswith(b"".join(kept))  # everything finished stayed as it was
+    assert_same(_flights(results), reference["flights"], "flights")
+    assert_same(_strip(json.loads((tmp_path / "summary.json").read_text())), reference["summary"])
+
+
+def test_sigterm_is_an_interruption_then_resume_gives_the_uninterrupted_result(reference, spec_file, tmp_path):
+    results = tmp_path / "results.jsonl"
+    p = _start(spec_file, "--out", tmp_path, "--workers", 2, "--chunk-size", 1, "--no-timeseries",
+               start_new_session=True)
+    _wait_for_flights(results, 2, p)
+    os.killpg(p.pid, signal.SIGTERM)  # the campaign, its fork server and its workers, as a service manager does
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 128 + signal.SIGTERM, err
+    assert re.search(rf"interrupted: \d of {N} flights are saved in .*results\.jsonl; run the same command with "
+                     r"--resume", err), err
+    assert "Traceback" not in err and "a task failed" not in err
+    done = len(_flights(results))
+    assert 2 <= done < N
+    rc, out, err = _run(spec_file, "--out", tmp_path, "--workers", 2, "--resume", "--no-timeseries")
+    assert rc == 0, err
+    assert f"{done} already done" in out
+    assert_same(_flights(results), reference["flights"], "flights")
+    assert_same(_strip(json.loads((tmp_path / "summary.json").read_text())), reference["summary"])

@@ -18,7 +18,11 @@ field, the value, the allowed range and a fix.  All raise
 * :func:`readable_file` / :func:`read_bytes` / :func:`read_text` -- input files,
   checked to exist, be files (not folders) and be readable;
 * :func:`writable_folder` / :func:`output_file` -- output places, checked
-  writable (by creating and removing a probe file) *before* any work starts.
+  writable (by creating and removing a probe file) *before* any work starts;
+* :func:`output_path` -- the one check every command that writes makes on its
+  output option before the work starts: each name within the file system's
+  limit (:func:`check_path_names`), the parent writable, nothing of the
+  user's overwritten.
 
 Physical bounds used by several readers are named here: :data:`MAX_AIRSPEED_MPS`
 (Mach 0.3 at sea level, the limit of the incompressible aerodynamic model),
@@ -60,6 +64,10 @@ __all__ = [
     "read_text",
     "writable_folder",
     "output_file",
+    "output_path",
+    "check_path_names",
+    "name_max",
+    "DEFAULT_NAME_MAX",
 ]
 
 #: Highest airspeed any reader accepts, m/s: Mach 0.3 at sea level, where the
@@ -71,6 +79,11 @@ MAX_ALTITUDE_M = 10000.0
 MAX_NAME_LEN = 64
 #: Longest scenario or flight name (it becomes part of the log file names).
 MAX_FLIGHT_NAME_LEN = 200
+
+#: Longest file or folder name, in bytes, when the file system does not say (ext4, XFS, APFS, NTFS: 255).
+DEFAULT_NAME_MAX = 255
+#: Longest whole path, in bytes, when the system does not say (Linux: 4096).
+DEFAULT_PATH_MAX = 4096
 
 _SAFE = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]*")
 
@@ -240,6 +253,124 @@ def read_text(path, field: str, *, what: str = "file") -> str:
         raise UserInputError(f"{field}: {path} is not a UTF-8 text file; give a text {what}") from None
 
 
+def _pathconf(folder, name: str, default: int) -> int:
+    try:
+        v = os.pathconf(folder, name)
+    except (OSError, ValueError, AttributeError):  # not a folder, no such limit, or a platform without pathconf
+        return default
+    return int(v) if v and v > 0 else default
+
+
+def name_max(folder) -> int:
+    """The longest name (bytes) of a file or folder in ``folder``: ``PC_NAME_MAX``, else :data:`DEFAULT_NAME_MAX`."""
+    return _pathconf(folder, "PC_NAME_MAX", DEFAULT_NAME_MAX)
+
+
+def _is_dir(p: Path) -> bool:
+    try:
+        return p.is_dir()
+    except (OSError, ValueError):
+        return False
+
+
+def check_path_names(path, field: str) -> Path:
+    """``path`` as a Path, checked to be one the file system can hold, before anything is made.
+
+    Every name component must be at most :func:`name_max` bytes (of the
+    deepest existing folder on the way), the whole path at most the system's
+    ``PC_PATH_MAX``, with no NUL character and encodable as a file name.
+
+    Example
+    -------
+    >>> check_path_names("x" * 300, "--out")
+    Traceback (most recent call last):
+    ...
+    uav_fdi.errors.UserInputError: --out: the name 'xxxxxxxxxxxxxxxxxxxxxxxx...' is 300 bytes, more than the 255 \
+the file system allows for one name; give a shorter name
+    """
+    text = os.fspath(path)
+    if isinstance(text, bytes):
+        text = os.fsdecode(text)
+    if not text:
+        raise UserInputError(f"{field}: an empty path; give a file or folder name")
+    if "\x00" in text:
+        raise UserInputError(f"{field}: {text[:60]!r} holds a NUL character, which no file name can; give another "
+                             "name")
+    p = Path(text)
+    try:
+        full = os.fsencode(os.path.abspath(text))
+        parts = [(part, os.fsencode(part)) for part in p.parts]
+    except UnicodeEncodeError:
+        raise UserInputError(f"{field}: {text[:60]!r} cannot be encoded as a file name on this system; use other "
+                             "characters") from None
+    known = Path(p.anchor) if p.is_absolute() else Path(".")
+    for part, raw in (parts[1:] if p.is_absolute() else parts):
+        limit = name_max(known)
+        if len(raw) > limit:
+            shown = part if len(part) <= 24 else part[:24] + "..."
+            raise UserInputError(f"{field}: the name {shown!r} is {len(raw)} bytes, more than the {limit} the file "
+                                 "system allows for one name; give a shorter name")
+        nxt = known / part
+        if _is_dir(nxt):
+            known = nxt
+    limit = _pathconf(known, "PC_PATH_MAX", DEFAULT_PATH_MAX)
+    if len(full) >= limit:
+        raise UserInputError(f"{field}: the path is {len(full)} bytes, more than the {limit - 1} the system allows; "
+                             "give a shorter path")
+    return p
+
+
+def _probe(folder: Path, field: str) -> None:
+    """Create and remove a probe file in ``folder`` (holds for root on a read-only file system and for ACLs)."""
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".uav-fdi-write-check-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise UserInputError(f"{field}: cannot write into {folder} ({exc.strerror}); give a folder you can write to") \
+            from None
+
+
+def output_path(path, field: str, *, folder: bool = False, create: bool = True, overwrite: bool = False) -> Path:
+    """The check of an output option (file or folder) before any work starts; returns it as a Path.
+
+    Every name component within the file system's limit and the whole path
+    within the system's (:func:`check_path_names`); the parent writable; for a
+    file (``folder=False``): not a folder and, unless ``overwrite``, not an
+    existing file (see :func:`output_file`); for a folder: not a file, and
+    created now (``create``) or, with ``create=False``, either an existing
+    writable folder or one that can be made in the nearest existing folder
+    above it (nothing is made yet).
+
+    Example
+    -------
+    >>> import tempfile
+    >>> d = Path(tempfile.mkdtemp())
+    >>> output_path(d / "out.json", "--out") == d / "out.json"
+    True
+    >>> output_path(d / ("y" * 256), "--out-dir", folder=True)
+    Traceback (most recent call last):
+    ...
+    uav_fdi.errors.UserInputError: --out-dir: the name 'yyyyyyyyyyyyyyyyyyyyyyyy...' is 256 bytes, more than the 255 \
+the file system allows for one name; give a shorter name
+    """
+    p = check_path_names(path, field)
+    if not folder:
+        return output_file(p, field, overwrite=overwrite)
+    if create:
+        return writable_folder(p, field, create=True)
+    if p.exists() and not p.is_dir():
+        raise UserInputError(f"{field}: {p} is a file, not a folder; give a folder path")
+    if p.is_dir():
+        _probe(p, field)
+        return p
+    up = next((q for q in p.parents if q.exists()), Path("."))
+    if not up.is_dir():
+        raise UserInputError(f"{field}: {p} lies under {up}, which is a file, not a folder; give another folder")
+    _probe(up, field)
+    return p
+
+
 def writable_folder(folder, field: str, *, create: bool = True) -> Path:
     """``folder`` as a Path, checked (and, if ``create``, created) writable before any work starts.
 
@@ -247,7 +378,7 @@ def writable_folder(folder, field: str, *, create: bool = True) -> Path:
     read-only file system and for access-control lists, where permission bits
     would mislead.
     """
-    p = Path(folder)
+    p = check_path_names(folder, field)
     if p.exists() and not p.is_dir():
         raise UserInputError(f"{field}: {p} is a file, not a folder; give a folder path")
     parent = next((q for q in p.parents if q.exists()), None)
@@ -273,7 +404,7 @@ def output_file(path, field: str, *, overwrite: bool = True) -> Path:
     Its folder must exist and be writable; ``path`` must not be a folder, and
     must not exist unless ``overwrite``.
     """
-    p = Path(path)
+    p = check_path_names(path, field)
     if p.is_dir():
         raise UserInputError(f"{field}: {p} is a folder; give a file name (e.g. {p / 'out.json'})")
     if p.exists() and not overwrite:

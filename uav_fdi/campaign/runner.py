@@ -20,7 +20,10 @@ when time series are on) and return only summaries; this process appends
 each finished flight's record to ``<out>/results.jsonl``
 (:class:`~uav_fdi.campaign.results.ResultsFile`).  SIGINT or SIGTERM stops
 the run: results already back are recorded, the workers are stopped and
-:class:`CampaignInterrupted` tells how to resume.
+:class:`CampaignInterrupted` tells how to resume.  A write that fails (disk
+full, a file-size limit, permissions) stops it the same way with
+:class:`CampaignWriteFailed`: everything finished stays in the results file,
+and ``--resume`` completes the run in the same folder once the cause is gone.
 
 Example
 -------
@@ -57,7 +60,7 @@ from uav_fdi.runtime.scenario import DEFAULT_RATE_HZ
 from uav_fdi.threads import one_blas_thread_for_children
 
 __all__ = ["run_campaign", "fly_task", "plan_tasks", "CampaignRun", "CampaignInterrupted", "CampaignFailed",
-           "MAX_AUTO_TASK_BYTES", "MAX_PADDING", "OUTPUT_NAMES"]
+           "CampaignWriteFailed", "MAX_AUTO_TASK_BYTES", "MAX_PADDING", "OUTPUT_NAMES"]
 
 #: What a campaign writes into its folder besides results.jsonl (a new campaign refuses a folder holding any).
 OUTPUT_NAMES = ("summary.json", "summary.csv", "confusion.csv", "confusion.png", "delays.png", "flights")
@@ -71,16 +74,33 @@ MAX_PADDING = 1.25
 
 
 class CampaignInterrupted(Exception):
-    """SIGINT/SIGTERM stopped the campaign; what finished is saved."""
+    """SIGINT/SIGTERM stopped the campaign; what finished is saved.  ``signum``: the signal (exit code 128 + it)."""
 
-    def __init__(self, done, total, path):
-        self.done, self.total, self.path = done, total, path
+    def __init__(self, done, total, path, signum=signal.SIGINT):
+        self.done, self.total, self.path, self.signum = done, total, path, int(signum)
         super().__init__(f"interrupted: {done} of {total} flights are saved in {path}; run the same command with "
                          f"--resume to fly the other {total - done}")
 
 
 class CampaignFailed(Exception):
     """A task failed outside a flight (a worker died, a log could not be written); what finished is saved."""
+
+
+class CampaignWriteFailed(CampaignFailed):
+    """A file of the campaign could not be written (disk full, file-size limit, permissions); what finished is
+    saved, and ``--resume`` completes the run in place once the cause is gone."""
+
+
+def _write_failed(exc, n_done, total, path, folder) -> CampaignWriteFailed:
+    """The one-line error of a write that failed: what could not be written, what is saved, how to go on."""
+    if isinstance(exc, UserInputError):  # a flight's log (uav_fdi.runtime.loop.write_flight_log): its first clause
+        why = str(exc).split("; ")[0]
+    else:
+        what = getattr(exc, "filename", None) or folder
+        why = f"cannot write into {what} ({exc.strerror or exc})" if exc.strerror else f"{exc}"
+    return CampaignWriteFailed(f"{why}; {n_done} of {total} flights are saved in {path}: free space, raise the "
+                               "file-size limit or fix the permissions, then run the same command with --resume to "
+                               "complete it in this folder")
 
 
 @dataclass
@@ -248,7 +268,8 @@ class _Inline:
 
 
 def _worker_init():
-    # a terminal's Ctrl-C reaches the whole process group: the main process stops the workers itself
+    # a terminal's Ctrl-C reaches the whole process group: the main process stops the workers itself (a SIGTERM to
+    # the group kills them, and the broken pool that leaves is taken as the interruption it is)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
@@ -394,7 +415,8 @@ def run_campaign(spec, out, *, workers: int = 1, scheduler: str | None = None, r
     UserInputError
         Bad ``out`` or options; nothing already in the results file changes.
     CampaignInterrupted, CampaignFailed
-        The run stopped early; every finished flight is saved.
+        The run stopped early (a signal; a task failed, or :class:`CampaignWriteFailed`: a file could not be
+        written); every finished flight is saved and ``resume=True`` completes the run in place.
     """
     stream = sys.stderr if stream is None else stream
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -409,6 +431,8 @@ def run_campaign(spec, out, *, workers: int = 1, scheduler: str | None = None, r
     ours = (out / RESULTS_NAME).is_file() and (out / RESULTS_NAME).stat().st_size > 0
     if out.is_dir() and not ours:  # a new campaign: nothing of the user's in the folder is overwritten
         clash = [n for n in OUTPUT_NAMES if (out / n).exists()]
+        if clash == ["flights"] and (out / RESULTS_NAME).is_file():  # what a run that stopped before its first
+            clash = []                                                  # record (a write failure) leaves
         if clash:
             raise UserInputError(f"--out: {out / clash[0]} exists and is not from a campaign run in this folder "
                                  f"({', '.join(clash)}); nothing is overwritten: give a new or empty --out folder, "
@@ -429,6 +453,7 @@ def run_campaign(spec, out, *, workers: int = 1, scheduler: str | None = None, r
             results.close()
             raise UserInputError(f"--out: cannot create {log_dir} ({exc.strerror}); give a writable folder") from None
     stop = threading.Event()
+    got = []  # the signal that stopped the run
     ex = None
     old = {}
     n_done = len(done)
@@ -442,6 +467,7 @@ def run_campaign(spec, out, *, workers: int = 1, scheduler: str | None = None, r
         n_workers = ex.workers
 
         def on_signal(signum, frame):
+            got.append(signum)
             stop.set()
             if inline:
                 raise KeyboardInterrupt
@@ -470,12 +496,18 @@ def run_campaign(spec, out, *, workers: int = 1, scheduler: str | None = None, r
                 record(ex.poll(0.2))
         except KeyboardInterrupt:
             stop.set()
+        except (OSError, UserInputError) as exc:  # results.jsonl or a flight's log could not be written
+            if not stop.is_set():
+                ex.close(kill=True)
+                ex = None
+                raise _write_failed(exc, n_done, len(spec.flights), results.path, out) from None
         except Exception as exc:
-            ex.close(kill=True)
-            ex = None
-            raise CampaignFailed(f"a task failed ({type(exc).__name__}: {exc}); {n_done} of {len(spec.flights)} "
-                                 f"flights are saved in {results.path}; fix the cause and run the same command "
-                                 "with --resume") from exc
+            if not stop.is_set():  # a worker killed by the signal that stops the run is no failure
+                ex.close(kill=True)
+                ex = None
+                raise CampaignFailed(f"a task failed ({type(exc).__name__}: {exc}); {n_done} of "
+                                     f"{len(spec.flights)} flights are saved in {results.path}; fix the cause and "
+                                     "run the same command with --resume") from exc
         if stop.is_set():
             if not inline:
                 try:
@@ -484,7 +516,7 @@ def run_campaign(spec, out, *, workers: int = 1, scheduler: str | None = None, r
                     pass
             ex.close(kill=True)
             ex = None
-            raise CampaignInterrupted(n_done, len(spec.flights), results.path)
+            raise CampaignInterrupted(n_done, len(spec.flights), results.path, got[0] if got else signal.SIGINT)
         ex.close(kill=False)
         ex = None
     finally:
@@ -499,13 +531,16 @@ def run_campaign(spec, out, *, workers: int = 1, scheduler: str | None = None, r
     header, records, read_notes = read_results(results.path)
     notes += [n for n in read_notes if n not in notes]
     summary = campaign_summary(records, name=spec.name, spec_id=spec.spec_id, n_flights=len(spec.flights))
-    paths = write_summary(summary, out)
-    paths["results"] = results.path
-    if figures:
-        from uav_fdi.campaign.plots import plot_confusion, plot_delays
+    try:
+        paths = write_summary(summary, out)
+        paths["results"] = results.path
+        if figures:
+            from uav_fdi.campaign.plots import plot_confusion, plot_delays
 
-        paths["confusion_png"] = plot_confusion(summary, out / "confusion.png")
-        paths["delays_png"] = plot_delays(records, out / "delays.png")
+            paths["confusion_png"] = plot_confusion(summary, out / "confusion.png")
+            paths["delays_png"] = plot_delays(records, out / "delays.png")
+    except OSError as exc:  # every flight is recorded: --resume only writes the summary again
+        raise _write_failed(exc, len(records), len(spec.flights), results.path, out) from None
     return CampaignRun(summary=summary, out=out, paths=paths, flown=len(records) - len(done),
                        resumed_from=len(done), wall_s=wall, workers=n_workers,
                        chunk_size=chunk, notes=notes)

@@ -29,6 +29,10 @@ def run(folder, *, model=None, out=None, figures=True, glr=False):
     from uav_fdi.alfa.observer_check import run_uidfo, uidfo_check
     from uav_fdi.alfa.reader import find_flights, read_flight
 
+    if out is not None:  # the output folder's names and parent, before anything is read or designed
+        from uav_fdi.validation import output_path
+
+        output_path(out, "--out", folder=True, create=False)
     flights = find_flights(folder)
     det = detector_from_file(model, glr=glr)
     plant = plant_from_file(model)

@@ -31,7 +31,7 @@ def _run_calibrate(args) -> int:
     bad = [b for b in backends if b not in ("builtin", "jsbsim")]
     if bad:
         raise UserInputError(f"--backends: unknown back-end(s) {', '.join(bad)}; choose from builtin, jsbsim")
-    from uav_fdi.validation import MAX_AIRSPEED_MPS, integer, number, output_file
+    from uav_fdi.validation import MAX_AIRSPEED_MPS, integer, number, output_path
 
     seeds = [integer(v, "--seeds", lo=0, hi=2**32 - 1) for v in _csv(int, "--seeds")(args.seeds)]
     speeds = [number(v, "--airspeeds-mps", lo=0.0, lo_open=True, hi=MAX_AIRSPEED_MPS, unit="m/s")
@@ -45,7 +45,7 @@ def _run_calibrate(args) -> int:
         raise UserInputError(f"--duration-s: {args.duration_s:g} s is out of range; allowed: [15, 3600] s")
     if not (math.isfinite(args.margin) and 1.0 <= args.margin <= 100.0):
         raise UserInputError(f"--margin: must be in [1, 100], got {args.margin}")
-    out = output_file(args.out if args.out else fdi_file(args.aircraft), "--out")  # before the flights
+    out = output_path(args.out if args.out else fdi_file(args.aircraft), "--out", overwrite=True)  # before the flights
 
     def progress(f):
         if not args.json:

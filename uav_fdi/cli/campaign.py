@@ -106,7 +106,7 @@ def _duration(s: float) -> str:
 
 def run(args) -> int:
     """Run ``uav-fdi campaign`` with the parsed options; the exit code."""
-    from uav_fdi.campaign.runner import CampaignFailed, CampaignInterrupted, run_campaign
+    from uav_fdi.campaign.runner import CampaignFailed, CampaignInterrupted, CampaignWriteFailed, run_campaign
     from uav_fdi.campaign.spec import load_campaign
     from uav_fdi.campaign.summary import format_summary
 
@@ -119,6 +119,9 @@ def run(args) -> int:
 
     spec = load_campaign(args.spec, confirm=confirm)
     out = Path(args.out) if args.out else Path("logs") / "campaigns" / spec.name  # the name is file-name-safe
+    from uav_fdi.validation import output_path
+
+    output_path(out, "--out", folder=True, create=False)  # names, parent writable; the runner makes it
     if args.resume and not (out / "results.jsonl").is_file():
         raise UserInputError(f"--resume: {out} holds no results.jsonl, so there is nothing to resume; check the "
                              "--out folder, or leave --resume out to start the campaign")
@@ -128,7 +131,10 @@ def run(args) -> int:
                            progress=True)
     except CampaignInterrupted as exc:
         print(str(exc), file=sys.stderr)
-        return 130
+        return 128 + exc.signum  # 130 after SIGINT, 143 after SIGTERM
+    except CampaignWriteFailed as exc:  # disk full, a file-size limit, permissions: resumable in place
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     except CampaignFailed as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

@@ -7,9 +7,9 @@ __all__ = ["register"]
 
 def _run_demo(args) -> int:
     from uav_fdi.studies.demo import run_demo
-    from uav_fdi.validation import writable_folder
+    from uav_fdi.validation import output_path
 
-    out = writable_folder(args.out_dir, "--out-dir")
+    out = output_path(args.out_dir, "--out-dir", folder=True)
     run_demo(backend=args.backend, out_dir=out, ftc=args.ftc)
     return 0
 

@@ -356,6 +356,10 @@ def run(args, stdout=None):
     if getattr(args, "method", "uidfo") == "smo-robust":
         return run_robust(args, stream)
     _check_method_options(args)
+    if getattr(args, "bode", None):
+        from uav_fdi.validation import output_path
+
+        output_path(args.bode, "--bode", overwrite=True)  # before the design
     model = load_system(**{k: getattr(args, k, None) for k in ("trim", "backend", "system", "airspeed_mps", "altitude_m",
                                                                 "unknown_inputs", "G_columns", "measured_states")},
                         method=getattr(args, "method", "uidfo") or "uidfo")

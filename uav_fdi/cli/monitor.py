@@ -94,7 +94,7 @@ def run(args) -> int:
     import io
 
     from uav_fdi.mavlink.warning_log import WarningLog
-    from uav_fdi.validation import output_file, readable_file
+    from uav_fdi.validation import output_path, readable_file
 
     source = open_source(args.telemetry)
     if source[0] == "tlog":
@@ -122,7 +122,7 @@ def run(args) -> int:
     out = open_output(args.mavlink, "--mavlink")
     status, tlog = None, None
     if args.tlog:
-        path = output_file(args.tlog, "--tlog", overwrite=False)
+        path = output_path(args.tlog, "--tlog", overwrite=False)
         tlog = TlogWriter(path)
     if out is not None or tlog is not None:
         status = StatusStream(out, tlog, sysid=args.sysid or 1)

@@ -14,7 +14,6 @@ from __future__ import annotations
 import json
 import math
 import sys
-from pathlib import Path
 
 from uav_fdi.errors import UserInputError
 from uav_fdi.reproduce.registry import REGISTRY
@@ -41,7 +40,7 @@ def puma_arguments(p):
 
 def run_puma(args) -> int:
     """Run ``uav-fdi reproduce puma560-nsosm``."""
-    from uav_fdi.reproduce.puma560_nsosm import Settings, metrics, simulate
+    from uav_fdi.reproduce.puma560_nsosm import Settings, metrics, simulate, step_count
 
     if not (math.isfinite(args.dt_s) and 0 < args.dt_s <= 1e-2):
         raise UserInputError(f"--dt-s: must be in (0, 0.01] s, got {args.dt_s:g}; the paper's step is 1e-4")
@@ -51,10 +50,10 @@ def run_puma(args) -> int:
         raise UserInputError(f"--t-end-s: must exceed {s.t_fault_s + s.converged_after_s:g} s (fault at "
                              f"{s.t_fault_s:g} s, errors measured from {s.converged_after_s:g} s after it), "
                              f"got {args.t_end_s:g}")
-    out = Path(args.out_dir)
-    if out.exists() and not out.is_dir():
-        raise UserInputError(f"--out-dir: {out} exists and is not a folder; choose another path")
-    out.mkdir(parents=True, exist_ok=True)
+    step_count(s.dt_s, s.t_end_s)  # at most 1,000,000 steps, like a flight: before anything is allocated
+    from uav_fdi.validation import output_path
+
+    out = output_path(args.out_dir, "--out-dir", folder=True)
     steps = int(round(s.t_end_s / s.dt_s))
     print(f"simulating {s.t_end_s:g} s at dt {s.dt_s:g} s ({steps} steps), fault-free and {args.fault} together",
           file=sys.stderr)

@@ -75,10 +75,10 @@ def _print_trim_text(payload: dict, out) -> None:
 def _cmd_trim(args) -> int:
     from uav_fdi.linear.linearize import trim_and_linearize
     from uav_fdi.linear.trim import validate_condition
-    from uav_fdi.validation import output_file
+    from uav_fdi.validation import output_path
 
     validate_condition(args.airspeed_mps, args.altitude_m, math.radians(args.bank_deg))
-    out = output_file(args.out, "--out") if args.out else None  # checked before the trim
+    out = output_path(args.out, "--out", overwrite=True) if args.out else None  # checked before the trim
     lm = trim_and_linearize(args.backend, args.airspeed_mps, args.altitude_m, math.radians(args.bank_deg),
                             aircraft=args.aircraft)
     if out is not None:

@@ -24,7 +24,6 @@ Example
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field, replace
@@ -32,10 +31,12 @@ from pathlib import Path
 
 import numpy as np
 
+from uav_fdi.diagnosis.active import ActiveSettings, parse_active_table
 from uav_fdi.diagnosis.sensor_monitor import SensorMonitorSettings
 from uav_fdi.dynamics.interface import SENSOR_USER_UNITS
 from uav_fdi.aircraft.params import ACTUATOR_NAMES, aircraft_dir
 from uav_fdi.errors import UserInputError
+from uav_fdi.settings_schema import check
 from uav_fdi.validation import known_keys, number, read_text
 
 __all__ = ["DiagnosisConfig", "HypothesisSettings", "load_fdi_defaults", "parse_diagnosis_table", "TABLES",
@@ -47,7 +48,7 @@ TABLES = ("derived", "paper")
 #: Largest threshold_scale of a scenario's [diagnosis] table (beyond it detection could never fire).
 MAX_THRESHOLD_SCALE = 1e3
 _SWITCHES = {"enabled", "correction", "table", "threshold_scale", "estimator", "throttle_channel", "method",
-             "sensor_monitor", "method_after_reconfiguration"}
+             "sensor_monitor", "method_after_reconfiguration", "active_isolation", "active"}
 ESTIMATORS = ("uidfo", "smo", "sosm")
 #: Detection and isolation logic: uav_fdi.diagnosis.hypothesis or uav_fdi.diagnosis.logic.
 METHODS = ("hypothesis", "thresholds")
@@ -132,6 +133,9 @@ class DiagnosisConfig:
     hypothesis: HypothesisSettings = field(default_factory=HypothesisSettings)
     sensors: SensorMonitorSettings | None = None  # fdi.toml [sensors]: the sensor monitor's settings
     sensor_monitor: bool = False  # run the sensor monitor ([diagnosis] sensor_monitor = true; needs ``sensors``)
+    # probe a candidate set with a designed excitation (uav_fdi.diagnosis.active; [diagnosis] active_isolation)
+    active_isolation: bool = True
+    active: ActiveSettings = field(default_factory=ActiveSettings)
     smo_sigma: tuple | None = None  # fdi.toml [smo]: thresholds and kappa of the SMO residuals (estimator "smo")
     smo_kappa: tuple | None = None
     sosm_sigma: tuple | None = None  # fdi.toml [sosm]: the same for the super-twisting residuals (estimator "sosm")
@@ -155,58 +159,32 @@ def noise_model_file(aircraft: str = "aerosonde") -> Path:
     return aircraft_dir(aircraft) / "residual_noise.json"
 
 
+def _not_a_folder(path: Path, what: str, fix: str) -> None:
+    """A settings path that exists but is not a regular file is an error, not a file to skip."""
+    if path.exists() and not path.is_file():
+        raise UserInputError(f"{path}: exists but is not a regular file (a folder?), so it cannot be the {what}; "
+                             f"{fix}")
+
+
 def load_noise_model(path: Path) -> dict:
-    """Read a residual noise model file: ``{back-end: NoiseModel}``; clear errors for a malformed one."""
+    """Read a residual noise model file: ``{back-end: NoiseModel}``; one clear line for a malformed one.
+
+    Every key is checked against the schema (:mod:`uav_fdi.settings_schema`, ``docs/settings.md``).
+    """
     import json
 
+    path = Path(path)
+    _not_a_folder(path, "residual noise model", "remove it or rerun `uav-fdi calibrate`")
+    text = read_text(path, str(path), what="residual noise model")
     try:
-        doc = json.loads(Path(path).read_text())
-        backends = doc["backends"]
-        if not isinstance(backends, dict) or not backends:
-            raise TypeError("'backends' must be a non-empty table")
-    except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise UserInputError(f"{path}: cannot read the residual noise model ({exc}); rerun `uav-fdi calibrate`") \
-            from None
-    out = {}
-    for be, m in backends.items():
-        where = f"{path}: backends.{be}"
-        try:
-            v = tuple(float(a) for a in m["airspeeds_mps"])
-            F = np.asarray(m["floors"], float)
-            h = float(m["detect_chi2"])
-        except (KeyError, TypeError, ValueError) as exc:
-            raise UserInputError(f"{where}: malformed ({exc}); rerun `uav-fdi calibrate`") from None
-        if F.shape != (len(v), 7, 6, 6) or not np.all(np.isfinite(F)) or list(v) != sorted(set(v)):
-            raise UserInputError(f"{where}.floors: expected ({len(v)}, 7, 6, 6) finite matrices for increasing "
-                                 f"airspeeds, got shape {F.shape}; rerun `uav-fdi calibrate`")
-        if np.any(np.linalg.eigvalsh(0.5 * (F + np.swapaxes(F, -1, -2))) <= 0):
-            raise UserInputError(f"{where}.floors: every floor matrix must be symmetric positive definite; "
-                                 "rerun `uav-fdi calibrate`")
-        if not (math.isfinite(h) and h > 0):
-            raise UserInputError(f"{where}.detect_chi2: expected a positive finite number, got {h!r}")
-        out[be] = NoiseModel(airspeeds_mps=v, floors=F, detect_chi2=h, source=str(path))
-    return out
-
-
-def _positive(table: dict, key: str, where: str, default: float) -> float:
-    v = table.get(key, default)
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-        raise UserInputError(f"{where}.{key}: expected a positive finite number, got {v!r}")
-    return float(v)
-
-
-def _hypothesis_settings(doc: dict, path) -> HypothesisSettings:
-    hyp = doc.get("hypothesis", {})
-    where = f"{path}: hypothesis"
-    allowed = {f.name for f in dataclasses.fields(HypothesisSettings)}
-    known_keys(hyp, sorted(allowed), "hypothesis", prefix=f"{path}: ")
-    d = HypothesisSettings()
-    kw = {k: _positive(hyp, k, where, getattr(d, k)) for k in ("window_s", "consistent_chi2", "margin",
-                                                                "isolate_hold_s")}
-    beta = hyp.get("beta", d.beta)
-    if isinstance(beta, bool) or not isinstance(beta, (int, float)) or not math.isfinite(beta) or beta < 0:
-        raise UserInputError(f"{where}.beta: expected a number >= 0, got {beta!r}")
-    return HypothesisSettings(beta=float(beta), **kw)
+        doc = json.loads(text)
+    except (ValueError, RecursionError) as exc:
+        raise UserInputError(f"{path}: cannot read the residual noise model ({str(exc)[:200]}); rerun "
+                             "`uav-fdi calibrate`") from None
+    model = check("residual_noise.json", doc, path)
+    return {be: NoiseModel(airspeeds_mps=tuple(float(a) for a in m.airspeeds_mps),
+                           floors=np.asarray(m.floors, float), detect_chi2=float(m.detect_chi2), source=str(path))
+            for be, m in model.backends.items()}
 
 
 #: fdi.toml [sensors] keys in user units -> (SensorMonitorSettings field, user-to-SI factor)
@@ -228,43 +206,23 @@ def _sensor_settings(doc: dict, path, arm_after_s: float) -> SensorMonitorSettin
     """fdi.toml ``[sensors]`` (user units) as :class:`SensorMonitorSettings`; None without the table."""
     if "sensors" not in doc:
         return None
-    tab, where = doc["sensors"], f"{path}: sensors"
-    known_keys(tab, sorted([*_SENSOR_KEYS, "noise_rms"]), "sensors", prefix=f"{path}: ")
-    kw = {}
-    for key, (name, scale) in _SENSOR_KEYS.items():
-        kw[name] = _num(tab, key, where, 0.0, 1e6) * scale
-    rms = tab["noise_rms"]
-    if not isinstance(rms, dict) or set(rms) != set(SENSOR_USER_UNITS):
-        raise UserInputError(f"{where}.noise_rms: give one value for each of {', '.join(SENSOR_USER_UNITS)}")
-    kw["noise_threshold"] = tuple((_num(rms, n, f"{where}.noise_rms", 0.0, 1e6) / abs(u[0])) ** 2
-                                  for n, u in SENSOR_USER_UNITS.items())
+    return _sensors_from(check("fdi.toml", doc["sensors"], path, at=("sensors",)), arm_after_s)
+
+
+def _sensors_from(tab, arm_after_s: float) -> SensorMonitorSettings:
+    """The validated ``[sensors]`` table in SI; a noise level of "off" is an infinite threshold (no test)."""
+    kw = {name: getattr(tab, key) * scale for key, (name, scale) in _SENSOR_KEYS.items()}
+    kw["noise_threshold"] = tuple((getattr(tab.noise_rms, n) / abs(u[0])) ** 2 for n, u in SENSOR_USER_UNITS.items())
     return SensorMonitorSettings(arm_after_s=arm_after_s, **kw)
 
 
-def _vec6(table: dict, key: str, where: str, deg: bool) -> tuple:
-    """Six values given per actuator: throttle in percent, surfaces in degrees."""
-    sub = table.get(key)
-    if not isinstance(sub, dict) or set(sub) != set(ACTUATOR_NAMES):
-        raise UserInputError(f"{where}.{key}: give one value for each of {', '.join(ACTUATOR_NAMES)}")
+def _vec6(table, deg: bool) -> tuple:
+    """Six validated values per actuator in SI: throttle from percent, surfaces from degrees (``deg``)."""
     out = []
     for a in ACTUATOR_NAMES:
-        v = sub[a]
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise UserInputError(f"{where}.{key}.{a}: expected a number, got {v!r}")
-        number(v, f"{where}.{key}.{a}", lo=-1e6, hi=1e6)
+        v = getattr(table, a)
         out.append(float(v) / 100.0 if (deg and a == "throttle") else (math.radians(v) if deg else float(v)))
     return tuple(out)
-
-
-def _num(table: dict, key: str, where: str, lo: float, hi: float) -> float:
-    """A finite number within [lo, hi] (KeyError when missing, reported by the caller)."""
-    return number(table[key], f"{where}.{key}", lo=lo, hi=hi, fix="rerun `uav-fdi calibrate` or fix the value")
-
-
-def _bool(table: dict, key: str, where: str) -> bool:
-    if not isinstance(table[key], bool):
-        raise UserInputError(f"{where}.{key}: expected true or false, got {table[key]!r}")
-    return table[key]
 
 
 def _choice(v, allowed, where: str) -> str:
@@ -274,52 +232,49 @@ def _choice(v, allowed, where: str) -> str:
 
 
 def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
-    """Read ``aircraft/<name>/fdi.toml``; built-in defaults if the file does not exist."""
+    """Read ``aircraft/<name>/fdi.toml``; built-in defaults if the file does not exist.
+
+    Every key is checked against the schema (:mod:`uav_fdi.settings_schema`, ``docs/settings.md``) before
+    anything is used; a path that exists but is not a regular file is an error.
+    """
     path = fdi_file(aircraft)
-    if not path.is_file():
+    if not (path.exists() or path.is_symlink()):
         return DiagnosisConfig()
+    _not_a_folder(path, "diagnosis defaults", "remove it to use the package defaults, or rerun `uav-fdi calibrate`")
     try:
         doc = tomllib.loads(read_text(path, "fdi.toml", what="fdi.toml"))
     except tomllib.TOMLDecodeError as exc:
         raise UserInputError(f"{path}: malformed TOML ({exc}); rerun `uav-fdi calibrate` or fix the line") from None
-    try:
-        obs, logic, table = doc["observers"], doc["logic"], doc["table"]
-        cfg = DiagnosisConfig(
-            bandwidths_rad_s=_vec6(obs, "bandwidth_rad_s", "observers", deg=False),
-            free_pole_rad_s=_num(obs, "free_pole_rad_s", f"{path}: observers", -1e6, 0.0),
-            gust_decoupling=_bool(obs, "gust_decoupling", f"{path}: observers"),
-            gust_bandwidth_rad_s=_num(obs, "gust_bandwidth_rad_s", f"{path}: observers", 0.0, 1e6),
-            residual_lowpass_rad_s=_vec6(obs, "residual_lowpass_rad_s", "observers", deg=False),
-            sigma=_vec6(logic, "threshold", "logic", deg=True),
-            persist_s=_num(logic, "persist_s", f"{path}: logic", 0.0, 3600.0),
-            isolate_hold_s=_num(logic, "isolate_hold_s", f"{path}: logic", 0.0, 3600.0),
-            kappa=((_num(logic, "kappa", f"{path}: logic", 0.0, 1e6),) * 6
-                   if isinstance(logic.get("kappa"), (int, float)) else _vec6(logic, "kappa", "logic", deg=False)),
-            rms_window_s=_num(logic, "rms_window_s", f"{path}: logic", 0.0, 3600.0),
-            arm_after_s=_num(logic, "arm_after_s", f"{path}: logic", 0.0, 3600.0),
-            delta_ref=_vec6(table, "reference_fault", "table", deg=True),
-            throttle_channel=_choice(obs.get("throttle_channel", "uidfo"), THROTTLE_CHANNELS,
-                                     f"{path}: observers.throttle_channel"),
-            method=_choice(logic.get("method", "thresholds"), METHODS, f"{path}: logic.method"),
-            method_after_reconfiguration=_choice(logic.get("method_after_reconfiguration", "hypothesis"), METHODS,
-                                                 f"{path}: logic.method_after_reconfiguration"),
-            hypothesis=_hypothesis_settings(doc, path),
-            sensors=_sensor_settings(doc, path, _num(logic, "arm_after_s", f"{path}: logic", 0.0, 3600.0)),
-            smo_sigma=_vec6(doc["smo"], "threshold", "smo", deg=True) if "smo" in doc else None,
-            smo_kappa=_vec6(doc["smo"], "kappa", "smo", deg=False) if "smo" in doc else None,
-            sosm_sigma=_vec6(doc["sosm"], "threshold", "sosm", deg=True) if "sosm" in doc else None,
-            sosm_kappa=_vec6(doc["sosm"], "kappa", "sosm", deg=False) if "sosm" in doc else None,
-            source=str(path),
-            notes=dict(doc.get("calibration", {})),
-        )
-    except KeyError as exc:
-        raise UserInputError(f"{path}: missing {exc}; rerun `uav-fdi calibrate` to rewrite it") from None
-    except UserInputError as exc:  # name the file in every message
-        if str(path) in str(exc):
-            raise
-        raise UserInputError(f"{path}: {exc}") from None
+    m = check("fdi.toml", doc, path)  # every key's type, unit and range: uav_fdi.settings_schema
+    obs, logic, h = m.observers, m.logic, m.hypothesis
+    cfg = DiagnosisConfig(
+        bandwidths_rad_s=_vec6(obs.bandwidth_rad_s, deg=False),
+        free_pole_rad_s=obs.free_pole_rad_s,
+        gust_decoupling=obs.gust_decoupling,
+        gust_bandwidth_rad_s=obs.gust_bandwidth_rad_s,
+        residual_lowpass_rad_s=_vec6(obs.residual_lowpass_rad_s, deg=False),
+        sigma=_vec6(logic.threshold, deg=True),
+        persist_s=logic.persist_s,
+        isolate_hold_s=logic.isolate_hold_s,
+        kappa=_vec6(logic.kappa, deg=False),
+        rms_window_s=logic.rms_window_s,
+        arm_after_s=logic.arm_after_s,
+        delta_ref=_vec6(m.table.reference_fault, deg=True),
+        throttle_channel=obs.throttle_channel,
+        method=logic.method,
+        method_after_reconfiguration=logic.method_after_reconfiguration,
+        hypothesis=HypothesisSettings(window_s=h.window_s, consistent_chi2=h.consistent_chi2, margin=h.margin,
+                                      isolate_hold_s=h.isolate_hold_s, beta=h.beta),
+        sensors=_sensors_from(m.sensors, logic.arm_after_s) if m.sensors is not None else None,
+        smo_sigma=_vec6(m.smo.threshold, deg=True) if m.smo is not None else None,
+        smo_kappa=_vec6(m.smo.kappa, deg=False) if m.smo is not None else None,
+        sosm_sigma=_vec6(m.sosm.threshold, deg=True) if m.sosm is not None else None,
+        sosm_kappa=_vec6(m.sosm.kappa, deg=False) if m.sosm is not None else None,
+        source=str(path),
+        notes=dict(doc.get("calibration", {})),
+    )
     noise = noise_model_file(aircraft)
-    if noise.is_file():
+    if noise.exists() or noise.is_symlink():
         cfg = replace(cfg, noise_model=load_noise_model(noise))
     elif cfg.method == "hypothesis":
         raise UserInputError(f"{path}: logic.method = \"hypothesis\" needs the residual noise model {noise}; "
@@ -378,8 +333,8 @@ def fdi_document(cfg: DiagnosisConfig) -> dict:
     if cfg.sensors is not None:
         st = cfg.sensors
         doc["sensors"] = {key: getattr(st, name) / scale for key, (name, scale) in _SENSOR_KEYS.items()}
-        doc["sensors"]["noise_rms"] = {n: math.sqrt(v) * abs(u[0]) for (n, u), v in zip(SENSOR_USER_UNITS.items(),
-                                                                               st.noise_threshold)}
+        doc["sensors"]["noise_rms"] = {n: math.sqrt(v) * abs(u[0]) if math.isfinite(v) else "off"
+                                       for (n, u), v in zip(SENSOR_USER_UNITS.items(), st.noise_threshold)}
     if cfg.smo_sigma is not None:
         doc["smo"] = {"threshold": _user(cfg.smo_sigma, user), "kappa": _user(cfg.smo_kappa, one)}
     if cfg.sosm_sigma is not None:
@@ -441,6 +396,8 @@ def write_fdi_toml(cfg: DiagnosisConfig, path) -> Path:
     import tomlkit
 
     path = Path(path)
+    values = fdi_document(cfg)
+    check("fdi.toml", values, path)  # a file that would not load back is not written
     try:
         doc = tomlkit.parse(path.read_text()) if path.is_file() else None
     except tomlkit.exceptions.ParseError as exc:  # the user's file stays as it is: nothing written is lost
@@ -451,7 +408,7 @@ def write_fdi_toml(cfg: DiagnosisConfig, path) -> Path:
         for line in _HEADER:
             doc.add(tomlkit.comment(line))
         doc.add(tomlkit.nl())
-    _merge(doc, fdi_document(cfg))
+    _merge(doc, values)
     tmp = Path(str(path) + ".tmp")
     tmp.write_text(tomlkit.dumps(doc))
     tmp.replace(path)  # atomic: a half-written defaults file is never left behind
@@ -462,7 +419,7 @@ def parse_diagnosis_table(value, where: str = "[diagnosis]") -> dict:
     """Validate a scenario's ``[diagnosis]`` table (switches only)."""
     known_keys(value, sorted(_SWITCHES), where.strip("[]"))
     out = {}
-    for key in ("enabled", "correction", "sensor_monitor"):
+    for key in ("enabled", "correction", "sensor_monitor", "active_isolation"):
         if key in value:
             if not isinstance(value[key], bool):
                 raise UserInputError(f"{where}.{key}: expected true or false, got {value[key]!r}")
@@ -477,10 +434,17 @@ def parse_diagnosis_table(value, where: str = "[diagnosis]") -> dict:
             raise UserInputError(f"{where}.threshold_scale: expected a positive number, got {v!r}")
         out["threshold_scale"] = number(v, f"{where}.threshold_scale", lo=0.0, lo_open=True, hi=MAX_THRESHOLD_SCALE,
                                         fix="an infinite or huge scale means detection can never fire")
+    if "active" in value:
+        out["active"] = parse_active_table(value["active"], f"{where[:-1]}.active]" if where.endswith("]")
+                                           else f"{where}.active")
     return out
 
 
 def with_overrides(cfg: DiagnosisConfig, overrides: dict) -> DiagnosisConfig:
+    """``cfg`` with a scenario's ``[diagnosis]`` switches (``active``: fields of :class:`ActiveSettings`)."""
+    overrides = dict(overrides)
+    if "active" in overrides:
+        overrides["active"] = replace(cfg.active, **overrides["active"])
     return replace(cfg, **overrides)
 
 

@@ -33,14 +33,52 @@ from uav_fdi.observers.robot_observers import (DetectionObserver, NNObserver, NS
                                                SuperTwistingObserver, sosm_max_rate)
 from uav_fdi.robots.puma560 import FAULTS, Friction, Puma560, computed_torque, desired_trajectory
 
-__all__ = ["Settings", "SimResult", "simulate", "metrics", "OBSERVERS"]
+__all__ = ["Settings", "SimResult", "simulate", "metrics", "OBSERVERS", "MAX_STEPS", "step_count"]
+
+#: Most integration steps one simulation may take (as a flight's, ``uav_fdi.runtime.scenario.MAX_STEPS``): the
+#: step count is bounded before anything is allocated or run.
+MAX_STEPS = 1_000_000
 
 OBSERVERS = ("nn", "sosm", "nsosm")
 
 
 @dataclass(frozen=True)
 class Settings:
-    """The simulation's settings: the paper's where it gives them (§4.6), ours where they are lost."""
+    """The simulation's settings: the paper's where it gives them (§4.6), ours where they are lost.
+
+    Parameters
+    ----------
+    dt_s : float
+        Integration step, s (paper: 1e-4).
+    t_end_s : float
+        Length of the simulation, s.
+    t_fault_s : float
+        The fault's onset, s (paper: 10).
+    lam : float
+        The observers' ``lambda`` (paper: ``A = diag(-10, -10, -10)``).
+    k1, k2 : float
+        Super-twisting gains (paper: 4, 4).
+    omega : float
+        The NSOSM's switching error (paper: 0.1).
+    n_hidden : int
+        Hidden neurons (paper: 30).
+    alpha, rho : tuple of float
+        Learning rates and e-modification gains (paper: 5, 5 and 0.02, 0.02).
+    v0_scale : float
+        ``V_hat(0)`` uniform in ``[-v0_scale, v0_scale]``.
+    seed : int
+        Seed of ``V_hat(0)``.
+    friction_scale : float
+        Fraction of Corke's link friction (``docs/robot-observers.md``).
+    eta_bar : tuple of float
+        The known bound of ``|eta_i|``, rad/s^2.
+    record_every : int
+        Keep every this-many-th sample in the result.
+    converged_after_s : float
+        The RMS errors are taken over ``[T_f + converged_after_s, t_end]``, s.
+    nsosm_latch : bool
+        The NSOSM's ``s_t`` stays 1 once sliding has broken (eq. 51 read as a latch; False: literal).
+    """
 
     dt_s: float = 1e-4              # paper: sampling time 1e-4
     t_end_s: float = 20.0           # ours (the span of the paper's figures is not recoverable)
@@ -66,7 +104,37 @@ class Settings:
 
 @dataclass
 class SimResult:
-    """Recorded signals, each (K, N, ...) at the recorded samples, N the cases."""
+    """Recorded signals, each (K, N, ...) at the recorded samples, N the cases.
+
+    Parameters
+    ----------
+    faults : list
+        The fault of each case (None, ``"phi1"`` or ``"phi2"``).
+    settings : Settings
+        The settings flown.
+    time_s : ndarray (K,)
+        The recorded times, s.
+    q, q_d : ndarray (K, N, 3)
+        Joint angles and their desired values, rad.
+    fault : ndarray (K, N, 3)
+        The fault ``gamma phi``, rad/s^2.
+    eta : ndarray (K, N, 3)
+        The uncertainty, rad/s^2.
+    estimate : dict
+        Observer name -> its fault estimate (K, N, 3).
+    residual : ndarray (K, N, 3)
+        The detection residual ``x_tilde``.
+    threshold : ndarray (K, 3)
+        The detection threshold ``x_bar(t)``.
+    switch : ndarray (K, N, 3)
+        The NSOSM's ``s_t``.
+    detection_time_s : ndarray (N,)
+        Time of the alarm, s (nan: none).
+    nsosm_switched : ndarray (N,)
+        Whether ``s_t`` was ever 1.
+    max_rate : ndarray (N, 3)
+        Largest ``|d/dt (eta + gamma phi)|``, rad/s^3.
+    """
 
     faults: list
     settings: Settings
@@ -82,6 +150,44 @@ class SimResult:
     detection_time_s: np.ndarray    # (N,), nan if no alarm
     nsosm_switched: np.ndarray      # (N,) whether s_t was ever 1
     max_rate: np.ndarray = field(default=None)  # (N, 3) max |d/dt (eta + gamma phi)|, rad/s^3
+
+
+def step_count(dt_s: float, t_end_s: float) -> int:
+    """The number of steps of a simulation, checked finite, positive and at most :data:`MAX_STEPS`.
+
+    Parameters
+    ----------
+    dt_s : float
+        Integration step, s.
+    t_end_s : float
+        Length of the simulation, s.
+
+    Raises
+    ------
+    UserInputError
+        A step or a span that is not a positive finite number, or more steps than :data:`MAX_STEPS`.
+
+    Example
+    -------
+    >>> step_count(1e-4, 20.0)
+    200000
+    >>> step_count(1e-300, 20.0)
+    Traceback (most recent call last):
+    ...
+    uav_fdi.errors.UserInputError: --dt-s, --t-end-s: 20 s at 1e-300 s is 2e+301 steps, more than the 1,000,000 \
+allowed; give --dt-s >= 2e-05 s or --t-end-s <= 1e-294 s
+    """
+    from uav_fdi.errors import UserInputError
+
+    for v, name in ((dt_s, "--dt-s"), (t_end_s, "--t-end-s")):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+            raise UserInputError(f"{name}: expected a positive finite number of seconds, got {v!r}")
+    n = t_end_s / dt_s
+    if not n <= MAX_STEPS:  # also an overflow to inf
+        raise UserInputError(f"--dt-s, --t-end-s: {t_end_s:g} s at {dt_s:g} s is {n:.3g} steps, more than the "
+                             f"{MAX_STEPS:,} allowed; give --dt-s >= {t_end_s / MAX_STEPS:.3g} s or --t-end-s <= "
+                             f"{dt_s * MAX_STEPS:.3g} s")
+    return int(round(n))
 
 
 def simulate(faults, settings: Settings | None = None, model: Puma560 | None = None) -> SimResult:
@@ -102,7 +208,7 @@ def simulate(faults, settings: Settings | None = None, model: Puma560 | None = N
         if f is not None and f not in FAULTS:
             raise ValueError(f"unknown fault {f!r}; choose one of {sorted(FAULTS)}")
     N, dt = len(faults), s.dt_s
-    steps = int(round(s.t_end_s / dt))
+    steps = step_count(dt, s.t_end_s)
     masks = {name: np.array([f == name for f in faults])[:, None] for name in FAULTS}
 
     present = [(name, fn, rate, masks[name]) for name, (fn, rate) in FAULTS.items() if masks[name].any()]
@@ -172,7 +278,15 @@ def simulate(faults, settings: Settings | None = None, model: Puma560 | None = N
 
 
 def metrics(r: SimResult, case: int) -> dict:
-    """Per joint: RMS of ``estimate - gamma phi`` over ``[T_f + converged_after_s, t_end]`` and its peak over ``[T_f, t_end]``."""
+    """Per joint: RMS of ``estimate - gamma phi`` over ``[T_f + converged_after_s, t_end]`` and its peak over ``[T_f, t_end]``.
+
+    Parameters
+    ----------
+    r : SimResult
+        The simulation.
+    case : int
+        The case's index.
+    """
     s = r.settings
     conv = r.time_s >= s.t_fault_s + s.converged_after_s
     after = r.time_s >= s.t_fault_s
