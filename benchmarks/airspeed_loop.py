@@ -1,4 +1,4 @@
-"""The airspeed loop in rough air: ``[controller] airspeed_loop = "throttle"`` against ``"energy"`` (issue 18).
+"""The airspeed loop in rough air: ``[controller] airspeed_loop = "throttle"`` against ``"energy"``.
 
 Run from the repository root::
 

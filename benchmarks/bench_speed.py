@@ -33,7 +33,7 @@ from ``--before-commit`` with ``git worktree`` unless a folder is given; the
 
 ::
 
-    python benchmarks/bench_speed.py                      # before = the commit issue 14 started from
+    python benchmarks/bench_speed.py                      # before = the commit before the speed work
     python benchmarks/bench_speed.py --quick              # N = 200, 20 s flights, one repeat
     python benchmarks/bench_speed.py --before-commit HEAD~3 --json out.json
 """
@@ -51,7 +51,7 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-#: The commit issue 14 started from.
+#: The commit before the speed work (start-up cache, lazy imports, batched step): the default "before".
 START_COMMIT = "9b620d1"
 
 BARE = """
@@ -352,7 +352,7 @@ def main(argv=None) -> int:
     limit_blas_threads()
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--before", help="a source tree to compare with (default: a worktree of --before-commit)")
-    p.add_argument("--before-commit", default=START_COMMIT, help=f"default {START_COMMIT} (issue 14's start)")
+    p.add_argument("--before-commit", default=START_COMMIT, help=f"default {START_COMMIT} (before the speed work)")
     p.add_argument("--repeat", type=int, default=2, help="best of this many whole-process timings (default 2)")
     p.add_argument("--batch", type=int, default=None, help="batch size (default 1000, --quick 200)")
     p.add_argument("--quick", action="store_true", help="20 s flights, N = 200, one repeat")

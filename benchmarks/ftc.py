@@ -1,4 +1,4 @@
-"""Fault-tolerant flight: every actuator stuck or hard over, flown without and with reconfiguration (issue 18).
+"""Fault-tolerant flight: every actuator stuck or hard over, flown without and with reconfiguration.
 
 Run from the repository root::
 

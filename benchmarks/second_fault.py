@@ -1,4 +1,4 @@
-"""A second fault after a reconfiguration: what the re-armed diagnosis finds (issue 18).
+"""A second fault after a reconfiguration: what the re-armed diagnosis finds.
 
 Run from the repository root::
 

@@ -1,4 +1,4 @@
-"""Sensor faults on the UAV: the sensor monitor's table (issue 16, part 4), both back-ends.
+"""Sensor faults on the UAV: the sensor monitor's table, both back-ends.
 
 Run from the repository root::
 

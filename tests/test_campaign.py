@@ -7,6 +7,7 @@ import csv
 import json
 import math
 import os
+import struct
 import subprocess
 import sys
 import textwrap
@@ -16,6 +17,7 @@ import numpy as np
 import numpy.testing as npt
 import pytest
 
+from uav_fdi.campaign.plots import confusion_figure, delays_figure
 from uav_fdi.campaign.results import ResultsFile, read_results
 from uav_fdi.campaign import runner
 from uav_fdi.campaign.runner import plan_tasks, run_campaign
@@ -354,6 +356,34 @@ def test_summary_statistics_are_the_defining_formulas():
 # ------------------------------------------------------- real flights
 
 
+def png_pixels(path) -> tuple[int, int]:
+    """Width and height of a PNG file (its IHDR chunk); fails if the file is not a PNG."""
+    head = Path(path).read_bytes()[:24]
+    assert head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR", f"{path} is not a PNG"
+    return struct.unpack(">II", head[16:24])
+
+
+def _check_campaign_figures(out, s, records):
+    """The two PNGs are the figures drawn from this summary and these records, with their panels and labels."""
+    fig = confusion_figure(s)
+    panels = [ax for ax in fig.axes if ax.images]
+    assert [ax.get_title() for ax in panels] == ["all fault types", "hardover"]
+    for ax in panels:
+        assert [t.get_text() for t in ax.get_yticklabels()] == s["confusion"]["rows"] == ["elevator_right", "rudder"]
+        assert ax.images[0].get_array().shape == (2, len(s["confusion"]["columns"]))
+        assert sum(int(t.get_text()) for t in ax.texts) == 4  # the four faulted flights, counted in the cells
+    assert fig.texts[0].get_text().startswith("campaign api: isolated actuator")
+    assert png_pixels(out / "confusion.png") == tuple(round(v * 100) for v in fig.get_size_inches())
+    fig = delays_figure(records)
+    (ax,) = fig.axes
+    assert ax.get_title() == "hardover" and ax.get_ylabel() == "detection delay (s)"
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["elevator\nright", "rudder"]
+    points = [ln for ln in ax.lines if ln.get_marker() == "."]
+    delays = sorted(r["summary"]["detection_delay_s"] for r in records.values() if r["summary"]["faults"])
+    assert sorted(float(y) for ln in points for y in ln.get_ydata()) == pytest.approx(delays)
+    assert png_pixels(out / "delays.png") == tuple(round(v * 100) for v in fig.get_size_inches())
+
+
 def test_campaign_flies_records_logs_and_summarises(tmp_path):
     sweep = {"backend": ["builtin", "jsbsim"], "actuator": ["elevator_right", "rudder"], "fault_type": ["hardover"],
              "onset_s": [8.5]}
@@ -373,8 +403,7 @@ def test_campaign_flies_records_logs_and_summarises(tmp_path):
     assert [(r["actuator"], r["fault_type"], r["flights"]) for r in rows] == [
         ("elevator_right", "hardover", "2"), ("rudder", "hardover", "2"), ("all", "all", "4"),
         ("none", "fault-free", "2")]
-    for png in ("confusion.png", "delays.png"):
-        assert (tmp_path / "c" / png).stat().st_size > 10_000
+    _check_campaign_figures(tmp_path / "c", s, records)
     # each flight's log: time series with units, the scenario document, its summary, the package version
     f0 = spec.flights[0]
     r0 = records[f0.key]

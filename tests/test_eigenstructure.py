@@ -1,4 +1,4 @@
-"""Tests for uav_fdi.control.eigenstructure (issue 3, item 1)."""
+"""Tests for uav_fdi.control.eigenstructure."""
 
 import warnings
 

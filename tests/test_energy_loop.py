@@ -1,4 +1,4 @@
-"""The opt-in total-energy longitudinal design: ``[controller] airspeed_loop = "energy"`` (issue 18, item 4)."""
+"""The opt-in total-energy longitudinal design: ``[controller] airspeed_loop = "energy"``."""
 
 import numpy as np
 import pytest

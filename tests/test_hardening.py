@@ -1,4 +1,4 @@
-"""Issue 19 (hardening): one named regression test per class of bad input found on main.
+"""Hardening: one named regression test per class of bad input found on main.
 
 Every CLI case asserts exit code 2, exactly one ``error:`` line (no traceback, no warning before it)
 and, where files are involved, that nothing was written or changed.  The fuzz harness over the same

@@ -1,4 +1,4 @@
-"""PUMA560 three-joint model: properties, and the cross-check against the Robotics Toolbox (issue 17).
+"""PUMA560 three-joint model: properties, and the cross-check against the Robotics Toolbox.
 
 Reference: notes ``uidfo-and-robot-observers.md`` §4.7 and §5.2 item 6.  The Robotics Toolbox
 for Python (``roboticstoolbox-python``, in the test extra) computes M, C and G by its own

@@ -23,6 +23,7 @@ def test_quick_start_has_exactly_two_lines_and_ci_runs_the_test_line():
     lines = _quick_start_lines()
     assert len(lines) == 2
     assert "uav-fdi demo" in lines[0] and "pytest" in lines[1]
+    assert "--durations=15" in lines[1].split()  # the suite reports its slowest tests
     ci = [ln.strip() for ln in (ROOT / ".ci" / "run").read_text().splitlines()]
     assert lines[1].strip() in ci
 

@@ -1,4 +1,4 @@
-"""``uav-fdi reproduce`` and the closed-loop PUMA560 targets of the robot paper (issue 17).
+"""``uav-fdi reproduce`` and the closed-loop PUMA560 targets of the robot paper.
 
 Targets (notes ``uidfo-and-robot-observers.md`` §5.2): no false alarm under the bound on the
 robot; NSOSM equal to SOSM bit for bit when sliding is never broken (phi1); NSOSM error below

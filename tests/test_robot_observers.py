@@ -1,4 +1,4 @@
-"""Detection, NN, super-twisting SOSM and NSOSM observers on small synthetic systems (issue 17).
+"""Detection, NN, super-twisting SOSM and NSOSM observers on small synthetic systems.
 
 Targets: notes ``uidfo-and-robot-observers.md`` §5.2 items 2-5.  The closed-loop PUMA560
 targets (NSOSM = SOSM bit for bit on phi1, NSOSM below NN on phi2) are in

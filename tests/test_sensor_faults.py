@@ -1,4 +1,4 @@
-"""Sensor faults on the UAV: the scenario contract, the injector and the sensor monitor (issue 16, part 4)."""
+"""Sensor faults on the UAV: the scenario contract, the injector and the sensor monitor."""
 
 from __future__ import annotations
 

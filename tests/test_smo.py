@@ -1,4 +1,4 @@
-"""Sliding mode observer design after C. P. Tan's thesis (issue 8, items 1, 2, 5).
+"""Sliding mode observer design after C. P. Tan's thesis.
 
 Reproduction targets and tolerances are those of
 ``shared/reference/sliding-mode-observers.md`` §2-§3 (T3-T10).  Thesis

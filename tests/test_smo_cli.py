@@ -1,4 +1,4 @@
-"""``uav-fdi design --method smo``: real cvxpy + Clarabel designs through the command line (issue 8, item 6)."""
+"""``uav-fdi design --method smo``: real cvxpy + Clarabel designs through the command line."""
 
 import argparse
 import io

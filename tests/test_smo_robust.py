@@ -1,4 +1,4 @@
-"""Robust (chapter 6) and sensor-fault (chapter 5/6) sliding mode observers (issue 16, parts 1 and 3).
+"""Robust (chapter 6) and sensor-fault (chapter 5/6) sliding mode observers.
 
 Defining identities of each synthesis routine, the LMIs re-derived here in
 numpy, a simulated sensor-fault reconstruction (exact discretisation), and

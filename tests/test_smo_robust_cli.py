@@ -1,4 +1,4 @@
-"""``uav-fdi design --method smo-robust``: the chapter 6 design through the command line (issue 16, part 2)."""
+"""``uav-fdi design --method smo-robust``: the chapter 6 design through the command line."""
 
 import json
 import re

@@ -1,4 +1,4 @@
-"""Sliding mode observer runtime and fault reconstruction (issue 8, items 3-5).
+"""Sliding mode observer runtime and fault reconstruction.
 
 Thesis matrices come from tests/test_smo.py.
 """

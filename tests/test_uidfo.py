@@ -19,7 +19,7 @@ OBS2 = [2, 4, 5]
 
 
 def assert_identities(d, A):
-    """The defining conditions (5a)-(5e) of the issue, at the issue's tolerances."""
+    """The UIDFO's defining conditions (5a)-(5e), each to 1e-9 of its matrices' norm."""
     F, T, L, N, W, P, Q, C, G = d.F, d.T, d.L, d.N, d.W, d.P, d.Q, d.C, d.G
     assert np.linalg.norm(F @ T - T @ A + L @ C, 2) <= 1e-9 * np.linalg.norm(A, 2)
     assert np.linalg.norm(N @ T - W @ C, 2) <= 1e-9 * np.linalg.norm(N, 2)

@@ -42,6 +42,13 @@ def matvec(M, v) -> np.ndarray:
 
     Without batch axes this is exactly ``M @ v``.
 
+    Parameters
+    ----------
+    M : ndarray (m, n) or (N, m, n)
+        The matrix, or one per flight.
+    v : ndarray (n,) or (N, n)
+        The vector, or one per flight.
+
     Example
     -------
     >>> import numpy as np
@@ -56,6 +63,11 @@ def matvec(M, v) -> np.ndarray:
 def stack_last(cols) -> np.ndarray:
     """Stack values along a new last axis: scalars give a vector (``np.array``), arrays (N,) give (N, k).
 
+    Parameters
+    ----------
+    cols : sequence
+        The values: scalars, or arrays of one shape.
+
     Example
     -------
     >>> import numpy as np
@@ -67,6 +79,11 @@ def stack_last(cols) -> np.ndarray:
 
 def dot(a, b):
     """``a @ b`` of vectors along the last axis (either may carry a batch axis).
+
+    Parameters
+    ----------
+    a, b : ndarray (..., n)
+        The vectors, along the last axis.
 
     Example
     -------
@@ -146,6 +163,15 @@ def per_flight(name: str, doc: str = "", settable: bool = False) -> property:
     Reads give row 0 when the owner was built for one flight (``self._single``),
     the whole batch otherwise.  ``settable``: a list-stored attribute that a
     one-flight owner may assign (stored as ``[value]``).
+
+    Parameters
+    ----------
+    name : str
+        The attribute's name.
+    doc : str
+        The property's docstring.
+    settable : bool
+        Whether a one-flight owner may assign it.
     """
     key = "_" + name
 

@@ -78,6 +78,11 @@ def files_digest(paths) -> str:
     """SHA-256 over the names and bytes of ``paths`` (files, or folders: every file below them, sorted).
 
     A missing path counts as absent, so creating it later changes the digest.
+
+    Parameters
+    ----------
+    paths : iterable of str or Path
+        Files or folders.
     """
     h = hashlib.sha256()
     for p in sorted(Path(p) for p in paths):
@@ -207,7 +212,13 @@ def cached(kind: str, params, build, files=(), disk: bool = True):
 
 
 def clear(disk: bool = False) -> None:
-    """Empty the memory cache (and with ``disk`` the disk folder's entries); the counters restart at 0."""
+    """Empty the memory cache (and with ``disk`` the disk folder's entries); the counters restart at 0.
+
+    Parameters
+    ----------
+    disk : bool
+        Also remove the entries of the disk folder.
+    """
     _MEMORY.clear()
     for k in stats:
         stats[k] = 0

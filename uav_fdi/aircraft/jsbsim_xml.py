@@ -98,12 +98,24 @@ _STANDARD = {
 
 
 def surface_property_base(name: str) -> str:
-    """``aileron_right`` -> ``fcs/aileron-right`` (prefix of its FCS properties)."""
+    """``aileron_right`` -> ``fcs/aileron-right`` (prefix of its FCS properties).
+
+    Parameters
+    ----------
+    name : str
+        An actuator name of :data:`~uav_fdi.aircraft.params.SURFACE_NAMES`.
+    """
     return "fcs/" + name.replace("_", "-")
 
 
 def jsbsim_root(ac: AircraftParams) -> Path:
-    """The JSBSim root folder of an aircraft (``aircraft/<name>/jsbsim``)."""
+    """The JSBSim root folder of an aircraft (``aircraft/<name>/jsbsim``).
+
+    Parameters
+    ----------
+    ac : AircraftParams
+        The aircraft (:func:`~uav_fdi.aircraft.params.load_aircraft`).
+    """
     return ac.folder / "jsbsim"
 
 
@@ -124,7 +136,13 @@ def _thruster_name(ac: AircraftParams) -> str:
 
 
 def model_files(ac: AircraftParams) -> dict[str, str]:
-    """Relative path (under the JSBSim root) -> file text."""
+    """Relative path (under the JSBSim root) -> file text.
+
+    Parameters
+    ----------
+    ac : AircraftParams
+        The aircraft (:func:`~uav_fdi.aircraft.params.load_aircraft`).
+    """
     return {
         f"aircraft/{ac.name}/{ac.name}.xml": _aircraft_xml(ac),
         f"engine/{_engine_name(ac)}.xml": _engine_xml(ac),
@@ -148,6 +166,14 @@ def generate_jsbsim_model(ac: AircraftParams, out_dir: Path | None = None) -> li
     folder (one holding ``aircraft.toml``) is taken to mean its ``jsbsim/``
     sub-folder.  Returns the written paths.  The output depends only on ``ac``
     (byte-identical for the same aircraft file; no timestamps).
+
+    Parameters
+    ----------
+    ac : AircraftParams
+        The aircraft (:func:`~uav_fdi.aircraft.params.load_aircraft`).
+    out_dir : Path, optional
+        The JSBSim root to write into, or an aircraft folder (its ``jsbsim/``); default the
+        aircraft's own ``jsbsim/`` folder.
     """
     root = _resolve_root(ac, out_dir)
     files = model_files(ac)
@@ -168,7 +194,15 @@ def generate_jsbsim_model(ac: AircraftParams, out_dir: Path | None = None) -> li
 
 
 def check_generated(ac: AircraftParams, root: Path | None = None) -> list[Path]:
-    """Files under ``root`` (default the aircraft's ``jsbsim/``) that are missing or stale."""
+    """Files under ``root`` (default the aircraft's ``jsbsim/``) that are missing or stale.
+
+    Parameters
+    ----------
+    ac : AircraftParams
+        The aircraft (:func:`~uav_fdi.aircraft.params.load_aircraft`).
+    root : Path, optional
+        The JSBSim root to compare with; default the aircraft's ``jsbsim/`` folder.
+    """
     root = _resolve_root(ac, root)
     bad = []
     for rel, text in model_files(ac).items():

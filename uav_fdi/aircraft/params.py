@@ -62,7 +62,19 @@ _CONTROL_KEYS = (
 
 @dataclass(frozen=True)
 class ActuatorLimits:
-    """Position limits, rate limit and first-order lag of one actuator (SI)."""
+    """Position limits, rate limit and first-order lag of one actuator (SI).
+
+    Parameters
+    ----------
+    name : str
+        The actuator (one of :data:`ACTUATOR_NAMES`).
+    min, max : float
+        Position limits: throttle fraction 0..1, surfaces in rad.
+    rate_limit : float
+        Largest rate of travel, per second (fraction/s or rad/s).
+    time_constant_s : float
+        Time constant of the first-order servo lag, s.
+    """
 
     name: str
     min: float
@@ -73,7 +85,41 @@ class ActuatorLimits:
 
 @dataclass(frozen=True)
 class AircraftParams:
-    """Everything the dynamics back-ends need about one aircraft, in SI units."""
+    """Everything the dynamics back-ends need about one aircraft, in SI units.
+
+    Parameters
+    ----------
+    name : str
+        The aircraft's name (its folder under ``aircraft/``).
+    description : str
+        One line about the aircraft.
+    folder : Path
+        The folder holding its ``aircraft.toml``.
+    mass_kg : float
+        Mass, kg.
+    inertia_kgm2 : ndarray (3, 3)
+        Body inertia matrix, kg m^2.
+    wing_area_m2, wing_span_m, mean_chord_m : float
+        Reference area, span and mean aerodynamic chord.
+    oswald_efficiency : float
+        Oswald span efficiency of the induced drag.
+    wing_ac_aft_of_cg_m : float
+        Distance of the wing's aerodynamic centre behind the centre of gravity, m.
+    aero : dict
+        The aerodynamic coefficients of ``aircraft.toml`` (``[aero]``).
+    published_controls : dict
+        The published control derivatives (per rad) the per-surface ones are derived from.
+    aileron_y_centroid_m, elevator_y_centroid_m : float
+        Spanwise centroid of one aileron and of one elevator half, m.
+    aileron_lift_centre_aft_of_ac_m : float
+        Distance of an aileron's lift centre behind the wing's aerodynamic centre, m.
+    max_thrust_N : float
+        Static thrust at full throttle, N.
+    actuators : tuple of ActuatorLimits
+        The six actuators, in the order of :data:`ACTUATOR_NAMES`.
+    raw : dict
+        The parsed ``aircraft.toml`` document.
+    """
 
     name: str
     description: str
@@ -132,7 +178,13 @@ def aircraft_root() -> Path:
 
 
 def aircraft_dir(name_or_path: str | Path) -> Path:
-    """Resolve an aircraft name (folder under ``aircraft/``) or a folder path."""
+    """Resolve an aircraft name (folder under ``aircraft/``) or a folder path.
+
+    Parameters
+    ----------
+    name_or_path : str or Path
+        An aircraft name (a folder under ``aircraft/``) or the path of an aircraft folder.
+    """
     p = Path(name_or_path)
     if p.is_dir():
         return p.resolve()

@@ -53,6 +53,11 @@ COEFFICIENTS = ("CL", "CD", "CY", "Cl", "Cm", "Cn")
 def control_derivatives(ac: AircraftParams) -> dict[str, np.ndarray]:
     """Per-actuator control derivatives (per rad; throttle entries are 0).
 
+    Parameters
+    ----------
+    ac : AircraftParams
+        The aircraft (:func:`~uav_fdi.aircraft.params.load_aircraft`).
+
     Returns
     -------
     dict

@@ -3,8 +3,8 @@
 ``spec`` (the TOML campaign spec and each flight's identity), ``results``
 (the append-only results file), ``runner`` (process pool, Dask, progress,
 interruption), ``summary`` (confusion matrix, delays, false-alarm rate,
-estimation RMSE), ``plots`` (figures), ``cli`` (``uav-fdi campaign``).
-See ``docs/campaigns.md``.
+estimation RMSE), ``plots`` (figures).  The ``uav-fdi campaign`` command is
+:mod:`uav_fdi.cli.campaign`.  See ``docs/campaigns.md``.
 
 Example
 -------

@@ -18,7 +18,7 @@ import numpy as np
 from uav_fdi.campaign.summary import label_order, flight_outcome
 from uav_fdi.runtime.faults import FAULT_TYPES
 
-__all__ = ["plot_confusion", "plot_delays"]
+__all__ = ["plot_confusion", "plot_delays", "confusion_figure", "delays_figure"]
 
 
 def _pyplot():
@@ -30,8 +30,45 @@ def _pyplot():
     return plt
 
 
+def _save(fig, path) -> Path:
+    path = Path(path)
+    fig.savefig(path, dpi=100)
+    _pyplot().close(fig)
+    return path
+
+
 def plot_confusion(summary: dict, path) -> Path:
-    """One panel per fault type and one for all: rows true actuator, columns outcome; colour = row fraction."""
+    """One panel per fault type and one for all: rows true actuator, columns outcome; colour = row fraction.
+
+    Parameters
+    ----------
+    summary : dict
+        A campaign summary (:func:`~uav_fdi.campaign.summary.campaign_summary`).
+    path : str or Path
+        The PNG file to write.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    return _save(confusion_figure(summary), path)
+
+
+def confusion_figure(summary: dict):
+    """The figure of :func:`plot_confusion`, neither saved nor closed.
+
+    Parameters
+    ----------
+    summary : dict
+        A campaign summary (:func:`~uav_fdi.campaign.summary.campaign_summary`).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One confusion-matrix image per panel ("all fault types", then one per fault type), the unused
+        grid cells switched off.
+    """
     plt = _pyplot()
     c = summary["confusion"]
     panels = [("all fault types", c["all"]), *c["by_fault_type"].items()]
@@ -59,14 +96,40 @@ def plot_confusion(summary: dict, path) -> Path:
         ax.axis("off")
     fig.suptitle(f"campaign {summary['campaign']}: isolated actuator (columns) per true actuator (rows)", fontsize=10)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def plot_delays(records, path) -> Path:
-    """Detection delays of the detected faulted flights: one panel per fault type, a box per actuator."""
+    """Detection delays of the detected faulted flights: one panel per fault type, a box per actuator.
+
+    Parameters
+    ----------
+    records : dict or iterable of dict
+        The campaign's result records (:func:`~uav_fdi.campaign.results.read_results`), by key or as a list.
+    path : str or Path
+        The PNG file to write.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    return _save(delays_figure(records), path)
+
+
+def delays_figure(records):
+    """The figure of :func:`plot_delays`, neither saved nor closed.
+
+    Parameters
+    ----------
+    records : dict or iterable of dict
+        The campaign's result records (:func:`~uav_fdi.campaign.results.read_results`), by key or as a list.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One axes per fault type (titled by it), a box and the points of each actuator's delays.
+    """
     from uav_fdi.aircraft.params import ACTUATOR_NAMES
 
     plt = _pyplot()
@@ -97,7 +160,4 @@ def plot_delays(records, path) -> Path:
     axes.flat[0].set_ylabel("detection delay (s)")
     fig.suptitle("detection delay after the 2 deg / 10 % departure (whiskers 5-95 %)", fontsize=10)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return fig

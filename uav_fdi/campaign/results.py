@@ -92,14 +92,26 @@ def _parse(data: bytes, path) -> tuple[dict | None, dict, list[str], int]:
 
 
 def read_results(path) -> tuple[dict | None, dict, list[str]]:
-    """Read a results file: (header or None, finished-flight records by key, notes on ignored lines)."""
+    """Read a results file: (header or None, finished-flight records by key, notes on ignored lines).
+
+    Parameters
+    ----------
+    path : str or Path
+        The results file.
+    """
     path = Path(path)
     header, records, notes, _ = _parse(path.read_bytes() if path.exists() else b"", path)
     return header, records, notes
 
 
 class ResultsFile:
-    """The append-only results file of one campaign run (see the module docstring)."""
+    """The append-only results file of one campaign run (see the module docstring).
+
+    Parameters
+    ----------
+    path : str or Path
+        The results file (``results.jsonl`` in the campaign's folder).
+    """
 
     def __init__(self, path):
         self.path = Path(path)

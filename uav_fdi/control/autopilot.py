@@ -108,6 +108,11 @@ def rate_feedforward(lm) -> np.ndarray:
     Solves the V, alpha, q and Z rows of ``A dx + B du = [V', 0, 0, Z']``
     for ``dx = (alpha, theta)`` and ``du = (throttle, symmetric elevator)``.
 
+    Parameters
+    ----------
+    lm : LinearModel
+        The linear model about the trim.
+
     Returns
     -------
     F : ndarray (4, 2)
@@ -124,7 +129,25 @@ def rate_feedforward(lm) -> np.ndarray:
 
 @dataclass
 class SchedulePoint:
-    """Designs and feed-forward at one trim of the gain schedule."""
+    """Designs and feed-forward at one trim of the gain schedule.
+
+    Parameters
+    ----------
+    airspeed_mps : float
+        The trim airspeed, m/s.
+    lon, lat : LoopDesign
+        The longitudinal and lateral PI loops designed there.
+    x0 : ndarray (9,)
+        The trimmed state.
+    u0 : ndarray (6,)
+        The trimmed input.
+    turn_dx, turn_du : ndarray
+        State and input offsets of a coordinated turn, per rad of bank.
+    rate_ff : ndarray (4, 2)
+        Feed-forward of the airspeed and down-position rates (:func:`rate_feedforward`).
+    filter_model : FilterModel
+        The measurement filter's linear data at this trim.
+    """
 
     airspeed_mps: float
     lon: LoopDesign
@@ -152,6 +175,13 @@ class ReferenceFilter:
 
     ``r_f'' = w^2 (r - r_f) - 2 w r_f'``; the step is the exact zero-order-hold
     discretisation (``expm``) at ``dt``.
+
+    Parameters
+    ----------
+    omegas : array_like
+        The natural frequency of each channel, rad/s.
+    dt : float
+        Step, s.
     """
 
     def __init__(self, omegas, dt: float):

@@ -86,6 +86,11 @@ def coordinated_turn_offsets(lm):
     ``(d p, d r)`` and the effective lateral inputs (minimum-norm over the
     split ailerons).
 
+    Parameters
+    ----------
+    lm : LinearModel
+        The linear model about the trim.
+
     Returns
     -------
     dx : ndarray (9,)

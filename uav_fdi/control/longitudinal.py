@@ -118,6 +118,13 @@ def effective_input_basis(B, rtol=INPUT_RANK_RTOL):
     Right singular vectors of ``B`` with singular value above ``rtol`` times
     the largest.  For the split surfaces of a decoupled loop (equal or
     opposite columns) it drops the left/right split direction.
+
+    Parameters
+    ----------
+    B : array_like (n, m)
+        The loop's input matrix.
+    rtol : float
+        Singular values below this fraction of the largest are dropped.
     """
     B = np.asarray(B, dtype=float)
     _, s, Vh = np.linalg.svd(B)
@@ -223,6 +230,33 @@ def design_pi_loop(name, A, B, states, inputs, tracked, state_index, input_index
 
     ``eigenvalues``, ``vectors`` and ``masks`` refer to the augmented state
     (loop states followed by one integrator per tracked output).
+
+    Parameters
+    ----------
+    name : str
+        The loop's name (``"lon"``, ``"lat"``).
+    A, B : array_like
+        The full linear model (9x9, 9x6).
+    states, inputs : sequence of str
+        Names of the loop's states and inputs.
+    tracked : sequence of str
+        The loop states that get an integrator.
+    state_index, input_index : sequence of int
+        Their rows and columns in ``A`` and ``B``.
+    eigenvalues : sequence of complex
+        The eigenvalues to assign (augmented state).
+    vectors : sequence of array_like
+        The desired eigenvectors, one per eigenvalue.
+    masks : sequence of array_like
+        Which entries of each desired eigenvector are specified.
+    mode_names : sequence of str
+        A name per eigenvalue, for the report.
+    airspeed_mps : float
+        The trim airspeed, m/s.
+    x0 : ndarray (9,)
+        The trimmed state.
+    u0 : ndarray (6,)
+        The trimmed input.
     """
     A = np.asarray(A, float)
     B = np.asarray(B, float)

@@ -124,7 +124,13 @@ def _trig(v):
 
 
 def climb_rate(x):
-    """Kinematic climb rate ``h' = V S`` and the gradient of ``h'`` w.r.t. (phi, theta, V, alpha, beta)."""
+    """Kinematic climb rate ``h' = V S`` and the gradient of ``h'`` w.r.t. (phi, theta, V, alpha, beta).
+
+    Parameters
+    ----------
+    x : array_like (9,)
+        The state (SI, rad).
+    """
     cols = _columns(x, 5)
     hdot, grad = climb_terms(*cols, _trig(cols[0]))
     return hdot, stack_last(grad)
@@ -132,7 +138,15 @@ def climb_rate(x):
 
 def climb_terms(phi, th, V, a, b, m):
     """:func:`climb_rate` on columns (floats, or (N,) arrays) with ``m`` = :mod:`math` or numpy:
-    ``(hdot, [d hdot / d phi, theta, V, alpha, beta])``."""
+    ``(hdot, [d hdot / d phi, theta, V, alpha, beta])``.
+
+    Parameters
+    ----------
+    phi, th, V, a, b : float or ndarray
+        Bank, pitch, airspeed, angle of attack and sideslip (SI).
+    m : module
+        :mod:`math` for floats, numpy for arrays.
+    """
     sph, cph, sth, cth = m.sin(phi), m.cos(phi), m.sin(th), m.cos(th)
     sa, ca, sb, cb = m.sin(a), m.cos(a), m.sin(b), m.cos(b)
     S = ca * cb * sth - sb * sph * cth - sa * cb * cph * cth
@@ -151,6 +165,13 @@ def alpha_from_climb(hdot, x) -> float:
 
     Inverts ``hdot = V (cos a cos b sin th - sin b sin ph cos th - sin a cos b cos ph cos th)``:
     ``cos b (sin th cos a - cos ph cos th sin a) = hdot / V + sin b sin ph cos th``.
+
+    Parameters
+    ----------
+    hdot : float
+        The climb rate, m/s.
+    x : array_like (9,)
+        The state whose attitude, airspeed and sideslip are used.
     """
     phi, th, V, _, b = _columns(x, 5)
     if isinstance(phi, float) and np.ndim(hdot) == 0:
@@ -170,13 +191,26 @@ def kinematics(x) -> np.ndarray:
     """Exact kinematic and gravity part of the derivatives of phi, theta, V, alpha, beta.
 
     ``x`` is the nine-state X (SI, rad); returns five derivatives.
+
+    Parameters
+    ----------
+    x : array_like (9,)
+        The state (SI, rad).
     """
     cols = _columns(x, 8)
     return stack_last(kinematic_terms(*cols, _trig(cols[0])))
 
 
 def kinematic_terms(phi, th, V, a, b, p, q, r, m) -> list:
-    """:func:`kinematics` on columns (floats, or (N,) arrays) with ``m`` = :mod:`math` or numpy."""
+    """:func:`kinematics` on columns (floats, or (N,) arrays) with ``m`` = :mod:`math` or numpy.
+
+    Parameters
+    ----------
+    phi, th, V, a, b, p, q, r : float or ndarray
+        Bank, pitch, airspeed, angle of attack, sideslip and the body rates (SI).
+    m : module
+        :mod:`math` for floats, numpy for arrays.
+    """
     g = GRAVITY
     sph, cph, sth, cth = m.sin(phi), m.cos(phi), m.sin(th), m.cos(th)
     sa, ca, sb, cb = m.sin(a), m.cos(a), m.sin(b), m.cos(b)
@@ -214,6 +248,17 @@ class FilterModel:
 
     Its exact discretisation at a step ``dt`` (:meth:`zoh`) is computed once
     per model and step.
+
+    Parameters
+    ----------
+    A, B : array_like
+        The linear model about the trim (9x9, 9x6).
+    x0 : array_like (9,)
+        The trimmed state.
+    u0 : array_like (6,)
+        The trimmed input.
+    gains : array_like (5,), optional
+        The filter's correction gains, rad/s; default :data:`FILTER_GAINS_RAD_S`.
     """
 
     _FIELDS = ("x0", "u0", "J", "A_aero", "B_z", "f0", "L", "F")

@@ -51,6 +51,15 @@ def filter_matrix(model: FilterModel, dt: float, flt) -> np.ndarray:
 
     Rows: the next ``z`` (5); the next ``hz`` without the acceleration term (3); the model derivative at
     the raw air data without its kinematics, ``A_aero (xa - x0) + B_z (u - u0) - f0`` (5).  Columns: ``q``.
+
+    Parameters
+    ----------
+    model : FilterModel
+        The filter's linear data at the trim.
+    dt : float
+        Step, s.
+    flt : MeasurementFilter
+        The filter (its height filter's gains).
     """
     return _filter_data(model, dt, flt)[0]
 
@@ -98,6 +107,17 @@ def filter_step(flt, y: list, u: list, model: FilterModel) -> None:
     ``flt`` is the :class:`~uav_fdi.control.measurement_filter.MeasurementFilter`; its ``z`` and ``hz``
     are read and replaced by new arrays.  The linear part is one product (:func:`filter_matrix`); the
     kinematics, the climb-rate gradient and the acceleration they give are computed on floats.
+
+    Parameters
+    ----------
+    flt : MeasurementFilter
+        The filter, stepped in place.
+    y : list of float
+        The nine measurements at ``t_k``.
+    u : list of float
+        The six inputs held over the step.
+    model : FilterModel
+        The filter's linear data at the trim.
     """
     M, g1 = _filter_data(model, flt.dt, flt)
     z, hz = flt.z.tolist(), flt.hz.tolist()
@@ -113,7 +133,15 @@ def filter_step(flt, y: list, u: list, model: FilterModel) -> None:
 
 
 def prefilter_step(pf, targets: list) -> list:
-    """:meth:`ReferenceFilter.step` for one flight; returns the new state as ``[[value, rate], ...]``."""
+    """:meth:`ReferenceFilter.step` for one flight; returns the new state as ``[[value, rate], ...]``.
+
+    Parameters
+    ----------
+    pf : ReferenceFilter
+        The prefilter, stepped in place.
+    targets : list of float
+        The references of its channels.
+    """
     out = []
     for (a, b), (s0, s1), t in zip(pf.floats, pf.state.tolist(), targets):
         out.append([a[0] * s0 + a[1] * s1 + b[0] * t, a[2] * s0 + a[3] * s1 + b[1] * t])

@@ -105,6 +105,11 @@ WEAK_PITCH_FRACTION = 0.25
 def held_indices(failed) -> tuple:
     """The held actuators' indices, sorted: ``failed`` is one index or a sequence of them.
 
+    Parameters
+    ----------
+    failed : int or sequence of int
+        One actuator index or several.
+
     Example
     -------
     >>> held_indices(3), held_indices([5, 1])
@@ -127,6 +132,31 @@ class ReconfiguredLaw:
     (sorted); their rows of ``K``, ``Ki`` and the feed-forwards are zero and
     ``u0[failed]`` (``positions``) are the held positions.  ``allocation`` (6, 6)
     maps the virtual inputs to U.
+
+    Parameters
+    ----------
+    failed : tuple of int
+        The held actuators' indices, sorted.
+    positions : tuple of float
+        Their held positions (SI).
+    tracked : tuple of str
+        The references the law tracks with integral action (among ``V``, ``Z``, ``phi``).
+    x0 : ndarray (9,)
+        The trimmed state.
+    u0 : ndarray (6,)
+        The trimmed input (``u0[failed]`` the held positions).
+    K, Ki : ndarray
+        State and integral gains (rows of the held actuators zero).
+    turn_dx, turn_du : ndarray
+        State and input offsets per rad of commanded bank.
+    ff_x, ff_u : ndarray
+        State and input feed-forwards of the reference rates ``(V', Z')``.
+    airspeed_mps : float
+        The airspeed the law is designed at, m/s.
+    allocation : ndarray (6, 6)
+        Virtual inputs to U (:func:`allocation_matrix`).
+    lon, lat : LoopDesign
+        The longitudinal and lateral loop designs.
     """
 
     failed: tuple
@@ -172,6 +202,15 @@ def allocation_matrix(B, failed, travel) -> np.ndarray:
     the ailerons with it and the aircraft departed in roll, JSBSim, 22 m/s).
     Surfaces left with less than :data:`WEAK_PITCH_FRACTION` of the healthy
     pitch effectiveness raise a :class:`~uav_fdi.errors.DesignError`.
+
+    Parameters
+    ----------
+    B : array_like (9, 6)
+        The input matrix.
+    failed : int or sequence of int
+        The failed actuator(s).
+    travel : array_like (6,)
+        Each actuator's travel (the allocation's weights).
     """
     B = np.asarray(B, float)
     failed = held_indices(failed)
@@ -313,6 +352,19 @@ def level_airspeed_for_throttle(backend, altitude_m, throttle, airspeed_mps, air
     Interpolated in the healthy trims' throttle over ``airspeeds_mps``
     (the throttle a level trim needs is the drag curve: one airspeed on each of
     its sides at most).
+
+    Parameters
+    ----------
+    backend : Backend
+        The dynamics back-end.
+    altitude_m : float
+        Altitude, m.
+    throttle : float
+        The held throttle, 0..1.
+    airspeed_mps : float
+        The airspeed flown, m/s; the nearest solution is returned.
+    airspeeds_mps : sequence of float
+        The healthy trims' airspeeds to interpolate over.
     """
     from uav_fdi.linear.trim import trim
 
@@ -340,6 +392,27 @@ class ReconfigurationPlan:
     airspeed flown at the isolation, ``law.airspeed_mps`` the one chosen;
     ``not_trimmed`` lists the airspeeds tried first and why they failed;
     ``sink_rate_mps`` is the glide's (None in level flight).
+
+    Parameters
+    ----------
+    law : ReconfiguredLaw
+        The law to fly.
+    mode : str
+        ``"reconfigured"`` or ``"glide"``.
+    requested_airspeed_mps : float
+        The airspeed flown at the isolation, m/s.
+    not_trimmed : list of str
+        The airspeeds tried first and why they failed.
+    sink_rate_mps : float or None
+        The glide's sink rate, m/s (None in level flight).
+    design_s : float
+        Wall time of the re-trim and design, s.
+    margin : float
+        The authority the trim leaves (:meth:`margin_of`).
+    trim : TrimPoint
+        The trim the law is designed about.
+    actuator : int
+        The actuator whose failure this plan answers (the law may hold an earlier one too).
     """
 
     law: ReconfiguredLaw
@@ -393,6 +466,23 @@ def plan_reconfiguration(backend, failed: int, position: float, airspeed_mps: fl
     and bank tracked), else the best glide over ``airspeeds_mps`` (the airspeed
     and bank tracked; mode ``"glide"``, or ``"reconfigured"`` when the held
     thrust climbs at every airspeed).
+
+    Parameters
+    ----------
+    backend : Backend
+        The dynamics back-end to re-trim.
+    failed : int
+        The failed actuator's index.
+    position : float
+        Its estimated position (SI), held in the trim.
+    airspeed_mps : float
+        The airspeed at the isolation, m/s.
+    altitude_m : float
+        Altitude, m.
+    airspeeds_mps : sequence of float
+        The airspeeds to fall back on.
+    held : dict, optional
+        ``{index: position}`` of actuators held by an earlier reconfiguration.
 
     Raises
     ------

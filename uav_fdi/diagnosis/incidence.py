@@ -60,7 +60,13 @@ PAPER_TABLE_I = _TABLE_I_PRINTED[np.ix_(np.argsort(_PAPER_ORDER), np.argsort(_PA
 
 
 def dc_signatures(gen) -> np.ndarray:
-    """G (6x6): steady-state residual ``i`` per unit fault on actuator ``j``."""
+    """G (6x6): steady-state residual ``i`` per unit fault on actuator ``j``.
+
+    Parameters
+    ----------
+    gen : ResidualGenerator
+        The two-observer bank.
+    """
     G = np.zeros((6, 6))
     for k, o in enumerate(gen.observers_design):
         est, known = gen.groups[k], gen.groups[1 - k]
@@ -84,6 +90,13 @@ def residual_noise_std(gen, sensor_sigma) -> np.ndarray:
     covariance comes from a discrete Lyapunov equation, including the
     residual low-pass.  Command noise cancels in the residual and is not
     included.
+
+    Parameters
+    ----------
+    gen : ResidualGenerator
+        The two-observer bank.
+    sensor_sigma : array_like (9,)
+        The standard deviation of each measured state (SI).
     """
     R = gen.C @ np.diag(np.asarray(sensor_sigma, float) ** 2) @ gen.C.T
     out = np.zeros(6)
@@ -111,7 +124,19 @@ def residual_noise_std(gen, sensor_sigma) -> np.ndarray:
 
 
 def derive_table(G, sigma, delta_ref, hi=2.0, lo=0.5) -> np.ndarray:
-    """Logic-state table (rows mu_i, columns faulty actuator): 1, 0 or DONT_CARE."""
+    """Logic-state table (rows mu_i, columns faulty actuator): 1, 0 or DONT_CARE.
+
+    Parameters
+    ----------
+    G : array_like (6, 6)
+        The DC signatures (:func:`dc_signatures`).
+    sigma : array_like (6,)
+        The residuals' thresholds.
+    delta_ref : array_like (6,)
+        The reference fault size of each actuator (SI).
+    hi, lo : float
+        An entry is 1 above ``hi`` thresholds, 0 below ``lo``, don't care between.
+    """
     G = np.asarray(G, float)
     level = np.abs(G) * np.asarray(delta_ref, float)[None, :] / np.asarray(sigma, float)[:, None]
     table = np.full(G.shape, DONT_CARE, dtype=int)
@@ -126,6 +151,17 @@ def isolation_margins(G, sigma, delta_ref, names=ACTUATOR_NAMES) -> dict:
     ``margin(j, k) = max_i | |G_ij| Delta_j - |G_ik| Delta_k | / sigma_i``:
     the logic states see magnitudes, so a pair is separable when some residual
     is far above threshold for one fault and far below for the other.
+
+    Parameters
+    ----------
+    G : array_like (6, 6)
+        The DC signatures (:func:`dc_signatures`).
+    sigma : array_like (6,)
+        The residuals' thresholds.
+    delta_ref : array_like (6,)
+        The reference fault size of each actuator (SI).
+    names : sequence of str
+        The actuators' names, for the keys.
     """
     G = np.asarray(G, float)
     lv = np.abs(G) * np.asarray(delta_ref, float)[None, :] / np.asarray(sigma, float)[:, None]
@@ -136,7 +172,15 @@ def isolation_margins(G, sigma, delta_ref, names=ACTUATOR_NAMES) -> dict:
 
 
 def table_to_text(table, names=ACTUATOR_NAMES) -> str:
-    """A table as text, rows mu_<name>, columns <name>^f, x for don't care."""
+    """A table as text, rows mu_<name>, columns <name>^f, x for don't care.
+
+    Parameters
+    ----------
+    table : array_like (6, 6)
+        The logic-state table.
+    names : sequence of str
+        The actuators' names.
+    """
     short = [n.replace("aileron_", "a").replace("elevator_", "e").replace("right", "r").replace("left", "l")
              for n in names]
     head = "            " + " ".join(f"{s + '^f':>8}" for s in short)

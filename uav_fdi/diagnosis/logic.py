@@ -75,6 +75,17 @@ def scaled_table(G, r, sigma, hi=2.0, lo=0.5) -> np.ndarray:
     """Table whose column ``j`` predicts the logic states of a fault of the size ``r_j / G_jj``.
 
     ``r`` and ``sigma`` may carry a leading batch axis (one table per flight).
+
+    Parameters
+    ----------
+    G : array_like (6, 6)
+        The DC signatures.
+    r : array_like (6,) or (N, 6)
+        The residuals.
+    sigma : array_like (6,) or (N, 6)
+        The thresholds.
+    hi, lo : float
+        An entry is 1 above ``hi`` thresholds, 0 below ``lo``, don't care between.
     """
     G = np.asarray(G, float)
     delta = np.asarray(r, float) / np.diag(G)
@@ -93,12 +104,50 @@ def _consistent(table, mu) -> np.ndarray:
 
 
 def consistent_columns(table, mu) -> list[int]:
-    """Columns of ``table`` whose determinate entries all equal ``mu``."""
+    """Columns of ``table`` whose determinate entries all equal ``mu``.
+
+    Parameters
+    ----------
+    table : array_like (6, 6)
+        The logic-state table.
+    mu : array_like (6,)
+        The logic states.
+    """
     return [int(j) for j in np.flatnonzero(_consistent(table, mu))]
 
 
 class IsolationLogic(FaultEvents):
-    """Persistence, latching detection and table matching (see module docstring)."""
+    """Persistence, latching detection and table matching (see module docstring).
+
+    Parameters
+    ----------
+    table : array_like (6, 6)
+        The logic-state table (rows mu_i, columns faulty actuator; 1, 0 or DONT_CARE).
+    sigma : array_like (6,)
+        The thresholds' floors (SI).
+    dt : float
+        Sample time, s.
+    persist_s : float
+        How long ``|r_i| > sigma_i`` (or below) must hold before ``mu_i`` changes, s.
+    isolate_hold_s : float
+        How long one consistent column must hold to isolate, s.
+    names : sequence of str
+        The actuators' names.
+    kappa : float or array_like (6,)
+        Multiplier of the running RMS in each threshold (0: fixed thresholds).
+    tau_s : float
+        Time constant of the running RMS, s.
+    arm_after_s : float
+        The logic arms after this time, s.
+    G : array_like (6, 6), optional
+        The DC signatures; with them each column is evaluated at the fault size the residuals show.
+    rms_delay_s : float
+        Delay of the residuals that feed the running RMS, s.
+    average_s : float
+        Time constant of the residual average used by the least-squares tie-break, s.
+    chi2_margin : float
+        How much larger the next candidate's misfit must be for the best one to win.
+    """
 
     _ROWS = ("_sigma", "_ms", "_w", "_r_avg", "_avg_w", "_mu", "_above", "_below", "_cand", "_cand_count",
              "_isolated_index", "_detected", "_cands_mask")

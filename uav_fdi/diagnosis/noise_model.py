@@ -54,7 +54,19 @@ def _parity_shifts(diag, y, u_exp, r):
 
 
 def hypothesis_series(diag, r, y, u_exp) -> np.ndarray:
-    """The hypothesis residuals ``eps`` (n, 7, 6) of a recorded flight, replayed on its diagnosis' design."""
+    """The hypothesis residuals ``eps`` (n, 7, 6) of a recorded flight, replayed on its diagnosis' design.
+
+    Parameters
+    ----------
+    diag : Diagnosis
+        The recorded flight's diagnosis (its design).
+    r : ndarray (n, 6)
+        The recorded residuals.
+    y : ndarray (n, 9)
+        The recorded measurements.
+    u_exp : ndarray (n, 6)
+        The recorded expected actuator positions.
+    """
     bank = HypothesisBank.from_generator(diag.gen, diag.parity)
     bank.reset()
     r = np.asarray(r, float)
@@ -63,7 +75,19 @@ def hypothesis_series(diag, r, y, u_exp) -> np.ndarray:
 
 
 def window_moments(eps, dt, window_s, start_s) -> np.ndarray:
-    """Mean of ``ebar ebar^T`` (7, 6, 6) after ``start_s``, ``ebar`` the exponential window mean of ``eps``."""
+    """Mean of ``ebar ebar^T`` (7, 6, 6) after ``start_s``, ``ebar`` the exponential window mean of ``eps``.
+
+    Parameters
+    ----------
+    eps : ndarray (n, 7, 6)
+        The hypothesis residuals (:func:`hypothesis_series`).
+    dt : float
+        Sample time, s.
+    window_s : float
+        Time constant of the exponential window, s.
+    start_s : float
+        The moments are taken after this time, s.
+    """
     b = math.exp(-dt / window_s)
     eb = np.zeros(eps.shape[1:])
     acc = np.zeros(eps.shape[1:] + eps.shape[-1:])
@@ -77,7 +101,17 @@ def window_moments(eps, dt, window_s, start_s) -> np.ndarray:
 
 
 def floors_from_moments(moments_by_airspeed: dict, regularisation=REGULARISATION, source="") -> NoiseModel:
-    """Floors: per airspeed, the mean of the flights' moments plus ``diag(regularisation^2)``."""
+    """Floors: per airspeed, the mean of the flights' moments plus ``diag(regularisation^2)``.
+
+    Parameters
+    ----------
+    moments_by_airspeed : dict
+        ``{airspeed_mps: [moments of each flight]}`` (:func:`window_moments`).
+    regularisation : array_like (6,)
+        Added as ``diag(regularisation^2)`` (throttle fraction, rad).
+    source : str
+        Where the floors came from, kept in the model.
+    """
     v = sorted(moments_by_airspeed)
     reg = np.diag(np.asarray(regularisation, float) ** 2)
     F = np.array([np.mean(moments_by_airspeed[a], axis=0) + reg[None] for a in v])
@@ -86,7 +120,25 @@ def floors_from_moments(moments_by_airspeed: dict, regularisation=REGULARISATION
 
 
 def max_statistic(diag, noise: NoiseModel, settings, records, dt, arm_after_s, rms_window_s=5.0) -> list:
-    """Largest detection statistic after arming in each fault-free record ``(r, y, u_exp)`` (one design, batched)."""
+    """Largest detection statistic after arming in each fault-free record ``(r, y, u_exp)`` (one design, batched).
+
+    Parameters
+    ----------
+    diag : Diagnosis
+        The design the records are replayed on.
+    noise : NoiseModel
+        The floors to whiten with.
+    settings : HypothesisSettings
+        The hypothesis logic's settings.
+    records : list of tuple
+        ``(r, y, u_exp)`` of each fault-free flight.
+    dt : float
+        Sample time, s.
+    arm_after_s : float
+        The logic arms after this time, s.
+    rms_window_s : float
+        Time constant of the running RMS, s.
+    """
     n = min(len(rec[0]) for rec in records)
     logic = HypothesisLogic(HypothesisBank.from_generator(diag.gen, diag.parity), noise.at(diag.lm.trim.airspeed_mps),
                             dt, window_s=settings.window_s, detect_chi2=math.inf, consistent_chi2=math.inf,
@@ -105,7 +157,17 @@ def max_statistic(diag, noise: NoiseModel, settings, records, dt, arm_after_s, r
 
 
 def write_noise_model(models: dict, path, notes: dict | None = None) -> Path:
-    """Write ``residual_noise.json`` (atomically) from ``{back-end: NoiseModel}``."""
+    """Write ``residual_noise.json`` (atomically) from ``{back-end: NoiseModel}``.
+
+    Parameters
+    ----------
+    models : dict
+        ``{back-end: NoiseModel}``.
+    path : str or Path
+        The file to write.
+    notes : dict, optional
+        Notes stored with the models (how they were fitted).
+    """
     path = Path(path)
     doc = {"what": "calm-air floor matrices of the hypothesis residuals' window means and the detection "
                    "threshold, per back-end (uav_fdi.diagnosis.noise_model)",
@@ -127,6 +189,23 @@ def fit_noise_models(flights, settings, dt, arm_after_s, margin=1.25, regularisa
     :class:`~uav_fdi.diagnosis.monitor.Diagnosis`, for its design) and the recorded ``r``, ``y``,
     ``u_exp``.  Floors come from the calm-air flights; ``detect_chi2`` is ``margin`` times the largest
     statistic of every flight of that back-end replayed with those floors.
+
+    Parameters
+    ----------
+    flights : list of dict
+        The calibration flights (see above).
+    settings : HypothesisSettings
+        The hypothesis logic's settings.
+    dt : float
+        Sample time, s.
+    arm_after_s : float
+        The logic arms after this time, s.
+    margin : float
+        Factor on the largest fault-free statistic giving ``detect_chi2``.
+    regularisation : array_like (6,)
+        Added to the floors as ``diag(regularisation^2)``.
+    rms_window_s : float
+        Time constant of the running RMS, s.
     """
     from collections import defaultdict
 
@@ -155,7 +234,17 @@ def fit_noise_models(flights, settings, dt, arm_after_s, margin=1.25, regularisa
 
 
 def chi2_rate_per_hour(threshold, window_s, dof=1) -> float:
-    """Nominal up-crossings per hour of a chi-squared(dof) window-mean statistic above ``threshold``."""
+    """Nominal up-crossings per hour of a chi-squared(dof) window-mean statistic above ``threshold``.
+
+    Parameters
+    ----------
+    threshold : float
+        The statistic's threshold.
+    window_s : float
+        Time constant of the window mean, s.
+    dof : int
+        Degrees of freedom of the chi-squared statistic.
+    """
     from uav_fdi.diagnosis.hypothesis import chi2_exceedance_rate
 
     return float(3600.0 * chi2_exceedance_rate(threshold, dof, window_s))

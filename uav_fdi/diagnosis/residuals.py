@@ -74,13 +74,28 @@ def gust_states(estimated, input_names) -> tuple:
     same V direction as a horizontal gust, so the observer that estimates the
     throttle keeps only alpha and beta (its throttle estimate sees horizontal
     gusts: the throttle's limit, see docs/diagnosis.md).
+
+    Parameters
+    ----------
+    estimated : sequence of int
+        The observer's estimated inputs (column indices).
+    input_names : sequence of str
+        The inputs' names.
     """
     has_throttle = any(input_names[i] == "throttle" for i in estimated)
     return ("alpha", "beta") if has_throttle else ("V", "alpha", "beta")
 
 
 def resolve_groups(groups, names) -> tuple:
-    """The two estimated-input groups as index lists; they must split the six actuators."""
+    """The two estimated-input groups as index lists; they must split the six actuators.
+
+    Parameters
+    ----------
+    groups : sequence of sequence of str or int
+        The two estimated-input groups, by name or index.
+    names : sequence of str
+        The inputs' names.
+    """
     grp = [[names.index(a) if isinstance(a, str) else int(a) for a in g] for g in groups]
     if sorted(grp[0] + grp[1]) != list(range(6)):
         raise UserInputError(f"groups: must split the six actuators into two sets, got {groups}")
@@ -88,7 +103,19 @@ def resolve_groups(groups, names) -> tuple:
 
 
 def unknown_input_matrix(B, estimated, names, gust_decoupling=True):
-    """G of one observer: the estimated actuators' columns of B and the gust directions."""
+    """G of one observer: the estimated actuators' columns of B and the gust directions.
+
+    Parameters
+    ----------
+    B : array_like (9, 6)
+        The input matrix.
+    estimated : sequence of int
+        The observer's estimated inputs (column indices).
+    names : sequence of str
+        The inputs' names.
+    gust_decoupling : bool
+        Whether to add the gust directions (:func:`gust_states`).
+    """
     gust = gust_states(estimated, names) if gust_decoupling else ()
     E = np.zeros((B.shape[0], len(gust)))
     for c, sname in enumerate(gust):
@@ -102,6 +129,13 @@ class DiscreteHFilter:
     The same hold and output convention as :class:`DiscreteUIDFO` with
     ``u_hold="zoh", output="midpoint"``, so that filtering the true input
     through ``H(s)`` reproduces the observer's estimate sample by sample.
+
+    Parameters
+    ----------
+    A, B, C : array_like
+        The filter's state space.
+    h : float
+        Sample time, s.
     """
 
     def __init__(self, A, B, C, h):

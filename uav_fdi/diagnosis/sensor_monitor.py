@@ -127,6 +127,51 @@ class SensorMonitorSettings:
     ``noise_threshold``: per channel (phi ... Z, accel_x), the mean square of the
     second difference of successive samples above which the channel is noisier
     than its sensor (SI units squared); infinite (no test) by default.
+
+    Parameters
+    ----------
+    kinematic_rad_s : float
+        Bandwidth of the kinematic (gyro) residuals, rad/s.
+    gyro_bias_threshold_rad_s : float
+        Gyro bias threshold, rad/s.
+    force_lowpass_rad_s : float
+        Low-pass of the force residuals, rad/s.
+    lift_threshold_N, side_threshold_N : float
+        Lift and side-force residual thresholds, N.
+    climb_rad_s : float
+        Bandwidth of the climb-rate residual, rad/s.
+    climb_threshold_mps : float
+        Climb-rate residual threshold, m/s.
+    angle_window_s : float
+        Window of the attitude drift test, s.
+    angle_ramp_rad_s : float
+        Largest slope of a steady attitude offset, rad/s.
+    angle_threshold_rad : float
+        Attitude offset threshold, rad.
+    thrust_rad_s : float
+        Bandwidth of the thrust residual, rad/s.
+    thrust_threshold_mps2 : float
+        Thrust residual threshold, m/s^2.
+    baro_gps_lowpass_s : float
+        Time constant of the barometer-GPS height comparison, s.
+    baro_gps_threshold_m : float
+        Barometer-GPS height threshold, m.
+    noise_window_s : float
+        Window of the noise test, s.
+    noise_threshold : tuple of float
+        The noise test's threshold per channel (see above).
+    frozen_s : float
+        A noisy channel unchanged this long is frozen, s.
+    persist_s : float
+        A sensor alarm rises after this long above threshold, s.
+    isolate_hold_s : float
+        One sensor candidate held this long isolates it, s.
+    arm_after_s : float
+        The monitor arms after this time, s.
+    pre_alarm : float
+        Fraction of a threshold above which the actuator logic waits.
+    settle_s : float
+        No actuator isolation this long after a sensor isolation, s.
     """
 
     kinematic_rad_s: float = 1.5

@@ -268,6 +268,15 @@ def dc_signatures_smo(gen, duration_s=6.0, amplitude=1e-3) -> np.ndarray:
     column ``j``.  Everything is linear while the observers slide inside the
     boundary layer, so G is per unit; the small amplitude only keeps the
     (open-loop, partly unstable) linear aircraft near the trim.
+
+    Parameters
+    ----------
+    gen : SMOResidualGenerator
+        The SMO bank.
+    duration_s : float
+        How long each column's simulation runs, s.
+    amplitude : float
+        The constant input error (SI).
     """
     lm = gen.lm
     Phi, Gam = _discrete_plant(lm, gen.h)
@@ -297,6 +306,19 @@ def smo_diagnosis(lm, ac, rate_hz=100.0, config=None, **gen_kwargs):
     of G come from the parity equation, as in Diagnosis.  ``config`` should
     carry the SMO thresholds (:func:`smo_config`), the UIDFO's are calibrated
     for other noise.
+
+    Parameters
+    ----------
+    lm : LinearModel
+        The linear model about the trim.
+    ac : AircraftParams
+        The aircraft (its servos).
+    rate_hz : float
+        Loop rate, Hz.
+    config : DiagnosisConfig, optional
+        The diagnosis settings; default the aircraft's committed ones (``fdi.toml``).
+    **gen_kwargs
+        Further arguments of :class:`SMOResidualGenerator`.
     """
     from uav_fdi.diagnosis.config import load_fdi_defaults
     from uav_fdi.diagnosis.monitor import Diagnosis
@@ -333,6 +355,11 @@ def smo_config(cfg):
 
     With ``throttle_channel = "accelerometer"`` the throttle residual is the
     parity equation's, not the SMO's: its floor and kappa stay those of ``cfg``.
+
+    Parameters
+    ----------
+    cfg : DiagnosisConfig
+        The settings to start from.
 
     Example
     -------

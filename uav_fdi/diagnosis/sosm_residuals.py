@@ -241,6 +241,11 @@ def dc_signatures_sosm(gen) -> np.ndarray:
     each observer ``k``: exact in sliding, which the super-twisting observer
     reaches in finite time.
 
+    Parameters
+    ----------
+    gen : SOSMResidualGenerator
+        The super-twisting bank.
+
     Example
     -------
     >>> from uav_fdi.linear.linearize import load_linear_model
@@ -270,6 +275,19 @@ def sosm_diagnosis(lm, ac, rate_hz=100.0, config=None, **gen_kwargs):
     ``throttle_channel = "accelerometer"`` the throttle residual and its row
     of G come from the parity equation, as in Diagnosis.  ``config`` should
     carry the SOSM thresholds (:func:`sosm_config`).
+
+    Parameters
+    ----------
+    lm : LinearModel
+        The linear model about the trim.
+    ac : AircraftParams
+        The aircraft (its servos and rate limits).
+    rate_hz : float
+        Loop rate, Hz.
+    config : DiagnosisConfig, optional
+        The diagnosis settings; default the aircraft's committed ones (``fdi.toml``).
+    **gen_kwargs
+        Further arguments of :class:`SOSMResidualGenerator`.
     """
     from uav_fdi.diagnosis.config import load_fdi_defaults
     from uav_fdi.diagnosis.monitor import Diagnosis
@@ -300,5 +318,10 @@ def sosm_config(cfg):
 
     With ``throttle_channel = "accelerometer"`` the throttle residual is the
     parity equation's: its floor and kappa stay those of ``cfg``.
+
+    Parameters
+    ----------
+    cfg : DiagnosisConfig
+        The settings to start from.
     """
     return with_estimator_thresholds(cfg, "sosm", "python benchmarks/estimator_comparison.py --calibrate")

@@ -27,7 +27,15 @@ __all__ = ["ServoModel"]
 
 
 class ServoModel:
-    """Exact-lag, rate- and position-limited servos; arrays of shape (..., 6)."""
+    """Exact-lag, rate- and position-limited servos; arrays of shape (..., 6).
+
+    Parameters
+    ----------
+    ac : AircraftParams
+        The aircraft (its actuator limits and lags).
+    dt : float
+        Step, s.
+    """
 
     def __init__(self, ac: AircraftParams, dt: float):
         self.dt = float(dt)

@@ -33,7 +33,17 @@ __all__ = ["AeroModel", "lift_coefficient", "drag_coefficient", "stall_blend"]
 
 
 def stall_blend(alpha, M, alpha0):
-    """Beard & McLain's sigmoid sigma(alpha): 0 in the linear range, 1 past stall."""
+    """Beard & McLain's sigmoid sigma(alpha): 0 in the linear range, 1 past stall.
+
+    Parameters
+    ----------
+    alpha : float or ndarray
+        Angle of attack, rad.
+    M : float
+        Steepness of the transition.
+    alpha0 : float
+        Stall angle of attack, rad.
+    """
     a = np.asarray(alpha, dtype=float)
     # exp(-M(a - a0)) and exp(M(a + a0)) overflow only for |a| far beyond stall
     e1 = np.exp(np.clip(-M * (a - alpha0), -700, 700))
@@ -42,7 +52,15 @@ def stall_blend(alpha, M, alpha0):
 
 
 def lift_coefficient(alpha, aero: dict):
-    """Static lift coefficient CL(alpha) with the stall blend."""
+    """Static lift coefficient CL(alpha) with the stall blend.
+
+    Parameters
+    ----------
+    alpha : float or ndarray
+        Angle of attack, rad.
+    aero : dict
+        The aircraft's aerodynamic coefficients (``AircraftParams.aero``).
+    """
     a = np.asarray(alpha, dtype=float)
     s = stall_blend(a, aero["stall_blend_M"], aero["stall_alpha0_rad"])
     linear = aero["CL0"] + aero["CL_alpha"] * a
@@ -51,13 +69,31 @@ def lift_coefficient(alpha, aero: dict):
 
 
 def drag_coefficient(alpha, aero: dict, oswald: float, aspect_ratio: float):
-    """Static drag coefficient CD(alpha): parasitic plus induced."""
+    """Static drag coefficient CD(alpha): parasitic plus induced.
+
+    Parameters
+    ----------
+    alpha : float or ndarray
+        Angle of attack, rad.
+    aero : dict
+        The aircraft's aerodynamic coefficients (``AircraftParams.aero``).
+    oswald : float
+        Oswald span efficiency.
+    aspect_ratio : float
+        Wing aspect ratio.
+    """
     a = np.asarray(alpha, dtype=float)
     return aero["CD_p"] + (aero["CL0"] + aero["CL_alpha"] * a) ** 2 / (np.pi * oswald * aspect_ratio)
 
 
 class AeroModel:
-    """Forces and moments of one aircraft, vectorised over a batch."""
+    """Forces and moments of one aircraft, vectorised over a batch.
+
+    Parameters
+    ----------
+    ac : AircraftParams
+        The aircraft.
+    """
 
     def __init__(self, ac: AircraftParams):
         self.ac = ac

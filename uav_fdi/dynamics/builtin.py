@@ -38,7 +38,15 @@ __all__ = ["BuiltinBackend", "body_derivatives", "x_to_body", "body_to_x", "x_de
 
 
 def x_to_body(x: np.ndarray, psi=None) -> np.ndarray:
-    """Nine-state X (N, 9) -> internal 12-state (north = east = 0)."""
+    """Nine-state X (N, 9) -> internal 12-state (north = east = 0).
+
+    Parameters
+    ----------
+    x : ndarray (N, 9)
+        The nine-state X.
+    psi : ndarray (N,), optional
+        Heading, rad (default 0).
+    """
     x = np.atleast_2d(x)
     phi, theta, V, alpha, beta, p, q, r, Z = x.T
     s = np.zeros((x.shape[0], 12))
@@ -53,7 +61,15 @@ def x_to_body(x: np.ndarray, psi=None) -> np.ndarray:
 
 
 def body_to_x(s: np.ndarray, wind_body=None) -> np.ndarray:
-    """Internal 12-state (N, 12) -> nine-state X (N, 9), V/alpha/beta relative to the air."""
+    """Internal 12-state (N, 12) -> nine-state X (N, 9), V/alpha/beta relative to the air.
+
+    Parameters
+    ----------
+    s : ndarray (N, 12)
+        The internal state.
+    wind_body : ndarray (N, 3), optional
+        Air-mass velocity in body axes, m/s.
+    """
     u, v, w = s[:, 3], s[:, 4], s[:, 5]
     if wind_body is not None:
         u, v, w = u - wind_body[:, 0], v - wind_body[:, 1], w - wind_body[:, 2]
@@ -69,6 +85,19 @@ def body_derivatives(s: np.ndarray, delta: np.ndarray, ac: AircraftParams, aero:
 
     ``wind_body`` (N, 3), optional: air-mass velocity in body axes (m/s), e.g.
     turbulence; forces and moments then see the velocity relative to the air.
+
+    Parameters
+    ----------
+    s : ndarray (N, 12)
+        The internal state.
+    delta : ndarray (N, 6)
+        Actuator positions (SI).
+    ac : AircraftParams
+        The aircraft.
+    aero : AeroModel
+        Its aerodynamic model.
+    wind_body : ndarray (N, 3), optional
+        Air-mass velocity in body axes, m/s.
     """
     phi, theta, psi = s[:, 0], s[:, 1], s[:, 2]
     u, v, w = s[:, 3], s[:, 4], s[:, 5]
@@ -109,7 +138,15 @@ def body_derivatives(s: np.ndarray, delta: np.ndarray, ac: AircraftParams, aero:
 
 
 def x_derivatives(s: np.ndarray, ds: np.ndarray) -> np.ndarray:
-    """dX/dt (N, 9) from the internal state and its derivative."""
+    """dX/dt (N, 9) from the internal state and its derivative.
+
+    Parameters
+    ----------
+    s : ndarray (N, 12)
+        The internal state.
+    ds : ndarray (N, 12)
+        Its derivative.
+    """
     u, v, w = s[:, 3], s[:, 4], s[:, 5]
     du, dv, dw = ds[:, 3], ds[:, 4], ds[:, 5]
     V2 = u * u + v * v + w * w

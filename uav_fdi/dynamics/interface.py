@@ -118,6 +118,11 @@ def flight_path_sine(phi, theta, alpha, beta):
 
     >>> flight_path_sine(0.0, 0.1, 0.1, 0.0)
     0.0
+
+    Parameters
+    ----------
+    phi, theta, alpha, beta : float or ndarray
+        Bank, pitch, angle of attack and sideslip, rad.
     """
     m = math if isinstance(alpha, float) else np
     ca, sa, cb, sb = m.cos(alpha), m.sin(alpha), m.cos(beta), m.sin(beta)

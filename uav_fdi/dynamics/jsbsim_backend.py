@@ -89,7 +89,15 @@ def _generate_hint(aircraft, ac) -> str:
     return f"uav-fdi aircraft generate --aircraft {shlex.quote(arg)}"
 
 class JSBSimError(RuntimeError):
-    """A JSBSim failure; ``jsbsim_log`` holds JSBSim's captured messages."""
+    """A JSBSim failure; ``jsbsim_log`` holds JSBSim's captured messages.
+
+    Parameters
+    ----------
+    message : str
+        What failed.
+    jsbsim_log : str
+        JSBSim's captured messages.
+    """
 
     def __init__(self, message: str, jsbsim_log: str = ""):
         full = message if not jsbsim_log.strip() else f"{message}\nJSBSim said:\n{jsbsim_log.strip()}"
@@ -98,7 +106,13 @@ class JSBSimError(RuntimeError):
 
 
 class CapturingLogger(jsbsim.FGLogger):
-    """JSBSim logger that keeps the last messages instead of printing them."""
+    """JSBSim logger that keeps the last messages instead of printing them.
+
+    Parameters
+    ----------
+    keep : int
+        How many of the last messages to keep.
+    """
 
     def __init__(self, keep: int = 200):
         super().__init__()

@@ -36,7 +36,13 @@ __all__ = ["OneAircraft"]
 
 
 class OneAircraft:
-    """Forces, derivatives and an RK4 step of one aircraft (12-state lists, see :mod:`.builtin`)."""
+    """Forces, derivatives and an RK4 step of one aircraft (12-state lists, see :mod:`.builtin`).
+
+    Parameters
+    ----------
+    ac : AircraftParams
+        The aircraft.
+    """
 
     def __init__(self, ac: AircraftParams):
         aero = AeroModel(ac)

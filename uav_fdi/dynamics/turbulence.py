@@ -62,7 +62,15 @@ TURBULENCE_W20_MPS = {"none": 0.0, "light": 15.0 * KT, "moderate": 30.0 * KT, "s
 
 
 def dryden_parameters(level: str, altitude_m: float):
-    """(sigma_u, sigma_v, sigma_w) in m/s and (L_u, L_v, L_w) in m, low-altitude model."""
+    """(sigma_u, sigma_v, sigma_w) in m/s and (L_u, L_v, L_w) in m, low-altitude model.
+
+    Parameters
+    ----------
+    level : str
+        Turbulence level: ``"light"``, ``"moderate"`` or ``"severe"``.
+    altitude_m : float
+        Altitude, m.
+    """
     if level not in TURBULENCE_W20_MPS:
         raise UserInputError(
             f"turbulence: unknown level {level!r}; choose one of {', '.join(TURBULENCE_W20_MPS)}"

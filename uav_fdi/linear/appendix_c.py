@@ -46,7 +46,15 @@ __all__ = ["appendix_c_matrices", "lift_slope"]
 
 
 def lift_slope(alpha: float, aero: dict) -> float:
-    """dCL/dalpha of the stall-blended static lift curve (analytic)."""
+    """dCL/dalpha of the stall-blended static lift curve (analytic).
+
+    Parameters
+    ----------
+    alpha : float
+        Angle of attack, rad.
+    aero : dict
+        The aircraft's aerodynamic coefficients (``AircraftParams.aero``).
+    """
     M, a0 = aero["stall_blend_M"], aero["stall_alpha0_rad"]
     e1, e2 = np.exp(-M * (alpha - a0)), np.exp(M * (alpha + a0))
     de1, de2 = -M * e1, M * e2
@@ -61,7 +69,17 @@ def lift_slope(alpha: float, aero: dict) -> float:
 
 
 def appendix_c_matrices(ac: AircraftParams, x, u) -> tuple[np.ndarray, np.ndarray]:
-    """A (9x9) and B (9x6) from the appendix-C formulas at state x, input u."""
+    """A (9x9) and B (9x6) from the appendix-C formulas at state x, input u.
+
+    Parameters
+    ----------
+    ac : AircraftParams
+        The aircraft.
+    x : array_like (9,)
+        The state ``[phi, theta, V, alpha, beta, p, q, r, Z]`` (SI).
+    u : array_like (6,)
+        The input ``[throttle, aileron_right, aileron_left, elevator_right, elevator_left, rudder]``.
+    """
     phi, th, V, al, be, p, q, r, Z = map(float, x)
     a = ac.aero
     ctl = control_derivatives(ac)

@@ -153,6 +153,22 @@ def _healthy_trim(backend, V, h):
 def nearest_fixed_trim(backend, airspeed_mps, altitude_m, fixed, airspeeds_mps, level=True):
     """:func:`trim_fixed` at ``airspeed_mps``, else at the nearest of ``airspeeds_mps`` that trims.
 
+    Parameters
+    ----------
+    backend : Backend
+        The dynamics back-end (:func:`~uav_fdi.linear.trim.make_backend`).
+    airspeed_mps : float
+        The airspeed asked for, m/s.
+    altitude_m : float
+        Altitude, m.
+    fixed : dict
+        ``{actuator index: position}`` (SI) of the actuators held.
+    airspeeds_mps : sequence of float
+        The airspeeds to fall back on, tried nearest first.
+    level : bool
+        Level flight (the healthy throttle trims it); False: the throttle is held too and the
+        aircraft glides or climbs (:func:`trim_fixed`).
+
     Returns
     -------
     (TrimPoint, list of str)
@@ -180,6 +196,17 @@ def best_glide(backend, altitude_m, fixed, airspeeds_mps):
     steep descent); with the thrust in excess (a throttle stuck high) the
     shallowest climb.
 
+    Parameters
+    ----------
+    backend : Backend
+        The dynamics back-end (:func:`~uav_fdi.linear.trim.make_backend`).
+    altitude_m : float
+        Altitude, m.
+    fixed : dict
+        ``{actuator index: position}`` (SI) of the actuators held.
+    airspeeds_mps : sequence of float
+        The airspeeds to try.
+
     Returns
     -------
     (TrimPoint, float)
@@ -200,6 +227,12 @@ def best_glide(backend, altitude_m, fixed, airspeeds_mps):
 
 
 def flight_path_angle(x) -> float:
-    """Flight-path angle (rad, up positive) of the state ``x`` in still air."""
+    """Flight-path angle (rad, up positive) of the state ``x`` in still air.
+
+    Parameters
+    ----------
+    x : array_like (9,)
+        The state ``[phi, theta, V, alpha, beta, p, q, r, Z]`` (SI).
+    """
     phi, th, _, a, b = (float(v) for v in x[:5])
     return math.asin(max(-1.0, min(1.0, flight_path_sine(phi, th, a, b))))

@@ -35,6 +35,11 @@ def column_angle_deg(a, b) -> float:
 
     Anti-parallel columns are as inseparable as parallel ones, so the angle
     is taken between lines, not directions.
+
+    Parameters
+    ----------
+    a, b : array_like
+        The two vectors.
     """
     a, b = np.asarray(a, float), np.asarray(b, float)
     c = abs(a @ b) / (np.linalg.norm(a) * np.linalg.norm(b))
@@ -42,7 +47,15 @@ def column_angle_deg(a, b) -> float:
 
 
 def invariant_zeros(A, B, C, D=None) -> np.ndarray:
-    """Invariant zeros of (A, B, C, D) from SLICOT's AB08ND (via slycot)."""
+    """Invariant zeros of (A, B, C, D) from SLICOT's AB08ND (via slycot).
+
+    Parameters
+    ----------
+    A, B, C : array_like
+        The state-space matrices.
+    D : array_like, optional
+        The feedthrough; default zero.
+    """
     A, B, C = (np.asarray(M, float) for M in (A, B, C))
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     D = np.zeros((p, m)) if D is None else np.asarray(D, float)
@@ -57,6 +70,17 @@ def invariant_zeros(A, B, C, D=None) -> np.ndarray:
 
 def isolability_report(A, B, C=None, groups=PAPER_GROUPS, names=ACTUATOR_NAMES) -> dict:
     """Rank and conditioning of B, pairwise column angles, and per-group structure.
+
+    Parameters
+    ----------
+    A, B : array_like
+        The linear model (9x9, 9x6).
+    C : array_like, optional
+        The measurement matrix; default the identity (all states measured).
+    groups : tuple of tuple of str
+        The estimated-input groups, one per observer (default the UAV paper's two).
+    names : tuple of str
+        The names of B's columns.
 
     Returns
     -------

@@ -62,6 +62,17 @@ def _fgtrim(backend, V, h, phi):
 def trim_jsbsim(backend, airspeed_mps: float, altitude_m: float, bank_rad: float = 0.0):
     """Trim a :class:`~uav_fdi.dynamics.jsbsim_backend.JSBSimBackend`.
 
+    Parameters
+    ----------
+    backend : JSBSimBackend
+        The back-end to trim.
+    airspeed_mps : float
+        True airspeed, m/s.
+    altitude_m : float
+        Altitude, m.
+    bank_rad : float
+        Bank angle of a steady level turn, rad (0: straight).
+
     Returns
     -------
     x : ndarray (9,)

@@ -49,7 +49,21 @@ INPUT_STEPS = np.array([1e-5, 1e-5, 1e-5, 1e-5, 1e-5, 1e-5])
 
 
 def jacobians(f, x0, u0, x_steps=STATE_STEPS, u_steps=INPUT_STEPS):
-    """Central-difference Jacobians of ``f(x, u)`` (batched: rows of x and u)."""
+    """Central-difference Jacobians of ``f(x, u)`` (batched: rows of x and u).
+
+    Parameters
+    ----------
+    f : callable
+        ``f(X, U)`` of rows of states and inputs, returning rows of derivatives.
+    x0 : array_like (n,)
+        The state about which to differentiate.
+    u0 : array_like (m,)
+        The input about which to differentiate.
+    x_steps : array_like (n,)
+        Half-step of each state (default :data:`STATE_STEPS`).
+    u_steps : array_like (m,)
+        Half-step of each input (default :data:`INPUT_STEPS`).
+    """
     n, m = len(x0), len(u0)
     X = np.tile(x0, (2 * (n + m), 1))
     U = np.tile(u0, (2 * (n + m), 1))
@@ -69,7 +83,23 @@ def jacobians(f, x0, u0, x_steps=STATE_STEPS, u_steps=INPUT_STEPS):
 
 @dataclass
 class LinearModel:
-    """A, B about a trim, with names and units; C = I (all states measured)."""
+    """A, B about a trim, with names and units; C = I (all states measured).
+
+    Parameters
+    ----------
+    trim : TrimPoint
+        The trim the model is about.
+    A : ndarray (9, 9)
+        State matrix (SI).
+    B : ndarray (9, 6)
+        Input matrix (SI).
+    state_names, input_names : tuple of str
+        Names of the states and inputs.
+    state_units, input_units : tuple of str
+        Their units.
+    version : str
+        The package version that wrote the model.
+    """
 
     trim: TrimPoint
     A: np.ndarray
@@ -170,7 +200,13 @@ def readable_json(d: dict) -> str:
 
 
 def load_linear_model(path) -> LinearModel:
-    """Read a trim JSON written by :meth:`LinearModel.save`."""
+    """Read a trim JSON written by :meth:`LinearModel.save`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The JSON file.
+    """
     from uav_fdi.validation import read_text
 
     p = Path(path)
@@ -189,7 +225,15 @@ def load_linear_model(path) -> LinearModel:
 
 
 def linearize(backend, tp: TrimPoint) -> LinearModel:
-    """A, B of ``backend`` about the trim ``tp`` by central differences."""
+    """A, B of ``backend`` about the trim ``tp`` by central differences.
+
+    Parameters
+    ----------
+    backend : Backend
+        The dynamics back-end (:func:`~uav_fdi.linear.trim.make_backend`).
+    tp : TrimPoint
+        The trim to linearise about (:func:`~uav_fdi.linear.trim.trim`).
+    """
     if getattr(backend, "n", None) is not None:  # the built-in model evaluates a batch at once
         f = backend.derivatives
     else:
@@ -200,14 +244,40 @@ def linearize(backend, tp: TrimPoint) -> LinearModel:
 
 
 def trim_file_name(backend: str, airspeed_mps: float, altitude_m: float, bank_deg: float = 0.0) -> str:
-    """Canonical name of a committed trim file, e.g. ``builtin_25mps_100m.json``."""
+    """Canonical name of a committed trim file, e.g. ``builtin_25mps_100m.json``.
+
+    Parameters
+    ----------
+    backend : str
+        ``"builtin"`` or ``"jsbsim"``.
+    airspeed_mps : float
+        True airspeed, m/s.
+    altitude_m : float
+        Altitude, m.
+    bank_deg : float
+        Bank angle, deg (0: straight; otherwise part of the name).
+    """
     base = f"{backend}_{airspeed_mps:g}mps_{altitude_m:g}m"
     return base + (f"_bank{bank_deg:g}deg.json" if bank_deg else ".json")
 
 
 def trim_and_linearize(backend="builtin", airspeed_mps=25.0, altitude_m=100.0, bank_rad=0.0,
                        aircraft="aerosonde") -> LinearModel:
-    """Build a back-end by name, trim it and linearise it."""
+    """Build a back-end by name, trim it and linearise it.
+
+    Parameters
+    ----------
+    backend : str
+        ``"builtin"`` or ``"jsbsim"``.
+    airspeed_mps : float
+        True airspeed, m/s.
+    altitude_m : float
+        Altitude, m.
+    bank_rad : float
+        Bank angle of a steady level turn, rad (0: straight).
+    aircraft : str
+        Aircraft name or folder.
+    """
     from uav_fdi.linear.trim import make_backend, trim
 
     plant = make_backend(backend, aircraft) if isinstance(backend, str) else backend

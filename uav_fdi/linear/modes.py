@@ -36,7 +36,13 @@ _SCALE = np.array([0.1, 0.1, 1.0, 0.1, 0.1, 0.1, 0.1, 0.1, 1.0])
 
 
 def mode_summary(eigs) -> dict:
-    """Eigenvalue(s), natural frequency (rad/s) and damping ratio of one mode."""
+    """Eigenvalue(s), natural frequency (rad/s) and damping ratio of one mode.
+
+    Parameters
+    ----------
+    eigs : array_like
+        The eigenvalue, or the complex pair, of one mode.
+    """
     eigs = np.atleast_1d(eigs)
     lam = eigs[np.argmax(eigs.imag)] if np.iscomplexobj(eigs) else eigs[0]
     wn = float(abs(lam))
@@ -51,6 +57,11 @@ def mode_summary(eigs) -> dict:
 
 def named_modes(A) -> dict:
     """Classify the eigenvalues of the 9x9 A into the named modes.
+
+    Parameters
+    ----------
+    A : array_like (9, 9)
+        The state matrix.
 
     Raises
     ------

@@ -41,7 +41,31 @@ RESIDUAL_NAMES = ("udot_mps2", "vdot_mps2", "wdot_mps2", "pdot_rads2", "qdot_rad
 
 @dataclass
 class TrimPoint:
-    """A trimmed flight condition: X, U and how well the trim was met."""
+    """A trimmed flight condition: X, U and how well the trim was met.
+
+    Parameters
+    ----------
+    aircraft : str
+        The aircraft's name.
+    backend : str
+        The back-end that was trimmed.
+    airspeed_mps : float
+        True airspeed, m/s.
+    altitude_m : float
+        Altitude, m.
+    bank_rad : float
+        Bank angle, rad.
+    x : ndarray (9,)
+        The trimmed state.
+    u : ndarray (6,)
+        The trimmed input.
+    psi_dot_rad_s : float
+        Turn rate, rad/s (0 in straight flight).
+    residual : dict
+        Residual accelerations and climb rate at the trim (:func:`trim_residuals`).
+    method : str
+        How the trim was found, e.g. ``"least_squares"``.
+    """
 
     aircraft: str
     backend: str
@@ -60,7 +84,17 @@ class TrimPoint:
 
 
 def validate_condition(airspeed_mps, altitude_m, bank_rad=0.0) -> None:
-    """Check a requested flight condition at the boundary."""
+    """Check a requested flight condition at the boundary.
+
+    Parameters
+    ----------
+    airspeed_mps : float
+        True airspeed, m/s.
+    altitude_m : float
+        Altitude, m.
+    bank_rad : float
+        Bank angle, rad.
+    """
     for name, v in (("airspeed_mps", airspeed_mps), ("altitude_m", altitude_m), ("bank", bank_rad)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
             raise UserInputError(f"{name}: expected a finite number, got {v!r}")
@@ -85,12 +119,35 @@ def _trim_advice(V, v_stall, throttle, throttle_max) -> str:
 
 
 def surface_vector(throttle, elevator, aileron, rudder) -> np.ndarray:
-    """Six-actuator vector from symmetric trim controls (aileron: positive rolls right)."""
+    """Six-actuator vector from symmetric trim controls (aileron: positive rolls right).
+
+    Parameters
+    ----------
+    throttle : float
+        Throttle fraction 0..1.
+    elevator : float
+        Both elevator halves, rad.
+    aileron : float
+        Aileron deflection, rad: the right one trailing edge up by it, the left one down (positive rolls
+        right).
+    rudder : float
+        Rudder, rad.
+    """
     return np.array([throttle, -aileron, aileron, elevator, elevator, rudder], dtype=float)
 
 
 def stall_speed_mps(ac, altitude_m: float, bank_rad: float = 0.0) -> tuple[float, float, float]:
-    """(stall speed, CL_max, alpha at CL_max) of the static lift curve, level flight."""
+    """(stall speed, CL_max, alpha at CL_max) of the static lift curve, level flight.
+
+    Parameters
+    ----------
+    ac : AircraftParams
+        The aircraft.
+    altitude_m : float
+        Altitude, m.
+    bank_rad : float
+        Bank angle, rad (the load factor raises the stall speed).
+    """
     a = np.linspace(0.0, 0.8, 8001)
     cl = lift_coefficient(a, ac.aero)
     k = int(np.argmax(cl))
@@ -101,14 +158,36 @@ def stall_speed_mps(ac, altitude_m: float, bank_rad: float = 0.0) -> tuple[float
 
 
 def trim_residuals(backend, x, u) -> dict:
-    """Residual body accelerations (m/s^2, rad/s^2) and climb rate of a trim candidate."""
+    """Residual body accelerations (m/s^2, rad/s^2) and climb rate of a trim candidate.
+
+    Parameters
+    ----------
+    backend : Backend
+        The dynamics back-end.
+    x : array_like (9,)
+        The candidate state.
+    u : array_like (6,)
+        The candidate input.
+    """
     res = dict(zip(RESIDUAL_NAMES, map(float, backend.body_accelerations(x, u))))
     res["zdot_mps"] = float(backend.derivatives(x, u)[8])
     return res
 
 
 def trim_vectors(z, V, Z, phi):
-    """X and U of the trim unknowns z = (alpha, theta, turn rate, throttle, elevator, aileron, rudder)."""
+    """X and U of the trim unknowns z = (alpha, theta, turn rate, throttle, elevator, aileron, rudder).
+
+    Parameters
+    ----------
+    z : array_like (7,)
+        The trim unknowns.
+    V : float
+        True airspeed, m/s.
+    Z : float
+        Down position, m (``-altitude``).
+    phi : float
+        Bank angle, rad.
+    """
     alpha, theta, psi_dot, dt, de, da, dr = z
     p = -psi_dot * math.sin(theta)
     q = psi_dot * math.sin(phi) * math.cos(theta)
@@ -124,6 +203,21 @@ def trim(backend, airspeed_mps: float, altitude_m: float, bank_rad: float = 0.0,
     ``z0`` is an optional initial guess of the unknowns (alpha, theta, turn
     rate, throttle, elevator, aileron, rudder), e.g. from JSBSim's FGTrim;
     ``method`` labels the result.
+
+    Parameters
+    ----------
+    backend : Backend
+        The dynamics back-end (:func:`make_backend`).
+    airspeed_mps : float
+        True airspeed, m/s.
+    altitude_m : float
+        Altitude, m.
+    bank_rad : float
+        Bank angle of a steady level turn, rad (0: straight).
+    z0 : array_like (7,), optional
+        Initial guess of the unknowns.
+    method : str
+        The label of the result's ``method``.
 
     Raises
     ------
@@ -187,7 +281,19 @@ def trim(backend, airspeed_mps: float, altitude_m: float, bank_rad: float = 0.0,
 
 
 def make_backend(name: str, aircraft="aerosonde", rate_hz: float = 100.0, **kw):
-    """Construct a back-end by name ("builtin" or "jsbsim")."""
+    """Construct a back-end by name ("builtin" or "jsbsim").
+
+    Parameters
+    ----------
+    name : str
+        ``"builtin"`` or ``"jsbsim"``.
+    aircraft : str or Path
+        Aircraft name or folder.
+    rate_hz : float
+        Step rate, Hz.
+    **kw
+        Further keyword arguments of the JSBSim back-end.
+    """
     if name == "builtin":
         from uav_fdi.dynamics.builtin import BuiltinBackend
 

@@ -39,7 +39,17 @@ __all__ = ["fly_with_mavlink", "place_beside"]
 
 
 def place_beside(src: Path, log_path: Path, suffix: str) -> Path:
-    """Move ``src`` to ``<log stem><suffix>`` beside ``log_path`` without overwriting; returns the new path."""
+    """Move ``src`` to ``<log stem><suffix>`` beside ``log_path`` without overwriting; returns the new path.
+
+    Parameters
+    ----------
+    src : Path
+        The file to move.
+    log_path : Path
+        The flight log it goes beside.
+    suffix : str
+        What follows the log's stem in the new name, e.g. ``"-telemetry.tlog"``.
+    """
     k = 0
     while True:
         dest = log_path.with_name(log_path.stem + ("" if k == 0 else f"-{k}") + suffix)

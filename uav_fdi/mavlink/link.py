@@ -35,7 +35,17 @@ __all__ = ["mavlink2", "parse_endpoint", "UdpOutput", "open_output", "Channel", 
 
 
 def parse_endpoint(spec: str, scheme: str, where: str) -> tuple[str, int]:
-    """``(host, port)`` of ``SCHEME:HOST:PORT``; UserInputError naming ``where`` otherwise."""
+    """``(host, port)`` of ``SCHEME:HOST:PORT``; UserInputError naming ``where`` otherwise.
+
+    Parameters
+    ----------
+    spec : str
+        The endpoint, ``SCHEME:HOST:PORT``.
+    scheme : str
+        The scheme it must have, e.g. ``"udpout"``.
+    where : str
+        The option it came from, for the error message.
+    """
     parts = str(spec).split(":")
     if len(parts) != 3 or parts[0] != scheme or not parts[1]:
         raise UserInputError(f"{where}: expected {scheme}:HOST:PORT (e.g. {scheme}:127.0.0.1:14550), got {spec!r}")
@@ -49,7 +59,17 @@ def parse_endpoint(spec: str, scheme: str, where: str) -> tuple[str, int]:
 
 
 class UdpOutput:
-    """Datagrams to ``host:port`` from a non-blocking connected socket; refused sends are counted."""
+    """Datagrams to ``host:port`` from a non-blocking connected socket; refused sends are counted.
+
+    Parameters
+    ----------
+    host : str
+        Destination host.
+    port : int
+        Destination port.
+    where : str
+        The option it came from, for the error messages.
+    """
 
     def __init__(self, host: str, port: int, where: str = "--mavlink"):
         try:
@@ -90,7 +110,15 @@ class UdpOutput:
 
 
 def open_output(spec, where: str = "--mavlink"):
-    """:class:`UdpOutput` for ``udpout:HOST:PORT``; None for ``none`` or None."""
+    """:class:`UdpOutput` for ``udpout:HOST:PORT``; None for ``none`` or None.
+
+    Parameters
+    ----------
+    spec : str or None
+        ``udpout:HOST:PORT``, ``none`` or None.
+    where : str
+        The option it came from, for the error message.
+    """
     if spec is None or spec == "none":
         return None
     host, port = parse_endpoint(spec, "udpout", where)
@@ -104,6 +132,17 @@ class Channel:
     appends it to the ``.tlog`` writer with the simulated time ``t`` and sends it
     to the output.  Counts per message type (``sent``) are of messages produced;
     the output counts what the network refused.
+
+    Parameters
+    ----------
+    sysid : int
+        MAVLink system id.
+    compid : int
+        MAVLink component id.
+    output : UdpOutput, optional
+        Where the messages are sent; None: nowhere.
+    tlog : TlogWriter, optional
+        The ``.tlog`` writer the messages are appended to; None: no file.
     """
 
     def __init__(self, sysid: int = 1, compid: int = 1, output: UdpOutput | None = None, tlog=None):
@@ -139,12 +178,24 @@ class Channel:
 
 
 def time_boot_ms(t: float) -> int:
-    """Simulated time as a MAVLink ``time_boot_ms`` (uint32, ms since the flight started)."""
+    """Simulated time as a MAVLink ``time_boot_ms`` (uint32, ms since the flight started).
+
+    Parameters
+    ----------
+    t : float
+        Simulated time, s.
+    """
     return int(round(t * 1e3)) % (1 << 32)
 
 
 def time_usec(t: float) -> int:
-    """Simulated time as a MAVLink ``time_usec`` (us since the flight started)."""
+    """Simulated time as a MAVLink ``time_usec`` (us since the flight started).
+
+    Parameters
+    ----------
+    t : float
+        Simulated time, s.
+    """
     return int(round(t * 1e6))
 
 
@@ -153,7 +204,17 @@ MIN_RATE_HZ = 0.01
 
 
 def check_rate(rate_hz, where: str, loop_rate_hz: float | None = None) -> float:
-    """A positive, finite rate, at most the loop rate; UserInputError naming ``where`` otherwise."""
+    """A positive, finite rate, at most the loop rate; UserInputError naming ``where`` otherwise.
+
+    Parameters
+    ----------
+    rate_hz : float
+        The rate, Hz.
+    where : str
+        The option it came from, for the error message.
+    loop_rate_hz : float, optional
+        The flight loop's rate, the upper bound.
+    """
     try:
         r = float(rate_hz)
     except (TypeError, ValueError):
@@ -175,6 +236,11 @@ class Every:
     >>> e = Every(10.0)
     >>> sum(e.due(k * 0.01) for k in range(100))
     10
+
+    Parameters
+    ----------
+    rate_hz : float
+        The rate, Hz.
     """
 
     def __init__(self, rate_hz: float):

@@ -27,6 +27,11 @@ class RealtimePacer:
     Put it first in the hook list so the other hooks send at the paced time.
     Steps reached later than one period behind schedule (the simulation is
     slower than real time) are counted in ``late_steps``.
+
+    Parameters
+    ----------
+    speed : float
+        Simulated seconds per wall-clock second.
     """
 
     def __init__(self, speed: float = 1.0):

@@ -22,7 +22,15 @@ __all__ = ["open_source", "run_tlog", "run_udp"]
 
 
 def open_source(spec: str, where: str = "--telemetry"):
-    """``("tlog", path)`` for an existing file, ``("udpin", host, port)`` for ``udpin:HOST:PORT``."""
+    """``("tlog", path)`` for an existing file, ``("udpin", host, port)`` for ``udpin:HOST:PORT``.
+
+    Parameters
+    ----------
+    spec : str
+        A ``.tlog`` path or ``udpin:HOST:PORT``.
+    where : str
+        The option it came from, for the error message.
+    """
     spec = str(spec)
     if spec.startswith("udpin:"):
         host, port = parse_endpoint(spec, "udpin", where)
@@ -35,7 +43,15 @@ def open_source(spec: str, where: str = "--telemetry"):
 
 
 def run_tlog(monitor, path) -> dict:
-    """Replay a ``.tlog`` through the monitor; returns its result."""
+    """Replay a ``.tlog`` through the monitor; returns its result.
+
+    Parameters
+    ----------
+    monitor : TelemetryMonitor
+        The monitor to feed.
+    path : str or Path
+        The ``.tlog`` file.
+    """
     try:
         data = Path(path).read_bytes()
     except OSError as exc:
@@ -47,7 +63,23 @@ def run_tlog(monitor, path) -> dict:
 def run_udp(monitor, host: str, port: int, timeout_s: float = 10.0, wait_s: float = 60.0,
             duration_s=None) -> dict:
     """Listen on ``host:port``: up to ``wait_s`` for the first datagram, then until none came for ``timeout_s``
-    (or ``duration_s`` passed, or Ctrl-C)."""
+    (or ``duration_s`` passed, or Ctrl-C).
+
+    Parameters
+    ----------
+    monitor : TelemetryMonitor
+        The monitor to feed.
+    host : str
+        Host to listen on.
+    port : int
+        Port to listen on.
+    timeout_s : float
+        Stop after this long without a datagram, s.
+    wait_s : float
+        How long to wait for the first datagram, s.
+    duration_s : float, optional
+        Stop after this long in all, s.
+    """
     try:
         info = socket.getaddrinfo(host, port, socket.AF_UNSPEC, socket.SOCK_DGRAM)[0]
         sock = socket.socket(info[0], socket.SOCK_DGRAM)

@@ -68,7 +68,15 @@ def _body_to_ned(phi, theta, psi) -> np.ndarray:
 
 
 def pwm(u, u_min, u_max) -> list[int]:
-    """PWM (us) of a command: throttle 1000..2000, surfaces 1500 +- 500 over the largest deflection."""
+    """PWM (us) of a command: throttle 1000..2000, surfaces 1500 +- 500 over the largest deflection.
+
+    Parameters
+    ----------
+    u : array_like (6,)
+        The command (throttle fraction, surfaces rad).
+    u_min, u_max : array_like (6,)
+        The actuators' limits.
+    """
     u, lo, hi = (np.asarray(a, float) for a in (u, u_min, u_max))
     span = np.maximum(np.abs(lo), np.abs(hi))
     out = 1500.0 + 500.0 * u / span
@@ -180,6 +188,11 @@ def decode_part(msg):
 
     ``values`` in SI (rad, rad/s, m/s, m; commands as sent).  VFR_HUD has no
     timestamp (``t_s`` None).
+
+    Parameters
+    ----------
+    msg : MAVLink message
+        A decoded message.
     """
     kind = msg.get_type()
     if kind == "ATTITUDE":
@@ -199,6 +212,12 @@ def decode_part(msg):
 
 
 def measurement(parts: dict) -> np.ndarray:
-    """The loop's measurement vector ``[phi, theta, V, alpha, beta, p, q, r, Z]`` from decoded parts."""
+    """The loop's measurement vector ``[phi, theta, V, alpha, beta, p, q, r, Z]`` from decoded parts.
+
+    Parameters
+    ----------
+    parts : dict
+        The latest decoded parts, by part name (:func:`decode_part`).
+    """
     a, v, ab, z = parts["attitude"], parts["airspeed"], parts["aoa_ssa"], parts["position"]
     return np.array([a[0], a[1], v[0], ab[0], ab[1], a[2], a[3], a[4], z[0]], float)

@@ -40,7 +40,15 @@ _V1, _V2 = mavlink2.PROTOCOL_MARKER_V1, mavlink2.PROTOCOL_MARKER_V2
 
 
 def record(t_us: int, frame: bytes) -> bytes:
-    """One ``.tlog`` record: big-endian uint64 microseconds, then the frame."""
+    """One ``.tlog`` record: big-endian uint64 microseconds, then the frame.
+
+    Parameters
+    ----------
+    t_us : int
+        Timestamp, microseconds since the Unix epoch.
+    frame : bytes
+        The MAVLink frame.
+    """
     return _TS.pack(int(t_us)) + bytes(frame)
 
 
@@ -49,6 +57,13 @@ class TlogWriter:
 
     The file is created exclusively (an existing file is never overwritten).
     ``epoch_s`` defaults to the wall clock when the writer is created.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file to create (it must not exist).
+    epoch_s : float, optional
+        Unix time of simulated time 0, s; default now.
     """
 
     def __init__(self, path, epoch_s: float | None = None):
@@ -68,7 +83,21 @@ class TlogWriter:
 
 @dataclass
 class TlogStats:
-    """What :func:`split_records` met: every input byte is in a record or skipped."""
+    """What :func:`split_records` met: every input byte is in a record or skipped.
+
+    Parameters
+    ----------
+    records : int
+        Records decoded (known message, CRC good).
+    unknown : int
+        Records of a message id the dialect does not know (CRC unverifiable).
+    malformed : int
+        Places where bytes were skipped to resync.
+    truncated : int
+        1 if the data ended inside a record.
+    bytes_in_records, bytes_skipped : int
+        The bytes in records and the bytes skipped.
+    """
 
     records: int = 0          # records decoded (known message, CRC good)
     unknown: int = 0          # records of a message id the dialect does not know (CRC unverifiable)
@@ -79,7 +108,15 @@ class TlogStats:
 
 
 def frame_length(buf, j: int) -> int | None:
-    """Length of the MAVLink frame starting at ``buf[j]`` from its header, None if not a frame start."""
+    """Length of the MAVLink frame starting at ``buf[j]`` from its header, None if not a frame start.
+
+    Parameters
+    ----------
+    buf : bytes
+        The data.
+    j : int
+        Offset of the candidate frame start.
+    """
     if j >= len(buf):
         return None
     if buf[j] == _V2:
@@ -113,6 +150,15 @@ def split_records(data: bytes, stats: TlogStats | None = None, prefix: int = 8):
     ``stats.bytes_skipped`` (one ``malformed`` per skipped run, or
     ``truncated`` when the data ends inside a record).  Messages of unknown
     id are counted and passed over by their length.
+
+    Parameters
+    ----------
+    data : bytes
+        The file's bytes, or bare frames.
+    stats : TlogStats, optional
+        Counted into when given.
+    prefix : int
+        Bytes of timestamp before each frame: 8 for a ``.tlog``, 0 for bare frames.
     """
     stats = TlogStats() if stats is None else stats
     decoder = mavlink2.MAVLink(None)

@@ -42,6 +42,13 @@ class WarningLog:
     """Counts warnings by kind; prints the first of each kind, then at most one per ``interval_s`` of stream time.
 
     ``stream``: a text file, the default is ``sys.stderr`` at the time of printing; None counts without printing.
+
+    Parameters
+    ----------
+    stream : file, optional
+        Where the warnings are printed (see above).
+    interval_s : float
+        Least stream time between two prints of one kind, s.
     """
 
     def __init__(self, stream=_STDERR, interval_s: float = 5.0):

@@ -1,6 +1,17 @@
-"""Observers: special coordinate basis and the UIDFO (issue 4).
+"""Observers, in three families: the UIDFO, sliding mode observers, and the robot paper's observers.
 
-Public API re-exported from the submodules:
+* the UIDFO in the special coordinate basis -- :mod:`.scb`, :mod:`.uidfo`, :mod:`.tuning`,
+  :mod:`.discrete`, :mod:`.two_observer` (re-exported below);
+* sliding mode observers -- :mod:`.smo_canonical` (canonical form), :mod:`.lmi` (the LMI regions and
+  the re-checked solve), :mod:`.smo_design` (:func:`~uav_fdi.observers.smo_design.design_smo` and the
+  robust reconstruction), :mod:`.smo_observer` (the discrete observer), :mod:`.smo_sensor`
+  (sensor-fault reconstruction), :mod:`.smo_examples` (the book's examples); imported from their
+  modules, so that the UIDFO's names do not load cvxpy;
+* super-twisting and the robot paper's observers -- :mod:`.super_twisting`, :mod:`.robot_observers`
+  (re-exported below);
+* :mod:`.system_file` -- the ``--system`` JSON files of ``uav-fdi design``.
+
+Public names re-exported from the submodules (imported on first use):
 
 * :mod:`.scb` -- :func:`special_coordinate_basis`, :class:`SCB`,
   :func:`invariant_zeros_ab08nd`

@@ -37,7 +37,15 @@ __all__ = ["Disc", "Strip", "Sector", "region_lmis", "in_region"]
 
 @dataclass(frozen=True)
 class Disc:
-    """Disc of centre ``(center, 0)`` and radius ``radius`` (LMIs (4.58)/(4.63))."""
+    """Disc of centre ``(center, 0)`` and radius ``radius`` (LMIs (4.58)/(4.63)).
+
+    Parameters
+    ----------
+    center : float
+        Real coordinate of the disc's centre.
+    radius : float
+        Its radius.
+    """
 
     center: float
     radius: float
@@ -45,7 +53,13 @@ class Disc:
 
 @dataclass(frozen=True)
 class Strip:
-    """Vertical strip ``lower < Re(s) < upper``; either side may be infinite (4.59)/(4.64)."""
+    """Vertical strip ``lower < Re(s) < upper``; either side may be infinite (4.59)/(4.64).
+
+    Parameters
+    ----------
+    lower, upper : float
+        Bounds of the real part; ``-inf`` / ``inf`` leave that side open.
+    """
 
     lower: float = -np.inf
     upper: float = np.inf
@@ -53,7 +67,13 @@ class Strip:
 
 @dataclass(frozen=True)
 class Sector:
-    """Conic sector with apex 0 about the negative real axis, half inner angle in degrees."""
+    """Conic sector with apex 0 about the negative real axis, half inner angle in degrees.
+
+    Parameters
+    ----------
+    half_angle_deg : float
+        Half the sector's inner angle, deg.
+    """
 
     half_angle_deg: float
 
@@ -78,6 +98,15 @@ def region_lmis(region, P, PA):
 
     ``P`` is the Lyapunov matrix and ``PA`` the product ``P A`` (affine in the
     design variables); both may be numpy arrays or cvxpy expressions.
+
+    Parameters
+    ----------
+    region : Disc, Strip or Sector
+        The pole region.
+    P : ndarray or cvxpy expression
+        The Lyapunov matrix.
+    PA : ndarray or cvxpy expression
+        The product ``P A``.
 
     Example
     -------
@@ -106,6 +135,15 @@ def region_lmis(region, P, PA):
 
 def in_region(eigs, region, tol=0.0):
     """Whether every eigenvalue lies in the region (closed up to ``tol``).
+
+    Parameters
+    ----------
+    eigs : array_like
+        The eigenvalues.
+    region : Disc, Strip or Sector
+        The pole region.
+    tol : float
+        How far outside the region's boundary an eigenvalue may lie.
 
     Example
     -------

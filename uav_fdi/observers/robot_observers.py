@@ -1,4 +1,4 @@
-"""Fault detection and estimation observers of the robot fault-diagnosis paper (issue 17).
+"""Fault detection and estimation observers of the robot fault-diagnosis paper.
 
 For any system of the form (paper eq. 7, reference notes ``uidfo-and-robot-observers.md`` §4)
 
@@ -54,6 +54,15 @@ __all__ = [
 def detection_threshold(t, eta_bar, lam) -> np.ndarray:
     """Eq. (10): ``x_bar_i(t) = eta_bar_i (1 - exp(-lambda_i t)) / lambda_i``.
 
+    Parameters
+    ----------
+    t : float or ndarray
+        Time since the start, s.
+    eta_bar : float or ndarray
+        Bound of the modelling error, per joint.
+    lam : float or ndarray
+        The observer's ``lambda_i``, per joint.
+
     Example
     -------
     >>> round(float(detection_threshold(1e6, 2.0, 10.0)), 6)
@@ -64,7 +73,13 @@ def detection_threshold(t, eta_bar, lam) -> np.ndarray:
 
 
 def logistic(z):
-    """The logistic sigmoid ``1 / (1 + e^-z)`` (the paper's "sigmoid activation")."""
+    """The logistic sigmoid ``1 / (1 + e^-z)`` (the paper's "sigmoid activation").
+
+    Parameters
+    ----------
+    z : float or ndarray
+        The argument.
+    """
     return 0.5 * (1.0 + np.tanh(0.5 * z))
 
 
@@ -72,6 +87,13 @@ def sosm_gain_condition(k1: float, k2: float, delta: float) -> bool:
     """Sufficient gain condition of the super-twisting observer: ``k1 > 0`` and ``k2 > delta + 2 delta^2 / k1^2``.
 
     Derived in the notes (§4.4) from the Lyapunov function (41) with ``|rho| <= delta``.
+
+    Parameters
+    ----------
+    k1, k2 : float
+        Super-twisting gains.
+    delta : float
+        Bound of the rate of the perturbation, ``|rho| <= delta``.
 
     Example
     -------
@@ -83,6 +105,11 @@ def sosm_gain_condition(k1: float, k2: float, delta: float) -> bool:
 
 def sosm_max_rate(k1: float, k2: float) -> float:
     """The largest ``delta`` with ``k2 > delta + 2 delta^2 / k1^2`` (root of the quadratic).
+
+    Parameters
+    ----------
+    k1, k2 : float
+        Super-twisting gains.
 
     Example
     -------
@@ -102,6 +129,13 @@ def sosm_lyapunov(k1: float, k2: float, delta: float):
     of ``Q(rho)`` over ``|rho| <= delta`` (eqs. 43-45).  Convergence by ``T = 2 L(0)^{1/2} / c``.
 
     Returns ``(P, c, T)`` where ``T(e0, xi0)`` is a function.
+
+    Parameters
+    ----------
+    k1, k2 : float
+        Super-twisting gains.
+    delta : float
+        Bound of the rate of the perturbation, ``|rho| <= delta``.
 
     Example
     -------
@@ -380,6 +414,31 @@ class NSOSMObserver(SuperTwistingObserver):
     estimate jumps between ``z`` and ``z + N_hat``; see docs/robot-observers.md).
     The fault estimate is ``k2 int sign(x_tilde) + s_t N_hat``.  When ``s_t`` stays 0 the
     observer computes exactly the SOSM's numbers (``(f + nu) + 0.0`` is ``f + nu`` in IEEE).
+
+    Parameters
+    ----------
+    x0 : array (n,) or (N, n)
+        Initial state (``x_hat(0) = x0``).
+    k1, k2 : float
+        Super-twisting gains (paper: 4, 4).
+    dt : float
+        Sample time, s.
+    lam : float or array (n,)
+        ``A = diag(-lambda)``, the network's learning metric.
+    n_inputs : int
+        Length of the network input ``x_bar`` (``[q, x, tau]``: 3 n for a robot).
+    omega : float
+        Error above which the network's output is switched in (eq. 51).
+    n_hidden : int
+        Hidden neurons (paper: 30).
+    alpha, rho : pairs of float
+        Learning rates ``alpha1, alpha2`` and e-modification gains ``rho1, rho2`` (paper: 5, 5 and 0.02, 0.02).
+    v0_scale : float
+        ``V_hat(0)`` is uniform in ``[-v0_scale, v0_scale]`` (seeded); ``W_hat(0) = 0``.
+    seed : int
+        Seed of ``V_hat(0)`` (the same for every batch member).
+    latch : bool
+        Keep ``s_t = 1`` once it has been 1 (see above); False: eq. (51) as printed.
 
     Example
     -------

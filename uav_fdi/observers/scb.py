@@ -45,7 +45,17 @@ __all__ = [
 
 
 def as_matrix(name, M, rows=None, cols=None):
-    """Validate a finite real 2-D matrix (optionally of given rows / columns) at the boundary."""
+    """Validate a finite real 2-D matrix (optionally of given rows / columns) at the boundary.
+
+    Parameters
+    ----------
+    name : str
+        The matrix's name, for the error message.
+    M : array_like
+        The matrix.
+    rows, cols : int, optional
+        The number of rows and columns it must have.
+    """
     try:
         M = np.array(M, dtype=float)
     except (TypeError, ValueError) as exc:

@@ -70,6 +70,8 @@ class CanonicalForm:
         States, outputs, unknown inputs, number of invariant zeros.
     invariant_zeros : ndarray
         ``eig(A11o)`` (complex, sorted).
+    zeros_ab08nd : ndarray
+        The invariant zeros from SLICOT's AB08ND, the cross-check of ``invariant_zeros``.
     """
 
     T0: np.ndarray
@@ -161,6 +163,19 @@ def check_smo_conditions(A, M, C, *, rtol=1e-9, zero_margin=0.0):
     Raises :class:`DesignError` naming the failed condition and the fix:
     C of full row rank, M of full column rank, rank(CM) = q, and every
     invariant zero of (A, M, C) with real part below ``-zero_margin``.
+
+    Parameters
+    ----------
+    A : (n, n) array_like
+        State matrix.
+    M : (n, q) array_like
+        Unknown-input (fault) distribution.
+    C : (p, n) array_like
+        Output matrix.
+    rtol : float
+        Relative tolerance of the rank tests.
+    zero_margin : float
+        How far left of the imaginary axis every invariant zero must lie.
 
     Returns
     -------

@@ -64,8 +64,13 @@ class SMODesign:
     Attributes
     ----------
     A, M, C : ndarray
-        The design triple; ``B`` the known-input matrix (may have 0 columns).
+        The design triple.
+    B : ndarray
+        The known-input matrix (may have 0 columns).
     canonical : CanonicalForm
+        The canonical form of (A, M, C).
+    W, V : ndarray
+        The design's "performance" and "sensor noise" weights.
     G_l, G_n : ndarray
         Linear and nonlinear output injection gains (n x p).
     P0 : (p, p) ndarray
@@ -89,7 +94,9 @@ class SMODesign:
     status : str
         cvxpy status.
     solve_time : float
-        Wall time of ``problem.solve`` (s); ``solver_time`` the solver's own.
+        Wall time of ``problem.solve`` (s).
+    solver_time : float or None
+        The solver's own time (s), when it reports one.
     lmi_max_eig : dict
         Largest eigenvalue of every LMI matrix (all negative), re-evaluated
         in numpy after solving.
@@ -98,6 +105,12 @@ class SMODesign:
     margin : float
         Strictness margin finally used (larger than requested only when the
         numerical re-check forced a re-solve).
+    method : str
+        ``"ch4"`` or ``"ch4-modified"`` (:func:`design_smo`), ``"ch6"`` (:func:`design_smo_robust`).
+    regions : dict
+        The pole regions asked for: ``{"sliding": (...), "error": (...)}``.
+    W_sc : ndarray or None
+        The robust design's ``W_sc`` of the reconstruction ``W_sc T^T`` (6.31); None otherwise.
     """
 
     A: np.ndarray

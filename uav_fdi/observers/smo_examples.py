@@ -172,6 +172,17 @@ def vtol_sensor_fault_flight(duration_s, onset_s, switch_s, h):
     ``0.3 sin(2 t)`` from ``switch_s``; the inputs are ``[0.2 sin(0.7 t), 0.1 cos(1.3 t)]``.
     Returns ``(t, f, U, Y)``: times, fault, inputs and faulty measurements.
 
+    Parameters
+    ----------
+    duration_s : float
+        Length of the flight, s.
+    onset_s : float
+        Start of the fault's ramp, s.
+    switch_s : float
+        When the fault becomes the sine, s.
+    h : float
+        Sample time, s.
+
     Example
     -------
     >>> t, f, U, Y = vtol_sensor_fault_flight(2.0, 0.2, 1.0, 1e-2)

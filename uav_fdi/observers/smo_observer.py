@@ -124,6 +124,21 @@ class ImplicitInjection:
     eigenvalues of K to have positive real parts (then ``I + sigma K`` is
     invertible for every ``sigma >= 0``).
 
+    Parameters
+    ----------
+    K : (p, p) array_like
+        The matrix of the output error's one-step update.
+    P0 : (p, p) array_like
+        Lyapunov matrix of the output error.
+    rho : float
+        Injection gain.
+    delta : float
+        Boundary layer of the smoothed unit vector (0: the discontinuous injection).
+    rtol : float
+        Relative tolerance of the Newton iteration on sigma.
+    max_iter : int
+        Most Newton iterations.
+
     Example
     -------
     >>> inj = ImplicitInjection(0.1 * np.eye(1), np.eye(1), 1.0, 0.0)
@@ -195,6 +210,15 @@ def continuous_smo_rhs(design, rho, delta):
 
     For reference integrations (e.g. :func:`scipy.integrate.solve_ivp` with a
     stiff method).
+
+    Parameters
+    ----------
+    design : SMODesign
+        The design (:func:`~uav_fdi.observers.smo_design.design_smo`).
+    rho : float
+        Injection gain.
+    delta : float
+        Boundary layer of the smoothed unit vector.
 
     Example
     -------
@@ -455,6 +479,19 @@ def run_smo(design, Y, U_known=None, *, rate_hz=100.0, rho, delta=1e-4, x0=None,
 
 def smo_estimator(A, B_known, G_unknown, C, rate_hz=100.0, *, rho, delta=1e-4, **kwargs):
     """Alias of :meth:`DiscreteSMO.from_system` (the pluggable estimator).
+
+    Parameters
+    ----------
+    A, B_known, G_unknown, C : array_like
+        The system ``x' = A x + B_known u_known + G_unknown d``, ``y = C x``.
+    rate_hz : float
+        Sample rate, Hz.
+    rho : float
+        Injection gain.
+    delta : float
+        Boundary layer of the smoothed unit vector.
+    **kwargs
+        Further arguments of :meth:`DiscreteSMO.from_system` (``x0``, ``filter_tau``, the design's).
 
     Example
     -------

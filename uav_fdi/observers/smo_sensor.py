@@ -125,6 +125,15 @@ class SlidingCoordinates:
 def filter_matrix(name, A_f, p):
     """A filter matrix from a scalar (``A_f I``) or a p x p matrix; ``-A_f`` must be stable.
 
+    Parameters
+    ----------
+    name : str
+        The matrix's name, for the error message.
+    A_f : float or (p, p) array_like
+        A scalar (``A_f I``) or the matrix.
+    p : int
+        Its size.
+
     Example
     -------
     >>> filter_matrix("A_f3", 5.0, 2).tolist()
@@ -172,6 +181,17 @@ def sensor_invariant_zeros(A, C, F, tol=1e-8):
     These are the eigenvalues of A that the augmented systems keep as
     invariant zeros: a mode of A is a zero iff its eigenvector ``v`` has
     ``C v`` in range(F).  They must be stable.
+
+    Parameters
+    ----------
+    A : (n, n) array_like
+        State matrix.
+    C : (p, n) array_like
+        Output matrix.
+    F : (p, h) array_like
+        Sensor-fault distribution.
+    tol : float
+        Tolerance of the range test.
 
     Example
     -------
@@ -333,6 +353,17 @@ def augment_filtered_once(primary, F, A_f4, Q=None):
     secondary sliding motion is ``A11 - A12 A22^{-1} A21`` (5.60), which the
     canonical form of the returned system checks as its invariant zeros.
     The reconstruction ``(C_c M_c)^+ = (-A_f4 A22 F)^+`` is (5.62).
+
+    Parameters
+    ----------
+    primary : SMODesign
+        The primary observer's design (an actuator-fault design of the plant).
+    F : (p, h) array_like
+        Sensor-fault distribution.
+    A_f4 : float or (p, p)
+        The filter matrix (:func:`filter_matrix`).
+    Q : (n, k) array_like, optional
+        The plant's uncertainty distribution.
 
     Example
     -------

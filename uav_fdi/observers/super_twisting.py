@@ -65,6 +65,15 @@ def implicit_super_twisting(p, k1, k2, h):
     (in [-1, 1]; ``p / (h^2 k2)`` where the error slides).  Any shape;
     ``k1``, ``k2`` broadcast.
 
+    Parameters
+    ----------
+    p : ndarray
+        The predicted error, any shape.
+    k1, k2 : float or ndarray
+        Super-twisting gains (broadcast against ``p``).
+    h : float
+        Sample time, s.
+
     Example
     -------
     >>> e, s = implicit_super_twisting(np.array([1e-6, 0.5]), 2.0, 4.0, 0.01)
@@ -86,6 +95,11 @@ def implicit_super_twisting(p, k1, k2, h):
 
 def levant_gains(L):
     """Levant's super-twisting gains ``k1 = 1.5 sqrt(L)``, ``k2 = 1.1 L`` for a derivative bound ``L``.
+
+    Parameters
+    ----------
+    L : float
+        Bound of the derivative of the perturbation.
 
     Example
     -------

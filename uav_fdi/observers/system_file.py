@@ -36,7 +36,13 @@ SYSTEM_KEYS = ("A", "B", "C", "G", "M", "input_names", "state_names", "W", "V", 
 
 
 def csv_names(text):
-    """The non-empty, stripped items of a comma-separated list of names."""
+    """The non-empty, stripped items of a comma-separated list of names.
+
+    Parameters
+    ----------
+    text : str
+        The comma-separated names.
+    """
     return [v.strip() for v in str(text).split(",") if v.strip()]
 
 
@@ -63,6 +69,13 @@ REGION_FORMS = "strip:LO,HI (rad/s; -inf/inf allowed), disc:CENTER,RADIUS (rad/s
 
 def parse_region(option, text):
     """A pole region from ``strip:LO,HI``, ``disc:CENTER,RADIUS`` or ``sector:HALF_ANGLE_DEG``.
+
+    Parameters
+    ----------
+    option : str
+        The command-line option, for the error message.
+    text : str
+        The region, e.g. ``"strip:-inf,-2"``.
 
     Example
     -------
@@ -94,7 +107,15 @@ def parse_region(option, text):
 
 
 def read_json_object(option, path):
-    """The JSON object in the file ``path`` given with ``option``; clear errors for a missing, unreadable or non-object file."""
+    """The JSON object in the file ``path`` given with ``option``; clear errors for a missing, unreadable or non-object file.
+
+    Parameters
+    ----------
+    option : str
+        The command-line option, for the error message.
+    path : str or Path
+        The JSON file.
+    """
     from uav_fdi.validation import read_text
 
     path = Path(path)
@@ -112,7 +133,19 @@ def read_json_object(option, path):
 
 
 def json_matrix(option, data, key, required=True):
-    """``data[key]`` as a finite 2-D float matrix (at most ``MAX_DIM`` square, entries within ``MAX_ENTRY``); None if absent and not ``required``."""
+    """``data[key]`` as a finite 2-D float matrix (at most ``MAX_DIM`` square, entries within ``MAX_ENTRY``); None if absent and not ``required``.
+
+    Parameters
+    ----------
+    option : str
+        The command-line option, for the error message.
+    data : dict
+        The JSON object.
+    key : str
+        The matrix's key.
+    required : bool
+        Whether an absent key is an error.
+    """
     if key not in data:
         if required:
             raise UserInputError(f"{option}: JSON has no key {key!r}; add the {key} matrix "
@@ -385,6 +418,11 @@ def _names(data, key, count, prefix, what):
 
 def load_robust_system(path):
     """Read and validate a ``--method smo-robust`` system JSON.
+
+    Parameters
+    ----------
+    path : str or Path
+        The JSON file.
 
     Returns
     -------

@@ -73,6 +73,13 @@ def desired_eigenvalues(bandwidth_rad_s, q):
 def error_block_eigenvalues(F_d, P_d, Gamma3, gamma=1.0):
     """Eigenvalues of eq. (7), ``F_d - gamma Gamma3^-1 Gamma3^-T P_d``.
 
+    Parameters
+    ----------
+    F_d, P_d, Gamma3 : ndarray
+        The tuning's free matrices (eqs. 6-7).
+    gamma : float
+        Weight of ``Gamma3^-1 Gamma3^-T P_d`` in eq. (7).
+
     Example
     -------
     >>> error_block_eigenvalues(-np.eye(1), 999 * np.eye(1), np.eye(1))
@@ -84,6 +91,13 @@ def error_block_eigenvalues(F_d, P_d, Gamma3, gamma=1.0):
 
 def H0_from_tuning(F_d, P_d, Gamma3, gamma=1.0):
     """H(0) of the UIDFO from F_d, P_d and Gamma3 (eq. 6, with gamma).
+
+    Parameters
+    ----------
+    F_d, P_d, Gamma3 : ndarray
+        The tuning's free matrices (eqs. 6-7).
+    gamma : float
+        Weight of ``Gamma3^-1 Gamma3^-T P_d`` in eq. (7).
 
     Example
     -------
@@ -99,6 +113,15 @@ def tuning_cost(F_d, P_d, Gamma3, desired, gamma=1.0):
     """Cost (10): sum |Delta H_ij(0)|^2 + sum |lambda_dk - lambda_k|^2.
 
     Eigenvalues are paired with the desired ones by minimal total distance.
+
+    Parameters
+    ----------
+    F_d, P_d, Gamma3 : ndarray
+        The tuning's free matrices (eqs. 6-7).
+    desired : array_like
+        The desired eigenvalues.
+    gamma : float
+        Weight of ``Gamma3^-1 Gamma3^-T P_d`` in eq. (7).
 
     Returns
     -------

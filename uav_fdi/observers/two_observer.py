@@ -122,6 +122,13 @@ def sensor_matrix(measured=None, state_names=STATE_NAMES):
 def resolve_inputs(names_or_indices, input_names):
     """Column indices of inputs given by name or index.
 
+    Parameters
+    ----------
+    names_or_indices : sequence of str or int
+        The inputs, by name or column index.
+    input_names : sequence of str
+        The names of the columns.
+
     Example
     -------
     >>> resolve_inputs(["throttle", 3], INPUT_NAMES)

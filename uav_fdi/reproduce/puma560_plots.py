@@ -28,6 +28,13 @@ def write_figures(r, out_dir: Path) -> list[Path]:
 
     ``r`` holds the fault-free case first and the faulty case second (as ``uav-fdi reproduce``
     runs it).
+
+    Parameters
+    ----------
+    r : SimResult
+        The simulation (:func:`~uav_fdi.reproduce.puma560_nsosm.simulate`).
+    out_dir : Path
+        The folder to write into.
     """
     out_dir = Path(out_dir)
     fault = r.faults[-1]

@@ -50,7 +50,13 @@ REGISTRY: dict[str, Reproduction] = {}
 
 
 def register(rep: Reproduction) -> Reproduction:
-    """Add ``rep`` to the registry (a name may be registered once)."""
+    """Add ``rep`` to the registry (a name may be registered once).
+
+    Parameters
+    ----------
+    rep : Reproduction
+        The reproduction.
+    """
     if rep.name in REGISTRY:
         raise ValueError(f"reproduction {rep.name!r} is already registered")
     REGISTRY[rep.name] = rep

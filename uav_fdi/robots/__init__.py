@@ -1,4 +1,4 @@
-"""Robot manipulator models for the robot fault-diagnosis paper (issue 17).
+"""Robot manipulator models for the robot fault-diagnosis paper.
 
 * :mod:`.puma560` -- the PUMA560's first three joints (AKB explicit model), friction,
   computed-torque control, the fault profile and the faults phi1, phi2.

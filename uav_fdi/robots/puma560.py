@@ -60,6 +60,15 @@ class AKBConstants:
     """The lumped inertial (kg m^2) and gravity (N m) constants of the AKB explicit model.
 
     ``Im1..Im3`` are the reflected motor inertias ``G^2 Jm`` added to ``M_ii``.
+
+    Parameters
+    ----------
+    I1, I2, I3, I4, I5, I6, I7, I8, I9, I10, I11, I12, I13, I15, I16, I18, I21, I22 : float
+        The lumped inertial constants, kg m^2 (AKB 1986).
+    Im1, Im2, Im3 : float
+        Reflected motor inertias ``G^2 Jm`` of joints 1-3, kg m^2.
+    g1, g2, g3, g4, g5 : float
+        The gravity constants, N m.
     """
 
     I1: float = 1.43
@@ -120,6 +129,11 @@ def basis_mass(q):
     Returns a dict ``entry -> (names, values)`` with ``values`` of shape (..., k): the
     identifiable combinations of the AKB constants multiply these (used to fit the
     constants from another model, e.g. the Robotics Toolbox's Puma560).
+
+    Parameters
+    ----------
+    q : ndarray (..., 3)
+        Joint angles, rad.
     """
     s2, c2, s23, c23, s3, c3 = _trig(q)
     one = np.ones_like(s2)
@@ -136,7 +150,13 @@ def basis_mass(q):
 
 
 def basis_gravity(q):
-    """The independent functions of (q2, q3) that ``G2`` and ``G3`` combine (``G1 = 0``)."""
+    """The independent functions of (q2, q3) that ``G2`` and ``G3`` combine (``G1 = 0``).
+
+    Parameters
+    ----------
+    q : ndarray (..., 3)
+        Joint angles, rad.
+    """
     s2, c2, s23, c23, _, _ = _trig(q)
     return {1: (["c2", "s23", "s2", "c23"], np.stack([c2, s23, s2, c23], axis=-1)),
             2: (["s23", "c23"], np.stack([s23, c23], axis=-1))}
@@ -259,6 +279,17 @@ class Friction:
     Corke's motor-referenced PUMA560 friction, referred to the links (notes section 4.7 (c)):
     viscous 5.80, 9.50, 3.98 N m s/rad, Coulomb the mean of the +/- values.  ``scale``
     multiplies both (the paper's uncertainties (55)-(56) are lost; see docs/robot-observers.md).
+
+    Parameters
+    ----------
+    viscous : tuple of float
+        Viscous coefficients of joints 1-3, N m s/rad.
+    coulomb : tuple of float
+        Coulomb torques of joints 1-3, N m.
+    smoothing_rad_s : float
+        The joint rate ``v_s`` of the ``tanh`` smoothing, rad/s.
+    scale : float
+        Factor on both.
     """
 
     viscous: tuple = (5.80, 9.50, 3.98)
@@ -282,6 +313,15 @@ def fault_profile(t, t_fault, rate) -> np.ndarray:
     ``rate = inf`` gives the abrupt (step) fault.  ``t`` may carry any shape broadcastable
     against ``rate``.
 
+    Parameters
+    ----------
+    t : float or ndarray
+        Time, s.
+    t_fault : float
+        The fault's onset ``T_f``, s.
+    rate : float or ndarray
+        The rate ``rate_i`` per joint, 1/s (``inf``: a step).
+
     Example
     -------
     >>> round(float(fault_profile(11.0, 10.0, 1.0)), 4)
@@ -296,14 +336,32 @@ def fault_profile(t, t_fault, rate) -> np.ndarray:
 
 
 def fault_profile_rate(t, t_fault, rate) -> np.ndarray:
-    """``d gamma_i / dt = rate_i exp(-rate_i (t - T_f))`` after ``T_f`` (finite rates only)."""
+    """``d gamma_i / dt = rate_i exp(-rate_i (t - T_f))`` after ``T_f`` (finite rates only).
+
+    Parameters
+    ----------
+    t : float or ndarray
+        Time, s.
+    t_fault : float
+        The fault's onset ``T_f``, s.
+    rate : float or ndarray
+        The rate ``rate_i`` per joint, 1/s (finite).
+    """
     t = np.asarray(t, dtype=float)
     dt = t - t_fault
     return np.where(dt >= 0.0, rate * np.exp(-rate * np.maximum(dt, 0.0)), 0.0)
 
 
 def phi1(q, qd, tau=None) -> np.ndarray:
-    """The paper's fault (57), rad/s^2 (OCR reading ``10 q1^3``, notes section 4.6)."""
+    """The paper's fault (57), rad/s^2 (OCR reading ``10 q1^3``, notes section 4.6).
+
+    Parameters
+    ----------
+    q, qd : ndarray (..., 3)
+        Joint angles (rad) and rates (rad/s).
+    tau : ndarray (..., 3), optional
+        Joint torques (unused; the fault signature's interface).
+    """
     q1, q2, q3 = q[..., 0], q[..., 1], q[..., 2]
     return np.stack([10.0 * q1 ** 3 + 0.5 * qd[..., 1] + 10.0 * q3,
                      1.24 * q2 + 0.04 * qd[..., 1] + 0.6 * np.sin(qd[..., 2]),
@@ -316,6 +374,13 @@ def phi2(q, qd, tau=None) -> np.ndarray:
     Its rate along the trajectory exceeds the admissible ``delta < 2.93`` of ``k1 = k2 = 4``
     (notes section 4.4) at the onset (a step) and again wherever the arm moves fast, while it
     stays a smooth function of the network's inputs.
+
+    Parameters
+    ----------
+    q, qd : ndarray (..., 3)
+        Joint angles (rad) and rates (rad/s).
+    tau : ndarray (..., 3), optional
+        Joint torques (unused; the fault signature's interface).
     """
     return 2.0 * phi1(q, qd)
 
@@ -338,6 +403,11 @@ def desired_trajectory(t):
     """Our stand-in for the lost desired trajectory: ``q_d = off + a sin(w t)`` per joint.
 
     Returns ``(q_d, qd_d, qdd_d)``, each (..., 3) for ``t`` of shape (...).
+
+    Parameters
+    ----------
+    t : float or ndarray
+        Time, s.
     """
     t = np.asarray(t, dtype=float)[..., None]
     s, c = np.sin(_TRAJ_W * t), np.cos(_TRAJ_W * t)
@@ -348,6 +418,19 @@ def computed_torque(model: Puma560, q, qd, q_d, qd_d, qdd_d, kp=KP, kd=KD, M=Non
     """Eq. (5): ``tau = M(q) [qdd_d + Kd (qd_d - qd) + Kp (q_d - q)] + C(q, qd) qd + G(q)``.
 
     ``M``, ``Cqd`` (= C qd) and ``G`` may be passed when already computed at (q, qd).
+
+    Parameters
+    ----------
+    model : Puma560
+        The arm's model.
+    q, qd : ndarray (..., 3)
+        Joint angles and rates.
+    q_d, qd_d, qdd_d : ndarray (..., 3)
+        The desired angles, rates and accelerations.
+    kp, kd : float
+        Proportional and derivative gains (default :data:`KP`, :data:`KD`).
+    M, Cqd, G : ndarray, optional
+        ``M(q)``, ``C(q, qd) qd`` and ``G(q)`` when already computed.
     """
     M = model.mass(q) if M is None else M
     Cqd = np.einsum("...ij,...j->...i", model.coriolis(q, qd), qd) if Cqd is None else Cqd
@@ -357,7 +440,15 @@ def computed_torque(model: Puma560, q, qd, q_d, qd_d, qdd_d, kp=KP, kd=KD, M=Non
 
 
 def with_constants(model: Puma560, **changes) -> Puma560:
-    """A copy of ``model`` with some constants replaced."""
+    """A copy of ``model`` with some constants replaced.
+
+    Parameters
+    ----------
+    model : Puma560
+        The model to copy.
+    **changes
+        Constants of :class:`AKBConstants` to replace, by name.
+    """
     return Puma560(replace(model.constants, **changes))
 
 

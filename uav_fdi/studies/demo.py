@@ -31,7 +31,7 @@ from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.runtime.loop import fly
 from uav_fdi.runtime.scenario import load_scenario
 
-__all__ = ["paper_scenario", "run_demo", "plot_positions", "plot_tracking"]
+__all__ = ["paper_scenario", "run_demo", "plot_positions", "plot_tracking", "positions_figure", "tracking_figure"]
 
 SCENARIO = "paper-elevator-lock.toml"
 
@@ -47,13 +47,55 @@ def paper_scenario():
     return load_scenario(_scenario_path())
 
 
-def plot_positions(res, path: Path, title: str) -> Path:
-    """Six panels: true and estimated position of each actuator (like the paper's Figs. 5-6)."""
+def _pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    return plt
+
+
+def plot_positions(res, path: Path, title: str) -> Path:
+    """Six panels: true and estimated position of each actuator (like the paper's Figs. 5-6), saved as a PNG.
+
+    Parameters
+    ----------
+    res : FlightResult
+        The flight (:func:`uav_fdi.runtime.loop.fly`).
+    path : Path
+        The PNG file to write.
+    title : str
+        The figure's title.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    fig = positions_figure(res, title)
+    fig.savefig(path, dpi=110)
+    _pyplot().close(fig)
+    return path
+
+
+def positions_figure(res, title: str):
+    """The figure of :func:`plot_positions`, neither saved nor closed.
+
+    Parameters
+    ----------
+    res : FlightResult
+        The flight (:func:`uav_fdi.runtime.loop.fly`).
+    title : str
+        The figure's title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Six axes (left column observer 1's actuators, right column observer 2's), each with the true,
+        estimated and commanded position.
+    """
+    plt = _pyplot()
     fig, axes = plt.subplots(3, 2, figsize=(11, 8), sharex=True)
     scale = [100.0] + [180.0 / math.pi] * 5
     unit = ["%"] + ["deg"] * 5
@@ -72,18 +114,48 @@ def plot_positions(res, path: Path, title: str) -> Path:
         ax.set_xlabel("t (s)")
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def plot_tracking(runs: dict, path: Path, title: str) -> Path:
-    """Airspeed, height and bank of each flight of ``runs`` ({label: FlightResult}) against its references."""
-    import matplotlib
+    """Airspeed, height and bank of each flight of ``runs`` against its references, saved as a PNG.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Parameters
+    ----------
+    runs : dict
+        ``{label: FlightResult}``, at most three flights.
+    path : Path
+        The PNG file to write.
+    title : str
+        The figure's title.
 
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    fig = tracking_figure(runs, title)
+    fig.savefig(path, dpi=110)
+    _pyplot().close(fig)
+    return path
+
+
+def tracking_figure(runs: dict, title: str):
+    """The figure of :func:`plot_tracking`, neither saved nor closed.
+
+    Parameters
+    ----------
+    runs : dict
+        ``{label: FlightResult}``, at most three flights.
+    title : str
+        The figure's title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Three axes (airspeed, height, bank), each with a flown and a reference line per flight.
+    """
+    plt = _pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(10, 8), sharex=True)
     rows = [(lambda x: x[:, 2], 0, "airspeed (m/s)"), (lambda x: -x[:, 8], 1, "height (m)"),
             (lambda x: np.degrees(x[:, 0]), 2, "bank (deg)")]
@@ -105,14 +177,24 @@ def plot_tracking(runs: dict, path: Path, title: str) -> Path:
     axes[-1].set_xlabel("t (s)  (dashed: references; dotted: the fault and the reconfiguration)")
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return fig
 
 
 def run_demo(backend: str | None = None, out_dir=None, stream=None, ftc: bool = False) -> dict:
     """Fly the scenario without and with correction (and with the reconfiguration: ``ftc``); write logs and
-    figures; return the summaries."""
+    figures; return the summaries.
+
+    Parameters
+    ----------
+    backend : str, optional
+        ``"builtin"`` or ``"jsbsim"``; default the scenario's (JSBSim).
+    out_dir : str or Path, optional
+        Where the logs and figures go; default ``logs/demo``.
+    stream : file, optional
+        Where the summary is printed; default standard output.
+    ftc : bool
+        Also fly the reconfiguration (a third flight and ``ftc_tracking.png``).
+    """
     from uav_fdi.runtime.ftc import FtcSettings
 
     stream = stream or sys.stdout
