@@ -19,7 +19,7 @@ FILE = Path(__file__).resolve().parent / "data" / "golden_flights.npz"
 ARRAYS = ("x_true", "x_meas", "u_bar", "u_pos", "u_hat", "residual", "mu")
 EVERY = 25
 #: Summary entries compared exactly.
-EVENTS = ("detection_time_s", "isolated", "isolation_time_s", "false_alarms", "corrected_at_s", "aborted")
+EVENTS = ("detection_time_s", "isolated", "isolation_time_s", "false_alarms", "corrected_at_s", "aborted", "probes")
 
 
 def _doc(name, backend, duration, faults, commands, turbulence="light", diagnosis=None, seed=3):
@@ -32,27 +32,40 @@ def _doc(name, backend, duration, faults, commands, turbulence="light", diagnosi
     return d
 
 
+#: The passive logics (no active-isolation probe): what the first four golden flights were recorded with.
+PASSIVE = {"active_isolation": False}
+
 #: name -> scenario document
 SCENARIOS = {
     "builtin-elevator-stuck-thresholds": _doc(
         "golden-1", "builtin", 16.0, [{"actuator": "elevator_right", "type": "stuck_at", "t_s": 10.0, "value_deg": 8.0}],
-        [{"t_s": 2.0, "bank_deg": 15.0}, {"t_s": 11.0, "altitude_m": 105.0}], diagnosis={"method": "thresholds"}),
+        [{"t_s": 2.0, "bank_deg": 15.0}, {"t_s": 11.0, "altitude_m": 105.0}],
+        diagnosis={"method": "thresholds", **PASSIVE}),
     "builtin-throttle-cut-hypothesis": _doc(
         "golden-2", "builtin", 14.0, [{"actuator": "throttle", "type": "stuck_at", "t_s": 9.0, "value_pct": 0.0}],
-        [{"t_s": 3.0, "airspeed_mps": 27.0}], turbulence="moderate", diagnosis={"method": "hypothesis"}, seed=8),
+        [{"t_s": 3.0, "airspeed_mps": 27.0}], turbulence="moderate", diagnosis={"method": "hypothesis", **PASSIVE},
+        seed=8),
     "builtin-rudder-float-no-correction-uidfo-throttle": _doc(
         "golden-3", "builtin", 12.0, [{"actuator": "rudder", "type": "float", "t_s": 9.0}],
-        [{"t_s": 9.5, "bank_deg": 25.0}], diagnosis={"correction": False, "throttle_channel": "uidfo"}, seed=5),
+        [{"t_s": 9.5, "bank_deg": 25.0}],
+        diagnosis={"correction": False, "throttle_channel": "uidfo", "method": "thresholds", **PASSIVE}, seed=5),
     "jsbsim-aileron-hardover": _doc(
         "golden-4", "jsbsim", 12.0, [{"actuator": "aileron_left", "type": "hardover", "t_s": 9.0, "side": "max"}],
-        [{"t_s": 1.0, "bank_deg": 10.0}]),
+        [{"t_s": 1.0, "bank_deg": 10.0}], diagnosis={"method": "thresholds", **PASSIVE}),
+    # the default diagnosis (hypothesis tests, active isolation): a probe names the stuck aileron half
+    "builtin-aileron-stuck-active": _doc(
+        "golden-5", "builtin", 14.0, [{"actuator": "aileron_left", "type": "stuck_at", "t_s": 10.0, "value_deg": 4.0}],
+        [], turbulence="moderate", seed=3),
 }
 
 
 def extract(res) -> dict:
     """What is compared of one flight: arrays (every EVERY-th step) and its events."""
     out = {f"{k}": np.asarray(getattr(res, k))[::EVERY] for k in ARRAYS}
-    out["events"] = np.array(repr({k: res.summary.get(k) for k in EVENTS}))
+    events = {k: res.summary.get(k) for k in EVENTS}
+    # a probe's times and verdict (its statistics and amplitude are floats that differ by rounding across CPUs)
+    events["probes"] = [(p["start_s"], p["end_s"], p["trigger"], p["verdict"]) for p in events["probes"] or ()]
+    out["events"] = np.array(repr(events))
     return out
 
 

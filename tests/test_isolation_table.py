@@ -1,9 +1,12 @@
-"""The isolation table (issue 5, "Must show"): faulted nonlinear flights on both back-ends.
+"""The isolation table: faulted nonlinear flights on both back-ends.
 
 Every flight: trim 25 m/s at 100 m, sensor noise, light turbulence (moderate
 for the fault-free campaign), diagnosis with the committed defaults of
 ``aircraft/aerosonde/fdi.toml`` and the derived (magnitude-scaled) table,
-fault onset at ``ONSET`` s.
+fault onset at ``ONSET`` s.  The table is the paper's scheme: per-channel
+thresholds matched against the incidence table (``method = "thresholds"``),
+without active isolation; the default method (hypothesis tests with active
+isolation) has its own tests in ``tests/test_active_isolation.py``.
 
 The flights are flown once per module (two worker processes: the built-in
 flights as one ``fly_batch``, which gives what ``fly`` gives, the JSBSim
@@ -45,6 +48,8 @@ SEED = 5  # calibration used seed 11
 SURFACES = ACTUATOR_NAMES[1:]
 FAULT_TYPES = ("stuck_at", "float", "hardover", "stuck")
 _USER = np.array([100.0] + [180.0 / math.pi] * 5)  # throttle %, surfaces deg
+#: The paper's incidence-matrix logic, passive (the table this module checks).
+PAPER_SCHEME = {"method": "thresholds", "active_isolation": False}
 _UNIT = ["%"] + ["deg"] * 5
 
 
@@ -59,8 +64,7 @@ def scenario_dict(name, faults=(), commands=(), duration=DURATION, seed=SEED, tu
         d["fault"] = [dict(f) for f in faults]
     if commands:
         d["command"] = [dict(c) for c in commands]
-    if diagnosis:
-        d["diagnosis"] = dict(diagnosis)
+    d["diagnosis"] = {**PAPER_SCHEME, **(diagnosis or {})}
     return d
 
 
@@ -257,7 +261,7 @@ def soft_specs():
     return out
 
 
-#: A 10 % throttle fault (the issue: "within 2 s, or an honest statement of why not").
+#: A 10 % throttle fault (the requirement: isolated within 2 s, or an honest statement of why not).
 def throttle10_specs():
     return [(("throttle10", b), b, scenario_dict("throttle-10pct",
                                                  [{"actuator": "throttle", "type": "bias", "t_s": ONSET,

@@ -110,12 +110,20 @@ def test_receiver_gets_every_message_type_at_its_rate(live):
 
 
 def test_statustext_names_the_isolated_actuator(live):
+    """A mirrored-pair fault seen by a real listener: no STATUSTEXT names a wrong single actuator."""
     res, rx = live
     texts = [(m.severity, m.text) for m in rx.msgs if m.get_type() == "STATUSTEXT"]
     t_det, t_iso = res.summary["detection_time_s"], res.summary["isolation_time_s"]
-    assert len(texts) == 2
-    assert texts[0][0] == mavlink2.MAV_SEVERITY_WARNING and texts[0][1].startswith(f"FDI fault detected t={t_det:.2f}s")
-    assert texts[1] == (mavlink2.MAV_SEVERITY_CRITICAL, f"FDI elevator_right fault isolated t={t_iso:.2f}s")
+    probes = res.summary["probes"]
+    assert len(texts) == 2 + 2 * len(probes)
+    assert (mavlink2.MAV_SEVERITY_CRITICAL, f"FDI elevator_right fault isolated t={t_iso:.2f}s") == texts[-1]
+    det = [t for sev, t in texts if t.startswith("FDI fault detected")]
+    assert det == [t for t in det if t.startswith(f"FDI fault detected t={t_det:.2f}s")] and len(det) == 1
+    for p in probes:  # each probe announced at its start and at its verdict
+        assert any(t.startswith(f"FDI probe t={p['start_s']:.2f}s elev_r|elev_l") for _, t in texts)
+        assert (mavlink2.MAV_SEVERITY_WARNING, f"FDI probe verdict t={p['end_s']:.2f}s elevator_right") in texts
+    others = [n for n in ACTUATOR_NAMES if n != "elevator_right"]
+    assert not any(n in t for _, t in texts for n in others), texts
     assert all(len(t) <= 50 for _, t in texts)
 
 
@@ -157,7 +165,8 @@ def test_tlog_rereads_with_the_same_counts(live):
     out = subprocess.run([sys.executable, "-m", "pymavlink.tools.mavlogdump", "--types", "STATUSTEXT", path],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0
-    assert "FDI elevator_right fault isolated" in out.stdout and out.stdout.count("STATUSTEXT") == 2
+    assert "FDI elevator_right fault isolated" in out.stdout
+    assert out.stdout.count("STATUSTEXT") == 2 + 2 * len(res.summary["probes"])
     # the JSON summary written with the log holds the stream's counts
     written = json.loads(res.summary_path.read_text())
     assert written["mavlink_status"]["sent"] == dict(collections.Counter(m.get_type() for m in msgs))
@@ -252,7 +261,8 @@ def test_a_held_ambiguity_set_is_reported_once_in_short_names():
     for k in range(300, 320):  # then isolated: the set of one is no ambiguity
         s.update(k * 0.01, z, z, mu, 0.2, "elevator_left", 3.0, candidates=("elevator_left",))
     texts = [(round(t, 2), sev, txt) for t, sev, txt in s.events]
-    assert texts == [(0.2, mavlink2.MAV_SEVERITY_WARNING, "FDI fault detected t=0.20s"),
+    # the detection names the candidate set, never one actuator before it is isolated
+    assert texts == [(0.2, mavlink2.MAV_SEVERITY_WARNING, "FDI fault detected t=0.20s elev_r|elev_l"),
                      (1.5, mavlink2.MAV_SEVERITY_WARNING, "FDI ambiguous t=1.00s elev_r|elev_l"),
                      (3.0, mavlink2.MAV_SEVERITY_CRITICAL, "FDI elevator_left fault isolated t=3.00s")]
     from uav_fdi.mavlink.status import _ambiguity_text

@@ -88,6 +88,7 @@ FLIGHT_AXES = {
     "threshold_scale": (("diagnosis", "threshold_scale"), "number", None),
     "method": (("diagnosis", "method"), "string", None),
     "sensor_monitor": (("diagnosis", "sensor_monitor"), "bool", None),
+    "active_isolation": (("diagnosis", "active_isolation"), "bool", None),
     "seed": (("seed",), "seed", None),
 }
 #: Fault axes: name -> (value kind, allowed values or None).
@@ -120,7 +121,27 @@ _SHORT = {"airspeed_mps": "V", "altitude_m": "h", "duration_s": "T", "seed": "s"
 
 @dataclass(frozen=True)
 class Flight:
-    """One flight of a campaign: its resolved scenario document and where it came from."""
+    """One flight of a campaign: its resolved scenario document and where it came from.
+
+    Parameters
+    ----------
+    key : str
+        The flight's identity (:func:`flight_key` of ``doc``).
+    index : int
+        Its place in spec order.
+    name : str
+        The scenario name.
+    doc : dict
+        The resolved scenario document.
+    axes : dict
+        The sweep axes' values that made it.
+    backend : str
+        The back-end it flies on.
+    fault_free : bool
+        Whether it is one of the fault-free flights.
+    source : str, optional
+        The scenario file of an explicit flight.
+    """
 
     key: str
     index: int
@@ -134,7 +155,21 @@ class Flight:
 
 @dataclass
 class CampaignSpec:
-    """A validated campaign: its flights in spec order and run options."""
+    """A validated campaign: its flights in spec order and run options.
+
+    Parameters
+    ----------
+    name : str
+        The campaign's name (its ``[campaign] name``).
+    flights : list of Flight
+        The flights, in spec order.
+    chunk_size : int, optional
+        Flights per task of the runner; None: the runner's choice.
+    timeseries : bool
+        Whether each flight's log keeps its time series.
+    path : Path, optional
+        The spec file it was read from.
+    """
 
     name: str
     flights: list
@@ -159,12 +194,24 @@ def _canon(obj):
 
 
 def canonical_json(doc: dict) -> str:
-    """The canonical JSON text of a scenario document (sorted keys, numbers as floats)."""
+    """The canonical JSON text of a scenario document (sorted keys, numbers as floats).
+
+    Parameters
+    ----------
+    doc : dict
+        The scenario document.
+    """
     return json.dumps(_canon(doc), sort_keys=True, separators=(",", ":"), ensure_ascii=True, default=str)
 
 
 def flight_key(doc: dict) -> str:
-    """Stable identity of a flight: the first 16 hex digits of the SHA-256 of :func:`canonical_json`."""
+    """Stable identity of a flight: the first 16 hex digits of the SHA-256 of :func:`canonical_json`.
+
+    Parameters
+    ----------
+    doc : dict
+        The scenario document.
+    """
     return hashlib.sha256(canonical_json(doc).encode()).hexdigest()[:16]
 
 
@@ -289,7 +336,15 @@ def _arming(sc, cache: dict):
 
 @dataclass(frozen=True)
 class CampaignSize:
-    """What a campaign will fly, counted before any flight is built: flights and simulated seconds by back-end."""
+    """What a campaign will fly, counted before any flight is built: flights and simulated seconds by back-end.
+
+    Parameters
+    ----------
+    n_flights : int
+        The number of flights.
+    simulated_s : dict
+        Simulated seconds by back-end.
+    """
 
     n_flights: int
     simulated_s: dict
@@ -343,6 +398,17 @@ def parse_campaign(doc: dict, source="<dict>", base_dir=None, confirm=None) -> C
     ``base_dir`` resolves the relative paths in the spec (default: the current folder).
     ``confirm``, if given, is called with the :class:`CampaignSize` before any
     flight is built (it may raise, e.g. to ask for ``--yes``).
+
+    Parameters
+    ----------
+    doc : dict
+        The campaign document (a parsed spec file).
+    source : str
+        Where it came from, for the error messages.
+    base_dir : str or Path, optional
+        The folder the spec's relative paths are relative to.
+    confirm : callable, optional
+        Called with the :class:`CampaignSize` before any flight is built.
     """
     c = _Spec(source)
     base_dir = Path(".") if base_dir is None else Path(base_dir)
@@ -516,6 +582,13 @@ def load_campaign(path, confirm=None) -> CampaignSpec:
     """Read and validate a campaign spec file; relative paths in it are relative to its folder.
 
     ``confirm``: see :func:`parse_campaign`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The campaign spec (TOML).
+    confirm : callable, optional
+        Called with the :class:`CampaignSize` before any flight is built (see :func:`parse_campaign`).
     """
     p = Path(path)
     doc = _read_toml(p, "campaign")

@@ -65,7 +65,13 @@ _CSV_COLUMNS = ("actuator", "fault_type", "flights", "detected", "isolated_corre
 
 
 def flight_outcome(summary: dict) -> str | None:
-    """The confusion-matrix column of a flight (None: the flight ran no diagnosis)."""
+    """The confusion-matrix column of a flight (None: the flight ran no diagnosis).
+
+    Parameters
+    ----------
+    summary : dict
+        A flight's summary.
+    """
     if "detected" not in summary:
         return None
     if not summary["detected"]:
@@ -85,9 +91,30 @@ def _rate(count, hours):
 
 
 def label_order(label: str, table) -> tuple:
-    """Sort key of a row label (``a`` or ``a+b``): single labels first, in the order of ``table``."""
+    """Sort key of a row label (``a`` or ``a+b``): single labels first, in the order of ``table``.
+
+    Parameters
+    ----------
+    label : str
+        The row label.
+    table : sequence of str
+        The single labels in their order.
+    """
     parts = label.split("+")
     return (len(parts), [table.index(p) if p in table else len(table) for p in parts], label)
+
+
+def _probes(recs) -> dict:
+    """Active isolation's probes over the flights: how many, by trigger and by verdict."""
+    probes = [p for r in recs for p in (r["summary"].get("probes") or ())]
+    verdicts, triggers = {}, {}
+    for p in probes:
+        v = "running" if p["verdict"] is None else p["verdict"]
+        verdicts[v] = verdicts.get(v, 0) + 1
+        triggers[p.get("trigger", "alarm")] = triggers.get(p.get("trigger", "alarm"), 0) + 1
+    return {"probes": len(probes), "flights_probed": sum(bool(r["summary"].get("probes")) for r in recs),
+            "verdicts": dict(sorted(verdicts.items())), "triggers": dict(sorted(triggers.items())),
+            "retractions": sum(len(r["summary"].get("retracted_at_s") or ()) for r in recs)}
 
 
 def _group(recs, actuator, fault_type) -> dict:
@@ -125,6 +152,10 @@ def _group(recs, actuator, fault_type) -> dict:
         "ambiguous_with_truth": sum(o == NOT_ISOLATED and bool(set(r["_actuator"].split("+"))
                                                                 & set(r["summary"].get("candidates") or ()))
                                     for o, r in zip(outcomes, recs)),
+        # a wrong answer besides a wrong isolation: a reported candidate set that leaves the truth out
+        "candidates_without_truth": sum(o == NOT_ISOLATED and bool(r["summary"].get("candidates")) and not (
+            set(r["_actuator"].split("+")) & set(r["summary"]["candidates"])) for o, r in zip(outcomes, recs)),
+        "active_isolation": _probes(recs),
         "estimation_rmse": {"pooled": math.sqrt(math.fsum(x * x for x in rmse) / len(rmse)) if rmse else None,
                             "max": max(rmse) if rmse else None,
                             "unit": None if not single else ("%" if actuator == "throttle" else "deg")},
@@ -162,7 +193,19 @@ def _confusion(recs, rows) -> list:
 
 
 def campaign_summary(records, name=None, spec_id=None, n_flights=None) -> dict:
-    """Statistics of a campaign's finished flights (``records``: by key, as in the results file)."""
+    """Statistics of a campaign's finished flights (``records``: by key, as in the results file).
+
+    Parameters
+    ----------
+    records : dict
+        The finished flights' records, by key (:func:`~uav_fdi.campaign.results.read_results`).
+    name : str, optional
+        The campaign's name.
+    spec_id : str, optional
+        The spec's identity (:attr:`~uav_fdi.campaign.spec.CampaignSpec.spec_id`).
+    n_flights : int, optional
+        The number of flights in the spec (the records may be fewer).
+    """
     recs = sorted(records.values() if isinstance(records, dict) else records,
                   key=lambda r: (r.get("index", 0), r["key"]))
     failed = [r for r in recs if r.get("error")]
@@ -218,6 +261,7 @@ def campaign_summary(records, name=None, spec_id=None, n_flights=None) -> dict:
             "false_isolations": sum(r["summary"].get("isolated") is not None for r in free),
             "aborted": sum(r["summary"].get("aborted") is not None for r in free),
             "alarms_by_actuator": by_act,
+            "active_isolation": _probes(free),
         },
         "failures": [{"key": r["key"], "name": r.get("name"), "error": r["error"]} for r in failed],
         "timing": {"flight_wall_time_s_total": math.fsum(walls),
@@ -234,8 +278,20 @@ def _short(a: str) -> str:
             "elevator_left": "elv_l", "rudder": "rud", NOT_ISOLATED: "not_iso", NOT_DETECTED: "not_det"}.get(a, a)
 
 
+def _probe_text(a: dict) -> str:
+    return (f"{a['probes']} probes in {a['flights_probed']} flights ("
+            + ", ".join(f"{k} {v}" for k, v in a["triggers"].items()) + "); verdicts "
+            + ", ".join(f"{k} {v}" for k, v in a["verdicts"].items()) + f"; {a['retractions']} alarms retracted")
+
+
 def format_summary(s: dict) -> str:
-    """The summary as a text table (what ``uav-fdi campaign`` prints)."""
+    """The summary as a text table (what ``uav-fdi campaign`` prints).
+
+    Parameters
+    ----------
+    s : dict
+        A campaign summary (:func:`campaign_summary`).
+    """
     out = [f"campaign {s['campaign']}: {s['finished']} of {s['n_flights']} flights finished ({s['faulted_flights']} "
            f"with a fault, {s['fault_free_flights']} fault-free, {s['failed']} failed)"]
     if s["groups"]:
@@ -253,11 +309,15 @@ def format_summary(s: dict) -> str:
         out.append(f"{'':<15}" + "".join(f"{_short(k):>8}" for k in c["columns"]))
         for a, row in zip(c["rows"], c["all"]):
             out.append(f"{a:<15}" + "".join(f"{v:>8}" for v in row))
+    if s["all_faults"] and s["all_faults"]["active_isolation"]["probes"]:
+        out.append("active isolation, faulted flights: " + _probe_text(s["all_faults"]["active_isolation"]))
     ff = s["fault_free"]
     if ff["flights"]:
         out.append(f"fault-free: {ff['flights']} flights, {ff['monitored_hours']:.3f} monitored flight hours, "
                    f"{ff['false_alarms']} false alarms ({_fmt(ff['false_alarms_per_hour'], '.1f')} per hour), "
                    f"{ff['flights_with_alarm']} flights with an alarm, {ff['false_isolations']} false isolations")
+        if ff["active_isolation"]["probes"]:
+            out.append("active isolation, fault-free flights: " + _probe_text(ff["active_isolation"]))
     ft = s.get("ftc")
     if ft:
         tr = ft["post_fault_tracking_reconfigured"]
@@ -285,7 +345,15 @@ def _csv_row(g: dict) -> dict:
 
 def write_summary(s: dict, folder) -> dict:
     """Write ``summary.json``, ``summary.csv`` (one row per group, the faulted total and the fault-free
-    flights) and ``confusion.csv`` into ``folder``; returns their paths."""
+    flights) and ``confusion.csv`` into ``folder``; returns their paths.
+
+    Parameters
+    ----------
+    s : dict
+        A campaign summary (:func:`campaign_summary`).
+    folder : str or Path
+        The campaign's output folder.
+    """
     folder = Path(folder)
     paths = {"json": folder / "summary.json", "csv": folder / "summary.csv", "confusion": folder / "confusion.csv"}
     tmp = {k: p.with_name(p.name + ".tmp") for k, p in paths.items()}

@@ -120,6 +120,41 @@ class FaultEvents:
                     lst[i] = None
         self._rearm_extra(rows)
 
+    def alarm_mask(self) -> np.ndarray:
+        """(N,) bool: the flights whose alarm stands now (the hypothesis tests' alarm, or any raised logic state)."""
+        alarm = getattr(self, "_alarm", None)
+        return np.asarray(alarm, bool) if alarm is not None else np.asarray(self._mu, int).reshape(
+            len(self._isolated), -1).any(axis=1)
+
+    def assign_detection(self, i: int, t: float, name: str) -> None:
+        """Record a detection in flight ``i`` at ``t`` on outside evidence (an active probe's verdict); ``name``: what
+        the detection names (e.g. the probed set)."""
+        self._detected[i] = True
+        self._detection_time_s[i] = float(t)
+        self._first_flag[i] = name
+        self._flag_times[i].append((float(t), name))
+        if hasattr(self, "_alarm"):
+            self._alarm[i] = True
+
+    def assign_isolation(self, i: int, j: int, t: float) -> None:
+        """Isolate actuator ``j`` in flight ``i`` at ``t`` on outside evidence (an active probe's verdict)."""
+        self._isolated_index[i] = int(j)
+        self._isolated[i] = self.names[int(j)]
+        self._isolation_time_s[i] = float(t)
+        self._signature[i] = np.asarray(self._mu[i]).copy()
+
+    def retract(self, i: int, t: float, relearn_after_s: float = 0.0) -> None:
+        """Withdraw flight ``i``'s alarm at ``t`` (an active probe found every candidate healthy).
+
+        The detection is filed under ``past_events`` with ``retracted_at_s`` and the logic re-arms at once; its noise
+        statistics learn nothing for ``relearn_after_s`` (what they would learn next is the probe's own window).
+        """
+        self.rearm([i])
+        if self._past_events[i]:
+            self._past_events[i][-1]["retracted_at_s"] = float(t)
+        if relearn_after_s > 0.0:
+            self.freeze_statistics(float(t) + float(relearn_after_s), None if self._single else [i])
+
     def carry_history(self, past_events, flag_times) -> None:
         """A one-flight logic that replaces another (a redesign) takes over its events and alarm times."""
         self._past_events[0] = list(past_events)

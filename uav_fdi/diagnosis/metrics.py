@@ -40,10 +40,13 @@ def departure_time(t, deviation) -> float | None:
     return float(t[np.argmax(hit)]) if hit.any() else None
 
 
-def flight_metrics(t, u_pos, u_expected, u_hat, logic, faults, table_name, onset_faults=()) -> dict:
+def flight_metrics(t, u_pos, u_expected, u_hat, logic, faults, table_name, onset_faults=(), probes=(),
+                   candidates_time_s=None) -> dict:
     """The diagnosis part of a flight's summary: departure, detection and isolation times and delays, false alarms, candidates and estimation RMSE.
 
-    ``onset_faults`` (the sensor faults) count for the first onset, not for the departure.
+    ``onset_faults`` (the sensor faults) count for the first onset, not for the departure.  ``probes``: the
+    active-isolation probes flown (:meth:`~uav_fdi.diagnosis.active.ActiveIsolation.probes_of`);
+    ``candidates_time_s``: when the logic first reported candidates.
     """
     onset = min((f.t_s for f in (*faults, *onset_faults)), default=None)
     t_dep = departure_time(t, u_pos - u_expected) if faults else None
@@ -58,6 +61,14 @@ def flight_metrics(t, u_pos, u_expected, u_hat, logic, faults, table_name, onset
     history = list(logic.past_events) + ([now] if now["detection_time_s"] is not None else [])
     first = history[0] if history else now
     det = first["detection_time_s"]
+    # an alarm an active probe retracted (every candidate followed its excitation) is no verdict: the verdict is the
+    # first event that stands (a later detection and isolation, or the live one)
+    standing = [e for e in history if e.get("retracted_at_s") is None]
+    verdict = standing[0] if standing else now
+    if standing and verdict is not now:
+        candidates = [verdict["isolated"]] if verdict["isolated"] is not None else list(logic.candidates)
+    else:
+        candidates = list(logic.candidates) if now["detection_time_s"] is not None or not history else []
     return {
         "faults": [f.to_dict() for f in faults],
         "table": table_name,
@@ -67,11 +78,15 @@ def flight_metrics(t, u_pos, u_expected, u_hat, logic, faults, table_name, onset
         # negative when the diagnosis flags a deviation smaller than the 2 deg / 10 % departure
         "detection_delay_s": (det - t_dep) if (det is not None and t_dep is not None) else None,
         "first_flag": first["first_flag"],
-        "isolated": first["isolated"],
+        "isolated": verdict["isolated"],
         # the hypotheses still in the running: the isolated actuator, an ambiguity set, or [] (nothing detected)
-        "candidates": list(logic.candidates) if not logic.past_events else [first["isolated"]],
+        "candidates": candidates,
+        "candidates_time_s": candidates_time_s,
         "method": logic.method,
-        "isolation_time_s": first["isolation_time_s"],
+        "isolation_time_s": verdict["isolation_time_s"],
+        "retracted_at_s": [e["retracted_at_s"] for e in history if e.get("retracted_at_s") is not None],
+        "probe": probes[0] if probes else None,
+        "probes": list(probes),
         "diagnosis_events": history,
         "false_alarms": len(flags_before),
         "false_alarm_flags": [{"t_s": ft[0], "actuator": ft[1]} for ft in flags_before[:20]],

@@ -50,6 +50,7 @@ import numpy as np
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.batching import per_flight
+from uav_fdi.diagnosis.active import ActiveIsolation
 from uav_fdi.diagnosis.config import DiagnosisConfig, load_fdi_defaults
 from uav_fdi.diagnosis.incidence import PAPER_TABLE_I, dc_signatures, derive_table
 from uav_fdi.diagnosis.hypothesis import HypothesisBank, HypothesisLogic
@@ -121,6 +122,10 @@ class Diagnosis:
             self.logic = IsolationLogic(self.table, c.thresholds, self.dt, persist_s=c.persist_s,
                                         isolate_hold_s=c.isolate_hold_s, kappa=c.kappa, tau_s=c.rms_window_s,
                                         arm_after_s=arm, G=None if c.table == "paper" else self.G)
+        self.active = None
+        if c.active_isolation and c.active.enabled and isinstance(self.gen, ResidualGenerator):
+            surfaces = [j for j, n in enumerate(ACTUATOR_NAMES) if n != "throttle"]  # an engine is too slow to probe
+            self.active = ActiveIsolation(lm, self.gen, self.ac, self.dt, c.active, surfaces, ACTUATOR_NAMES)
 
     @property
     def redesignable(self) -> bool:
@@ -159,6 +164,9 @@ class Diagnosis:
         else:
             self.gen.reset(n=n)
         self.logic.reset(n=n)
+        if self.active is not None:
+            self.active.reset(n=n)
+        self.candidates_time_s = [None] * (1 if n is None else n)
         u0 = self.lm.u0 if u0 is None else u0
         if self.parity is not None:
             self.parity.reset(u0, n=n)
@@ -184,6 +192,9 @@ class Diagnosis:
         out = copy.copy(self)
         out._single = True
         out.logic = self.logic.flight(i)
+        if self.active is not None:
+            out.active = self.active.flight(i)
+        out.candidates_time_s = [self.candidates_time_s[i]]
         out._corrected_at_s = [self._corrected_at_s[i]]
         out.correction = self.correction[i:i + 1].copy()
         out._corrected = self._corrected[i:i + 1].copy()
@@ -238,10 +249,14 @@ class Diagnosis:
                                      None if self._single else rows)
 
     def _redesign(self, lm, t: float) -> None:
-        old = self.logic
+        old, old_active = self.logic, self.active
         old.rearm()  # files the isolation that led here
         # the new observers start at the new trim; their transient has decayed when the new logic arms
         self._design(lm, arm_after_s=t + self.config.arm_after_s)
+        if self.active is not None:
+            self.active.reset()
+            if old_active is not None:
+                self.active.probes, self.active.retractions = old_active.probes, old_active.retractions
         self.logic.carry_history(old.past_events, old.flag_times)
         self.redesigned_at_s = t
         self.rearmed_at_s[0].append(t + self.config.arm_after_s)
@@ -264,6 +279,24 @@ class Diagnosis:
             self._corrected[i, iso[i]] = True
             if self._corrected_at_s[i] is None:
                 self._corrected_at_s[i] = float(t)
+
+    def _note_candidates(self, t) -> None:
+        """``candidates_time_s``: when each flight's logic first reported candidates (an ambiguity set or one)."""
+        has = np.asarray(self.logic._cands_mask).any(axis=1) | (np.asarray(self.logic._isolated_index) >= 0)
+        for i in np.flatnonzero(has):
+            if self.candidates_time_s[i] is None:
+                self.candidates_time_s[i] = float(t)
+
+    @property
+    def probe_offset(self):
+        """The active-isolation excitation to add to the command about to be sent (None: no probe running)."""
+        a = self.active
+        return None if a is None or not a.any_probing else a.command_offset()
+
+    @property
+    def probing(self) -> bool:
+        """Whether a probe is running (one flight)."""
+        return self.active is not None and bool(np.asarray(self.active._probing).any())
 
     def step(self, t, y, u_bar_prev, f_x=None, f=None, h_gps=None):
         """One sample at time ``t``: measurement, the command sent at the previous sample, body-x specific force.
@@ -302,6 +335,10 @@ class Diagnosis:
         if self._rearm_at.count(None) != len(self._rearm_at):  # a re-arm pending (list.count: no Python loop)
             self._rearm_due(t)
         mu = self.logic.step(t, r, shift)
+        if self.active is not None:
+            self.active.step(t, r, u_exp, self.logic, self.servo.position if u_bar_prev is None else u_bar_prev)
+        if None in self.candidates_time_s:
+            self._note_candidates(t)
         if self.logic._isolated_index.max() >= 0:  # most samples isolate nothing: nothing to correct
             self._correct_isolated(t, np.atleast_1d(self.logic.isolated_index))
         if self.sensors is not None:

@@ -102,6 +102,10 @@ class TelemetryMonitor:
         self.lm = lm if diagnosis is None else diagnosis.lm
         self.ac = load_aircraft(self.lm.trim.aircraft) if diagnosis is None else None
         self.config = (config or load_fdi_defaults(self.ac.folder)) if diagnosis is None else diagnosis.config
+        if diagnosis is None and self.config.active_isolation:  # a telemetry monitor cannot excite the aircraft
+            import dataclasses
+
+            self.config = dataclasses.replace(self.config, active_isolation=False)
         # the accelerometer part is needed only when the throttle channel is the parity equation
         self.parts = PARTS if self.config.throttle_channel == "accelerometer" else \
             tuple(p for p in PARTS if p != "accel")

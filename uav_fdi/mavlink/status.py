@@ -13,7 +13,14 @@ ACTUATOR_OUTPUT_STATUS     10 Hz       ``actuator[0:6]`` the estimated positions
 NAMED_VALUE_FLOAT x 6      10 Hz       residual per actuator, names :data:`RESIDUAL_NAMES`
                                        (throttle fraction, surfaces rad)
 NAMED_VALUE_INT            10 Hz       ``fdi_mask``: the fault bit mask (:func:`fault_mask`)
-STATUSTEXT                 on events   WARNING on detection, CRITICAL on isolation,
+STATUSTEXT                 on events   WARNING on detection (``FDI fault detected t=10.33s
+                                       elev_r|elev_l``: the candidate set, never one
+                                       actuator before it is isolated), CRITICAL on
+                                       isolation; NOTICE at an active-isolation probe's
+                                       start (``FDI probe t=10.53s elev_r|elev_l
+                                       6.0deg``) and at its verdict (``FDI probe
+                                       verdict t=11.77s elevator_left``, WARNING; or
+                                       ``no fault``, ``timeout``, ``saturated``);
                                        WARNING ``FDI ambiguous t=10.52s ail_r|ail_l``
                                        when an ambiguity set (two or more
                                        candidates, nothing isolated) has held for
@@ -70,7 +77,21 @@ STATUS_COMPONENT = mavlink2.MAV_COMP_ID_ONBOARD_COMPUTER
 
 def fault_mask(mu, isolated, detected, suspended=False, ftc_mode="nominal") -> int:
     """The ``fdi_mask`` integer: mu bits 0-5, isolated actuator bits 8-13, detected bit 16, suspended bit 17,
-    the fault-tolerance mode in bits 18-19.  ``isolated``: a name, a sequence of names, or None."""
+    the fault-tolerance mode in bits 18-19.  ``isolated``: a name, a sequence of names, or None.
+
+    Parameters
+    ----------
+    mu : sequence of bool, optional
+        The six logic states (None: none raised).
+    isolated : str, sequence of str or None
+        The isolated actuator(s).
+    detected : bool
+        Whether a fault is detected.
+    suspended : bool
+        Whether the diagnosis is suspended (the monitor: a sensor dropout).
+    ftc_mode : str
+        The fault-tolerance mode, one of :data:`~uav_fdi.runtime.ftc.FTC_MODES`.
+    """
     m = 0 if mu is None else sum(1 << i for i, v in enumerate(mu) if v)
     for name in (() if isolated is None else (isolated,) if isinstance(isolated, str) else isolated):
         m |= 1 << (MASK_ISOLATED_SHIFT + ACTUATOR_NAMES.index(name))
@@ -81,15 +102,30 @@ def fault_mask(mu, isolated, detected, suspended=False, ftc_mode="nominal") -> i
     return m | FTC_MODES.index(ftc_mode) << MASK_FTC_SHIFT
 
 
-def _detection_text(t, flagged) -> str:
-    """``FDI fault detected t=8.62s (elevator_right +1)``: as many flagged names as fit in 50 characters."""
+def _detection_text(t, candidates=()) -> str:
+    """``FDI fault detected t=8.62s`` and, when the logic already holds two or more candidates, the set in short
+    names (``elev_r|elev_l``): never one actuator before it is isolated."""
     base = f"FDI fault detected t={t:.2f}s"
-    for n in range(len(flagged), 0, -1):
-        more = f" +{len(flagged) - n}" if n < len(flagged) else ""
-        text = f"{base} ({','.join(flagged[:n])}{more})"
+    if len(candidates) < 2:
+        return base
+    names = [SHORT_NAMES.get(c, c) for c in candidates]
+    for n in range(len(names), 0, -1):
+        more = f"+{len(names) - n}" if n < len(names) else ""
+        text = f"{base} {'|'.join(names[:n])}{more}"
         if len(text) <= 50:
             return text
     return base
+
+
+def _probe_text(p) -> str:
+    """``FDI probe t=10.53s elev_r|elev_l 6.0deg`` at a probe's start."""
+    names = "|".join(SHORT_NAMES.get(c, c) for c in p["surfaces"])
+    return f"FDI probe t={p['start_s']:.2f}s {names} {p['amplitude_deg']:.1f}deg"[:50]
+
+
+def _verdict_text(p) -> str:
+    """``FDI probe verdict t=11.77s elevator_left`` (or ``no fault``, ``timeout``, ``saturated``)."""
+    return f"FDI probe verdict t={p['end_s']:.2f}s {p['verdict']}"[:50]
 
 
 def _ambiguity_text(t, candidates) -> str:
@@ -140,6 +176,7 @@ class StatusStream:
         self.ambiguity_hold_s = float(ambiguity_hold_s)
         self._ambiguity, self._ambiguity_since, self._reported = (), 0.0, set()
         self._ftc_mode = "nominal"
+        self._probes_started, self._probes_ended = 0, 0
         self.events: list[tuple[float, int, str]] = []
 
     # flight hook
@@ -149,7 +186,7 @@ class StatusStream:
 
     def on_step(self, s) -> None:
         self.update(s.t, s.u_hat, s.residual, s.mu, s.detected_at_s, s.isolated, s.isolated_at_s,
-                    candidates=s.candidates, ftc_mode=s.ftc_mode, held=s.held)
+                    candidates=s.candidates, ftc_mode=s.ftc_mode, held=s.held, probes=s.probes)
 
     def on_finish(self, res) -> None:
         self.close()
@@ -157,22 +194,36 @@ class StatusStream:
 
     # the stream
     def update(self, t, u_hat, residual, mu, detected_at_s, isolated, isolated_at_s, suspended=False,
-               candidates=(), ftc_mode="nominal", held=()) -> None:
+               candidates=(), ftc_mode="nominal", held=(), probes=()) -> None:
         """One sample of the diagnosis at simulated time ``t`` (None entries: nothing to report).
 
         ``candidates``: the logic's ambiguity set (its ``candidates``); two or more while nothing is
         isolated are reported by a STATUSTEXT once the set has held for ``ambiguity_hold_s``.
         ``held``: actuators isolated earlier and held by the reconfiguration (they keep their mask bits).
+        ``probes``: active isolation's probes so far (:mod:`uav_fdi.diagnosis.active`); a STATUSTEXT at the
+        start and at the verdict of each.
         """
         mav, send = self.channel.mav, self.channel.send
         if self._hb.due(t):
             state = mavlink2.MAV_STATE_CRITICAL if isolated is not None or held else mavlink2.MAV_STATE_ACTIVE
             send(mav.heartbeat_encode(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID,
                                       0, 0, state), t)
+        if detected_at_s is None and self._detected:
+            self._detected = False  # a retracted alarm (or a re-armed logic): the next detection is announced
         if detected_at_s is not None and not self._detected:
             self._detected = True
-            flagged = [a for a, v in zip(ACTUATOR_NAMES, mu if mu is not None else ()) if v]
-            self.text(t, mavlink2.MAV_SEVERITY_WARNING, _detection_text(detected_at_s, flagged))
+            self.text(t, mavlink2.MAV_SEVERITY_WARNING,
+                      _detection_text(detected_at_s, candidates if isolated is None else ()))
+        if len(probes) > self._probes_started:
+            for p in probes[self._probes_started:]:
+                self.text(t, mavlink2.MAV_SEVERITY_NOTICE, _probe_text(p))
+            self._probes_started = len(probes)
+        ended = sum(p["verdict"] is not None for p in probes)
+        if ended > self._probes_ended:
+            for p in [p for p in probes if p["verdict"] is not None][self._probes_ended:]:
+                self.text(t, mavlink2.MAV_SEVERITY_WARNING if p["verdict"] in ACTUATOR_NAMES
+                          else mavlink2.MAV_SEVERITY_NOTICE, _verdict_text(p))
+            self._probes_ended = ended
         ambiguity = tuple(candidates) if isolated is None and len(candidates) >= 2 else ()
         if ambiguity != self._ambiguity:
             self._ambiguity, self._ambiguity_since = ambiguity, t

@@ -17,6 +17,7 @@ loop) build their parts (:class:`LoopParts`) and hand them to
                                                conservative mode after an isolation or an ambiguity
     u_bar = autopilot.update(y_used_k)         saturated command (u: unsaturated), on the measurements
                                                as the sensor monitor reconstructs them
+    u_bar += diagnosis.probe_offset            (while a probe runs) active isolation's excitation
     u_applied = faults.apply(t_k, u_bar, positions); plant.set_commands(u_applied)
     record; hooks.on_step; plant.step(1)
 
@@ -164,6 +165,7 @@ def run_loop(p: LoopParts) -> LoopRecord:
             scenario=sc, backend=p.backend, dt=dt, n_steps=int(n_steps[i]), x0=np.asarray(p.x0, float),
             u0=np.asarray(p.u0, float), diagnosis=diag, plant=_PlantRow(plant, i) if p.batched else plant))
     any_hooks = any(hooks)
+    u_lo, u_hi = np.asarray(plant.ac.u_min, float), np.asarray(plant.ac.u_max, float)
     u_prev = None
     next_end = int(n_steps.min())
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # departed flights of a batch fly on
@@ -213,6 +215,10 @@ def run_loop(p: LoopParts) -> LoopRecord:
             if p.ftc is not None:
                 p.ftc.step(tk, diag, u_hat, ap)
             u_bar = ap.update(y_used)
+            if diag is not None:
+                probe = diag.probe_offset
+                if probe is not None:  # active isolation's excitation, after the law and before the actuators
+                    u_bar = np.clip(u_bar + probe, u_lo, u_hi)
             u_applied = p.injector.apply(tk, u_bar, pos)
             plant.set_commands(u_applied)
             u_prev = u_bar
@@ -240,4 +246,5 @@ def _sample(rec, ix, k, tk, diag, i, ftc=None) -> StepSample:
                       residual=rec["residual"][ix] if has else None, mu=rec["mu"][ix] if has else None,
                       detected_at_s=det, isolated=iso, isolated_at_s=iso_t, candidates=tuple(cands),
                       ftc_mode="nominal" if ftc is None else ftc.mode,
-                      held=diag.held_of(i) if has else ())
+                      held=diag.held_of(i) if has else (),
+                      probes=tuple(diag.active.probes_of(i)) if has and diag.active is not None else ())

@@ -24,7 +24,8 @@ reads the actuator logic's events:
   (mode ``"reconfigured"``, or ``"glide"`` after a throttle loss).  No trim: the
   mode is ``"conservative"`` and the reason is reported.
 * an **ambiguity set** (two or more candidates, e.g. the two aileron halves)
-  held for ``ambiguity_hold_s``: mode ``"conservative"``: wings level, the
+  held for ``ambiguity_hold_s`` (the clock waits while an active-isolation probe
+  runs, :mod:`uav_fdi.diagnosis.active`): mode ``"conservative"``: wings level, the
   height held, later bank and height commands clamped.  A later isolation still
   reconfigures.
 * a sensor isolation (``sensor:<name>``): no action; the actuator logic is held
@@ -169,6 +170,9 @@ class FaultTolerance:
         if iso in ACTUATOR_NAMES:
             if t - iso_t >= self.settings.estimate_settle_s - 1e-9:
                 self._reconfigure(t, ACTUATOR_NAMES.index(iso), autopilot, diagnosis)
+            return
+        if getattr(diagnosis, "probing", False):  # an active-isolation probe is asking: wait for its verdict
+            self._ambiguous_since = None
             return
         if self._ambiguity_held(t, det, cands) and self.mode == "nominal":
             self._conservative(t, autopilot, f"ambiguity {{{', '.join(cands)}}}")

@@ -73,6 +73,7 @@ class StepSample:
     candidates: tuple = ()   # the ambiguity set while detected and not isolated (see FaultEvents.candidates)
     ftc_mode: str = "nominal"    # the fault-tolerance mode (uav_fdi.runtime.ftc.FTC_MODES)
     held: tuple = ()         # actuators held at a known position after a reconfiguration (Diagnosis.hold)
+    probes: tuple = ()       # active isolation's probes so far (dicts; the running one has verdict None)
 
 
 def call_hooks(hooks, method: str, arg) -> None:

@@ -411,7 +411,9 @@ def flight_summary(res: FlightResult, sched: dict, aborted, faults) -> dict:
 
         sensor_faults = sc.extensions.get("sensor_fault", ())
         summary.update(flight_metrics(t, res.u_pos, res.u_expected, res.u_hat, diag.logic, faults,
-                                      diag.config.table, onset_faults=sensor_faults))
+                                      diag.config.table, onset_faults=sensor_faults,
+                                      probes=diag.active.probes_of(0) if diag.active is not None else (),
+                                      candidates_time_s=diag.candidates_time_s[0]))
         if diag.sensors is not None:
             summary.update(sensor_metrics(summary, diag.sensors.report(), t, res.x_true, res.x_used,
                                           sensor_faults))

@@ -61,7 +61,15 @@ MANOEUVRES = [{"t_s": 10.0, "airspeed_mps": 2.0}, {"t_s": 25.0, "bank_deg": 20.0
 
 
 def persistence_peak(r: np.ndarray, n: int) -> np.ndarray:
-    """Per column, the largest |r| that is exceeded by n consecutive samples (running min, then max)."""
+    """Per column, the largest |r| that is exceeded by n consecutive samples (running min, then max).
+
+    Parameters
+    ----------
+    r : ndarray (n, k)
+        The residuals, one column per channel.
+    n : int
+        The number of consecutive samples.
+    """
     a = np.abs(r)
     if a.shape[0] < n:
         return np.zeros(a.shape[1])
@@ -81,7 +89,23 @@ def _running_rms(r: np.ndarray, dt: float, cfg: DiagnosisConfig) -> np.ndarray:
 
 def choose_design(aircraft="aerosonde", surface_bandwidths=(5.0, 10.0, 20.0), free_poles=(-1.0, -2.0, -5.0, -10.0),
                   noise_limit_deg=0.3, backend="builtin", throttle_bandwidth=3.0) -> dict:
-    """Analytic choice of the surface bandwidth and free pole (step 1 of the module docstring)."""
+    """Analytic choice of the surface bandwidth and free pole (step 1 of the module docstring).
+
+    Parameters
+    ----------
+    aircraft : str
+        Aircraft name or folder.
+    surface_bandwidths : sequence of float
+        Candidate bandwidths of the surface channels, rad/s.
+    free_poles : sequence of float
+        Candidate free poles of the x_b block, rad/s (negative).
+    noise_limit_deg : float
+        Largest surface residual noise a candidate may have, deg RMS.
+    backend : str
+        The back-end whose linear model at 25 m/s is used.
+    throttle_bandwidth : float
+        Bandwidth of the throttle channel and its residual low-pass, rad/s.
+    """
 
     lm = trim_and_linearize(backend, 25.0, 100.0, aircraft=aircraft)
     base = DiagnosisConfig()
@@ -124,7 +148,8 @@ def _flight(backend, v, turbulence, seed, duration_s, manoeuvres, cfg):
                          "environment": {"turbulence": turbulence, "sensor_noise": True},
                          "command": cmds})
     # residuals only: the logic never flags with infinite thresholds
-    return fly(sc, write_log=False, diagnosis_config=dataclasses.replace(cfg, threshold_scale=math.inf))
+    return fly(sc, write_log=False, diagnosis_config=dataclasses.replace(cfg, threshold_scale=math.inf,
+                                                                        active_isolation=False))
 
 
 def _persist_samples(cfg, r) -> int:
@@ -142,6 +167,25 @@ def calm_air_peaks(cfg, backends, airspeeds, seeds, duration_s, flights, progres
 
     Calm air with sensor noise and :data:`MANOEUVRES`, at every airspeed and
     seed; one record per flight is appended to ``flights``.
+
+    Parameters
+    ----------
+    cfg : DiagnosisConfig
+        The diagnosis settings flown (residuals only).
+    backends : sequence of str
+        The back-ends to fly.
+    airspeeds : sequence of float
+        The airspeeds, m/s.
+    seeds : sequence of int
+        The seeds flown at each airspeed.
+    duration_s : float
+        Length of each flight, s.
+    flights : list
+        Each flight's record is appended to it.
+    progress : callable, optional
+        Called with each flight's record.
+    keep : list, optional
+        When given, what the hypothesis noise model needs of each flight is appended to it.
     """
     peaks = {}
     for be in backends:
@@ -163,7 +207,29 @@ def calm_air_peaks(cfg, backends, airspeeds, seeds, duration_s, flights, progres
 def turbulence_kappa_needed(cfg, floors, backends, turbulence, seeds, duration_s, flights, progress=None,
                             keep=None):
     """Step 3's flights at 25 m/s: the smallest factor on the running RMS that keeps every
-    persistence-filtered residual above ``floors`` below the threshold, per actuator."""
+    persistence-filtered residual above ``floors`` below the threshold, per actuator.
+
+    Parameters
+    ----------
+    cfg : DiagnosisConfig
+        The diagnosis settings flown (residuals only).
+    floors : array_like (6,)
+        The thresholds' floors (SI).
+    backends : sequence of str
+        The back-ends to fly.
+    turbulence : sequence of str
+        The turbulence levels.
+    seeds : sequence of int
+        The seeds flown at each level.
+    duration_s : float
+        Length of each flight, s.
+    flights : list
+        Each flight's record is appended to it.
+    progress : callable, optional
+        Called with each flight's record.
+    keep : list, optional
+        When given, what the hypothesis noise model needs of each flight is appended to it.
+    """
     kappa_needed = np.zeros(6)
     arm = cfg.arm_after_s
     for be in backends:
@@ -190,7 +256,33 @@ def turbulence_kappa_needed(cfg, floors, backends, turbulence, seeds, duration_s
 def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(20.0, 25.0, 30.0),
               turbulence=("light", "moderate"), seeds=(11, 12, 13), duration_s=60.0, margin=1.25, design=None,
               progress=None, kappa_margin=1.5, throttle_channel="accelerometer") -> DiagnosisConfig:
-    """Run the calibration flights and return the calibrated :class:`DiagnosisConfig`."""
+    """Run the calibration flights and return the calibrated :class:`DiagnosisConfig`.
+
+    Parameters
+    ----------
+    aircraft : str
+        Aircraft name or folder.
+    backends : sequence of str
+        The back-ends to fly.
+    airspeeds : sequence of float
+        The calm-air flights' airspeeds, m/s (step 2).
+    turbulence : sequence of str
+        The turbulence levels of the kappa flights (step 3).
+    seeds : sequence of int
+        The seeds flown at each condition.
+    duration_s : float
+        Length of each flight, s.
+    margin : float
+        Factor on the calm-air peaks giving the floors.
+    design : dict, optional
+        The design choice (:func:`choose_design`); default computed.
+    progress : callable, optional
+        Called with each flight's record as it is flown.
+    kappa_margin : float
+        Factor on the kappa the turbulent flights needed.
+    throttle_channel : str
+        ``"accelerometer"`` or ``"uidfo"``: where the throttle residual comes from.
+    """
     t0 = time.perf_counter()
     design = design or choose_design(aircraft)
     arm = 8.0
@@ -219,7 +311,15 @@ def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(2
 
 def write_fdi_file(cfg: DiagnosisConfig, path: Path) -> Path:
     """Write the calibration: ``fdi.toml`` (:func:`~uav_fdi.diagnosis.config.write_fdi_toml`, comments of an
-    existing file kept) and, with a noise model, ``residual_noise.json`` beside it."""
+    existing file kept) and, with a noise model, ``residual_noise.json`` beside it.
+
+    Parameters
+    ----------
+    cfg : DiagnosisConfig
+        The calibrated settings.
+    path : Path
+        The ``fdi.toml`` to write.
+    """
     write_fdi_toml(cfg, path)
     if cfg.noise_model:
         write_noise_model(cfg.noise_model, Path(path).with_name("residual_noise.json"), cfg.notes.get("noise_model"))
@@ -265,6 +365,31 @@ def calibrate_smo(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeed
       moderate turbulence raised the right aileron's kappa to 10.7 against
       6.5 on the left, and a JSBSim right-aileron fault was then isolated
       as the left aileron (docs/smo-vs-uidfo.md).
+
+    Parameters
+    ----------
+    aircraft : str
+        Aircraft name or folder.
+    backends : sequence of str
+        The back-ends to fly.
+    airspeeds : sequence of float
+        The calm-air flights' airspeeds, m/s.
+    turbulence : sequence of str
+        The turbulence levels of the kappa flights.
+    seeds : sequence of int
+        The seeds flown at each condition.
+    duration_s : float
+        Length of each flight, s.
+    margin : float
+        Factor on the calm-air peaks giving the floors.
+    kappa_margin : float
+        Factor on the kappa the turbulent flights needed.
+    symmetric_pairs : bool
+        Give each left/right pair the larger floor and kappa of the two (see above).
+    progress : callable, optional
+        Called with each flight's record as it is flown.
+    estimator : str
+        ``"smo"`` or ``"sosm"``.
 
     Returns
     -------
