@@ -1,13 +1,17 @@
 """Full ALFA evaluation (leave one flight out) and docs/alfa.md.
 
-    python benchmarks/alfa_eval.py [DATA] [--identify] [--doc docs/alfa.md] [--json FILE]
+    python benchmarks/alfa_eval.py [DATA] [--identify] [--sensitivity] [--doc docs/alfa.md] [--json FILE]
 
 For every flight of DATA (default /work/shared/data/alfa):
 
 * the autopilot and response models are identified from the full logs of the
   *other* flights (the autopilot from their fault-free samples only),
-* the thresholds from the *other* fault-free flights only,
+* the thresholds from the fault-free data of the *other* flights only (their fault-free flights, and their
+  failure flights up to 1 s before the onset), the flight envelope from their fault-free flights,
 * the flight itself is read without rc-out and vfr_hud and evaluated.
+
+``--sensitivity`` also reruns the loop with each choice made after looking at the outcomes moved (the
+"Sensitivity" table of docs/alfa.md; about a minute more).
 
 ``--identify`` also writes aircraft/carbonz-t28/model.json from all flights
 (what ``uav-fdi alfa`` uses by default).
@@ -28,7 +32,8 @@ import numpy as np  # noqa: E402
 
 from uav_fdi.alfa.command import identify_commands  # noqa: E402
 from uav_fdi.alfa.evaluate import (BASELINE, BASELINE_TAU_S, CHANNEL_ARM_S, CUSUM_DRIFT_MPS2, DETECT_OUTPUTS,  # noqa: E402
-                                   FALSE_ALARM_P, SIDE_MARGIN, THRUST_ARM_S, THRUST_MIN_ARMED_S, WINDOWS_S, calibrate,
+                                   ENVELOPE_AIRSPEED_MARGIN_MPS, ENVELOPE_HOLD_S, FALSE_ALARM_P, PRE_ONSET_MARGIN_S,
+                                   SIDE_MARGIN, THRUST_ARM_S, THRUST_HOLD_S, THRUST_MIN_ARMED_S, WINDOWS_S, calibrate,
                                    evaluate_flight, summarize)
 from uav_fdi.alfa.identify import (RESPONSE_OUTPUTS, held_out_fit, identify_plant, identify_response,  # noqa: E402
                                    response_fit)
@@ -39,22 +44,77 @@ from uav_fdi.alfa.signals import flight_signals, logged_commands_f, lowpass  # n
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def loo(records):
+def fold_models(records):
+    """Per flight, the autopilot and response models identified from the other flights, and the response model's
+    fit on that flight."""
+    out = []
+    for i, rec in enumerate(records):
+        others = [r for j, r in enumerate(records) if j != i]
+        resp = identify_response(others)
+        out.append((identify_commands(others), resp, response_fit(resp, [rec])))
+    return out
+
+
+def loo(records, *, pre_onset=True, envelope=True, shared=True, models=None, glr=True):
+    """Leave one flight out: models from the other flights, thresholds from their fault-free data (the fault-free
+    flights and, with ``pre_onset``, the other failure flights up to their onset); ``envelope``: arm the channels
+    inside the flight envelope only; ``shared``: the false-alarm probability shared within a family of statistics.
+    ``models``: the :func:`fold_models` to reuse."""
     from dataclasses import replace
 
+    models = models if models is not None else fold_models(records)
     results, results_glr, fits = [], [], []
     for i, rec in enumerate(records):
         others = [r for j, r in enumerate(records) if j != i]
         ff = [r for r in others if r.failure is None]
-        cmd = identify_commands(others)
-        resp = identify_response(others)
-        det = calibrate(cmd, resp, ff)
-        fits.append(response_fit(resp, [rec]))
+        cmd, resp, fit = models[i]
+        det = calibrate(cmd, resp, ff, [r for r in others if r.failure is not None] if pre_onset else (),
+                        envelope=envelope, shared=shared)
+        fits.append(fit)
         # the evaluated flight as the evaluation sees it: outputs dropped
         blind = read_flight_blind(rec)
         results.append(evaluate_flight(blind, det, keep_series=False))
-        results_glr.append(evaluate_flight(blind, replace(det, glr=True), keep_series=False))
+        if glr:
+            results_glr.append(evaluate_flight(blind, replace(det, glr=True), keep_series=False))
     return results, results_glr, fits
+
+
+#: The choices varied one at a time in the sensitivity table: (label, settings of uav_fdi.alfa.evaluate, loo options).
+SENSITIVITY = [
+    ("as run", {}, {}),
+    ("thrust prediction with the intended throttle itself (no hold; the earlier channel)", {"THRUST_HOLD_S": 0.0}, {}),
+    ("throttle hold 1 s", {"THRUST_HOLD_S": 1.0}, {}),
+    ("throttle hold 3 s", {"THRUST_HOLD_S": 3.0}, {}),
+    ("no flight envelope", {}, {"envelope": False}),
+    ("envelope hold 0 s", {"ENVELOPE_HOLD_S": 0.0}, {}),
+    ("envelope hold 2 s", {"ENVELOPE_HOLD_S": 2.0}, {}),
+    ("envelope hold 10 s", {"ENVELOPE_HOLD_S": 10.0}, {}),
+    ("envelope margin 0 m/s", {"ENVELOPE_AIRSPEED_MARGIN_MPS": 0.0}, {}),
+    ("envelope margin 2 m/s", {"ENVELOPE_AIRSPEED_MARGIN_MPS": 2.0}, {}),
+    ("envelope margin 5 m/s", {"ENVELOPE_AIRSPEED_MARGIN_MPS": 5.0}, {}),
+    ("thresholds from the fault-free flights only (no pre-onset segments)", {}, {"pre_onset": False}),
+    ("p = 0.01 for every statistic (not shared within a family)", {}, {"shared": False}),
+    ("p = 0.05", {"FALSE_ALARM_P": 0.05}, {}),
+    ("p = 0.002", {"FALSE_ALARM_P": 0.002}, {}),
+]
+
+
+def sensitivity(records, models):
+    """The leave-one-out outcome with one choice changed at a time (:data:`SENSITIVITY`)."""
+    import uav_fdi.alfa.evaluate as ev
+
+    rows = []
+    for label, settings, opts in SENSITIVITY:
+        saved = {k: getattr(ev, k) for k in settings}
+        try:
+            for k, v in settings.items():
+                setattr(ev, k, v)
+            res, _, _ = loo(records, models=models, glr=False, **opts)
+        finally:
+            for k, v in saved.items():
+                setattr(ev, k, v)
+        rows.append((label, res))
+    return rows
 
 
 def read_flight_blind(rec):
@@ -218,18 +278,21 @@ def _flight_table(w, results):
 
 
 def write_doc(path, summary, fits, cmdfit, plantfit, check, noise, modes, flights, elapsed, n_ff, results,
-              summary_glr, results_glr, winds=None, labels=None, k_thr=(float("nan"), float("nan"))):
+              summary_glr, results_glr, winds=None, labels=None, k_thr=(float("nan"), float("nan")), diag=None,
+              sens=None, command="python benchmarks/alfa_eval.py /work/shared/data/alfa --identify"):
     per = summary["per_type"]
     L = []
     w = L.append
     w("# Real flights: the ALFA Carbon-Z T-28 failures\n")
-    w("Generated by `python benchmarks/alfa_eval.py /work/shared/data/alfa --identify` "
-      f"({len(flights)} flights, {n_ff} without failure; {elapsed:.0f} s). Every number below is from that run.\n")
+    w(f"Generated by `{command}` "
+      f"({len(flights)} flights, {n_ff} without failure; {elapsed:.0f} s). Every number below is from that run, "
+      "except where a paragraph says it was measured during development.\n")
     w("Data: the ALFA dataset (Keipour, Mousaei & Scherer, IJRR 2021, doi:10.1177/0278364920966642, CC BY 4.0), "
       "processed sequences.\n")
     w("## Result over the 31 flights (leave one flight out)\n")
-    w("Each flight is evaluated with models identified from the other 30 flights and thresholds from the other "
-      "fault-free flights only; the flight's own `mavros-rc-out` and `mavros-vfr_hud` are not read. Delays are from "
+    w("Each flight is evaluated with models identified from the other 30 flights and thresholds from the fault-free "
+      "data of the other flights only (the fault-free flights, and the failure flights up to 1 s before their "
+      "onsets); the flight's own `mavros-rc-out` and `mavros-vfr_hud` are not read. Delays are from "
       "the ground-truth onset (which lags the injection by up to 0.5 s); a false alarm is an alarm more than 0.5 s "
       "before the onset, or any alarm in a fault-free flight.\n")
     _table(w, per)
@@ -242,16 +305,29 @@ def write_doc(path, summary, fits, cmdfit, plantfit, check, noise, modes, flight
     w("\n### With the likelihood-ratio statistics (`uav-fdi alfa --glr`)\n")
     w("Same models and folds; alarms also when the 2 s mean log-likelihood gain of a failure hypothesis (its "
       "actuator stuck at the hypothesised value, signature from the response model) against healthy exceeds "
-      "its fault-free threshold (the same extreme-value rule, at least 1.0):\n")
+      "its fault-free threshold (the same extreme-value rule, the 8 GLRs sharing p as one family, at least 1.0):\n")
     _table(w, summary_glr["per_type"])
     ag = summary_glr["per_type"]["all"]
+    def _lim(r):
+        if r.onset_s is not None:
+            return r.onset_s - 0.5
+        return r.unlabelled_from_s - 0.5 if r.unlabelled_from_s is not None else np.inf
+
+    fa_glr = [f"{r.flight} at {t:.1f} s ({c})" for r in results_glr
+              for t, c in zip(r.alarm_times_s, r.alarm_channels or []) if t < _lim(r)]
     w(f"\nAll 31 flights: {ag['false_alarms']} false alarms in {ag['flights_with_false_alarm']} flights, of which "
       f"{summary_glr['per_type']['none']['false_alarms']} in {summary_glr['per_type']['none']['flights_with_false_alarm']} "
-      "fault-free flights: the leave-one-out thresholds of the GLRs do not hold on an unseen fault-free flight, so "
-      "this is not the default.\n")
+      "fault-free flights" + (f" ({'; '.join(fa_glr)})" if fa_glr else "") + ". The GLRs add a third family of "
+      "statistics (a third share of the false-alarm probability)" + (", and their leave-one-out thresholds do not "
+      "hold on these flights, so this is not the default.\n" if ag["false_alarms"] else ".\n"))
     _flight_table(w, results_glr)
     w("\n### Against the goal\n")
-    w(goal_text(summary, results))
+    w(goal_text(summary, results, diag))
+    if sens:
+        w("### Sensitivity: each choice made after looking at the outcomes, undone or moved\n")
+        w("The default detector with one setting changed at a time (same folds; false alarms counted as above):\n")
+        sensitivity_table(w, sens)
+        w("")
     if winds is not None:
         rows, pooled = winds
         w("## The wind convention, checked against the pitot\n")
@@ -342,8 +418,10 @@ def write_doc(path, summary, fits, cmdfit, plantfit, check, noise, modes, flight
     w(METHOD_TEXT.format(windows=", ".join(f"{x:g}" for x in WINDOWS_S), p=FALSE_ALARM_P,
                          base=BASELINE_TAU_S, carm=CHANNEL_ARM_S, tarm=THRUST_ARM_S, drift=CUSUM_DRIFT_MPS2,
                          tmin=THRUST_MIN_ARMED_S, side=SIDE_MARGIN, detect=", ".join(DETECT_OUTPUTS),
-                         k_energy=k_thr[0], k_path=k_thr[1], cut=0.25 * (k_thr[0] + k_thr[1])))
-    w(HONESTY_TEXT)
+                         k_energy=k_thr[0], k_path=k_thr[1], cut=0.25 * (k_thr[0] + k_thr[1]), hold=THRUST_HOLD_S,
+                         margin=ENVELOPE_AIRSPEED_MARGIN_MPS, ehold=ENVELOPE_HOLD_S,
+                         nwin=len(WINDOWS_S) * len(DETECT_OUTPUTS), p2=2 * FALSE_ALARM_P, pre=PRE_ONSET_MARGIN_S))
+    w(HONESTY_TEXT.format(hold=THRUST_HOLD_S))
     Path(path).write_text("\n".join(L) + "\n")
 
 
@@ -413,7 +491,7 @@ METHOD_TEXT = """Per flight (`uav_fdi/alfa/evaluate.py`), reading neither `rc-ou
    response model; residuals `y - y_hat` on eight channels (p, q, r, f_x, f_y, f_z, the energy rate V' + g h'/V and
    the IMU's specific force along the air path), minus their slow causal mean (tau = {base:g} s: the flight's trim
    and wind offsets), divided by the held-out residual std;
-3. detection, two kinds of statistic, each against a threshold from the fault-free flights only:
+3. detection, two kinds of statistic, each against a threshold from fault-free data only:
    - |mean of each normalised residual of {detect} over the last {windows} s|, armed {carm:g} s after
      the record start;
    - the thrust-loss channel: the energy deficit d (minus the mean of the baseline-removed residuals of the energy
@@ -421,15 +499,39 @@ METHOD_TEXT = """Per flight (`uav_fdi/alfa/evaluate.py`), reading neither `rc-ou
      the drift is about half the loss of cruise thrust per unit mass (fixed before the run; for scale, the
      response model identified from all flights has throttle gains of {k_energy:.2f} and {k_path:.2f} m/s^2 per unit
      throttle on the two thrust outputs, so a cut at a cruise throttle of 0.5 removes about
-     {cut:.1f} m/s^2). **Arming rule**: S is held at 0 for the first {tarm:g} s of a sequence. Every ALFA
+     {cut:.1f} m/s^2). **The thrust prediction holds the intended throttle**: it uses the largest intended throttle of
+     the last {hold:g} s, not the current one. After a thrust loss the autopilot answers the energy deficit with more
+     throttle, never less; but the autopilot model, identified on fault-free flight where nose-down goes with throttle
+     back (its pitch terms), predicts less throttle as soon as the aircraft pitches down after the cut, and so
+     predicts part of the deficit away. Held, a drop of the predicted throttle reaches the thrust prediction only
+     {hold:g} s later; a real throttle reduction in fault-free flight costs a short deficit, which the fault-free
+     thresholds include. **Arming rule**: S is held at 0 for the first {tarm:g} s of a sequence. Every ALFA
      sequence begins with an idle descent (about its first 15 s) whose deficit is the deepest of the fault-free
      data; in two flights the throttle was still back until 27 s (measured on the residuals: deficits of 0.3-1.5
      m/s^2 at 19-27 s while the logged vfr_hud throttle read 0.44-0.57). A cut in the first {tarm:g} s of a sequence would
      be missed (the earliest ALFA onset here is at 49.9 s);
-   - threshold rule (false-alarm rule): the largest value of each statistic in each fault-free flight (armed,
-     fault-free part only; for the CUSUM only flights with at least {tmin:g} s armed), a Gumbel distribution fitted to
-     those maxima (moments), and its level that an unseen fault-free flight passes with probability {p:g}
-     (`extreme_value_threshold`). Under leave one flight out, the flight under test never contributes;
+   - **flight envelope** (`flight_envelope`, `in_envelope`): an *excursion* is a stretch of flight with the
+     airspeed below the lowest airspeed of the fault-free calibration flights (after {carm:g} s) minus {margin:g} m/s
+     (three times the 1.26 m/s spread of ground + wind airspeed against the pitot, the wind check below). The
+     window means and the CUSUM are held at 0 for {ehold:g} s after an excursion ends (about half the period of the
+     slow oscillatory pair identified below, 10-13 s: the recovery from it, with the pitot at a high angle of
+     attack, is outside what the models were identified on), and during an excursion that begins within such a
+     hold; the CUSUM restarts from 0 after. An excursion that begins in armed flight stays armed: a thrust loss in
+     a climb is itself what slows the aircraft below the edge, and its first seconds are the evidence. So a
+     stall-like manoeuvre can raise an alarm only while its first excursion lasts, and not during its recovery.
+     Only the low-airspeed edge bounds it: a pitch bound would also disarm the channels when a stuck elevator
+     pitches the aircraft up (the elevator flight passes the fault-free pitch maximum 1.7 s after its onset, before
+     its q alarm);
+   - threshold rule (false-alarm rule): the statistics form families (the thrust CUSUM; the {nwin} window means;
+     with `--glr`, the 8 GLRs). Each family may alarm in an unseen fault-free flight with probability {p:g},
+     shared equally among its statistics (Bonferroni): the largest value of each statistic in each fault-free
+     segment (armed, fault-free part only; for the CUSUM only segments with at least {tmin:g} s armed), a Gumbel
+     distribution fitted to those maxima (moments), and its level passed with probability {p:g} / (statistics in
+     the family) (`extreme_value_threshold`). So an unseen fault-free flight raises some alarm of the default
+     detector with probability at most about {p2:g} (two families). The fault-free segments are the fault-free flights
+     and the failure flights up to {pre:g} s before their onset (their fault-free part by the ground truth, as
+     for the autopilot model). Under leave one flight out, the flight under test never contributes; the envelope
+     comes from the fault-free flights only;
 4. naming: an alarm of the thrust CUSUM while none of the surface statistics (p, q, r, f_y) is above its threshold
    (an energy deficit with quiet surface residuals) is named `throttle`. Any other alarm is isolated by the
    hypotheses: from 1 s before the alarm to 2 s after it, each failure hypothesis of the dataset (engine off, left,
@@ -452,40 +554,75 @@ HONESTY_TEXT = """## What was chosen by looking at the flights (disclosed)
   flights' full logs). The flight under evaluation never contributes.
 - Fixed before any run on the failure flights: the filter (0.5 s), the 1 s window, the 20 s baseline, p = 0.01,
   the isolation window (-1/+2 s), the CUSUM drift (0.5 m/s^2, about half of the cruise thrust per unit mass).
-- Chosen after looking at leave-one-out outcomes of the 31 flights (all disclosed here):
-  (a) the thrust residual (figures of the CUSUM alone, armed at 30 s): on the raw combined signal 8-10 of 14 cuts
-  (means 10.5-12.6 s), on the signal minus a throttle-only prediction 14 of 14 (mean 4.9 s, max 11.0 s, 2 false
-  alarms before an onset), on the full response-model residual 14 of 14 (mean 4.1 s, max 10.9 s, 1); the last was
-  kept. Armed at 20 s it detected 12 of 14. (b) The thrust channel's arming time: 20 s (the README's idle
-  descent plus 5 s) left fault-free maxima at 20-27 s where the throttle was still back (14-16-55, 17-55-30_2),
-  so it became 30 s; 25 s and 30 s then gave the same outcome. (c) Flights with less than 10 s armed enter the
-  CUSUM threshold no more (their maxima are 0 by construction and lowered it). (d) The channel window means are
-  armed 15 s after the record start (the README's idle descent): with them armed from the start, 4 alarms at
-  7-12 s (ratios 1.00-1.03) were false alarms; at 30 s the thresholds of the shortest fault-free flights became
-  undefined. (e) The side margin of the ailerons (10 %, the candidate band) replaced a first 50 %; both give the
-  candidate pair for the both-ailerons flight. (f) The body-x specific force f_x no longer alarms through
-  its 1 s mean: with the thrust channel in place its three remaining alarms (two before an onset in
-  16-22-01 at 24.9 s and 31.9 s, one in the stall-like manoeuvre of 16-39-00_2, ratios 1.01-1.06) were all false,
-  and in a steady glide f_x returns to g sin(pitch), so it carries no thrust information the CUSUM lacks. f_x
-  stays a residual channel of the isolation. (g) Also tried and not adopted (leave-one-out outcomes): the CUSUM's
-  baseline with 10, 40 and 60 s instead of 20 s (10-12 of 14 cuts, max 13.6-15.8 s), the intended throttle or the
-  pitch term taken as 20 s means in the thrust prediction (12 of 14), and a drift of 0.65 m/s^2 (mean 2.8 s, max
-  10.6 s, but 6 false alarms before an onset and 1 in a fault-free flight; all CUSUM alone).
-- The energy-rate and along-path channels no longer alarm through their 1 s means (only through the CUSUM): with
-  the mislabelled tail left out of calibration their thresholds drop, and the 1 s means are noisier than the
-  accumulated deficit.
+- Chosen in the first pass after looking at leave-one-out outcomes of the 31 flights (figures of that pass, CUSUM
+  alone, thresholds from the fault-free flights only, no envelope, no throttle hold):
+  (a) the thrust residual: on the raw combined signal 8-10 of 14 cuts (means 10.5-12.6 s), on the signal minus a
+  throttle-only prediction 14 of 14 (mean 4.9 s, max 11.0 s, 2 false alarms before an onset), on the full
+  response-model residual 14 of 14 (mean 4.1 s, max 10.9 s, 1); the last was kept. Armed at 20 s it detected 12
+  of 14. (b) The thrust channel's arming time: 20 s (the README's idle descent plus 5 s) left fault-free maxima at
+  20-27 s where the throttle was still back (14-16-55, 17-55-30_2), so it became 30 s; 25 s and 30 s then gave the
+  same outcome. (c) Flights with less than 10 s armed enter the CUSUM threshold no more (their maxima are 0 by
+  construction and lowered it). (d) The channel window means are armed 15 s after the record start (the README's
+  idle descent): with them armed from the start, 4 alarms at 7-12 s (ratios 1.00-1.03) were false alarms; at 30 s
+  the thresholds of the shortest fault-free flights became undefined. (e) The side margin of the ailerons (10 %,
+  the candidate band) replaced a first 50 %; both give the candidate pair for the both-ailerons flight. (f) The
+  body-x specific force f_x no longer alarms through its 1 s mean (its three alarms were all false, ratios
+  1.01-1.06, and in a steady glide f_x returns to g sin(pitch)); it stays a residual channel of the isolation.
+  (g) Also tried and not adopted: the CUSUM's baseline with 10, 40 and 60 s instead of 20 s (10-12 of 14 cuts, max
+  13.6-15.8 s), the intended throttle or the pitch term taken as 20 s means in the thrust prediction (12 of 14), and
+  a drift of 0.65 m/s^2 (mean 2.8 s, max 10.6 s, but 6 false alarms before an onset and 1 in a fault-free flight).
+  The energy-rate and along-path channels alarm only through the CUSUM (their 1 s means are noisier than the
+  accumulated deficit).
+- Chosen in this revision after looking at leave-one-out outcomes (all of the following; the table "Sensitivity"
+  above gives this run's outcome with each choice undone or moved):
+  (h) **the throttle hold** of the thrust prediction ({hold:g} s). Why it was looked for: after a cut the predicted
+  throttle fell from about 0.55 to 0.34 within 3 s (the pitch terms of the autopilot model), and the predicted
+  thrust-minus-drag with it by 0.5-1.1 m/s^2 in 16-22-01, 16-37-39_2 and 16-29-45. Measured during development
+  (CUSUM alone, first-pass calibration; not regenerated by this script): a hold of 1, 2, 3, 5, 8 s gave 14, 14, 13,
+  13, 12 of 14 cuts, means 3.0, 3.2, 3.2, 4.5, 7.0 s, max 10.7-15.7 s; 2 s, between the 1-3 s it takes the
+  autopilot to pitch down after a cut, was kept rather than the best mean. Also measured and not adopted: a thrust
+  prediction from the references only (airspeed error, its integral, airspeed, roll terms; 12 of 14, mean 10.4 s),
+  the same with the commanded roll (12 of 14, 11.9 s), a throttle model without its pitch terms (12 of 14, 10.9 s),
+  one with the commanded but not the measured pitch (14 of 14, mean 3.7 s, max 8.3 s, but 4 false alarms in 3
+  flights); a GLR with unknown onset and unknown size of the deficit (windows 1-10 s, normalised by sqrt(n) or n)
+  instead of the CUSUM (10-13 of 14, means 4.3-7.4 s); an induced-drag term tan^2(roll) in the thrust prediction
+  (mean 2.9 s, max 10.6 s: the maximum did not move, and it changes the model format). (i) **The flight envelope**:
+  looked for because of the stall-like manoeuvre of 16-39-00_2 (64-72 s, airspeed down to 7.5 m/s), whose alarms
+  (q at 68.5 s, the CUSUM at 71.0 s) were false alarms. A first envelope that also bounded the pitch (the fault-free
+  maximum) missed the elevator failure, so the pitch bound was dropped; the margin (three times the measured airspeed
+  spread) and the hold (half the identified slow period) were stated from those figures, and the table shows the
+  outcome for other values. The next version held the channels during every excursion as well: the same
+  leave-one-out outcome (measured during development), but with the shipped model (all 31 flights) the
+  excerpt's engine cut 16-22-01, which slows from 17 to 8.3 m/s in the 2 s after its onset, was found at 13.2 s instead of 1.0 s (its CUSUM stood at
+  0.994 of the threshold when the airspeed crossed the edge). Holding only after an excursion (and during one that
+  begins within a hold) is the rule kept; it was chosen after that outcome on that one flight, for the reason
+  given under Method. (j) **Thresholds from the failure flights' fault-free parts as well**: only 7 of the 10
+  fault-free flights have 10 s of flight after the CUSUM's arming, so its threshold came from 7 maxima; the
+  failure flights add 21 fault-free segments. Without the envelope, the stall-like manoeuvre set the CUSUM
+  threshold (measured during development before the throttle hold: 13 of 14 cuts, mean 6.2 s; with it: the
+  Sensitivity row "no flight envelope"), so (j) came after (i). (k) **The false-alarm probability shared within a
+  family** (Bonferroni): with p = 0.01 for each statistic the f_y window mean of 16-22-01 alarmed at 48.3 s (1.03
+  times its threshold, in a turn reversal from +45 to -16 deg of roll), as the rule allows: six statistics at 0.01
+  each allow about 6 % per flight, about two flights in 31. Sharing p = 0.01 among all six statistics (the CUSUM
+  included; measured during development, with the first envelope rule) gave 0 false alarms and 18 of 21 named, but
+  engine cuts at mean 4.6 s, max 13.4 s; sharing it within
+  each family (the CUSUM keeps 0.01, the five window means share 0.01) was kept: at most about 2 % per unseen
+  fault-free flight by the rule.
+- The GLR variant (`--glr`) with the thresholds of this revision (each GLR at p = 0.01 / 8): listed above; it stays
+  off by default.
 - The shipped excerpt (tests/data/alfa-excerpt) was chosen in earlier work: a rudder hard-over, the both-ailerons
   flight, a fault-free flight, and the engine-cut flight `carbonZ_2018-07-18-16-22-01_engine_failure_with_emr_traj`
   (a July flight with a pitot, which the wind check also uses).
 - The tests run the shipped model, identified from all 31 flights including the excerpt's; the tables above are
-  leave-one-out.
+  leave-one-out. Within a fold, the calibration flights' residuals are computed with models that were identified
+  on those same flights (as in the first pass), so the thresholds are set on in-sample residuals.
 - The ground-truth onset is computed as the dataset README defines it (first `failure_status` message minus the
   earliest `%time` of the folder, the logged outputs left out so that a record does not depend on them); it
   differs from `flights.csv` by 0.00-0.10 s.
 """
 
 
-def goal_text(summary, results):
+def goal_text(summary, results, diag=None):
     """The targets against this run's figures (all numbers computed here)."""
     per = summary["per_type"]
     fail = [r for r in results if r.failure is not None]
@@ -538,30 +675,94 @@ def goal_text(summary, results):
                 fa.append(f"{r.flight} at {t:.1f} s ({c})")
     L.append("")
     L.append("False alarms of this run: " + ("; ".join(fa) if fa else "none") + ".")
-    return "\n".join(L) + "\n\n" + GOAL_NOTES + "\n"
+    return "\n".join(L) + "\n\n" + (goal_notes(diag) if diag else "") + "\n"
 
 
-GOAL_NOTES = """What stands in the way (measured on this run; see the per-flight table):
+def goal_notes(diag):
+    """What stands in the way, from this run's figures (:func:`diagnostics`)."""
+    eng = diag["engine"]
+    slow = max(eng, key=lambda e: e["delay_s"] if e["delay_s"] is not None else np.inf)
+    others = [e for e in eng if e is not slow]
+    L = ["What stands in the way (measured on this run; see the per-flight table):", ""]
+    L.append(
+        f"- **Engine, max delay**: the slowest cut is {slow['flight']} ({_f(slow['delay_s'])} s). Its energy deficit "
+        f"(the CUSUM's input) averages {slow['d4']:+.2f} m/s^2 over the 4 s after the onset and {slow['d10']:+.2f} "
+        f"over 10 s, against the drift of {CUSUM_DRIFT_MPS2:g} m/s^2; the other {len(others)} cuts average "
+        f"{min(e['d4'] for e in others):+.2f} to {max(e['d4'] for e in others):+.2f} (4 s) and "
+        f"{min(e['d10'] for e in others):+.2f} to {max(e['d10'] for e in others):+.2f} (10 s). Its largest roll "
+        f"angle in the 5 s after the onset is {slow['roll_deg']:.0f} deg (a bank turn: the drag the response model "
+        "predicts from the roll terms is what the cut's deficit is measured against). With the deficit near the "
+        "drift for 10 s, the CUSUM needs about that long at a threshold that holds the fault-free false-alarm "
+        "level; with p = 0.05 it is found within 8 s, at the price of false alarms in other flights (Sensitivity "
+        "table, when generated), and a drift of 0.4 m/s^2 did not shorten it (10.5 s, measured during "
+        "development with the CUSUM alone).")
+    for a in diag["ailerons"]:
+        L.append(
+            f"- **{a['failure']}** ({a['flight']}): detected "
+            f"{'after ' + _f(a['delay_s']) + ' s' if a['delay_s'] is not None else 'never'}"
+            f", isolated {a['isolated']}. In the first {a['horizon']:g} s after the onset the largest statistic "
+            f"reaches {a['ratio']:.2f} times its threshold ({a['stat']}), while the roll command moves by "
+            f"{a['roll_cmd_deg']:.0f} deg in that window: the stuck surface has not yet moved any residual out of the "
+            "fault-free range.")
+    L.append("- **Single ailerons**: no side is named that the data do not separate. Left and right are equal in "
+             "fault-free flight (the mixer), so the sides are separable only through the other aileron-failure "
+             "flights' logged outputs; the isolation never names a side it cannot tell (both ailerons as "
+             "candidates).")
+    return "\n".join(L) + "\n"
 
-- **Engine delays**: the energy deficit after a cut builds up over 2-3 s (the filter, the autopilot's reaction:
-  throttle up, nose down), and the CUSUM threshold is set by the deepest fault-free deficits left after the arming
-  time. The slowest cuts are those where the deficit stays near the drift for several seconds (the per-flight
-  table lists each delay). A faster detector on these data needs a lower threshold, which the fault-free maxima
-  under leave one flight out do not allow at p = 0.01.
-- **False alarms before an onset** (listed above) are in July engine flights (pitot airspeed, so the energy rate
-  from the pitot is noisier than from GPS + wind; only 2 of the 10 fault-free flights that set the thresholds are
-  July flights). 16-39-00_2 has a stall-like manoeuvre at 64-72 s (airspeed down to 8 m/s, pitch from +22 deg to
-  -17 deg) that is no labelled failure; its alarms there are real anomalies of the flight but count as false.
-  The others lie within a few per cent of their thresholds (an unseen flight's maximum passes the p = 0.01 level
-  of nine others now and then: 2.7 % on Gumbel data, `tests/test_alfa_eval.py`).
-- **Single ailerons** (and the left-then-right flight): not detected. In the 5 s after the onset the healthy
-  aileron's logged output stays within about 40 us of neutral; losing half the roll authority on such commands is
-  below the fault-free spread of the p residual. Left and right are equal in fault-free flight (the mixer), so
-  the sides are separable only through the other aileron-failure flights' logged outputs; the isolation never
-  names a side it cannot tell (both ailerons as candidates).
-- **Both ailerons**: detected, but the pair and the right aileron alone explain the isolation window within the
-  side margin, so the result is the candidate pair, not a named pair.
-"""
+
+def diagnostics(records, models, results):
+    """Figures for :func:`goal_notes`: per engine cut the mean energy deficit after the onset; per aileron failure
+    the largest statistic over its threshold in the first 3 s (same folds as the evaluation)."""
+    from uav_fdi.alfa.evaluate import detection_stats, residuals, stat_names, thrust_deficit
+
+    by = {r.flight: r for r in results}
+    eng, ail = [], []
+    for i, rec in enumerate(records):
+        if rec.failure is None or not (rec.failure == "engine" or "aileron" in rec.failure):
+            continue
+        cmd, resp, _ = models[i]
+        blind = read_flight_blind(rec)
+        R = residuals(blind, cmd, resp)
+        t = blind.t_s - blind.onset_s
+        res = by[rec.name]
+        if rec.failure == "engine":
+            d = thrust_deficit(R)
+            roll = np.degrees(np.nanmax(np.abs(R["S"]["x"][(t >= 0) & (t < 5), 1])))
+            eng.append({"flight": rec.name, "delay_s": res.detection_delay_s, "roll_deg": float(roll),
+                        "d4": float(np.nanmean(d[(t >= 0) & (t < 4)])),
+                        "d10": float(np.nanmean(d[(t >= 0) & (t < 10)]))})
+            continue
+        others = [r for j, r in enumerate(records) if j != i]
+        det = calibrate(cmd, resp, [r for r in others if r.failure is None],
+                        [r for r in others if r.failure is not None])
+        W = detection_stats(R, blind, resp, det.envelope)
+        horizon = 3.0
+        win = (t >= -0.5) & (t <= horizon)
+        ratio = np.nan_to_num(W[win] / det.thresholds)[:, :len(WINDOWS_S) * len(DETECT_OUTPUTS) + 1]
+        k = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+        rc = np.degrees(R["S"]["ref"][win, 0])
+        ail.append({"flight": rec.name, "failure": rec.failure, "delay_s": res.detection_delay_s,
+                    "isolated": res.isolated, "horizon": horizon, "ratio": float(ratio[k]), "stat": stat_names()[k[1]],
+                    "roll_cmd_deg": float(np.nanmax(rc) - np.nanmin(rc))})
+    return {"engine": eng, "ailerons": ail}
+
+
+def sensitivity_table(w, rows):
+    w("| choice | engine named | engine mean / max | named (all failures) | false alarms (flights) | both ailerons |")
+    w("|---|---|---|---|---|---|")
+    for label, res in rows:
+        fail = [r for r in res if r.failure is not None]
+        eng = [r for r in fail if r.failure == "engine"]
+        named = [r for r in eng if r.detected and r.isolated == "throttle"]
+        d = [r.detection_delay_s for r in named]
+        both = [r for r in fail if r.failure == "aileron_left+aileron_right"]
+        b = both[0] if both else None
+        fa = sum(r.false_alarms for r in res)
+        n_fa = sum(r.false_alarms > 0 for r in res)
+        w(f"| {label} | {len(named)} of {len(eng)} | {_f(np.mean(d) if d else None)} / {_f(max(d) if d else None)} s | "
+          f"{sum(bool(r.isolation_correct()) for r in fail)} of {len(fail)} | {fa} ({n_fa}) | "
+          + (f"{_f(b.detection_delay_s)} s, {b.isolated}" if b is not None and b.detected else "-") + " |")
 
 
 def main(argv=None):
@@ -570,6 +771,9 @@ def main(argv=None):
     ap.add_argument("--identify", action="store_true", help="also write aircraft/carbonz-t28/model.json")
     ap.add_argument("--doc", default=str(ROOT / "docs" / "alfa.md"))
     ap.add_argument("--json", help="write the per-flight results and summary to this JSON file")
+    ap.add_argument("--sensitivity", action="store_true",
+                    help="also rerun the evaluation with each choice made after looking at the outcomes moved "
+                         "(about 15 more runs of the leave-one-out loop)")
     args = ap.parse_args(argv)
     t0 = time.time()
     records = [read_flight(f) for f in find_flights(args.data)]
@@ -580,7 +784,8 @@ def main(argv=None):
 
         path, _ = write(records, ROOT / "aircraft" / "carbonz-t28" / "model.json")
         print(f"wrote {path}")
-    results, results_glr, fits = loo(records)
+    models = fold_models(records)
+    results, results_glr, fits = loo(records, models=models)
     summary = summarize(results)
     summary_glr = summarize(results_glr)
     cmdfit = command_fit(records)
@@ -589,14 +794,18 @@ def main(argv=None):
     check = uidfo_check(plant.A, plant.B)
     noise = uidfo_noise(check, records) if check["designed"] else {}
     modes = aerosonde_modes()
-    elapsed = time.time() - t0
     winds = wind_table(records)
     resp_all = identify_response(records)
     k_thr = tuple(float(resp_all.K[RESPONSE_OUTPUTS.index(o), 0]) for o in ("energy", "f_path"))
     labels = label_check(records, results)
+    diag = diagnostics(records, models, results)
+    sens = sensitivity(records, models) if args.sensitivity else None
     elapsed = time.time() - t0
+    command = f"python benchmarks/alfa_eval.py {args.data}" + (" --identify" if args.identify else "") + (
+        " --sensitivity" if args.sensitivity else "")
     write_doc(args.doc, summary, pooled_fit(fits, records), cmdfit, plantfit, check, noise, modes,
-              [r.name for r in records], elapsed, len(ff), results, summary_glr, results_glr, winds, labels, k_thr)
+              [r.name for r in records], elapsed, len(ff), results, summary_glr, results_glr, winds, labels, k_thr,
+              diag, sens, command)
     print(f"wrote {args.doc}")
     for g, b in summary["per_type"].items():
         print(g, b)

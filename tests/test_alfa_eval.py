@@ -2,7 +2,8 @@
 
 Everything here runs on the excerpt shipped in tests/data/alfa-excerpt (four flights). The shipped
 model (aircraft/carbonz-t28/model.json) was identified from the full logs of the 31 ALFA flights of
-the project's data folder, these three included, and its thresholds from the 10 fault-free flights;
+the project's data folder, these three included, and its thresholds from their fault-free data (the 10
+fault-free flights and the failure flights before their onsets);
 the leave-one-out figures are in docs/alfa.md (benchmarks/alfa_eval.py, given that folder).
 """
 
@@ -72,12 +73,15 @@ def test_engine_cut_detected_and_isolated_without_outputs(payload):
 
 
 def test_both_ailerons_never_a_wrong_side(payload):
-    """Both ailerons stuck: detected; the side is not guessed (the pair, or both ailerons as candidates)."""
+    """Both ailerons stuck: detected; the side is not guessed (the pair named, or both ailerons as candidates)."""
     flights, _ = payload
     f = flights[BOTH]
     assert f["detected"] and f["false_alarms"] == 0
     assert f["isolated"] in (None, "aileron_left+aileron_right")
-    assert {"aileron_left", "aileron_right"} <= set(f["candidates"])
+    if f["isolated"] is None:  # not named: both sides are the candidates
+        assert {"aileron_left", "aileron_right"} <= set(f["candidates"])
+    else:  # named as the pair, and no single side among the candidates
+        assert f["candidates"] == ["aileron_left+aileron_right"]
 
 
 def test_fault_free_flight_and_schema(payload):
@@ -169,6 +173,9 @@ def test_thresholds_need_three_fault_free_flights():
         build(recs)
     with pytest.raises(UserInputError, match="at least 3 fault-free flights"):
         calibrate(None, None, [r for r in recs if r.failure is None])
+    clean = [r for r in recs if r.failure is None] * 3
+    with pytest.raises(ValueError, match="has no failure onset"):  # pre-onset segments come from failure flights
+        calibrate(None, None, clean, clean[:1])
 
 
 def test_identification_on_excerpt():

@@ -88,6 +88,9 @@ N = len(stat_names())
                                                   rf"\(got {N - 1}\)"),
     (lambda d: d["detector"].__setitem__("sigma_z", "abc"), r"detector.sigma_z = 'abc'; expected a list of 8 finite"),
     (lambda d: d["detector"]["thresholds"].__setitem__(0, -1.0), r"detector.thresholds\[0\] = -1.0"),
+    (lambda d: d["detector"].pop("envelope"), r"detector.envelope = None; expected an object with airspeed_min_mps"),
+    (lambda d: d["detector"]["envelope"].__setitem__("hold_s", -5.0),
+     r"detector.envelope.hold_s = -5.0; expected a finite number >= 0"),
 ])
 def test_bad_model_files_are_refused(tmp_path, capsys, edit, match):
     p = _model(tmp_path, edit)

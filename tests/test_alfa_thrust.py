@@ -11,8 +11,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from uav_fdi.alfa.evaluate import (CUSUM_DRIFT_MPS2, SURFACE_OUTPUTS, THRUST_ARM_S, THRUST_STAT, WINDOWS_S,
-                                   evaluate_flight, n_channel_stats, stat_names, thrust_cusum)
+from uav_fdi.alfa.evaluate import (CUSUM_DRIFT_MPS2, SURFACE_OUTPUTS, THRUST_ARM_S, THRUST_HOLD_S, THRUST_STAT,
+                                   WINDOWS_S, evaluate_flight, n_channel_stats, residuals, running_max, stat_names,
+                                   thrust_cusum, thrust_deficit)
 from uav_fdi.alfa.identify import fault_free_mask
 from uav_fdi.alfa.model import detector_from_file
 from uav_fdi.alfa.reader import (air_velocity, excerpt_dir, label_corrections, read_flight, wind_check)
@@ -88,9 +89,34 @@ def test_thrust_channel_detects_the_engine_cut(engine, det):
     surface = [stat_names().index(f"{o} ({w:g} s)") for w in WINDOWS_S for o in SURFACE_OUTPUTS]
     assert np.all(over[surface] <= 1.0)  # an energy deficit with quiet surface residuals
     ratio = _thrust_ratio(res)
-    assert np.all(ratio[res.series["t_s"] < THRUST_ARM_S] == 0.0)  # armed after the idle descent
-    assert np.max(ratio[res.series["t_s"] < engine.onset_s - 0.5]) < 1.0  # silent before the cut
-    assert np.max(ratio[res.series["t_s"] > engine.onset_s + 5]) > 2.0
+    t = res.series["t_s"]
+    assert np.all(ratio[t < THRUST_ARM_S] == 0.0)  # armed after the idle descent
+    assert np.max(ratio[t < engine.onset_s - 0.5]) < 1.0  # silent before the cut
+    # the cut came in a climb: the aircraft slowed below the envelope (armed: that excursion began in armed
+    # flight), then the channel is held at 0 for the envelope's hold after the airspeed came back, and alarms again
+    R = residuals(engine, det.cmd, det.resp)
+    V = R["S"]["x"][:, 0]
+    edge = det.envelope["airspeed_min_mps"] - det.envelope["airspeed_margin_mps"]
+    after = t > engine.onset_s
+    k_back = np.flatnonzero(after & (V >= edge) & np.concatenate([[False], V[:-1] < edge]))[0]
+    held = (t >= t[k_back]) & (t < t[k_back] + det.envelope["hold_s"])
+    assert np.any(after & (V < edge) & (t < t[k_back])) and np.all(ratio[held] == 0.0)
+    assert np.max(ratio[t > t[k_back] + det.envelope["hold_s"]]) > 1.0
+
+
+def test_thrust_prediction_holds_the_intended_throttle(engine, det):
+    """After the cut the autopilot model predicts less throttle as the aircraft pitches down; the thrust channel
+    predicts with the largest intended throttle of the last THRUST_HOLD_S, so its deficit is the larger one."""
+    R = residuals(engine, det.cmd, det.resp)
+    t = engine.t_s
+    w = (t >= engine.onset_s) & (t < engine.onset_s + 3.0)
+    held = thrust_deficit(R)
+    plain = thrust_deficit({k: v for k, v in R.items() if k not in ("r_thrust", "base_thrust")})
+    n = int(round(THRUST_HOLD_S * engine.rate_hz))
+    assert np.nanmax(R["u_hat"][w, 0]) - np.nanmin(R["u_hat"][w, 0]) > 0.1  # the predicted throttle drops
+    np.testing.assert_allclose(running_max(R["u_hat"][:, 0], n)[w].min(), np.nanmin(
+        [R["u_hat"][k - n + 1:k + 1, 0].max() for k in np.flatnonzero(w)]))
+    assert np.nanmean(held[w]) > np.nanmean(plain[w]) + 0.2
 
 
 def test_thrust_channel_silent_on_the_fault_free_flight(clean, det):

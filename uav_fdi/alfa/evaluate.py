@@ -12,15 +12,20 @@ Per flight, without reading its logged outputs (rc-out, vfr_hud):
    over the last 1 s (:data:`WINDOWS_S`), armed :data:`CHANNEL_ARM_S` after the
    record start; and the thrust-loss channel, a one-sided CUSUM of the energy
    deficit (:func:`thrust_cusum`: the mean residual of the energy rate and of
-   the along-path specific force), armed :data:`THRUST_ARM_S` after the record
-   start (every ALFA sequence begins with an idle descent).  An alarm when any
+   the along-path specific force, predicted with the largest intended throttle
+   of the last :data:`THRUST_HOLD_S`), armed :data:`THRUST_ARM_S` after the record
+   start (every ALFA sequence begins with an idle descent).  All of them are held
+   at 0 for :data:`ENVELOPE_HOLD_S` after an excursion below the flight envelope
+   (:func:`flight_envelope`, :func:`in_envelope`: the airspeed below the fault-free
+   flights' lowest by more than a margin).  An alarm when any
    statistic exceeds its threshold.  With ``Detector.glr`` also when the 2 s mean log-likelihood
    gain of a failure hypothesis against "healthy" (:func:`glr_increments`)
-   exceeds its threshold.  Thresholds from the fault-free flights only
-   (:func:`extreme_value_threshold`): the largest value of each statistic in
-   each fault-free flight, a Gumbel distribution fitted to those maxima, and the
-   level an unseen fault-free flight passes with probability
-   :data:`FALSE_ALARM_P`;
+   exceeds its threshold.  Thresholds from fault-free data only (the fault-free
+   flights and the failure flights before their onsets; :func:`calibrate`,
+   :func:`extreme_value_threshold`): the largest value of each statistic in
+   each fault-free segment, a Gumbel distribution fitted to those maxima, and the
+   level an unseen fault-free flight passes with probability :data:`FALSE_ALARM_P`
+   shared among the statistics of its family;
 4. isolation: for each failure hypothesis of the dataset (engine off, one or both
    ailerons stuck at 0, elevator stuck at 0, rudder stuck at 0 or hard over) the
    residual is recomputed with that actuator's filtered command replaced by the
@@ -56,12 +61,16 @@ __all__ = ["HYPOTHESES", "Detector", "FlightResult", "residuals", "calibrate", "
            "summarize", "extreme_value_threshold", "BASELINE_TAU_S", "WINDOWS_S", "FALSE_ALARM_P", "FALSE_ALARM_LEAD_S",
            "BASELINE", "MIN_FAULT_FREE_FLIGHTS", "thrust_deficit", "thrust_cusum", "detection_stats", "isolate",
            "stat_names", "n_channel_stats", "THRUST_OUTPUTS", "THRUST_ARM_S", "THRUST_MIN_ARMED_S", "CUSUM_DRIFT_MPS2",
-           "DETECT_OUTPUTS", "SURFACE_OUTPUTS", "SIDE_MARGIN", "THRUST_STAT", "CHANNEL_ARM_S"]
+           "DETECT_OUTPUTS", "SURFACE_OUTPUTS", "SIDE_MARGIN", "THRUST_STAT", "CHANNEL_ARM_S", "THRUST_HOLD_S",
+           "ENVELOPE_HOLD_S", "ENVELOPE_AIRSPEED_MARGIN_MPS", "running_max", "flight_envelope", "in_envelope",
+           "PRE_ONSET_MARGIN_S"]
 
 BASELINE_TAU_S = 20.0
 WINDOWS_S = (1.0,)  # (1.0, 3.0) was tried on the 31 flights: no engine detected, more false alarms
-#: Probability that an unseen fault-free flight's largest value of a statistic passes its threshold
-#: (:func:`extreme_value_threshold`).  It replaced a fixed 1.2 x the fault-free maximum (docs/alfa.md).
+#: Probability that an unseen fault-free flight raises an alarm of one family of statistics (the thrust CUSUM;
+#: the channel window means; the GLRs), shared equally among the family's statistics (Bonferroni): each threshold
+#: is the level that an unseen fault-free flight's largest value of its statistic passes with probability
+#: ``FALSE_ALARM_P / (statistics in the family)`` (:func:`extreme_value_threshold`).
 FALSE_ALARM_P = 0.01
 #: Fault-free flights needed to fit the thresholds' extreme-value distribution.
 MIN_FAULT_FREE_FLIGHTS = 3
@@ -89,6 +98,20 @@ SURFACE_OUTPUTS = ("p", "q", "r", "f_y")
 SIDE_MARGIN = 0.1
 #: Drift of the one-sided CUSUM on the energy deficit, m/s^2 (about half the loss of cruise thrust per mass).
 CUSUM_DRIFT_MPS2 = 0.5
+#: The thrust-loss channel predicts the thrust with the largest intended throttle of the last this many seconds:
+#: after a thrust loss the autopilot answers the energy deficit with more throttle, never less, while the
+#: autopilot model (identified on fault-free flight, where nose down goes with throttle back) predicts less
+#: throttle as soon as the aircraft pitches down; held, that fault-free correlation cannot absorb the deficit.
+THRUST_HOLD_S = 2.0
+#: The flight envelope (:func:`flight_envelope`, :func:`in_envelope`): an excursion is flight with the airspeed
+#: below the lowest airspeed of the fault-free calibration flights minus this margin (three times the 1.26 m/s
+#: spread of the airspeed against the pitot, the wind check in docs/alfa.md), m/s ...
+ENVELOPE_AIRSPEED_MARGIN_MPS = 3.8
+#: ... and the thrust and surface channels are held at 0 for this long after an excursion (about half the period
+#: of the slow oscillatory mode identified on these flights, 10-13 s), s.
+ENVELOPE_HOLD_S = 5.0
+#: A failure flight enters the thresholds' calibration up to this long before its onset (its fault-free part).
+PRE_ONSET_MARGIN_S = 1.0
 
 #: Hypothesis -> (actuator indices in ACTUATORS, stuck value of the normalised command).
 HYPOTHESES = {
@@ -122,8 +145,10 @@ def residuals(rec: FlightRecord, cmd: CommandModel, resp: ResponseModel, S=None)
     """Intended commands, predicted outputs and residuals of one flight (no logged output read).
 
     Returns a dict: ``S`` (signals), ``u_hat`` (K, 5 filtered intended commands),
-    ``y`` and ``y_hat`` (K, 6), ``r`` (raw residual), ``base`` (its slow mean),
-    ``z`` (normalised residual), ``mask`` (airborne samples).
+    ``y`` and ``y_hat`` (K, 8), ``r`` (raw residual), ``base`` (its slow mean),
+    ``z`` (normalised residual), ``mask`` (airborne samples), and ``r_thrust``, ``base_thrust`` (K, 2): the
+    residual of the :data:`THRUST_OUTPUTS` predicted with the intended throttle held over :data:`THRUST_HOLD_S`
+    (:func:`running_max`) and its slow mean (the thrust-loss channel's input, :func:`thrust_deficit`).
     """
     S = S if S is not None else flight_signals(rec)
     u_hat = cmd.predict(rec, S)
@@ -135,26 +160,144 @@ def residuals(rec: FlightRecord, cmd: CommandModel, resp: ResponseModel, S=None)
     r_m = np.where(mask[:, None], r, np.nan)
     base = lowpass(r_m, dt, BASELINE_TAU_S)
     z = (r - base) / resp.sigma
-    return {"S": S, "u_hat": u_hat, "y": y, "y_hat": y_hat, "r": r, "base": base, "z": z, "mask": mask}
+    idx = [RESPONSE_OUTPUTS.index(o) for o in THRUST_OUTPUTS]
+    u_hold = u_hat.copy()
+    u_hold[:, 0] = running_max(u_hat[:, 0], max(int(round(THRUST_HOLD_S * rec.rate_hz)), 1))
+    r_thrust = (y - resp.predict(S, u_hold))[:, idx]
+    base_thrust = lowpass(np.where(mask[:, None], r_thrust, np.nan), dt, BASELINE_TAU_S)
+    return {"S": S, "u_hat": u_hat, "y": y, "y_hat": y_hat, "r": r, "base": base, "z": z, "mask": mask,
+            "r_thrust": r_thrust, "base_thrust": base_thrust}
+
+
+def running_max(x, n):
+    """Causal running maximum of the last ``n`` samples of ``x`` (NaN samples ignored; NaN if all are NaN).
+
+    Parameters
+    ----------
+    x : array_like
+        Samples (1-D).
+    n : int
+        Window length, samples (>= 1).
+
+    Example
+    -------
+    >>> running_max(np.array([0.0, 1.0, 5.0, 2.0, 3.0, 0.0, 0.0]), 3).tolist()
+    [0.0, 1.0, 5.0, 5.0, 5.0, 3.0, 3.0]
+    """
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    x = np.asarray(x, float)
+    padded = np.concatenate([np.full(n - 1, -np.inf), np.where(np.isfinite(x), x, -np.inf)])
+    out = sliding_window_view(padded, n).max(axis=1)
+    return np.where(np.isfinite(out), out, np.nan)
+
+
+def flight_envelope(records, arm_s=CHANNEL_ARM_S) -> dict:
+    """The normal flight envelope of fault-free ``records``: their lowest airspeed.
+
+    Over their airborne, fault-free samples from ``arm_s`` on (the idle descent at the start of a sequence
+    left out).  :func:`in_envelope` applies it with the margin :data:`ENVELOPE_AIRSPEED_MARGIN_MPS` and the hold
+    :data:`ENVELOPE_HOLD_S`.  Only the low-airspeed edge bounds it: a stall-like manoeuvre leaves the envelope
+    there, while an aircraft whose elevator stuck pitches up beyond the fault-free pitch range before it slows
+    down (so a pitch bound would disarm the channels at that failure).
+
+    Parameters
+    ----------
+    records : list of FlightRecord
+        Fault-free flights.
+    arm_s : float
+        Samples before this time of a sequence are left out, s.
+
+    Returns
+    -------
+    dict
+        ``airspeed_min_mps``, ``airspeed_margin_mps``, ``hold_s``.
+    """
+    V = []
+    for rec in records:
+        S = flight_signals(rec)
+        ok = airborne_mask(rec) & fault_free_time(rec) & (rec.t_s >= arm_s)
+        V.append(S["x"][ok, 0])
+    V = np.concatenate(V)
+    V = V[np.isfinite(V)]
+    if V.size == 0:
+        raise UserInputError("alfa: the flight envelope needs airborne fault-free samples after "
+                             f"{arm_s:g} s; the fault-free flights have none")
+    return {"airspeed_min_mps": float(V.min()), "airspeed_margin_mps": ENVELOPE_AIRSPEED_MARGIN_MPS,
+            "hold_s": ENVELOPE_HOLD_S}
+
+
+def in_envelope(R, rec: FlightRecord, env):
+    """Samples where the channels are armed by the flight envelope ``env`` (:func:`flight_envelope`; all if None).
+
+    An *excursion* is a run of samples with the airspeed below ``airspeed_min_mps - airspeed_margin_mps``.  The
+    channels are held (False) for ``hold_s`` seconds after an excursion ends (the recovery from it: the pitot at
+    a high angle of attack, the slow oscillation after it), and during an excursion that begins within such a
+    hold.  An excursion that begins in armed flight stays armed: a thrust loss in a climb is itself what slows
+    the aircraft below the envelope, and its first seconds are the evidence.
+
+    Parameters
+    ----------
+    R : dict
+        :func:`residuals` of the flight (its ``S["x"]`` airspeed column is used).
+    rec : FlightRecord
+        The flight (its ``t_s``).
+    env : dict or None
+        :func:`flight_envelope`.
+
+    Example
+    -------
+    >>> V = np.array([15.0, 8.0, 8.0, 15.0, 8.0, 15.0, 15.0, 15.0, 15.0, 15.0])
+    >>> R = {"S": {"x": np.column_stack([V, np.zeros((10, 5))])}}
+    >>> rec = type("Rec", (), {"t_s": np.arange(10.0), "rate_hz": 1.0})()
+    >>> in_envelope(R, rec, {"airspeed_min_mps": 12.0, "airspeed_margin_mps": 3.0, "hold_s": 2.0}).astype(int).tolist()
+    [1, 1, 1, 0, 0, 0, 0, 1, 1, 1]
+    """
+    x = R["S"]["x"]
+    if env is None:
+        return np.ones(len(x), dtype=bool)
+    below = x[:, 0] < env["airspeed_min_mps"] - env["airspeed_margin_mps"]  # NaN airspeed: not below
+    t = np.asarray(rec.t_s, float)
+    armed = np.ones(len(x), dtype=bool)
+    hold_until, was_below, held = -np.inf, False, False
+    for k in range(len(x)):
+        if below[k]:
+            if not was_below:
+                held = t[k] < hold_until
+            armed[k] = not held
+        else:
+            if was_below:
+                hold_until = t[k] + env["hold_s"]
+            armed[k] = t[k] >= hold_until
+        was_below = bool(below[k])
+    return armed
 
 
 def thrust_deficit(R):
-    """The energy deficit, m/s^2: minus the mean of the baseline-removed residuals of :data:`THRUST_OUTPUTS`."""
+    """The energy deficit, m/s^2: minus the mean of the baseline-removed residuals of :data:`THRUST_OUTPUTS`.
+
+    The residuals are those of the thrust prediction with the held intended throttle (``R["r_thrust"]``, see
+    :data:`THRUST_HOLD_S`) when :func:`residuals` gave them, else those of ``R["r"]``.
+    """
+    if "r_thrust" in R:
+        return -np.mean(R["r_thrust"] - R["base_thrust"], axis=1)
     idx = [RESPONSE_OUTPUTS.index(o) for o in THRUST_OUTPUTS]
     return -np.mean((R["r"] - R["base"])[:, idx], axis=1)
 
 
-def thrust_cusum(R, t_s, rate_hz, *, drift=CUSUM_DRIFT_MPS2, arm_s=THRUST_ARM_S):
+def thrust_cusum(R, t_s, rate_hz, *, drift=CUSUM_DRIFT_MPS2, arm_s=THRUST_ARM_S, armed=None):
     """One-sided CUSUM of the energy deficit: ``S_k = max(0, S_{k-1} + (d_k - drift) dt)`` (m/s).
 
     ``d`` is :func:`thrust_deficit`; ``S`` is held at 0 before ``arm_s`` and
-    outside the airborne mask.  ``S`` is the energy lost beyond the drift,
+    outside the airborne mask (and where ``armed``, if given, is False).  ``S`` is the energy lost beyond the drift,
     expressed as airspeed: it grows by about (deficit - drift) per second after a
     thrust loss.
     """
     d = thrust_deficit(R)
     dt = 1.0 / rate_hz
     ok = R["mask"] & np.isfinite(d) & (np.asarray(t_s) >= arm_s)
+    if armed is not None:
+        ok &= armed
     out = np.zeros(len(d))
     s = 0.0
     for k in range(len(d)):
@@ -175,10 +318,15 @@ def window_stats(z, mask, rate_hz, glr=None, thrust=None):
     return np.hstack(cols)
 
 
-def detection_stats(R, rec: FlightRecord, resp: ResponseModel):
-    """All detection statistics of one flight (:func:`window_stats` with the thrust CUSUM and the GLRs)."""
-    return window_stats(R["z"], R["mask"] & (rec.t_s >= CHANNEL_ARM_S), rec.rate_hz, glr_increments(R, resp),
-                        thrust_cusum(R, rec.t_s, rec.rate_hz))
+def detection_stats(R, rec: FlightRecord, resp: ResponseModel, env=None):
+    """All detection statistics of one flight (:func:`window_stats` with the thrust CUSUM and the GLRs).
+
+    The channel windows and the thrust CUSUM are armed only inside the flight envelope ``env``
+    (:func:`in_envelope`; everywhere if None).
+    """
+    inside = in_envelope(R, rec, env)
+    return window_stats(R["z"], R["mask"] & (rec.t_s >= CHANNEL_ARM_S) & inside, rec.rate_hz,
+                        glr_increments(R, resp), thrust_cusum(R, rec.t_s, rec.rate_hz, armed=inside))
 
 
 def glr_increments(R, resp):
@@ -248,13 +396,16 @@ class Detector:
     thresholds: np.ndarray    # per statistic of stat_names(): channel window means, then GLRs
     flights: list
     glr: bool = False         # also alarm on the per-hypothesis GLR statistics
+    envelope: dict | None = None  # flight_envelope(): where the channels are armed (None: everywhere)
+    pre_onset_flights: list = None  # failure flights whose part before the onset entered the thresholds
 
     def to_dict(self):
         return {"outputs": list(DETECT_OUTPUTS), "thrust_outputs": list(THRUST_OUTPUTS), "thrust_arm_s": THRUST_ARM_S,
                 "channel_arm_s": CHANNEL_ARM_S, "cusum_drift_mps2": CUSUM_DRIFT_MPS2, "windows_s": list(WINDOWS_S), "baseline_tau_s": BASELINE_TAU_S,
                 "false_alarm_p": FALSE_ALARM_P, "statistics": stat_names(), "glr_window_s": GLR_WINDOW_S,
                 "glr_floor": GLR_FLOOR, "thresholds": self.thresholds.tolist(), "sigma_z": self.sigma_z.tolist(),
-                "flights": self.flights}
+                "flights": self.flights, "thrust_hold_s": THRUST_HOLD_S, "envelope": self.envelope,
+                "pre_onset_flights": list(self.pre_onset_flights or []), "pre_onset_margin_s": PRE_ONSET_MARGIN_S}
 
 
 def extreme_value_threshold(peaks, p: float = FALSE_ALARM_P) -> np.ndarray:
@@ -278,35 +429,66 @@ def extreme_value_threshold(peaks, p: float = FALSE_ALARM_P) -> np.ndarray:
     return mu - beta * math.log(-math.log(1.0 - p))
 
 
-def calibrate(cmd: CommandModel, resp: ResponseModel, fault_free) -> Detector:
-    """Thresholds from fault-free flights only (:func:`extreme_value_threshold` of each flight's largest
-    windowed statistics)."""
+def calibrate(cmd: CommandModel, resp: ResponseModel, fault_free, pre_onset=(), *, envelope=True,
+              shared=True) -> Detector:
+    """Thresholds from fault-free data only (:func:`extreme_value_threshold` of each flight's largest
+    windowed statistics).
+
+    Parameters
+    ----------
+    cmd, resp : CommandModel, ResponseModel
+        The models the statistics are computed with.
+    fault_free : list of FlightRecord
+        Fault-free flights (their mislabelled tails left out).  They also set the flight envelope
+        (:func:`flight_envelope`) and the normalised residuals' spread ``sigma_z``.
+    pre_onset : list of FlightRecord
+        Failure flights whose part up to :data:`PRE_ONSET_MARGIN_S` before the onset enters the thresholds
+        as one more fault-free segment each (a flight under test must not be among them).
+    envelope : bool
+        Arm the channels only inside the flight envelope of ``fault_free`` (False: everywhere).
+    shared : bool
+        Share :data:`FALSE_ALARM_P` among the statistics of a family (False: each statistic gets all of it).
+    """
     if len(fault_free) < MIN_FAULT_FREE_FLIGHTS:
         raise UserInputError(f"calibrate: the thresholds need at least {MIN_FAULT_FREE_FLIGHTS} fault-free flights "
                              f"(got {len(fault_free)}); add fault-free flights to the folder")
-    peaks, zs, thrust_peaks = [], [], []
-    n_ch = n_channel_stats()
     for rec in fault_free:
         if rec.failure is not None:
             raise ValueError(f"calibrate: {rec.name} is not a fault-free flight")
+    for rec in pre_onset:
+        if rec.onset_s is None:
+            raise ValueError(f"calibrate: {rec.name} has no failure onset")
+    env = flight_envelope(fault_free) if envelope else None
+    peaks, zs, thrust_peaks = [], [], []
+    n_ch = n_channel_stats()
+    for rec in list(fault_free) + list(pre_onset):
         R = residuals(rec, cmd, resp)
         ok = fault_free_time(rec)  # a mislabelled tail never sets a threshold
+        if rec.onset_s is not None:
+            ok &= rec.t_s < rec.onset_s - PRE_ONSET_MARGIN_S
         R["mask"] = R["mask"] & ok
-        W = detection_stats(R, rec, resp)
-        peaks.append(np.nanmax(np.where(R["mask"][:, None], W, np.nan), axis=0))
-        armed = R["mask"] & (rec.t_s >= THRUST_ARM_S)
+        W = detection_stats(R, rec, resp, env)
+        if np.any(R["mask"]):
+            peaks.append(np.nanmax(np.where(R["mask"][:, None], W, np.nan), axis=0))
+        armed = R["mask"] & (rec.t_s >= THRUST_ARM_S) & in_envelope(R, rec, env)
         if armed.sum() >= THRUST_MIN_ARMED_S * rec.rate_hz:
             thrust_peaks.append(float(W[armed, n_ch - 1].max()))
-        zs.append(R["z"][R["mask"]])
-    thr = extreme_value_threshold(peaks)
+        if rec.failure is None:
+            zs.append(R["z"][R["mask"]])
+    peaks = np.array(peaks)
+    n_win = n_channel_stats() - 1
+    thr = np.empty(peaks.shape[1])
+    thr[:n_win] = extreme_value_threshold(peaks[:, :n_win], FALSE_ALARM_P / (n_win if shared else 1))
     if len(thrust_peaks) < MIN_FAULT_FREE_FLIGHTS:
         raise UserInputError(f"calibrate: the thrust-loss threshold needs at least {MIN_FAULT_FREE_FLIGHTS} fault-free "
                              f"flights with {THRUST_MIN_ARMED_S:g} s of flight after {THRUST_ARM_S:g} s "
                              f"(got {len(thrust_peaks)})")
-    thr[n_ch - 1] = extreme_value_threshold(np.array(thrust_peaks)[:, None])[0]
-    thr[n_ch:] = np.maximum(thr[n_ch:], GLR_FLOOR)
+    thr[n_ch - 1] = extreme_value_threshold(np.array(thrust_peaks)[:, None], FALSE_ALARM_P)[0]
+    p_glr = FALSE_ALARM_P / (len(HYPOTHESES) if shared else 1)
+    thr[n_ch:] = np.maximum(extreme_value_threshold(peaks[:, n_ch:], p_glr), GLR_FLOOR)
     return Detector(cmd=cmd, resp=resp, sigma_z=np.vstack(zs).std(axis=0), thresholds=thr,
-                    flights=[r.name for r in fault_free])
+                    flights=[r.name for r in fault_free], envelope=env,
+                    pre_onset_flights=[r.name for r in pre_onset])
 
 
 @dataclass
@@ -442,7 +624,7 @@ def evaluate_flight(rec: FlightRecord, det: Detector, *, keep_series=True) -> Fl
         Keep the time series for the figure.
     """
     R = residuals(rec, det.cmd, det.resp)
-    W = detection_stats(R, rec, det.resp)
+    W = detection_stats(R, rec, det.resp, det.envelope)
     over = np.nan_to_num(W / det.thresholds, nan=0.0)
     n_ch = n_channel_stats()
     if not det.glr:
@@ -533,5 +715,8 @@ def summarize(results) -> dict:
     return {"per_type": out, "baseline_keipour_icra2019": BASELINE,
             "settings": {"windows_s": list(WINDOWS_S), "false_alarm_p": FALSE_ALARM_P,
                          "thrust_arm_s": THRUST_ARM_S, "cusum_drift_mps2": CUSUM_DRIFT_MPS2,
+                         "thrust_hold_s": THRUST_HOLD_S, "envelope_hold_s": ENVELOPE_HOLD_S,
+                         "envelope_airspeed_margin_mps": ENVELOPE_AIRSPEED_MARGIN_MPS,
+                         "pre_onset_margin_s": PRE_ONSET_MARGIN_S,
                          "baseline_tau_s": BASELINE_TAU_S, "filter_tau_s": LP_TAU_S,
                          "false_alarm_lead_s": FALSE_ALARM_LEAD_S, "actuators": list(ACTUATORS)}}

@@ -13,6 +13,8 @@ Example
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from uav_fdi.alfa.command import CommandModel, identify_commands
@@ -25,7 +27,11 @@ __all__ = ["build", "detector_from_file", "plant_from_file"]
 
 
 def build(records):
-    """Identify all models and thresholds from ``records`` (read with outputs). Returns (payload, detector)."""
+    """Identify all models and thresholds from ``records`` (read with outputs). Returns (payload, detector).
+
+    The thresholds come from the fault-free flights and the failure flights' parts before their onsets; the
+    flight envelope from the fault-free flights (:func:`~uav_fdi.alfa.evaluate.calibrate`).
+    """
     records = list(records)
     fault_free = [r for r in records if r.failure is None]
     if len(fault_free) < MIN_FAULT_FREE_FLIGHTS:
@@ -33,7 +39,7 @@ def build(records):
                              f"got {len(fault_free)}")
     cmd = identify_commands(records)
     resp = identify_response(records)
-    det = calibrate(cmd, resp, fault_free)
+    det = calibrate(cmd, resp, fault_free, [r for r in records if r.failure is not None])
     plant = identify_plant(fault_free)
     payload = {"aircraft": "carbonz-t28", "format": 1, "command_model": cmd.to_dict(),
                "response_model": resp.to_dict(), "detector": det.to_dict(), "plant_model": plant.to_dict()}
@@ -77,12 +83,29 @@ def _section(d, key, path):
     return d[key]
 
 
+def _envelope(dd, path):
+    """The detector's flight envelope (``detector.envelope``): three finite numbers, the margin and hold >= 0."""
+    keys = ("airspeed_min_mps", "airspeed_margin_mps", "hold_s")
+    valid = "an object with " + ", ".join(keys) + " (finite numbers; margin and hold >= 0)"
+    env = dd.get("envelope")
+    if not isinstance(env, dict):
+        raise _model_error(path, "detector.envelope", env, valid)
+    out = {}
+    for k in keys:
+        v = env.get(k)
+        if not isinstance(v, (int, float)) or isinstance(v, bool) or not math.isfinite(v) or (k != keys[0] and v < 0):
+            raise _model_error(path, f"detector.envelope.{k}", v, "a finite number" + (" >= 0" if k != keys[0] else ""))
+        out[k] = float(v)
+    return out
+
+
 def detector_from_file(path=None, *, glr=False) -> Detector:
     """The evaluation's models and thresholds from the model file (``glr``: also alarm on the GLRs).
 
     Every section is checked before use: the thresholds are one finite positive number per detection statistic
-    (:func:`~uav_fdi.alfa.evaluate.stat_names`), ``sigma_z`` one per residual channel, and a ``plant_model``
-    section must be present; a bad value is a :class:`UserInputError` naming the file, the key, the value and
+    (:func:`~uav_fdi.alfa.evaluate.stat_names`), ``sigma_z`` one per residual channel, the flight envelope
+    (:func:`~uav_fdi.alfa.evaluate.flight_envelope`) three finite numbers, and a ``plant_model`` section must be
+    present; a bad value is a :class:`UserInputError` naming the file, the key, the value and
     the valid range.
 
     Parameters
@@ -99,6 +122,7 @@ def detector_from_file(path=None, *, glr=False) -> Detector:
     dd = d["detector"]
     thresholds = _vector(dd, "thresholds", shown, len(stat_names()), "detector")
     sigma_z = _vector(dd, "sigma_z", shown, len(RESPONSE_OUTPUTS), "detector")
+    envelope = _envelope(dd, shown)
     try:
         cmd = CommandModel.from_dict(d["command_model"])
         resp = ResponseModel.from_dict(d["response_model"])
@@ -110,7 +134,8 @@ def detector_from_file(path=None, *, glr=False) -> Detector:
         raise _model_error(shown, "response_model.K", resp.K.shape, f"{len(RESPONSE_OUTPUTS)} x 5 gains and "
                            f"{len(RESPONSE_OUTPUTS)} sigma values (outputs {', '.join(RESPONSE_OUTPUTS)})")
     _vector(d["response_model"], "sigma", shown, len(RESPONSE_OUTPUTS), "response_model")
-    return Detector(cmd=cmd, resp=resp, sigma_z=sigma_z, thresholds=thresholds, flights=flights, glr=bool(glr))
+    return Detector(cmd=cmd, resp=resp, sigma_z=sigma_z, thresholds=thresholds, flights=flights, glr=bool(glr),
+                    envelope=envelope, pre_onset_flights=list(dd.get("pre_onset_flights", [])))
 
 
 def plant_from_file(path=None) -> PlantModel:
