@@ -25,6 +25,10 @@ def test_demo_isolates_and_corrects(tmp_path, monkeypatch):
         assert s["false_alarms"] == 0
         assert s["detection_delay_s"] < 1.0
     _check_position_figures(tmp_path, drawn)
+    # the default diagnosis asks the aircraft: the probe of the elevator halves and its verdict are printed
+    assert a["probe"] is not None and a["probe"]["surfaces"] == ["elevator_right", "elevator_left"]
+    text = (tmp_path / "summary.txt").read_text()
+    assert f"verdict {a['probe']['verdict']} at t = {a['probe']['end_s']:.2f} s" in text
     assert b["corrected_at_s"] is not None and a["corrected_at_s"] is None
     # observer 2's left-elevator estimate: visibly wrong without, close with correction
     assert a["estimation_rmse_deg"]["elevator_left"] > 5.0
@@ -49,7 +53,12 @@ def _check_position_figures(folder, drawn):
         ax = fig.axes[2]  # the right elevator: the estimate is the recorded one, in degrees
         est = [ln for ln in ax.lines if ln.get_linestyle() == "--"][0]
         np.testing.assert_allclose(est.get_ydata(), np.degrees(res.u_hat[:, 3]))
-        assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()] == ["true", "estimated", "commanded"]
+        # and the active-isolation probes as shaded spans, labelled with their verdicts
+        probes = res.summary["probes"]
+        assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()] == \
+            ["true", "estimated", "commanded"] + [f"probe: {p['verdict']}" for p in probes[:1]]
+        spans = [p for p in fig.axes[0].patches]
+        assert len(spans) == len(probes)
         assert all(ax.get_xlabel() == "t (s)" for ax in (fig.axes[4], fig.axes[5]))
         head = (folder / png).read_bytes()[:8]
         assert head == b"\x89PNG\r\n\x1a\n"

@@ -43,7 +43,9 @@ def flight(tmp_path_factory):
     doc = {"name": "mav-elevator", "backend": "builtin", "duration_s": 10.0, "seed": 3,
            "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0},
            "environment": {"turbulence": "light", "sensor_noise": True},
-           "fault": [{"actuator": "elevator_right", "type": "stuck_at", "t_s": 8.5, "value_deg": 8.0}]}
+           "fault": [{"actuator": "elevator_right", "type": "stuck_at", "t_s": 8.5, "value_deg": 8.0}],
+           # the monitor listens and cannot excite the aircraft: its replay is compared with a passive diagnosis
+           "diagnosis": {"active_isolation": False}}
     hooks = [TelemetryStream(tlog=TlogWriter(d / "t100.tlog", epoch_s=1.7e9)),
              TelemetryStream(tlog=TlogWriter(d / "t50.tlog", epoch_s=1.7e9), rate_hz=50.0),
              StatusStream(tlog=TlogWriter(d / "status.tlog", epoch_s=1.7e9))]

@@ -274,13 +274,13 @@ def test_batch_monitor_equals_one_flight_monitors(trimmed):
 
 
 # -- in the loop, both back-ends ------------------------------------------------------------------------------------
-def _fly(backend, fault, monitor=True, duration=12.0):
+def _fly(backend, fault, monitor=True, duration=12.0, **diagnosis):
     from uav_fdi.runtime.loop import fly
 
     doc = {"name": "sf", "backend": backend, "duration_s": duration, "seed": 3,
            "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0},
            "environment": {"sensor_noise": True, "turbulence": "light"},
-           "diagnosis": {"sensor_monitor": monitor}, "fault": [dict(t_s=9.0, **fault)]}
+           "diagnosis": {"sensor_monitor": monitor, **diagnosis}, "fault": [dict(t_s=9.0, **fault)]}
     return fly(parse_scenario(doc, source="t"), write_log=False)
 
 
@@ -295,9 +295,13 @@ def test_pitot_bias_is_a_sensor_fault_and_the_loop_flies_on_the_reconstruction(b
     m = res.t > s["isolation_time_s"] + 0.5
     np.testing.assert_allclose(res.x_meas[m, 2] - res.x_used[m, 2], 3.0, atol=1.5)
     assert s["sensor_faults"] == [{"sensor": "V", "type": "bias", "t_s": 9.0, "value_mps": 3.0}]
-    if backend == "builtin":  # what the monitor prevents (the same on JSBSim: docs/sensors.md)
-        off = _fly(backend, {"sensor": "V", "type": "bias", "value_mps": 3.0}, monitor=False).summary
+    if backend == "builtin":  # what the monitor prevents with the per-channel thresholds (docs/sensors.md)
+        off = _fly(backend, {"sensor": "V", "type": "bias", "value_mps": 3.0}, monitor=False,
+                   method="thresholds").summary
         assert off["isolated"] == "throttle" and "sensor_diagnosis" not in off
+        # the hypothesis tests (the default) without the monitor: no actuator named for an air-data fault
+        hyp = _fly(backend, {"sensor": "V", "type": "bias", "value_mps": 3.0}, monitor=False).summary
+        assert hyp["isolated"] is None
 
 
 @pytest.mark.parametrize("backend, fault, name", [

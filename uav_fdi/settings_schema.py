@@ -326,6 +326,30 @@ class NoiseBackend(Table):
                                                      f"{MAX_FLOOR_CONDITION:g}",
                                          json_schema_extra={"unit": "SI^2"})]
 
+    turbulence_prior: typing.Annotated[list | None, Field(
+        None, description="per hypothesis, the 6x6 mean second moment of the window means in the calibration "
+                          "flights' turbulence: where the learned statistics start (symmetric, eigenvalues in "
+                          f"[0, {FLOOR_EIGENVALUES.hi:g}])", json_schema_extra={"unit": "SI^2"})] = None
+    prior_weight: number(Range(0.0, 1.0), "", "initial weight of the turbulence prior, a fraction of a full "
+                                              "learning window") = 0.0
+
+    @field_validator("turbulence_prior")
+    @classmethod
+    def _prior(cls, v):
+        if v is None:
+            return v
+        P = _float_array(v, depth=3)
+        if P is None or P.shape != (7, 6, 6) or not np.all(np.isfinite(P)):
+            raise ValueError("expected (7, 6, 6) finite matrices, got "
+                             + ("not an array of numbers" if P is None else f"shape {P.shape}"))
+        if np.max(np.abs(P - np.swapaxes(P, -1, -2))) > 1e-9 * max(np.max(np.abs(P)), 1e-300):
+            raise ValueError("every prior matrix must be symmetric")
+        w = np.linalg.eigvalsh(0.5 * (P + np.swapaxes(P, -1, -2)))
+        if w.min() < -1e-12 * max(w.max(), 1e-300) or w.max() > FLOOR_EIGENVALUES.hi:
+            raise ValueError(f"every prior matrix must be positive semi-definite with eigenvalues at most "
+                             f"{FLOOR_EIGENVALUES.hi:g}; got {w.min():g} .. {w.max():g}")
+        return P.tolist()
+
     @field_validator("airspeeds_mps")
     @classmethod
     def _increasing(cls, v):

@@ -91,41 +91,6 @@ def check_options(args) -> None:
         raise UserInputError(f"--sysid: must be 1..255, got {args.sysid}")
 
 
-def diagnosis_lines(s: dict) -> list:
-    """The diagnosis part of the text printout: detection, candidate set, probes and their verdicts, isolation.
-
-    Until one actuator is isolated, the candidates are named as a set, never one of them alone.
-
-    >>> diagnosis_lines({"detected": True, "detection_time_s": 10.33, "candidates": ["elevator_right",
-    ...     "elevator_left"], "candidates_time_s": 10.33, "isolated": None, "probes": []})
-    ['diagnosis: detected at t = 10.33 s; candidates {elevator_right, elevator_left} since t = 10.33 s, not isolated']
-    """
-    if "detected" not in s:
-        return []
-    if s.get("detection_time_s") is None:
-        head = "diagnosis: nothing detected"
-    else:
-        head = f"diagnosis: detected at t = {s['detection_time_s']:.2f} s"
-    out = []
-    cands = s.get("candidates") or []
-    if s.get("isolated") is not None:
-        head += f"; isolated {s['isolated']} at t = {s['isolation_time_s']:.2f} s"
-    elif len(cands) >= 2:
-        since = s.get("candidates_time_s")
-        head += f"; candidates {{{', '.join(cands)}}}" + (f" since t = {since:.2f} s" if since is not None else "") \
-            + ", not isolated"
-    elif s.get("detection_time_s") is not None:
-        head += ", not isolated"
-    out.append(head)
-    for p in s.get("probes") or []:
-        end = "still running" if p["end_s"] is None else f"verdict {p['verdict']} at t = {p['end_s']:.2f} s"
-        out.append(f"  probe ({p.get('trigger', 'alarm')}) at t = {p['start_s']:.2f} s: {{{', '.join(p['surfaces'])}}} "
-                   f"{p['amplitude_deg']:.1f} deg at {p['frequency_rad_s']:.1f} rad/s, {end}")
-    for t in s.get("retracted_at_s") or []:
-        out.append(f"  alarm retracted at t = {t:.2f} s (every candidate followed its excitation)")
-    return out
-
-
 def _fly(args, sc):
     from uav_fdi.runtime.loop import fly
 
@@ -180,6 +145,8 @@ def run(args) -> int:
     w("command range: " + ", ".join(f"{k} [{a:.3g}, {b:.3g}]" for k, (a, b) in s["command_range"].items())
       + f" ({s['command_range_units']})\n")
     w(f"gain schedule: {s['gain_schedule']['source']} at {s['gain_schedule']['airspeeds_mps']} m/s\n")
+    from uav_fdi.diagnosis.metrics import diagnosis_lines
+
     for line in diagnosis_lines(s):
         w(line + "\n")
     w(f"log: {s['log']}\nsummary: {s['summary_file']}\n")

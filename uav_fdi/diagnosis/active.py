@@ -411,7 +411,7 @@ class ActiveIsolation:
         out._single = True
         for k in self._ROWS:
             setattr(out, k, getattr(self, k)[i:i + 1].copy())
-        out._runs = {0: self._runs[i]} if i in self._runs else {}
+        out._runs = {0: copy.deepcopy(self._runs[i])} if i in self._runs else {}  # the batch steps on
         out.any_probing = bool(out._probing.any())
         out._since, out._holdoff = [self._since[i]], [dict(self._holdoff[i])]
         out.probes, out.retractions = [list(self.probes[i])], [list(self.retractions[i])]
@@ -625,6 +625,8 @@ class ActiveIsolation:
             logic.retract(i, float(t), relearn_after_s=getattr(logic, "rms_delay_s", 0.0))
             self.retractions[i].append(float(t))
             self._holdoff[i][members] = float(t) + self.settings.holdoff_s
+        elif verdict == "saturated":  # try again once the autopilot's command has left the limit
+            self._holdoff[i][members] = float(t) + min(1.0, self.settings.holdoff_s)
         else:
             self._holdoff[i][members] = float(t) + self.settings.holdoff_s
         self._since[i] = None

@@ -93,6 +93,10 @@ class NoiseModel:
     floors: np.ndarray = field(repr=False)
     detect_chi2: float = math.inf
     source: str = ""
+    #: (7, 6, 6): the mean second moment of the window means in the calibration flights' turbulence (None: none)
+    turbulence_prior: np.ndarray | None = field(default=None, repr=False)
+    #: the prior's initial weight, as a fraction of a full learning window
+    prior_weight: float = 0.0
 
     def at(self, airspeed_mps: float) -> np.ndarray:
         v = np.asarray(self.airspeeds_mps, float)
@@ -183,7 +187,10 @@ def load_noise_model(path: Path) -> dict:
                              "`uav-fdi calibrate`") from None
     model = check("residual_noise.json", doc, path)
     return {be: NoiseModel(airspeeds_mps=tuple(float(a) for a in m.airspeeds_mps),
-                           floors=np.asarray(m.floors, float), detect_chi2=float(m.detect_chi2), source=str(path))
+                           floors=np.asarray(m.floors, float), detect_chi2=float(m.detect_chi2), source=str(path),
+                           turbulence_prior=None if m.turbulence_prior is None else np.asarray(m.turbulence_prior,
+                                                                                               float),
+                           prior_weight=float(m.prior_weight))
             for be, m in model.backends.items()}
 
 

@@ -21,7 +21,11 @@ module keeps the structure instead:
    window mean of ``eps_h`` (``window_s``); its second-moment matrix
    ``S_h`` is a running average (``rms_window_s``) of ``ebar_h ebar_h^T`` fed
    with the window means of ``rms_delay_s`` ago and frozen while the alarm
-   stands.  Because the statistic is the window mean, ``S_h`` includes the
+   stands; it starts from the calibrated turbulence prior (the mean second
+   moment of the calibration flights in turbulence) with the weight
+   ``prior_weight`` of a full window, which fades as the flight's own window
+   means accumulate (without it the first seconds after arming whiten with too
+   little data).  Because the statistic is the window mean, ``S_h`` includes the
    residuals' time correlation.  The noise model is
    ``Sigma_h = F_h + S_h + beta^2 diag(p_h^2)``: ``F_h`` the calm-air floor
    matrix from calibration (it regularises directions that turbulence never
@@ -275,7 +279,7 @@ class HypothesisLogic(FaultEvents):
 
     def __init__(self, bank, floors, dt, *, window_s=0.25, detect_chi2=40.0, consistent_chi2=40.0, margin=16.0,
                  isolate_hold_s=0.2, persist_s=0.05, rms_window_s=5.0, rms_delay_s=2.0, arm_after_s=0.0,
-                 beta=0.1, update_every=5, names=ACTUATOR_NAMES, detector="glr"):
+                 beta=0.1, update_every=5, names=ACTUATOR_NAMES, detector="glr", prior=None, prior_weight=0.0):
         self.bank = bank
         self.floors = np.asarray(floors, float)  # (7, 6, 6)
         self.names = tuple(names)
@@ -293,6 +297,10 @@ class HypothesisLogic(FaultEvents):
         self.rms_delay_s = float(rms_delay_s)
         self.arm_after_s = float(arm_after_s)
         self.beta = float(beta)
+        # the turbulence prior: the learned second moments start from it, with the weight of a fraction of a
+        # full window, and it fades as the flight's own window means accumulate
+        self.prior = None if prior is None else np.asarray(prior, float)
+        self.prior_weight = float(prior_weight) if prior is not None else 0.0
         if detector not in ("glr", "chi2"):
             raise ValueError(f"detector must be 'glr' or 'chi2', got {detector!r}")
         self.detector = detector
@@ -306,9 +314,10 @@ class HypothesisLogic(FaultEvents):
         self.bank.reset(n=N)
         H = len(self.names) + 1
         self._ebar = np.zeros((N, H, 6))
-        self._ms = np.zeros((N, H, 6, 6))
+        self._ms = np.zeros((N, H, 6, 6)) if self.prior is None else np.broadcast_to(
+            self.prior_weight * self.prior, (N, H, 6, 6)).copy()
         self._hist = np.zeros((self.n_delay, N, H, 6))
-        self._w = np.zeros(N)
+        self._w = np.full(N, self.prior_weight)
         self._W = np.zeros((N, H, 6, 6))
         self._sig0 = np.zeros((N, 6))
         self._k = 0
@@ -413,8 +422,10 @@ class HypothesisLogic(FaultEvents):
         rise = ~self._alarm & (self._above >= self.n_on)
         fall = self._alarm & (self._below >= self.n_on)
         for i in np.flatnonzero(rise):
-            z = self._ebar[i, 0] / np.maximum(self._sig0[i], 1e-12)
-            name = self.names[int(np.argmax(np.abs(z)))]
+            # what the alarm names: the hypotheses within the margin of the likeliest (never one of a mirrored
+            # pair alone when the other is as likely)
+            Jh = self._J[i, 1:]
+            name = "|".join(n for n, j in zip(self.names, Jh) if j <= Jh.min() + self.margin)
             self._flag_times[i].append((float(t), name))
             if not self._detected[i]:
                 self._detected[i] = True

@@ -27,7 +27,7 @@ import numpy as np
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 
-__all__ = ["DEPARTURE", "departure_time", "flight_metrics", "sensor_metrics"]
+__all__ = ["DEPARTURE", "departure_time", "flight_metrics", "sensor_metrics", "diagnosis_lines"]
 
 #: Deviation that counts as an actuator having departed: throttle 10 %, surfaces 2 deg.
 DEPARTURE = np.array([0.10] + [math.radians(2.0)] * 5)
@@ -123,4 +123,46 @@ def sensor_metrics(summary: dict, report: dict, t, x_true, x_used, sensor_faults
         out["detected"] = onset is None or out["detection_time_s"] >= onset
     elif report["candidates"] and summary.get("isolated") is None:
         out["candidates"] = list(report["candidates"])
+    return out
+
+
+def diagnosis_lines(s: dict) -> list:
+    """The diagnosis part of a flight's text printout: detection, candidate set, probes and verdicts, isolation.
+
+    Until one actuator is isolated, the candidates are named as a set, never one of them alone.
+
+    Parameters
+    ----------
+    s : dict
+        The flight's summary (``fly --json``).
+
+    Examples
+    --------
+    >>> diagnosis_lines({"detected": True, "detection_time_s": 10.33, "candidates": ["elevator_right",
+    ...     "elevator_left"], "candidates_time_s": 10.33, "isolated": None, "probes": []})
+    ['diagnosis: detected at t = 10.33 s; candidates {elevator_right, elevator_left} since t = 10.33 s, not isolated']
+    """
+    if "detected" not in s:
+        return []
+    if s.get("detection_time_s") is None:
+        head = "diagnosis: nothing detected"
+    else:
+        head = f"diagnosis: detected at t = {s['detection_time_s']:.2f} s"
+    out = []
+    cands = s.get("candidates") or []
+    if s.get("isolated") is not None:
+        head += f"; isolated {s['isolated']} at t = {s['isolation_time_s']:.2f} s"
+    elif len(cands) >= 2:
+        since = s.get("candidates_time_s")
+        head += f"; candidates {{{', '.join(cands)}}}" + (f" since t = {since:.2f} s" if since is not None else "") \
+            + ", not isolated"
+    elif s.get("detection_time_s") is not None:
+        head += ", not isolated"
+    out.append(head)
+    for p in s.get("probes") or []:
+        end = "still running" if p["end_s"] is None else f"verdict {p['verdict']} at t = {p['end_s']:.2f} s"
+        out.append(f"  probe ({p.get('trigger', 'alarm')}) at t = {p['start_s']:.2f} s: {{{', '.join(p['surfaces'])}}} "
+                   f"{p['amplitude_deg']:.1f} deg at {p['frequency_rad_s']:.1f} rad/s, {end}")
+    for t in s.get("retracted_at_s") or []:
+        out.append(f"  alarm retracted at t = {t:.2f} s (every candidate followed its excitation)")
     return out

@@ -152,7 +152,8 @@ class Diagnosis:
         return HypothesisLogic(bank, noise.at(self.lm.trim.airspeed_mps), self.dt, window_s=h.window_s,
                                detect_chi2=noise.detect_chi2 * scale, consistent_chi2=h.consistent_chi2,
                                margin=h.margin, isolate_hold_s=h.isolate_hold_s, persist_s=c.persist_s,
-                               rms_window_s=c.rms_window_s, arm_after_s=arm_after_s, beta=h.beta)
+                               rms_window_s=c.rms_window_s, arm_after_s=arm_after_s, beta=h.beta,
+                               prior=noise.turbulence_prior, prior_weight=noise.prior_weight)
 
     def reset(self, u0=None, n=None, correction=None, sensor_noise=True):
         """Initial state (actuators at ``u0``); ``n``: a batch of n flights, ``correction`` (n,) per flight.

@@ -143,7 +143,8 @@ def max_statistic(diag, noise: NoiseModel, settings, records, dt, arm_after_s, r
     logic = HypothesisLogic(HypothesisBank.from_generator(diag.gen, diag.parity), noise.at(diag.lm.trim.airspeed_mps),
                             dt, window_s=settings.window_s, detect_chi2=math.inf, consistent_chi2=math.inf,
                             margin=settings.margin, isolate_hold_s=settings.isolate_hold_s,
-                            rms_window_s=rms_window_s, arm_after_s=arm_after_s, beta=settings.beta)
+                            rms_window_s=rms_window_s, arm_after_s=arm_after_s, beta=settings.beta,
+                            prior=noise.turbulence_prior, prior_weight=noise.prior_weight)
     logic.reset(n=len(records))
     R = np.stack([np.asarray(rec[0], float)[:n] for rec in records], 1)
     P = [_parity_shifts(diag, rec[1][:n], rec[2][:n], rec[0][:n]) for rec in records]
@@ -173,7 +174,10 @@ def write_noise_model(models: dict, path, notes: dict | None = None) -> Path:
                    "threshold, per back-end (uav_fdi.diagnosis.noise_model)",
            "units": "SI: throttle fraction, rad (squared)", "hypotheses": list(hypothesis_names()),
            "backends": {be: {"airspeeds_mps": list(m.airspeeds_mps), "detect_chi2": m.detect_chi2,
-                             "floors": np.asarray(m.floors).tolist()} for be, m in sorted(models.items())},
+                             "floors": np.asarray(m.floors).tolist(),
+                             **({} if m.turbulence_prior is None else {
+                                 "turbulence_prior": np.asarray(m.turbulence_prior).tolist(),
+                                 "prior_weight": m.prior_weight})} for be, m in sorted(models.items())},
            "notes": notes or {}}
     tmp = Path(str(path) + ".tmp")
     tmp.write_text(json.dumps(doc, indent=1) + "\n")
@@ -181,8 +185,12 @@ def write_noise_model(models: dict, path, notes: dict | None = None) -> Path:
     return path
 
 
+#: Initial weight of the turbulence prior in the learned statistics, a fraction of a full window.
+PRIOR_WEIGHT = 1.0
+
+
 def fit_noise_models(flights, settings, dt, arm_after_s, margin=1.25, regularisation=REGULARISATION,
-                     rms_window_s=5.0) -> tuple:
+                     rms_window_s=5.0, prior_weight=PRIOR_WEIGHT) -> tuple:
     """Per back-end noise models from fault-free calibration flights; returns ``(models, notes)``.
 
     ``flights``: dicts with ``backend``, ``airspeed_mps``, ``turbulence``, ``diagnosis`` (the flight's
@@ -206,6 +214,9 @@ def fit_noise_models(flights, settings, dt, arm_after_s, margin=1.25, regularisa
         Added to the floors as ``diag(regularisation^2)``.
     rms_window_s : float
         Time constant of the running RMS, s.
+    prior_weight : float
+        Initial weight of the turbulence prior (the mean of ``ebar ebar^T`` after arming over the flights in
+        turbulence, where the learned statistics start), a fraction of a full learning window.
     """
     from collections import defaultdict
 
@@ -217,6 +228,13 @@ def fit_noise_models(flights, settings, dt, arm_after_s, margin=1.25, regularisa
     models, notes = {}, {}
     for be, mom in moments.items():
         base = floors_from_moments(mom, regularisation)
+        rough = [window_moments(hypothesis_series(f["diagnosis"], f["r"], f["y"], f["u_exp"]), dt, settings.window_s,
+                                arm_after_s) for f in flights if f["backend"] == be and f["turbulence"] != "none"]
+        if rough:
+            prior = np.mean(rough, axis=0)
+            prior = 0.5 * (prior + np.swapaxes(prior, -1, -2))
+            base = NoiseModel(airspeeds_mps=base.airspeeds_mps, floors=base.floors, turbulence_prior=prior,
+                              prior_weight=float(prior_weight))
         groups = defaultdict(list)
         for f in flights:
             if f["backend"] == be:
@@ -226,7 +244,8 @@ def fit_noise_models(flights, settings, dt, arm_after_s, margin=1.25, regularisa
             peaks += max_statistic(fs[0]["diagnosis"], base, settings, [(f["r"], f["y"], f["u_exp"]) for f in fs],
                                    dt, arm_after_s, rms_window_s)
         h = margin * max(peaks)
-        models[be] = NoiseModel(airspeeds_mps=base.airspeeds_mps, floors=base.floors, detect_chi2=h)
+        models[be] = NoiseModel(airspeeds_mps=base.airspeeds_mps, floors=base.floors, detect_chi2=h,
+                                turbulence_prior=base.turbulence_prior, prior_weight=base.prior_weight)
         notes[be] = {"flights": len(peaks), "calm_flights": sum(len(v) for v in mom.values()),
                      "max_statistic": round(max(peaks), 3), "margin": margin, "detect_chi2": round(h, 3),
                      "nominal_false_alarm_per_hour": chi2_rate_per_hour(h, settings.window_s)}

@@ -305,8 +305,10 @@ def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(2
              "kappa_needed": dict(zip(ACTUATOR_NAMES, kappa_needed.round(3).tolist())),
              "wall_time_s": round(time.perf_counter() - t0, 1), "flights": flights,
              "design_choice": design["chosen"], "noise_model": noise_notes}
+    # the hypothesis tests are the default wherever their noise model was calibrated
     return dataclasses.replace(base, sigma=tuple(floors.tolist()), kappa=tuple(kappa.tolist()), arm_after_s=arm,
-                               source="calibration", notes=notes, noise_model=noise)
+                               source="calibration", notes=notes, noise_model=noise,
+                               method="hypothesis" if noise else base.method)
 
 
 def write_fdi_file(cfg: DiagnosisConfig, path: Path) -> Path:

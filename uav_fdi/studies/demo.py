@@ -109,6 +109,11 @@ def positions_figure(res, title: str):
     for f in res.scenario.extensions.get("fault", ()):
         for ax in axes.ravel():
             ax.axvline(f.t_s, color="b", lw=0.6, ls=":")
+    for k, pr in enumerate(res.summary.get("probes") or ()):  # active isolation's excitation
+        end = pr["end_s"] if pr["end_s"] is not None else float(res.t[-1])
+        for ax in axes.ravel():
+            ax.axvspan(pr["start_s"], end, color="orange", alpha=0.25, lw=0,
+                       label=f"probe: {pr['verdict']}" if k == 0 else None)
     axes[0, 0].legend(loc="best", fontsize=8)
     for ax in axes[-1]:
         ax.set_xlabel("t (s)")
@@ -248,8 +253,11 @@ def _print_summary(results, w):
         return "never" if v is None else f"{v:.2f} s"
 
     p(f"  departure (>= 2 deg from the healthy position): t = {sec(s['departure_time_s'])}\n")
-    p(f"  detected: t = {sec(s['detection_time_s'])} (delay {sec(s['detection_delay_s'])}, first flag "
-      f"{s['first_flag']})\n")
+    p(f"  detected: t = {sec(s['detection_time_s'])} (delay {sec(s['detection_delay_s'])})\n")
+    from uav_fdi.diagnosis.metrics import diagnosis_lines
+
+    for line in diagnosis_lines(s)[1:]:  # the probes and the retracted alarms
+        p(f"  {line.strip()}\n")
     sig = " ".join(f"{name}={v}" for name, v in (s["signature"] or {}).items())
     p(f"  isolated: {s['isolated']} at t = {sec(s['isolation_time_s'])}, signature {sig or '-'}\n")
     p(f"  false alarms before onset: {s['false_alarms']}\n")
