@@ -144,6 +144,7 @@ def _group(recs, actuator, fault_type) -> dict:
         "detected": n - not_det, "isolated_correct": correct, "isolated_wrong": n - not_det - not_iso - correct,
         "not_isolated": not_iso, "not_detected": not_det,
         "aborted": sum(r["summary"].get("aborted") is not None for r in recs),
+        "aborted_ground": sum(r["summary"].get("aborted") == "ground" for r in recs),
         "detection_rate": (n - not_det) / n, "isolation_accuracy": correct / n,
         "detection_delay_s": _stats(delays),
         # from the 2 deg / 10 % departure to the isolation, over the correctly isolated flights
@@ -260,6 +261,7 @@ def campaign_summary(records, name=None, spec_id=None, n_flights=None) -> dict:
                                       for r in free),
             "false_isolations": sum(r["summary"].get("isolated") is not None for r in free),
             "aborted": sum(r["summary"].get("aborted") is not None for r in free),
+            "aborted_ground": sum(r["summary"].get("aborted") == "ground" for r in free),
             "alarms_by_actuator": by_act,
             "active_isolation": _probes(free),
         },

@@ -62,17 +62,23 @@ _BANK_LIMIT_RAD = math.radians(90)
 
 
 def departed(x):
-    """True where the true state ``x`` (9,) or (N, 9) ends a flight: not finite, V <= 1 m/s or |phi| > 90 deg."""
+    """True where the true state ``x`` (9,) or (N, 9) ends a flight: not finite, V <= 1 m/s, |phi| > 90 deg, or
+    below the ground (``Z > 0``: the height under 0 m)."""
     x = np.asarray(x, float)
     if x.ndim == 1:  # one flight: Python floats (numpy's reductions cost microseconds on nine numbers)
         v = x.tolist()
-        return not (all(map(math.isfinite, v)) and v[2] > 1.0 and abs(v[0]) <= _BANK_LIMIT_RAD)
-    return ~np.all(np.isfinite(x), axis=-1) | (x[..., 2] <= 1.0) | (np.abs(x[..., 0]) > _BANK_LIMIT_RAD)
+        return not (all(map(math.isfinite, v)) and v[2] > 1.0 and abs(v[0]) <= _BANK_LIMIT_RAD and v[8] <= 0.0)
+    return ~np.all(np.isfinite(x), axis=-1) | (x[..., 2] <= 1.0) | (np.abs(x[..., 0]) > _BANK_LIMIT_RAD) | \
+        (x[..., 8] > 0.0)
 
 
 def departure_message(t: float, x) -> str:
-    """The summary's ``aborted`` text for a departure at ``t`` in state ``x``."""
-    return f"departure at t = {t:.2f} s (state {np.asarray(x).round(3).tolist()})"
+    """The summary's ``aborted`` text for a flight ended at ``t`` in state ``x``: ``"ground"`` when it has flown
+    into the ground (the time is the summary's ``aborted_at_s``), else the departure and its state."""
+    x = np.asarray(x, float)
+    if np.all(np.isfinite(x)) and x[8] > 0.0:
+        return "ground"
+    return f"departure at t = {t:.2f} s (state {x.round(3).tolist()})"
 
 
 @dataclass

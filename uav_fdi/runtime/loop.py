@@ -479,6 +479,8 @@ def loop_results(parts: LoopParts, record, sched: dict, wall_time_s: float) -> l
         res = FlightResult(scenario=sc, backend=parts.backend, t=record.t[:n], autopilot=ap, diagnosis=diag,
                            **{k: a[ix][:n] for k, a in record.arrays.items()})
         res.summary = flight_summary(res, sched, record.aborted[i], tuple(sc.extensions.get("fault", ())))
+        # when a flight ended early (a departure, the ground): its figures above are up to then
+        res.summary["aborted_at_s"] = None if record.aborted[i] is None else float(n * record.t[1])
         if "ftc" in sc.extensions:
             res.summary.update(ftc_summary(res, parts.ftc))
         res.summary["wall_time_s"] = wall_time_s
