@@ -389,12 +389,10 @@ def writable_folder(folder, field: str, *, create: bool = True) -> Path:
             p.mkdir(parents=True, exist_ok=True)
         elif not p.is_dir():
             raise UserInputError(f"{field}: folder {p} does not exist; create it or choose another path")
-        fd, probe = tempfile.mkstemp(dir=p, prefix=".uav-fdi-write-check-")
-        os.close(fd)
-        os.unlink(probe)
     except OSError as exc:
         raise UserInputError(f"{field}: cannot write into {p} ({exc.strerror}); give a folder you can write to") \
             from None
+    _probe(p, field)
     return p
 
 

@@ -397,7 +397,9 @@ class ActiveIsolation:
         self._dir = np.zeros((N, m))
         self._k0 = np.zeros(N, dtype=int)
         self._probing = np.zeros(N, dtype=bool)
-        self._clipped = np.zeros(N, dtype=bool)  # a member's command reached its limit during the probe
+        self._clipped = np.zeros(N, dtype=bool)  # a member's command (the law's) reached its limit during the probe
+        #: the autopilot's own command of the last step, before the excitation (set by the loop while probing)
+        self.autopilot_command = None
         self.any_probing = False
         self._runs = {}
         self._since = [None] * N  # (set, time first seen) of the candidate set waiting for a probe
@@ -412,6 +414,8 @@ class ActiveIsolation:
         for k in self._ROWS:
             setattr(out, k, getattr(self, k)[i:i + 1].copy())
         out._runs = {0: copy.deepcopy(self._runs[i])} if i in self._runs else {}  # the batch steps on
+        if self.autopilot_command is not None:
+            out.autopilot_command = np.asarray(self.autopilot_command, float).reshape(len(self._w), -1)[i:i + 1].copy()
         out.any_probing = bool(out._probing.any())
         out._since, out._holdoff = [self._since[i]], [dict(self._holdoff[i])]
         out.probes, out.retractions = [list(self.probes[i])], [list(self.retractions[i])]
@@ -446,10 +450,13 @@ class ActiveIsolation:
         self._acc += p * R[:, None, :]
         if self.any_probing:
             self._acc_u += p * np.asarray(u_expected, float).reshape(N, -1)[:, None, :]
-            rows = np.flatnonzero(self._probing)
-            ub = np.asarray(u_bar, float).reshape(N, -1)[rows]
-            at_limit = (ub >= self.u_max - 1e-9) | (ub <= self.u_min + 1e-9)
-            self._clipped[rows] |= np.any(at_limit & (self._dir[rows] != 0.0), axis=1)
+            if self.autopilot_command is not None:
+                # the law's own command at a stop: that surface is saturated (the excitation's own clipping at the
+                # travel limit is not: the expected positions, and so the predictions, are clipped alike)
+                rows = np.flatnonzero(self._probing)
+                ub = np.asarray(self.autopilot_command, float).reshape(N, -1)[rows]
+                at_limit = (ub >= self.u_max - 1e-9) | (ub <= self.u_min + 1e-9)
+                self._clipped[rows] |= np.any(at_limit & (self._dir[rows] != 0.0), axis=1)
         self._k += 1
         if self.any_probing:
             rows = np.flatnonzero(self._probing)
@@ -538,14 +545,17 @@ class ActiveIsolation:
 
         The smallest amplitude whose expected statistic reaches the decision threshold in half of
         ``max_duration_s`` between the two closest hypotheses (a member at the smallest loss that counts against
-        "healthy", or two members), capped by the ride limits and the surfaces' travel.
+        "healthy", or two members), capped by the ride limits and ``amplitude_deg``; the command is clipped at the
+        travel limits in the loop.
         """
         d = plan.direction
         members = list(plan.members)
-        head = np.minimum(self.u_max - u_bar, u_bar - self.u_min)[members] / np.maximum(np.abs(d[members]), 1e-12)
-        if np.any(head <= math.radians(0.5)):
+        head = np.minimum(self.u_max - u_bar, u_bar - self.u_min)[members]
+        if np.any(head <= math.radians(0.5)):  # a member at (or within half a degree of) its stop
             return None
-        cap = min(plan.max_amplitude_rad, float(np.min(head)) - math.radians(0.5))
+        # near a stop the excitation is clipped at the travel limit, as the expected positions that predict the
+        # responses are: the amplitude is not cut to the headroom
+        cap = plan.max_amplitude_rad
         unit = [np.zeros(2 * len(plan.channels))] + list(
             self.settings.min_loss * self._responses(plan, d * self._servo))
         segments = max(1.0, 0.5 * self.settings.max_duration_s / (self.n_seg * self.dt))

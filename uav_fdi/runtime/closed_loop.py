@@ -224,6 +224,7 @@ def run_loop(p: LoopParts) -> LoopRecord:
             if diag is not None:
                 probe = diag.probe_offset
                 if probe is not None:  # active isolation's excitation, after the law and before the actuators
+                    diag.active.autopilot_command = u_bar  # a surface the law holds at its stop is not excited
                     u_bar = np.clip(u_bar + probe, u_lo, u_hi)
             u_applied = p.injector.apply(tk, u_bar, pos)
             plant.set_commands(u_applied)
