@@ -71,17 +71,32 @@ def _run(spec: Path, folder: Path, workers: int) -> None:
     subprocess.run(cmd, check=False)
 
 
-def _records(folder: Path) -> list:
-    out = []
-    with open(folder / "results.jsonl") as fh:
+def _read(path: Path) -> tuple:
+    ok, failed = [], []
+    with open(path) as fh:
         for line in fh:
             try:
                 r = json.loads(line)
             except ValueError:
                 continue  # a torn last row
-            if r.get("kind") == "flight" and not r.get("error"):
-                out.append(r)
-    return out
+            if r.get("kind") == "flight":
+                (failed if r.get("error") else ok).append(r)
+    return ok, failed
+
+
+def _records(folder: Path) -> list:
+    """The finished flights of a campaign folder, with those of ``<folder>-rerun`` (a campaign of the flights that
+    failed, flown again after a fix: the passive hypothesis flights, whose designs once failed to pickle into the
+    design cache in campaign workers) in place of the failed ones."""
+    ok, failed = _read(folder / "results.jsonl")
+    rerun = folder.with_name(folder.name + "-rerun") / "results.jsonl"
+    if failed and rerun.is_file():
+        extra, _ = _read(rerun)
+        for r in extra:  # the rerun sweeps one method and probes off: tagged so the tables tell them apart
+            r["axes"].setdefault("active_isolation", False)
+        ok += extra
+        print(f"{folder.name}: {len(failed)} failed flights replaced by {len(extra)} of {rerun.parent.name}")
+    return ok
 
 
 def _config(r) -> tuple:

@@ -69,7 +69,7 @@ def test_a_name_loads_its_module_on_first_use():
 
 PACKAGES = sorted(m.name for m in pkgutil.iter_modules(uav_fdi.__path__, "uav_fdi.") if m.ispkg)
 #: Packages whose ``__init__`` has no ``__all__`` yet; the set may only shrink.
-WITHOUT_ALL = {"uav_fdi.alfa", "uav_fdi.runtime"}
+WITHOUT_ALL: set = set()
 
 
 def test_the_packages_are_found():

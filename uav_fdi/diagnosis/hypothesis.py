@@ -76,9 +76,7 @@ import numpy as np
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.diagnosis.events import FaultEvents
-from uav_fdi.lazy import lazy_module
 
-scipy_sparse = lazy_module("scipy.sparse")
 
 __all__ = ["HypothesisBank", "HypothesisLogic", "hypothesis_names", "chi2_exceedance_rate"]
 
@@ -232,7 +230,11 @@ class HypothesisBank:
             C[row(1 + j, 0), i_lp + j] += a
             D[row(1 + j, 0), 6 + j] += 1.0 - a
         # [s+; eps] = M [s; u]: one sparse product (about 1 % of M is non-zero)
-        self._M = scipy_sparse.csr_array(np.block([[A, B], [C, D]]))
+        # imported here, at design time, not through a lazy module: an instance made from a lazily loaded
+        # scipy.sparse failed to pickle into the design cache in campaign workers ("not the same object")
+        import scipy.sparse
+
+        self._M = scipy.sparse.csr_array(np.block([[A, B], [C, D]]))
         self._n_state = S
 
     def reset(self, n=None):
