@@ -22,6 +22,7 @@ bounds.
 Usage::
 
     python benchmarks/active_isolation.py [--workers 2] [--out logs/active-isolation] [--only NAME ...]
+                                          [--no-run] [--ride-flights N]
 """
 
 from __future__ import annotations
@@ -184,8 +185,10 @@ def ride_study(recs, out: Path, limit: int | None = None) -> dict:
     from uav_fdi.runtime.loop import fly
     from uav_fdi.runtime.scenario import parse_scenario
 
-    probed = [r for r in recs if _config(r)[1:] == ("hypothesis", "probes") and r["summary"].get("probes")]
-    probed = probed[:limit] if limit else probed
+    probed = [r for r in recs if _config(r)[1:] == ("hypothesis", "probes") and r["summary"].get("probes")
+              and not r["fault_free"]]
+    if limit:  # the first ``limit`` of each turbulence level, in the campaign's order
+        probed = [r for turb in ("light", "moderate") for r in [q for q in probed if q["axes"]["turbulence"] == turb][:limit]]
     spec = tomllib.loads((CAMPAIGNS / "split-surfaces-jsbsim.toml").read_text())
     rows = []
     for r in probed:
@@ -268,7 +271,12 @@ linear model at the probe frequency with the servo lag).
   follows: its probe says "no fault", the alarm re-arms and the passive tests report the pair again.  It cannot
   excite an engine (too slow), and the telemetry monitor (`uav-fdi monitor`), which only listens, runs without it.
   It needs a passive statistic that rises first: stuck and weakened surfaces in moderate turbulence often raise
-  none within seconds (the tables below count them as not detected).""".split("\n")
+  none within seconds (the tables below count them as not detected).
+* **The ride limits are a design figure, not a guarantee.**  The amplitude is chosen so that the open-loop linear
+  model at the probe frequency predicts at most 0.05 g and 0.2 deg; flown again without the probe (the Ride table
+  below), the measured difference is larger in a third to half of the probes (up to 0.08 g and 0.7 deg), most of
+  all where a member's command is near its stop and the clipped excitation shifts its mean.  A closed-loop
+  prediction, or a margin on the open-loop one, is what it needs.""".split("\n")
 
 
 def _pct(x):
@@ -339,6 +347,8 @@ def main(argv=None) -> int:
     ap.add_argument("--only", nargs="*", default=None,
                     help="campaigns to run: split-jsbsim large-builtin free-builtin free-jsbsim ride")
     ap.add_argument("--no-run", action="store_true", help="only tabulate the results already in --out")
+    ap.add_argument("--ride-flights", type=int, default=None,
+                    help="probed flights per turbulence level flown again for the ride (default: all)")
     a = ap.parse_args(argv)
     out = a.out
     sweep = {"method": ["hypothesis", "thresholds"], "active_isolation": [True, False]}
@@ -361,7 +371,7 @@ def main(argv=None) -> int:
             tables[name] = {"faulted": faulted_table(recs), "fault_free": fault_free_table(recs)}
     ride = None
     if "ride" in todo and (out / "split-jsbsim" / "results.jsonl").is_file() and not a.no_run:
-        ride = ride_study(_records(out / "split-jsbsim"), out)
+        ride = ride_study(_records(out / "split-jsbsim"), out, a.ride_flights)
     elif (out / "ride.json").is_file():
         ride = {"rows": json.loads((out / "ride.json").read_text())}
     (out / "tables.json").write_text(json.dumps(tables, indent=1) + "\n")
