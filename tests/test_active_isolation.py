@@ -87,6 +87,14 @@ def test_probe_directions_split_the_mirrored_pairs(diagnosis):
     assert a.partners == {AR: AL, AL: AR, ER: EL, EL: ER}
 
 
+def test_probed_actuators_are_those_whose_servo_follows_the_excitation(diagnosis):
+    """From the aircraft's data: the surfaces' 0.05 s servo lag passes the excitation, the engine's 0.1 s does not."""
+    a = ActiveIsolation(diagnosis.lm, diagnosis.gen, diagnosis.ac, diagnosis.dt, ActiveSettings())
+    assert a.probe_actuators == (AR, AL, ER, EL, ACTUATOR_NAMES.index("rudder"))
+    assert a.names == tuple(diagnosis.lm.input_names)
+    assert diagnosis.active.probe_actuators == a.probe_actuators  # what the Diagnosis builds
+
+
 def test_mirrored_partners_by_name():
     assert mirrored_partners(("throttle", "elevon_right", "elevon_left", "rudder")) == {1: 2, 2: 1}
     assert mirrored_partners(("throttle", "aileron_right", "aileron_left"), among=(0, 1)) == {}

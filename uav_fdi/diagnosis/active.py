@@ -77,11 +77,14 @@ import numpy as np
 from uav_fdi.errors import UserInputError
 from uav_fdi.validation import known_keys, number
 
-__all__ = ["ActiveSettings", "parse_active_table", "mirrored_partners", "segment_samples", "demodulation_matrix", "probe_responses",
+__all__ = ["MIN_SERVO_GAIN", "ActiveSettings", "parse_active_table", "mirrored_partners", "segment_samples", "demodulation_matrix", "probe_responses",
            "ProbePlan", "design_probe", "ActiveIsolation", "VERDICTS", "G0"]
 
 #: Standard gravity, m/s^2.
 G0 = 9.80665
+#: Smallest gain of an actuator's servo lag at the excitation frequency for it to be excited (the surfaces'
+#: 0.05 s lag passes 0.70 at 20 rad/s, an engine's 0.1 s lag 0.44).
+MIN_SERVO_GAIN = 0.5
 #: A probe's verdicts besides an actuator's name.
 VERDICTS = ("no fault", "timeout", "saturated", "ended")
 
@@ -337,23 +340,28 @@ class ActiveIsolation:
     dt : float
         Sample period, s.
     settings : ActiveSettings
-    probe_actuators : sequence of int
-        The actuators that may be excited (the surfaces; an engine is too slow for it).
-    names : sequence of str
-        Actuator names, input order.
+    probe_actuators : sequence of int, optional
+        The actuators that may be excited.  Default: those whose servo lag passes at least half of the
+        excitation's amplitude (:data:`MIN_SERVO_GAIN`); an engine is too slow for it.
+    names : sequence of str, optional
+        Actuator names, input order (default: the linear model's ``input_names``).
     partners : dict, optional
         Mirrored partners by index (default: :func:`mirrored_partners` of ``names``).
     """
 
     _ROWS = ("_acc", "_acc_u", "_cov", "_w", "offset", "_amp", "_dir", "_k0", "_probing", "_clipped")
 
-    def __init__(self, lm, generator, ac, dt, settings: ActiveSettings, probe_actuators, names, partners=None):
+    def __init__(self, lm, generator, ac, dt, settings: ActiveSettings, probe_actuators=None, names=None,
+                 partners=None):
         self.settings = settings
         self.dt = float(dt)
-        self.names = tuple(names)
+        self.names = tuple(lm.input_names if names is None else names)
         self.n_seg = segment_samples(settings.frequency_rad_s, dt)
         self.w = 2.0 * math.pi / (self.n_seg * dt)
         self.max_segments = max(3, int(math.ceil(settings.max_duration_s / (self.n_seg * dt))))
+        if probe_actuators is None:
+            gain = np.abs(1.0 / (1.0 + 1j * self.w * np.asarray(ac.time_constants_s, float)))
+            probe_actuators = np.flatnonzero(gain >= MIN_SERVO_GAIN)
         self.probe_actuators = tuple(int(j) for j in probe_actuators)
         #: mirrored partners by index (``x_right`` <-> ``x_left``), the pre-alarm probes' pairs
         self.partners = mirrored_partners(self.names, self.probe_actuators) if partners is None else dict(partners)
@@ -369,7 +377,7 @@ class ActiveIsolation:
         self._threshold = 2.0 * math.log((1.0 - settings.error_probability) / settings.error_probability)
         from scipy.stats import chi2
 
-        self._consistent = {n: float(chi2.ppf(1.0 - 1e-6, n)) for n in range(1, 2 * len(names) * (
+        self._consistent = {n: float(chi2.ppf(1.0 - 1e-6, n)) for n in range(1, 2 * len(self.names) * (
             self.max_segments + 1) + 1)}
         self.reset()
 
@@ -398,11 +406,11 @@ class ActiveIsolation:
         self._k0 = np.zeros(N, dtype=int)
         self._probing = np.zeros(N, dtype=bool)
         self._clipped = np.zeros(N, dtype=bool)  # a member's command (the law's) reached its limit during the probe
-        #: the autopilot's own command of the last step, before the excitation (set by the loop while probing)
+        #: the autopilot's own command of the last step, before the excitation (kept by :meth:`excite`)
         self.autopilot_command = None
         self.any_probing = False
         self._runs = {}
-        self._since = [None] * N  # (set, time first seen) of the candidate set waiting for a probe
+        self._since = {}  # flight -> (set, time first seen) of the candidate set waiting for a probe
         self._holdoff = [{} for _ in range(N)]  # set -> time until which it is not probed again
         self.probes = [[] for _ in range(N)]  # per flight: the finished probes (dicts)
         self.retractions = [[] for _ in range(N)]
@@ -417,7 +425,7 @@ class ActiveIsolation:
         if self.autopilot_command is not None:
             out.autopilot_command = np.asarray(self.autopilot_command, float).reshape(len(self._w), -1)[i:i + 1].copy()
         out.any_probing = bool(out._probing.any())
-        out._since, out._holdoff = [self._since[i]], [dict(self._holdoff[i])]
+        out._since, out._holdoff = ({0: self._since[i]} if i in self._since else {}), [dict(self._holdoff[i])]
         out.probes, out.retractions = [list(self.probes[i])], [list(self.retractions[i])]
         return out
 
@@ -433,6 +441,15 @@ class ActiveIsolation:
         return bool(self._probing[0]) if self._single else self._probing.copy()
 
     # -- step ------------------------------------------------------------------------------------------
+    def excite(self, u_bar):
+        """The command to send while a probe runs: the autopilot's ``u_bar`` plus the excitation, clipped at the
+        travel limits (``u_bar`` itself when no probe runs).  The autopilot's own command is kept: a member it holds
+        at a stop ends the probe as "saturated"."""
+        if not self.any_probing:
+            return u_bar
+        self.autopilot_command = u_bar
+        return np.clip(u_bar + self.command_offset(), self.u_min, self.u_max)
+
     def command_offset(self):
         """The excitation to add to the command about to be sent: (n_u,) or (N, n_u)."""
         return self.offset[0] if self._single else self.offset
@@ -502,11 +519,9 @@ class ActiveIsolation:
                 best = int(np.argmin(logic._J[i, 1:]))
                 if best in self.partners:
                     sets[int(i)] = tuple(sorted((best, self.partners[best])))
-        for i in range(len(self._since)):
-            if i not in sets:
-                self._since[i] = None
+        self._since = {i: s for i, s in self._since.items() if i in sets}
         for i, members in sets.items():
-            if self._since[i] is None or self._since[i][0] != members:
+            if i not in self._since or self._since[i][0] != members:
                 self._since[i] = (members, t)
             if t - self._since[i][1] < self.settings.settle_s - 1e-9:
                 continue
@@ -639,4 +654,4 @@ class ActiveIsolation:
             self._holdoff[i][members] = float(t) + min(1.0, self.settings.holdoff_s)
         else:
             self._holdoff[i][members] = float(t) + self.settings.holdoff_s
-        self._since[i] = None
+        self._since.pop(i, None)

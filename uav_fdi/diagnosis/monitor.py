@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import math
 
 import numpy as np
 
@@ -124,8 +125,7 @@ class Diagnosis:
                                         arm_after_s=arm, G=None if c.table == "paper" else self.G)
         self.active = None
         if c.active_isolation and c.active.enabled and isinstance(self.gen, ResidualGenerator):
-            surfaces = [j for j, n in enumerate(ACTUATOR_NAMES) if n != "throttle"]  # an engine is too slow to probe
-            self.active = ActiveIsolation(lm, self.gen, self.ac, self.dt, c.active, surfaces, ACTUATOR_NAMES)
+            self.active = ActiveIsolation(lm, self.gen, self.ac, self.dt, c.active)
 
     @property
     def redesignable(self) -> bool:
@@ -167,7 +167,8 @@ class Diagnosis:
         self.logic.reset(n=n)
         if self.active is not None:
             self.active.reset(n=n)
-        self.candidates_time_s = [None] * (1 if n is None else n)
+        self._candidates_t = np.full(1 if n is None else n, np.nan)  # when candidates were first reported
+        self._candidates_waiting = True
         u0 = self.lm.u0 if u0 is None else u0
         if self.parity is not None:
             self.parity.reset(u0, n=n)
@@ -195,7 +196,8 @@ class Diagnosis:
         out.logic = self.logic.flight(i)
         if self.active is not None:
             out.active = self.active.flight(i)
-        out.candidates_time_s = [self.candidates_time_s[i]]
+        out._candidates_t = self._candidates_t[i:i + 1].copy()
+        out._candidates_waiting = bool(np.isnan(out._candidates_t[0]))
         out._corrected_at_s = [self._corrected_at_s[i]]
         out.correction = self.correction[i:i + 1].copy()
         out._corrected = self._corrected[i:i + 1].copy()
@@ -281,18 +283,21 @@ class Diagnosis:
             if self._corrected_at_s[i] is None:
                 self._corrected_at_s[i] = float(t)
 
-    def _note_candidates(self, t) -> None:
-        """``candidates_time_s``: when each flight's logic first reported candidates (an ambiguity set or one)."""
-        has = np.asarray(self.logic._cands_mask).any(axis=1) | (np.asarray(self.logic._isolated_index) >= 0)
-        for i in np.flatnonzero(has):
-            if self.candidates_time_s[i] is None:
-                self.candidates_time_s[i] = float(t)
-
     @property
-    def probe_offset(self):
-        """The active-isolation excitation to add to the command about to be sent (None: no probe running)."""
-        a = self.active
-        return None if a is None or not a.any_probing else a.command_offset()
+    def candidates_time_s(self) -> list:
+        """Per flight, when its logic first reported candidates (an ambiguity set or one actuator; None: never)."""
+        return [None if math.isnan(v) else v for v in self._candidates_t.tolist()]
+
+    def _note_candidates(self, t) -> None:
+        has = np.asarray(self.logic._cands_mask).any(axis=1) | (np.asarray(self.logic._isolated_index) >= 0)
+        waiting = np.isnan(self._candidates_t)
+        self._candidates_t[has & waiting] = t
+        self._candidates_waiting = bool((waiting & ~has).any())
+
+    def excite(self, u_bar):
+        """The command to send: ``u_bar``, plus active isolation's excitation while a probe runs (clipped at the
+        travel limits); ``u_bar`` itself when none runs."""
+        return u_bar if self.active is None else self.active.excite(u_bar)
 
     @property
     def probing(self) -> bool:
@@ -338,7 +343,7 @@ class Diagnosis:
         mu = self.logic.step(t, r, shift)
         if self.active is not None:
             self.active.step(t, r, u_exp, self.logic, self.servo.position if u_bar_prev is None else u_bar_prev)
-        if None in self.candidates_time_s:
+        if self._candidates_waiting:  # most steps of a flight with its candidates noted skip this
             self._note_candidates(t)
         if self.logic._isolated_index.max() >= 0:  # most samples isolate nothing: nothing to correct
             self._correct_isolated(t, np.atleast_1d(self.logic.isolated_index))

@@ -49,6 +49,7 @@ Example
 from __future__ import annotations
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
+from uav_fdi.diagnosis.active import VERDICTS
 from uav_fdi.mavlink.link import Channel, Every, check_rate, mavlink2, time_boot_ms, time_usec
 from uav_fdi.runtime.ftc import FTC_MODES
 
@@ -221,8 +222,8 @@ class StatusStream:
         ended = sum(p["verdict"] is not None for p in probes)
         if ended > self._probes_ended:
             for p in [p for p in probes if p["verdict"] is not None][self._probes_ended:]:
-                self.text(t, mavlink2.MAV_SEVERITY_WARNING if p["verdict"] in ACTUATOR_NAMES
-                          else mavlink2.MAV_SEVERITY_NOTICE, _verdict_text(p))
+                self.text(t, mavlink2.MAV_SEVERITY_NOTICE if p["verdict"] in VERDICTS
+                          else mavlink2.MAV_SEVERITY_WARNING, _verdict_text(p))  # WARNING: an actuator named
             self._probes_ended = ended
         ambiguity = tuple(candidates) if isolated is None and len(candidates) >= 2 else ()
         if ambiguity != self._ambiguity:

@@ -17,7 +17,7 @@ loop) build their parts (:class:`LoopParts`) and hand them to
                                                conservative mode after an isolation or an ambiguity
     u_bar = autopilot.update(y_used_k)         saturated command (u: unsaturated), on the measurements
                                                as the sensor monitor reconstructs them
-    u_bar += diagnosis.probe_offset            (while a probe runs) active isolation's excitation
+    u_bar = diagnosis.excite(u_bar)            (while a probe runs) active isolation's excitation added
     u_applied = faults.apply(t_k, u_bar, positions); plant.set_commands(u_applied)
     record; hooks.on_step; plant.step(1)
 
@@ -171,7 +171,6 @@ def run_loop(p: LoopParts) -> LoopRecord:
             scenario=sc, backend=p.backend, dt=dt, n_steps=int(n_steps[i]), x0=np.asarray(p.x0, float),
             u0=np.asarray(p.u0, float), diagnosis=diag, plant=_PlantRow(plant, i) if p.batched else plant))
     any_hooks = any(hooks)
-    u_lo, u_hi = np.asarray(plant.ac.u_min, float), np.asarray(plant.ac.u_max, float)
     u_prev = None
     next_end = int(n_steps.min())
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # departed flights of a batch fly on
@@ -221,11 +220,8 @@ def run_loop(p: LoopParts) -> LoopRecord:
             if p.ftc is not None:
                 p.ftc.step(tk, diag, u_hat, ap)
             u_bar = ap.update(y_used)
-            if diag is not None:
-                probe = diag.probe_offset
-                if probe is not None:  # active isolation's excitation, after the law and before the actuators
-                    diag.active.autopilot_command = u_bar  # a surface the law holds at its stop is not excited
-                    u_bar = np.clip(u_bar + probe, u_lo, u_hi)
+            if diag is not None:  # active isolation's excitation, after the law and before the actuators
+                u_bar = diag.excite(u_bar)
             u_applied = p.injector.apply(tk, u_bar, pos)
             plant.set_commands(u_applied)
             u_prev = u_bar
