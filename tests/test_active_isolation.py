@@ -212,7 +212,9 @@ def test_no_fault_retracts_the_alarm():
     assert lg.past_events[-1]["retracted_at_s"] == 11.5 and lg._frozen_until[0] == 13.5
     t = np.arange(0, 12, 0.01)
     m = flight_metrics(t, np.zeros((t.size, 6)), np.zeros((t.size, 6)), np.zeros((t.size, 6)), lg, (), "derived")
-    assert m["detected"] and m["isolated"] is None and m["candidates"] == [] and m["retracted_at_s"] == [11.5]
+    # a retracted alarm is no verdict: nothing detected, nothing isolated, the retraction and the event kept
+    assert not m["detected"] and m["detection_time_s"] is None and m["isolated"] is None and m["candidates"] == []
+    assert m["retracted_at_s"] == [11.5] and m["diagnosis_events"][0]["detection_time_s"] == 10.0
 
 
 def test_default_diagnosis_names_the_stuck_elevator_half_on_jsbsim(tmp_path):

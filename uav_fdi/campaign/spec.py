@@ -324,14 +324,15 @@ def _fault_params(actuator: str, ftype: str) -> tuple[tuple, tuple]:
 
 
 def _arming(sc, cache: dict):
-    """(diagnosis enabled, arm_after_s, fdi file) of a parsed scenario."""
-    from uav_fdi.diagnosis.config import fdi_file, load_fdi_defaults
+    """(diagnosis enabled, arm_after_s, fdi file) of a parsed scenario; an uncalibrated aircraft is refused here,
+    before anything flies (:func:`~uav_fdi.diagnosis.config.require_calibration`)."""
+    from uav_fdi.diagnosis.config import fdi_file, load_fdi_defaults, require_calibration, with_overrides
 
     if sc.aircraft not in cache:
         cache[sc.aircraft] = (load_fdi_defaults(sc.aircraft), fdi_file(sc.aircraft))
     cfg, path = cache[sc.aircraft]
-    enabled = sc.extensions.get("diagnosis", {}).get("enabled", cfg.enabled)
-    return enabled, cfg.arm_after_s, path
+    cfg = require_calibration(with_overrides(cfg, sc.extensions.get("diagnosis", {})), sc.aircraft)
+    return cfg.enabled, cfg.arm_after_s, path
 
 
 @dataclass(frozen=True)
@@ -578,7 +579,7 @@ def parse_campaign(doc: dict, source="<dict>", base_dir=None, confirm=None) -> C
     return CampaignSpec(name=name, flights=out, chunk_size=chunk, timeseries=timeseries)
 
 
-def load_campaign(path, confirm=None) -> CampaignSpec:
+def load_campaign(path, confirm=None, uncalibrated: bool = False) -> CampaignSpec:
     """Read and validate a campaign spec file; relative paths in it are relative to its folder.
 
     ``confirm``: see :func:`parse_campaign`.
@@ -589,9 +590,16 @@ def load_campaign(path, confirm=None) -> CampaignSpec:
         The campaign spec (TOML).
     confirm : callable, optional
         Called with the :class:`CampaignSize` before any flight is built (see :func:`parse_campaign`).
+    uncalibrated : bool
+        Fly the diagnosis of an aircraft without calibration on placeholders (``campaign --uncalibrated``:
+        ``[diagnosis] uncalibrated = true`` in the base scenario; every flight's summary says so).
     """
     p = Path(path)
     doc = _read_toml(p, "campaign")
+    if uncalibrated and isinstance(doc.get("base"), dict):
+        base = doc["base"]
+        if isinstance(base.get("diagnosis", {}), dict):
+            base["diagnosis"] = {**base.get("diagnosis", {}), "uncalibrated": True}
     spec = parse_campaign(doc, source=str(p), base_dir=p.parent, confirm=confirm)
     spec.path = p
     return spec

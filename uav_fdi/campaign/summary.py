@@ -243,6 +243,8 @@ def campaign_summary(records, name=None, spec_id=None, n_flights=None) -> dict:
         "campaign": name, "spec_id": spec_id, "n_flights": n_flights if n_flights is not None else len(recs),
         "finished": len(recs), "failed": len(failed), "undiagnosed": len(flown) - len(diagnosed),
         "faulted_flights": len(faulted), "fault_free_flights": len(free),
+        # flights whose diagnosis ran on placeholder thresholds (an aircraft never calibrated, --uncalibrated)
+        "uncalibrated_flights": sum(r["summary"].get("calibrated") is False for r in diagnosed),
         "sensor_fault_flights": {"flights": len(sensor),
                                  "isolated_right": sum(r["summary"].get("isolated") == "sensor:" +
                                                        r["summary"]["sensor_faults"][0]["sensor"] for r in sensor),
@@ -296,6 +298,9 @@ def format_summary(s: dict) -> str:
     """
     out = [f"campaign {s['campaign']}: {s['finished']} of {s['n_flights']} flights finished ({s['faulted_flights']} "
            f"with a fault, {s['fault_free_flights']} fault-free, {s['failed']} failed)"]
+    if s.get("uncalibrated_flights"):
+        out.append(f"UNCALIBRATED: {s['uncalibrated_flights']} flights diagnosed on the package's placeholder "
+                   "thresholds (--uncalibrated); their figures are not the aircraft's (run uav-fdi calibrate)")
     if s["groups"]:
         out.append(f"{'actuator':<15} {'fault type':<22} {'n':>4} {'det':>5} {'iso':>5} {'wrong':>5} {'no iso':>6} "
                    f"{'no det':>6} {'delay med / p95 / max s':>24} {'est. RMSE':>12}")

@@ -73,6 +73,9 @@ def register(subparsers) -> None:
     p.add_argument("--yes", action="store_true",
                    help=f"fly a campaign of more than {CONFIRM_ABOVE:,} flights (without it, such a campaign only "
                         "prints its size and estimated wall time)")
+    p.add_argument("--uncalibrated", action="store_true",
+                   help="fly the diagnosis of an aircraft that was never calibrated on the package's placeholder "
+                        "thresholds (refused without it; every summary then says calibrated: false)")
     p.set_defaults(func=run)
 
 
@@ -117,7 +120,7 @@ def run(args) -> int:
     def confirm(size):
         confirm_size(size, yes=args.yes, workers=workers, spec=args.spec)
 
-    spec = load_campaign(args.spec, confirm=confirm)
+    spec = load_campaign(args.spec, confirm=confirm, uncalibrated=args.uncalibrated)
     out = Path(args.out) if args.out else Path("logs") / "campaigns" / spec.name  # the name is file-name-safe
     from uav_fdi.validation import output_path
 

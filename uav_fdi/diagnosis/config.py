@@ -41,14 +41,14 @@ from uav_fdi.validation import known_keys, number, read_text
 
 __all__ = ["DiagnosisConfig", "HypothesisSettings", "load_fdi_defaults", "parse_diagnosis_table", "TABLES",
            "THROTTLE_CHANNELS", "METHODS", "fdi_file", "noise_model_file", "NoiseModel", "load_noise_model",
-           "write_fdi_toml", "fdi_document", "with_estimator_thresholds", "DEFAULT_BANDWIDTHS_RAD_S", "DEFAULT_FREE_POLE_RAD_S",
+           "write_fdi_toml", "fdi_document", "with_estimator_thresholds", "require_calibration", "DEFAULT_BANDWIDTHS_RAD_S", "DEFAULT_FREE_POLE_RAD_S",
            "DEFAULT_GUST_BANDWIDTH_RAD_S", "DEFAULT_RESIDUAL_LOWPASS_RAD_S"]
 
 TABLES = ("derived", "paper")
 #: Largest threshold_scale of a scenario's [diagnosis] table (beyond it detection could never fire).
 MAX_THRESHOLD_SCALE = 1e3
 _SWITCHES = {"enabled", "correction", "table", "threshold_scale", "estimator", "throttle_channel", "method",
-             "sensor_monitor", "method_after_reconfiguration", "active_isolation", "active"}
+             "sensor_monitor", "method_after_reconfiguration", "active_isolation", "active", "uncalibrated"}
 ESTIMATORS = ("uidfo", "smo", "sosm")
 #: Detection and isolation logic: uav_fdi.diagnosis.hypothesis or uav_fdi.diagnosis.logic.
 METHODS = ("hypothesis", "thresholds")
@@ -145,6 +145,10 @@ class DiagnosisConfig:
     sosm_sigma: tuple | None = None  # fdi.toml [sosm]: the same for the super-twisting residuals (estimator "sosm")
     sosm_kappa: tuple | None = None
     noise_model: dict | None = field(default=None, repr=False)  # back-end name -> NoiseModel
+    # read from the aircraft's own fdi.toml (written by `uav-fdi calibrate`); False: the package's placeholders
+    calibrated: bool = False
+    # the user's explicit consent to fly the diagnosis on placeholders ([diagnosis] uncalibrated, --uncalibrated)
+    uncalibrated: bool = False
     source: str = "built-in defaults"
     notes: dict = field(default_factory=dict)
 
@@ -279,6 +283,7 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
         sosm_kappa=_vec6(m.sosm.kappa, deg=False) if m.sosm is not None else None,
         source=str(path),
         notes=dict(doc.get("calibration", {})),
+        calibrated=True,
     )
     noise = noise_model_file(aircraft)
     if noise.exists() or noise.is_symlink():
@@ -426,7 +431,7 @@ def parse_diagnosis_table(value, where: str = "[diagnosis]") -> dict:
     """Validate a scenario's ``[diagnosis]`` table (switches only)."""
     known_keys(value, sorted(_SWITCHES), where.strip("[]"))
     out = {}
-    for key in ("enabled", "correction", "sensor_monitor", "active_isolation"):
+    for key in ("enabled", "correction", "sensor_monitor", "active_isolation", "uncalibrated"):
         if key in value:
             if not isinstance(value[key], bool):
                 raise UserInputError(f"{where}.{key}: expected true or false, got {value[key]!r}")
@@ -453,6 +458,38 @@ def with_overrides(cfg: DiagnosisConfig, overrides: dict) -> DiagnosisConfig:
     if "active" in overrides:
         overrides["active"] = replace(cfg.active, **overrides["active"])
     return replace(cfg, **overrides)
+
+
+def require_calibration(cfg: DiagnosisConfig, aircraft) -> DiagnosisConfig:
+    """``cfg`` itself, or :class:`~uav_fdi.errors.UserInputError` when it would diagnose on placeholders.
+
+    A diagnosis from the package's placeholder thresholds on an aircraft that
+    was never calibrated gives wrong answers without a word (false isolations,
+    a correction applied to the wrong surface).  It runs only with the user's
+    consent: ``[diagnosis] uncalibrated = true`` in the scenario, or
+    ``--uncalibrated`` on the command line; every output then says so.
+
+    Parameters
+    ----------
+    cfg : DiagnosisConfig
+        The aircraft's diagnosis settings with the scenario's switches applied.
+    aircraft : str or Path
+        The aircraft's name or folder (named in the message).
+
+    Examples
+    --------
+    >>> require_calibration(load_fdi_defaults("aerosonde"), "aerosonde").calibrated
+    True
+    >>> require_calibration(DiagnosisConfig(uncalibrated=True), "x").calibrated
+    False
+    """
+    if cfg.enabled and not cfg.calibrated and not cfg.uncalibrated:
+        name = Path(str(aircraft)).name
+        raise UserInputError(f"aircraft {name} is not calibrated: run uav-fdi calibrate --aircraft {aircraft} "
+                             f"(it writes {fdi_file(aircraft)}); to fly the diagnosis on the package's placeholder "
+                             "thresholds anyway, pass --uncalibrated (scenario: [diagnosis] uncalibrated = true), "
+                             "and every output says so")
+    return cfg
 
 
 def with_estimator_thresholds(cfg: DiagnosisConfig, estimator: str, measured_by: str) -> DiagnosisConfig:

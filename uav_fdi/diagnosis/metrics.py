@@ -60,7 +60,6 @@ def flight_metrics(t, u_pos, u_expected, u_hat, logic, faults, table_name, onset
     now = logic.event_of(0)
     history = list(logic.past_events) + ([now] if now["detection_time_s"] is not None else [])
     first = history[0] if history else now
-    det = first["detection_time_s"]
     # an alarm an active probe retracted (every candidate followed its excitation) is no verdict: the verdict is the
     # first event that stands (a later detection and isolation, or the live one)
     standing = [e for e in history if e.get("retracted_at_s") is None]
@@ -69,14 +68,20 @@ def flight_metrics(t, u_pos, u_expected, u_hat, logic, faults, table_name, onset
         candidates = [verdict["isolated"]] if verdict["isolated"] is not None else list(logic.candidates)
     else:
         candidates = list(logic.candidates) if now["detection_time_s"] is not None or not history else []
+    # detected, isolated and the delays all belong to the verdict: no isolation without its detection.  A verdict
+    # whose alarm rose before the fault began is said so (detected_before_onset), and counts as a false alarm.
+    det = verdict["detection_time_s"]
+    delay = (det - t_dep) if (det is not None and t_dep is not None) else None
     return {
         "faults": [f.to_dict() for f in faults],
         "table": table_name,
-        "detected": det is not None and (onset is None or det >= onset),
+        "detected": det is not None,
         "detection_time_s": det,
+        "detected_before_onset": det is not None and onset is not None and det < onset,
         "departure_time_s": t_dep,
-        # negative when the diagnosis flags a deviation smaller than the 2 deg / 10 % departure
-        "detection_delay_s": (det - t_dep) if (det is not None and t_dep is not None) else None,
+        "detection_delay_s": delay,
+        # a negative delay: the diagnosis flagged a deviation smaller than the 2 deg / 10 % departure
+        "detected_before_departure": delay is not None and delay < 0.0,
         "first_flag": first["first_flag"],
         "isolated": verdict["isolated"],
         # the hypotheses still in the running: the isolated actuator, an ambiguity set, or [] (nothing detected)
@@ -119,8 +124,11 @@ def sensor_metrics(summary: dict, report: dict, t, x_true, x_used, sensor_faults
         out.update(isolated=iso, candidates=[iso], isolation_time_s=report["isolation_time_s"])
         det = [d for d in (summary.get("detection_time_s"), report["detected_at_s"]) if d is not None]
         onset = min((f.t_s for f in sensor_faults), default=None)
+        onset = min((x for x in (onset, *(f["t_s"] for f in summary.get("faults", ()))) if x is not None),
+                    default=None)
         out["detection_time_s"] = min(det)
-        out["detected"] = onset is None or out["detection_time_s"] >= onset
+        out["detected"] = True  # the isolation's own detection (no isolation without one)
+        out["detected_before_onset"] = onset is not None and out["detection_time_s"] < onset
     elif report["candidates"] and summary.get("isolated") is None:
         out["candidates"] = list(report["candidates"])
     return out
@@ -144,11 +152,19 @@ def diagnosis_lines(s: dict) -> list:
     """
     if "detected" not in s:
         return []
+    out = []
+    if s.get("calibrated") is False:
+        out.append(f"diagnosis: UNCALIBRATED aircraft {s.get('aircraft', '')}: the package's placeholder thresholds "
+                   "(--uncalibrated); detections and isolations below are not to be trusted "
+                   "(run uav-fdi calibrate)".replace("aircraft :", "aircraft:"))
     if s.get("detection_time_s") is None:
         head = "diagnosis: nothing detected"
     else:
         head = f"diagnosis: detected at t = {s['detection_time_s']:.2f} s"
-    out = []
+        if s.get("detected_before_onset"):
+            head += " (before the fault began: a false alarm)"
+        elif s.get("detected_before_departure"):
+            head += " (before the departure)"
     cands = s.get("candidates") or []
     if s.get("isolated") is not None:
         head += f"; isolated {s['isolated']} at t = {s['isolation_time_s']:.2f} s"

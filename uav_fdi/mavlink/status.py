@@ -48,12 +48,14 @@ Example
 
 from __future__ import annotations
 
+import math
+
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.diagnosis.active import VERDICTS
 from uav_fdi.mavlink.link import Channel, Every, check_rate, mavlink2, time_boot_ms, time_usec
 from uav_fdi.runtime.ftc import FTC_MODES
 
-__all__ = ["StatusStream", "RESIDUAL_NAMES", "SHORT_NAMES", "MASK_NAME", "fault_mask", "MASK_DETECTED", "MASK_SUSPENDED",
+__all__ = ["StatusStream", "UNCALIBRATED_TEXT", "UNCALIBRATED_REPEAT_S", "RESIDUAL_NAMES", "SHORT_NAMES", "MASK_NAME", "fault_mask", "MASK_DETECTED", "MASK_SUSPENDED",
            "MASK_ISOLATED_SHIFT", "MASK_FTC_SHIFT", "STATUS_COMPONENT"]
 
 #: NAMED_VALUE_FLOAT names of the residuals (at most 10 characters, MAVLink's limit).
@@ -101,6 +103,12 @@ def fault_mask(mu, isolated, detected, suspended=False, ftc_mode="nominal") -> i
     if suspended:
         m |= MASK_SUSPENDED
     return m | FTC_MODES.index(ftc_mode) << MASK_FTC_SHIFT
+
+
+#: STATUSTEXT of a diagnosis on the package's placeholder thresholds (``--uncalibrated``), sent at the start and
+#: every :data:`UNCALIBRATED_REPEAT_S` of simulated time.
+UNCALIBRATED_TEXT = "FDI UNCALIBRATED aircraft: placeholder thresholds"
+UNCALIBRATED_REPEAT_S = 10.0
 
 
 def _detection_text(t, candidates=()) -> str:
@@ -178,12 +186,16 @@ class StatusStream:
         self._ambiguity, self._ambiguity_since, self._reported = (), 0.0, set()
         self._ftc_mode = "nominal"
         self._probes_started, self._probes_ended = 0, 0
+        self.uncalibrated = False  # the flight's diagnosis runs on placeholders (set by on_start)
+        self._uncalibrated_next_s = -math.inf
         self.events: list[tuple[float, int, str]] = []
 
     # flight hook
     def on_start(self, flight) -> None:
         check_rate(self.rate_hz, "status rate_hz", 1.0 / flight.dt)
         check_rate(self.heartbeat_hz, "heartbeat_hz", 1.0 / flight.dt)
+        diag = flight.diagnosis
+        self.uncalibrated = diag is not None and not diag.config.calibrated
 
     def on_step(self, s) -> None:
         self.update(s.t, s.u_hat, s.residual, s.mu, s.detected_at_s, s.isolated, s.isolated_at_s,
@@ -205,6 +217,10 @@ class StatusStream:
         start and at the verdict of each.
         """
         mav, send = self.channel.mav, self.channel.send
+        if self.uncalibrated and t >= self._uncalibrated_next_s:
+            # a ground station that connects late still learns that the verdicts below come from placeholders
+            self._uncalibrated_next_s = t + UNCALIBRATED_REPEAT_S
+            self.text(t, mavlink2.MAV_SEVERITY_WARNING, UNCALIBRATED_TEXT)
         if self._hb.due(t):
             state = mavlink2.MAV_STATE_CRITICAL if isolated is not None or held else mavlink2.MAV_STATE_ACTIVE
             send(mav.heartbeat_encode(mavlink2.MAV_TYPE_ONBOARD_CONTROLLER, mavlink2.MAV_AUTOPILOT_INVALID,

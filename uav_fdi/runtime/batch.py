@@ -71,12 +71,13 @@ class _Designs:
         return self._get(("plant", sc.aircraft, sc.rate_hz), lambda: BuiltinBackend(sc.aircraft, rate_hz=sc.rate_hz))
 
     def diagnosis_config(self, sc):
-        from uav_fdi.diagnosis.config import load_fdi_defaults, with_overrides
+        from uav_fdi.diagnosis.config import load_fdi_defaults, require_calibration, with_overrides
 
+        if self.config is not None:
+            return with_overrides(self.config, sc.extensions.get("diagnosis", {}))
         plant = self.plant(sc)
-        base = self.config if self.config is not None else \
-            self._get(("fdi", sc.aircraft), lambda: load_fdi_defaults(plant.ac.folder))
-        return with_overrides(base, sc.extensions.get("diagnosis", {}))
+        base = self._get(("fdi", sc.aircraft), lambda: load_fdi_defaults(plant.ac.folder))
+        return require_calibration(with_overrides(base, sc.extensions.get("diagnosis", {})), plant.ac.folder)
 
     def autopilot(self, sc):
         """(autopilot, schedule description) of ``build_autopilot``, one per distinct schedule input."""

@@ -145,13 +145,15 @@ def build_diagnosis(sc: Scenario, plant, x0, u0, config=None):
     replaces the aircraft's committed defaults (``fdi.toml``), e.g. while
     calibrating; the scenario's ``[diagnosis]`` switches apply on top.
     """
-    from uav_fdi.diagnosis.config import load_fdi_defaults, with_overrides
+    from uav_fdi.diagnosis.config import load_fdi_defaults, require_calibration, with_overrides
     from uav_fdi.diagnosis.monitor import Diagnosis
     from uav_fdi.linear.linearize import linearize
     from uav_fdi.linear.trim import TrimPoint
 
     base = load_fdi_defaults(plant.ac.folder) if config is None else config
     cfg = with_overrides(base, sc.extensions.get("diagnosis", {}))
+    if config is None:  # a configuration given by the caller (a calibration, a study) is the caller's
+        require_calibration(cfg, plant.ac.folder)
     if not cfg.enabled:
         return None
     run_cfg = cfg
@@ -417,6 +419,7 @@ def flight_summary(res: FlightResult, sched: dict, aborted, faults) -> dict:
         if diag.sensors is not None:
             summary.update(sensor_metrics(summary, diag.sensors.report(), t, res.x_true, res.x_used,
                                           sensor_faults))
+        summary["calibrated"] = diag.config.calibrated
         summary["correction"] = diag.config.correction
         summary["corrected_at_s"] = diag.corrected_at_s
         summary["thresholds"] = diag.config.thresholds.tolist()
