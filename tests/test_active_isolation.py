@@ -16,7 +16,7 @@ import pytest
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES, load_aircraft
 from uav_fdi.diagnosis.active import (ActiveIsolation, ActiveSettings, demodulation_matrix, design_probe,
-                                      mirrored_partners, parse_active_table, probe_responses, segment_samples)
+                                      parse_active_table, probe_responses, segment_samples)
 from uav_fdi.diagnosis.config import load_fdi_defaults, parse_diagnosis_table
 from uav_fdi.diagnosis.monitor import Diagnosis
 from uav_fdi.errors import UserInputError
@@ -95,9 +95,28 @@ def test_probed_actuators_are_those_whose_servo_follows_the_excitation(diagnosis
     assert diagnosis.active.probe_actuators == a.probe_actuators  # what the Diagnosis builds
 
 
-def test_mirrored_partners_by_name():
-    assert mirrored_partners(("throttle", "elevon_right", "elevon_left", "rudder")) == {1: 2, 2: 1}
-    assert mirrored_partners(("throttle", "aileron_right", "aileron_left"), among=(0, 1)) == {}
+def test_mirrored_partners_come_from_the_aircraft_declaration(diagnosis, tmp_path):
+    """The pre-alarm pairs are the aircraft file's declared mirrors (``[actuators.x] mirror``), not names."""
+    from hostile import copy_aircraft
+
+    assert diagnosis.active.partners == {AR: AL, AL: AR, ER: EL, EL: ER}
+    ac = copy_aircraft(tmp_path / "plane")
+    text = (ac / "aircraft.toml").read_text()
+    # the elevator halves declared as no mirrors: only the ailerons pair up
+    (ac / "aircraft.toml").write_text(text.replace('mirror = "elevator_left"\n', "").replace(
+        'mirror = "elevator_right"\n', ""))
+    assert load_aircraft(ac).mirrored_partners() == {AR: AL, AL: AR}
+    # a file from before the key pairs x_right with x_left
+    (ac / "aircraft.toml").write_text("\n".join(ln for ln in text.splitlines() if not ln.startswith("mirror")))
+    assert load_aircraft(ac).mirrored_partners() == {AR: AL, AL: AR, ER: EL, EL: ER}
+    # one-sided or unknown mirrors are errors that name the key
+    (ac / "aircraft.toml").write_text(text.replace('mirror = "aileron_right"\n', 'mirror = "rudder"\n'))
+    with pytest.raises(UserInputError, match=r"\[actuators.aileron_left\].mirror: aileron_right names "
+                                             r"aileron_left as its mirror, so aileron_left must name aileron_right"):
+        load_aircraft(ac)
+    (ac / "aircraft.toml").write_text(text.replace('mirror = "aileron_right"\n', 'mirror = "flap"\n'))
+    with pytest.raises(UserInputError, match=r"\[actuators.aileron_left\].mirror: 'flap' is not another"):
+        load_aircraft(ac)
 
 
 def test_design_returns_none_when_no_direction_splits_the_set(diagnosis):

@@ -137,3 +137,46 @@ def test_campaign_cli_uncalibrated(bare_aircraft, tmp_path):
     assert "UNCALIBRATED: 2 flights" in out
     recs = [json.loads(x) for x in (tmp_path / "b" / "results.jsonl").read_text().splitlines()]
     assert [r["summary"]["calibrated"] for r in recs if r["kind"] == "flight"] == [False, False]
+
+
+def _scenario_file(path, aircraft):
+    from hostile import dumps_toml
+
+    path.write_text(dumps_toml({"name": "u", "aircraft": str(aircraft), "duration_s": 3.0, "seed": 3,
+                                "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0},
+                                "environment": {"sensor_noise": True}}))
+    return path
+
+
+def test_fly_monitor_cli_uncalibrated(bare_aircraft, tmp_path):
+    """``fly`` and ``monitor``: exit 2 with the message, nothing written; ``--uncalibrated`` runs and says so in
+    the text, the JSON and the MAVLink status .tlog."""
+    from hostile import assert_rejected, cli
+
+    sc = _scenario_file(tmp_path / "s.toml", bare_aircraft)
+    assert_rejected(["fly", sc, "--log-dir", tmp_path / "no"], r"^error: aircraft newplane is not calibrated: run "
+                                                              r"uav-fdi calibrate --aircraft ")
+    assert not (tmp_path / "no").exists()
+    rc, out, err = cli(["fly", sc, "--log-dir", tmp_path / "logs", "--uncalibrated"])
+    assert rc == 0, err
+    assert "diagnosis: UNCALIBRATED aircraft" in out
+    rc, out, err = cli(["fly", sc, "--log-dir", tmp_path / "logs", "--uncalibrated", "--json", "--telemetry", "none",
+                        "--mavlink", "none"])
+    s = json.loads(out)
+    assert rc == 0 and s["calibrated"] is False
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(s["tlog"])
+    first = log.recv_match(type="STATUSTEXT")
+    assert first.text == UNCALIBRATED_TEXT
+    # the monitor of that aircraft's telemetry
+    rc, _, err = cli(["trim", "--aircraft", bare_aircraft, "--airspeed-mps", "25", "--altitude-m", "100",
+                      "--out", tmp_path / "trim.json"])
+    assert rc == 0, err
+    argv = ["monitor", "--telemetry", s["telemetry_tlog"], "--trim", tmp_path / "trim.json"]
+    assert_rejected(argv, r"newplane is not calibrated")
+    rc, out, err = cli(argv + ["--uncalibrated"])
+    assert rc == 0, err
+    assert out.startswith("monitor:") and "UNCALIBRATED aircraft aerosonde (" in out and "newplane" in out
+    rc, out, err = cli(argv + ["--uncalibrated", "--json"])
+    assert json.loads(out)["calibrated"] is False

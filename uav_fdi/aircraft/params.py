@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import os
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -28,10 +28,12 @@ from uav_fdi.validation import MAX_NAME_LEN, inside, known_keys, number, read_te
 __all__ = [
     "ACTUATOR_NAMES",
     "SURFACE_NAMES",
+    "ACTUATOR_KINDS",
     "ActuatorLimits",
     "AircraftParams",
     "aircraft_root",
     "aircraft_dir",
+    "resolve_aircraft",
     "load_aircraft",
     "DEFAULT_AIRCRAFT",
 ]
@@ -47,6 +49,8 @@ ACTUATOR_NAMES = (
 )
 #: The five control surfaces (all actuators but the throttle).
 SURFACE_NAMES = ACTUATOR_NAMES[1:]
+#: What an actuator is (``[actuators.<name>] kind``): an engine's thrust or a surface's deflection.
+ACTUATOR_KINDS = ("engine", "surface")
 
 DEFAULT_AIRCRAFT = "aerosonde"
 
@@ -74,6 +78,11 @@ class ActuatorLimits:
         Largest rate of travel, per second (fraction/s or rad/s).
     time_constant_s : float
         Time constant of the first-order servo lag, s.
+    kind : str
+        ``"engine"`` or ``"surface"`` (:data:`ACTUATOR_KINDS`).
+    mirror : str or None
+        The actuator's mirror image across the aircraft's plane of symmetry, where it has one (one half of a
+        split surface): the pair whose passive signatures nearly coincide, which active isolation separates.
     """
 
     name: str
@@ -81,6 +90,8 @@ class ActuatorLimits:
     max: float
     rate_limit: float
     time_constant_s: float
+    kind: str = "surface"
+    mirror: str | None = None
 
 
 @dataclass(frozen=True)
@@ -160,6 +171,31 @@ class AircraftParams:
     def time_constants_s(self) -> np.ndarray:
         return np.array([a.time_constant_s for a in self.actuators])
 
+    @property
+    def actuator_names(self) -> tuple[str, ...]:
+        return tuple(a.name for a in self.actuators)
+
+    def mirrored_partners(self, among=None) -> dict:
+        """Index -> index of each actuator's declared mirror (``mirror`` in ``aircraft.toml``), both in ``among``.
+
+        Parameters
+        ----------
+        among : sequence of int, optional
+            The actuators considered (default: all).
+
+        Examples
+        --------
+        >>> ac = load_aircraft("aerosonde")
+        >>> ac.mirrored_partners()
+        {1: 2, 2: 1, 3: 4, 4: 3}
+        >>> ac.mirrored_partners(among=(0, 1, 2, 5))
+        {1: 2, 2: 1}
+        """
+        names = self.actuator_names
+        among = set(range(len(names)) if among is None else (int(j) for j in among))
+        return {j: names.index(a.mirror) for j, a in enumerate(self.actuators)
+                if a.mirror is not None and j in among and names.index(a.mirror) in among}
+
 
 def aircraft_root() -> Path:
     """The default aircraft search folder.
@@ -199,6 +235,60 @@ def aircraft_dir(name_or_path: str | Path) -> Path:
     )
 
 
+def _is_bare_name(text: str) -> bool:
+    """A folder name under the aircraft root, not a path (no separator, no ``.``/``~`` start)."""
+    return bool(text) and not any(c in text for c in "/\\") and not text.startswith((".", "~"))
+
+
+def resolve_aircraft(value: str | Path, where: str = "--aircraft", base: str | Path | None = None) -> str:
+    """An aircraft option or key as the name of a folder under the aircraft root, or as an absolute path.
+
+    A bare name (no path separator) that is a folder under :func:`aircraft_root` stays a name; anything
+    else is a path, read from ``base`` when relative (default: the current folder) and returned absolute
+    (or as the name, when it is a folder directly under the aircraft root).
+
+    Parameters
+    ----------
+    value : str or Path
+        What the user gave: ``"aerosonde"`` or ``"../my-plane"``.
+    where : str
+        The option or key, for the message (e.g. ``"--aircraft"``, ``"scenario s.toml: aircraft"``).
+    base : str or Path, optional
+        The folder relative paths are read from (a scenario's folder); default the current folder.
+
+    Returns
+    -------
+    str
+        The name, or the absolute path of the folder.
+
+    Raises
+    ------
+    UserInputError
+        Neither a folder under the aircraft root nor an existing folder; the message names ``where``.
+    """
+    text = str(value)
+    root = aircraft_root()
+    if not text.strip():
+        raise UserInputError(f"{where}: empty; give an aircraft name (a folder under {root}, e.g. "
+                             f"{DEFAULT_AIRCRAFT!r}) or the path of a folder that holds aircraft.toml")
+    if _is_bare_name(text) and (root / text).is_dir():
+        return text
+    p = Path(text).expanduser()
+    if not p.is_absolute():
+        p = Path(os.path.normpath(Path(base if base is not None else Path.cwd()) / p))
+    if p.is_dir():
+        p = p.resolve()
+        if root.is_dir() and p.parent == root.resolve():  # aircraft/aerosonde is the name aerosonde
+            return p.name
+        return str(p)
+    from_where = f" (relative paths are read from {base})" if base is not None else ""
+    raise UserInputError(
+        f"{where}: no aircraft folder {text!r}: neither a folder under {root} nor the folder {p}{from_where}; "
+        f"give the name of a folder under {root} (e.g. {DEFAULT_AIRCRAFT!r}) or the path of a folder that holds "
+        "aircraft.toml"
+    )
+
+
 #: Upper bounds of the aircraft file's numbers (a small fixed-wing UAV; anything above is a typo).
 _LIMITS = {
     "mass_kg": 1e4, "Jx_kgm2": 1e5, "Jy_kgm2": 1e5, "Jz_kgm2": 1e5, "wing_area_m2": 1e3, "wing_span_m": 100.0,
@@ -230,11 +320,29 @@ def _check_unknown(table: dict, allowed, where: str) -> None:
     known_keys(table, sorted(allowed), where)
 
 
+def _mirror_by_name(name: str) -> str | None:
+    """``x_left`` for ``x_right`` and back, among :data:`ACTUATOR_NAMES` (an aircraft file that declares no mirror)."""
+    for a, b in (("_right", "_left"), ("_left", "_right")):
+        if name.endswith(a) and name[:-len(a)] + b in ACTUATOR_NAMES:
+            return name[:-len(a)] + b
+    return None
+
+
 def _actuator(tables: dict, name: str) -> ActuatorLimits:
     where = f"actuators.{name}"
     if name not in tables:
         raise UserInputError(f"[{where}]: missing; every one of {', '.join(ACTUATOR_NAMES)} needs a table")
     t = tables[name]
+    kind = t.get("kind", "engine" if name == "throttle" else "surface")
+    if kind != ("engine" if name == "throttle" else "surface"):
+        raise UserInputError(f"[{where}].kind: {kind!r} is not this actuator's kind; the {name} is "
+                             f"{'an engine' if name == 'throttle' else 'a surface'}: remove the key or write "
+                             f"kind = \"{'engine' if name == 'throttle' else 'surface'}\"")
+    mirror = t.get("mirror")
+    if mirror is not None and (not isinstance(mirror, str) or mirror not in ACTUATOR_NAMES or mirror == name):
+        raise UserInputError(f"[{where}].mirror: {mirror!r} is not another actuator of this aircraft; name one of "
+                             f"{', '.join(a for a in ACTUATOR_NAMES if a != name)}, or remove the key")
+    t = {k: v for k, v in t.items() if k not in ("kind", "mirror")}
     if name == "throttle":
         _check_unknown(t, {"min", "max", "rate_limit_per_s", "time_constant_s"}, where)
         lo = number(t.get("min"), f"{where}.min", lo=0.0, hi=1.0, fix="the throttle is a fraction 0..1") \
@@ -253,7 +361,7 @@ def _actuator(tables: dict, name: str) -> ActuatorLimits:
     if not lo < hi:
         raise UserInputError(f"[{where}]: min must be below max (got {lo} >= {hi})")
     tau = _number(t, "time_constant_s", where, positive=True)
-    return ActuatorLimits(name, lo, hi, rate, tau)
+    return ActuatorLimits(name, lo, hi, rate, tau, kind=kind, mirror=mirror)
 
 
 def load_aircraft(name_or_path: str | Path = DEFAULT_AIRCRAFT) -> AircraftParams:
@@ -327,6 +435,12 @@ def load_aircraft(name_or_path: str | Path = DEFAULT_AIRCRAFT) -> AircraftParams
     act_t = _table(doc, "actuators")
     _check_unknown(act_t, set(ACTUATOR_NAMES), "actuators")
     actuators = tuple(_actuator(act_t, n) for n in ACTUATOR_NAMES)
+    if not any("mirror" in act_t[n] for n in ACTUATOR_NAMES):  # a file from before the key: x_right <-> x_left
+        actuators = tuple(replace(a, mirror=_mirror_by_name(a.name)) for a in actuators)
+    for a in actuators:
+        if a.mirror is not None and actuators[ACTUATOR_NAMES.index(a.mirror)].mirror != a.name:
+            raise UserInputError(f"[actuators.{a.mirror}].mirror: {a.name} names {a.mirror} as its mirror, so "
+                                 f"{a.mirror} must name {a.name}: add mirror = \"{a.name}\" there")
 
     return AircraftParams(
         name=name,

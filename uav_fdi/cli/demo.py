@@ -9,8 +9,11 @@ def _run_demo(args) -> int:
     from uav_fdi.studies.demo import run_demo
     from uav_fdi.validation import output_path
 
+    from uav_fdi.aircraft.params import resolve_aircraft
+
+    aircraft = None if args.aircraft is None else resolve_aircraft(args.aircraft, "--aircraft")  # before any output
     out = output_path(args.out_dir, "--out-dir", folder=True)
-    run_demo(backend=args.backend, out_dir=out, ftc=args.ftc)
+    run_demo(backend=args.backend, out_dir=out, ftc=args.ftc, aircraft=aircraft, uncalibrated=args.uncalibrated)
     return 0
 
 
@@ -22,6 +25,11 @@ def register(sub) -> None:
                                    "--out-dir and print the summary.")
     p.add_argument("--backend", choices=["builtin", "jsbsim"], default=None,
                    help="dynamics back-end (default: the scenario's, jsbsim)")
+    p.add_argument("--aircraft", default=None, metavar="NAME|DIR",
+                   help="aircraft folder name (under aircraft/) or path (default: the scenario's, aerosonde)")
+    p.add_argument("--uncalibrated", action="store_true",
+                   help="run the diagnosis of an aircraft that was never calibrated on placeholder thresholds "
+                        "(refused without it; every output then says so)")
     p.add_argument("--out-dir", default="logs/demo", help="output folder (default logs/demo)")
     p.add_argument("--ftc", action="store_true",
                    help="fly it a third time with [ftc] reconfigure = true and add its figures (docs/ftc.md)")

@@ -9,8 +9,10 @@ Sources of the linear model (one of):
 * ``--trim FILE``: a trim JSON (keys ``state_names``, ``input_names``, ``A``,
   ``B``; C = I unless ``--measured-states``); designs the paper's two
   observers (``--unknown-inputs`` designs one observer instead);
-* ``--backend B --airspeed-mps V --altitude-m H``: trims and linearises on
-  the fly through :func:`uav_fdi.linear.trim.trim_and_linearize`;
+* ``--backend B --airspeed-mps V --altitude-m H [--aircraft NAME|DIR]``: trims and linearises on
+  the fly through :func:`uav_fdi.linear.linearize.trim_and_linearize` (the aircraft: a folder name
+  under ``aircraft/`` or a path, default aerosonde); with ``--trim FILE``, ``--aircraft`` checks that
+  the file was made for that aircraft;
 * ``--system FILE.json``: a user's linear system with ``A``, ``B``,
   optional ``C`` (default I) and either ``G`` (then all of B is known) or the
   unknown inputs from ``--unknown-inputs NAMES`` / ``--G-columns I,J``.
@@ -35,6 +37,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
 
@@ -107,6 +111,9 @@ def register(subparsers):
     src = p.add_argument_group("linear model (choose one source)")
     src.add_argument("--trim", metavar="FILE", help="trim JSON with A, B, state_names, input_names")
     src.add_argument("--backend", metavar="B", help="trim on the fly with this aircraft backend")
+    src.add_argument("--aircraft", metavar="NAME|DIR", default=None,
+                     help="with --backend: the aircraft to trim (folder name under aircraft/ or path; default "
+                          "aerosonde); with --trim: check the file was made for it")
     src.add_argument("--airspeed-mps", type=float, metavar="V", help="trim airspeed (m/s)")
     src.add_argument("--altitude-m", type=float, metavar="H", default=None,
                      help="trim altitude (m), default 100")
@@ -335,6 +342,35 @@ def _smo_text_report(designs, stream):
                   + "\n")
 
 
+def _model(args, tmp_dir):
+    """The linear model of the options (:func:`load_system`), with ``--aircraft`` applied."""
+    keys = ("trim", "backend", "system", "airspeed_mps", "altitude_m", "unknown_inputs", "G_columns",
+            "measured_states")
+    kw = {k: getattr(args, k, None) for k in keys}
+    aircraft = getattr(args, "aircraft", None)
+    sources = [s for s in ("trim", "backend", "system") if kw[s]]
+    if aircraft is not None and len(sources) == 1:
+        if kw["system"]:
+            raise UserInputError("--aircraft: only applies with --backend B (the aircraft to trim) or --trim FILE "
+                                 "(checked against it), not with --system; drop --aircraft")
+        from uav_fdi.cli.trim import check_trim_aircraft
+
+        if kw["trim"]:
+            check_trim_aircraft(kw["trim"], aircraft)
+        else:
+            from uav_fdi.aircraft.params import resolve_aircraft
+            from uav_fdi.linear.linearize import trim_and_linearize
+
+            if kw["airspeed_mps"] is None:
+                raise UserInputError("--backend needs --airspeed-mps V (and optionally --altitude-m H)")
+            lm = trim_and_linearize(backend=kw["backend"], airspeed_mps=kw["airspeed_mps"],
+                                    altitude_m=100.0 if kw["altitude_m"] is None else kw["altitude_m"],
+                                    aircraft=resolve_aircraft(aircraft, "--aircraft"))
+            # load_system reads a model from a trim file: this aircraft's, written where nothing else looks
+            kw.update(trim=lm.save(Path(tmp_dir) / "trim.json"), backend=None, airspeed_mps=None, altitude_m=None)
+    return load_system(**kw, method=getattr(args, "method", "uidfo") or "uidfo")
+
+
 def run(args, stdout=None):
     """Run ``design`` with parsed arguments; returns the exit code (0).
 
@@ -354,15 +390,16 @@ def run(args, stdout=None):
     """
     stream = sys.stdout if stdout is None else stdout
     if getattr(args, "method", "uidfo") == "smo-robust":
+        if getattr(args, "aircraft", None) is not None:
+            raise UserInputError("--aircraft: not used by --method smo-robust (a --system model); drop --aircraft")
         return run_robust(args, stream)
     _check_method_options(args)
     if getattr(args, "bode", None):
         from uav_fdi.validation import output_path
 
         output_path(args.bode, "--bode", overwrite=True)  # before the design
-    model = load_system(**{k: getattr(args, k, None) for k in ("trim", "backend", "system", "airspeed_mps", "altitude_m",
-                                                                "unknown_inputs", "G_columns", "measured_states")},
-                        method=getattr(args, "method", "uidfo") or "uidfo")
+    with tempfile.TemporaryDirectory(prefix="uav-fdi-design-") as tmp:
+        model = _model(args, tmp)
     if getattr(args, "method", "uidfo") == "smo":
         designs = _smo_designs(model, args)
         if args.json:

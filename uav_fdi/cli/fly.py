@@ -1,7 +1,7 @@
 """The ``uav-fdi fly`` sub-command: fly a scenario file, write a log, report.
 
-``uav-fdi fly SCENARIO.toml [--backend B] [--log-dir DIR] [--json] [--mavlink OUT] [--telemetry OUT]
-[--sysid N] [--status-rate-hz HZ] [--heartbeat-hz HZ] [--telemetry-rate-hz HZ] [--realtime [--speed X]]``
+``uav-fdi fly SCENARIO.toml [--backend B] [--aircraft NAME|DIR] [--log-dir DIR] [--json] [--mavlink OUT]
+[--telemetry OUT] [--sysid N] [--status-rate-hz HZ] [--heartbeat-hz HZ] [--telemetry-rate-hz HZ] [--realtime [--speed X]]``
 
 Text output: one line per figure; ``--json``: exactly one JSON object with
 ``scenario``, ``backend``, ``duration_s``, ``max_abs_tracking_error``
@@ -40,6 +40,12 @@ def register(subparsers) -> None:
     p.add_argument("scenario", help="scenario TOML file (examples in scenarios/)")
     p.add_argument("--backend", choices=list(BACKENDS), default=None,
                    help="dynamics back-end, overriding the scenario's `backend`")
+    p.add_argument("--aircraft", default=None, metavar="NAME|DIR",
+                   help="aircraft folder name (under aircraft/) or path, overriding the scenario's `aircraft` "
+                        "(whose relative paths are read from the scenario's folder)")
+    p.add_argument("--uncalibrated", action="store_true",
+                   help="fly the diagnosis of an aircraft that was never calibrated on the package's placeholder "
+                        "thresholds (refused without it; every output then says so)")
     p.add_argument("--log-dir", default=None, help="folder for the log files (default: logs/ in the current folder)")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object instead of text")
     m = p.add_argument_group("MAVLink", "status and telemetry streams (docs/mavlink.md); each also writes a .tlog "
@@ -113,7 +119,14 @@ def run(args) -> int:
     from uav_fdi.runtime.loop import check_log_dir
 
     check_options(args)
-    sc = load_scenario(args.scenario)
+    sc = load_scenario(args.scenario, aircraft=args.aircraft)
+    if args.uncalibrated:
+        from uav_fdi.runtime.scenario import with_diagnosis
+
+        sc = with_diagnosis(sc, uncalibrated=True)
+    from uav_fdi.runtime.loop import check_calibrated
+
+    check_calibrated(sc)
     for v, where in ((args.status_rate_hz, "--status-rate-hz"), (args.heartbeat_hz, "--heartbeat-hz"),
                      (args.telemetry_rate_hz, "--telemetry-rate-hz")):
         if v is not None:

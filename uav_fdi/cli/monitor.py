@@ -1,6 +1,12 @@
 """The ``uav-fdi monitor`` sub-command: diagnose from a telemetry stream, emit the status stream.
 
-``uav-fdi monitor --telemetry CONNECTION [--mavlink OUT] [--trim FILE] [--tlog FILE] [--rate-hz HZ] [--json]``
+``uav-fdi monitor --telemetry CONNECTION [--mavlink OUT] [--trim FILE] [--aircraft NAME|DIR] [--tlog FILE]
+[--rate-hz HZ] [--json]``
+
+The aircraft (its limits and ``fdi.toml``) is the trim file's: the folder it records (``aircraft_folder``,
+written by ``uav-fdi trim --aircraft DIR --out FILE``), or for older files the folder of its ``aircraft``
+name under ``aircraft/``.  ``--aircraft`` names it explicitly; a trim file made for another aircraft is
+an error.
 
 ``CONNECTION`` is a ``.tlog`` file (replayed as fast as it reads) or
 ``udpin:HOST:PORT`` (live; waits up to ``--wait-s`` for the first datagram, ends
@@ -51,6 +57,12 @@ def register(subparsers) -> None:
     p.add_argument("--tlog", metavar="FILE", default=None, help="also write the status stream to this new .tlog")
     p.add_argument("--trim", metavar="FILE", default=None,
                    help="linear model the observers are designed on (default: trim/builtin_25mps_100m.json)")
+    p.add_argument("--uncalibrated", action="store_true",
+                   help="monitor an aircraft that was never calibrated on the package's placeholder thresholds "
+                        "(refused without it; every output then says so)")
+    p.add_argument("--aircraft", default=None, metavar="NAME|DIR",
+                   help="aircraft folder name (under aircraft/) or path; must be the one the --trim file was made "
+                        "for (default: the trim file's)")
     p.add_argument("--rate-hz", type=float, default=None,
                    help="telemetry rate; observers are discretised at it (default: inferred from the stream)")
     p.add_argument("--hold-s", type=float, default=0.25,
@@ -119,6 +131,9 @@ def run(args) -> int:
                              "with --trim FILE (write it with `uav-fdi trim --airspeed-mps 25 --altitude-m 100 "
                              "--out trim.json`)")
     lm = load_linear_model(trim)
+    from uav_fdi.cli.trim import check_trim_aircraft
+
+    aircraft = check_trim_aircraft(trim, args.aircraft)
     out = open_output(args.mavlink, "--mavlink")
     status, tlog = None, None
     if args.tlog:
@@ -129,7 +144,8 @@ def run(args) -> int:
     # a replay prints its warnings after the replay: none before an error line
     buffered = io.StringIO() if source[0] == "tlog" else None
     mon = TelemetryMonitor(lm, rate_hz=args.rate_hz, hold_s=args.hold_s, source_system=args.sysid, status=status,
-                           warnings=None if buffered is None else WarningLog(stream=buffered))
+                           warnings=None if buffered is None else WarningLog(stream=buffered), aircraft=aircraft,
+                           uncalibrated=args.uncalibrated)
     try:
         res = run_tlog(mon, source[1]) if source[0] == "tlog" else run_udp(mon, source[1], source[2],
                                                                            timeout_s, wait_s)
@@ -144,6 +160,7 @@ def run(args) -> int:
         sys.stderr.write(buffered.getvalue())
     res["telemetry"] = str(args.telemetry)
     res["trim"] = str(trim)
+    res["aircraft"] = str(mon.ac.folder)
     if args.tlog:
         res["tlog"] = str(args.tlog)
     if args.json:
@@ -152,6 +169,9 @@ def run(args) -> int:
     w = sys.stdout.write
     w(f"monitor: {res['frames_processed']} samples at {res['rate_hz']:g} Hz, t = {res['first_t_s']:.2f} .. "
       f"{res['last_t_s']:.2f} s ({res['messages']} messages, {res['messages_used']} used)\n")
+    if not res["calibrated"]:
+        w(f"UNCALIBRATED aircraft {mon.ac.name} ({mon.ac.folder}): the package's placeholder thresholds (--uncalibrated); the "
+          "verdicts below are not to be trusted (run uav-fdi calibrate)\n")
     if res["detected"]:
         w(f"detected at t = {res['detection_time_s']:.2f} s (first flag {res['first_flag']})\n")
         w(f"isolated: {res['isolated']} at t = {res['isolation_time_s']:.2f} s\n" if res["isolated"] else

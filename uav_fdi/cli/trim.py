@@ -1,4 +1,11 @@
-"""``uav-fdi trim``: trim and linearise at a flight condition; report modes and isolability."""
+"""``uav-fdi trim``: trim and linearise at a flight condition; report modes and isolability.
+
+The named modes are a report: when a set of eigenvalues does not have the pattern they are named by (a
+directionally unstable airframe, ...), the report says so (``modes_unnamed`` in ``--json``) and the trim file
+is written all the same.  A trim file of an aircraft outside the aircraft root (``--aircraft DIR``) records
+the folder as ``aircraft_folder``, so that ``uav-fdi monitor`` and ``uav-fdi design`` find it
+(:func:`trim_file_aircraft`).
+"""
 
 from __future__ import annotations
 
@@ -6,19 +13,138 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from uav_fdi.errors import UserInputError
 
-__all__ = ["register"]
+__all__ = ["register", "trim_file_aircraft", "check_trim_aircraft", "trim_payload"]
 
 
-def _trim_payload(lm, backend_name: str) -> dict:
+def _aircraft_folder(aircraft) -> str | None:
+    """The absolute folder of ``aircraft`` when its name alone does not find it under the aircraft root."""
+    from uav_fdi.aircraft.params import aircraft_dir, aircraft_root, load_aircraft
+
+    folder = aircraft_dir(aircraft)
+    name = load_aircraft(folder).name
+    by_name = aircraft_root() / name
+    if by_name.is_dir() and by_name.resolve() == folder:
+        return None  # committed trim files stay free of the checkout's path
+    return str(folder)
+
+
+def trim_file_aircraft(path, data: dict | None = None) -> str:
+    """The aircraft a trim file was made for: its ``aircraft_folder``, or (older files) its ``aircraft`` name.
+
+    Parameters
+    ----------
+    path : str or Path
+        The trim file (for the messages).
+    data : dict, optional
+        Its parsed JSON; read from ``path`` when not given.
+
+    Returns
+    -------
+    str
+        The folder's absolute path, or the name of a folder under the aircraft root.
+
+    Raises
+    ------
+    UserInputError
+        The recorded folder is gone (give ``--aircraft``), or the name is not a folder under the aircraft root.
+    """
+    from uav_fdi.aircraft.params import aircraft_root
+
+    if data is None:
+        from uav_fdi.observers.system_file import read_json_object
+
+        data = read_json_object("--trim", path)
+    folder = data.get("aircraft_folder")
+    name = data.get("aircraft")
+    if folder is not None:
+        if not isinstance(folder, str) or not Path(folder).is_dir():
+            raise UserInputError(f"--trim: {path} was made for the aircraft folder {folder!r}, which does not exist "
+                                 "(moved?); give the aircraft with --aircraft NAME|DIR")
+        return str(Path(folder).resolve())
+    if not isinstance(name, str) or not name:
+        raise UserInputError(f"--trim: {path} names no aircraft (`aircraft` key); write it with `uav-fdi trim --out`")
+    if not (aircraft_root() / name).is_dir():
+        raise UserInputError(f"--trim: {path} was made for aircraft {name!r}, which is no folder under "
+                             f"{aircraft_root()}; give its folder with --aircraft DIR")
+    return name
+
+
+def check_trim_aircraft(path, aircraft, data: dict | None = None) -> str:
+    """The aircraft of the trim file ``path``, checked against ``--aircraft`` (when given).
+
+    Parameters
+    ----------
+    path : str or Path
+        The trim file.
+    aircraft : str or None
+        The ``--aircraft`` option (a name or a path), or None: the trim file's own aircraft.
+    data : dict, optional
+        The trim file's parsed JSON.
+
+    Returns
+    -------
+    str
+        A name under the aircraft root or an absolute folder: what to load the aircraft from.
+
+    Raises
+    ------
+    UserInputError
+        The trim file was made for another aircraft (by name, or by folder when it records one).
+    """
+    from uav_fdi.aircraft.params import aircraft_root, load_aircraft, resolve_aircraft
+
+    if data is None:
+        from uav_fdi.observers.system_file import read_json_object
+
+        data = read_json_object("--trim", path)
+    if aircraft is None:
+        return trim_file_aircraft(path, data)
+    given = resolve_aircraft(aircraft, "--aircraft")
+    ac = load_aircraft(given)
+    name = data.get("aircraft")
+    hint = (f"write a trim file for it with `uav-fdi trim --aircraft {aircraft} --airspeed-mps V --altitude-m H "
+            "--out FILE` and give it with --trim FILE, or drop --aircraft")
+    if name != ac.name:
+        raise UserInputError(f"--aircraft: {aircraft} is aircraft {ac.name!r}, but the trim file {path} was made for "
+                             f"aircraft {name!r}; {hint}")
+    folder = data.get("aircraft_folder")
+    if isinstance(folder, str):  # a recorded folder that is gone (moved): the name is all there is to check
+        made_for = Path(folder).resolve() if Path(folder).is_dir() else None
+    else:  # older files and in-tree aircraft: the folder of that name under the aircraft root
+        by_name = aircraft_root() / str(name)
+        made_for = by_name.resolve() if by_name.is_dir() else None
+    if made_for is not None and made_for != ac.folder.resolve():
+        raise UserInputError(f"--aircraft: {aircraft} is the folder {ac.folder}, but the trim file {path} was made "
+                             f"for the aircraft folder {made_for} (same name {name!r}); {hint}")
+    return given
+
+
+def trim_payload(lm, backend_name: str) -> dict:
+    """What ``uav-fdi trim`` reports (``--json``): the trim file's keys, the named modes, isolability.
+
+    Parameters
+    ----------
+    lm : LinearModel
+        The trim and linear model.
+    backend_name : str
+        The back-end it was trimmed on.
+
+    Returns
+    -------
+    dict
+        ``modes`` holds the modes that could be named, ``modes_unnamed`` one sentence per set that could not.
+    """
     from uav_fdi.linear.isolability import isolability_report
-    from uav_fdi.linear.modes import named_modes
+    from uav_fdi.linear.modes import try_named_modes
 
     d = lm.to_dict()
+    modes, unnamed = try_named_modes(lm.A)
     return {
         "aircraft": d["aircraft"],
         "backend": backend_name,
@@ -34,7 +160,8 @@ def _trim_payload(lm, backend_name: str) -> dict:
         "A": d["A"],
         "B": d["B"],
         "residual": d["residual"],
-        "modes": named_modes(lm.A),
+        "modes": modes,
+        "modes_unnamed": unnamed,
         "isolability": isolability_report(lm.A, lm.B),
     }
 
@@ -61,6 +188,8 @@ def _print_trim_text(payload: dict, out) -> None:
     for name, m in payload["modes"].items():
         ev = ", ".join(f"{re:.4f}{im:+.4f}j" for re, im in m["eigenvalues"])
         w(f"  {name:>12}: {ev}   wn {m['natural_frequency_rad_s']:.3f} rad/s, damping {m['damping']:.3f}\n")
+    for text in payload["modes_unnamed"]:
+        w(f"modes: {text}\n")
     iso = payload["isolability"]
     w(f"\nisolability: rank(B) {iso['rank_B']}, cond(B) {iso['cond_B']:.3g}, smallest column angle "
       f"{iso['min_column_angle_deg']:.2f} deg ({iso['min_pair']})\n")
@@ -81,12 +210,18 @@ def _cmd_trim(args) -> int:
     out = output_path(args.out, "--out", overwrite=True) if args.out else None  # checked before the trim
     lm = trim_and_linearize(args.backend, args.airspeed_mps, args.altitude_m, math.radians(args.bank_deg),
                             aircraft=args.aircraft)
+    payload = trim_payload(lm, args.backend)  # never fails on the modes: they are a report
     if out is not None:
+        from uav_fdi.linear.linearize import readable_json
+
+        d = lm.to_dict()
+        folder = _aircraft_folder(args.aircraft)
+        if folder is not None:
+            d["aircraft_folder"] = folder
         try:
-            lm.save(out)
+            Path(out).write_text(readable_json(d) + "\n")
         except OSError as exc:
             raise UserInputError(f"--out: cannot write {out} ({exc.strerror}); choose another path") from None
-    payload = _trim_payload(lm, args.backend)
     if args.json:
         sys.stdout.write(json.dumps(payload) + "\n")
     else:
@@ -120,7 +255,8 @@ def register(sub) -> None:
     p.add_argument("--altitude-m", type=_positive("--altitude-m"), required=True, help="altitude above sea level, m")
     p.add_argument("--bank-deg", type=_positive("--bank-deg"), default=0.0,
                    help="bank angle of a steady level turn, deg (default 0: straight and level)")
-    p.add_argument("--aircraft", default="aerosonde", help="aircraft folder name or path (default: aerosonde)")
+    p.add_argument("--aircraft", default="aerosonde",
+                   help="aircraft folder name or path (default: aerosonde); a path is recorded in the --out file")
     p.add_argument("--json", action="store_true", help="print exactly one JSON object instead of text")
     p.add_argument("--out", help="also write the trim point and linear model to this JSON file")
     p.set_defaults(func=_cmd_trim)

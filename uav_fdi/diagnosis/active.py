@@ -77,7 +77,7 @@ import numpy as np
 from uav_fdi.errors import UserInputError
 from uav_fdi.validation import known_keys, number
 
-__all__ = ["MIN_SERVO_GAIN", "ActiveSettings", "parse_active_table", "mirrored_partners", "segment_samples", "demodulation_matrix", "probe_responses",
+__all__ = ["MIN_SERVO_GAIN", "ActiveSettings", "parse_active_table", "segment_samples", "demodulation_matrix", "probe_responses",
            "ProbePlan", "design_probe", "ActiveIsolation", "VERDICTS", "G0"]
 
 #: Standard gravity, m/s^2.
@@ -150,23 +150,6 @@ def parse_active_table(value, where: str = "[diagnosis.active]") -> dict:
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise UserInputError(f"{where}.{key}: expected a number in ({lo:g}, {hi:g}] {unit}, got {v!r}")
             out[key] = number(v, f"{where}.{key}", lo=lo, lo_open=True, hi=hi, unit=unit)
-    return out
-
-
-def mirrored_partners(names, among=None) -> dict:
-    """Index -> index of the mirrored partner (``x_right`` <-> ``x_left``), over the actuators ``among``.
-
-    >>> mirrored_partners(("throttle", "aileron_right", "aileron_left", "rudder"))
-    {1: 2, 2: 1}
-    """
-    names = list(names)
-    among = range(len(names)) if among is None else among
-    out = {}
-    for j in among:
-        n = names[j]
-        for a, b in (("_right", "_left"), ("_left", "_right")):
-            if n.endswith(a) and n[:-len(a)] + b in names and names.index(n[:-len(a)] + b) in among:
-                out[j] = names.index(n[:-len(a)] + b)
     return out
 
 
@@ -346,7 +329,8 @@ class ActiveIsolation:
     names : sequence of str, optional
         Actuator names, input order (default: the linear model's ``input_names``).
     partners : dict, optional
-        Mirrored partners by index (default: :func:`mirrored_partners` of ``names``).
+        Mirrored partners by index (default: the aircraft's declared mirrors,
+        :meth:`~uav_fdi.aircraft.params.AircraftParams.mirrored_partners`, among the probed actuators).
     """
 
     _ROWS = ("_acc", "_acc_u", "_cov", "_w", "offset", "_amp", "_dir", "_k0", "_probing", "_clipped")
@@ -363,8 +347,8 @@ class ActiveIsolation:
             gain = np.abs(1.0 / (1.0 + 1j * self.w * np.asarray(ac.time_constants_s, float)))
             probe_actuators = np.flatnonzero(gain >= MIN_SERVO_GAIN)
         self.probe_actuators = tuple(int(j) for j in probe_actuators)
-        #: mirrored partners by index (``x_right`` <-> ``x_left``), the pre-alarm probes' pairs
-        self.partners = mirrored_partners(self.names, self.probe_actuators) if partners is None else dict(partners)
+        #: mirrored partners by index (declared in aircraft.toml), the pre-alarm probes' pairs
+        self.partners = ac.mirrored_partners(self.probe_actuators) if partners is None else dict(partners)
         self.u_min, self.u_max = np.asarray(ac.u_min, float), np.asarray(ac.u_max, float)
         self.time_constants_s = np.asarray(ac.time_constants_s, float)
         self._servo = 1.0 / (1.0 + 1j * self.w * self.time_constants_s)

@@ -68,7 +68,7 @@ class TelemetryMonitor:
     Parameters
     ----------
     lm : LinearModel
-        Design model (a committed ``trim/*.json``); the aircraft is ``lm.trim.aircraft``.
+        Design model (a committed ``trim/*.json``).
     config : DiagnosisConfig or None
         Default: the aircraft's committed ``fdi.toml``.
     rate_hz : float or None
@@ -90,21 +90,46 @@ class TelemetryMonitor:
         A prebuilt diagnosis (its rate is the telemetry rate); it is reset here.
     keep_history : bool
         Keep ``t, u_hat, residual, mu`` of every processed sample in :attr:`history`.
+    aircraft : str, Path or None
+        The aircraft: a folder name under ``aircraft/`` or a folder path (a trim file's ``aircraft_folder``,
+        ``monitor --aircraft``); its ``aircraft.toml`` must name ``lm.trim.aircraft``.  Default: the folder
+        named ``lm.trim.aircraft`` under the aircraft root.
+    uncalibrated : bool
+        With no ``config``: run on the package's placeholder thresholds when the aircraft has no calibration
+        (``monitor --uncalibrated``); without it such an aircraft is refused.  The result's ``calibrated`` and
+        the status stream say so.
     """
 
     def __init__(self, lm=None, config=None, rate_hz=None, hold_s: float = 0.25, reorder_frames: int = 5,
                  max_jump_s: float = 2.0, source_system=None, source_component: int = TELEMETRY_COMPONENT,
-                 status=None, warnings: WarningLog | None = None, diagnosis=None, keep_history: bool = True):
+                 status=None, warnings: WarningLog | None = None, diagnosis=None, keep_history: bool = True,
+                 aircraft=None, uncalibrated: bool = False):
+        import dataclasses
+
         from uav_fdi.aircraft.params import load_aircraft
         from uav_fdi.diagnosis.config import load_fdi_defaults
 
         self.diag = diagnosis
         self.lm = lm if diagnosis is None else diagnosis.lm
-        self.ac = load_aircraft(self.lm.trim.aircraft) if diagnosis is None else None
-        self.config = (config or load_fdi_defaults(self.ac.folder)) if diagnosis is None else diagnosis.config
-        if diagnosis is None and self.config.active_isolation:  # a telemetry monitor cannot excite the aircraft
-            import dataclasses
+        self.ac = load_aircraft(self.lm.trim.aircraft if aircraft is None else aircraft) if diagnosis is None else None
+        if self.ac is not None and self.ac.name != self.lm.trim.aircraft:
+            from uav_fdi.errors import UserInputError
 
+            raise UserInputError(f"aircraft: {aircraft} is aircraft {self.ac.name!r}, but the design model was made "
+                                 f"for {self.lm.trim.aircraft!r}; give the trim file of this aircraft "
+                                 "(`uav-fdi trim --aircraft ... --out FILE`)")
+        if diagnosis is not None:
+            self.config = diagnosis.config
+        elif config is not None:
+            self.config = config
+        else:  # the aircraft's own calibration, or the user's consent to placeholders
+            from uav_fdi.diagnosis.config import require_calibration
+
+            self.config = require_calibration(dataclasses.replace(load_fdi_defaults(self.ac.folder),
+                                                                  uncalibrated=bool(uncalibrated)), self.ac.folder)
+        if status is not None:
+            status.uncalibrated = not self.config.calibrated
+        if diagnosis is None and self.config.active_isolation:  # a telemetry monitor cannot excite the aircraft
             self.config = dataclasses.replace(self.config, active_isolation=False)
         # the accelerometer part is needed only when the throttle channel is the parity equation
         self.parts = PARTS if self.config.throttle_channel == "accelerometer" else \
@@ -395,6 +420,7 @@ class TelemetryMonitor:
             "warnings": dict(self.warnings.counts),
             "held_parts": dict(self.held_parts),
             "suspensions_s": [list(s) for s in self.suspensions],
+            "calibrated": self.config.calibrated,
             "detected": self.detected_at_s is not None,
             "detection_time_s": self.detected_at_s,
             "first_flag": self.first_flag,

@@ -57,7 +57,7 @@ from uav_fdi.runtime.scenario import ACCEL_BIAS_KEYS, BIAS_KEYS, Scenario
 from uav_fdi.validation import writable_folder
 
 __all__ = ["FlightResult", "fly", "flight_summary", "write_flight_log", "check_log_dir", "log_stem", "build_plant",
-           "trim_plant", "build_autopilot", "loop_results",
+           "trim_plant", "build_autopilot", "loop_results", "check_calibrated",
            "SETTLE_S", "tracking_errors", "sensor_bias", "accel_bias", "departed", "departure_message",
            "RECORDED"]
 
@@ -135,6 +135,25 @@ def build_plant(sc: Scenario, backend: str):
                 from None
         return JSBSimBackend(sc.aircraft, rate_hz=sc.rate_hz, turbulence=sc.turbulence, seed=sc.seed), None
     raise UserInputError(f"backend: unknown back-end {backend!r}; choose 'builtin' or 'jsbsim'")
+
+
+def check_calibrated(sc: Scenario) -> None:
+    """Refuse, before anything is written, a scenario whose diagnosis would run on placeholder thresholds.
+
+    :class:`~uav_fdi.errors.UserInputError` unless the scenario's aircraft has its own calibration, its
+    diagnosis is off, or it says ``[diagnosis] uncalibrated = true``
+    (:func:`~uav_fdi.diagnosis.config.require_calibration`; :func:`fly` checks the same when it builds the
+    diagnosis).
+
+    Parameters
+    ----------
+    sc : Scenario
+        A parsed scenario.
+    """
+    from uav_fdi.diagnosis.config import load_fdi_defaults, require_calibration, with_overrides
+
+    require_calibration(with_overrides(load_fdi_defaults(sc.aircraft), sc.extensions.get("diagnosis", {})),
+                        sc.aircraft)
 
 
 def build_diagnosis(sc: Scenario, plant, x0, u0, config=None):

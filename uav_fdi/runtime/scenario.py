@@ -4,7 +4,8 @@
 
     name = "climb-and-turn"
     backend = "jsbsim"            # or "builtin"
-    aircraft = "aerosonde"        # optional (default aerosonde)
+    aircraft = "aerosonde"        # optional (default aerosonde): a folder under aircraft/ (or
+                                  # $UAV_FDI_AIRCRAFT_PATH), or a path, relative to this file's folder
     duration_s = 60.0
     rate_hz = 100.0               # optional (default 100)
     seed = 1                      # optional (default 0)
@@ -23,6 +24,11 @@
     [[command]]                   # reference changes, time-ordered
     t_s = 10.0
     airspeed_mps = 27.0           # any of airspeed_mps, altitude_m, bank_deg
+
+Paths in a scenario file are read from the file's folder, not from the current one: ``aircraft``, when
+it is not the name of a folder under the aircraft root (:func:`~uav_fdi.aircraft.params.aircraft_root`),
+is such a path (the scenario's only path key; logs go to ``fly --log-dir``).  The parsed
+:attr:`Scenario.aircraft` is the name or the folder's absolute path.
 
 Validation is strict: an unknown key, a wrong type, an unknown back-end, a
 command after ``duration_s``, a non-positive airspeed ... raise
@@ -46,14 +52,14 @@ import copy
 
 import math
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
 from uav_fdi.errors import UserInputError
 from uav_fdi.validation import MAX_AIRSPEED_MPS, MAX_ALTITUDE_M, MAX_FLIGHT_NAME_LEN, check_name, known_keys, read_bytes
 
-__all__ = ["Scenario", "Command", "load_scenario", "parse_scenario", "register_table", "BACKENDS", "DEFAULT_RATE_HZ",
+__all__ = ["Scenario", "Command", "load_scenario", "with_diagnosis", "parse_scenario", "register_table", "BACKENDS", "DEFAULT_RATE_HZ",
            "TURBULENCE_LEVELS", "SCHEDULES", "AIRSPEED_LOOPS"]
 
 BACKENDS = ("builtin", "jsbsim")
@@ -202,8 +208,19 @@ class _Ctx:
         return v
 
 
-def parse_scenario(doc: dict, source="<dict>") -> Scenario:
-    """Validate a parsed TOML document and build the :class:`Scenario`."""
+def parse_scenario(doc: dict, source="<dict>", base_dir=None) -> Scenario:
+    """Validate a parsed TOML document and build the :class:`Scenario`.
+
+    Parameters
+    ----------
+    doc : dict
+        The document, shaped like a scenario file.
+    source : str
+        Where it came from, for the messages.
+    base_dir : str or Path, optional
+        The folder a relative ``aircraft`` path is read from (a scenario file's folder); default the
+        current folder.
+    """
     c = _Ctx(source)
     allowed = _TOP_KEYS + tuple(_EXTENSIONS)
     c.unknown(doc, allowed, "")
@@ -213,7 +230,7 @@ def parse_scenario(doc: dict, source="<dict>") -> Scenario:
     except UserInputError as exc:
         c.fail("name", str(exc).split(": ", 1)[1])
     backend = c.string(doc, "backend", "", choices=BACKENDS, default="builtin")
-    aircraft = c.string(doc, "aircraft", "", default="aerosonde")
+    aircraft = _aircraft(c, doc, source, base_dir)
     duration = c.number(doc, "duration_s", "", required=True, positive=True, unit="s")
     rate = c.number(doc, "rate_hz", "", default=DEFAULT_RATE_HZ, lo=MIN_RATE_HZ, hi=MAX_RATE_HZ, unit="Hz")
     if duration * rate > MAX_STEPS:
@@ -326,6 +343,16 @@ def parse_scenario(doc: dict, source="<dict>") -> Scenario:
     )
 
 
+def _aircraft(c: _Ctx, doc: dict, source, base_dir) -> str:
+    """The ``aircraft`` key: a name under the aircraft root, or a path from ``base_dir`` made absolute."""
+    from uav_fdi.aircraft.params import resolve_aircraft
+
+    if "aircraft" not in doc:  # the default: loaded (and checked) by the flight, as before
+        return "aerosonde"
+    value = c.string(doc, "aircraft", "")
+    return resolve_aircraft(value, f"scenario {source}: aircraft", base=base_dir)
+
+
 def _unit(key: str) -> str:
     for suffix, unit in (("_deg_s", "deg/s"), ("_deg", "deg"), ("_mps2", "m/s^2"), ("_mps", "m/s"), ("_m", "m")):
         if key.endswith(suffix):
@@ -348,8 +375,36 @@ def _actuator_range(aircraft: str, index: int) -> tuple[float, float]:
     return float(lo[index]), float(hi[index])
 
 
-def load_scenario(path) -> Scenario:
-    """Read and validate a scenario TOML file."""
+def with_diagnosis(sc: Scenario, **switches) -> Scenario:
+    """``sc`` with ``[diagnosis]`` switches set on top of its own (e.g. ``uncalibrated=True`` for ``--uncalibrated``).
+
+    Parameters
+    ----------
+    sc : Scenario
+        A parsed scenario.
+    **switches
+        Validated ``[diagnosis]`` switches (:func:`~uav_fdi.diagnosis.config.parse_diagnosis_table`).
+
+    Examples
+    --------
+    >>> sc = parse_scenario({"name": "s", "duration_s": 1.0, "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0}})
+    >>> with_diagnosis(sc, uncalibrated=True).extensions["diagnosis"]
+    {'uncalibrated': True}
+    """
+    return replace(sc, extensions={**sc.extensions, "diagnosis": {**sc.extensions.get("diagnosis", {}), **switches}})
+
+
+def load_scenario(path, aircraft=None) -> Scenario:
+    """Read and validate a scenario TOML file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The scenario file; its relative paths (``aircraft``) are read from its folder.
+    aircraft : str, optional
+        Replaces the file's ``aircraft`` (``fly --aircraft``): a name under the aircraft root or a path
+        from the current folder.
+    """
     p = Path(path)
     if not p.exists():
         raise UserInputError(f"scenario {p}: file not found; give the path of a .toml scenario file "
@@ -361,6 +416,10 @@ def load_scenario(path) -> Scenario:
         raise UserInputError(f"scenario {p}: not valid TOML ({exc}); fix the syntax at that line") from None
     except UnicodeDecodeError:
         raise UserInputError(f"scenario {p}: not a text file; give a UTF-8 TOML scenario file") from None
-    s = parse_scenario(doc, source=str(p))
+    if aircraft is not None:
+        from uav_fdi.aircraft.params import resolve_aircraft
+
+        doc["aircraft"] = resolve_aircraft(aircraft, "--aircraft")
+    s = parse_scenario(doc, source=str(p), base_dir=p.resolve().parent)
     s.path = p
     return s

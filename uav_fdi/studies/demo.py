@@ -42,9 +42,15 @@ def _scenario_path() -> Path:
     return repo if repo.is_file() else Path(__file__).resolve().parents[1] / "scenarios_data" / SCENARIO
 
 
-def paper_scenario():
-    """The paper's scenario (``scenarios/paper-elevator-lock.toml``)."""
-    return load_scenario(_scenario_path())
+def paper_scenario(aircraft=None):
+    """The paper's scenario (``scenarios/paper-elevator-lock.toml``).
+
+    Parameters
+    ----------
+    aircraft : str or Path, optional
+        Fly it on this aircraft (a folder name under ``aircraft/`` or a path) instead of the scenario's.
+    """
+    return load_scenario(_scenario_path(), aircraft=None if aircraft is None else str(aircraft))
 
 
 def _pyplot():
@@ -185,7 +191,8 @@ def tracking_figure(runs: dict, title: str):
     return fig
 
 
-def run_demo(backend: str | None = None, out_dir=None, stream=None, ftc: bool = False) -> dict:
+def run_demo(backend: str | None = None, out_dir=None, stream=None, ftc: bool = False, aircraft=None,
+             uncalibrated: bool = False) -> dict:
     """Fly the scenario without and with correction (and with the reconfiguration: ``ftc``); write logs and
     figures; return the summaries.
 
@@ -199,13 +206,22 @@ def run_demo(backend: str | None = None, out_dir=None, stream=None, ftc: bool = 
         Where the summary is printed; default standard output.
     ftc : bool
         Also fly the reconfiguration (a third flight and ``ftc_tracking.png``).
+    aircraft : str or Path, optional
+        The aircraft (a folder name under ``aircraft/`` or a path, ``demo --aircraft``); default the
+        scenario's (aerosonde).
+    uncalibrated : bool
+        Run the diagnosis of an aircraft without calibration on placeholders (``demo --uncalibrated``).
     """
     from uav_fdi.runtime.ftc import FtcSettings
 
     stream = stream or sys.stdout
     out = Path(out_dir) if out_dir else Path("logs") / "demo"
+    base = paper_scenario(aircraft)  # the aircraft is checked before the output folder is made
+    if uncalibrated:
+        from uav_fdi.runtime.scenario import with_diagnosis
+
+        base = with_diagnosis(base, uncalibrated=True)
     out.mkdir(parents=True, exist_ok=True)
-    base = paper_scenario()
     results = {}
     runs = [("without_correction", False, False), ("with_correction", True, False)]
     if ftc:
@@ -256,8 +272,9 @@ def _print_summary(results, w):
     p(f"  detected: t = {sec(s['detection_time_s'])} (delay {sec(s['detection_delay_s'])})\n")
     from uav_fdi.diagnosis.metrics import diagnosis_lines
 
-    for line in diagnosis_lines(s)[1:]:  # the probes and the retracted alarms
-        p(f"  {line.strip()}\n")
+    for line in diagnosis_lines(s):  # the calibration warning, the probes and the retracted alarms
+        if not line.startswith("diagnosis: detected") and not line.startswith("diagnosis: nothing"):
+            p(f"  {line.strip()}\n")
     sig = " ".join(f"{name}={v}" for name, v in (s["signature"] or {}).items())
     p(f"  isolated: {s['isolated']} at t = {sec(s['isolation_time_s'])}, signature {sig or '-'}\n")
     p(f"  false alarms before onset: {s['false_alarms']}\n")
