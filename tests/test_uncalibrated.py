@@ -180,3 +180,28 @@ def test_fly_monitor_cli_uncalibrated(bare_aircraft, tmp_path):
     assert out.startswith("monitor:") and "UNCALIBRATED aircraft aerosonde (" in out and "newplane" in out
     rc, out, err = cli(argv + ["--uncalibrated", "--json"])
     assert json.loads(out)["calibrated"] is False
+
+
+def test_campaign_reads_relative_aircraft_paths_from_its_files(tmp_path):
+    """A spec's relative ``aircraft`` is read from the spec's folder, a listed scenario's from its own."""
+    from hostile import cli, copy_aircraft, dumps_toml
+
+    copy_aircraft(tmp_path / "planes" / "p1")
+    (tmp_path / "specs" / "scen").mkdir(parents=True)
+    scen = {"name": "s", "aircraft": "../../planes/p1", "duration_s": 9.0,
+            "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0}}
+    (tmp_path / "specs" / "scen" / "s.toml").write_text(dumps_toml(scen))
+    (tmp_path / "specs" / "a.toml").write_text(dumps_toml({"campaign": {"name": "a"}, "base": {
+        **scen, "aircraft": "../planes/p1"}, "sweep": {"seed": [1]}}))
+    (tmp_path / "specs" / "b.toml").write_text(dumps_toml({"campaign": {"name": "b", "scenarios": ["scen/s.toml"]}}))
+    (tmp_path / "specs" / "c.toml").write_text(dumps_toml({"campaign": {"name": "c"}, "base": {"file": "scen/s.toml"},
+                                                           "sweep": {"seed": [1]}}))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    for spec in ("a", "b", "c"):
+        rc, out, err = cli(["campaign", tmp_path / "specs" / f"{spec}.toml", "--out", tmp_path / f"out-{spec}",
+                            "--workers", "1", "--no-timeseries"], cwd=elsewhere)
+        assert rc == 0, (spec, err)
+        recs = [json.loads(x) for x in (tmp_path / f"out-{spec}" / "results.jsonl").read_text().splitlines()]
+        assert [r["summary"]["aircraft"] for r in recs if r["kind"] == "flight"] == \
+            [str((tmp_path / "planes" / "p1").resolve())]

@@ -323,6 +323,15 @@ def _fault_params(actuator: str, ftype: str) -> tuple[tuple, tuple]:
     return req + _REQUIRED.get(ftype, ()), _OPTIONAL.get(ftype, ())
 
 
+def _aircraft_key(value, where: str, folder: Path):
+    """A scenario's ``aircraft`` value read from ``folder`` (a name stays a name; a path becomes absolute)."""
+    if not isinstance(value, (str, Path)):
+        return value  # parse_scenario says what is wrong with it
+    from uav_fdi.aircraft.params import resolve_aircraft
+
+    return resolve_aircraft(value, where, base=folder)
+
+
 def _arming(sc, cache: dict):
     """(diagnosis enabled, arm_after_s, fdi file) of a parsed scenario; an uncalibrated aircraft is refused here,
     before anything flies (:func:`~uav_fdi.diagnosis.config.require_calibration`)."""
@@ -472,8 +481,12 @@ def parse_campaign(doc: dict, source="<dict>", base_dir=None, confirm=None) -> C
             if not isinstance(f, str):
                 c.fail("base.file", f"must be a scenario file path (a string), got {f!r}")
             base = _merge(_read_toml(base_dir / f, "base scenario"), b)
+            if "aircraft" in base and "aircraft" not in b:  # a base file's relative path: from the file's folder
+                base["aircraft"] = _aircraft_key(base["aircraft"], f"base scenario {f}: aircraft", (base_dir / f).parent)
         else:
             base = copy.deepcopy(b)
+        if "aircraft" in base:  # the spec's own relative path: from the spec's folder
+            base["aircraft"] = _aircraft_key(base["aircraft"], f"{source}: base.aircraft", base_dir)
         base["name"] = b.get("name", name)  # flights are named after the campaign, not the base file
         base.setdefault("backend", "builtin")
 
@@ -551,6 +564,7 @@ def parse_campaign(doc: dict, source="<dict>", base_dir=None, confirm=None) -> C
         sc = load_scenario(p)
         d = copy.deepcopy(sc.document)
         d.setdefault("backend", sc.backend)
+        d["aircraft"] = sc.aircraft  # resolved from the scenario file's folder
         flights.append((d, {"scenario": str(f)}, not (sc.extensions.get("fault") or sc.extensions.get("sensor_fault")),
                         str(p)))
 
