@@ -20,14 +20,14 @@ import sys
 import warnings
 
 from uav_fdi import __version__
-from uav_fdi.cli import (aircraft, alfa, calibrate, campaign, demo, design, fly, monitor,  # noqa: E402
-                         reproduce, trim)
+from uav_fdi.cli import (aircraft, alfa, calibrate, campaign, check, demo, design, fly,  # noqa: E402
+                         monitor, reproduce, trim)
 from uav_fdi.errors import UserInputError
 
 __all__ = ["main", "build_parser", "SUBCOMMANDS"]
 
 #: One module per sub-command, in the order ``uav-fdi --help`` lists them; each has ``register(sub)``.
-SUBCOMMANDS = (trim, aircraft, fly, design, calibrate, demo, monitor, campaign, alfa, reproduce)
+SUBCOMMANDS = (trim, aircraft, check, fly, design, calibrate, demo, monitor, campaign, alfa, reproduce)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -91,10 +91,11 @@ class LinearModel:
         The trim the model is about.
     A : ndarray (9, 9)
         State matrix (SI).
-    B : ndarray (9, 6)
-        Input matrix (SI).
+    B : ndarray (9, m)
+        Input matrix (SI): one column per actuator (six for the package's own aircraft format, m for an
+        aircraft that declares m actuators).
     state_names, input_names : tuple of str
-        Names of the states and inputs.
+        Names of the states and of B's columns (the actuators).
     state_units, input_units : tuple of str
         Their units.
     version : str
@@ -125,7 +126,7 @@ class LinearModel:
         C = np.eye(9) if C is None else np.asarray(C)
         outputs = list(self.state_names) if C.shape[0] == 9 and np.allclose(C, np.eye(9)) else None
         return control.ss(
-            self.A, self.B, C, np.zeros((C.shape[0], 6)),
+            self.A, self.B, C, np.zeros((C.shape[0], self.B.shape[1])),
             states=list(self.state_names), inputs=list(self.input_names), outputs=outputs,
         )
 
@@ -170,17 +171,23 @@ class LinearModel:
                 method=d.get("trim_method", "unknown"),
             )
             A, B = np.array(d["A"], float), np.array(d["B"], float)
+            names = tuple(str(n) for n in d.get("input_names", INPUT_NAMES))
+            units = tuple(str(n) for n in d.get("input_units", INPUT_UNITS if len(names) == 6 else ("",) * len(names)))
         except (KeyError, TypeError, ValueError) as exc:
             raise UserInputError(f"{source}: not a trim file ({exc!r} missing or malformed); write one with `uav-fdi trim --out`") from None
-        if A.shape != (9, 9) or B.shape != (9, 6):
-            raise UserInputError(f"{source}: A must be 9x9 and B 9x6, got {A.shape} and {B.shape}")
+        m = len(names)
+        if A.shape != (9, 9) or B.ndim != 2 or B.shape != (9, m) or m < 1 or len(units) != m or len(set(names)) != m:
+            raise UserInputError(f"{source}: A must be 9x9 and B 9 x m with m distinct input_names (and m "
+                                 f"input_units), got A {A.shape}, B {B.shape}, {m} names, {len(units)} units")
         for name, v in (("A", A), ("B", B), ("x", tp.x), ("u", tp.u)):
             if not np.all(np.isfinite(v)) or np.any(np.abs(v) > 1e6):
                 raise UserInputError(f"{source}: {name} holds non-finite or implausibly large entries (|.| > 1e6); "
                                      "write the file again with `uav-fdi trim --out`")
-        if tp.x.shape != (9,) or tp.u.shape != (6,):
-            raise UserInputError(f"{source}: x must have 9 entries and u 6, got {tp.x.shape} and {tp.u.shape}")
-        return cls(trim=tp, A=A, B=B, version=d.get("package_version", "unknown"))
+        if tp.x.shape != (9,) or tp.u.shape != (m,):
+            raise UserInputError(f"{source}: x must have 9 entries and u {m} (one per input name), got {tp.x.shape} "
+                                 f"and {tp.u.shape}")
+        return cls(trim=tp, A=A, B=B, input_names=names, input_units=units,
+                   version=d.get("package_version", "unknown"))
 
 
 def readable_json(d: dict) -> str:
