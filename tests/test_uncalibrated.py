@@ -205,3 +205,23 @@ def test_campaign_reads_relative_aircraft_paths_from_its_files(tmp_path):
         recs = [json.loads(x) for x in (tmp_path / f"out-{spec}" / "results.jsonl").read_text().splitlines()]
         assert [r["summary"]["aircraft"] for r in recs if r["kind"] == "flight"] == \
             [str((tmp_path / "planes" / "p1").resolve())]
+
+
+def test_a_calibration_belongs_to_the_airframe_it_was_measured_on(tmp_path):
+    """A copy of the shipped aircraft with its fdi.toml is calibrated while its physics are unchanged (a new
+    name or declared mirrors do not count); with a changed mass it is refused, naming why."""
+    import re
+
+    from hostile import copy_aircraft
+
+    d = copy_aircraft(tmp_path / "copy")
+    text = (d / "aircraft.toml").read_text()
+    (d / "aircraft.toml").write_text(text.replace('name = "aerosonde"', 'name = "copy"').replace(
+        'kind = "surface"\n', ""))
+    assert load_fdi_defaults(d).calibrated
+    (d / "aircraft.toml").write_text(re.sub(r"(?m)^mass_kg = .*$", "mass_kg = 14.0", text))
+    cfg = load_fdi_defaults(d)
+    assert not cfg.calibrated and "was calibrated on other aircraft data" in cfg.calibration_problem
+    with pytest.raises(UserInputError, match=r"aircraft copy is not calibrated \(.*fdi.toml was calibrated on other "
+                                             r"aircraft data .*edited since, or copied from another aircraft\)"):
+        fly(_scenario(d), write_log=False)

@@ -172,6 +172,23 @@ class AircraftParams:
         return np.array([a.time_constant_s for a in self.actuators])
 
     @property
+    def digest(self) -> str:
+        """A fingerprint of the aircraft's physics (``aircraft.toml`` parsed; name, description and the actuators'
+        ``kind`` and ``mirror`` left out).
+
+        A calibration records it (``fdi.toml`` ``[calibration] aircraft_digest``): thresholds measured on one
+        airframe are not taken for another's, a copy edited since or the folder of another aircraft.
+        """
+        import hashlib
+        import json
+
+        data = {k: v for k, v in self.raw.items() if k not in ("name", "description")}
+        if isinstance(data.get("actuators"), dict):  # what an actuator is called and mirrors is no physics
+            data["actuators"] = {a: {k: v for k, v in t.items() if k not in ("kind", "mirror")}
+                                 for a, t in data["actuators"].items() if isinstance(t, dict)}
+        return hashlib.sha256(json.dumps(data, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+    @property
     def actuator_names(self) -> tuple[str, ...]:
         return tuple(a.name for a in self.actuators)
 

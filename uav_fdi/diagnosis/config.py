@@ -147,6 +147,8 @@ class DiagnosisConfig:
     noise_model: dict | None = field(default=None, repr=False)  # back-end name -> NoiseModel
     # read from the aircraft's own fdi.toml (written by `uav-fdi calibrate`); False: the package's placeholders
     calibrated: bool = False
+    # why an fdi.toml that exists does not count as this aircraft's calibration (None: it does, or there is none)
+    calibration_problem: str | None = None
     # the user's explicit consent to fly the diagnosis on placeholders ([diagnosis] uncalibrated, --uncalibrated)
     uncalibrated: bool = False
     source: str = "built-in defaults"
@@ -285,6 +287,15 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
         notes=dict(doc.get("calibration", {})),
         calibrated=True,
     )
+    recorded = cfg.notes.get("aircraft_digest")
+    if recorded is not None:  # a file from before the fingerprint counts as the aircraft's own
+        from uav_fdi.aircraft.params import load_aircraft
+
+        now = load_aircraft(aircraft).digest
+        if recorded != now:
+            cfg = replace(cfg, calibrated=False, calibration_problem=(
+                f"{path} was calibrated on other aircraft data (aircraft_digest {recorded}, this aircraft.toml "
+                f"{now}: edited since, or copied from another aircraft)"))
     noise = noise_model_file(aircraft)
     if noise.exists() or noise.is_symlink():
         cfg = replace(cfg, noise_model=load_noise_model(noise))
@@ -308,8 +319,8 @@ _COMMENTS = {("sensors",): "uav_fdi.diagnosis.sensor_monitor: sensor faults told
 
 
 #: What of a calibration's notes fdi.toml keeps (the rest, e.g. every flight's record, is the report's).
-_CALIBRATION_NOTES = ("margin", "kappa_margin", "duration_s", "backends", "airspeeds_mps", "turbulence", "seeds",
-                      "kappa_needed", "wall_time_s")
+_CALIBRATION_NOTES = ("aircraft_digest", "margin", "kappa_margin", "duration_s", "backends", "airspeeds_mps",
+                      "turbulence", "seeds", "kappa_needed", "wall_time_s")
 _DESIGN_NOTES = ("surface_bandwidth_rad_s", "free_pole_rad_s", "min_margin", "min_pair")
 
 
@@ -485,7 +496,8 @@ def require_calibration(cfg: DiagnosisConfig, aircraft) -> DiagnosisConfig:
     """
     if cfg.enabled and not cfg.calibrated and not cfg.uncalibrated:
         name = Path(str(aircraft)).name
-        raise UserInputError(f"aircraft {name} is not calibrated: run uav-fdi calibrate --aircraft {aircraft} "
+        why = f" ({cfg.calibration_problem})" if cfg.calibration_problem else ""
+        raise UserInputError(f"aircraft {name} is not calibrated{why}: run uav-fdi calibrate --aircraft {aircraft} "
                              f"(it writes {fdi_file(aircraft)}); to fly the diagnosis on the package's placeholder "
                              "thresholds anyway, pass --uncalibrated (scenario: [diagnosis] uncalibrated = true), "
                              "and every output says so")
