@@ -201,11 +201,76 @@ def _print_trim_text(payload: dict, out) -> None:
           f"{'none' if not z else z}\n")
 
 
+def _imported_folder(aircraft):
+    """The folder of ``aircraft`` when it is an imported JSBSim model (``[jsbsim]``/``[[actuator]]``), else None."""
+    from uav_fdi.aircraft.jsbsim_import import is_imported_aircraft
+    from uav_fdi.aircraft.params import aircraft_dir
+
+    try:
+        folder = aircraft_dir(aircraft)
+    except UserInputError:
+        return None  # the six-actuator path reports it
+    return folder if is_imported_aircraft(folder) else None
+
+
+def _cmd_trim_imported(args, folder) -> int:
+    """``uav-fdi trim`` of an imported stock JSBSim model (m actuators; :mod:`uav_fdi.linear.stock_jsbsim`)."""
+    from uav_fdi.aircraft.jsbsim_import import load_imported_aircraft
+    from uav_fdi.linear.linearize import readable_json
+    from uav_fdi.linear.modes import try_named_modes
+    from uav_fdi.linear.stock_jsbsim import no_builtin_message, trim_and_linearize_stock
+    from uav_fdi.linear.trim import validate_condition
+    from uav_fdi.validation import output_path
+
+    ac = load_imported_aircraft(folder)
+    if args.backend != "jsbsim":
+        raise UserInputError(no_builtin_message(ac.name))
+    if args.bank_deg != 0.0:
+        raise UserInputError(f"--bank-deg: aircraft {ac.name} is an imported JSBSim model, trimmed straight and level "
+                             "only so far; drop --bank-deg")
+    validate_condition(args.airspeed_mps, args.altitude_m, 0.0)
+    out = output_path(args.out, "--out", overwrite=True) if args.out else None
+    d = trim_and_linearize_stock(ac, args.airspeed_mps, args.altitude_m)
+    if out is not None:
+        try:
+            Path(out).write_text(readable_json(d) + "\n")
+        except OSError as exc:
+            raise UserInputError(f"--out: cannot write {out} ({exc.strerror}); choose another path") from None
+    modes, unnamed = try_named_modes(np.array(d["A"]))
+    payload = dict(d, modes=modes, modes_unnamed=unnamed)
+    if args.json:
+        sys.stdout.write(json.dumps(payload) + "\n")
+        return 0
+    w = sys.stdout.write
+    fc = d["flight_condition"]
+    w(f"{d['aircraft']} (imported JSBSim model) on jsbsim: {fc['airspeed_mps']:g} m/s, {fc['altitude_m']:g} m "
+      f"(trim: {d['trim_method']})\n")
+    for n, u, v in zip(d["state_names"], d["state_units"], d["x"]):
+        w(f"  {n:>6} " + (f"{math.degrees(v):10.4f} deg" if u == "rad" else f"{v:10.4f} {u}") + "\n")
+    for n, u, v, c in zip(d["input_names"], d["input_units"], d["u"], d["actuator_commands"]):
+        w(f"  {n:>10} " + (f"{math.degrees(v):10.4f} deg" if u == "rad" else f"{v:10.4f}") +
+          f"   ({c['command']} = {c['cmd']:.4f})\n")
+    w("residual accelerations: " + ", ".join(f"{k} {v:.2e}" for k, v in d["residual"].items()) + "\n")
+    with np.printoptions(precision=4, suppress=True, linewidth=150):
+        w("A =\n" + str(np.array(d["A"])) + "\nB =\n" + str(np.array(d["B"])) + "\n")
+    for name, m in modes.items():
+        ev = ", ".join(f"{re:.4f}{im:+.4f}j" for re, im in m["eigenvalues"])
+        w(f"  {name:>12}: {ev}   wn {m['natural_frequency_rad_s']:.3f} rad/s, damping {m['damping']:.3f}\n")
+    for text in unnamed:
+        w(f"modes: {text}\n")
+    if args.out:
+        w(f"\nwrote {args.out}\n")
+    return 0
+
+
 def _cmd_trim(args) -> int:
     from uav_fdi.linear.linearize import trim_and_linearize
     from uav_fdi.linear.trim import validate_condition
     from uav_fdi.validation import output_path
 
+    imported = _imported_folder(args.aircraft)
+    if imported is not None:  # a stock JSBSim model with its own actuators: before the six-actuator path
+        return _cmd_trim_imported(args, imported)
     validate_condition(args.airspeed_mps, args.altitude_m, math.radians(args.bank_deg))
     out = output_path(args.out, "--out", overwrite=True) if args.out else None  # checked before the trim
     lm = trim_and_linearize(args.backend, args.airspeed_mps, args.altitude_m, math.radians(args.bank_deg),

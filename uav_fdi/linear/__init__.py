@@ -10,7 +10,8 @@ The package exports nothing itself (its module ``trim`` would hide a function of
   :func:`~uav_fdi.linear.linearize.trim_and_linearize`, :class:`~uav_fdi.linear.linearize.LinearModel`
   and the committed trim files;
 * :mod:`.appendix_c` -- the UAV paper's analytic Jacobians;
-* :mod:`.modes`, :mod:`.isolability` -- named flight modes, structural isolability.
+* :mod:`.stock_jsbsim` -- trim and linearise an imported stock JSBSim model (m actuators);
+* :mod:`.modes`, :mod:`.isolability` -- named flight modes, structural isolability of any actuator set.
 """
 
 __all__: list[str] = []
