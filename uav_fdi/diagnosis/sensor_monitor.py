@@ -100,11 +100,11 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from uav_fdi.batching import per_flight
+from uav_fdi.batching import clip, per_flight
 from uav_fdi.dynamics.aero import AeroModel
-from uav_fdi.dynamics.atmosphere import isa_density
-from uav_fdi.dynamics.interface import SENSOR_NAMES, SENSOR_USER_UNITS, flight_path_sine
-from uav_fdi.dynamics.one_aircraft import OneAircraft
+from uav_fdi.dynamics.atmosphere import _LAPSE, _P0, _T0, G0
+from uav_fdi.dynamics.atmosphere import _R as _R_AIR
+from uav_fdi.dynamics.interface import SENSOR_NAMES, SENSOR_USER_UNITS
 
 __all__ = ["SensorMonitor", "SensorMonitorSettings", "FAMILIES"]
 
@@ -202,11 +202,108 @@ class SensorMonitorSettings:
                 for f in fields(self)}
 
 
+#: The measured channel each complementary filter follows: the attitude (kinematic), the airspeed (thrust
+#: axis), the height (climb rate, in Z: down).
+_CF_COLS = np.array([_PHI, _THETA, _V, _Z])
+_ACCEL = len(SENSOR_NAMES) - 1
+#: What replaces an isolated sensor's reading (:meth:`SensorMonitor._regroup`): a frozen gyro's observer, a gyro
+#: minus its bias, air data from the force equations, the integrated height, an attitude minus its step, and
+#: (body-x force only) the accelerometer minus its bias.
+_FIX_OBS, _FIX_BIAS, _FIX_AIR, _FIX_Z, _FIX_ANGLE, _FIX_ACCEL = range(6)
+#: The families of the pre-alarm (all but the baro-GPS one).
+_FAST = np.array([k for k in range(len(FAMILIES)) if k != _BARO])
+#: Column layout of the first low-pass bank: force parity per hypothesis (3 x 6), M (2 x 3), the mean square
+#: second differences (10), the barometric minus GPS height.
+_LP_RHO, _LP_M, _LP_MSD, _LP_BG, _LP1 = slice(0, 18), slice(18, 24), slice(24, 34), 34, 35
+
+
+class _AeroLean:
+    """:class:`~uav_fdi.dynamics.aero.AeroModel`'s forces and moments in few array operations, at k points a flight.
+
+    The six coefficients are the static lift and drag curves (the stall blend, the induced drag) plus a part
+    linear in ``phi = (1, alpha, beta, pn, qn, rn, delta_1..6)``: one matrix product with ``W`` (12, 6),
+    assembled from the aircraft's derivatives and control model.  ``tests/test_sensor_monitor_equivalence.py``
+    checks it against ``AeroModel.forces_moments``.
+
+    Parameters
+    ----------
+    ac : AircraftParams
+    """
+
+    def __init__(self, ac):
+        aero, a = AeroModel(ac), ac.aero
+        self.ctrl = aero._ctrl
+        W = np.zeros((12, 6))
+        W[0, 2:] = a["CY0"], a["Cl0"], a["Cm0"], a["Cn0"]
+        W[1, 4] = a["Cm_alpha"]
+        W[2, 2:] = a["CY_beta"], a["Cl_beta"], 0.0, a["Cn_beta"]
+        W[3, 2:] = a["CY_p"], a["Cl_p"], 0.0, a["Cn_p"]
+        W[4, [0, 1, 4]] = a["CL_q"], a["CD_q"], a["Cm_q"]
+        W[5, 2:] = a["CY_r"], a["Cl_r"], 0.0, a["Cn_r"]
+        W[6:] = self.ctrl.T
+        self.W = W
+        self.bcb = np.array([ac.wing_span_m, ac.mean_chord_m, ac.wing_span_m])
+        self.half_S = 0.5 * ac.wing_area_m2
+        self.T_max = float(ac.max_thrust_N)
+        self.CL0, self.CL_alpha, self.CD_p = a["CL0"], a["CL_alpha"], a["CD_p"]
+        self.inv_induced = 1.0 / (math.pi * ac.oswald_efficiency * ac.aspect_ratio)
+        M, a0 = a["stall_blend_M"], a["stall_alpha0_rad"]
+        self.blend_shift, self.blend_scale = np.array([-a0, a0]), np.array([-M, M])
+        self.lq_dq = np.array([a["CL_q"], a["CD_q"]])
+
+    def static(self, A, sA, cA, out):
+        """Static (CL, CD) at angles ``A`` (N, k) with their sines and cosines, into ``out`` (N, 2, k)."""
+        x = A[..., None] + self.blend_shift
+        x *= self.blend_scale
+        np.exp(clip(x, -700.0, 700.0, out=x), out=x)       # e1, e2
+        p = 1.0 + x
+        s = (p[..., 0] + x[..., 1]) / (p[..., 0] * p[..., 1])  # the stall blend sigma
+        lin = self.CL0 + self.CL_alpha * A
+        flat = sA * np.abs(sA)
+        flat *= 2.0
+        flat *= cA
+        flat -= lin
+        flat *= s
+        np.add(lin, flat, out=out[:, 0])                  # (1 - s) lin + s flat_plate
+        np.multiply(lin, lin, out=out[:, 1])
+        out[:, 1] *= self.inv_induced
+        out[:, 1] += self.CD_p
+        return out
+
+    def features(self, Y, delta, out):
+        """``phi`` (N, 12) of measurements ``Y`` (N, 9) and positions ``delta`` (N, 6), into ``out`` (column 0 = 1)."""
+        out[:, 1:3] = Y[:, 3:5]
+        np.divide(Y[:, 5:8] * self.bcb, (2.0 * Y[:, 2])[:, None], out=out[:, 3:6])
+        out[:, 6:] = delta
+        return out
+
+    def forces_moments(self, Y, delta, rho):
+        """Body force and moment (N, N m) at measurements ``Y`` (N, 9), positions ``delta``, density ``rho``: one
+        point a flight (the frozen-gyro observer's moments; the parity evaluates its points inline)."""
+        N = len(Y)
+        phi = self.features(Y, delta, np.ones((N, 12)))
+        C = phi @ self.W
+        al = Y[:, 3:4]
+        sA, cA = np.sin(al), np.cos(al)
+        st = self.static(al, sA, cA, np.empty((N, 2, 1)))[..., 0]
+        CL, CD = st[:, 0] + C[:, 0], st[:, 1] + C[:, 1]
+        qS = rho * Y[:, 2] * Y[:, 2] * self.half_S
+        f = np.stack([qS * (CL * sA[:, 0] - CD * cA[:, 0]) + self.T_max * delta[:, 0], qS * C[:, 2],
+                      -qS * (CD * sA[:, 0] + CL * cA[:, 0])], axis=1)
+        m = (qS[:, None] * self.bcb) * C[:, 3:]
+        return f, m
+
+
 class SensorMonitor:
     """The residual families, the sensor hypotheses and the reconstruction (see the module docstring).
 
     One flight: ``step`` takes ``y`` (9,), ``f`` (3,), ``u_exp`` and ``u_hat``
-    (6,).  A batch: ``reset(x0, n=N)``, then (N, 9), (N, 3), (N, 6) arrays.
+    (6,).  A batch: ``reset(x0, n=N)``, then (N, 9), (N, 3), (N, 6) arrays.  One
+    flight is the batch of one: every step is the same array operations
+    whatever N.  The four complementary filters (kinematic phi and theta,
+    thrust axis, climb rate) are one stacked filter on (N, 4) arrays, the
+    first-order low-passes two banks, and the aerodynamic model is evaluated
+    at all the points a step needs in two array passes (:class:`_AeroLean`).
 
     Parameters
     ----------
@@ -224,28 +321,44 @@ class SensorMonitor:
     candidates = per_flight("candidates", "the sensors still in the running while the alarm stands")
     alarm = per_flight("alarm", "whether the sensor alarm stands (the actuator logic makes no isolation then)")
     _single = True
+    #: Natural frequency (rad/s) of a frozen gyro's observer (damping 1).
+    GYRO_OBSERVER_RAD_S = 6.0
+    #: The step of alpha of the lift slope's finite difference, rad.
+    _DA = 1e-4
 
     def __init__(self, ac, dt: float, noise=True, settings: SensorMonitorSettings | None = None):
         self.ac = ac
-        self.aero = AeroModel(ac)
+        self.aero = _AeroLean(ac)
         self.dt = float(dt)
         self.noise = noise
-        self.s = settings or SensorMonitorSettings()
-        w = self.s.kinematic_rad_s
-        self._l1, self._l2 = 2.0 * w, w * w
-        wc = self.s.climb_rad_s
-        self._c1, self._c2 = 2.0 * wc, wc * wc
-        wt = self.s.thrust_rad_s
-        self._t1, self._t2 = 2.0 * wt, wt * wt
-        self._a_f = math.exp(-self.s.force_lowpass_rad_s * self.dt)
-        self._ctrl3 = self.aero._ctrl[:3]  # (CL, CD, CY) per unit of each actuator
-        self._one = OneAircraft(ac)
-        self._a_n = math.exp(-self.dt / self.s.noise_window_s)
-        self._a_m = math.exp(-self.dt / 1.0)
-        self._noise_thr = np.asarray(self.s.noise_threshold, float)
-        self._thr = np.array([self.s.gyro_bias_threshold_rad_s, self.s.lift_threshold_N, self.s.side_threshold_N,
-                              self.s.climb_threshold_mps, self.s.thrust_threshold_mps2, self.s.baro_gps_threshold_m])
-        self._a_g = math.exp(-self.dt / self.s.baro_gps_lowpass_s)
+        self.s = s = settings or SensorMonitorSettings()
+        self._mass = float(ac.mass_kg)
+        self._J, self._Jinv = np.asarray(ac.inertia_kgm2, float), np.linalg.inv(ac.inertia_kgm2)
+        self._W3 = np.ascontiguousarray(self.aero.W[:, :3])      # (CL, CD, CY): their linear parts
+        self._ctrl_ld = np.ascontiguousarray(self.aero.ctrl[:2].T)  # (6, 2): CL, CD per unit of each actuator
+        hyp = self.aero.ctrl[:3].copy()
+        hyp[:, 0] = 0.0  # hypothesis 0 is "healthy" (the throttle is not a force hypothesis)
+        self._ctrl_hyp = hyp
+        self._CY_beta = float(ac.aero["CY_beta"])
+        # the stacked complementary filters, columns (phi, theta, V, Z): e = y - x (phi wrapped),
+        # k <- k + dt w^2 e, x <- x + dt (drive + k + 2 w e)
+        w = np.array([s.kinematic_rad_s, s.kinematic_rad_s, s.thrust_rad_s, s.climb_rad_s])
+        self._cf_l1, self._cf_g2 = 2.0 * w, self.dt * (w * w)
+        a1 = np.empty(_LP1)
+        a1[_LP_RHO] = math.exp(-s.force_lowpass_rad_s * self.dt)
+        a1[_LP_M] = math.exp(-self.dt / 1.0)
+        a1[_LP_MSD] = math.exp(-self.dt / s.noise_window_s)
+        a1[_LP_BG] = math.exp(-self.dt / s.baro_gps_lowpass_s)
+        self._a1 = (a1, 1.0 - a1)
+        a1n = a1.copy()
+        a1n[_LP_BG] = 1.0  # without a GPS height the baro-GPS difference holds
+        self._a1_nogps = (a1n, 1.0 - a1n)
+        self._a2 = (a1[0], 1.0 - a1[0])
+        self._noise_thr = np.asarray(s.noise_threshold, float)
+        self._thr = np.array([s.gyro_bias_threshold_rad_s, s.lift_threshold_N, s.side_threshold_N,
+                              s.climb_threshold_mps, s.thrust_threshold_mps2, s.baro_gps_threshold_m])
+        self._thr_ls = self._thr[[1, 2]][:, None]     # lift, side
+        self._thr_ct = self._thr[[3, 4]]              # climb, thrust
         self.reset()
 
     # -- state ----------------------------------------------------------------------------------------
@@ -255,52 +368,129 @@ class SensorMonitor:
         x0 = np.zeros(9) if x0 is None else np.asarray(x0, float)
         X = np.broadcast_to(x0, (N, 9))
         self._noisy = np.broadcast_to(np.asarray(self.noise, bool), (N,)).copy()
-        self._att = X[:, [_PHI, _THETA]].copy()   # integrated attitude
-        self._k = np.zeros((N, 2))                 # the attitude rates the gyros miss
-        self._h = -X[:, _Z].copy()                 # integrated height
-        self._hk = np.zeros(N)                     # the climb rate the air data miss, m/s
-        self._vp = X[:, _V].copy()                 # airspeed integrated from the accelerometer
-        self._vk = np.zeros(N)                     # the acceleration along the air velocity it misses, m/s^2
-        self._rate = np.zeros((N, 2))              # attitude rates from the gyros (Euler's equations)
+        self._cf_x = X[:, _CF_COLS].copy()         # the filters' phi, theta, airspeed, Z (Z = -height)
+        self._cf_k = np.zeros((N, 4))              # their integrals: the phi, theta rates the gyros miss; the
+        #                                            acceleration along the air velocity the accelerometer misses;
+        #                                            the sink rate the air data miss
+        self._drive = np.zeros((N, 4))             # the filters' drives; columns 0-1 the gyros' attitude rates
         self._dr = X[:, [_PHI, _THETA]].copy()     # gyro dead reckoning since the kinematic statistic rose
         self._dr_t0 = np.zeros(N)
         self._dr_sum = np.zeros((N, 7))            # sums for the line fit: n, t, t^2, D_phi, D_theta, tD_phi, tD_theta
         self._angle_bias = np.zeros(N)             # an isolated attitude channel's step, rad
         self._gyro_obs = np.zeros((N, 2))          # a frozen gyro's observer: (phi, theta or beta) and the rate
-        self._bg = np.zeros(N)                     # low-passed barometric minus GPS height, m
         self._hg = np.full(N, np.nan)              # the last GPS height (NaN: none)
-        self._rho_h = np.zeros((N, 3, 6))          # low-passed force parity per hypothesis, N
-        self._rho = np.zeros((N, 3))               # ... of the hypothesis that explains the most
-        self._alt = np.zeros((N, 2))               # low-passed drag-axis parity under H_V, H_alpha
-        self._hat = X[:, [_V, _ALPHA, _BETA]].copy()  # low-passed V, alpha, beta from the force equations
+        self._lp = np.zeros((N, _LP1))             # low-pass bank 1 (columns _LP_*)
+        self._lp_in = np.zeros((N, _LP1))          # its inputs; the kinematic matrix M of now lives there
+        self._lp_in[:, _LP_M] = (1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self._alt_hat = np.zeros((N, 5))           # low-pass bank 2: drag-axis parity under H_V, H_alpha; V, alpha, beta
+        self._alt_hat[:, 2:] = X[:, [_V, _ALPHA, _BETA]]
+        self._alt_hat_in = np.zeros((N, 5))
         self._last = None
         self._dlast = np.zeros((N, 10))
-        self._msd = np.zeros((N, 10))              # running mean square of sample-to-sample differences
         self._same = np.zeros((N, 10), dtype=int)
         self._over = np.zeros(N, dtype=int)
         self._cand = np.full(N, -1)
         self._cand_n = np.zeros(N, dtype=int)
+        self._cand_list = np.full((N, len(SENSOR_NAMES)), -1)  # the candidates in their order, -1 padded
         self._alarm = np.zeros(N, dtype=bool)
         self._index = np.full(N, -1)
+        self._family = np.full(N, -1)              # the family that made the isolation
+        self._iso_t = np.full(N, np.inf)
         self._detection_time_s = [None] * N
         self._isolated = [None] * N
         self._isolation_time_s = [None] * N
-        self._candidates = [[] for _ in range(N)]
-        self._M = np.zeros((N, 2, 3))
-        self._M_lp = None                          # M low-passed over 1 s: the kinematic fit waits while it moves
+        self._M_started = False
         self._y = X.copy()
         self._stats = np.zeros((N, len(FAMILIES)))
-        self._family = np.full(N, -1)              # the family that made the isolation
+        self._pending = False
+        self._views()
+
+    def _views(self) -> None:
+        """Named views into the stacked arrays, the work buffers and the correction groups (after a reset or a copy)."""
+        N = len(self._index)
+        self._n, self._rows = N, np.arange(N)
+        self._rho_h = self._lp[:, _LP_RHO].reshape(N, 3, 6)        # low-passed force parity per hypothesis, N
+        self._M_lp = self._lp[:, _LP_M].reshape(N, 2, 3)           # M low-passed over 1 s
+        self._msd = self._lp[:, _LP_MSD]                           # mean square of second differences
+        self._bg = self._lp[:, _LP_BG]                             # low-passed barometric minus GPS height, m
+        self._M = self._lp_in[:, _LP_M].reshape(N, 2, 3)
+        self._par = self._lp_in[:, _LP_RHO].reshape(N, 3, 6)
+        self._k, self._vk = self._cf_k[:, :2], self._cf_k[:, 2]
+        self._att, self._vp = self._cf_x[:, :2], self._cf_x[:, 2]
+        self._rate = self._drive[:, :2]
+        self._ang = np.empty((N, 5))          # phi, theta, beta, alpha, alpha + da
+        self._trig = np.empty((N, 2, 5))      # their sines, cosines
+        self._phi_feat = np.ones((N, 12))
+        self._F0 = np.empty((N, 3))
+        self._dF = np.empty((N, 3, 6))
+        self._sc = np.empty((N, 2, 2))
+        self._den = np.empty((N, 2))
+        self._V2 = np.empty((N, 2))
+        self._upd = np.empty((N, 4))
+        self._ang2 = np.empty((N, 2))
+        self._trig2 = np.empty((N, 2, 2))
+        self._sc2 = np.empty((N, 2, 2))
+        self._regroup()
+
+    #: Views and work buffers (rebuilt by :meth:`_views`, not pickled: a pickled view would be a copy).
+    _DERIVED = ("_rho_h", "_M_lp", "_msd", "_bg", "_M", "_par", "_k", "_vk", "_att", "_vp", "_rate", "_ang", "_trig",
+                "_phi_feat", "_F0", "_dF", "_sc", "_den", "_V2", "_upd", "_ang2", "_trig2", "_sc2", "_fix", "_fix_y",
+                "_fix_angles", "_rows_V", "_rows_Z", "_iso", "_n", "_rows")
+
+    def __getstate__(self):
+        return {k: v for k, v in self.__dict__.items() if k not in self._DERIVED}
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._views()
+
+    @property
+    def _h(self):
+        """The integrated height, m (up)."""
+        return -self._cf_x[:, 3]
+
+    @property
+    def _hk(self):
+        """The climb rate the air data miss, m/s."""
+        return -self._cf_k[:, 3]
+
+    @property
+    def _hat(self):
+        """Low-passed V, alpha, beta from the force equations."""
+        return self._alt_hat[:, 2:]
+
+    @property
+    def _alt(self):
+        """Low-passed drag-axis parity under H_V, H_alpha, N."""
+        return self._alt_hat[:, :2]
+
+    @property
+    def _candidates(self):
+        return [[f"sensor:{SENSOR_NAMES[c]}" for c in row if c >= 0] for row in self._cand_list.tolist()]
+
+    def _regroup(self) -> None:
+        """The flights of each correction kind (:data:`_FIX_OBS` ...), with the column each replaces."""
+        j, fam = self._index, self._family
+        gyro = (j >= _P) & (j <= _R)
+        kinds = {_FIX_OBS: gyro & (fam == _FROZEN), _FIX_BIAS: gyro & (fam != _FROZEN),
+                 _FIX_AIR: (j >= _V) & (j <= _BETA), _FIX_Z: j == _Z,
+                 _FIX_ANGLE: ((j == _PHI) | (j == _THETA)) & (fam == _KIN), _FIX_ACCEL: (j == _ACCEL) & (fam == _THRUST)}
+        self._fix = [(k, np.flatnonzero(m), j[m]) for k, m in kinds.items() if m.any()]
+        self._fix_y = [g for g in self._fix if g[0] != _FIX_ACCEL]
+        self._fix_angles = any(g[0] == _FIX_ANGLE or (g[0] == _FIX_AIR and (g[2] != _V).any()) for g in self._fix)
+        self._rows_V = np.flatnonzero(j == _V)
+        self._rows_Z = np.flatnonzero(j == _Z)
+        self._iso = j >= 0
 
     def set_noise(self, noise) -> None:
         """Whether the sensors are noisy (one flag, or one per flight): the frozen-output test needs noise."""
         self.noise = noise
         self._noisy = np.broadcast_to(np.asarray(noise, bool), self._noisy.shape).copy()
 
-    _ROWS = ("_rho_h", "_noisy", "_att", "_k", "_h", "_hk", "_vp", "_vk", "_rate", "_dr", "_dr_t0", "_dr_sum",
-             "_angle_bias", "_gyro_obs", "_bg", "_hg", "_rho", "_alt", "_hat", "_last", "_dlast", "_msd", "_same", "_over",
-             "_cand", "_cand_n", "_alarm", "_index", "_M", "_M_lp", "_y", "_stats", "_family")
-    _LISTS = ("_detection_time_s", "_isolated", "_isolation_time_s", "_candidates")
+    _ROWS = ("_noisy", "_cf_x", "_cf_k", "_drive", "_dr", "_dr_t0", "_dr_sum", "_angle_bias", "_gyro_obs", "_hg",
+             "_lp", "_lp_in", "_alt_hat", "_alt_hat_in", "_last", "_dlast", "_same", "_over", "_cand", "_cand_n",
+             "_cand_list", "_alarm", "_index", "_family", "_iso_t", "_y", "_stats")
+    _LISTS = ("_detection_time_s", "_isolated", "_isolation_time_s")
 
     def flight(self, i: int) -> "SensorMonitor":
         """Flight ``i`` of a batch as a one-flight monitor (state copied)."""
@@ -313,17 +503,17 @@ class SensorMonitor:
             setattr(out, k, None if v is None else v[i:i + 1].copy())
         for k in self._LISTS:
             setattr(out, k, [copy.deepcopy(getattr(self, k)[i])])
+        out._pending = bool((out._alarm & (out._index < 0)).any() or ((out._cand >= 0) & (out._index < 0)).any())
+        out._views()
         return out
 
     def inhibit_mask(self, t: float) -> np.ndarray:
         """(N,) where the actuator logic must not isolate: a sensor statistic above ``pre_alarm``, the alarm,
         or less than ``settle_s`` since a sensor isolation (the observers settle on the reconstruction)."""
-        iso_t = np.array([np.inf if v is None else v for v in self._isolation_time_s])
         # the baro-GPS statistic is left out of the pre-alarm: it moves with the GPS wander, over minutes, and a
         # barometer fault moves no actuator residual
-        fast = np.delete(self._stats, _BARO, axis=1)
-        return (self._alarm | (fast.max(axis=1) > self.s.pre_alarm) & (self._index < 0)
-                | ((self._index >= 0) & (t - iso_t < self.s.settle_s)))
+        fast = self._stats[:, _FAST].max(axis=1) > self.s.pre_alarm
+        return self._alarm | (fast & ~self._iso) | (self._iso & (t - self._iso_t < self.s.settle_s))
 
     def report(self, i: int = 0) -> dict:
         """Flight ``i``'s sensor diagnosis for the summary (the estimate in user units, named by its unit)."""
@@ -341,173 +531,191 @@ class SensorMonitor:
         st = self._stats[0] if self._single else self._stats
         return dict(zip(FAMILIES, st.T if not self._single else st))
 
-    # -- residual families ----------------------------------------------------------------------------
-    def _kinematics(self, Y):
-        if Y.shape[0] == 1:
-            return self._kinematics_one(Y[0])
-        phi, th = Y[:, _PHI], Y[:, _THETA]
-        p, q, r = Y[:, _P], Y[:, _Q], Y[:, _R]
-        sp, cp, tt = np.sin(phi), np.cos(phi), np.tan(th)
-        rate = np.stack([p + tt * (q * sp + r * cp), q * cp - r * sp], axis=1)
-        self._rate = rate
-        e = Y[:, [_PHI, _THETA]] - self._att
-        e[:, 0] = np.remainder(e[:, 0] + math.pi, 2 * math.pi) - math.pi
-        self._k = self._k + self.dt * self._l2 * e
-        self._att = self._att + self.dt * (rate + self._k + self._l1 * e)
-        M = self._M
-        M[:, 0, 0], M[:, 0, 1], M[:, 0, 2] = 1.0, tt * sp, tt * cp
-        M[:, 1, 0], M[:, 1, 1], M[:, 1, 2] = 0.0, cp, -sp
-        return np.linalg.norm(self._k, axis=1)
+    # -- step ------------------------------------------------------------------------------------------
+    def step(self, t: float, y, f, u_exp, u_hat, h_gps=None):
+        """Update with this sample; returns the measurements to use (reconstructed once a sensor is isolated).
 
-    def _kinematics_one(self, y):
-        """:meth:`_kinematics` for one flight on floats."""
-        phi, th, p, q, r = float(y[_PHI]), float(y[_THETA]), float(y[_P]), float(y[_Q]), float(y[_R])
-        sp, cp, tt = math.sin(phi), math.cos(phi), math.tan(th)
-        att, k, dt = self._att[0], self._k[0], self.dt
-        e0 = phi - att[0]
-        e0 = (e0 + math.pi) % (2 * math.pi) - math.pi
-        e1 = th - att[1]
-        k0 = k[0] + dt * self._l2 * e0
-        k1 = k[1] + dt * self._l2 * e1
-        k[0], k[1] = k0, k1
-        r0, r1 = p + tt * (q * sp + r * cp), q * cp - r * sp
-        self._rate[0, 0], self._rate[0, 1] = r0, r1
-        att[0] = att[0] + dt * (r0 + k0 + self._l1 * e0)
-        att[1] = att[1] + dt * (r1 + k1 + self._l1 * e1)
-        M = self._M[0]
-        M[0, 0], M[0, 1], M[0, 2] = 1.0, tt * sp, tt * cp
-        M[1, 0], M[1, 1], M[1, 2] = 0.0, cp, -sp
-        return np.array([math.hypot(k0, k1)])
-
-    def _forces(self, Y, F_meas, u_exp, u_hat):
-        """Force parities under each single-actuator hypothesis; the one that explains the most is kept.
-
-        Before an isolation the UIDFOs' estimate of a *healthy* surface carries
-        the other half's fault (its observer is fed a wrong known input), so the
-        surfaces are taken as expected except one, at its estimate: hypothesis
-        ``h`` (0 healthy, ``j`` = 1..5 surface ``j``).  An actuator fault is
-        explained by its own hypothesis; an air-data fault by none.  The force
-        coefficients are linear in the surfaces, so hypothesis ``j`` moves the
-        healthy parity by that surface's force derivative times its residual.
+        ``h_gps`` (m, up; (N,) in a batch): the GPS height, the barometer's reference (None: no GPS).
         """
-        ac, N = self.ac, Y.shape[0]
-        if N == 1:
-            return self._forces_one(Y[0], F_meas[0], u_exp[0], u_hat[0])
-        rho_air = isa_density(-Y[:, _Z])
-        mf = ac.mass_kg * F_meas
-        da = 1e-4
-        # one model call: expected surfaces at the measured state, and alpha + da for the lift slope
-        F, _ = self.aero.forces_moments(np.tile(Y[:, _V], 2), np.concatenate([Y[:, _ALPHA], Y[:, _ALPHA] + da]),
-                                        np.tile(Y[:, _BETA], 2), np.tile(Y[:, 5:8], (2, 1)), np.tile(u_exp, (2, 1)),
-                                        np.tile(rho_air, 2))
-        F0, dFz = F[:N], (F[N:, 2] - F[:N, 2]) / da
-        qS = 0.5 * rho_air * Y[:, _V] ** 2 * ac.wing_area_m2
-        ca, sa = np.cos(Y[:, _ALPHA]), np.sin(Y[:, _ALPHA])
-        dC = (u_hat - u_exp)[:, None, :] * self._ctrl3[None]          # (N, 3, 6): dCL, dCD, dCY per surface
-        dF = qS[:, None, None] * np.stack([-dC[:, 1] * ca[:, None] + dC[:, 0] * sa[:, None], dC[:, 2],
-                                           -dC[:, 1] * sa[:, None] - dC[:, 0] * ca[:, None]], axis=1)
-        dF[..., 0] = 0.0                                               # h = 0: healthy (the throttle is not a force here)
-        par = (mf - F0)[:, :, None] - dF                              # (N, 3, 6)
-        a = self._a_f
-        self._rho_h = a * self._rho_h + (1.0 - a) * par
-        score = np.maximum(np.abs(self._rho_h[:, 2]) / self._thr[1], np.abs(self._rho_h[:, 1]) / self._thr[2])
-        best = np.argmin(score, axis=1)
-        rows = np.arange(N)
-        self._rho = self._rho_h[rows, :, best]
-        Fb = F0 + dF[rows, :, best]
-        # the lift equation solved for V (lift ~ V^2) and for alpha (one Newton step on the lift slope)
-        ratio = np.where(Fb[:, 2] < 0, mf[:, 2] / np.where(Fb[:, 2] < 0, Fb[:, 2], -1.0), 1.0)
-        vh = Y[:, _V] * np.sqrt(np.clip(ratio, 0.05, 20.0))
-        ah = Y[:, _ALPHA] + (mf[:, 2] - Fb[:, 2]) / np.where(dFz != 0, dFz, -1.0)
-        sb = np.array(u_exp, float)
-        sb[rows, best] = u_hat[rows, best]
-        F2, _ = self.aero.forces_moments(np.concatenate([vh, Y[:, _V]]), np.concatenate([Y[:, _ALPHA], ah]),
-                                         np.tile(Y[:, _BETA], 2), np.tile(Y[:, 5:8], (2, 1)), np.tile(sb, (2, 1)),
-                                         np.tile(rho_air, 2))
-        dFy = ac.aero["CY_beta"] * qS
-        bh = Y[:, _BETA] + (mf[:, 1] - Fb[:, 1]) / np.where(dFy != 0, dFy, 1.0)
-        self._alt = a * self._alt + (1.0 - a) * (mf[:, :1] - np.stack([F2[:N, 0], F2[N:, 0]], axis=1))
-        self._hat = a * self._hat + (1.0 - a) * np.stack([vh, ah, bh], axis=1)
-
-    def _forces_one(self, y, f, u_exp, u_hat):
-        """:meth:`_forces` for one flight on floats (the same arithmetic; the vector form costs 1 ms a step)."""
-        one, ac, a = self._one, self.ac, self._a_f
-        V, al, be, p, q, r = (float(v) for v in y[2:8])
-        rho_air = one.density(-float(y[_Z]))
-        ue = [float(v) for v in u_exp]
-        m = ac.mass_kg
-        mf = (m * float(f[0]), m * float(f[1]), m * float(f[2]))
-        da = 1e-4
-        F0 = one.forces_moments(V, al, be, p, q, r, ue, rho_air)[0]
-        Fz_da = one.forces_moments(V, al + da, be, p, q, r, ue, rho_air)[0][2]
-        qS = 0.5 * rho_air * (V * V) * ac.wing_area_m2
-        ca, sa = math.cos(al), math.sin(al)
-        ctrl = self._ctrl3
-        rh = self._rho_h[0]
-        par = (mf[0] - F0[0], mf[1] - F0[1], mf[2] - F0[2])
-        best, best_score, dFb = 0, math.inf, (0.0, 0.0, 0.0)
-        tz, ty = self._thr[1], self._thr[2]
-        for j in range(6):
-            if j == 0:
-                d = (0.0, 0.0, 0.0)
-            else:
-                dl = float(u_hat[j]) - ue[j]
-                cl, cd, cy = ctrl[0, j] * dl, ctrl[1, j] * dl, ctrl[2, j] * dl
-                d = (qS * (-cd * ca + cl * sa), qS * cy, qS * (-cd * sa - cl * ca))
-            for i in range(3):
-                rh[i, j] = a * rh[i, j] + (1.0 - a) * (par[i] - d[i])
-            score = max(abs(rh[2, j]) / tz, abs(rh[1, j]) / ty)
-            if score < best_score:
-                best, best_score, dFb = j, score, d
-        self._rho[0] = rh[:, best]
-        Fb = (F0[0] + dFb[0], F0[1] + dFb[1], F0[2] + dFb[2])
-        ratio = mf[2] / Fb[2] if Fb[2] < 0 else 1.0
-        vh = V * math.sqrt(min(max(ratio, 0.05), 20.0))
-        dFz = (Fz_da - F0[2]) / da
-        ah = al + (mf[2] - Fb[2]) / (dFz if dFz != 0 else -1.0)
-        sb = list(ue)
-        sb[best] = float(u_hat[best])
-        Fv = one.forces_moments(vh, al, be, p, q, r, sb, rho_air)[0][0]
-        Fa = one.forces_moments(V, ah, be, p, q, r, sb, rho_air)[0][0]
-        dFy = ac.aero["CY_beta"] * qS
-        bh = be + (mf[1] - Fb[1]) / (dFy if dFy != 0 else 1.0)
-        alt, hat = self._alt[0], self._hat[0]
-        alt[0] = a * alt[0] + (1.0 - a) * (mf[0] - Fv)
-        alt[1] = a * alt[1] + (1.0 - a) * (mf[0] - Fa)
-        hat[0] = a * hat[0] + (1.0 - a) * vh
-        hat[1] = a * hat[1] + (1.0 - a) * ah
-        hat[2] = a * hat[2] + (1.0 - a) * bh
-
-    def _climb(self, Y):
-        if Y.shape[0] == 1:
-            return self._climb_one(Y[0])
-        hdot = Y[:, _V] * flight_path_sine(Y[:, _PHI], Y[:, _THETA], Y[:, _ALPHA], Y[:, _BETA])
-        e = -Y[:, _Z] - self._h
-        # an isolated barometer no longer steers the height: the GPS does, else the air data alone
-        lost = self._index == _Z
-        e[lost] = np.where(np.isfinite(self._hg[lost]), self._hg[lost] - self._h[lost], 0.0)
-        self._hk = np.where(lost & ~np.isfinite(self._hg), 0.0, self._hk + self.dt * self._c2 * e)
-        self._h = self._h + self.dt * (hdot + self._hk + self._c1 * e)
-        return np.abs(self._hk)
-
-    def _climb_one(self, y):
-        """:meth:`_climb` for one flight on floats."""
-        phi, th, V, al, be = (float(v) for v in y[:5])
-        hdot = V * flight_path_sine(phi, th, al, be)
-        h, hk = float(self._h[0]), float(self._hk[0])
-        if self._index[0] == _Z:
-            hg = float(self._hg[0])
-            if math.isfinite(hg):
-                e = hg - h
-                hk = hk + self.dt * self._c2 * e
-            else:
-                e, hk = 0.0, 0.0
+        N, dt = self._n, self.dt
+        Y = np.asarray(y, float).reshape(N, 9)
+        Fm = np.asarray(f, float).reshape(N, 3)
+        UE = np.asarray(u_exp, float).reshape(N, 6)
+        UH = np.asarray(u_hat, float).reshape(N, 6)
+        self._y = Y
+        lp_in = self._lp_in
+        a1, b1 = self._a1
+        if h_gps is not None:
+            self._hg = np.asarray(h_gps, float).reshape(N)
+            np.subtract(-Y[:, _Z], self._hg, out=lp_in[:, _LP_BG])
         else:
-            e = -float(y[_Z]) - h
-            hk = hk + self.dt * self._c2 * e
-        self._hk[0] = hk
-        self._h[0] = h + self.dt * (hdot + hk + self._c1 * e)
-        return np.array([abs(hk)])
+            a1, b1 = self._a1_nogps
+        # one sine and one cosine of every measured angle the step needs: phi, theta, beta, alpha, alpha + da
+        ang, trig = self._ang, self._trig
+        np.take(Y, (_PHI, _THETA, _BETA, _ALPHA, _ALPHA), axis=1, out=ang)
+        ang[:, 4] += self._DA
+        np.sin(ang, out=trig[:, 0])
+        np.cos(ang, out=trig[:, 1])
+        sc_phi = trig[:, :, 0]                                   # (sin phi, cos phi)
+        sa, ca = trig[:, 0, 3], trig[:, 1, 3]
+        # 1. attitude kinematics: the gyros' attitude rates (Euler) and M
+        tt = np.tan(Y[:, _THETA])
+        qr = Y[:, 6:8]
+        a = qr * sc_phi                                          # q sin(phi), r cos(phi)
+        b = qr * sc_phi[:, ::-1]                                 # q cos(phi), r sin(phi)
+        rate = self._rate
+        np.add(Y[:, _P], tt * (a[:, 0] + a[:, 1]), out=rate[:, 0])
+        np.subtract(b[:, 0], b[:, 1], out=rate[:, 1])
+        M = self._M
+        np.multiply(sc_phi, tt[:, None], out=M[:, 0, 1:])
+        M[:, 1, 1] = sc_phi[:, 1]
+        np.negative(sc_phi[:, 0], out=M[:, 1, 2])
+        # 2. air-data force parity: the model at (V, alpha) and (V, alpha + da), expected surfaces
+        aero = self.aero
+        V = Y[:, _V]
+        tK = _T0 + _LAPSE * Y[:, _Z]
+        rho = _P0 * (tK / _T0) ** (G0 / (_LAPSE * _R_AIR)) / (_R_AIR * tK)   # ISA density
+        hqS = aero.half_S * rho
+        qS = hqS * (V * V)
+        C = aero.features(Y, UE, self._phi_feat) @ self._W3      # linear parts of CL, CD, CY
+        cc = aero.static(ang[:, 3:5], trig[:, 0, 3:5], trig[:, 1, 3:5], self._sc)
+        cc += C[:, :2, None]                                     # (CL, CD) at both points
+        rot = trig[:, :, 3:5]                                    # (sin, cos) at both points
+        w1 = cc[:, 0:1] * rot                                    # CL sin, CL cos
+        w2 = cc[:, 1:2] * rot[:, ::-1]                           # CD cos, CD sin
+        fz = (w2[:, 1] + w1[:, 1]) * (-qS)[:, None]
+        F0 = self._F0
+        np.multiply(qS, w1[:, 0, 0] - w2[:, 0, 0], out=F0[:, 0])
+        F0[:, 0] += aero.T_max * UE[:, 0]
+        np.multiply(qS, C[:, 2], out=F0[:, 1])
+        F0[:, 2] = fz[:, 0]
+        mf = self._mass * Fm
+        # hypothesis h: surface h at its estimate (the force derivatives times its residual; h = 0 healthy)
+        dC = (UH - UE)[:, None, :] * self._ctrl_hyp
+        r0 = trig[:, :, 3, None]
+        a = dC[:, 0:1] * r0                                      # dCL sin, dCL cos
+        b = dC[:, 1:2] * r0[:, ::-1]                             # dCD cos, dCD sin
+        dF = self._dF
+        np.subtract(a[:, 0], b[:, 0], out=dF[:, 0])
+        dF[:, 1] = dC[:, 2]
+        np.add(b[:, 1], a[:, 1], out=dF[:, 2])
+        dF *= (qS[:, None] * (1.0, 1.0, -1.0))[:, :, None]
+        np.subtract((mf - F0)[:, :, None], dF, out=self._par)
+        frozen = self._samples(Y, Fm)
+        # low-pass bank 1: force parities, M, second differences, baro - GPS
+        lp = self._lp
+        lp *= a1
+        lp += b1 * lp_in
+        if not self._M_started:
+            self._M_lp[:] = M
+            self._M_started = True
+        noise = self._msd / self._noise_thr
+        st = self._stats
+        ab = np.abs(self._rho_h[:, 2:0:-1])                      # |lift|, |side| per hypothesis
+        ab /= self._thr_ls
+        best = np.maximum(ab[:, 0], ab[:, 1]).argmin(axis=1)     # the hypothesis that explains the most
+        rows = self._rows
+        st[:, _LIFT:_SIDE + 1] = ab[rows, :, best]
+        Fb = F0 + dF[rows, :, best]
+        # the lift equation solved for V (lift ~ V^2) and for alpha (one Newton step on the lift slope); sideslip
+        neg = Fb[:, 2] < 0
+        ratio = np.where(neg, mf[:, 2] / np.where(neg, Fb[:, 2], -1.0), 1.0)
+        V2, den, hin = self._V2, self._den, self._alt_hat_in
+        np.multiply(V, np.sqrt(clip(ratio, 0.05, 20.0)), out=V2[:, 0])
+        V2[:, 1] = V
+        np.divide(fz[:, 1] - fz[:, 0], self._DA, out=den[:, 0])
+        np.multiply(self._CY_beta, qS, out=den[:, 1])
+        den = np.where(den != 0, den, (-1.0, 1.0))
+        np.add(Y[:, _ALPHA:_BETA + 1], (mf[:, 2:0:-1] - Fb[:, 2:0:-1]) / den, out=hin[:, 3:5])
+        hin[:, 2] = V2[:, 0]
+        # the drag axis under H_V (vh, alpha) and H_alpha (V, alpha_hat), the best hypothesis' surfaces
+        sb = UE.copy()
+        sb[rows, best] = UH[rows, best]
+        ang2, trig2 = self._ang2, self._trig2
+        ang2[:, 0] = Y[:, _ALPHA]
+        ang2[:, 1] = hin[:, 3]
+        np.sin(ang2, out=trig2[:, 0])
+        np.cos(ang2, out=trig2[:, 1])
+        cc2 = aero.static(ang2, trig2[:, 0], trig2[:, 1], self._sc2)
+        cc2 += aero.lq_dq[:, None] * ((aero.bcb[1] * Y[:, _Q])[:, None] / (2.0 * V2))[:, None, :]
+        cc2 += (sb @ self._ctrl_ld)[:, :, None]
+        fx2 = (hqS[:, None] * (V2 * V2)) * (cc2[:, 0] * trig2[:, 0] - cc2[:, 1] * trig2[:, 1])
+        fx2 += aero.T_max * sb[:, :1]
+        np.subtract(mf[:, :1], fx2, out=hin[:, :2])
+        hat = self._alt_hat
+        hat *= self._a2[0]
+        hat += self._a2[1] * hin
+        # 3.-4. the complementary filters: attitude (gyros), airspeed (accelerometer), Z (air-data climb rate);
+        # the air-data ones on the reconstruction
+        Yc = self._correct(Y.copy()) if self._fix_y else Y
+        if self._fix_angles:  # an angle reconstructed: the filters' own sines and cosines
+            sph, cph, sth, cth, sbe, cbe, sal, cal = self._trig_of(Yc)
+        else:
+            sph, cph, sth, cth, sbe, cbe, sal, cal = (trig[:, 0, 0], trig[:, 1, 0], trig[:, 0, 1], trig[:, 1, 1],
+                                                      trig[:, 0, 2], trig[:, 1, 2], sa, ca)
+        cacb, sacb = cal * cbe, sal * cbe
+        sg = cacb * sth - sbe * sph * cth - sacb * cph * cth     # flight_path_sine
+        drive = self._drive
+        fw = Fm[:, 0] * cacb + Fm[:, 1] * sbe + Fm[:, 2] * sacb
+        np.subtract(fw, _G * sg, out=drive[:, 2])
+        np.multiply(Yc[:, _V], sg, out=drive[:, 3])
+        np.negative(drive[:, 3], out=drive[:, 3])
+        X, K = self._cf_x, self._cf_k
+        E = (Y if Yc is Y else np.concatenate([Y[:, :2], Yc[:, 2:]], axis=1))[:, _CF_COLS] - X
+        E[:, 0] = np.remainder(E[:, 0] + math.pi, 2 * math.pi) - math.pi
+        if self._rows_V.size:                                    # an isolated pitot no longer steers the airspeed
+            E[self._rows_V, 2] = 0.0
+        lost = self._rows_Z
+        if lost.size:  # an isolated barometer no longer steers the height: the GPS does, else the air data alone
+            hg = self._hg[lost]
+            E[lost, 3] = np.where(np.isfinite(hg), -X[lost, 3] - hg, 0.0)
+        K += self._cf_g2 * E
+        if lost.size:
+            K[lost, 3] = np.where(np.isfinite(self._hg[lost]), K[lost, 3], 0.0)
+        upd = np.add(drive, K, out=self._upd)
+        upd += self._cf_l1 * E
+        upd *= dt
+        X += upd
+        # -- statistics
+        np.divide(np.sqrt(np.sum(K[:, :2] * K[:, :2], axis=1)), self._thr[0], out=st[:, _KIN])
+        np.divide(np.abs(K[:, 3:1:-1]), self._thr_ct, out=st[:, _CLIMB:_THRUST + 1])
+        np.divide(np.abs(self._bg), self._thr[5], out=st[:, _BARO])
+        np.max(noise, axis=1, out=st[:, _NOISE])
+        np.multiply(frozen.any(axis=1), 2.0, out=st[:, _FROZEN])
+        self._dead_reckoning(t, Y, (st[:, _KIN] < _KIN_QUIET) | self._iso)
+        if self._fix and self._fix[0][0] == _FIX_OBS:
+            self._frozen_gyros(Y, Fm, UE, rho)
+        out = self._correct(Y.copy())
+        if t < self.s.arm_after_s:
+            return out.reshape(np.shape(y))
+        self._decide(t, Y, st, frozen, noise)
+        if self._fix and self._iso_changed:
+            out = self._correct(Y.copy())
+        return out.reshape(np.shape(y))
+
+    @staticmethod
+    def _trig_of(Y):
+        """sin, cos of phi, theta, beta, alpha of ``Y`` (the reconstruction's angles)."""
+        a = Y[:, (_PHI, _THETA, _BETA, _ALPHA)]
+        s, c = np.sin(a), np.cos(a)
+        return s[:, 0], c[:, 0], s[:, 1], c[:, 1], s[:, 2], c[:, 2], s[:, 3], c[:, 3]
+
+    def _samples(self, Y, F_meas):
+        """The frozen channels (N, 10); the squared second differences into low-pass bank 1's inputs."""
+        v = np.concatenate([Y, F_meas[:, :1]], axis=1)
+        if self._last is None:
+            self._last = v
+        d = v - self._last
+        d[:, _PHI] = np.remainder(d[:, _PHI] + math.pi, 2 * math.pi) - math.pi
+        same = self._same
+        same += 1
+        same *= d == 0.0
+        # second differences: white noise has 6 sigma^2 of them, a manoeuvre's smooth motion almost none
+        # (first differences of the rate gyros in a rudder hard-over are ten times their noise)
+        d2 = d - self._dlast
+        np.multiply(d2, d2, out=self._lp_in[:, _LP_MSD])        # low-passed with bank 1
+        self._last, self._dlast = v, d
+        return (same * self.dt >= self.s.frozen_s) & self._noisy[:, None]
 
     def _dead_reckoning(self, t, Y, quiet):
         """Gyro-only attitude since the kinematic statistic rose, and the line fit of measured minus it.
@@ -516,18 +724,19 @@ class SensorMonitor:
         a step in an attitude channel makes it a constant (the step), which the
         PI filter's integral alone cannot tell from a short gyro bias.
         """
-        if quiet.any():
-            self._dr[quiet] = self._att[quiet]
-            self._dr_t0[quiet] = t
-            self._dr_sum[quiet] = 0.0
-        live = ~quiet
-        if not live.any():
+        if quiet.all():
+            self._dr[:] = self._att
+            self._dr_t0.fill(t)
+            self._dr_sum.fill(0.0)
             return
-        self._dr[live] += self.dt * self._rate[live]
-        D = Y[live][:, [_PHI, _THETA]] - self._dr[live]
+        q = quiet[:, None]
+        self._dr = np.where(q, self._att, self._dr + self.dt * self._rate)
+        self._dr_t0 = np.where(quiet, t, self._dr_t0)
+        D = Y[:, :2] - self._dr
         D[:, 0] = np.remainder(D[:, 0] + math.pi, 2 * math.pi) - math.pi
-        tau = (t - self._dr_t0[live])[:, None]
-        self._dr_sum[live] += np.concatenate([np.ones_like(tau), tau, tau * tau, D, tau * D], axis=1)
+        tau = (t - self._dr_t0)[:, None]
+        inc = np.concatenate([np.ones_like(tau), tau, tau * tau, D, tau * D], axis=1)
+        self._dr_sum = np.where(q, 0.0, self._dr_sum + inc)
 
     def _line_fit(self, i):
         """(slope (2,), mean (2,)) of ``D`` over flight ``i``'s dead-reckoning window; None while it is short."""
@@ -538,30 +747,7 @@ class SensorMonitor:
             return None
         return (n * std - st * sd) / den, sd / n
 
-    def _thrust(self, Y, F_meas):
-        """The accelerometer's specific force along the air velocity against the pitot's airspeed rate.
-
-        ``V' = f . e_V - g sin(gamma)`` (constant wind) with ``e_V`` the air
-        velocity's direction in body axes: a complementary filter integrates it
-        and follows the pitot; its integral state is the acceleration the
-        accelerometer adds along ``e_V`` (an ``accel_x`` bias ``b`` gives about
-        ``b cos(alpha) cos(beta)``).  A thrust change moves both sides alike.
-        Gusts are in it as the wind's rate of change.
-        """
-        phi, th, V, al, be = (Y[:, k] for k in range(5))
-        ca, sa, cb, sb = np.cos(al), np.sin(al), np.cos(be), np.sin(be)
-        fw = F_meas[:, 0] * ca * cb + F_meas[:, 1] * sb + F_meas[:, 2] * sa * cb
-        sg = flight_path_sine(phi, th, al, be)
-        e = V - self._vp
-        e[self._index == _V] = 0.0  # an isolated pitot no longer steers it
-        self._vk = self._vk + self.dt * self._t2 * e
-        self._vp = self._vp + self.dt * (fw - _G * sg + self._vk + self._t1 * e)
-        return np.abs(self._vk)
-
-    #: Natural frequency (rad/s) of a frozen gyro's observer (damping 1).
-    GYRO_OBSERVER_RAD_S = 6.0
-
-    def _frozen_gyros(self, Y, F_meas, u_exp):
+    def _frozen_gyros(self, Y, F_meas, u_exp, rho):
         """Advance the observer of each flight whose isolated gyro is frozen.
 
         The rate's derivative is Euler's rotational equation with the
@@ -573,174 +759,160 @@ class SensorMonitor:
         attitude angle the rate drives (phi for p, theta for q) or, for r, the
         sideslip (``beta' = (f_y + g cos(theta) sin(phi)) / V + p sin(alpha) - r cos(alpha)``).
         """
-        rows = np.flatnonzero(np.isin(self._index, _GYROS) & (self._family == _FROZEN))
-        if not rows.size:
-            return
-        one = self._one
-        J, Ji = one.J, one.Jinv
-        w = self.GYRO_OBSERVER_RAD_S
-        l1, l2 = 2.0 * w, w * w
-        for i in rows:
-            j, o = int(self._index[i]), self._gyro_obs[i]
-            y = [float(v) for v in Y[i]]
-            y[j] = float(o[1])
-            phi, th, V, al, be, p, q, r = y[:8]
-            V = max(V, 1.0)
-            _, mom = one.forces_moments(V, al, be, p, q, r, [float(v) for v in u_exp[i]], one.density(-y[_Z]))
-            wv = (p, q, r)
-            Jw = [sum(J[a][b] * wv[b] for b in range(3)) for a in range(3)]
-            gyro = (wv[1] * Jw[2] - wv[2] * Jw[1], wv[2] * Jw[0] - wv[0] * Jw[2], wv[0] * Jw[1] - wv[1] * Jw[0])
-            k = _GYROS.index(j)
-            rate_dot = sum(Ji[k][b] * (mom[b] - gyro[b]) for b in range(3))
-            if j == _P:
-                meas, aux_rate, gain = phi, p + math.tan(th) * (q * math.sin(phi) + r * math.cos(phi)), 1.0
-            elif j == _Q:
-                meas, aux_rate, gain = th, q * math.cos(phi) - r * math.sin(phi), math.cos(phi)
+        _, rows, j = self._fix[0]
+        o = self._gyro_obs[rows]
+        y = Y[rows]
+        r_ = np.arange(len(rows))
+        y[r_, j] = o[:, 1]
+        y[:, _V] = np.maximum(y[:, _V], 1.0)
+        _, mom = self.aero.forces_moments(y, u_exp[rows], rho[rows])
+        w = y[:, 5:8]
+        gyro = np.cross(w, w @ self._J.T)
+        k = j - _P
+        rate_dot = np.sum(self._Jinv[k] * (mom - gyro), axis=1)
+        phi, th, V, al, be, p, q, r = (y[:, c] for c in range(8))
+        sp, cp = np.sin(phi), np.cos(phi)
+        meas = np.choose(k, (phi, th, be))
+        aux = np.choose(k, (p + np.tan(th) * (q * sp + r * cp), q * cp - r * sp,
+                            (F_meas[rows, 1] + _G * np.cos(th) * sp) / V + p * np.sin(al) - r * np.cos(al)))
+        gain = np.choose(k, (np.ones_like(phi), cp, -np.cos(al)))
+        e = meas - o[:, 0]
+        e = np.where(k == 0, np.remainder(e + math.pi, 2 * math.pi) - math.pi, e)
+        wn = self.GYRO_OBSERVER_RAD_S
+        o[:, 0] += self.dt * (aux + 2.0 * wn * e)
+        o[:, 1] += self.dt * (rate_dot + wn * wn * e / gain)
+        self._gyro_obs[rows] = o
+
+    def _correct(self, Y):
+        """``Y`` (N, 9), in place: each isolated sensor's reading replaced by its reconstruction."""
+        for kind, rows, j in self._fix_y:  # one pass per kind of reconstruction (at most five), not per flight
+            if kind == _FIX_OBS:
+                Y[rows, j] = self._gyro_obs[rows, 1]
+            elif kind == _FIX_BIAS:
+                Y[rows, j] -= self._gyro_bias(rows, j)
+            elif kind == _FIX_AIR:
+                Y[rows, j] = self._alt_hat[rows, j]       # V, alpha, beta: columns 2-4 of both
+            elif kind == _FIX_Z:
+                Y[rows, _Z] = self._cf_x[rows, 3]
             else:
-                meas = be
-                aux_rate = (float(F_meas[i, 1]) + _G * math.cos(th) * math.sin(phi)) / V + p * math.sin(al) \
-                    - r * math.cos(al)
-                gain = -math.cos(al)
-            e = meas - o[0]
-            if j == _P:
-                e = (e + math.pi) % (2 * math.pi) - math.pi
-            o[0] += self.dt * (aux_rate + l1 * e)
-            o[1] += self.dt * (rate_dot + l2 * e / gain)
+                Y[rows, j] -= self._angle_bias[rows]
+        return Y
 
-    def _samples(self, Y, F_meas):
-        v = np.concatenate([Y, F_meas[:, :1]], axis=1)
-        if self._last is None:
-            self._last = v
-        d = v - self._last
-        d[:, _PHI] = np.remainder(d[:, _PHI] + math.pi, 2 * math.pi) - math.pi
-        self._same = np.where(d == 0.0, self._same + 1, 0)
-        # second differences: white noise has 6 sigma^2 of them, a manoeuvre's smooth motion almost none
-        # (first differences of the rate gyros in a rudder hard-over are ten times their noise)
-        d2 = d - self._dlast
-        self._msd = self._a_n * self._msd + (1.0 - self._a_n) * d2 * d2
-        self._last, self._dlast = v, d
-        frozen = (self._same * self.dt >= self.s.frozen_s) & self._noisy[:, None]
-        return frozen, self._msd / self._noise_thr
+    def _gyro_bias(self, rows, j):
+        """The bias of gyro ``j`` (one per row) of flights ``rows`` fitted to the kinematic integral."""
+        c = self._M[rows, :, j - _P]
+        cc = np.sum(c * c, axis=-1)
+        return -np.sum(c * self._k[rows], axis=-1) / np.where(cc > 1e-12, cc, 1.0)
 
-    # -- step ------------------------------------------------------------------------------------------
-    def step(self, t: float, y, f, u_exp, u_hat, h_gps=None):
-        """Update with this sample; returns the measurements to use (reconstructed once a sensor is isolated).
-
-        ``h_gps`` (m, up; (N,) in a batch): the GPS height, the barometer's reference (None: no GPS).
-        """
-        N = len(self._index)
-        Y = np.asarray(y, float).reshape(N, 9)
-        F_meas = np.asarray(f, float).reshape(N, 3)
-        self._y = Y
-        if h_gps is not None:
-            self._hg = np.asarray(h_gps, float).reshape(N)
-            self._bg = self._a_g * self._bg + (1.0 - self._a_g) * (-Y[:, _Z] - self._hg)
-        kin = self._kinematics(Y)
-        self._M_lp = self._M.copy() if self._M_lp is None else self._a_m * self._M_lp + (1.0 - self._a_m) * self._M
-        self._forces(Y, F_meas, np.asarray(u_exp, float).reshape(N, 6), np.asarray(u_hat, float).reshape(N, 6))
-        Yc = self.corrected(Y) if (self._index >= 0).any() else Y  # the air-data filters on the reconstruction
-        climb = self._climb(Yc)
-        thrust = self._thrust(Yc, F_meas)
-        frozen, noise = self._samples(Y, F_meas)
-        st = self._stats
-        st[:, _KIN] = kin / self._thr[0]
-        st[:, _LIFT] = np.abs(self._rho[:, 2]) / self._thr[1]
-        st[:, _SIDE] = np.abs(self._rho[:, 1]) / self._thr[2]
-        st[:, _CLIMB] = climb / self._thr[3]
-        st[:, _THRUST] = thrust / self._thr[4]
-        st[:, _BARO] = np.abs(self._bg) / self._thr[5]
-        st[:, _NOISE] = noise.max(axis=1)
-        st[:, _FROZEN] = frozen.any(axis=1) * 2.0
-        self._dead_reckoning(t, Y, (st[:, _KIN] < _KIN_QUIET) | (self._index >= 0))
-        self._frozen_gyros(Y, F_meas, np.asarray(u_exp, float).reshape(N, 6))
-        out = self.corrected(Y)
-        if t < self.s.arm_after_s:
-            return out.reshape(np.shape(y))
-        live = self._index < 0
+    # -- decisions -------------------------------------------------------------------------------------
+    def _decide(self, t, Y, st, frozen, noise) -> None:
+        """The alarm, the candidates of the flights in alarm and the isolations (all flights at once)."""
+        self._iso_changed = False
+        live = ~self._iso
         over = live & (st.max(axis=1) > 1.0)
-        self._over = np.where(over, self._over + 1, 0)
+        if not (self._pending or over.any()):
+            self._over.fill(0)
+            return
+        self._over = (self._over + 1) * over
         rise = self._over * self.dt >= self.s.persist_s
-        for i in np.flatnonzero(rise & ~self._alarm & live):
+        for i in np.flatnonzero(rise & ~self._alarm & live):  # the flights whose alarm rises now
             if self._detection_time_s[i] is None:
                 self._detection_time_s[i] = float(t)
         self._alarm = np.where(live, rise, self._alarm)
-        for i in np.flatnonzero(live & ~self._alarm & (self._cand >= 0)):
-            self._cand[i], self._cand_n[i], self._candidates[i] = -1, 0, []
-        for i in np.flatnonzero(self._alarm & live):
-            cands = self._hypotheses(i, frozen[i], noise[i], t)
-            self._candidates[i] = [f"sensor:{SENSOR_NAMES[c]}" for c in cands]
-            one = cands[0] if len(cands) == 1 else -1
-            self._cand_n[i] = self._cand_n[i] + 1 if (one >= 0 and one == self._cand[i]) else int(one >= 0)
-            self._cand[i] = one
-            if one >= 0 and self._cand_n[i] * self.dt >= self.s.isolate_hold_s:
-                self._family[i] = int(np.argmax(st[i, :_FROZEN])) if not frozen[i].any() else _FROZEN
-                if one in (_PHI, _THETA) and self._family[i] == _KIN:
-                    self._angle_bias[i] = self._line_fit(i)[1][(_PHI, _THETA).index(one)]
-                if one == _Z and np.isfinite(self._hg[i]):  # the height restarts from the GPS it follows from now
-                    self._h[i], self._hk[i] = self._hg[i], 0.0
-                if one in _GYROS and self._family[i] == _FROZEN:  # the observer starts at the frozen reading
-                    aux = {_P: _PHI, _Q: _THETA, _R: _BETA}[one]
-                    self._gyro_obs[i] = (Y[i, aux], Y[i, one])
-                self._isolated[i] = f"sensor:{SENSOR_NAMES[one]}"
-                self._isolation_time_s[i] = float(t)
-                self._index[i] = one
-                out[i] = self.corrected(Y[i:i + 1], rows=[i])[0]
-        return out.reshape(np.shape(y))
+        clear = live & ~self._alarm & (self._cand >= 0)
+        self._cand[clear], self._cand_n[clear], self._cand_list[clear] = -1, 0, -1
+        R = np.flatnonzero(self._alarm & live)
+        if R.size:
+            cl = self._hypotheses(R, frozen[R], noise[R], t)
+            self._cand_list[R] = cl
+            one = np.where((cl >= 0).sum(axis=1) == 1, cl[:, 0], -1)
+            self._cand_n[R] = np.where((one >= 0) & (one == self._cand[R]), self._cand_n[R] + 1, one >= 0)
+            self._cand[R] = one
+            for i in R[(one >= 0) & (self._cand_n[R] * self.dt >= self.s.isolate_hold_s)]:
+                self._isolate(i, int(self._cand[i]), t, Y, st, frozen)
+        live = ~self._iso
+        self._pending = bool((self._alarm & live).any() or ((self._cand >= 0) & live).any())
 
-    def _hypotheses(self, i, frozen, noise, t) -> list:
-        """Candidate sensors of flight ``i`` (indices into SENSOR_NAMES)."""
-        if frozen.any():
-            return [int(c) for c in np.flatnonzero(frozen)]
-        st = self._stats[i]
-        fam = int(np.argmax(st[:_FROZEN]))
-        if fam == _NOISE:
-            return [int(np.argmax(noise))]
-        if fam == _THRUST:
-            return [len(SENSOR_NAMES) - 1]  # accel_x
-        if fam == _BARO:
-            return [_Z]
-        if fam == _KIN:
-            # a gyro bias is a ramp of measured minus dead-reckoned attitude, an attitude step a constant:
-            # wait for the window that tells them apart (attitude noise ~0.3 deg: the slope's error is
-            # ~0.1 deg/s over 1 s)
-            if t - self._dr_t0[i] < self.s.angle_window_s - 1e-9:
-                return []
-            fit = self._line_fit(i)
-            if fit is None:
-                return []
-            slope, level = fit
-            if np.linalg.norm(slope) < self.s.angle_ramp_rad_s:
-                j = int(np.argmax(np.abs(level)))
-                return [(_PHI, _THETA)[j]] if abs(level[j]) >= self.s.angle_threshold_rad else []
-            M, k, thr = self._M[i], self._k[i], self._thr[0]
-            # the fit compares k, which settles in about 2 s, with the kinematic matrix of *now*: while the
-            # attitude moves (a roll-in, a roll-out) an r bias seen in the bank fits q after it; wait
-            if np.max(np.abs(M - self._M_lp[i])) > 0.05:
-                return []
-            fits = []
-            for j, g in enumerate(_GYROS):
-                c = M[:, j]
-                cc = float(c @ c)
-                b = -float(c @ k) / cc if cc > 1e-12 else 0.0
-                miss = float(np.linalg.norm(-k - c * b)) / thr
-                fits.append((miss, g, b))
+    def _isolate(self, i, one, t, Y, st, frozen) -> None:
+        """Flight ``i`` isolates sensor ``one`` (an event: once a flight)."""
+        fam = int(np.argmax(st[i, :_FROZEN])) if not frozen[i].any() else _FROZEN
+        self._family[i] = fam
+        if one in (_PHI, _THETA) and fam == _KIN:
+            self._angle_bias[i] = self._line_fit(i)[1][(_PHI, _THETA).index(one)]
+        if one == _Z and np.isfinite(self._hg[i]):  # the height restarts from the GPS it follows from now
+            self._cf_x[i, 3], self._cf_k[i, 3] = -self._hg[i], 0.0
+        if one in _GYROS and fam == _FROZEN:  # the observer starts at the frozen reading
+            aux = {_P: _PHI, _Q: _THETA, _R: _BETA}[one]
+            self._gyro_obs[i] = (Y[i, aux], Y[i, one])
+        self._isolated[i] = f"sensor:{SENSOR_NAMES[one]}"
+        self._isolation_time_s[i] = float(t)
+        self._iso_t[i] = float(t)
+        self._index[i] = one
+        self._regroup()
+        self._iso_changed = True
+
+    def _hypotheses(self, R, frozen, noise, t) -> np.ndarray:
+        """Candidate sensors of flights ``R`` (indices into SENSOR_NAMES, in their order; (len(R), 10), -1 padded)."""
+        n_s = len(SENSOR_NAMES)
+        st = self._stats[R]
+        fam = np.argmax(st[:, :_FROZEN], axis=1)
+        dv, da = np.abs(self._alt_hat[R, 0]), np.abs(self._alt_hat[R, 1])
+        # one candidate per family: noise the noisiest channel, thrust accel_x, baro and climb Z, side beta,
+        # lift airspeed or alpha by the drag axis each reconstruction leaves
+        single = np.choose(fam, (np.full(len(R), -1), np.where(dv < da, _V, _ALPHA), np.full(len(R), _BETA),
+                                 np.full(len(R), _Z), np.full(len(R), _ACCEL), np.full(len(R), _Z),
+                                 np.argmax(noise, axis=1)))
+        cl = np.full((len(R), n_s), -1)
+        cl[:, 0] = single
+        kin = fam == _KIN
+        if kin.any():
+            cl[kin, :3] = self._kinematic_candidates(R[kin], t)
+        fz = frozen.any(axis=1)
+        if fz.any():  # the frozen channels, in index order
+            f = frozen[fz]
+            order = np.argsort(~f, axis=1, kind="stable")
+            cl[fz] = np.where(np.arange(n_s) < f.sum(axis=1)[:, None], order, -1)
+        return cl
+
+    def _kinematic_candidates(self, R, t) -> np.ndarray:
+        """The kinematic family's candidates of flights ``R`` ((len(R), 3), -1 padded).
+
+        A gyro bias is a ramp of measured minus dead-reckoned attitude, an attitude step a constant: wait for
+        the window that tells them apart (attitude noise ~0.3 deg: the slope's error is ~0.1 deg/s over 1 s).
+        """
+        s = self.s
+        out = np.full((len(R), 3), -1)
+        ds = self._dr_sum[R]
+        n, s_t, s_tt = ds[:, 0], ds[:, 1], ds[:, 2]
+        den = n * s_tt - s_t * s_t
+        fit = (t - self._dr_t0[R] >= s.angle_window_s - 1e-9) & (n >= 3) & (den > 0.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slope = (n[:, None] * ds[:, 5:7] - s_t[:, None] * ds[:, 3:5]) / den[:, None]
+            level = ds[:, 3:5] / n[:, None]
+        steady = fit & (np.sqrt(np.sum(slope * slope, axis=1)) < s.angle_ramp_rad_s)
+        j = np.argmax(np.abs(level), axis=1)
+        lev = np.abs(level[np.arange(len(R)), j])
+        out[:, 0] = np.where(steady & (lev >= s.angle_threshold_rad), j, -1)  # phi (0) or theta (1)
+        # the fit compares k, which settles in about 2 s, with the kinematic matrix of *now*: while the attitude
+        # moves (a roll-in, a roll-out) an r bias seen in the bank fits q after it; wait
+        M = self._M[R]
+        ramp = fit & ~steady & (np.max(np.abs(M - self._M_lp[R]), axis=(1, 2)) <= 0.05)
+        if ramp.any():
+            k = self._k[R]
+            cc = np.sum(M * M, axis=1)                                      # (R, 3): each gyro's column
+            b = np.where(cc > 1e-12, -np.sum(M * k[:, :, None], axis=1) / np.where(cc > 1e-12, cc, 1.0), 0.0)
+            res = -k[:, :, None] - M * b[:, None, :]
+            miss = np.sqrt(np.sum(res * res, axis=1)) / self._thr[0]
             # a gyro bias beyond 30 deg/s is not a bias (the rate would be far off its range)
-            ok = sorted(x for x in fits if x[0] < 0.5 and abs(x[2]) < math.radians(30.0))
-            if len(ok) > 1 and ok[1][0] - ok[0][0] < 0.3:
-                return [x[1] for x in ok]
-            return [ok[0][1]] if ok else []
-        if fam == _SIDE:
-            return [_BETA]
-        if fam == _CLIMB:
-            return [_Z]
-        # lift: airspeed or alpha, by the drag axis each reconstruction leaves
-        dv, da = np.abs(self._alt[i])
-        return [_V] if dv < da else [_ALPHA]
-
-    def _gyro_bias(self, rows, g):
-        c = self._M[rows, :, _GYROS.index(g)]
-        cc = np.sum(c * c, axis=-1)
-        return -np.sum(c * self._k[rows], axis=-1) / np.where(cc > 1e-12, cc, 1.0)
+            ok = (miss < 0.5) & (np.abs(b) < math.radians(30.0))
+            key = np.where(ok, miss, np.inf)
+            order = np.argsort(key, axis=1, kind="stable")
+            ks = np.take_along_axis(key, order, axis=1)
+            n_ok = ok.sum(axis=1)
+            several = (n_ok > 1) & (ks[:, 1] - ks[:, 0] < 0.3)
+            keep = np.arange(3) < np.where(several, n_ok, np.minimum(n_ok, 1))[:, None]
+            out[ramp] = np.where(keep, np.array(_GYROS)[order], -1)[ramp]
+        return out
 
     def _fault_estimate(self, i: int):
         """Flight ``i``'s reading minus reconstruction of the isolated sensor (SI); None before an isolation,
@@ -757,33 +929,24 @@ class SensorMonitor:
     @property
     def estimate(self):
         """The isolated sensor's current fault estimate (SI: reading minus reconstruction), None before."""
-        return self._fault_estimate(0) if self._single else [self._fault_estimate(i) for i in range(len(self._index))]
+        return self._fault_estimate(0) if self._single else [self._fault_estimate(i) for i in range(self._n)]
 
     def corrected(self, y, rows=None) -> np.ndarray:
         """``y`` (rows ``rows`` of the batch) with each isolated sensor's reading replaced by its reconstruction."""
         Y = np.array(y, float).reshape(-1, 9)
-        rows = np.arange(len(self._index)) if rows is None else np.asarray(rows)
-        idx = self._index[rows]
-        if not (idx >= 0).any():
+        if not self._fix_y:
             return Y
-        for a in np.flatnonzero(idx >= 0):
-            i, j = rows[a], idx[a]
-            if j in _GYROS and self._family[i] == _FROZEN:
-                Y[a, j] = self._gyro_obs[i, 1]
-            elif j in _GYROS:
-                Y[a, j] -= self._gyro_bias([i], j)[0]
-            elif j in (_V, _ALPHA, _BETA):
-                Y[a, j] = self._hat[i, (_V, _ALPHA, _BETA).index(j)]
-            elif j == _Z:
-                Y[a, j] = -self._h[i]
-            elif j in (_PHI, _THETA) and self._family[i] == _KIN:
-                Y[a, j] -= self._angle_bias[i]
-        return Y
+        if rows is None:
+            return self._correct(Y)
+        full = np.array(self._y, float)
+        full[rows] = Y
+        return self._correct(full)[rows]
 
     def corrected_f_x(self, f_x):
         """The body-x specific force (m/s^2; (N,) in a batch) with an isolated ``accel_x`` bias removed."""
         f = np.array(f_x, float).reshape(-1)
-        for i in np.flatnonzero(self._index == len(SENSOR_NAMES) - 1):
-            if self._family[i] == _THRUST:
-                f[i] -= self._fault_estimate(i)
+        if self._fix and self._fix[-1][0] == _FIX_ACCEL:
+            rows = self._fix[-1][1]
+            y = self._y[rows]
+            f[rows] += self._vk[rows] / np.maximum(np.cos(y[:, _ALPHA]) * np.cos(y[:, _BETA]), 0.5)
         return f.reshape(np.shape(f_x))
