@@ -268,3 +268,16 @@ def test_builtin_backend_for_an_imported_aircraft_is_a_clean_error(c172x, capsys
     assert rc == 2
     assert capsys.readouterr().err.strip() == (
         "error: aircraft c172x has no built-in back-end (an imported JSBSim model): use --backend jsbsim")
+
+
+def test_flying_or_calibrating_an_imported_aircraft_says_what_it_can_do(c172x, tmp_path, capsys):
+    folder, _ = c172x
+    sc = tmp_path / "s.toml"
+    sc.write_text(f'name = "c"\naircraft = "{folder}"\nbackend = "jsbsim"\nduration_s = 5.0\n'
+                  "[trim]\nairspeed_mps = 50.0\naltitude_m = 100.0\n")
+    for argv in (["fly", str(sc), "--log-dir", str(tmp_path / "logs")],
+                 ["calibrate", "--aircraft", str(folder), "--backends", "jsbsim"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "an imported JSBSim model" in err and "not yet flown, designed or calibrated" in err, err
+    assert not (tmp_path / "logs").exists() and not (folder / "fdi.toml").exists()

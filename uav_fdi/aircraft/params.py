@@ -406,6 +406,12 @@ def load_aircraft(name_or_path: str | Path = DEFAULT_AIRCRAFT) -> AircraftParams
     except tomllib.TOMLDecodeError as exc:
         raise UserInputError(f"{path}: malformed TOML ({exc}); fix the syntax at that line") from None
 
+    if "jsbsim" in doc or "actuator" in doc:
+        raise UserInputError(
+            f"aircraft {doc.get('name', folder.name)!r} ({folder}): an imported JSBSim model ([jsbsim], "
+            "[[actuator]]); it can be trimmed and linearised (uav-fdi trim --aircraft DIR --backend jsbsim) and "
+            "checked (uav-fdi check --trim FILE), not yet flown, designed or calibrated: the flight loop, the "
+            "controllers and the diagnosis run the package's own six-actuator format (docs/aircraft.md)")
     _check_unknown(
         doc, {"name", "description", "mass", "geometry", "aero", "surfaces", "propulsion", "actuators"}, "top level"
     )

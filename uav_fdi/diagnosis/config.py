@@ -250,6 +250,9 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
     Every key is checked against the schema (:mod:`uav_fdi.settings_schema`, ``docs/settings.md``) before
     anything is used; a path that exists but is not a regular file is an error.
     """
+    from uav_fdi.aircraft.params import load_aircraft
+
+    load_aircraft(aircraft)  # an aircraft the diagnosis cannot run on is said so first (an imported JSBSim model)
     path = fdi_file(aircraft)
     if not (path.exists() or path.is_symlink()):
         return DiagnosisConfig()
@@ -289,8 +292,6 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
     )
     recorded = cfg.notes.get("aircraft_digest")
     if recorded is not None:  # a file from before the fingerprint counts as the aircraft's own
-        from uav_fdi.aircraft.params import load_aircraft
-
         now = load_aircraft(aircraft).digest
         if recorded != now:
             cfg = replace(cfg, calibrated=False, calibration_problem=(
