@@ -188,6 +188,7 @@ OPTIONS = {
     ("check", "--airspeed-mps"): (0, MAX_AIRSPEED_MPS, True, False, False, ["--backend", "builtin"]),
     ("check", "--altitude-m"): (0, MAX_ALTITUDE_M, False, False, False, ["--backend", "builtin",
                                                                         "--airspeed-mps", "25"]),
+    ("calibrate", "--altitude-m"): (50, 9990, False, False, False, ["--out", "{work}/fdi.toml"]),
     ("calibrate", "--duration-s"): (15, 3600, False, False, False, ["--out", "{work}/fdi.toml"]),
     ("calibrate", "--margin"): (1, 100, False, False, False, ["--out", "{work}/fdi.toml"]),
     ("calibrate", "--airspeeds-mps"): (0, MAX_AIRSPEED_MPS, True, False, False, ["--out", "{work}/fdi.toml"]),

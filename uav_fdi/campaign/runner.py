@@ -368,16 +368,6 @@ def _executor(workers, scheduler):
 # -------------------------------------------------------------------- runner
 
 
-def _progress(total, initial, name, enabled, stream):
-    if not enabled:
-        return None
-    from tqdm import tqdm
-
-    tty = hasattr(stream, "isatty") and stream.isatty()
-    return tqdm(total=total, initial=initial, desc=name, unit="flight", file=stream, dynamic_ncols=tty,
-                mininterval=0.5 if tty else 5.0, smoothing=0.05)
-
-
 def run_campaign(spec, out, *, workers: int = 1, scheduler: str | None = None, resume: bool = False,
                  chunk_size: int | None = None, timeseries: bool | None = None, progress: bool = False,
                  figures: bool = True, stream=None) -> CampaignRun:
@@ -478,7 +468,9 @@ def run_campaign(spec, out, *, workers: int = 1, scheduler: str | None = None, r
         for i, t in enumerate(tasks):
             ex.submit(i, fly_task, [(f.key, f.doc, f.source) for f in t], t[0].backend,
                       None if log_dir is None else str(log_dir))
-        bar = _progress(len(spec.flights), n_done, spec.name, progress and bool(pending), stream)
+        from uav_fdi.progress import progress_bar
+
+        bar = progress_bar(len(spec.flights), n_done, spec.name, stream) if progress and pending else None
 
         def record(batch):
             nonlocal n_done

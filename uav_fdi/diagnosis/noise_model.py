@@ -194,8 +194,10 @@ def fit_noise_models(flights, settings, dt, arm_after_s, margin=1.25, regularisa
     """Per back-end noise models from fault-free calibration flights; returns ``(models, notes)``.
 
     ``flights``: dicts with ``backend``, ``airspeed_mps``, ``turbulence``, ``diagnosis`` (the flight's
-    :class:`~uav_fdi.diagnosis.monitor.Diagnosis`, for its design) and the recorded ``r``, ``y``,
-    ``u_exp``.  Floors come from the calm-air flights; ``detect_chi2`` is ``margin`` times the largest
+    :class:`~uav_fdi.diagnosis.monitor.Diagnosis`, or an equal design, e.g. rebuilt for a flight kept
+    on disk) and the recorded ``r``, ``y``, ``u_exp``; optionally ``moments``, the flight's
+    :func:`window_moments` already computed (the same numbers, without replaying the flight for them).
+    Floors come from the calm-air flights; ``detect_chi2`` is ``margin`` times the largest
     statistic of every flight of that back-end replayed with those floors.
 
     Parameters
@@ -220,16 +222,20 @@ def fit_noise_models(flights, settings, dt, arm_after_s, margin=1.25, regularisa
     """
     from collections import defaultdict
 
+    def flight_moments(f):
+        if f.get("moments") is not None:
+            return np.asarray(f["moments"], float)
+        eps = hypothesis_series(f["diagnosis"], f["r"], f["y"], f["u_exp"])
+        return window_moments(eps, dt, settings.window_s, arm_after_s)
+
     moments = defaultdict(lambda: defaultdict(list))
     for f in flights:
         if f["turbulence"] == "none":
-            eps = hypothesis_series(f["diagnosis"], f["r"], f["y"], f["u_exp"])
-            moments[f["backend"]][f["airspeed_mps"]].append(window_moments(eps, dt, settings.window_s, arm_after_s))
+            moments[f["backend"]][f["airspeed_mps"]].append(flight_moments(f))
     models, notes = {}, {}
     for be, mom in moments.items():
         base = floors_from_moments(mom, regularisation)
-        rough = [window_moments(hypothesis_series(f["diagnosis"], f["r"], f["y"], f["u_exp"]), dt, settings.window_s,
-                                arm_after_s) for f in flights if f["backend"] == be and f["turbulence"] != "none"]
+        rough = [flight_moments(f) for f in flights if f["backend"] == be and f["turbulence"] != "none"]
         if rough:
             prior = np.mean(rough, axis=0)
             prior = 0.5 * (prior + np.swapaxes(prior, -1, -2))

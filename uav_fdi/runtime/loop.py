@@ -57,7 +57,7 @@ from uav_fdi.runtime.scenario import ACCEL_BIAS_KEYS, BIAS_KEYS, Scenario
 from uav_fdi.validation import writable_folder
 
 __all__ = ["FlightResult", "fly", "flight_summary", "write_flight_log", "check_log_dir", "log_stem", "build_plant",
-           "trim_plant", "build_autopilot", "loop_results", "check_calibrated",
+           "trim_plant", "build_autopilot", "loop_results", "check_calibrated", "build_diagnosis",
            "SETTLE_S", "tracking_errors", "sensor_bias", "accel_bias", "departed", "departure_message",
            "RECORDED"]
 
@@ -163,6 +163,17 @@ def build_diagnosis(sc: Scenario, plant, x0, u0, config=None):
     scenario's trim (finite differences about ``x0``, ``u0``).  ``config``
     replaces the aircraft's committed defaults (``fdi.toml``), e.g. while
     calibrating; the scenario's ``[diagnosis]`` switches apply on top.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario (its aircraft, trim and ``[diagnosis]`` switches).
+    plant : Backend
+        The flight's back-end, linearised about the trim.
+    x0, u0 : ndarray
+        The trim's state and inputs.
+    config : DiagnosisConfig, optional
+        The settings to use instead of the aircraft's own (no calibration check: the caller's choice).
     """
     from uav_fdi.diagnosis.config import load_fdi_defaults, require_calibration, with_overrides
     from uav_fdi.diagnosis.monitor import Diagnosis
