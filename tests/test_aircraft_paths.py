@@ -118,8 +118,10 @@ def test_fly_aircraft_overrides_the_scenario(tmp_path):
     scen = _scenario(tmp_path / "scen" / "s.toml", aircraft="aerosonde")
     work = tmp_path / "work"
     work.mkdir()
-    s = json.loads(_ok(["fly", scen, "--aircraft", "../planes/heavy", "--log-dir", "logs", "--json"], cwd=work))
-    assert s["aircraft"] == str(plane.resolve())  # from the cwd, like trim --aircraft
+    # the copy's fdi.toml was measured on the lighter airframe: flown only with --uncalibrated, and said so
+    s = json.loads(_ok(["fly", scen, "--aircraft", "../planes/heavy", "--log-dir", "logs", "--json",
+                        "--uncalibrated"], cwd=work))
+    assert s["aircraft"] == str(plane.resolve()) and s["calibrated"] is False  # from the cwd, like trim --aircraft
     base = json.loads(_ok(["fly", scen, "--log-dir", "logs", "--json"], cwd=work))
     assert base["aircraft"] == "aerosonde"
     # the heavier aircraft flies differently: its logged trajectory is not the aerosonde's

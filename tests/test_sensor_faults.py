@@ -340,7 +340,7 @@ def test_fdi_toml_keeps_the_sensor_table(tmp_path):
     from uav_fdi.diagnosis.config import load_fdi_defaults, write_fdi_toml
 
     cfg = load_fdi_defaults("aerosonde")
-    assert cfg.sensors is not None and not cfg.sensor_monitor  # opt-in: [diagnosis] sensor_monitor = true
+    assert cfg.sensors is not None and cfg.sensor_monitor  # on: the aircraft is calibrated for it ([sensors])
     back = tmp_path / "aerosonde"
     back.mkdir()
     path = write_fdi_toml(cfg, back / "fdi.toml")

@@ -298,7 +298,7 @@ class FdiToml(Table):
     table: SignatureTable
     smo: EstimatorThresholds | None = Field(None, description="needed by [diagnosis] estimator = \"smo\"")
     sosm: EstimatorThresholds | None = Field(None, description="needed by [diagnosis] estimator = \"sosm\"")
-    sensors: Sensors | None = Field(None, description="needed by [diagnosis] sensor_monitor = true")
+    sensors: Sensors | None = Field(None, description="the sensor monitor's settings; with them it runs by default ([diagnosis] sensor_monitor = false turns it off)")
     calibration: dict = Field(default_factory=dict, description="notes of the calibration that wrote the file "
                                                                  "(not read by the diagnosis)")
 

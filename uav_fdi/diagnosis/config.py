@@ -136,7 +136,9 @@ class DiagnosisConfig:
     method_after_reconfiguration: str = "hypothesis"
     hypothesis: HypothesisSettings = field(default_factory=HypothesisSettings)
     sensors: SensorMonitorSettings | None = None  # fdi.toml [sensors]: the sensor monitor's settings
-    sensor_monitor: bool = False  # run the sensor monitor ([diagnosis] sensor_monitor = true; needs ``sensors``)
+    # run the sensor monitor (needs ``sensors``): on for an aircraft whose fdi.toml has [sensors], off with
+    # [diagnosis] sensor_monitor = false
+    sensor_monitor: bool = False
     # probe a candidate set with a designed excitation (uav_fdi.diagnosis.active; [diagnosis] active_isolation)
     active_isolation: bool = True
     active: ActiveSettings = field(default_factory=ActiveSettings)
@@ -282,6 +284,8 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
         hypothesis=HypothesisSettings(window_s=h.window_s, consistent_chi2=h.consistent_chi2, margin=h.margin,
                                       isolate_hold_s=h.isolate_hold_s, beta=h.beta),
         sensors=_sensors_from(m.sensors, logic.arm_after_s) if m.sensors is not None else None,
+        # on wherever the aircraft is calibrated for it: an air-data fault is not to be called an engine failure
+        sensor_monitor=m.sensors is not None,
         smo_sigma=_vec6(m.smo.threshold, deg=True) if m.smo is not None else None,
         smo_kappa=_vec6(m.smo.kappa, deg=False) if m.smo is not None else None,
         sosm_sigma=_vec6(m.sosm.threshold, deg=True) if m.sosm is not None else None,
