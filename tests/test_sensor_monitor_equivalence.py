@@ -6,7 +6,8 @@
   corrected body-x force, and at the end each flight's report (isolation, its time, candidates, estimate);
 * the stacked complementary filters (kinematic phi and theta, thrust axis, climb rate) and the baro-GPS
   low-pass equal each filter written from its defining equations and stepped on floats;
-* the monitor's lean aerodynamic model (``_AeroLean``) equals ``AeroModel.forces_moments``.
+* the aerodynamic model the monitor evaluates (``AeroModel``, its linear part one matrix product) equals
+  the model written term by term from its equations.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 import pytest
 
 from uav_fdi.aircraft.params import load_aircraft
-from uav_fdi.diagnosis.sensor_monitor import SensorMonitor, SensorMonitorSettings, _AeroLean
+from uav_fdi.diagnosis.sensor_monitor import SensorMonitor, SensorMonitorSettings
 from uav_fdi.dynamics.aero import AeroModel
 from uav_fdi.dynamics.atmosphere import isa_density
 from uav_fdi.dynamics.interface import flight_path_sine
@@ -164,9 +165,35 @@ def test_stacked_filters_equal_their_parts_stepped_one_by_one(trimmed):
     assert mon._stats[0, 4] == pytest.approx(abs(vk) / s.thrust_threshold_mps2, abs=1e-12)
 
 
-def test_lean_aero_model_equals_the_aero_model():
+def _forces_term_by_term(ac, V, al, be, pqr, u, rho):
+    """Beard & McLain's model as uav_fdi.dynamics.aero's docstring writes it, one term at a time."""
+    a = ac.aero
+    M, a0 = a["stall_blend_M"], a["stall_alpha0_rad"]
+    e1, e2 = np.exp(-M * (al - a0)), np.exp(M * (al + a0))
+    sig = (1 + e1 + e2) / ((1 + e1) * (1 + e2))
+    CL = (1 - sig) * (a["CL0"] + a["CL_alpha"] * al) + sig * 2 * np.sign(al) * np.sin(al) ** 2 * np.cos(al)
+    CD = a["CD_p"] + (a["CL0"] + a["CL_alpha"] * al) ** 2 / (np.pi * ac.oswald_efficiency * ac.aspect_ratio)
+    p, q, r = pqr.T
+    b, c = ac.wing_span_m, ac.mean_chord_m
+    pn, qn, rn = b * p / (2 * V), c * q / (2 * V), b * r / (2 * V)
+    ctl = AeroModel(ac).controls
+    d = {k: u @ ctl[k] for k in ("CL", "CD", "CY", "Cl", "Cm", "Cn")}
+    CL = CL + a["CL_q"] * qn + d["CL"]
+    CD = CD + a["CD_q"] * qn + d["CD"]
+    CY = a["CY0"] + a["CY_beta"] * be + a["CY_p"] * pn + a["CY_r"] * rn + d["CY"]
+    Cl = a["Cl0"] + a["Cl_beta"] * be + a["Cl_p"] * pn + a["Cl_r"] * rn + d["Cl"]
+    Cm = a["Cm0"] + a["Cm_alpha"] * al + a["Cm_q"] * qn + d["Cm"]
+    Cn = a["Cn0"] + a["Cn_beta"] * be + a["Cn_p"] * pn + a["Cn_r"] * rn + d["Cn"]
+    qS = 0.5 * rho * V ** 2 * ac.wing_area_m2
+    f = np.stack([qS * (-CD * np.cos(al) + CL * np.sin(al)) + ac.max_thrust_N * u[:, 0], qS * CY,
+                  qS * (-CD * np.sin(al) - CL * np.cos(al))], axis=1)
+    m = np.stack([qS * b * Cl, qS * c * Cm, qS * b * Cn], axis=1)
+    return f, m
+
+
+def test_aero_model_equals_its_equations_term_by_term():
     ac = load_aircraft()
-    lean, model = _AeroLean(ac), AeroModel(ac)
+    model = AeroModel(ac)
     rng = np.random.default_rng(5)
     N = 500
     Y = np.zeros((N, 9))
@@ -178,8 +205,9 @@ def test_lean_aero_model_equals_the_aero_model():
     u = rng.uniform(-0.4, 0.4, (N, 6))
     u[:, 0] = rng.uniform(0.0, 1.0, N)
     rho = isa_density(-Y[:, 8])
-    f_ref, m_ref = model.forces_moments(Y[:, 2], Y[:, 3], Y[:, 4], Y[:, 5:8], u, rho)
-    f, m = lean.forces_moments(Y, u, rho)
-    np.testing.assert_allclose(f, f_ref, rtol=1e-12, atol=1e-10)
-    np.testing.assert_allclose(m, m_ref, rtol=1e-12, atol=1e-10)
+    f_ref, m_ref = _forces_term_by_term(ac, Y[:, 2], Y[:, 3], Y[:, 4], Y[:, 5:8], u, rho)
+    for f, m in (model.forces_moments_at(Y, u, rho), model.forces_moments(Y[:, 2], Y[:, 3], Y[:, 4], Y[:, 5:8], u,
+                                                                          rho)):
+        np.testing.assert_allclose(f, f_ref, rtol=1e-12, atol=1e-10)
+        np.testing.assert_allclose(m, m_ref, rtol=1e-12, atol=1e-10)
     assert np.abs(f_ref).max() > 100.0  # forces of the size the parity compares

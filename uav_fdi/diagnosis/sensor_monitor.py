@@ -217,83 +217,6 @@ _FAST = np.array([k for k in range(len(FAMILIES)) if k != _BARO])
 _LP_RHO, _LP_M, _LP_MSD, _LP_BG, _LP1 = slice(0, 18), slice(18, 24), slice(24, 34), 34, 35
 
 
-class _AeroLean:
-    """:class:`~uav_fdi.dynamics.aero.AeroModel`'s forces and moments in few array operations, at k points a flight.
-
-    The six coefficients are the static lift and drag curves (the stall blend, the induced drag) plus a part
-    linear in ``phi = (1, alpha, beta, pn, qn, rn, delta_1..6)``: one matrix product with ``W`` (12, 6),
-    assembled from the aircraft's derivatives and control model.  ``tests/test_sensor_monitor_equivalence.py``
-    checks it against ``AeroModel.forces_moments``.
-
-    Parameters
-    ----------
-    ac : AircraftParams
-    """
-
-    def __init__(self, ac):
-        aero, a = AeroModel(ac), ac.aero
-        self.ctrl = aero._ctrl
-        W = np.zeros((12, 6))
-        W[0, 2:] = a["CY0"], a["Cl0"], a["Cm0"], a["Cn0"]
-        W[1, 4] = a["Cm_alpha"]
-        W[2, 2:] = a["CY_beta"], a["Cl_beta"], 0.0, a["Cn_beta"]
-        W[3, 2:] = a["CY_p"], a["Cl_p"], 0.0, a["Cn_p"]
-        W[4, [0, 1, 4]] = a["CL_q"], a["CD_q"], a["Cm_q"]
-        W[5, 2:] = a["CY_r"], a["Cl_r"], 0.0, a["Cn_r"]
-        W[6:] = self.ctrl.T
-        self.W = W
-        self.bcb = np.array([ac.wing_span_m, ac.mean_chord_m, ac.wing_span_m])
-        self.half_S = 0.5 * ac.wing_area_m2
-        self.T_max = float(ac.max_thrust_N)
-        self.CL0, self.CL_alpha, self.CD_p = a["CL0"], a["CL_alpha"], a["CD_p"]
-        self.inv_induced = 1.0 / (math.pi * ac.oswald_efficiency * ac.aspect_ratio)
-        M, a0 = a["stall_blend_M"], a["stall_alpha0_rad"]
-        self.blend_shift, self.blend_scale = np.array([-a0, a0]), np.array([-M, M])
-        self.lq_dq = np.array([a["CL_q"], a["CD_q"]])
-
-    def static(self, A, sA, cA, out):
-        """Static (CL, CD) at angles ``A`` (N, k) with their sines and cosines, into ``out`` (N, 2, k)."""
-        x = A[..., None] + self.blend_shift
-        x *= self.blend_scale
-        np.exp(clip(x, -700.0, 700.0, out=x), out=x)       # e1, e2
-        p = 1.0 + x
-        s = (p[..., 0] + x[..., 1]) / (p[..., 0] * p[..., 1])  # the stall blend sigma
-        lin = self.CL0 + self.CL_alpha * A
-        flat = sA * np.abs(sA)
-        flat *= 2.0
-        flat *= cA
-        flat -= lin
-        flat *= s
-        np.add(lin, flat, out=out[:, 0])                  # (1 - s) lin + s flat_plate
-        np.multiply(lin, lin, out=out[:, 1])
-        out[:, 1] *= self.inv_induced
-        out[:, 1] += self.CD_p
-        return out
-
-    def features(self, Y, delta, out):
-        """``phi`` (N, 12) of measurements ``Y`` (N, 9) and positions ``delta`` (N, 6), into ``out`` (column 0 = 1)."""
-        out[:, 1:3] = Y[:, 3:5]
-        np.divide(Y[:, 5:8] * self.bcb, (2.0 * Y[:, 2])[:, None], out=out[:, 3:6])
-        out[:, 6:] = delta
-        return out
-
-    def forces_moments(self, Y, delta, rho):
-        """Body force and moment (N, N m) at measurements ``Y`` (N, 9), positions ``delta``, density ``rho``: one
-        point a flight (the frozen-gyro observer's moments; the parity evaluates its points inline)."""
-        N = len(Y)
-        phi = self.features(Y, delta, np.ones((N, 12)))
-        C = phi @ self.W
-        al = Y[:, 3:4]
-        sA, cA = np.sin(al), np.cos(al)
-        st = self.static(al, sA, cA, np.empty((N, 2, 1)))[..., 0]
-        CL, CD = st[:, 0] + C[:, 0], st[:, 1] + C[:, 1]
-        qS = rho * Y[:, 2] * Y[:, 2] * self.half_S
-        f = np.stack([qS * (CL * sA[:, 0] - CD * cA[:, 0]) + self.T_max * delta[:, 0], qS * C[:, 2],
-                      -qS * (CD * sA[:, 0] + CL * cA[:, 0])], axis=1)
-        m = (qS[:, None] * self.bcb) * C[:, 3:]
-        return f, m
-
-
 class SensorMonitor:
     """The residual families, the sensor hypotheses and the reconstruction (see the module docstring).
 
@@ -303,7 +226,8 @@ class SensorMonitor:
     whatever N.  The four complementary filters (kinematic phi and theta,
     thrust axis, climb rate) are one stacked filter on (N, 4) arrays, the
     first-order low-passes two banks, and the aerodynamic model is evaluated
-    at all the points a step needs in two array passes (:class:`_AeroLean`).
+    at all the points a step needs in two array passes (:class:`~uav_fdi.dynamics.aero.AeroModel`'s
+    :meth:`~uav_fdi.dynamics.aero.AeroModel.static` and :meth:`~uav_fdi.dynamics.aero.AeroModel.features`).
 
     Parameters
     ----------
@@ -328,15 +252,15 @@ class SensorMonitor:
 
     def __init__(self, ac, dt: float, noise=True, settings: SensorMonitorSettings | None = None):
         self.ac = ac
-        self.aero = _AeroLean(ac)
+        self.aero = AeroModel(ac)
         self.dt = float(dt)
         self.noise = noise
         self.s = s = settings or SensorMonitorSettings()
         self._mass = float(ac.mass_kg)
         self._J, self._Jinv = np.asarray(ac.inertia_kgm2, float), np.linalg.inv(ac.inertia_kgm2)
         self._W3 = np.ascontiguousarray(self.aero.W[:, :3])      # (CL, CD, CY): their linear parts
-        self._ctrl_ld = np.ascontiguousarray(self.aero.ctrl[:2].T)  # (6, 2): CL, CD per unit of each actuator
-        hyp = self.aero.ctrl[:3].copy()
+        self._ctrl_ld = np.ascontiguousarray(self.aero._ctrl[:2].T)  # (6, 2): CL, CD per unit of each actuator
+        hyp = self.aero._ctrl[:3].copy()
         hyp[:, 0] = 0.0  # hypothesis 0 is "healthy" (the throttle is not a force hypothesis)
         self._ctrl_hyp = hyp
         self._CY_beta = float(ac.aero["CY_beta"])
@@ -765,7 +689,7 @@ class SensorMonitor:
         r_ = np.arange(len(rows))
         y[r_, j] = o[:, 1]
         y[:, _V] = np.maximum(y[:, _V], 1.0)
-        _, mom = self.aero.forces_moments(y, u_exp[rows], rho[rows])
+        _, mom = self.aero.forces_moments_at(y, u_exp[rows], rho[rows])
         w = y[:, 5:8]
         gyro = np.cross(w, w @ self._J.T)
         k = j - _P

@@ -45,10 +45,32 @@ def stall_blend(alpha, M, alpha0):
         Stall angle of attack, rad.
     """
     a = np.asarray(alpha, dtype=float)
-    # exp(-M(a - a0)) and exp(M(a + a0)) overflow only for |a| far beyond stall
-    e1 = np.exp(np.clip(-M * (a - alpha0), -700, 700))
-    e2 = np.exp(np.clip(M * (a + alpha0), -700, 700))
-    return (1.0 + e1 + e2) / ((1.0 + e1) * (1.0 + e2))
+    return _blend(a, np.array([-alpha0, alpha0]), np.array([-M, M]))
+
+
+def _blend(a, shift, scale):
+    # exp(-M(a - a0)) and exp(M(a + a0)), in one array pass; they overflow only for |a| far beyond stall
+    x = a[..., None] + shift
+    x *= scale
+    np.exp(np.clip(x, -700.0, 700.0, out=x), out=x)
+    p = 1.0 + x
+    return (p[..., 0] + x[..., 1]) / (p[..., 0] * p[..., 1])
+
+
+def _static(a, sa, ca, CL0, CL_alpha, CD_p, inv_induced, shift, scale, out):
+    """The static lift and drag curves at angles ``a`` with their sines and cosines, into ``out`` (..., 2, ...)."""
+    s = _blend(a, shift, scale)
+    lin = CL0 + CL_alpha * a
+    flat = sa * np.abs(sa)   # 2 sign(a) sin^2(a) cos(a): the flat plate past stall
+    flat *= 2.0
+    flat *= ca
+    flat -= lin
+    flat *= s
+    np.add(lin, flat, out=out[:, 0])  # (1 - s) linear + s flat plate
+    np.multiply(lin, lin, out=out[:, 1])
+    out[:, 1] *= inv_induced
+    out[:, 1] += CD_p
+    return out
 
 
 def lift_coefficient(alpha, aero: dict):
@@ -61,11 +83,11 @@ def lift_coefficient(alpha, aero: dict):
     aero : dict
         The aircraft's aerodynamic coefficients (``AircraftParams.aero``).
     """
-    a = np.asarray(alpha, dtype=float)
-    s = stall_blend(a, aero["stall_blend_M"], aero["stall_alpha0_rad"])
-    linear = aero["CL0"] + aero["CL_alpha"] * a
-    flat_plate = 2.0 * np.sign(a) * np.sin(a) ** 2 * np.cos(a)
-    return (1.0 - s) * linear + s * flat_plate
+    a = np.atleast_1d(np.asarray(alpha, dtype=float)).reshape(1, -1)
+    M, a0 = aero["stall_blend_M"], aero["stall_alpha0_rad"]
+    out = _static(a, np.sin(a), np.cos(a), aero["CL0"], aero["CL_alpha"], 0.0, 0.0, np.array([-a0, a0]),
+                  np.array([-M, M]), np.empty((1, 2, a.shape[1])))[0, 0]
+    return out.reshape(np.shape(alpha)) if np.ndim(alpha) else float(out[0])
 
 
 def drag_coefficient(alpha, aero: dict, oswald: float, aspect_ratio: float):
@@ -87,7 +109,13 @@ def drag_coefficient(alpha, aero: dict, oswald: float, aspect_ratio: float):
 
 
 class AeroModel:
-    """Forces and moments of one aircraft, vectorised over a batch.
+    """Forces and moments of one aircraft, vectorised over a batch (and over several points a flight).
+
+    The six coefficients are the static lift and drag curves (:meth:`static`: the stall blend, the induced
+    drag) plus a part linear in ``phi = (1, alpha, beta, pn, qn, rn, delta_1..6)``, one matrix product with
+    ``W`` (12, 6) assembled from the aircraft's derivatives and its per-surface control model.  The built-in
+    back-end's batches and the sensor monitor use it; :class:`~uav_fdi.dynamics.one_aircraft.OneAircraft` is
+    the same model on floats for one flight (pinned to this one by ``tests/test_one_aircraft.py``).
 
     Parameters
     ----------
@@ -97,26 +125,87 @@ class AeroModel:
 
     def __init__(self, ac: AircraftParams):
         self.ac = ac
-        self.aero = ac.aero
+        a = self.aero = ac.aero
         self.controls = control_derivatives(ac)
         self.inertia_inv = np.linalg.inv(ac.inertia_kgm2)
         self._ctrl = np.stack([self.controls[k] for k in ("CL", "CD", "CY", "Cl", "Cm", "Cn")])  # (6, 6)
+        W = np.zeros((12, 6))
+        W[0, 2:] = a["CY0"], a["Cl0"], a["Cm0"], a["Cn0"]
+        W[1, 4] = a["Cm_alpha"]
+        W[2, 2:] = a["CY_beta"], a["Cl_beta"], 0.0, a["Cn_beta"]
+        W[3, 2:] = a["CY_p"], a["Cl_p"], 0.0, a["Cn_p"]
+        W[4, [0, 1, 4]] = a["CL_q"], a["CD_q"], a["Cm_q"]
+        W[5, 2:] = a["CY_r"], a["Cl_r"], 0.0, a["Cn_r"]
+        W[6:] = self._ctrl.T
+        #: (12, 6): the coefficients' part linear in the features ``phi``
+        self.W = W
+        self.bcb = np.array([ac.wing_span_m, ac.mean_chord_m, ac.wing_span_m])
+        self.half_S = 0.5 * ac.wing_area_m2
+        self.T_max = float(ac.max_thrust_N)
+        self.lq_dq = np.array([a["CL_q"], a["CD_q"]])
+        self._curves = (a["CL0"], a["CL_alpha"], a["CD_p"], 1.0 / (np.pi * ac.oswald_efficiency * ac.aspect_ratio),
+                        np.array([-a["stall_alpha0_rad"], a["stall_alpha0_rad"]]),
+                        np.array([-a["stall_blend_M"], a["stall_blend_M"]]))
+
+    def static(self, alpha, sin_alpha, cos_alpha, out):
+        """The static (CL, CD) at angles ``alpha`` (N, k) with their sines and cosines, into ``out`` (N, 2, k).
+
+        Parameters
+        ----------
+        alpha, sin_alpha, cos_alpha : ndarray (N, k)
+            Angles of attack (rad), their sines and cosines.
+        out : ndarray (N, 2, k)
+            Where CL and CD go.
+        """
+        return _static(alpha, sin_alpha, cos_alpha, *self._curves, out)
+
+    def features(self, Y, delta, out):
+        """``phi`` (N, 12) of measurements ``Y`` (N, 9: phi, theta, V, alpha, beta, p, q, r, Z) and positions
+        ``delta`` (N, 6), into ``out`` (its column 0 holds 1).
+
+        Parameters
+        ----------
+        Y : ndarray (N, 9)
+            The states (or their measurements).
+        delta : ndarray (N, 6)
+            Actuator positions.
+        out : ndarray (N, 12)
+            Where the features go; column 0 must hold 1.
+        """
+        out[:, 1:3] = Y[:, 3:5]
+        np.divide(Y[:, 5:8] * self.bcb, (2.0 * Y[:, 2])[:, None], out=out[:, 3:6])
+        out[:, 6:] = delta
+        return out
+
+    def _coefficients(self, V, alpha, beta, pqr, delta):
+        V, alpha, beta = (np.asarray(v, float).reshape(-1) for v in (V, alpha, beta))
+        N = V.shape[0]
+        Y = np.empty((N, 9))
+        Y[:, 2], Y[:, 3], Y[:, 4] = V, alpha, beta
+        Y[:, 5:8] = np.asarray(pqr, float).reshape(N, 3)
+        phi = self.features(Y, np.asarray(delta, float).reshape(N, 6), np.ones((N, 12)))
+        C = phi @ self.W
+        a = alpha[:, None]
+        sa, ca = np.sin(a), np.cos(a)
+        st = self.static(a, sa, ca, np.empty((N, 2, 1)))[..., 0]
+        C[:, 0] += st[:, 0]
+        C[:, 1] += st[:, 1]
+        return C, sa[:, 0], ca[:, 0]
 
     def coefficients(self, V, alpha, beta, pqr, delta):
-        """Dimensionless (CL, CD, CY, Cl, Cm, Cn), each of shape (N,)."""
-        a, ac = self.aero, self.ac
-        p, q, r = pqr[..., 0], pqr[..., 1], pqr[..., 2]
-        qn = ac.mean_chord_m * q / (2.0 * V)
-        pn = ac.wing_span_m * p / (2.0 * V)
-        rn = ac.wing_span_m * r / (2.0 * V)
-        d = delta @ self._ctrl.T  # (N, 6): control increments of each coefficient
-        CL = lift_coefficient(alpha, a) + a["CL_q"] * qn + d[..., 0]
-        CD = drag_coefficient(alpha, a, ac.oswald_efficiency, ac.aspect_ratio) + a["CD_q"] * qn + d[..., 1]
-        CY = a["CY0"] + a["CY_beta"] * beta + a["CY_p"] * pn + a["CY_r"] * rn + d[..., 2]
-        Cl = a["Cl0"] + a["Cl_beta"] * beta + a["Cl_p"] * pn + a["Cl_r"] * rn + d[..., 3]
-        Cm = a["Cm0"] + a["Cm_alpha"] * alpha + a["Cm_q"] * qn + d[..., 4]
-        Cn = a["Cn0"] + a["Cn_beta"] * beta + a["Cn_p"] * pn + a["Cn_r"] * rn + d[..., 5]
-        return CL, CD, CY, Cl, Cm, Cn
+        """Dimensionless (CL, CD, CY, Cl, Cm, Cn), each of shape (N,).
+
+        Parameters
+        ----------
+        V, alpha, beta : array (N,)
+            Airspeed (m/s), angle of attack and sideslip (rad).
+        pqr : array (N, 3)
+            Body rates (rad/s).
+        delta : array (N, 6)
+            Actuator positions: throttle (0..1) and the five surfaces (rad).
+        """
+        C, _, _ = self._coefficients(V, alpha, beta, pqr, delta)
+        return tuple(C[:, k] for k in range(6))
 
     def forces_moments(self, V, alpha, beta, pqr, delta, rho):
         """Body-axis force (N) and moment (N m) about the CG, thrust included.
@@ -130,15 +219,26 @@ class AeroModel:
         delta : array (N, 6)
             Actuator positions: throttle (0..1) and the five surfaces (rad).
         """
-        ac = self.ac
-        CL, CD, CY, Cl, Cm, Cn = self.coefficients(V, alpha, beta, pqr, delta)
-        qS = 0.5 * rho * V**2 * ac.wing_area_m2
-        ca, sa = np.cos(alpha), np.sin(alpha)
-        fx = qS * (-CD * ca + CL * sa) + ac.max_thrust_N * delta[..., 0]
-        fy = qS * CY
-        fz = qS * (-CD * sa - CL * ca)
-        force = np.stack([fx, fy, fz], axis=-1)
-        moment = np.stack(
-            [qS * ac.wing_span_m * Cl, qS * ac.mean_chord_m * Cm, qS * ac.wing_span_m * Cn], axis=-1
-        )
+        C, sa, ca = self._coefficients(V, alpha, beta, pqr, delta)
+        V = np.asarray(V, float).reshape(-1)
+        qS = np.asarray(rho, float).reshape(-1) * V * V * self.half_S
+        CL, CD = C[:, 0], C[:, 1]
+        force = np.stack([qS * (CL * sa - CD * ca) + self.T_max * np.asarray(delta, float).reshape(-1, 6)[:, 0],
+                          qS * C[:, 2], -qS * (CD * sa + CL * ca)], axis=-1)
+        moment = (qS[:, None] * self.bcb) * C[:, 3:]
         return force, moment
+
+    def forces_moments_at(self, Y, delta, rho):
+        """:meth:`forces_moments` at states (or measurements) ``Y`` (N, 9: phi, theta, V, alpha, beta, p, q, r,
+        Z), positions ``delta`` (N, 6) and density ``rho`` (N,).
+
+        Parameters
+        ----------
+        Y : ndarray (N, 9)
+            The states.
+        delta : ndarray (N, 6)
+            Actuator positions.
+        rho : ndarray (N,)
+            Air density, kg/m^3.
+        """
+        return self.forces_moments(Y[:, 2], Y[:, 3], Y[:, 4], Y[:, 5:8], delta, rho)
