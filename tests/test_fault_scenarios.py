@@ -339,7 +339,7 @@ def test_arm_after_suppresses_early_flags():
 def test_adaptive_threshold_follows_noise_level():
     rng = np.random.default_rng(0)
     logic = IsolationLogic(np.eye(1, dtype=int), [0.1], dt=0.01, persist_s=0.05, isolate_hold_s=0.1,
-                           names=("a",), kappa=5.0, tau_s=1.0, arm_after_s=3.0, rms_delay_s=0.5)
+                           names=("a",), kappa=5.0, rms_window_s=1.0, arm_after_s=3.0, rms_delay_s=0.5)
     for k in range(600):  # 6 s of noise of RMS 0.5: sigma ~ 2.5, no flag
         logic.step(0.01 * k, rng.normal(0, 0.5, 1))
     assert not logic.detected

@@ -26,7 +26,7 @@ EVENTS = ("detection_time_s", "first_flag", "isolated", "isolation_time_s", "fla
 def test_one_flight_step_equals_a_batch_of_one(kw):
     logics = []
     for n in (None, 1):
-        lg = IsolationLogic(TABLE, sigma=[0.1] * 6, dt=0.01, persist_s=0.03, isolate_hold_s=0.1, tau_s=2.0,
+        lg = IsolationLogic(TABLE, sigma=[0.1] * 6, dt=0.01, persist_s=0.03, isolate_hold_s=0.1, rms_window_s=2.0,
                             rms_delay_s=0.5, **kw)
         lg.reset(n)
         logics.append(lg)

@@ -67,7 +67,7 @@ def test_rearm_one_flight_of_a_batch_leaves_the_others():
 
 def test_rearm_keeps_and_freeze_holds_the_noise_statistics():
     """The running thresholds survive a re-arm; frozen, they learn nothing from the switch-over."""
-    logic = _threshold_logic(kappa=3.0, tau_s=1.0, rms_delay_s=0.1)
+    logic = _threshold_logic(kappa=3.0, rms_window_s=1.0, rms_delay_s=0.1)
     rng = np.random.default_rng(0)
     for k in range(300):
         logic.step(k * DT, 0.5 * rng.standard_normal(2))

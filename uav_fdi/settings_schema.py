@@ -52,6 +52,7 @@ from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, ValidationEr
 from pydantic import AfterValidator
 from pydantic.fields import FieldInfo
 
+from uav_fdi import defaults
 from uav_fdi.errors import UserInputError
 
 __all__ = ["Range", "number", "Table", "FdiToml", "ResidualNoiseJson", "SettingsFile", "SETTINGS_FILES", "check",
@@ -227,15 +228,15 @@ class Logic(Table):
 class Hypothesis(Table):
     """``[hypothesis]``: the single-fault hypothesis tests (floors and detect_chi2 in residual_noise.json)."""
 
-    window_s: number(Range(0.01, 10.0), "s", "window of the residuals' means", 0.25)
+    window_s: number(Range(0.01, 10.0), "s", "window of the residuals' means", defaults.HYPOTHESIS_WINDOW_S)
     consistent_chi2: number(Range(1.0, 1e4), "", "a hypothesis is consistent while its statistic is below this",
-                            60.0)
+                            defaults.CONSISTENT_CHI2)
     margin: number(Range(0.01, 1e4), "", "the best hypothesis must beat every other by this (twice the "
-                   "log-likelihood ratio)", 25.0)
+                   "log-likelihood ratio)", defaults.HYPOTHESIS_MARGIN)
     isolate_hold_s: number(Range(0.0, 60.0, lo_open=True), "s", "a unique consistent hypothesis held this long "
-                           "isolates", 0.2)
+                           "isolates", defaults.HYPOTHESIS_ISOLATE_HOLD_S)
     beta: number(Range(0.0, 10.0), "", "relative model error of the leak filters (inflates each hypothesis' "
-                 "covariance)", 0.1)
+                 "covariance)", defaults.HYPOTHESIS_BETA)
 
 
 class EstimatorThresholds(Table):
@@ -670,7 +671,30 @@ def settings_markdown() -> str:
     for spec in SETTINGS_FILES.values():
         parts += [f"## {spec.name}", "", spec.summary[0].upper() + spec.summary[1:] + ".", ""]
         parts.append(_table_md("", spec.model, None))
+    parts += _defaults_md()
     return "\n".join(parts).rstrip() + "\n"
+
+
+def _value_md(v) -> str:
+    if isinstance(v, tuple):
+        return "(" + ", ".join(f"{x:.6g}" for x in v) + ")"
+    return f"{v:.6g}" if isinstance(v, float) else str(v)
+
+
+def _defaults_md() -> list:
+    """The section of the package defaults (:data:`uav_fdi.defaults.SETTINGS`): setting, unit, default, readers."""
+    lines = ["## Package defaults (`uav_fdi/defaults.py`)", "",
+             "The one source of every default of the diagnosis and the flight loop: each keyword default, dataclass "
+             "field default and command-line default of these settings reads this module (`tests/test_defaults.py` "
+             "checks it).  They are what an aircraft without its own calibration gets, and what a building block "
+             "gets when built by hand; a calibrated aircraft's `fdi.toml` overrides the diagnosis settings for its "
+             "flights.  Per actuator: throttle, aileron_right, aileron_left, elevator_right, elevator_left, rudder; "
+             "SI: throttle as a fraction, surfaces in rad.", "",
+             "| setting | unit | default | what it is | who reads it |", "|---|---|---|---|---|"]
+    esc = lambda t: t.replace("``", "`").replace("|", chr(92) + "|")  # noqa: E731
+    lines += [f"| `{s.name}` | {s.unit} | `{_value_md(s.value)}` | {esc(s.meaning)} | {esc(s.readers)} |"
+              for s in defaults.SETTINGS.values()]
+    return lines + [""]
 
 
 def main(argv=None) -> int:

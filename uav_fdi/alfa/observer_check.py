@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from uav_fdi import defaults
 from uav_fdi.errors import DesignError, UserInputError
 from uav_fdi.observers import DiscreteUIDFO, design_uidfo, invariant_zeros_ab08nd
 
@@ -30,7 +31,8 @@ __all__ = ["uidfo_check", "run_uidfo", "SENSOR_ROWS"]
 SENSOR_ROWS = (1, 2, 3, 4, 5)
 
 
-def uidfo_check(A, B, *, sensor_rows=SENSOR_ROWS, bandwidth_rad_s=3.0, rate_hz=10.0):
+def uidfo_check(A, B, *, sensor_rows=SENSOR_ROWS, bandwidth_rad_s=defaults.ALFA_UIDFO_BANDWIDTH_RAD_S,
+                rate_hz=defaults.ALFA_RATE_HZ):
     """Existence conditions and, if they hold, a design; returns a JSON-able dict."""
     A = np.asarray(A, float)
     B = np.asarray(B, float)

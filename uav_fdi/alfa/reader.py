@@ -64,6 +64,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uav_fdi import defaults
 from uav_fdi.errors import UserInputError
 
 __all__ = ["FlightRecord", "read_flight", "find_flights", "read_topic", "TOPICS", "OUTPUT_TOPICS",
@@ -475,7 +476,7 @@ def find_flights(root) -> list[Path]:
     return flights
 
 
-def read_flight(folder, *, rate_hz: float = 10.0, outputs: bool = True) -> FlightRecord:
+def read_flight(folder, *, rate_hz: float = defaults.ALFA_RATE_HZ, outputs: bool = True) -> FlightRecord:
     """Read one ALFA sequence folder into a :class:`FlightRecord`.
 
     Parameters

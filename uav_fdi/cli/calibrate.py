@@ -6,6 +6,7 @@ import json
 import math
 import sys
 
+from uav_fdi import defaults
 from uav_fdi.errors import UserInputError
 
 __all__ = ["register"]
@@ -112,8 +113,10 @@ def register(sub) -> None:
                    help="estimators to calibrate: uidfo ([logic] and the noise model, required), smo ([smo]), "
                         "sosm ([sosm]) (default: all three)")
     p.add_argument("--seeds", default="11,12,13", help="comma-separated seeds (noise and turbulence)")
-    p.add_argument("--duration-s", type=float, default=60.0, help="length of each flight, s (default 60)")
-    p.add_argument("--margin", type=float, default=1.25, help="factor on the measured peaks (default 1.25)")
+    p.add_argument("--duration-s", type=float, default=defaults.CALIBRATION_DURATION_S,
+                   help=f"length of each flight, s (default {defaults.CALIBRATION_DURATION_S:g})")
+    p.add_argument("--margin", type=float, default=defaults.CALIBRATION_MARGIN,
+                   help=f"factor on the measured peaks (default {defaults.CALIBRATION_MARGIN:g})")
     p.add_argument("--throttle-channel", choices=["accelerometer", "uidfo"], default="accelerometer",
                    help="throttle residual: the accelerometer parity equation (default) or the paper's UIDFO")
     p.add_argument("--out", help="write here instead of aircraft/<name>/fdi.toml")

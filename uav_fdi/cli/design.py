@@ -42,6 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uav_fdi import defaults
 from uav_fdi.cli.design_robust import fmt_eigs, run_robust
 from uav_fdi.errors import UserInputError
 from uav_fdi.observers.system_file import (MAX_DIM, REGION_FORMS, ROBUST_FORMAT, SYSTEM_FORMAT, load_system,
@@ -128,11 +129,13 @@ def register(subparsers):
                      help="comma-separated measured states (rows of C = I), default all")
     d = p.add_argument_group("UIDFO design (--method uidfo)")
     d.add_argument("--bandwidth-rad-s", default=None, metavar="W | W1,W2,W3",
-                   help="observer bandwidth |lambda| per estimated input (rad/s), default 1000 "
+                   help="observer bandwidth |lambda| per estimated input (rad/s), default "
+                        f"{defaults.STANDALONE_UIDFO_BANDWIDTH_RAD_S:g} "
                         "(the paper's anchor; under sensor noise about 10 for surfaces and 1 "
                         "for the throttle)")
     d.add_argument("--free-poles", default=None, metavar="P | P1,P2,...",
-                   help="eigenvalues of the free x_b block (negative, rad/s), default -5")
+                   help="eigenvalues of the free x_b block (negative, rad/s), default "
+                        f"{defaults.FREE_POLE_RAD_S:g}")
     d.add_argument("--tuning", choices=("closed-form", "fmincon"), default=None,
                    help="F_d/P_d tuning: exact closed form (default) or the paper's "
                         "optimisation of cost (10)")
@@ -180,7 +183,8 @@ def _check_method_options(args):
 
 def _design_kwargs(args):
     kw = {"bandwidth_rad_s": _csv_floats(
-              "--bandwidth-rad-s", "1000" if args.bandwidth_rad_s is None else args.bandwidth_rad_s,
+              "--bandwidth-rad-s", f"{defaults.STANDALONE_UIDFO_BANDWIDTH_RAD_S!r}" if args.bandwidth_rad_s is None
+              else args.bandwidth_rad_s,
               MIN_RAD_S, MAX_RAD_S),
           "tuning": "closed-form" if args.tuning is None else args.tuning}
     if len(kw["bandwidth_rad_s"]) == 1:

@@ -31,6 +31,7 @@ import json
 import math
 import sys
 
+from uav_fdi import defaults
 from uav_fdi.errors import UserInputError
 
 __all__ = ["register", "run"]
@@ -65,8 +66,9 @@ def register(subparsers) -> None:
                         "for (default: the trim file's)")
     p.add_argument("--rate-hz", type=float, default=None,
                    help="telemetry rate; observers are discretised at it (default: inferred from the stream)")
-    p.add_argument("--hold-s", type=float, default=0.25,
-                   help="longest a missing measurement is held before the diagnosis is suspended (default 0.25)")
+    p.add_argument("--hold-s", type=float, default=defaults.TELEMETRY_HOLD_S,
+                   help="longest a missing measurement is held before the diagnosis is suspended "
+                        f"(default {defaults.TELEMETRY_HOLD_S:g})")
     p.add_argument("--sysid", type=int, default=None,
                    help="system id of the aircraft to follow (default: any) and of the status stream (default 1)")
     p.add_argument("--wait-s", type=float, default=None,

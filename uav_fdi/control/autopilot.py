@@ -53,6 +53,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uav_fdi import defaults
 from uav_fdi.batching import clip, matvec, stack_last
 from uav_fdi.control.lateral import LAT_INPUT_INDEX, LAT_STATE_INDEX, coordinated_turn_offsets, design_lateral
 from uav_fdi.control.longitudinal import (
@@ -312,7 +313,7 @@ class Autopilot:
         return cls(pts, aircraft.u_min, aircraft.u_max, dt, **kw)
 
     @classmethod
-    def from_trim_files(cls, backend="builtin", airspeeds=SCHEDULE_AIRSPEEDS_MPS, altitude_m=100.0, dt=0.01,
+    def from_trim_files(cls, backend="builtin", airspeeds=SCHEDULE_AIRSPEEDS_MPS, altitude_m=100.0, dt=defaults.DT_S,
                         aircraft=None, trim_dir=TRIM_DIR, **kw) -> "Autopilot":
         """Design from the committed trim files ``trim/<backend>_<V>mps_<h>m.json``."""
         from uav_fdi.aircraft.params import load_aircraft

@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uav_fdi import defaults
 from uav_fdi.diagnosis.active import ActiveSettings, parse_active_table
 from uav_fdi.diagnosis.sensor_monitor import SensorMonitorSettings
 from uav_fdi.dynamics.interface import SENSOR_USER_UNITS
@@ -56,27 +57,27 @@ METHODS = ("hypothesis", "thresholds")
 THROTTLE_CHANNELS = ("accelerometer", "uidfo")
 
 
-#: Package defaults of the observer design, for an aircraft without ``fdi.toml``; the one source of
-#: :class:`DiagnosisConfig` and :class:`~uav_fdi.diagnosis.residuals.ResidualGenerator` (calibrated values
-#: live in ``fdi.toml``).  Per actuator, input order; rad/s.
-DEFAULT_BANDWIDTHS_RAD_S = (1.0, 10.0, 10.0, 10.0, 10.0, 10.0)
+#: Package defaults of the observer design, for an aircraft without ``fdi.toml`` (the names this module has always
+#: exported; the values live in :mod:`uav_fdi.defaults`, calibrated values in ``fdi.toml``).  Per actuator, input
+#: order; rad/s.
+DEFAULT_BANDWIDTHS_RAD_S = defaults.OBSERVER_BANDWIDTHS_RAD_S
 #: Eigenvalue of the free x_b block of both observers, rad/s.
-DEFAULT_FREE_POLE_RAD_S = -5.0
+DEFAULT_FREE_POLE_RAD_S = defaults.FREE_POLE_RAD_S
 #: Bandwidth of the gust-direction estimates, rad/s.
-DEFAULT_GUST_BANDWIDTH_RAD_S = 20.0
+DEFAULT_GUST_BANDWIDTH_RAD_S = defaults.GUST_BANDWIDTH_RAD_S
 #: First-order low-pass on each residual, rad/s (0: none).
-DEFAULT_RESIDUAL_LOWPASS_RAD_S = (1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+DEFAULT_RESIDUAL_LOWPASS_RAD_S = defaults.RESIDUAL_LOWPASS_RAD_S
 
 
 @dataclass(frozen=True)
 class HypothesisSettings:
     """Settings of the hypothesis-testing logic (:mod:`uav_fdi.diagnosis.hypothesis`), fdi.toml ``[hypothesis]``."""
 
-    window_s: float = 0.25
-    consistent_chi2: float = 60.0
-    margin: float = 25.0
-    isolate_hold_s: float = 0.2
-    beta: float = 0.1
+    window_s: float = defaults.HYPOTHESIS_WINDOW_S
+    consistent_chi2: float = defaults.CONSISTENT_CHI2
+    margin: float = defaults.HYPOTHESIS_MARGIN
+    isolate_hold_s: float = defaults.HYPOTHESIS_ISOLATE_HOLD_S
+    beta: float = defaults.HYPOTHESIS_BETA
 
 
 @dataclass(frozen=True)
@@ -117,13 +118,13 @@ class DiagnosisConfig:
     gust_decoupling: bool = True
     gust_bandwidth_rad_s: float = DEFAULT_GUST_BANDWIDTH_RAD_S
     residual_lowpass_rad_s: tuple = DEFAULT_RESIDUAL_LOWPASS_RAD_S
-    sigma: tuple = (0.1,) + (math.radians(1.0),) * 5
-    persist_s: float = 0.05
-    isolate_hold_s: float = 0.25
-    kappa: tuple = (0.0,) * 6
-    rms_window_s: float = 5.0
-    arm_after_s: float = 0.0
-    delta_ref: tuple = (0.2,) + (math.radians(5.0),) * 5
+    sigma: tuple = defaults.THRESHOLDS_SI
+    persist_s: float = defaults.PERSIST_S
+    isolate_hold_s: float = defaults.ISOLATE_HOLD_S
+    kappa: tuple = (defaults.KAPPA,) * 6
+    rms_window_s: float = defaults.RMS_WINDOW_S
+    arm_after_s: float = defaults.ARM_AFTER_S
+    delta_ref: tuple = defaults.REFERENCE_FAULT_SI
     enabled: bool = True
     correction: bool = True
     table: str = "derived"

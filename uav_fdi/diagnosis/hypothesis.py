@@ -74,6 +74,7 @@ import math
 
 import numpy as np
 
+from uav_fdi import defaults
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.diagnosis.events import FaultEvents
 
@@ -279,9 +280,12 @@ class HypothesisLogic(FaultEvents):
     method = "hypothesis"
     uses_parity_shift = True
 
-    def __init__(self, bank, floors, dt, *, window_s=0.25, detect_chi2=40.0, consistent_chi2=40.0, margin=16.0,
-                 isolate_hold_s=0.2, persist_s=0.05, rms_window_s=5.0, rms_delay_s=2.0, arm_after_s=0.0,
-                 beta=0.1, update_every=5, names=ACTUATOR_NAMES, detector="glr", prior=None, prior_weight=0.0):
+    def __init__(self, bank, floors, dt, *, window_s=defaults.HYPOTHESIS_WINDOW_S, detect_chi2=defaults.DETECT_CHI2,
+                 consistent_chi2=defaults.CONSISTENT_CHI2, margin=defaults.HYPOTHESIS_MARGIN,
+                 isolate_hold_s=defaults.HYPOTHESIS_ISOLATE_HOLD_S, persist_s=defaults.PERSIST_S,
+                 rms_window_s=defaults.RMS_WINDOW_S, rms_delay_s=defaults.RMS_DELAY_S, arm_after_s=defaults.ARM_AFTER_S,
+                 beta=defaults.HYPOTHESIS_BETA, update_every=5, names=ACTUATOR_NAMES, detector="glr", prior=None,
+                 prior_weight=0.0):
         self.bank = bank
         self.floors = np.asarray(floors, float)  # (7, 6, 6)
         self.names = tuple(names)

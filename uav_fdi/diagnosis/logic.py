@@ -4,7 +4,7 @@ Per sample, for every actuator ``i``:
 
 * the threshold is ``sigma_i = max(floor_i, kappa s_i)``: a fixed floor (the
   calm-air noise level, from calibration) or ``kappa`` times a running RMS
-  ``s_i`` of the residual (exponential window ``tau_s``), whichever is
+  ``s_i`` of the residual (exponential window ``rms_window_s``), whichever is
   larger.  Turbulence raises the residuals of every channel for as long as it
   lasts, so a fixed threshold must choose between false alarms in rough air
   and blindness in calm air; the running RMS follows the conditions.  The RMS
@@ -61,12 +61,16 @@ Example
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
+from uav_fdi import defaults
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.batching import per_flight
 from uav_fdi.diagnosis.events import FaultEvents
 from uav_fdi.diagnosis.incidence import DONT_CARE
+from uav_fdi.errors import ArgumentError
 
 __all__ = ["IsolationLogic", "consistent_columns", "scaled_table"]
 
@@ -135,8 +139,9 @@ class IsolationLogic(FaultEvents):
         The actuators' names.
     kappa : float or array_like (6,)
         Multiplier of the running RMS in each threshold (0: fixed thresholds).
-    tau_s : float
-        Time constant of the running RMS, s.
+    rms_window_s : float
+        Time constant of the running RMS, s (the name of the same setting in ``fdi.toml`` and
+        :class:`~uav_fdi.diagnosis.config.DiagnosisConfig`).
     arm_after_s : float
         The logic arms after this time, s.
     G : array_like (6, 6), optional
@@ -147,6 +152,8 @@ class IsolationLogic(FaultEvents):
         Time constant of the residual average used by the least-squares tie-break, s.
     chi2_margin : float
         How much larger the next candidate's misfit must be for the best one to win.
+    tau_s : float, optional
+        Deprecated alias of ``rms_window_s`` (a :class:`DeprecationWarning`); giving both is an error.
     """
 
     _ROWS = ("_sigma", "_ms", "_w", "_r_avg", "_avg_w", "_mu", "_above", "_below", "_cand", "_cand_count",
@@ -159,9 +166,16 @@ class IsolationLogic(FaultEvents):
     sigma = per_flight("sigma", "current thresholds (6,)")
     misfit = per_flight("misfit", "least-squares misfits of the last tie-break, by actuator name")
 
-    def __init__(self, table, sigma, dt, persist_s=0.05, isolate_hold_s=0.25, names=ACTUATOR_NAMES,
-                 kappa=0.0, tau_s=5.0, arm_after_s=0.0, G=None, rms_delay_s=2.0, average_s=0.2,
-                 chi2_margin=9.0):
+    def __init__(self, table, sigma, dt, persist_s=defaults.PERSIST_S, isolate_hold_s=defaults.ISOLATE_HOLD_S,
+                 names=ACTUATOR_NAMES, kappa=defaults.KAPPA, rms_window_s=defaults.RMS_WINDOW_S,
+                 arm_after_s=defaults.ARM_AFTER_S, G=None, rms_delay_s=defaults.RMS_DELAY_S, average_s=0.2,
+                 chi2_margin=9.0, *, tau_s=None):
+        if tau_s is not None:
+            if rms_window_s != defaults.RMS_WINDOW_S:
+                raise ArgumentError("IsolationLogic: give rms_window_s, not both it and its old name tau_s")
+            warnings.warn("IsolationLogic(tau_s=...) is deprecated: the setting is rms_window_s (as in fdi.toml "
+                          "and DiagnosisConfig)", DeprecationWarning, stacklevel=2)
+            rms_window_s = tau_s
         self.table = np.asarray(table, int)
         self.G = None if G is None else np.asarray(G, float)
         self.floor = np.asarray(sigma, float)
@@ -169,7 +183,7 @@ class IsolationLogic(FaultEvents):
         self.n_on = max(1, int(round(persist_s / dt)))
         self.n_hold = max(1, int(round(isolate_hold_s / dt)))
         self.kappa = kappa
-        self._a = float(np.exp(-dt / tau_s))
+        self._a = float(np.exp(-dt / rms_window_s))
         self.arm_after_s = float(arm_after_s)
         self.n_delay = max(1, int(round(rms_delay_s / dt)))
         self.rms_delay_s = float(rms_delay_s)

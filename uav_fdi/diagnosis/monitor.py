@@ -49,6 +49,7 @@ import math
 
 import numpy as np
 
+from uav_fdi import defaults
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.batching import per_flight
 from uav_fdi.diagnosis.active import ActiveIsolation
@@ -72,7 +73,7 @@ class Diagnosis:
     _single = True
     parity = None  # ThrottleParity when the throttle channel is the accelerometer
 
-    def __init__(self, lm, ac, rate_hz=100.0, config: DiagnosisConfig | None = None, generator=None,
+    def __init__(self, lm, ac, rate_hz=defaults.RATE_HZ, config: DiagnosisConfig | None = None, generator=None,
                  signatures=dc_signatures):
         """``generator`` replaces the two-UIDFO residual generator (e.g. the SMO bank of
         :func:`uav_fdi.diagnosis.smo_residuals.smo_diagnosis`); ``signatures(generator)`` gives its DC
@@ -121,7 +122,7 @@ class Diagnosis:
             self.logic = self._hypothesis_logic(c, arm)
         else:
             self.logic = IsolationLogic(self.table, c.thresholds, self.dt, persist_s=c.persist_s,
-                                        isolate_hold_s=c.isolate_hold_s, kappa=c.kappa, tau_s=c.rms_window_s,
+                                        isolate_hold_s=c.isolate_hold_s, kappa=c.kappa, rms_window_s=c.rms_window_s,
                                         arm_after_s=arm, G=None if c.table == "paper" else self.G)
         self.active = None
         if c.active_isolation and c.active.enabled and isinstance(self.gen, ResidualGenerator):

@@ -35,6 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
+from uav_fdi import defaults
 from uav_fdi.diagnosis.config import NoiseModel
 from uav_fdi.diagnosis.hypothesis import HypothesisBank, HypothesisLogic, hypothesis_names
 
@@ -119,7 +120,8 @@ def floors_from_moments(moments_by_airspeed: dict, regularisation=REGULARISATION
     return NoiseModel(airspeeds_mps=tuple(float(a) for a in v), floors=F, source=source)
 
 
-def max_statistic(diag, noise: NoiseModel, settings, records, dt, arm_after_s, rms_window_s=5.0) -> list:
+def max_statistic(diag, noise: NoiseModel, settings, records, dt, arm_after_s,
+                  rms_window_s=defaults.RMS_WINDOW_S) -> list:
     """Largest detection statistic after arming in each fault-free record ``(r, y, u_exp)`` (one design, batched).
 
     Parameters
@@ -189,8 +191,9 @@ def write_noise_model(models: dict, path, notes: dict | None = None) -> Path:
 PRIOR_WEIGHT = 1.0
 
 
-def fit_noise_models(flights, settings, dt, arm_after_s, margin=1.25, regularisation=REGULARISATION,
-                     rms_window_s=5.0, prior_weight=PRIOR_WEIGHT) -> tuple:
+def fit_noise_models(flights, settings, dt, arm_after_s, margin=defaults.CALIBRATION_MARGIN,
+                     regularisation=REGULARISATION,
+                     rms_window_s=defaults.RMS_WINDOW_S, prior_weight=PRIOR_WEIGHT) -> tuple:
     """Per back-end noise models from fault-free calibration flights; returns ``(models, notes)``.
 
     ``flights``: dicts with ``backend``, ``airspeed_mps``, ``turbulence``, ``diagnosis`` (the flight's

@@ -46,6 +46,7 @@ import copy
 
 import numpy as np
 
+from uav_fdi import defaults
 from uav_fdi.batching import matvec
 from uav_fdi.diagnosis.config import (DEFAULT_BANDWIDTHS_RAD_S, DEFAULT_FREE_POLE_RAD_S, DEFAULT_GUST_BANDWIDTH_RAD_S,
                                      DEFAULT_RESIDUAL_LOWPASS_RAD_S)
@@ -217,7 +218,7 @@ class ResidualGenerator(CorrectionInputs):
         First-order low-pass on the estimate fed to the other observer after a correction (0: none).
     """
 
-    def __init__(self, lm, rate_hz=100.0, bandwidths_rad_s=DEFAULT_BANDWIDTHS_RAD_S,
+    def __init__(self, lm, rate_hz=defaults.RATE_HZ, bandwidths_rad_s=DEFAULT_BANDWIDTHS_RAD_S,
                  free_pole_rad_s=DEFAULT_FREE_POLE_RAD_S, C=None, groups=DEFAULT_GROUPS,
                  residual_lowpass_rad_s=DEFAULT_RESIDUAL_LOWPASS_RAD_S, tuning="closed-form",
                  gust_decoupling=True, gust_bandwidth_rad_s=DEFAULT_GUST_BANDWIDTH_RAD_S, correction_lowpass_rad_s=0.0):

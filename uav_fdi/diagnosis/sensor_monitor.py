@@ -101,6 +101,7 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 
 from uav_fdi.batching import clip, per_flight
+from uav_fdi.defaults import PERSIST_S, SENSOR_ARM_AFTER_S, SENSOR_ISOLATE_HOLD_S
 from uav_fdi.dynamics.aero import AeroModel
 from uav_fdi.dynamics.atmosphere import _LAPSE, _P0, _T0, G0
 from uav_fdi.dynamics.atmosphere import _R as _R_AIR
@@ -191,9 +192,9 @@ class SensorMonitorSettings:
     noise_window_s: float = 0.5
     noise_threshold: tuple = field(default=(math.inf,) * 10)  # off until calibrated (fdi.toml [sensors])
     frozen_s: float = 0.25
-    persist_s: float = 0.05
-    isolate_hold_s: float = 0.2
-    arm_after_s: float = 8.0
+    persist_s: float = PERSIST_S
+    isolate_hold_s: float = SENSOR_ISOLATE_HOLD_S
+    arm_after_s: float = SENSOR_ARM_AFTER_S
     pre_alarm: float = 0.6
     settle_s: float = 3.0
 

@@ -60,6 +60,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from uav_fdi import defaults
 from uav_fdi.diagnosis.config import with_estimator_thresholds
 from uav_fdi.diagnosis.residuals import resolve_groups, unknown_input_matrix
 from uav_fdi.errors import ArgumentError
@@ -70,8 +71,8 @@ from uav_fdi.observers.two_observer import DEFAULT_GROUPS
 __all__ = ["SMOResidualGenerator", "design_group_smos", "GroupSMO", "dc_signatures_smo", "smo_diagnosis", "smo_config",
            "SMO_CALIBRATION", "DEFAULT_SMO_LOWPASS_RAD_S"]
 
-#: Residual low-pass per actuator (rad/s): the UIDFO's bandwidths in aircraft/aerosonde/fdi.toml.
-DEFAULT_SMO_LOWPASS_RAD_S = (3.0, 5.0, 5.0, 5.0, 5.0, 5.0)
+#: Residual low-pass per actuator (rad/s): :data:`uav_fdi.defaults.SLIDING_MODE_LOWPASS_RAD_S`.
+DEFAULT_SMO_LOWPASS_RAD_S = defaults.SLIDING_MODE_LOWPASS_RAD_S
 
 
 class SMOResidualGenerator:
@@ -97,8 +98,9 @@ class SMOResidualGenerator:
         First-order low-pass on the estimate fed to the other observer after a correction (0: none).
     """
 
-    def __init__(self, lm, rate_hz=100.0, groups=DEFAULT_GROUPS, *, alpha=1.0, rho_margin=1.5,
-                 boundary_bandwidth_rad_s=1000.0, lowpass_rad_s=DEFAULT_SMO_LOWPASS_RAD_S,
+    def __init__(self, lm, rate_hz=defaults.RATE_HZ, groups=DEFAULT_GROUPS, *, alpha=1.0, rho_margin=1.5,
+                 boundary_bandwidth_rad_s=defaults.SMO_BOUNDARY_BANDWIDTH_RAD_S,
+                 lowpass_rad_s=DEFAULT_SMO_LOWPASS_RAD_S,
                  gust_decoupling=True, correction_lowpass_rad_s=0.0, **design_kwargs):
         self.lm = lm
         self.rate_hz = float(rate_hz)
@@ -296,7 +298,7 @@ def dc_signatures_smo(gen, duration_s=6.0, amplitude=1e-3) -> np.ndarray:
     return G
 
 
-def smo_diagnosis(lm, ac, rate_hz=100.0, config=None, **gen_kwargs):
+def smo_diagnosis(lm, ac, rate_hz=defaults.RATE_HZ, config=None, **gen_kwargs):
     """A :class:`~uav_fdi.diagnosis.monitor.Diagnosis` whose residuals come from the SMO bank.
 
     Same ``.step(t, y, u_bar_prev, f_x)``, ``.reset(u0)``, ``.servo``, ``.logic``,

@@ -79,6 +79,7 @@ import math
 
 import numpy as np
 
+from uav_fdi import defaults
 from uav_fdi.diagnosis.config import with_estimator_thresholds
 from uav_fdi.diagnosis.residuals import CorrectionInputs, resolve_groups, unknown_input_matrix
 from uav_fdi.dynamics.interface import STATE_NAMES
@@ -89,8 +90,8 @@ from uav_fdi.observers.two_observer import DEFAULT_GROUPS
 __all__ = ["SOSMResidualGenerator", "dc_signatures_sosm", "sosm_diagnosis", "sosm_config",
            "DEFAULT_SOSM_LOWPASS_RAD_S", "DEFAULT_RATE_BOUNDS", "DEFAULT_MEASUREMENT_SIGMA", "SOSM_CALIBRATION"]
 
-#: Residual low-pass per actuator (rad/s): the UIDFO's bandwidths in aircraft/aerosonde/fdi.toml.
-DEFAULT_SOSM_LOWPASS_RAD_S = (3.0, 5.0, 5.0, 5.0, 5.0, 5.0)
+#: Residual low-pass per actuator (rad/s): :data:`uav_fdi.defaults.SLIDING_MODE_LOWPASS_RAD_S`.
+DEFAULT_SOSM_LOWPASS_RAD_S = defaults.SLIDING_MODE_LOWPASS_RAD_S
 #: White-noise standard deviation of the nine measured states (SI): the flights' default sensor noise,
 #: ``uav_fdi.runtime.sensors.NOISE_SIGMA`` (the runtime layer sits above this one; a test keeps them equal).
 DEFAULT_MEASUREMENT_SIGMA = tuple(math.radians(v) if k in (0, 1, 3, 4, 5, 6, 7) else v
@@ -130,7 +131,7 @@ class SOSMResidualGenerator(CorrectionInputs):
         First-order low-pass on the estimate fed to the other observer after a correction (0: none).
     """
 
-    def __init__(self, lm, rate_hz=100.0, groups=DEFAULT_GROUPS, *, rate_bounds=DEFAULT_RATE_BOUNDS,
+    def __init__(self, lm, rate_hz=defaults.RATE_HZ, groups=DEFAULT_GROUPS, *, rate_bounds=DEFAULT_RATE_BOUNDS,
                  gust_rate_bound=5.0, model_error_rate=1.0, prefilter_rad_s=20.0,
                  measurement_sigma=DEFAULT_MEASUREMENT_SIGMA, noise_margin=3.0,
                  lowpass_rad_s=DEFAULT_SOSM_LOWPASS_RAD_S, gust_decoupling=True, correction_lowpass_rad_s=0.0):
@@ -268,7 +269,7 @@ def _second_difference_gain(a, n_terms=2000):
     return float(np.sqrt(np.sum(d2 * d2)))
 
 
-def sosm_diagnosis(lm, ac, rate_hz=100.0, config=None, **gen_kwargs):
+def sosm_diagnosis(lm, ac, rate_hz=defaults.RATE_HZ, config=None, **gen_kwargs):
     """A :class:`~uav_fdi.diagnosis.monitor.Diagnosis` whose residuals come from the super-twisting bank.
 
     The actuators' rate bounds are the aircraft's servo rate limits.  With

@@ -50,6 +50,7 @@ import math
 
 import numpy as np
 
+from uav_fdi.defaults import CALIBRATION_THROTTLE_BANDWIDTH_RAD_S
 from uav_fdi.dynamics.aero import AeroModel
 from uav_fdi.dynamics.atmosphere import isa_density
 from uav_fdi.dynamics.one_aircraft import OneAircraft
@@ -78,7 +79,8 @@ class ThrottleParity:
     (N, 9), ``f_x`` (N,) and positions (N, 6).
     """
 
-    def __init__(self, ac, dt: float, lowpass_rad_s: float = 3.0, learn_until_s: float = 0.0):
+    def __init__(self, ac, dt: float, lowpass_rad_s: float = CALIBRATION_THROTTLE_BANDWIDTH_RAD_S,
+                 learn_until_s: float = 0.0):
         self.ac = ac
         self.aero = AeroModel(ac)
         self._one = OneAircraft(ac)  # one flight: the same force on floats

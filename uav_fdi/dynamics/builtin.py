@@ -28,6 +28,7 @@ from __future__ import annotations
 import numpy as np
 
 from uav_fdi.aircraft.params import AircraftParams, load_aircraft
+from uav_fdi.defaults import RATE_HZ
 from uav_fdi.dynamics.actuators import ServoModel
 from uav_fdi.dynamics.aero import AeroModel
 from uav_fdi.dynamics.atmosphere import G0, isa_density
@@ -173,7 +174,7 @@ class BuiltinBackend:
 
     name = "builtin"
 
-    def __init__(self, aircraft="aerosonde", rate_hz: float = 100.0, n: int = 1):
+    def __init__(self, aircraft="aerosonde", rate_hz: float = RATE_HZ, n: int = 1):
         if not (isinstance(rate_hz, (int, float)) and rate_hz > 0):
             raise UserInputError(f"rate_hz: must be a positive number, got {rate_hz!r}")
         if not (isinstance(n, int) and n >= 1):

@@ -47,6 +47,7 @@ os.environ.setdefault("JSBSIM_DEBUG", "0")  # before the first FGFDMExec: no ban
 
 import jsbsim  # noqa: E402
 
+from uav_fdi import defaults
 from uav_fdi.aircraft.jsbsim_xml import (  # noqa: E402
     FT,
     PLANET_RADIUS_M,
@@ -57,7 +58,7 @@ from uav_fdi.aircraft.jsbsim_xml import (  # noqa: E402
 from uav_fdi.aircraft.params import ACTUATOR_NAMES, load_aircraft  # noqa: E402
 from uav_fdi.errors import UserInputError  # noqa: E402
 
-__all__ = ["JSBSimBackend", "JSBSimError", "TURBULENCE_LEVELS", "FAULT_KINDS", "CapturingLogger"]
+__all__ = ["JSBSimBackend", "JSBSimError", "TURBULENCE_LEVELS", "FAULT_KINDS", "CapturingLogger", "load_fdm"]
 
 #: turbulence name -> (Milspec severity, wind speed at 20 ft AGL in ft/s), MIL-F-8785C
 TURBULENCE_LEVELS = {"none": (0, 0.0), "light": (3, 25.0), "moderate": (4, 50.0), "severe": (6, 75.0)}
@@ -76,6 +77,50 @@ _STANDARD_CMDS = (
     "fcs/roll-trim-cmd-norm", "fcs/pitch-trim-cmd-norm", "fcs/yaw-trim-cmd-norm",
 )
 
+
+
+def load_fdm(root, model: str, shown, output_dir, dt: float, logger) -> "jsbsim.FGFDMExec":
+    """A fresh FGFDMExec of ``model`` under the JSBSim root ``root``, output off, at ``dt``.
+
+    JSBSim's defaults integrate the body rates with rectangular Euler, which at 100 Hz puts 6 % errors on a pitch
+    doublet; third-order Adams-Bashforth for all four integrators brings JSBSim within 1 % of the RK4 built-in
+    model (stable for |lambda| dt < 0.54: the 21 rad/s roll mode down to 40 Hz).
+
+    Parameters
+    ----------
+    root : str or Path
+        The JSBSim root (``aircraft/``, ``engine/``, ``systems/``).
+    model : str
+        The model's name (``aircraft/<model>/<model>.xml``).
+    shown : str or Path
+        The model as the error message names it.
+    output_dir : str or Path
+        JSBSim's output path (a private temporary folder: nothing is written there with output off).
+    dt : float
+        The integration step, s.
+    logger : CapturingLogger
+        JSBSim's messages, quoted in the error.
+
+    Raises
+    ------
+    JSBSimError
+        JSBSim could not load the model.
+    """
+    mark = logger.mark()
+    try:
+        fdm = jsbsim.FGFDMExec(str(root))
+        fdm.set_debug_level(0)
+        fdm.set_output_path(str(output_dir))
+        ok = fdm.load_model(model)
+    except jsbsim.BaseError as exc:
+        raise JSBSimError(f"JSBSim could not load {shown}: {exc}", logger.text(mark)) from None
+    if not ok:
+        raise JSBSimError(f"JSBSim could not load {shown}", logger.text(mark))
+    fdm.disable_output()
+    fdm.set_dt(dt)
+    for prop in _INTEGRATORS:
+        fdm[prop] = _ADAMS_BASHFORTH_3
+    return fdm
 
 
 def _generate_hint(aircraft, ac) -> str:
@@ -184,7 +229,8 @@ class JSBSimBackend:
 
     name = "jsbsim"
 
-    def __init__(self, aircraft="aerosonde", rate_hz: float = 100.0, turbulence: str = "none", seed: int = 0):
+    def __init__(self, aircraft="aerosonde", rate_hz: float = defaults.RATE_HZ, turbulence: str = "none",
+                 seed: int = 0):
         if isinstance(rate_hz, bool) or not isinstance(rate_hz, (int, float)) or not math.isfinite(rate_hz) \
                 or rate_hz <= 0:
             raise UserInputError(f"rate_hz: expected a positive number, got {rate_hz!r}")
@@ -225,25 +271,8 @@ class JSBSimBackend:
     def _load(self) -> None:
         """Create and configure a fresh FGFDMExec (also on every reset: see :meth:`reset`)."""
         self._quiet()
-        mark = self.logger.mark()
-        try:
-            fdm = jsbsim.FGFDMExec(str(self._root))
-            fdm.set_debug_level(0)
-            fdm.set_output_path(self._tmp)
-            ok = fdm.load_model(self.ac.name)
-        except jsbsim.BaseError as exc:
-            raise JSBSimError(f"JSBSim could not load {self._model}: {exc}", self.logger.text(mark)) from None
-        if not ok:
-            raise JSBSimError(f"JSBSim could not load {self._model}", self.logger.text(mark))
-        fdm.disable_output()
-        fdm.set_dt(self.dt)
+        fdm = load_fdm(self._root, self.ac.name, self._model, self._tmp, self.dt, self.logger)
         fdm["simulation/gravity-model"] = 0  # spherical GM / r^2 (J2 = 0 anyway)
-        # JSBSim's defaults integrate the body rates with rectangular Euler, which at
-        # 100 Hz puts 6 % errors on a pitch doublet; third-order Adams-Bashforth for
-        # all four integrators brings JSBSim within 1 % of the RK4 built-in model
-        # (stable for |lambda| dt < 0.54: the 21 rad/s roll mode down to 40 Hz).
-        for prop in _INTEGRATORS:
-            fdm[prop] = _ADAMS_BASHFORTH_3
         # ISA sea-level pressure (JSBSim's default 2116.22 psf is 0.54 Pa high)
         fdm.get_atmosphere().set_pressure_SL(jsbsim.ePressure.ePascals, 101325.0)
         self.fdm = fdm

@@ -49,10 +49,11 @@ import weakref
 
 import numpy as np
 
+from uav_fdi import defaults
 import uav_fdi
 from uav_fdi.aircraft.jsbsim_import import ImportedAircraft, load_imported_aircraft
 from uav_fdi.dynamics.interface import STATE_NAMES, STATE_UNITS
-from uav_fdi.dynamics.jsbsim_backend import CapturingLogger, JSBSimBackend, JSBSimError
+from uav_fdi.dynamics.jsbsim_backend import CapturingLogger, JSBSimBackend, JSBSimError, load_fdm
 from uav_fdi.errors import TrimError, UserInputError
 from uav_fdi.linear.trim import validate_condition
 
@@ -75,8 +76,6 @@ _ACC = tuple(f"accelerations/{a}" for a in ("udot-ft_sec2", "vdot-ft_sec2", "wdo
                                            "qdot-rad_sec2", "rdot-rad_sec2"))
 _ACC_SCALE = np.array([FT, FT, FT, 1.0, 1.0, 1.0])
 _RESIDUAL_NAMES = ("udot_mps2", "vdot_mps2", "wdot_mps2", "pdot_rads2", "qdot_rads2", "rdot_rads2")
-_INTEGRATORS = ("simulation/integrator/rate/rotational", "simulation/integrator/rate/translational",
-                "simulation/integrator/position/rotational", "simulation/integrator/position/translational")
 
 
 def no_builtin_message(name: str) -> str:
@@ -105,7 +104,7 @@ class StockJSBSim:
 
     name = "jsbsim"
 
-    def __init__(self, aircraft, rate_hz: float = 100.0, gear_up: bool = True):
+    def __init__(self, aircraft, rate_hz: float = defaults.RATE_HZ, gear_up: bool = True):
         self.ac = aircraft if isinstance(aircraft, ImportedAircraft) else load_imported_aircraft(aircraft)
         if not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and rate_hz > 0):
             raise UserInputError(f"rate_hz: expected a positive number, got {rate_hz!r}")
@@ -121,20 +120,7 @@ class StockJSBSim:
 
     def _load(self) -> None:
         jsbsim.set_logger(self.logger)
-        mark = self.logger.mark()
-        try:
-            fdm = jsbsim.FGFDMExec(str(self.ac.jsbsim_root))
-            fdm.set_debug_level(0)
-            fdm.set_output_path(self._tmp)
-            ok = fdm.load_model(self.ac.model)
-        except jsbsim.BaseError as exc:
-            raise JSBSimError(f"JSBSim could not load {self.ac.model_path}: {exc}", self.logger.text(mark)) from None
-        if not ok:
-            raise JSBSimError(f"JSBSim could not load {self.ac.model_path}", self.logger.text(mark))
-        fdm.disable_output()
-        fdm.set_dt(self.dt)
-        for prop in _INTEGRATORS:
-            fdm[prop] = 4  # third-order Adams-Bashforth
+        fdm = load_fdm(self.ac.jsbsim_root, self.ac.model, self.ac.model_path, self._tmp, self.dt, self.logger)
         self.fdm = fdm
         pm = fdm.get_property_manager()
         missing = [p for a in self.ac.actuators for p in (a.command, *a.positions) if not pm.hasNode(p)]
@@ -251,8 +237,7 @@ class StockJSBSim:
         cmd : array_like (m,)
             The commands.
         """
-        self.set_ic(x, cmd)
-        acc = np.array([n.get_double_value() for n in self._acc]) * _ACC_SCALE
+        acc = self.body_accelerations(x, cmd)
         return JSBSimBackend.x_derivatives(np.asarray(x, float), acc), self.positions()
 
     def body_accelerations(self, x, cmd) -> np.ndarray:
@@ -483,7 +468,8 @@ def linearize_stock(model: StockJSBSim, x0, cmd0, x_steps=STATE_STEPS) -> tuple[
     return A, B, slope
 
 
-def trim_and_linearize_stock(aircraft, airspeed_mps: float, altitude_m: float = 100.0, rate_hz: float = 100.0) -> dict:
+def trim_and_linearize_stock(aircraft, airspeed_mps: float, altitude_m: float = 100.0,
+                             rate_hz: float = defaults.RATE_HZ) -> dict:
     """Trim and linearise an imported JSBSim model; the trim JSON's dict (m inputs, ``backend = "jsbsim"``).
 
     Parameters

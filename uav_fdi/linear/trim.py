@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from uav_fdi import defaults
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.dynamics.aero import lift_coefficient
 from uav_fdi.dynamics.atmosphere import G0, isa_density
@@ -280,7 +281,7 @@ def trim(backend, airspeed_mps: float, altitude_m: float, bank_rad: float = 0.0,
     )
 
 
-def make_backend(name: str, aircraft="aerosonde", rate_hz: float = 100.0, **kw):
+def make_backend(name: str, aircraft="aerosonde", rate_hz: float = defaults.RATE_HZ, **kw):
     """Construct a back-end by name ("builtin" or "jsbsim").
 
     Parameters

@@ -52,6 +52,7 @@ from collections import Counter
 
 import numpy as np
 
+from uav_fdi import defaults
 from uav_fdi.mavlink.link import mavlink2
 from uav_fdi.mavlink.telemetry import PARTS, TELEMETRY_COMPONENT, decode_part, measurement
 from uav_fdi.mavlink.tlog import TlogStats, split_records
@@ -100,7 +101,8 @@ class TelemetryMonitor:
         the status stream say so.
     """
 
-    def __init__(self, lm=None, config=None, rate_hz=None, hold_s: float = 0.25, reorder_frames: int = 5,
+    def __init__(self, lm=None, config=None, rate_hz=None, hold_s: float = defaults.TELEMETRY_HOLD_S,
+                 reorder_frames: int = 5,
                  max_jump_s: float = 2.0, source_system=None, source_component: int = TELEMETRY_COMPONENT,
                  status=None, warnings: WarningLog | None = None, diagnosis=None, keep_history: bool = True,
                  aircraft=None, uncalibrated: bool = False):

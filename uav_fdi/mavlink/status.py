@@ -50,6 +50,7 @@ from __future__ import annotations
 
 import math
 
+from uav_fdi import defaults
 from uav_fdi.aircraft.params import ACTUATOR_NAMES
 from uav_fdi.diagnosis.active import VERDICTS
 from uav_fdi.mavlink.link import Channel, Every, check_rate, mavlink2, time_boot_ms, time_usec
@@ -173,7 +174,8 @@ class StatusStream:
         ambiguities on the way to most isolations).
     """
 
-    def __init__(self, output=None, tlog=None, sysid: int = 1, rate_hz: float = 10.0, heartbeat_hz: float = 1.0,
+    def __init__(self, output=None, tlog=None, sysid: int = 1, rate_hz: float = defaults.STATUS_RATE_HZ,
+                 heartbeat_hz: float = 1.0,
                  ambiguity_hold_s: float = 0.5):
         self.rate_hz = check_rate(rate_hz, "status rate_hz")
         self.heartbeat_hz = check_rate(heartbeat_hz, "heartbeat_hz")

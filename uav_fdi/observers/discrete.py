@@ -35,6 +35,7 @@ import copy
 
 import numpy as np
 
+from uav_fdi import defaults
 from uav_fdi.batching import matvec
 from uav_fdi.errors import ArgumentError, UserInputError
 from uav_fdi.lazy import lazy_module
@@ -127,7 +128,7 @@ class DiscreteUIDFO:
     (1,)
     """
 
-    def __init__(self, design, rate_hz=100.0, *, y_hold="foh", u_hold="zoh",
+    def __init__(self, design, rate_hz=defaults.RATE_HZ, *, y_hold="foh", u_hold="zoh",
                  output="midpoint", z0=None):
         if not (np.isfinite(rate_hz) and rate_hz > 0):
             raise UserInputError(f"rate_hz must be positive, got {rate_hz}")
@@ -277,7 +278,7 @@ def discrete_uidfo_statespace(obs):
     return control.ss(Ad, Bd, Cd, Dd, obs.h)
 
 
-def run_discrete_uidfo(design, Y, U_known=None, *, rate_hz=100.0, y_hold="foh",
+def run_discrete_uidfo(design, Y, U_known=None, *, rate_hz=defaults.RATE_HZ, y_hold="foh",
                        u_hold="zoh", output="midpoint", z0=None):
     """Run the discrete observer over whole arrays (same result as ``step``).
 

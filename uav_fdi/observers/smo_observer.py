@@ -65,6 +65,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uav_fdi import defaults
 from uav_fdi.errors import ArgumentError, DesignError, UserInputError
 from uav_fdi.observers.discrete import hold_matrices
 
@@ -283,7 +284,7 @@ class DiscreteSMO:
     0.0
     """
 
-    def __init__(self, design, rate_hz=100.0, *, rho, delta=1e-4, x0=None, filter_tau=None,
+    def __init__(self, design, rate_hz=defaults.RATE_HZ, *, rho, delta=1e-4, x0=None, filter_tau=None,
                  scheme="exact"):
         if not (np.isfinite(rate_hz) and rate_hz > 0):
             raise UserInputError(f"rate_hz must be positive, got {rate_hz}")
@@ -328,7 +329,7 @@ class DiscreteSMO:
         self.reset()
 
     @classmethod
-    def from_system(cls, A, B_known, G_unknown, C, rate_hz=100.0, *, rho, delta=1e-4,
+    def from_system(cls, A, B_known, G_unknown, C, rate_hz=defaults.RATE_HZ, *, rho, delta=1e-4,
                     x0=None, filter_tau=None, **design_kwargs):
         """Design (chapter 4, :func:`design_smo`) and discretise in one call.
 
@@ -422,7 +423,7 @@ class SMORun:
     nu: np.ndarray
 
 
-def run_smo(design, Y, U_known=None, *, rate_hz=100.0, rho, delta=1e-4, x0=None,
+def run_smo(design, Y, U_known=None, *, rate_hz=defaults.RATE_HZ, rho, delta=1e-4, x0=None,
             filter_tau=None, scheme="exact"):
     """Run the discrete sliding mode observer over arrays (same as ``step``).
 
@@ -477,7 +478,7 @@ def run_smo(design, Y, U_known=None, *, rate_hz=100.0, rho, delta=1e-4, x0=None,
     return SMORun(f_hat=F, x_hat=Xh, e_y=Xh @ C.T - Y, nu=Nu)
 
 
-def smo_estimator(A, B_known, G_unknown, C, rate_hz=100.0, *, rho, delta=1e-4, **kwargs):
+def smo_estimator(A, B_known, G_unknown, C, rate_hz=defaults.RATE_HZ, *, rho, delta=1e-4, **kwargs):
     """Alias of :meth:`DiscreteSMO.from_system` (the pluggable estimator).
 
     Parameters

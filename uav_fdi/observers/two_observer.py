@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from uav_fdi import defaults
 from uav_fdi.errors import UserInputError
 from uav_fdi.observers.discrete import DiscreteUIDFO
 from uav_fdi.observers.uidfo import design_uidfo
@@ -178,13 +179,13 @@ class TwoObserverDesign:
     state_names: tuple
     C: np.ndarray
 
-    def discrete(self, rate_hz=100.0, **kwargs):
+    def discrete(self, rate_hz=defaults.RATE_HZ, **kwargs):
         """A :class:`DiscreteTwoObserver` at ``rate_hz``."""
         return DiscreteTwoObserver(self, rate_hz=rate_hz, **kwargs)
 
 
 def design_two_observers(A, B, C=None, *, groups=DEFAULT_GROUPS, input_names=INPUT_NAMES,
-                         state_names=STATE_NAMES, bandwidth_rad_s=1000.0,
+                         state_names=STATE_NAMES, bandwidth_rad_s=defaults.STANDALONE_UIDFO_BANDWIDTH_RAD_S,
                          per_observer_bandwidths=None, **design_kwargs):
     """Design the paper's two observers for x' = A x + B u, y = C x.
 
@@ -265,7 +266,7 @@ class DiscreteTwoObserver:
     (6,)
     """
 
-    def __init__(self, design, rate_hz=100.0, **kwargs):
+    def __init__(self, design, rate_hz=defaults.RATE_HZ, **kwargs):
         self.design = design
         self.observers = tuple(DiscreteUIDFO(o, rate_hz=rate_hz, **kwargs)
                                for o in design.observers)

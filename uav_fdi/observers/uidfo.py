@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from uav_fdi import defaults
 from uav_fdi.errors import DesignError, UserInputError
 from uav_fdi.observers.scb import SCB, as_matrix, match_eigenvalues, special_coordinate_basis
 from uav_fdi.observers.tuning import TuningResult, closed_form_tuning, fmincon_tuning
@@ -40,8 +41,9 @@ sla = lazy_module("scipy.linalg")
 
 __all__ = ["UIDFODesign", "design_uidfo", "DEFAULT_FREE_POLE", "free_pole_gain"]
 
-#: Default eigenvalue (rad/s) of every free x_b observer pole (see module docstring).
-DEFAULT_FREE_POLE = -5.0
+#: Default eigenvalue (rad/s) of every free x_b observer pole (see module docstring):
+#: :data:`uav_fdi.defaults.FREE_POLE_RAD_S`.
+DEFAULT_FREE_POLE = defaults.FREE_POLE_RAD_S
 
 
 def _real_matrix_with_eigs(poles):
@@ -288,7 +290,8 @@ class UIDFODesign:
         }
 
 
-def design_uidfo(A, G, C, B_known=None, *, bandwidth_rad_s=1000.0, tuning="closed-form",
+def design_uidfo(A, G, C, B_known=None, *, bandwidth_rad_s=defaults.STANDALONE_UIDFO_BANDWIDTH_RAD_S,
+                 tuning="closed-form",
                  f=None, free_poles=None, K_b=None, F_d=None, P_d=None, gamma=1.0,
                  alpha=None, rtol=1e-9, zero_margin=None, estimated_names=None,
                  known_names=None, fmincon_options=None):
@@ -305,7 +308,8 @@ def design_uidfo(A, G, C, B_known=None, *, bandwidth_rad_s=1000.0, tuning="close
         Known-input matrix (enters only ``T B u``); default none.
     bandwidth_rad_s : float or sequence of float
         |lambda_i| of each estimated channel (rad/s); eigenvalues of eq. (7)
-        are placed at ``-bandwidth``.
+        are placed at ``-bandwidth`` (default
+        :data:`uav_fdi.defaults.STANDALONE_UIDFO_BANDWIDTH_RAD_S` = 1000 rad/s, the paper's anchor).
     tuning : {"closed-form", "fmincon"}
         How F_d and P_d are chosen (see :mod:`uav_fdi.observers.tuning`).
         Ignored if both ``F_d`` and ``P_d`` are given.

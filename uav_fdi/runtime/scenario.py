@@ -56,6 +56,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable
 
+from uav_fdi import defaults
 from uav_fdi.errors import UserInputError
 from uav_fdi.validation import MAX_AIRSPEED_MPS, MAX_ALTITUDE_M, MAX_FLIGHT_NAME_LEN, check_name, known_keys, read_bytes
 
@@ -63,8 +64,8 @@ __all__ = ["Scenario", "Command", "load_scenario", "with_diagnosis", "parse_scen
            "TURBULENCE_LEVELS", "SCHEDULES", "AIRSPEED_LOOPS"]
 
 BACKENDS = ("builtin", "jsbsim")
-#: Loop rate of a scenario that gives no ``rate_hz``.
-DEFAULT_RATE_HZ = 100.0
+#: Loop rate of a scenario that gives no ``rate_hz``: :data:`uav_fdi.defaults.RATE_HZ`.
+DEFAULT_RATE_HZ = defaults.RATE_HZ
 TURBULENCE_LEVELS = ("none", "light", "moderate", "severe")
 SCHEDULES = ("auto", "trim-files", "backend")
 #: The longitudinal designs (:data:`uav_fdi.control.longitudinal.AIRSPEED_LOOPS`; not imported, to keep this

@@ -45,6 +45,7 @@ import math
 
 import numpy as np
 
+from uav_fdi import defaults
 from uav_fdi.batching import NormalStreams
 from uav_fdi.dynamics.interface import STATE_NAMES
 from uav_fdi.errors import UserInputError
@@ -114,7 +115,8 @@ class Sensors:
         In a batch, normals drawn from each generator at a time (speed only).
     """
 
-    def __init__(self, noise=True, rate_hz=100.0, dt=0.01, seed=0, sigma=None, bias=None, bias_sigma=None,
+    def __init__(self, noise=True, rate_hz=defaults.RATE_HZ, dt=defaults.DT_S, seed=0, sigma=None, bias=None,
+                 bias_sigma=None,
                  block=1024):
         if isinstance(rate_hz, bool) or not isinstance(rate_hz, (int, float)) or not rate_hz > 0:
             raise UserInputError(f"sensor rate_hz: must be a positive number, got {rate_hz!r}")
@@ -185,7 +187,8 @@ class Accelerometer(Sensors):
     [0.5, 0.0, -9.8]
     """
 
-    def __init__(self, noise=True, rate_hz=100.0, dt=0.01, seed=0, bias=None, sigma_mps2=ACCEL_SIGMA_MPS2,
+    def __init__(self, noise=True, rate_hz=defaults.RATE_HZ, dt=defaults.DT_S, seed=0, bias=None,
+                 sigma_mps2=ACCEL_SIGMA_MPS2,
                  block=1024):
         super().__init__(noise=noise, rate_hz=rate_hz, dt=dt, seed=seed, sigma=np.full(3, float(sigma_mps2)),
                          bias=bias, block=block)
@@ -206,7 +209,7 @@ class GpsAltimeter:
     100.0
     """
 
-    def __init__(self, noise=True, dt=0.01, seed=0, rate_hz=GPS_RATE_HZ, sigma_m=GPS_HEIGHT_SIGMA_M,
+    def __init__(self, noise=True, dt=defaults.DT_S, seed=0, rate_hz=GPS_RATE_HZ, sigma_m=GPS_HEIGHT_SIGMA_M,
                  wander_m=GPS_HEIGHT_WANDER_M, wander_s=GPS_HEIGHT_WANDER_S):
         self._s = Sensors(noise=noise, rate_hz=min(float(rate_hz), 1.0 / dt), dt=dt, seed=seed,
                           sigma=[float(sigma_m), 1.0])

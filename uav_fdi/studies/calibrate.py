@@ -73,6 +73,7 @@ from pathlib import Path
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
+from uav_fdi import defaults
 from uav_fdi.aircraft.params import ACTUATOR_NAMES, aircraft_dir, load_aircraft
 from uav_fdi.design_cache import code_digest, files_digest
 from uav_fdi.diagnosis.config import DiagnosisConfig, load_fdi_defaults, write_fdi_toml
@@ -160,7 +161,7 @@ def persistence_peak(r: np.ndarray, n: int) -> np.ndarray:
 def _running_rms(r: np.ndarray, dt: float, cfg: DiagnosisConfig) -> np.ndarray:
     """The running RMS the isolation logic would use at each sample (its own code, replayed)."""
     logic = IsolationLogic(np.eye(6, dtype=int), np.zeros(6), dt, persist_s=cfg.persist_s, kappa=1.0,
-                           tau_s=cfg.rms_window_s, arm_after_s=math.inf)
+                           rms_window_s=cfg.rms_window_s, arm_after_s=math.inf)
     out = np.empty_like(r)
     for k in range(r.shape[0]):
         logic.step(k * dt, r[k])
@@ -168,8 +169,10 @@ def _running_rms(r: np.ndarray, dt: float, cfg: DiagnosisConfig) -> np.ndarray:
     return out
 
 
-def choose_design(aircraft="aerosonde", surface_bandwidths=(5.0, 10.0, 20.0), free_poles=(-1.0, -2.0, -5.0, -10.0),
-                  noise_limit_deg=0.3, backend="builtin", throttle_bandwidth=3.0, airspeed_mps=25.0,
+def choose_design(aircraft="aerosonde", surface_bandwidths=defaults.CALIBRATION_SURFACE_BANDWIDTHS_RAD_S,
+                  free_poles=defaults.CALIBRATION_FREE_POLES_RAD_S,
+                  noise_limit_deg=0.3, backend="builtin",
+                  throttle_bandwidth=defaults.CALIBRATION_THROTTLE_BANDWIDTH_RAD_S, airspeed_mps=25.0,
                   altitude_m=100.0) -> dict:
     """Analytic choice of the surface bandwidth and free pole (step 1 of the module docstring).
 
@@ -744,8 +747,9 @@ def _smo_thresholds(run, base, backends, airspeeds, v_turb, h, turbulence, seeds
 
 
 def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=None,
-              turbulence=("light", "moderate"), seeds=(11, 12, 13), duration_s=60.0, margin=1.25, design=None,
-              progress=None, kappa_margin=1.5, throttle_channel="accelerometer", altitude_m=None,
+              turbulence=("light", "moderate"), seeds=(11, 12, 13), duration_s=defaults.CALIBRATION_DURATION_S,
+              margin=defaults.CALIBRATION_MARGIN, design=None, progress=None,
+              kappa_margin=defaults.CALIBRATION_KAPPA_MARGIN, throttle_channel="accelerometer", altitude_m=None,
               estimators=ESTIMATORS, work_dir=None, show_progress=False, stream=None) -> DiagnosisConfig:
     """Run the calibration flights and return the calibrated :class:`DiagnosisConfig`.
 
@@ -804,7 +808,7 @@ def calibrate(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=No
     env = flight_envelope(aircraft, backends, airspeeds, altitude_m)
     speeds, v_turb, h = env["airspeeds_mps"], env["turbulence_airspeed_mps"], env["altitude_m"]
     design = design or choose_design(aircraft, airspeed_mps=v_turb, altitude_m=h)
-    arm = 8.0
+    arm = defaults.CALIBRATION_ARM_AFTER_S
     base = dataclasses.replace(DiagnosisConfig(), bandwidths_rad_s=tuple(design["bandwidths_rad_s"]),
                                residual_lowpass_rad_s=tuple(design["residual_lowpass_rad_s"]),
                                free_pole_rad_s=float(design["free_pole_rad_s"]), throttle_channel=throttle_channel,
@@ -912,8 +916,9 @@ def write_fdi_file(cfg: DiagnosisConfig, path: Path, work_dir=None) -> Path:
 
 
 def calibrate_smo(aircraft="aerosonde", backends=("builtin", "jsbsim"), airspeeds=(20.0, 25.0, 30.0),
-                  turbulence=("light", "moderate"), seeds=(11, 12, 13), duration_s=60.0, margin=1.25,
-                  kappa_margin=1.5, symmetric_pairs=True, progress=None, estimator="smo", altitude_m=100.0,
+                  turbulence=("light", "moderate"), seeds=(11, 12, 13), duration_s=defaults.CALIBRATION_DURATION_S,
+                  margin=defaults.CALIBRATION_MARGIN, kappa_margin=defaults.CALIBRATION_KAPPA_MARGIN, symmetric_pairs=True,
+                  progress=None, estimator="smo", altitude_m=100.0,
                   turbulence_airspeed_mps=None, config=None) -> dict:
     """Threshold floors and kappa of the SMO (or SOSM) residuals, by steps 2 and 3 of ``uav-fdi calibrate``.
 
