@@ -109,6 +109,30 @@ def test_cli_json_and_figures(stripped, tmp_path, capsys):
     assert json.loads((tmp_path / "o" / "alfa.json").read_text()) == doc
 
 
+def test_flight_figure_draws_the_flight(stripped):
+    """The figure by its content: five panels and the airspeed axis, the statistics over their thresholds as drawn,
+    the onset and every alarm marked, the verdict in the title."""
+    from uav_fdi.alfa.evaluate import evaluate_flight
+    from uav_fdi.alfa.figures import draw_flight
+
+    (path,) = [f for f in find_flights(stripped) if f.name == RUDDER]
+    res = evaluate_flight(read_flight(path, outputs=False), detector_from_file())
+    fig = draw_flight(res)
+    axes = fig.axes
+    assert len(axes) == 6  # five panels and the airspeed's twin axis
+    assert [a.get_ylabel() for a in axes[:3]] == ["deg", "body rates deg/s", "intended command\n(predicted, normalised)"]
+    assert axes[4].get_xlabel() == "time from record start, s"
+    t = res.series["t_s"]
+    stats = [ln for ln in axes[4].lines if len(ln.get_xdata()) == len(t)]
+    assert [ln.get_label() for ln in stats] == list(stat_names())
+    np.testing.assert_allclose(stats[0].get_ydata(), res.series["W"][:, 0] / res.series["thresholds"][0])
+    marks = [ln for ln in axes[4].lines if len(ln.get_xdata()) == 2 and ln.get_xdata()[0] == ln.get_xdata()[1]]
+    xs = sorted(float(ln.get_xdata()[0]) for ln in marks if ln.get_color() in ("r", "m"))
+    assert xs == pytest.approx(sorted([res.onset_s, *res.alarm_times_s]))
+    title = fig.texts[0].get_text()
+    assert title.startswith(RUDDER) and "truth: rudder_right" in title and f"isolated: {res.isolated}" in title
+
+
 def _one_line_error(code, err, *words):
     assert code == 2
     lines = err.strip().splitlines()

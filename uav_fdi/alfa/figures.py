@@ -14,11 +14,41 @@ import numpy as np
 from uav_fdi.alfa.evaluate import n_channel_stats, stat_names
 from uav_fdi.alfa.reader import ACTUATORS
 
-__all__ = ["flight_figure"]
+__all__ = ["flight_figure", "draw_flight"]
 
 
 def flight_figure(result, path) -> Path:
-    """Write the figure of one :class:`~uav_fdi.alfa.evaluate.FlightResult` (with series) to ``path`` (PNG)."""
+    """Write the figure of one :class:`~uav_fdi.alfa.evaluate.FlightResult` (with series) to ``path`` (PNG).
+
+    Parameters
+    ----------
+    result : FlightResult
+        A flight evaluated with its series (``keep_series``).
+    path : str or Path
+        The PNG to write.
+    """
+    import matplotlib.pyplot as plt
+
+    fig = draw_flight(result)
+    path = Path(path)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
+
+
+def draw_flight(result):
+    """The figure of one flight (five panels: attitude and airspeed, body rates, the predicted commands, the
+    UIDFO estimates, each statistic over its threshold; red the onset, magenta the alarms).
+
+    Parameters
+    ----------
+    result : FlightResult
+        A flight evaluated with its series.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -72,7 +102,4 @@ def flight_figure(result, path) -> Path:
     title += f"; false alarms: {result.false_alarms} (red: onset, magenta: alarms)"
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    return path
+    return fig
