@@ -79,6 +79,22 @@ class Range:
 
     ``off`` is the one value outside the interval that switches the feature
     off (``0.0`` for a low-pass, the string ``"off"`` for a noise test).
+
+    Attributes
+    ----------
+    lo, hi : float
+        The lower and upper end of the interval, in the unit of the key it
+        bounds (the unit is given separately, see :func:`number`).
+    lo_open, hi_open : bool
+        Exclude that end from the interval (default False: closed).
+    off : float, str or None
+        The value outside the interval that switches the feature off; None
+        (default): no such value.
+
+    Example
+    -------
+    >>> Range(0.0, 1000.0, lo_open=True, off=0.0).text("rad/s")
+    '0 (off) or (0, 1000] rad/s'
     """
 
     lo: float
@@ -142,6 +158,25 @@ def number(rng: Range, unit: str, doc: str, default: Any = ...) -> Any:
     """The type of a numeric key: a finite float in ``rng`` (``unit``; ``doc`` says what it is).
 
     Returns an ``Annotated`` type to use as a field's annotation of a :class:`Table`.
+
+    Parameters
+    ----------
+    rng : Range
+        The valid values (and the "off" value, if any), in ``unit``.  An
+        ``off`` string stands for an infinite value (no test).
+    unit : str
+        The unit of the value as the file holds it (e.g. ``"s"``, ``"deg"``;
+        ``""``: dimensionless); shown on the reference page.
+    doc : str
+        What the key is: the field's description, the "meaning" column of the
+        reference page.
+    default : object, optional
+        The key's default; ``...`` (default) makes the key required.
+
+    Returns
+    -------
+    typing.Annotated
+        ``float`` with the validators and the pydantic ``Field``.
     """
     extra = {"unit": unit, "range": rng}
     if rng.off is None:
@@ -291,7 +326,29 @@ class SignatureTable(Table):
 
 
 class FdiToml(Table):
-    """``aircraft/<name>/fdi.toml``: the aircraft's diagnosis defaults, written by ``uav-fdi calibrate``."""
+    """``aircraft/<name>/fdi.toml``: the aircraft's diagnosis defaults, written by ``uav-fdi calibrate``.
+
+    Parameters
+    ----------
+    observers : Observers
+        ``[observers]``: the residual generators' settings.
+    logic : Logic
+        ``[logic]``: the decision logic's settings.
+    hypothesis : Hypothesis, optional
+        ``[hypothesis]``: the hypothesis tests' settings; the defaults when
+        absent.
+    table : SignatureTable
+        ``[table]``: the derived signature table.
+    smo, sosm : EstimatorThresholds or None, optional
+        The thresholds of the ``smo`` / ``sosm`` estimator, needed when
+        ``[diagnosis] estimator`` names it; None (default): absent.
+    sensors : Sensors or None, optional
+        The sensor monitor's settings; with them it runs by default.  None
+        (default): no sensor monitor.
+    calibration : dict, optional
+        Notes of the calibration that wrote the file (not read by the
+        diagnosis); default empty.
+    """
 
     observers: Observers
     logic: Logic
@@ -401,7 +458,23 @@ def _float_array(v, depth: int = 4):
 
 
 class ResidualNoiseJson(Table):
-    """``aircraft/<name>/residual_noise.json``: the hypothesis tests' noise model, written by ``uav-fdi calibrate``."""
+    """``aircraft/<name>/residual_noise.json``: the hypothesis tests' noise model, written by ``uav-fdi calibrate``.
+
+    Parameters
+    ----------
+    what : str, optional
+        What the file holds (free text; default empty).
+    units : str, optional
+        The units of the floors (free text; default empty).
+    hypotheses : list of str, optional
+        The hypotheses' order; must be ``healthy`` then the six actuators in
+        input order (the default).
+    backends : dict of str to NoiseBackend
+        The noise model of each flight back-end (``builtin``, ``jsbsim``); at
+        least one.
+    notes : dict, optional
+        Notes of the calibration (not read by the diagnosis); default empty.
+    """
 
     what: str = Field("", description="what the file holds (free text)")
     units: str = Field("", description="the units of the floors (free text)")
@@ -423,7 +496,20 @@ class ResidualNoiseJson(Table):
 # ---- the registry ---------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class SettingsFile:
-    """A settings file: its name, the model of its content, what it is, and the fix a bad value calls for."""
+    """A settings file: its name, the model of its content, what it is, and the fix a bad value calls for.
+
+    Attributes
+    ----------
+    name : str
+        The file name, e.g. ``"fdi.toml"``.
+    model : type
+        The :class:`Table` subclass that checks the file's content.
+    summary : str
+        What the file is, a Markdown phrase (it starts the file's section of
+        the reference page).
+    fix : str
+        The advice an error message on a bad value ends with.
+    """
 
     name: str
     model: type

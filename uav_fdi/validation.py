@@ -97,6 +97,29 @@ def known_keys(table, allowed, field: str = "", *, prefix: str = "", place: str 
     message says the keys are allowed, ``what`` names a key (``"axis"`` for a
     campaign sweep).
 
+    Parameters
+    ----------
+    table : Mapping
+        The table read from the file (only its keys are looked at).
+    allowed : iterable
+        The allowed keys; compared as strings.
+    field : str, optional
+        The table's dotted name; ``""`` (default) is the top level of the file.
+    prefix : str, optional
+        Text the message starts with, e.g. the file name and ``": "``; default
+        none.
+    place : str or None, optional
+        Overrides where the message says the keys are allowed; None (default)
+        says ``in [field]`` or ``at the top level``.
+    what : str, optional
+        What one key is called in the message (default ``"key"``; ``"axis"``
+        for a campaign sweep, pluralised as ``"axes"``).
+
+    Raises
+    ------
+    UserInputError
+        On the first key of ``table`` that is not in ``allowed``.
+
     Example
     -------
     >>> known_keys({"airspeed": 25.0}, ("airspeed_mps", "altitude_m"), "trim")
@@ -140,6 +163,29 @@ def number(value, field: str, *, lo=None, hi=None, lo_open=False, hi_open=False,
     ``lo_open`` / ``hi_open`` exclude the bound itself.  Booleans, strings and
     non-finite numbers are rejected.  ``fix`` replaces the default advice.
 
+    Parameters
+    ----------
+    value : object
+        The value read; must be an int or a float, not a bool or a string.
+    field : str
+        The option or dotted key the value came from, named at the start of
+        every message (e.g. ``"--out"`` or ``"trim.airspeed_mps"``).
+    lo, hi : float or None, optional
+        The lower and upper bound, in ``unit``; None (default) leaves that side
+        unbounded.
+    lo_open, hi_open : bool, optional
+        Exclude the bound itself (default False: the bound is allowed).
+    unit : str, optional
+        The unit the bounds are in, only written into the message (default
+        none).
+    fix : str or None, optional
+        Advice that ends the message instead of the default one.
+
+    Returns
+    -------
+    float
+        ``value`` as a float.
+
     >>> number(0.0, "x", lo=0.0, lo_open=True)
     Traceback (most recent call last):
     ...
@@ -164,7 +210,26 @@ def number(value, field: str, *, lo=None, hi=None, lo_open=False, hi_open=False,
 
 
 def integer(value, field: str, *, lo=None, hi=None, fix: str | None = None) -> int:
-    """``value`` as an int (not a bool, not a float) within ``lo`` .. ``hi``."""
+    """``value`` as an int (not a bool, not a float) within ``lo`` .. ``hi``.
+
+    Parameters
+    ----------
+    value : object
+        The value read; must be an int, not a bool or a float.
+    field : str
+        The option or dotted key the value came from, named at the start of
+        every message (e.g. ``"--out"`` or ``"trim.airspeed_mps"``).
+    lo, hi : int or None, optional
+        The lowest and highest value allowed (both included); None (default)
+        leaves that side unbounded.
+    fix : str or None, optional
+        Advice that ends the message; None (default): none.
+
+    Returns
+    -------
+    int
+        ``value`` itself.
+    """
     rng = _range_text(lo, hi, False, False, "")
     if isinstance(value, bool) or not isinstance(value, int):
         raise UserInputError(f"{field}: expected an integer{' in ' + rng if rng else ''}, got "
@@ -175,7 +240,23 @@ def integer(value, field: str, *, lo=None, hi=None, fix: str | None = None) -> i
 
 
 def check_name(value, field: str, *, max_len: int = MAX_FLIGHT_NAME_LEN) -> str:
-    """A non-empty, printable name of at most ``max_len`` characters (no path separators)."""
+    """A non-empty, printable name of at most ``max_len`` characters (no path separators).
+
+    Parameters
+    ----------
+    value : object
+        The name read; must be a string.
+    field : str
+        The option or dotted key the value came from, named at the start of
+        every message (e.g. ``"--out"`` or ``"trim.airspeed_mps"``).
+    max_len : int, optional
+        The most characters allowed; default :data:`MAX_FLIGHT_NAME_LEN` (200).
+
+    Returns
+    -------
+    str
+        ``value`` itself.
+    """
     if not isinstance(value, str):
         raise UserInputError(f"{field}: must be a string, got {type(value).__name__} {value!r}; write it in quotes")
     if not value.strip():
@@ -194,6 +275,28 @@ def safe_name(value, field: str, *, max_len: int = MAX_NAME_LEN) -> str:
 
     Letters, digits and ``_ . + -``, not starting with ``.`` or ``-``, at most
     ``max_len`` characters: no path separators, no ``..``, no hidden files.
+
+    Parameters
+    ----------
+    value : object
+        The name read; must be a string.
+    field : str
+        The option or dotted key the value came from, named at the start of
+        every message (e.g. ``"--out"`` or ``"trim.airspeed_mps"``).
+    max_len : int, optional
+        The most characters allowed; default :data:`MAX_NAME_LEN` (64).
+
+    Returns
+    -------
+    str
+        ``value`` itself.
+
+    Example
+    -------
+    >>> safe_name("../etc", "aircraft name")
+    Traceback (most recent call last):
+    ...
+    uav_fdi.errors.UserInputError: aircraft name: ...
     """
     check_name(value, field, max_len=max_len)
     if not _SAFE.fullmatch(value):
@@ -207,7 +310,23 @@ def safe_name(value, field: str, *, max_len: int = MAX_NAME_LEN) -> str:
 
 
 def inside(folder, path, field: str) -> Path:
-    """``path`` (relative to ``folder`` or absolute), resolved, checked to lie inside ``folder``."""
+    """``path`` (relative to ``folder`` or absolute), resolved, checked to lie inside ``folder``.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        The folder everything must stay inside.
+    path : str or os.PathLike
+        The path given, relative to ``folder`` or absolute.
+    field : str
+        The option or dotted key the value came from, named at the start of
+        every message (e.g. ``"--out"`` or ``"trim.airspeed_mps"``).
+
+    Returns
+    -------
+    pathlib.Path
+        The resolved path (``folder`` itself is allowed).
+    """
     root = Path(folder).resolve()
     p = (root / path).resolve()
     if p != root and root not in p.parents:
@@ -217,7 +336,24 @@ def inside(folder, path, field: str) -> Path:
 
 
 def readable_file(path, field: str, *, what: str = "file") -> Path:
-    """``path`` as a Path, checked to be an existing, readable regular file."""
+    """``path`` as a Path, checked to be an existing, readable regular file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to read.
+    field : str
+        The option or dotted key the value came from, named at the start of
+        every message (e.g. ``"--out"`` or ``"trim.airspeed_mps"``).
+    what : str, optional
+        What the file is called in the messages (default ``"file"``, e.g.
+        ``"scenario file"``).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path`` as a Path.
+    """
     p = Path(path)
     if p.is_dir():
         raise UserInputError(f"{field}: {p} is a folder, not a {what}; give the path of the {what}")
@@ -236,7 +372,23 @@ def readable_file(path, field: str, *, what: str = "file") -> Path:
 
 
 def read_bytes(path, field: str, *, what: str = "file") -> bytes:
-    """The bytes of a readable file (see :func:`readable_file`)."""
+    """The bytes of a readable file (see :func:`readable_file`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to read.
+    field : str
+        The option or dotted key the value came from, named at the start of
+        every message (e.g. ``"--out"`` or ``"trim.airspeed_mps"``).
+    what : str, optional
+        What the file is called in the messages (default ``"file"``).
+
+    Returns
+    -------
+    bytes
+        The whole content of the file.
+    """
     p = readable_file(path, field, what=what)
     try:
         return p.read_bytes()
@@ -245,7 +397,23 @@ def read_bytes(path, field: str, *, what: str = "file") -> bytes:
 
 
 def read_text(path, field: str, *, what: str = "file") -> str:
-    """The UTF-8 text of a readable file (see :func:`readable_file`)."""
+    """The UTF-8 text of a readable file (see :func:`readable_file`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to read.
+    field : str
+        The option or dotted key the value came from, named at the start of
+        every message (e.g. ``"--out"`` or ``"trim.airspeed_mps"``).
+    what : str, optional
+        What the file is called in the messages (default ``"file"``).
+
+    Returns
+    -------
+    str
+        The content decoded as UTF-8.
+    """
     data = read_bytes(path, field, what=what)
     try:
         return data.decode("utf-8")
@@ -262,7 +430,19 @@ def _pathconf(folder, name: str, default: int) -> int:
 
 
 def name_max(folder) -> int:
-    """The longest name (bytes) of a file or folder in ``folder``: ``PC_NAME_MAX``, else :data:`DEFAULT_NAME_MAX`."""
+    """The longest name (bytes) of a file or folder in ``folder``: ``PC_NAME_MAX``, else :data:`DEFAULT_NAME_MAX`.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        An existing folder whose file system is asked; if it is not one (or
+        the platform has no ``pathconf``), :data:`DEFAULT_NAME_MAX` is returned.
+
+    Returns
+    -------
+    int
+        The limit, in bytes of the encoded name.
+    """
     return _pathconf(folder, "PC_NAME_MAX", DEFAULT_NAME_MAX)
 
 
@@ -279,6 +459,19 @@ def check_path_names(path, field: str) -> Path:
     Every name component must be at most :func:`name_max` bytes (of the
     deepest existing folder on the way), the whole path at most the system's
     ``PC_PATH_MAX``, with no NUL character and encodable as a file name.
+
+    Parameters
+    ----------
+    path : str, bytes or os.PathLike
+        The path to check; nothing is created.
+    field : str
+        The option or dotted key the value came from, named at the start of
+        every message (e.g. ``"--out"`` or ``"trim.airspeed_mps"``).
+
+    Returns
+    -------
+    pathlib.Path
+        ``path`` as a Path.
 
     Example
     -------
@@ -342,6 +535,22 @@ def output_path(path, field: str, *, folder: bool = False, create: bool = True, 
     writable folder or one that can be made in the nearest existing folder
     above it (nothing is made yet).
 
+    Parameters
+    ----------
+    path : str, bytes or os.PathLike
+        The output file or folder.
+    field : str
+        The option or dotted key the value came from, named at the start of
+        every message (e.g. ``"--out"`` or ``"trim.airspeed_mps"``).
+    folder : bool, optional
+        True if the output is a folder, False (default) if it is a file.
+    create : bool, optional
+        For a folder: create it now (default True); False only checks it could
+        be made.  Ignored for a file.
+    overwrite : bool, optional
+        For a file: allow an existing file to be replaced (default False).
+        Ignored for a folder.
+
     Example
     -------
     >>> import tempfile
@@ -377,6 +586,22 @@ def writable_folder(folder, field: str, *, create: bool = True) -> Path:
     The check creates and removes a probe file, so it also holds for root on a
     read-only file system and for access-control lists, where permission bits
     would mislead.
+
+    Parameters
+    ----------
+    folder : str, bytes or os.PathLike
+        The output folder.
+    field : str
+        The option or dotted key the value came from, named at the start of
+        every message (e.g. ``"--out"`` or ``"trim.airspeed_mps"``).
+    create : bool, optional
+        Create the folder (and its parents) if missing (default True); False
+        requires it to exist already.
+
+    Returns
+    -------
+    pathlib.Path
+        ``folder`` as a Path.
     """
     p = check_path_names(folder, field)
     if p.exists() and not p.is_dir():
@@ -401,6 +626,22 @@ def output_file(path, field: str, *, overwrite: bool = True) -> Path:
 
     Its folder must exist and be writable; ``path`` must not be a folder, and
     must not exist unless ``overwrite``.
+
+    Parameters
+    ----------
+    path : str, bytes or os.PathLike
+        The output file.
+    field : str
+        The option or dotted key the value came from, named at the start of
+        every message (e.g. ``"--out"`` or ``"trim.airspeed_mps"``).
+    overwrite : bool, optional
+        Allow an existing file to be replaced (default True); it is then
+        checked writable.
+
+    Returns
+    -------
+    pathlib.Path
+        ``path`` as a Path.
     """
     p = check_path_names(path, field)
     if p.is_dir():

@@ -74,7 +74,19 @@ MAX_PADDING = 1.25
 
 
 class CampaignInterrupted(Exception):
-    """SIGINT/SIGTERM stopped the campaign; what finished is saved.  ``signum``: the signal (exit code 128 + it)."""
+    """SIGINT/SIGTERM stopped the campaign; what finished is saved.  ``signum``: the signal (exit code 128 + it).
+
+    Parameters
+    ----------
+    done : int
+        The flights saved in the results file.
+    total : int
+        The campaign's flights.
+    path : pathlib.Path or str
+        The results file (``results.jsonl``) they are saved in.
+    signum : int, optional
+        The signal that stopped the run (default ``signal.SIGINT``).
+    """
 
     def __init__(self, done, total, path, signum=signal.SIGINT):
         self.done, self.total, self.path, self.signum = done, total, path, int(signum)
@@ -105,7 +117,32 @@ def _write_failed(exc, n_done, total, path, folder) -> CampaignWriteFailed:
 
 @dataclass
 class CampaignRun:
-    """What :func:`run_campaign` did: the summary, the files written and this run's figures."""
+    """What :func:`run_campaign` did: the summary, the files written and this run's figures.
+
+    Attributes
+    ----------
+    summary : dict
+        The campaign summary (:func:`~uav_fdi.campaign.summary.campaign_summary`)
+        of every recorded flight, this run's and earlier ones'.
+    out : pathlib.Path
+        The campaign folder.
+    paths : dict of str to pathlib.Path
+        The files written, by role (``"results"``, the summary files and,
+        with figures, ``"confusion_png"`` and ``"delays_png"``).
+    flown : int
+        The flights this run flew.
+    resumed_from : int
+        The flights already recorded when it started (0 without ``resume``).
+    wall_s : float
+        This run's wall time flying, s.
+    workers : int
+        The number of workers it ran on.
+    chunk_size : int
+        The largest chunk of built-in flights this run flew (0 without any).
+    notes : list of str
+        Notes on the results file and the run (e.g. lines skipped); default
+        empty.
+    """
 
     summary: dict
     out: Path
@@ -137,6 +174,22 @@ def fly_task(items, backend: str, log_dir=None) -> list[dict]:
     chunk with it.  Returns per flight ``{"key", "arm_after_s", "summary"}``
     or ``{"key", "arm_after_s", "error"}``; logs are written into ``log_dir``
     (None: no time series).
+
+    Parameters
+    ----------
+    items : sequence of tuple
+        ``(key, document, source)`` per flight: its key in the results file,
+        its scenario document, and the scenario file it came from (or None).
+    backend : str
+        ``"builtin"`` (the flights flown as one batch) or ``"jsbsim"`` (one
+        by one).
+    log_dir : str or os.PathLike or None, optional
+        Where each flight's log is written; None (default): none.
+
+    Returns
+    -------
+    list of dict
+        One record per item, in order.
     """
     from uav_fdi.runtime.batch import fly_batch
     from uav_fdi.runtime.loop import fly, write_flight_log
@@ -211,6 +264,21 @@ def plan_tasks(flights, chunk_size: int | None = None, workers: int = 1) -> list
 
     The tasks are in the order of their first flight in the spec.  A batch's cost per flight falls with its
     size (docs/campaigns.md: about 39 ms a 12.5 s flight at N = 100, 14 ms at N = 1000), hence the large chunks.
+
+    Parameters
+    ----------
+    flights : sequence
+        The campaign's flights (``CampaignSpec.flights``: each with a
+        ``backend`` and a scenario ``doc``).
+    chunk_size : int or None, optional
+        Built-in flights per task; None (default) or 0: automatic, as above.
+    workers : int, optional
+        The number of workers the automatic chunks are sized for (default 1).
+
+    Returns
+    -------
+    list of list
+        The tasks, each a list of flights.
 
     Example
     -------

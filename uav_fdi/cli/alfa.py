@@ -23,7 +23,30 @@ __all__ = ["register", "run"]
 
 
 def run(folder, *, model=None, out=None, figures=True, glr=False):
-    """Evaluate the flights under ``folder``; returns ``(results, payload)``."""
+    """Evaluate the flights under ``folder``; returns ``(results, payload)``.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        A folder of ALFA sequences (processed per-topic CSV layout), or one
+        sequence's folder.
+    model : str or os.PathLike or None, optional
+        The identified model file; None (default):
+        ``aircraft/carbonz-t28/model.json``.
+    out : str or os.PathLike or None, optional
+        A folder to write ``alfa.json`` (and the figures) into; its parent
+        must exist.  None (default): nothing is written.
+    figures : bool, optional
+        With ``out``, also write one PNG figure per flight (default True).
+    glr : bool, optional
+        Also alarm on the per-hypothesis likelihood ratios (default False).
+
+    Returns
+    -------
+    tuple
+        ``(results, payload)``: the per-flight evaluations and the JSON
+        object ``{"flights": [...], "summary": {...}}``.
+    """
     from uav_fdi.alfa.evaluate import evaluate_flight, summarize
     from uav_fdi.alfa.model import detector_from_file, plant_from_file
     from uav_fdi.alfa.observer_check import run_uidfo, uidfo_check
@@ -86,7 +109,14 @@ def _cmd(args) -> int:
 
 
 def register(sub) -> None:
-    """Add the ``alfa`` sub-command to the ``uav-fdi`` parser's sub-parsers ``sub``."""
+    """Add the ``alfa`` sub-command to the ``uav-fdi`` parser's sub-parsers ``sub``.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers object of the ``uav-fdi`` parser
+        (``parser.add_subparsers()``), to which the sub-command is added.
+    """
     p = sub.add_parser("alfa", help="detect and isolate the real actuator failures of ALFA flights",
                        description="Evaluate every ALFA sequence (processed per-topic CSV layout) under DIR with the "
                                    "identified Carbon-Z T-28 models. The flights' logged outputs (rc-out, vfr_hud) "

@@ -94,7 +94,14 @@ def _run_calibrate(args) -> int:
 
 
 def register(sub) -> None:
-    """Add the ``calibrate`` sub-command to the ``uav-fdi`` parser's sub-parsers ``sub``."""
+    """Add the ``calibrate`` sub-command to the ``uav-fdi`` parser's sub-parsers ``sub``.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers object of the ``uav-fdi`` parser
+        (``parser.add_subparsers()``), to which the sub-command is added.
+    """
     p = sub.add_parser("calibrate", help="set the diagnosis thresholds from fault-free flights",
                        description="Choose the observer bandwidth and free pole (analytic), fly fault-free flights "
                                    "(calm air with manoeuvres at each airspeed; light and moderate turbulence) at "

@@ -45,7 +45,14 @@ def _positive_int(name, hi=100_000):
 
 
 def register(subparsers) -> None:
-    """Add the ``campaign`` sub-command to an argparse sub-parsers object."""
+    """Add the ``campaign`` sub-command to an argparse sub-parsers object.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The sub-parsers object of the ``uav-fdi`` parser
+        (``parser.add_subparsers()``), to which the sub-command is added.
+    """
     p = subparsers.add_parser(
         "campaign", help="fly a campaign of many flights in parallel and summarise the diagnosis",
         description="Fly every flight of a campaign spec (a base scenario, axes to sweep, fault-free flights, "
@@ -83,6 +90,26 @@ def confirm_size(size, yes: bool, workers: int, spec="the campaign", stream=None
     """Refuse a campaign above :data:`CONFIRM_ABOVE` flights unless ``yes``; with ``yes``, print its estimate.
 
     ``size`` is the :class:`~uav_fdi.campaign.spec.CampaignSize` counted before the flights are built.
+
+    Parameters
+    ----------
+    size : CampaignSize
+        The campaign's flight count and cost estimate.
+    yes : bool
+        The user confirmed a large campaign (``--yes``).
+    workers : int
+        The number of workers, for the wall-time estimate.
+    spec : str, optional
+        How the message names the campaign (its spec file; default
+        ``"the campaign"``).
+    stream : file-like or None, optional
+        Where the estimate is printed with ``yes``; None (default):
+        ``sys.stderr``.
+
+    Raises
+    ------
+    UserInputError
+        Above :data:`CONFIRM_ABOVE` flights without ``yes``.
     """
     from uav_fdi.errors import UserInputError
 
@@ -108,7 +135,18 @@ def _duration(s: float) -> str:
 
 
 def run(args) -> int:
-    """Run ``uav-fdi campaign`` with the parsed options; the exit code."""
+    """Run ``uav-fdi campaign`` with the parsed options; the exit code.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options parsed by the parser that :func:`register` builds.
+
+    Returns
+    -------
+    int
+        The exit code (0 on success).
+    """
     from uav_fdi.campaign.runner import CampaignFailed, CampaignInterrupted, CampaignWriteFailed, run_campaign
     from uav_fdi.campaign.spec import load_campaign
     from uav_fdi.campaign.summary import format_summary

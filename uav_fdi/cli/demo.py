@@ -18,7 +18,14 @@ def _run_demo(args) -> int:
 
 
 def register(sub) -> None:
-    """Add the ``demo`` sub-command to the ``uav-fdi`` parser's sub-parsers ``sub``."""
+    """Add the ``demo`` sub-command to the ``uav-fdi`` parser's sub-parsers ``sub``.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers object of the ``uav-fdi`` parser
+        (``parser.add_subparsers()``), to which the sub-command is added.
+    """
     p = sub.add_parser("demo", help="the paper's fault scenario without and with correction (figures in logs/demo)",
                        description="Fly the UAV paper's scenario (right elevator locks at 0 deg at t = 40 s) "
                                    "without and with the correction, write logs and Figs. 5-6-style plots into "

@@ -383,6 +383,14 @@ def run(args, stdout=None):
     :meth:`~uav_fdi.observers.smo_design.SMODesign.to_dict` plus
     ``reconstructed_inputs`` and ``known_inputs``.
 
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options parsed by the ``design`` sub-command's parser
+        (``--method`` and its options).
+    stdout : file-like or None, optional
+        Where the report is written; None (default): ``sys.stdout``.
+
     Raises
     ------
     UserInputError

@@ -31,7 +31,23 @@ __all__ = ["run_robust", "fmt_eigs"]
 
 
 def fmt_eigs(z):
-    """Eigenvalues as a short text list (real ones without an imaginary part)."""
+    """Eigenvalues as a short text list (real ones without an imaginary part).
+
+    Parameters
+    ----------
+    z : array_like
+        The eigenvalues (real or complex), rad/s for a continuous-time matrix.
+
+    Returns
+    -------
+    str
+        ``"[a, b+cj, ...]"``, six significant digits.
+
+    Example
+    -------
+    >>> fmt_eigs([-1.0, -2 + 3j])
+    '[-1, -2+3j]'
+    """
     z = np.asarray(z, dtype=complex)
     return "[" + ", ".join(f"{v.real:.6g}" if abs(v.imag) < 1e-12 else f"{v.real:.6g}{v.imag:+.6g}j"
                            for v in z) + "]"
@@ -107,6 +123,15 @@ def run_robust(args, stream):
     :meth:`~uav_fdi.observers.smo_design.SMODesign.to_dict` plus ``gamma``,
     ``gamma0``, ``D1``, ``Q``, ``fault``, ``reconstructed`` and, for sensor
     faults, ``augmented``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options parsed by the ``design`` sub-command's parser: ``system``
+        (the ``--system`` JSON file), ``lmi_margin``, ``json``, ...; the other
+        methods' options must be unset.
+    stream : file-like
+        Where the report is written.
 
     Raises
     ------

@@ -30,7 +30,14 @@ __all__ = ["register", "run"]
 
 
 def register(subparsers) -> None:
-    """Add the ``fly`` sub-command to an argparse sub-parsers object."""
+    """Add the ``fly`` sub-command to an argparse sub-parsers object.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The sub-parsers object of the ``uav-fdi`` parser
+        (``parser.add_subparsers()``), to which the sub-command is added.
+    """
     p = subparsers.add_parser(
         "fly", help="fly a scenario file in closed loop and write a log",
         description="Fly a TOML scenario (trim, autopilot references, turbulence, sensor noise) in closed loop "
@@ -113,7 +120,18 @@ def _fly(args, sc):
 
 
 def run(args) -> int:
-    """Run ``uav-fdi fly`` with the parsed options; the exit code."""
+    """Run ``uav-fdi fly`` with the parsed options; the exit code.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options parsed by the parser that :func:`register` builds.
+
+    Returns
+    -------
+    int
+        The exit code (0 on success).
+    """
     from uav_fdi.runtime.scenario import load_scenario
 
     from uav_fdi.runtime.loop import check_log_dir

@@ -55,7 +55,19 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """Run ``uav-fdi`` with ``argv`` (default ``sys.argv[1:]``); the exit code (2: bad input, one ``error:`` line)."""
+    """Run ``uav-fdi`` with ``argv`` (default ``sys.argv[1:]``); the exit code (2: bad input, one ``error:`` line).
+
+    Parameters
+    ----------
+    argv : list of str or None, optional
+        The command line after the program name; None (default):
+        ``sys.argv[1:]``.
+
+    Returns
+    -------
+    int
+        The sub-command's exit code; 2 on bad input, 130 on Ctrl-C.
+    """
     parser = build_parser()
     # Python warnings (numerical, library) are held until the command ends: on bad input only the one
     # `error:` line is printed, not warnings that merely follow from the bad value

@@ -44,7 +44,14 @@ def _default_trim():
 
 
 def register(subparsers) -> None:
-    """Add the ``monitor`` sub-command to an argparse sub-parsers object."""
+    """Add the ``monitor`` sub-command to an argparse sub-parsers object.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        The sub-parsers object of the ``uav-fdi`` parser
+        (``parser.add_subparsers()``), to which the sub-command is added.
+    """
     p = subparsers.add_parser(
         "monitor", help="run the diagnosis on a MAVLink telemetry stream (live or .tlog)",
         description="Consume the telemetry of an aircraft (live UDP or a .tlog), rebuild the measurements and "
@@ -95,7 +102,18 @@ def _no_telemetry(res, telemetry) -> str:
 
 
 def run(args) -> int:
-    """Run ``uav-fdi monitor`` with the parsed options; the exit code."""
+    """Run ``uav-fdi monitor`` with the parsed options; the exit code.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options parsed by the parser that :func:`register` builds.
+
+    Returns
+    -------
+    int
+        The exit code (0 on success).
+    """
     from pathlib import Path
 
     from uav_fdi.linear.linearize import load_linear_model

@@ -23,7 +23,15 @@ __all__ = ["register", "puma_arguments", "run_puma"]
 
 # ---- puma560-nsosm ----------------------------------------------------------------------
 def puma_arguments(p):
-    """Options of ``uav-fdi reproduce puma560-nsosm``."""
+    """Options of ``uav-fdi reproduce puma560-nsosm``.
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The ``puma560-nsosm`` sub-command's parser, to which ``--fault``,
+        ``--json``, ``--out-dir``, ``--dt-s`` (s), ``--t-end-s`` (s) and
+        ``--nsosm-switch`` are added.
+    """
     p.add_argument("--fault", choices=["phi1", "phi2"], default="phi1",
                    help="phi1: the paper's fault (57), within the SOSM's bound; phi2: our stand-in for (58), "
                         "beyond it (default phi1)")
@@ -39,7 +47,20 @@ def puma_arguments(p):
 
 
 def run_puma(args) -> int:
-    """Run ``uav-fdi reproduce puma560-nsosm``."""
+    """Run ``uav-fdi reproduce puma560-nsosm``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The options of :func:`puma_arguments`: ``fault``, ``json``,
+        ``out_dir``, ``dt_s`` (integration step, s, in (0, 0.01]),
+        ``t_end_s`` (simulated time, s) and ``nsosm_switch``.
+
+    Returns
+    -------
+    int
+        The exit code (0 on success).
+    """
     from uav_fdi.reproduce.puma560_nsosm import Settings, metrics, simulate, step_count
 
     if not (math.isfinite(args.dt_s) and 0 < args.dt_s <= 1e-2):
@@ -126,7 +147,14 @@ RUNNERS = {"puma560-nsosm": (puma_arguments, run_puma)}
 
 
 def register(sub) -> None:
-    """Add ``reproduce`` (and one sub-command per registered reproduction) to ``uav-fdi``."""
+    """Add ``reproduce`` (and one sub-command per registered reproduction) to ``uav-fdi``.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers object of the ``uav-fdi`` parser
+        (``parser.add_subparsers()``), to which the sub-command is added.
+    """
     p = sub.add_parser("reproduce", help="reproduce published results (--list shows them)",
                        description="Run a reproduction of a published result, or list them all with --list.")
     p.add_argument("--list", action="store_true", help="list every reproduction, with how to run it")

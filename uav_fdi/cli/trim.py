@@ -310,7 +310,14 @@ def _positive(name):
 
 
 def register(sub) -> None:
-    """Add the ``trim`` sub-command to the ``uav-fdi`` parser's sub-parsers ``sub``."""
+    """Add the ``trim`` sub-command to the ``uav-fdi`` parser's sub-parsers ``sub``.
+
+    Parameters
+    ----------
+    sub : argparse._SubParsersAction
+        The sub-parsers object of the ``uav-fdi`` parser
+        (``parser.add_subparsers()``), to which the sub-command is added.
+    """
     p = sub.add_parser("trim", help="trim and linearise at a flight condition",
                        description="Trim at an airspeed, altitude and bank angle, linearise (A 9x9, B 9x6 by "
                                    "central differences) and report modes and isolability.")

@@ -112,6 +112,24 @@ def _group_key(sc, backend, designs):
 def batch_groups(scenarios, backend: str | None = "builtin", diagnosis_config=None) -> list:
     """How :func:`fly_batch` splits ``scenarios``: a list of index lists, ``[i]`` alone for a ``fly`` fallback.
 
+    Parameters
+    ----------
+    scenarios : iterable of Scenario
+        The flights, as :func:`fly_batch` takes them.
+    backend : str or None, optional
+        The back-end of every flight (default ``"builtin"``); None: each
+        scenario's own ``backend``.  Only built-in flights are grouped.
+    diagnosis_config : DiagnosisConfig or None, optional
+        The diagnosis settings of every flight (a scenario's ``[diagnosis]``
+        table still overrides them); None (default): each aircraft's
+        ``fdi.toml``.
+
+    Returns
+    -------
+    list of list of int
+        Indices into ``scenarios``, one list per vectorised group (at most
+        :data:`MAX_BATCH` each) or per flight flown by ``fly``.
+
     Example
     -------
     >>> from uav_fdi.runtime.scenario import parse_scenario
@@ -149,6 +167,26 @@ def fly_batch(scenarios, backend: str = "builtin", diagnosis_config=None, hooks=
     see what they would see in ``fly`` (:mod:`uav_fdi.runtime.hooks`).  The
     recorded arrays of one group's flights are views into one block.  A
     scenario ``fly`` would reject raises the same error here (nothing is returned).
+
+    Parameters
+    ----------
+    scenarios : iterable of Scenario
+        The flights.
+    backend : str or None, optional
+        ``"builtin"`` (default) or ``"jsbsim"`` for every flight; None: each
+        scenario's own ``backend``.
+    diagnosis_config : DiagnosisConfig or None, optional
+        The diagnosis settings of every flight (a scenario's ``[diagnosis]``
+        table still overrides them); None (default): each aircraft's
+        ``fdi.toml``.
+    hooks : callable or None, optional
+        ``hooks(i, scenario) -> list of hooks`` for flight ``i``; None
+        (default): no hooks.
+
+    Returns
+    -------
+    list of FlightResult
+        One per scenario, in order, without logs (``log_path`` None).
     """
     scenarios = list(scenarios)
     designs = _Designs(diagnosis_config)

@@ -63,7 +63,26 @@ _BANK_LIMIT_RAD = math.radians(90)
 
 def departed(x):
     """True where the true state ``x`` (9,) or (N, 9) ends a flight: not finite, V <= 1 m/s, |phi| > 90 deg, or
-    below the ground (``Z > 0``: the height under 0 m)."""
+    below the ground (``Z > 0``: the height under 0 m).
+
+    Parameters
+    ----------
+    x : array_like (9,) or (N, 9)
+        The true state X, SI (rad, m/s, rad/s, m with Z positive down).
+
+    Returns
+    -------
+    bool or numpy.ndarray of bool
+        One flight: a bool; a batch: one per row.
+
+    Example
+    -------
+    >>> import numpy as np
+    >>> departed(np.array([0.0, 0.0, 25.0, 0.0, 0.0, 0.0, 0.0, 0.0, -100.0]))
+    False
+    >>> departed(np.array([[0.0, 0.0, 25.0, 0, 0, 0, 0, 0, -100.0], [0.0, 0.0, 0.5, 0, 0, 0, 0, 0, -100.0]])).tolist()
+    [False, True]
+    """
     x = np.asarray(x, float)
     if x.ndim == 1:  # one flight: Python floats (numpy's reductions cost microseconds on nine numbers)
         v = x.tolist()
@@ -74,7 +93,25 @@ def departed(x):
 
 def departure_message(t: float, x) -> str:
     """The summary's ``aborted`` text for a flight ended at ``t`` in state ``x``: ``"ground"`` when it has flown
-    into the ground (the time is the summary's ``aborted_at_s``), else the departure and its state."""
+    into the ground (the time is the summary's ``aborted_at_s``), else the departure and its state.
+
+    Parameters
+    ----------
+    t : float
+        The time the flight ended, s.
+    x : array_like (9,)
+        Its true state X then, SI (rad, m/s, rad/s, m with Z positive down).
+
+    Returns
+    -------
+    str
+        ``"ground"``, or ``"departure at t = ... s (state [...])"``.
+
+    Example
+    -------
+    >>> departure_message(12.0, [0.0, 0.0, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5])
+    'ground'
+    """
     x = np.asarray(x, float)
     if np.all(np.isfinite(x)) and x[8] > 0.0:
         return "ground"
@@ -88,6 +125,45 @@ class LoopParts:
     ``gusts``: ``[(rows, generator)]``, the flights each Dryden generator
     blows on (built-in back-end; empty for JSBSim, whose turbulence is
     internal).  ``hooks``: one list of hooks per flight.
+
+    Attributes
+    ----------
+    scenarios : list of Scenario
+        The flights (one, or the N of a batch).
+    backend : str
+        ``"builtin"`` or ``"jsbsim"``; the wind is recorded on the built-in
+        back-end only.
+    plant : object
+        The back-end's plant, trimmed and reset (a leading axis of N when
+        ``batched``).
+    sensors : Sensors
+        The measurement model of X.
+    accel : Accelerometer
+        The accelerometer model.
+    autopilot : object
+        The autopilot, reset at the trim references.
+    diagnosis : Diagnosis or None
+        The diagnosis, reset; None to fly without one.
+    injector : FaultInjector
+        The actuator faults.
+    x0 : numpy.ndarray
+        The trim state X (9,), SI.
+    u0 : numpy.ndarray
+        The trim input (6,): throttle fraction, surfaces in rad.
+    batched : bool
+        Whether every piece carries a leading axis of N flights.
+    gusts : list of tuple
+        ``[(rows, generator)]``: the Dryden generators and the flights each
+        blows on; default empty (no turbulence, or JSBSim).
+    hooks : list of list, optional
+        One list of hooks per flight; None (default) becomes empty lists.
+    sensor_faults : SensorFaultInjector or None
+        The sensor faults (one flight); default None.
+    ftc : FaultTolerance or None
+        The fault-tolerance supervisor (one flight, ``[ftc] reconfigure``);
+        default None.
+    gps : GpsAltimeter or None
+        The sensor monitor's height reference; default None.
     """
 
     scenarios: list
@@ -114,7 +190,24 @@ class LoopParts:
 
 @dataclass
 class LoopRecord:
-    """What :func:`run_loop` flew: arrays with the parts' leading axis, each flight's length and end state."""
+    """What :func:`run_loop` flew: arrays with the parts' leading axis, each flight's length and end state.
+
+    Attributes
+    ----------
+    t : numpy.ndarray
+        The step times, s (n_max,), of the longest flight.
+    arrays : dict of str to numpy.ndarray
+        The recorded arrays named in :data:`RECORDED`, each ``(n_max, width)``
+        (``(N, n_max, width)`` in a batch), SI; NaN where a flight did not
+        write (no diagnosis, JSBSim's wind, after its end).
+    n_steps : numpy.ndarray
+        Each flight's number of recorded steps (int, (N,)).
+    aborted : list of str or None
+        Each flight's :func:`departure_message`, or None if it flew to its
+        duration.
+    ends : list of tuple
+        Per flight, ``(autopilot, diagnosis)`` as they were when it ended.
+    """
 
     t: np.ndarray
     arrays: dict
@@ -138,7 +231,18 @@ class _PlantRow:
 
 
 def run_loop(p: LoopParts) -> LoopRecord:
-    """Fly the parts from their trim to each scenario's duration (or departure); see the module docstring."""
+    """Fly the parts from their trim to each scenario's duration (or departure); see the module docstring.
+
+    Parameters
+    ----------
+    p : LoopParts
+        The flights' parts, trimmed and reset.
+
+    Returns
+    -------
+    LoopRecord
+        The recorded arrays and each flight's end.
+    """
     scs, plant, ap, diag = p.scenarios, p.plant, p.autopilot, p.diagnosis
     N, dt = len(scs), plant.dt
     lead = (N,) if p.batched else ()

@@ -58,7 +58,33 @@ MAX_BEYOND_DEG, MAX_BEYOND_PCT = 360.0, 1000.0
 
 @dataclass(frozen=True)
 class Fault:
-    """One actuator fault (SI inside: ``value`` in rad, or a throttle fraction)."""
+    """One actuator fault (SI inside: ``value`` in rad, or a throttle fraction).
+
+    Attributes
+    ----------
+    actuator : str
+        The faulty actuator, one of ``ACTUATOR_NAMES`` (``throttle``,
+        ``aileron_right``, ``aileron_left``, ``elevator_right``,
+        ``elevator_left``, ``rudder``).
+    type : str
+        One of :data:`FAULT_TYPES`.
+    t_s : float
+        The onset, s from the start of the flight.
+    value : float
+        The position of ``stuck_at``, the offset of ``bias``, the final
+        offset of ``drift``: rad for a surface, a fraction (0..1 in range) for
+        the throttle.  Default 0.0 (unused by the other types).
+    effectiveness : float
+        The fraction of its command the actuator still delivers
+        (``loss_of_effectiveness`` only, in [0, 1); default 1.0: all of it).
+    rate_per_s : float
+        The drift rate, 1/s (``drift`` only; default 0.0).
+    side : str
+        The position limit of a ``hardover``, ``"max"`` (default) or ``"min"``.
+    beyond_limits : bool
+        The value was allowed beyond the actuator's range (a study of
+        impossible positions); default False.
+    """
 
     actuator: str
     type: str
@@ -102,6 +128,24 @@ def parse_faults(value, where: str = "[[fault]]") -> tuple[Fault, ...]:
 
     Onsets against the flight's duration are checked by
     :func:`uav_fdi.runtime.scenario.parse_scenario`, which knows the duration.
+
+    Parameters
+    ----------
+    value : list of dict
+        The ``[[fault]]`` tables as read: ``actuator`` (or ``sensor``),
+        ``type``, ``t_s`` (s) and the type's keys in user units
+        (``value_deg`` for a surface, ``value_pct`` for the throttle,
+        ``effectiveness`` 0..1, ``rate_per_s`` 1/s, ``side``,
+        ``beyond_limits``).
+    where : str, optional
+        The tables' place in the file, the start of every message (default
+        ``"[[fault]]"``; table ``k`` is ``where[k]``).
+
+    Returns
+    -------
+    tuple of Fault and SensorFault
+        The actuator faults (values in SI), then the sensor faults; at most
+        one per actuator and one per sensor.
     """
     if not isinstance(value, list):
         raise UserInputError(f"{where}: write faults as [[fault]] tables (an array of tables)")

@@ -77,7 +77,32 @@ SETTLE_AFTER_S = 5.0
 
 @dataclass(frozen=True)
 class FtcSettings:
-    """The ``[ftc]`` table (SI inside: radians, metres, seconds)."""
+    """The ``[ftc]`` table (SI inside: radians, metres, seconds).
+
+    Attributes
+    ----------
+    reconfigure : bool
+        Reconfigure the autopilot after an isolation (default False: the
+        healthy autopilot flies on).
+    ambiguity_hold_s : float
+        How long an ambiguity set must stand before the conservative mode,
+        s (default 1.0).
+    conservative_bank_rad : float
+        The conservative mode's bank limit, rad (default 10 deg; the file
+        gives ``conservative_bank_deg``).
+    conservative_height_m : float
+        Half-width of the conservative mode's height band about the height
+        held, m (default 5.0).
+    blend_s : float
+        Time constant of the bumpless transfer to the reconfigured law, s
+        (default 1.0).
+    estimate_window_s : float
+        The held position is the mean estimate over this last window, s
+        (default 0.5).
+    estimate_settle_s : float
+        How long after the isolation the reconfiguration waits, s (default
+        1.0).
+    """
 
     reconfigure: bool = False
     ambiguity_hold_s: float = 1.0
@@ -93,7 +118,23 @@ _KEYS = ("reconfigure", "ambiguity_hold_s", "conservative_bank_deg", "conservati
 
 
 def parse_ftc_table(value, where: str = "[ftc]") -> FtcSettings:
-    """Validate a scenario's ``[ftc]`` table."""
+    """Validate a scenario's ``[ftc]`` table.
+
+    Parameters
+    ----------
+    value : dict
+        The table as read, in user units (``conservative_bank_deg`` in deg,
+        the rest in s and m; see the module docstring).  Absent keys take the
+        :class:`FtcSettings` defaults.
+    where : str, optional
+        The table's name in messages (default ``"[ftc]"``; the brackets are
+        dropped).
+
+    Returns
+    -------
+    FtcSettings
+        The settings, SI.
+    """
     field = where.strip("[]")
     if not isinstance(value, dict):
         raise UserInputError(f"{field}: expected a table, e.g. [ftc] reconfigure = true")
@@ -295,6 +336,31 @@ def post_fault_tracking(t, x_true, reference, start_s, bank_command_times=(), ba
     (after settling), about the reference plus ``bank_offset_rad`` (the
     reconfigured trim's bank: a stuck rudder is flown straight with a wing
     down).  ``track_height`` False (a glide): no height error (None).
+
+    Parameters
+    ----------
+    t : array_like (n,)
+        The flight's times, s.
+    x_true : array_like (n, 9)
+        The true states X (SI: rad, m/s, rad/s, m with Z positive down).
+    reference : array_like (n, 3)
+        The prefiltered references per step: airspeed (m/s), height (m, up),
+        bank (rad).
+    start_s : float or None
+        Where the tracking starts, s (e.g. the isolation plus
+        :data:`SETTLE_AFTER_S`); None: nothing is tracked (all None).
+    bank_command_times : sequence of float, optional
+        The times of the bank commands, s; default none.
+    bank_offset_rad : float, optional
+        The trim's bank the bank error is taken about, rad (default 0.0).
+    track_height : bool, optional
+        Report the height error (default True); False for a glide.
+
+    Returns
+    -------
+    dict
+        ``from_s``, ``airspeed_rms_mps``, ``altitude_max_abs_m`` and
+        ``bank_max_abs_deg`` (None where nothing counts).
     """
     t = np.asarray(t)
     ok = t >= (np.inf if start_s is None else start_s - 1e-9)
@@ -322,6 +388,13 @@ def reconfiguration_success(summary: dict) -> bool:
     most 1 m/s (a held throttle excepted: the airspeed is then the thrust's),
     the bank within 3 deg of the command after settling.  A flight that went
     conservative after its reconfiguration (a second fault) is judged the same way.
+
+    Parameters
+    ----------
+    summary : dict
+        The flight's summary (``FlightResult.summary``): ``aborted``,
+        ``reconfigured_at_s``, ``reconfiguration`` and
+        ``post_fault_tracking`` are read.
 
     Example
     -------

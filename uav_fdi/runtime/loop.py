@@ -69,7 +69,63 @@ _BIAS_SCALE[8] = -1.0  # Z_m bias given as a height bias: Z = -h
 
 @dataclass
 class FlightResult:
-    """A flown scenario: recorded arrays, summary, log paths."""
+    """A flown scenario: recorded arrays, summary, log paths.
+
+    Every array has one row per recorded step (n rows: fewer than the
+    duration's steps after a departure), SI, radians; actuator arrays are
+    (n, 6): throttle as a fraction, surfaces in rad.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The scenario flown.
+    backend : str
+        The back-end it was flown on, ``"builtin"`` or ``"jsbsim"``.
+    t : numpy.ndarray
+        The step times (n,), s.
+    x_true : numpy.ndarray
+        The true state X (n, 9): rad, m/s, rad/s, m (Z positive down).
+    x_meas : numpy.ndarray
+        The measured state (n, 9), same units.
+    u_cmd : numpy.ndarray
+        The autopilot's unsaturated command (n, 6).
+    u_bar : numpy.ndarray
+        The saturated command sent (n, 6).
+    u_pos : numpy.ndarray
+        The true actuator positions (n, 6).
+    reference : numpy.ndarray
+        The commanded references (n, 3): airspeed m/s, altitude m, bank rad.
+    reference_filtered : numpy.ndarray
+        The references after the autopilot's prefilter (n, 3), same units.
+    wind_body : numpy.ndarray
+        The built-in back-end's gusts in body axes (n, 3), m/s; NaN on JSBSim.
+    u_applied : numpy.ndarray, optional
+        What reached the actuators after fault injection (n, 6).
+    u_expected : numpy.ndarray, optional
+        The diagnosis' servo model of the healthy positions (n, 6); NaN
+        without a diagnosis.
+    u_hat : numpy.ndarray, optional
+        The estimated actuator positions (n, 6); NaN without a diagnosis.
+    residual : numpy.ndarray, optional
+        The residuals (n, 6); NaN without a diagnosis.
+    mu : numpy.ndarray, optional
+        The per-actuator fault flags, 0/1 (n, 6); NaN without a diagnosis.
+    accel_meas : numpy.ndarray, optional
+        The measured body specific force (n, 3), m/s^2.
+    x_used : numpy.ndarray, optional
+        The measurements the observers and the autopilot used (n, 9); NaN
+        without a diagnosis.
+    diagnosis : Diagnosis or None
+        The flight's diagnosis as it ended; None without one.
+    summary : dict
+        The JSON summary (:func:`flight_summary`, plus the wall time, the log
+        paths and the FTC entries).
+    log_path, summary_path : pathlib.Path or None
+        The ``.npz`` log and the ``.json`` summary written; None when no log
+        was written.
+    autopilot : object
+        The autopilot as it ended.
+    """
 
     scenario: Scenario
     backend: str
@@ -101,7 +157,20 @@ class FlightResult:
 
 
 def sensor_bias(sc: Scenario) -> np.ndarray:
-    """The scenario's fixed sensor biases as a nine-state vector (SI; ``Z_m`` given as a height)."""
+    """The scenario's fixed sensor biases as a nine-state vector (SI; ``Z_m`` given as a height).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario; its ``sensor_bias`` holds user units (deg, m/s, deg/s,
+        m of height), keyed as ``BIAS_KEYS``.
+
+    Returns
+    -------
+    numpy.ndarray
+        The biases of X (9,): rad, m/s, rad/s, m of Z (the sign of a height
+        bias flipped).
+    """
     bias = np.zeros(9)
     for k, v in sc.sensor_bias.items():
         if k in BIAS_KEYS:
@@ -111,12 +180,38 @@ def sensor_bias(sc: Scenario) -> np.ndarray:
 
 
 def accel_bias(sc: Scenario) -> np.ndarray:
-    """The scenario's fixed accelerometer biases (3,), m/s^2."""
+    """The scenario's fixed accelerometer biases (3,), m/s^2.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario; its ``sensor_bias`` keys ``ACCEL_BIAS_KEYS``, m/s^2
+        (absent: 0).
+
+    Returns
+    -------
+    numpy.ndarray
+        The body-axis biases (3,), m/s^2.
+    """
     return np.array([float(sc.sensor_bias.get(k, 0.0)) for k in ACCEL_BIAS_KEYS])
 
 
 def build_plant(sc: Scenario, backend: str):
-    """(plant, gust generator or None) for a scenario on a back-end."""
+    """(plant, gust generator or None) for a scenario on a back-end.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario (aircraft, loop rate, turbulence, seed, trim).
+    backend : str
+        ``"builtin"`` (with a Dryden gust generator when the scenario has
+        turbulence) or ``"jsbsim"`` (turbulence internal, no generator).
+
+    Returns
+    -------
+    tuple
+        ``(plant, gust)``; ``gust`` is None without turbulence and on JSBSim.
+    """
     if backend == "builtin":
         from uav_fdi.dynamics.builtin import BuiltinBackend
         from uav_fdi.dynamics.turbulence import DrydenTurbulence
@@ -240,6 +335,20 @@ def trim_plant(plant, airspeed_mps, altitude_m):
     """Trim (x, u) of the plant, straight and level (from the design cache, :mod:`uav_fdi.design_cache`).
 
     The plant's state afterwards is not the trim: callers ``reset`` it (a JSBSim reset rebuilds the FDM).
+
+    Parameters
+    ----------
+    plant : Backend
+        The back-end to trim.
+    airspeed_mps : float
+        Trim airspeed, m/s.
+    altitude_m : float
+        Trim altitude, m.
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        ``(x, u)``: the trim state X (9,), SI, and input (6,).
     """
     return cached("trim", {**_depends_on(plant), "airspeed_mps": float(airspeed_mps), "altitude_m": float(altitude_m)},
                   lambda: _trim_plant(plant, airspeed_mps, altitude_m), files=[plant.ac.folder])
@@ -262,7 +371,22 @@ def _schedule_speeds(sc: Scenario):
 
 
 def build_autopilot(sc: Scenario, plant):
-    """Autopilot for the scenario; returns (autopilot, schedule description)."""
+    """Autopilot for the scenario; returns (autopilot, schedule description).
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario: its ``schedule`` (``"auto"``, ``"trim-files"`` or
+        ``"backend"``), airspeed loop, trim and commanded airspeeds.
+    plant : Backend
+        The flight's back-end, on which the gains are designed.
+
+    Returns
+    -------
+    tuple
+        ``(autopilot, schedule)``: the autopilot and a dict describing its
+        gain schedule (the summary's ``gain_schedule``).
+    """
     from uav_fdi.control.autopilot import SCHEDULE_AIRSPEEDS_MPS, TRIM_DIR, Autopilot
     from uav_fdi.linear.linearize import trim_file_name
 
@@ -292,7 +416,28 @@ def build_autopilot(sc: Scenario, plant):
 
 
 def tracking_errors(t, x_true, reference, command_times, settle_s=SETTLE_S) -> dict:
-    """Max |true - commanded| per channel over the settled windows (None if no window)."""
+    """Max |true - commanded| per channel over the settled windows (None if no window).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        The step times (n,), s.
+    x_true : numpy.ndarray
+        The true states X (n, 9), SI (Z positive down).
+    reference : numpy.ndarray
+        The commanded references (n, 3): airspeed m/s, altitude m, bank rad.
+    command_times : sequence of float
+        The times of the scenario's commands, s; before the first, the
+        trimmed start counts.
+    settle_s : float, optional
+        How long after each command the errors start to count, s (default
+        :data:`SETTLE_S`, 15 s).
+
+    Returns
+    -------
+    dict
+        ``airspeed_mps`` (m/s), ``altitude_m`` (m), ``bank_deg`` (deg).
+    """
     age = np.full(t.shape, np.inf)
     for tc in command_times:
         age = np.where(t >= tc - 1e-12, t - tc, age)
@@ -322,6 +467,16 @@ def log_stem(name: str) -> str:
 
     A longer name is cut and gets 8 hex digits of its SHA-256, so two long names stay apart.
 
+    Parameters
+    ----------
+    name : str
+        The flight's (scenario's) name.
+
+    Returns
+    -------
+    str
+        The stem; ``"flight"`` for an empty name.
+
     >>> log_stem("climb and turn")
     'climb_and_turn'
     """
@@ -332,7 +487,18 @@ def log_stem(name: str) -> str:
 
 
 def check_log_dir(log_dir=None) -> Path:
-    """The log folder (default ``logs/``), created and checked writable; call it before flying."""
+    """The log folder (default ``logs/``), created and checked writable; call it before flying.
+
+    Parameters
+    ----------
+    log_dir : str or os.PathLike or None, optional
+        The folder; None (default): ``logs/`` in the working folder.
+
+    Returns
+    -------
+    pathlib.Path
+        The folder.
+    """
     return writable_folder(Path("logs") if log_dir is None else Path(log_dir), "--log-dir")
 
 
@@ -360,6 +526,14 @@ def write_flight_log(res: FlightResult, log_dir=None) -> None:
 
     The ``.npz`` holds the arrays, their column names with units, the scenario
     document and the package version; nothing existing is overwritten.
+
+    Parameters
+    ----------
+    res : FlightResult
+        The flown scenario; its ``log_path``, ``summary_path`` and the
+        summary's ``log`` and ``summary_file`` are set.
+    log_dir : str or os.PathLike or None, optional
+        The folder; None (default): ``logs/``.
     """
     log_dir = check_log_dir(log_dir)
     try:
@@ -409,7 +583,26 @@ def _write_log(res: FlightResult, log_dir: Path) -> None:
 
 
 def flight_summary(res: FlightResult, sched: dict, aborted, faults) -> dict:
-    """The JSON summary of a flown scenario (``wall_time_s`` left None)."""
+    """The JSON summary of a flown scenario (``wall_time_s`` left None).
+
+    Parameters
+    ----------
+    res : FlightResult
+        The flown scenario, arrays filled.
+    sched : dict
+        The autopilot's gain schedule (from :func:`build_autopilot`).
+    aborted : str or None
+        Why the flight ended early (:func:`departure_message`); None if it
+        flew its duration.
+    faults : tuple of Fault
+        The scenario's actuator faults.
+
+    Returns
+    -------
+    dict
+        The summary (tracking errors, saturation, command ranges in throttle
+        fraction and deg, and the diagnosis' metrics when it ran).
+    """
     sc, t, n = res.scenario, res.t, len(res.t)
     dt = 1.0 / sc.rate_hz
     diag = res.diagnosis
@@ -503,6 +696,22 @@ def loop_results(parts: LoopParts, record, sched: dict, wall_time_s: float) -> l
     """One :class:`FlightResult` per flight of a flown loop (summary filled, ``on_finish`` hooks called).
 
     The arrays are views into the loop's record, cut at each flight's length.
+
+    Parameters
+    ----------
+    parts : LoopParts
+        The parts that were flown.
+    record : LoopRecord
+        What :func:`~uav_fdi.runtime.closed_loop.run_loop` recorded.
+    sched : dict
+        The autopilot's gain schedule (from :func:`build_autopilot`).
+    wall_time_s : float
+        Each flight's wall time, s (the summary's ``wall_time_s``).
+
+    Returns
+    -------
+    list of FlightResult
+        One per scenario of ``parts``, in order.
     """
     out = []
     for i, sc in enumerate(parts.scenarios):
@@ -530,6 +739,28 @@ def fly(sc: Scenario, backend: str | None = None, log_dir=None, write_log: bool 
     replaces the aircraft's committed diagnosis defaults.  ``hooks`` are
     per-step observers (:mod:`uav_fdi.runtime.hooks`), e.g. a MAVLink status
     stream.  The recorded arrays are those of the module docstring.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario to fly.
+    backend : str or None, optional
+        ``"builtin"`` or ``"jsbsim"``; None (default): the scenario's own.
+    log_dir : str or os.PathLike or None, optional
+        Where the log goes; None (default): ``logs/``.  Checked writable
+        before the flight.
+    write_log : bool, optional
+        Write the ``.npz`` and ``.json`` log (default True).
+    diagnosis_config : DiagnosisConfig or None, optional
+        Replaces the aircraft's diagnosis defaults (no calibration check);
+        None (default): the aircraft's ``fdi.toml``.
+    hooks : iterable, optional
+        Per-step observers; default none.
+
+    Returns
+    -------
+    FlightResult
+        The flown scenario.
     """
     from uav_fdi.runtime.faults import FaultInjector
     from uav_fdi.runtime.sensor_faults import SensorFaultInjector

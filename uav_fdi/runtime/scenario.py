@@ -96,6 +96,17 @@ def register_table(name: str, parser: Callable, array: bool = False) -> None:
     ``parser(value, where)`` gets the raw TOML value (a dict, or a list of
     dicts) and a location string for messages; it returns the parsed object
     (stored in ``Scenario.extensions[name]``) or raises UserInputError.
+
+    Parameters
+    ----------
+    name : str
+        The table's top-level key; not one of the built-in scenario keys
+        (a ValueError).  Registering a name again replaces its parser.
+    parser : callable
+        ``parser(value, where) -> object``.
+    array : bool, optional
+        The table is an array of tables, ``[[name]]`` (default False: one
+        ``[name]`` table).
     """
     if name in _TOP_KEYS:
         raise ValueError(f"{name!r} is a built-in scenario key")
@@ -104,7 +115,20 @@ def register_table(name: str, parser: Callable, array: bool = False) -> None:
 
 @dataclass
 class Command:
-    """A reference change at ``t_s`` (None: channel unchanged). Bank in degrees."""
+    """A reference change at ``t_s`` (None: channel unchanged). Bank in degrees.
+
+    Attributes
+    ----------
+    t_s : float
+        When the change takes effect, s from the start of the flight.
+    airspeed_mps : float or None
+        The new airspeed reference, m/s; None (default): unchanged.
+    altitude_m : float or None
+        The new altitude reference, m; None (default): unchanged.
+    bank_deg : float or None
+        The new bank reference, deg (not SI: as the file gives it); None
+        (default): unchanged.
+    """
 
     t_s: float
     airspeed_mps: float | None = None
@@ -114,6 +138,55 @@ class Command:
 
 @dataclass
 class Scenario:
+    """A validated scenario: the flight contract of a scenario file (built by :func:`parse_scenario`).
+
+    Attributes
+    ----------
+    name : str
+        The flight's name (part of the log file names).
+    duration_s : float
+        The flight's length, s.
+    airspeed_mps : float
+        The trim airspeed (the initial airspeed reference), m/s.
+    altitude_m : float
+        The trim altitude (the initial altitude reference), m.
+    backend : str
+        ``"builtin"`` (default) or ``"jsbsim"``.
+    aircraft : str
+        A name under the aircraft root, or an aircraft folder's absolute path
+        (default ``"aerosonde"``).
+    rate_hz : float
+        The loop rate, Hz (default :data:`DEFAULT_RATE_HZ`).
+    seed : int
+        The seed of the flight's gusts, sensor noise and noise faults
+        (default 0).
+    turbulence : str
+        One of :data:`TURBULENCE_LEVELS` (default ``"none"``).
+    sensor_noise : bool
+        Add the sensors' white noise (default False).
+    sensor_rate_hz : float or None
+        The sensors' sample rate, Hz; None (default): the loop rate.
+    sensor_bias : dict
+        Fixed sensor biases in user units, keyed as ``BIAS_KEYS`` (deg, m/s,
+        deg/s, m of height) and ``ACCEL_BIAS_KEYS`` (m/s^2); default none.
+    schedule : str
+        The autopilot's gain schedule, one of :data:`SCHEDULES` (default
+        ``"auto"``).
+    airspeed_loop : str
+        The longitudinal design, one of :data:`AIRSPEED_LOOPS` (default
+        ``"throttle"``).
+    commands : list of Command
+        The reference changes, in time order; default none.
+    extensions : dict
+        The registered tables' parsed values by name (``"fault"``,
+        ``"sensor_fault"``, ``"diagnosis"``, ``"ftc"``, ...); default empty.
+    path : pathlib.Path or None
+        The scenario file it was read from; None (default) for a document
+        built in code.
+    document : dict
+        The TOML document as given (copied into the logs); default empty.
+    """
+
     name: str
     duration_s: float
     airspeed_mps: float

@@ -59,7 +59,26 @@ _NEEDS_VALUE = ("bias", "drift", "noise")
 
 @dataclass(frozen=True)
 class SensorFault:
-    """One sensor fault (SI inside: ``value`` in rad, m/s, rad/s, m of Z, m/s^2)."""
+    """One sensor fault (SI inside: ``value`` in rad, m/s, rad/s, m of Z, m/s^2).
+
+    Attributes
+    ----------
+    sensor : str
+        The corrupted channel, one of :data:`SENSOR_NAMES` (the nine states of
+        X and ``accel_x``).
+    type : str
+        One of :data:`SENSOR_FAULT_TYPES`: ``bias``, ``drift``, ``stuck``,
+        ``noise``.
+    t_s : float
+        The onset, s from the start of the flight.
+    value : float
+        The offset (``bias``; the final offset of a ``drift``) or the noise's
+        standard deviation (``noise``), SI in the sensor's unit: rad, m/s,
+        rad/s, m of Z (positive down, so a height error changes sign),
+        m/s^2.  Default 0.0 (unused by ``stuck``).
+    rate_per_s : float
+        The drift rate, 1/s (``drift`` only; default 0.0).
+    """
 
     sensor: str
     type: str
@@ -89,7 +108,24 @@ class SensorFault:
 
 
 def parse_sensor_fault(t: dict, where: str) -> SensorFault:
-    """Validate one ``[[fault]]`` table that names a ``sensor``; every error names the key and the fix."""
+    """Validate one ``[[fault]]`` table that names a ``sensor``; every error names the key and the fix.
+
+    Parameters
+    ----------
+    t : dict
+        The table as read: ``sensor``, ``type``, ``t_s`` (s), the value in the
+        sensor's user unit (``value_deg``, ``value_mps``, ``value_deg_s``,
+        ``value_m`` as a height, ``value_mps2``) and, for a drift,
+        ``rate_per_s`` (1/s).
+    where : str
+        The table's place in the file (e.g. ``"[[fault]][0]"``), the start of
+        every message.
+
+    Returns
+    -------
+    SensorFault
+        The fault, its value converted to SI.
+    """
     known_keys(t, sorted(_KEYS), where, place="in a sensor [[fault]] table")
     for key in ("sensor", "type", "t_s"):
         if key not in t:
@@ -129,6 +165,14 @@ class SensorFaultInjector:
     """Corrupts measurements ``y`` (9,) and the accelerometer's ``f`` (3,) as the faults say (one flight).
 
     ``seed``: the generator of the ``noise`` faults (one draw per noise fault and step after its onset).
+
+    Parameters
+    ----------
+    faults : iterable of SensorFault
+        The flight's sensor faults; at most one per sensor.
+    seed : int or numpy.random.Generator, optional
+        The seed of the noise faults' generator, or the generator itself
+        (default 0).
     """
 
     def __init__(self, faults, seed=0):

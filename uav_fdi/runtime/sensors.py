@@ -180,6 +180,26 @@ class Accelerometer(Sensors):
     The sensor model of :class:`Sensors` (white noise ``sigma_mps2`` per axis,
     a fixed ``bias`` (3,) or (N, 3), sample-and-hold), on its own generator(s).
 
+    Parameters
+    ----------
+    noise : bool or sequence of bool, optional
+        Add white noise (default True); in a batch, one flag per flight.
+    rate_hz : float, optional
+        Sample rate, Hz (default ``defaults.RATE_HZ``, the loop rate); at most
+        ``1 / dt``.  Between samples the last sample is held.
+    dt : float, optional
+        Loop period, s (default ``defaults.DT_S``).
+    seed : int or Generator, or a sequence of N of them, optional
+        One flight, or a batch of N flights with one generator each (default 0).
+    bias : array_like (3,) or (N, 3), optional
+        Fixed biases of the three body axes, m/s^2; default zero.
+    sigma_mps2 : float, optional
+        White-noise standard deviation per axis, m/s^2; default
+        :data:`ACCEL_SIGMA_MPS2` (0.0025 g).
+    block : int, optional
+        In a batch, normals drawn from each generator at a time (speed only;
+        default 1024).
+
     Example
     -------
     >>> acc = Accelerometer(noise=False)
@@ -201,6 +221,27 @@ class GpsAltimeter:
     (:mod:`uav_fdi.diagnosis.sensor_monitor`).  It is sampled on its own
     generator(s) (a batch: one per flight, as :class:`Sensors`), and held
     between samples.  Without noise it reads the true height.
+
+    Parameters
+    ----------
+    noise : bool or sequence of bool, optional
+        Add the white noise and the wander (default True); in a batch, one
+        flag per flight.
+    dt : float, optional
+        Loop period, s (default ``defaults.DT_S``).
+    seed : int or Generator, or a sequence of N of them, optional
+        One flight, or a batch of N flights with one generator each (default 0).
+    rate_hz : float, optional
+        Sample rate, Hz (default :data:`GPS_RATE_HZ`, 5 Hz); capped at the loop
+        rate ``1 / dt``.
+    sigma_m : float, optional
+        White-noise standard deviation of the height, m (default
+        :data:`GPS_HEIGHT_SIGMA_M`).
+    wander_m : float, optional
+        Stationary standard deviation of the first-order Gauss-Markov wander,
+        m (default :data:`GPS_HEIGHT_WANDER_M`).
+    wander_s : float, optional
+        Time constant of the wander, s (default :data:`GPS_HEIGHT_WANDER_S`).
 
     Example
     -------
