@@ -216,6 +216,8 @@ _FAST = np.array([k for k in range(len(FAMILIES)) if k != _BARO])
 #: Column layout of the first low-pass bank: force parity per hypothesis (3 x 6), M (2 x 3), the mean square
 #: second differences (10), the barometric minus GPS height.
 _LP_RHO, _LP_M, _LP_MSD, _LP_BG, _LP1 = slice(0, 18), slice(18, 24), slice(24, 34), 34, 35
+#: The measured angles each step takes one sine and one cosine of: phi, theta, beta, alpha, alpha + da.
+_ANG_COLS = np.array([_PHI, _THETA, _BETA, _ALPHA, _ALPHA])
 
 
 class SensorMonitor:
@@ -284,6 +286,12 @@ class SensorMonitor:
                               s.climb_threshold_mps, s.thrust_threshold_mps2, s.baro_gps_threshold_m])
         self._thr_ls = self._thr[[1, 2]][:, None]     # lift, side
         self._thr_ct = self._thr[[3, 4]]              # climb, thrust
+        self._thr_cb = self._thr[3:6].copy()          # climb, thrust, baro
+        # a channel is frozen after this many unchanged samples (the least n with n dt >= frozen_s)
+        n_fr = max(int(s.frozen_s / self.dt) - 1, 0)
+        while n_fr * self.dt < s.frozen_s:
+            n_fr += 1
+        self._frozen_n = n_fr
         self.reset()
 
     # -- state ----------------------------------------------------------------------------------------
@@ -345,6 +353,10 @@ class SensorMonitor:
         self._rate = self._drive[:, :2]
         self._ang = np.empty((N, 5))          # phi, theta, beta, alpha, alpha + da
         self._trig = np.empty((N, 2, 5))      # their sines, cosines
+        self._ang_a = self._ang[:, 3:5]
+        self._trig_a = (self._trig[:, 0, 3:5], self._trig[:, 1, 3:5])
+        self._sc_phi = self._trig[:, :, 0]
+        self._kk = np.empty((N, 2))
         self._phi_feat = np.ones((N, 12))
         self._F0 = np.empty((N, 3))
         self._dF = np.empty((N, 3, 6))
@@ -360,7 +372,8 @@ class SensorMonitor:
     #: Views and work buffers (rebuilt by :meth:`_views`, not pickled: a pickled view would be a copy).
     _DERIVED = ("_rho_h", "_M_lp", "_msd", "_bg", "_M", "_par", "_k", "_vk", "_att", "_vp", "_rate", "_ang", "_trig",
                 "_phi_feat", "_F0", "_dF", "_sc", "_den", "_V2", "_upd", "_ang2", "_trig2", "_sc2", "_fix", "_fix_y",
-                "_fix_angles", "_rows_V", "_rows_Z", "_iso", "_n", "_rows")
+                "_ang_a", "_trig_a", "_sc_phi", "_kk",
+                "_fix_angles", "_rows_V", "_rows_Z", "_iso", "_n", "_rows", "_any_iso", "_fix_moving")
 
     def __getstate__(self):
         return {k: v for k, v in self.__dict__.items() if k not in self._DERIVED}
@@ -406,6 +419,8 @@ class SensorMonitor:
         self._rows_V = np.flatnonzero(j == _V)
         self._rows_Z = np.flatnonzero(j == _Z)
         self._iso = j >= 0
+        self._any_iso = bool(self._iso.any())
+        self._fix_moving = any(g[0] in (_FIX_OBS, _FIX_BIAS, _FIX_Z) for g in self._fix_y)
 
     def set_noise(self, noise) -> None:
         """Whether the sensors are noisy (one flag, or one per flight): the frozen-output test needs noise."""
@@ -438,6 +453,8 @@ class SensorMonitor:
         # the baro-GPS statistic is left out of the pre-alarm: it moves with the GPS wander, over minutes, and a
         # barometer fault moves no actuator residual
         fast = self._stats[:, _FAST].max(axis=1) > self.s.pre_alarm
+        if not self._any_iso:
+            return self._alarm | fast
         return self._alarm | (fast & ~self._iso) | (self._iso & (t - self._iso_t < self.s.settle_s))
 
     def report(self, i: int = 0) -> dict:
@@ -477,12 +494,11 @@ class SensorMonitor:
             a1, b1 = self._a1_nogps
         # one sine and one cosine of every measured angle the step needs: phi, theta, beta, alpha, alpha + da
         ang, trig = self._ang, self._trig
-        np.take(Y, (_PHI, _THETA, _BETA, _ALPHA, _ALPHA), axis=1, out=ang)
+        np.take(Y, _ANG_COLS, axis=1, out=ang)
         ang[:, 4] += self._DA
         np.sin(ang, out=trig[:, 0])
         np.cos(ang, out=trig[:, 1])
-        sc_phi = trig[:, :, 0]                                   # (sin phi, cos phi)
-        sa, ca = trig[:, 0, 3], trig[:, 1, 3]
+        sc_phi = self._sc_phi                                    # (sin phi, cos phi)
         # 1. attitude kinematics: the gyros' attitude rates (Euler) and M
         tt = np.tan(Y[:, _THETA])
         qr = Y[:, 6:8]
@@ -503,7 +519,7 @@ class SensorMonitor:
         hqS = aero.half_S * rho
         qS = hqS * (V * V)
         C = aero.features(Y, UE, self._phi_feat) @ self._W3      # linear parts of CL, CD, CY
-        cc = aero.static(ang[:, 3:5], trig[:, 0, 3:5], trig[:, 1, 3:5], self._sc)
+        cc = aero.static(self._ang_a, *self._trig_a, self._sc)
         cc += C[:, :2, None]                                     # (CL, CD) at both points
         rot = trig[:, :, 3:5]                                    # (sin, cos) at both points
         w1 = cc[:, 0:1] * rot                                    # CL sin, CL cos
@@ -577,7 +593,7 @@ class SensorMonitor:
             sph, cph, sth, cth, sbe, cbe, sal, cal = self._trig_of(Yc)
         else:
             sph, cph, sth, cth, sbe, cbe, sal, cal = (trig[:, 0, 0], trig[:, 1, 0], trig[:, 0, 1], trig[:, 1, 1],
-                                                      trig[:, 0, 2], trig[:, 1, 2], sa, ca)
+                                                      trig[:, 0, 2], trig[:, 1, 2], trig[:, 0, 3], trig[:, 1, 3])
         cacb, sacb = cal * cbe, sal * cbe
         sg = cacb * sth - sbe * sph * cth - sacb * cph * cth     # flight_path_sine
         drive = self._drive
@@ -602,15 +618,22 @@ class SensorMonitor:
         upd *= dt
         X += upd
         # -- statistics
-        np.divide(np.sqrt(np.sum(K[:, :2] * K[:, :2], axis=1)), self._thr[0], out=st[:, _KIN])
-        np.divide(np.abs(K[:, 3:1:-1]), self._thr_ct, out=st[:, _CLIMB:_THRUST + 1])
-        np.divide(np.abs(self._bg), self._thr[5], out=st[:, _BARO])
+        kk = np.multiply(self._k, self._k, out=self._kk)
+        kin = st[:, _KIN]
+        np.sqrt(np.add(kk[:, 0], kk[:, 1], out=kin), out=kin)
+        kin /= self._thr[0]
+        cb = st[:, _CLIMB:_BARO + 1]
+        np.abs(K[:, 3:1:-1], out=cb[:, :2])
+        np.abs(self._bg, out=cb[:, 2])
+        cb /= self._thr_cb
         np.max(noise, axis=1, out=st[:, _NOISE])
-        np.multiply(frozen.any(axis=1), 2.0, out=st[:, _FROZEN])
+        np.multiply(np.logical_or.reduce(frozen, axis=1), 2.0, out=st[:, _FROZEN])
         self._dead_reckoning(t, Y, (st[:, _KIN] < _KIN_QUIET) | self._iso)
         if self._fix and self._fix[0][0] == _FIX_OBS:
             self._frozen_gyros(Y, Fm, UE, rho)
-        out = self._correct(Y.copy())
+        # the reconstruction handed back: the filters' one (Yc) unless a kind moved since (the observer, the
+        # kinematic integral, the integrated height)
+        out = Yc if (Yc is not Y and not self._fix_moving) else self._correct(Y.copy())
         if t < self.s.arm_after_s:
             return out.reshape(np.shape(y))
         self._decide(t, Y, st, frozen, noise)
@@ -640,7 +663,7 @@ class SensorMonitor:
         d2 = d - self._dlast
         np.multiply(d2, d2, out=self._lp_in[:, _LP_MSD])        # low-passed with bank 1
         self._last, self._dlast = v, d
-        return (same * self.dt >= self.s.frozen_s) & self._noisy[:, None]
+        return (same >= self._frozen_n) & self._noisy[:, None]
 
     def _dead_reckoning(self, t, Y, quiet):
         """Gyro-only attitude since the kinematic statistic rose, and the line fit of measured minus it.

@@ -52,7 +52,8 @@ def _blend(a, shift, scale):
     # exp(-M(a - a0)) and exp(M(a + a0)), in one array pass; they overflow only for |a| far beyond stall
     x = a[..., None] + shift
     x *= scale
-    np.exp(np.clip(x, -700.0, 700.0, out=x), out=x)
+    # (only the upper bound matters: below -700 the exponential is 0 or subnormal, and 1 + it is 1 all the same)
+    np.exp(np.minimum(x, 700.0, out=x), out=x)
     p = 1.0 + x
     return (p[..., 0] + x[..., 1]) / (p[..., 0] * p[..., 1])
 
