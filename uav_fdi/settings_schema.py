@@ -784,8 +784,20 @@ def _defaults_md() -> list:
 
 
 def main(argv=None) -> int:
-    """``python -m uav_fdi.settings_schema [--check] [PATH]``: write (or compare) the reference page."""
-    ap = argparse.ArgumentParser(prog="python -m uav_fdi.settings_schema", description=main.__doc__)
+    """``python -m uav_fdi.settings_schema [--check] [PATH]``: write (or compare) the reference page.
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        The command line (default ``sys.argv[1:]``): ``PATH`` (default ``docs/settings.md``) and ``--check``.
+
+    Returns
+    -------
+    int
+        The exit code: 0, or 1 when ``--check`` finds the page differs from the schema.
+    """
+    ap = argparse.ArgumentParser(prog="python -m uav_fdi.settings_schema",
+                                 description=main.__doc__.split("\n\n")[0])
     ap.add_argument("path", nargs="?", default=str(Path(__file__).resolve().parents[1] / "docs" / "settings.md"))
     ap.add_argument("--check", action="store_true", help="exit 1 if the page differs from the schema")
     args = ap.parse_args(argv)

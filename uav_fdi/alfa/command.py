@@ -51,7 +51,18 @@ _OUTPUT_INDEX = {"throttle": [0], "aileron": [1, 2], "elevator": [3], "rudder": 
 
 
 def leaky_integral(e, dt, tau=INTEGRATOR_TAU_S):
-    """Causal leaky integral ``s_k = exp(-dt/tau) s_{k-1} + dt e_k`` (NaN samples add nothing)."""
+    """Causal leaky integral ``s_k = exp(-dt/tau) s_{k-1} + dt e_k`` (NaN samples add nothing).
+
+    Parameters
+    ----------
+    e : array_like
+        Samples to integrate (1-D, length K), in their own unit (the result is that unit times s); NaN counts
+        as 0.
+    dt : float
+        Sample interval, s.
+    tau : float
+        Leak time constant, s (default :data:`INTEGRATOR_TAU_S`).
+    """
     a = np.exp(-dt / tau)
     out = np.zeros(len(e))
     from scipy.signal import lfilter
@@ -61,7 +72,16 @@ def leaky_integral(e, dt, tau=INTEGRATOR_TAU_S):
 
 
 def command_regressors(rec: FlightRecord, S=None) -> dict:
-    """Regressor matrices (K, n_j) per actuator group, from references and states only."""
+    """Regressor matrices (K, n_j) per actuator group, from references and states only.
+
+    Parameters
+    ----------
+    rec : FlightRecord
+        The flight (its grid rate, measured states and references; no logged output is read).
+    S : dict, optional
+        Its :func:`~uav_fdi.alfa.signals.flight_signals` (computed if None).  The result is cached per record
+        (:func:`~uav_fdi.alfa.signals.cached`), so ``S`` is only used on the first call for ``rec``.
+    """
     return cached(rec, "command_regressors", lambda: _command_regressors(rec, S))
 
 
@@ -82,7 +102,19 @@ def _command_regressors(rec: FlightRecord, S=None) -> dict:
 
 @dataclass
 class CommandModel:
-    """Linear model of the autopilot: filtered command = regressors @ coef, per actuator group."""
+    """Linear model of the autopilot: filtered command = regressors @ coef, per actuator group.
+
+    Attributes
+    ----------
+    coef : dict
+        Actuator group (``throttle``, ``aileron``, ``elevator``, ``rudder``) -> coefficient vector (n_j,), one per
+        regressor of :data:`COMMAND_FEATURES` in that order: normalised command (throttle 0..1, surfaces -1..1)
+        per unit of the regressor (rad, rad s, rad/s, m/s, m s, m/s^2; the last, ``1``, is the constant term).
+    sigma : dict
+        Group -> standard deviation of the leave-one-flight-out prediction residual, normalised command.
+    flights : list of str
+        Names of the flights the model was identified on.
+    """
 
     coef: dict
     sigma: dict
@@ -121,6 +153,12 @@ def identify_commands(records) -> CommandModel:
     up to 1 s before its onset (:func:`~uav_fdi.alfa.identify.fault_free_mask`).
 
     The residual std ``sigma`` is that of leave-one-flight-out predictions.
+
+    Parameters
+    ----------
+    records : iterable of FlightRecord
+        At least 2 flights, read with their logged outputs (``outputs=True``: the fit targets are the filtered
+        rc-out commands, :func:`~uav_fdi.alfa.signals.logged_commands_f`).
 
     Example
     -------

@@ -149,6 +149,17 @@ def residuals(rec: FlightRecord, cmd: CommandModel, resp: ResponseModel, S=None)
     ``z`` (normalised residual), ``mask`` (airborne samples), and ``r_thrust``, ``base_thrust`` (K, 2): the
     residual of the :data:`THRUST_OUTPUTS` predicted with the intended throttle held over :data:`THRUST_HOLD_S`
     (:func:`running_max`) and its slow mean (the thrust-loss channel's input, :func:`thrust_deficit`).
+
+    Parameters
+    ----------
+    rec : FlightRecord
+        The flight (its logged outputs, if read, are not used).
+    cmd : CommandModel
+        Autopilot model giving the intended commands.
+    resp : ResponseModel
+        Response model giving the predicted outputs (rad/s, m/s^2) and their ``sigma``.
+    S : dict, optional
+        :func:`~uav_fdi.alfa.signals.flight_signals` of ``rec`` (computed if None).
     """
     S = S if S is not None else flight_signals(rec)
     u_hat = cmd.predict(rec, S)
@@ -278,6 +289,11 @@ def thrust_deficit(R):
 
     The residuals are those of the thrust prediction with the held intended throttle (``R["r_thrust"]``, see
     :data:`THRUST_HOLD_S`) when :func:`residuals` gave them, else those of ``R["r"]``.
+
+    Parameters
+    ----------
+    R : dict
+        :func:`residuals` of the flight: ``r_thrust`` and ``base_thrust``, or ``r`` and ``base`` (m/s^2).
     """
     if "r_thrust" in R:
         return -np.mean(R["r_thrust"] - R["base_thrust"], axis=1)
@@ -292,6 +308,21 @@ def thrust_cusum(R, t_s, rate_hz, *, drift=CUSUM_DRIFT_MPS2, arm_s=THRUST_ARM_S,
     outside the airborne mask (and where ``armed``, if given, is False).  ``S`` is the energy lost beyond the drift,
     expressed as airspeed: it grows by about (deficit - drift) per second after a
     thrust loss.
+
+    Parameters
+    ----------
+    R : dict
+        :func:`residuals` of the flight (its ``mask`` and thrust residuals, m/s^2).
+    t_s : array_like
+        Time of each sample from the record start (K,), s.
+    rate_hz : float
+        Grid rate, Hz.
+    drift : float
+        Drift subtracted from the deficit, m/s^2 (default :data:`CUSUM_DRIFT_MPS2`).
+    arm_s : float
+        ``S`` is 0 before this time, s (default :data:`THRUST_ARM_S`).
+    armed : array_like of bool, optional
+        Samples (K,) where the CUSUM may run (e.g. :func:`in_envelope`); everywhere if None.
     """
     d = thrust_deficit(R)
     dt = 1.0 / rate_hz
@@ -323,6 +354,17 @@ def detection_stats(R, rec: FlightRecord, resp: ResponseModel, env=None):
 
     The channel windows and the thrust CUSUM are armed only inside the flight envelope ``env``
     (:func:`in_envelope`; everywhere if None).
+
+    Parameters
+    ----------
+    R : dict
+        :func:`residuals` of the flight.
+    rec : FlightRecord
+        The flight (its time ``t_s``, s, and ``rate_hz``, Hz).
+    resp : ResponseModel
+        Response model of the residuals (its gains and ``sigma`` set the GLR signatures).
+    env : dict, optional
+        Flight envelope (:func:`flight_envelope`); None arms everywhere.
     """
     inside = in_envelope(R, rec, env)
     return window_stats(R["z"], R["mask"] & (rec.t_s >= CHANNEL_ARM_S) & inside, rec.rate_hz,
@@ -388,7 +430,30 @@ def n_channel_stats():
 
 @dataclass
 class Detector:
-    """Thresholds per residual channel and the models they belong to."""
+    """Thresholds per residual channel and the models they belong to.
+
+    Attributes
+    ----------
+    cmd : CommandModel
+        Autopilot model (intended commands).
+    resp : ResponseModel
+        Response model (predicted outputs).
+    sigma_z : ndarray
+        Standard deviation (8,) of the normalised, baseline-removed residual on the fault-free flights
+        (dimensionless), order :data:`~uav_fdi.alfa.identify.RESPONSE_OUTPUTS`.
+    thresholds : ndarray
+        One per statistic of :func:`stat_names`: the channel window means (dimensionless), the thrust CUSUM
+        (m/s), then the GLRs (mean log-likelihood gain per sample).
+    flights : list of str
+        Names of the fault-free calibration flights.
+    glr : bool
+        Also alarm on the per-hypothesis GLR statistics.
+    envelope : dict or None
+        :func:`flight_envelope` (``airspeed_min_mps`` and ``airspeed_margin_mps``, m/s, ``hold_s``, s): where
+        the channels are armed; None: everywhere.
+    pre_onset_flights : list of str or None
+        Failure flights whose part before the onset entered the thresholds.
+    """
 
     cmd: CommandModel
     resp: ResponseModel
@@ -417,6 +482,15 @@ def extreme_value_threshold(peaks, p: float = FALSE_ALARM_P) -> np.ndarray:
     ten flights and ``p = 0.01`` it lies above their largest value: the largest of ten is near the 0.9 quantile.)
     Ten flights fit it loosely: on Gumbel data, an unseen flight passed the threshold fitted to ten others in
     2.7 % of 1728 trials for ``p = 0.01`` (``tests/test_alfa_eval.py``).
+
+    Parameters
+    ----------
+    peaks : array_like
+        Largest value of each statistic in each fault-free flight (flights, statistics), in the statistic's
+        unit; NaN where a flight has no value (left out).
+    p : float
+        Probability, per statistic, that an unseen fault-free flight passes the threshold (default
+        :data:`FALSE_ALARM_P`).
 
     Example
     -------
@@ -493,7 +567,51 @@ def calibrate(cmd: CommandModel, resp: ResponseModel, fault_free, pre_onset=(), 
 
 @dataclass
 class FlightResult:
-    """The outcome of :func:`evaluate_flight` on one flight (``to_json`` gives its JSON form)."""
+    """The outcome of :func:`evaluate_flight` on one flight (``to_json`` gives its JSON form).
+
+    Attributes
+    ----------
+    flight : str
+        Sequence name.
+    failure : str or None
+        Ground-truth failure label, None for a fault-free flight.
+    failed : tuple of str
+        Failed actuators (names of :data:`~uav_fdi.alfa.reader.ACTUATORS`), empty if none.
+    onset_s : float or None
+        Failure onset, s from the record start.
+    detected : bool
+        A failure flight raised an alarm from :data:`FALSE_ALARM_LEAD_S` before its onset on.
+    detection_time_s : float or None
+        Time of that alarm, s from the record start.
+    detection_delay_s : float or None
+        Detection time minus onset, s.
+    isolated : str or None
+        Isolated actuator(s) (``throttle``, ``elevator``, ``rudder``, an aileron or both joined by ``+``), None
+        if none is isolated or the flight is fault free.
+    candidates : list of str
+        Candidate actuators: those whose hypotheses explain the isolation window within 10 % of the best
+        improvement over ``healthy`` (both ailerons when the side is not told apart); empty for a fault-free
+        flight.
+    false_alarms : int
+        Alarms (rising edges) before the onset minus :data:`FALSE_ALARM_LEAD_S` (in a fault-free flight, before
+        its mislabelled tail, if any).
+    channel : str or None
+        Statistic (:func:`stat_names`) furthest above its threshold at the first alarm.
+    costs : dict
+        Hypothesis (``healthy`` and those of :data:`HYPOTHESES`) -> normalised squared residual over the
+        isolation window (dimensionless); empty without an alarm.
+    alarm_times_s : list of float
+        Time of every alarm (rising edge), s from the record start.
+    series : dict
+        Time series for the figure (``t_s``, ``x``, ``ref``, ``u_hat``, ``z``, ``W``, ``thresholds``,
+        ``alarm``); empty when not kept.
+    unlabelled_from_s : float or None
+        Start of the mislabelled tail of a fault-free flight, s from the record start.
+    unlabelled_alarm_s : float or None
+        First alarm in that tail, s from the record start.
+    alarm_channels : list of str or None
+        The statistic furthest above its threshold at each alarm of ``alarm_times_s``.
+    """
 
     flight: str
     failure: str | None
@@ -691,7 +809,13 @@ def failure_group(failure):
 
 
 def summarize(results) -> dict:
-    """Per failure type: flights, detected, delay mean/max, isolation accuracy, false alarms; and overall."""
+    """Per failure type: flights, detected, delay mean/max, isolation accuracy, false alarms; and overall.
+
+    Parameters
+    ----------
+    results : list of FlightResult
+        One per evaluated flight (:func:`evaluate_flight`); delays are reported in s.
+    """
     groups = {}
     for res in results:
         groups.setdefault(failure_group(res.failure), []).append(res)

@@ -56,7 +56,16 @@ def model_path() -> Path:
 
 
 def least_squares(Z, y):
-    """Least squares ``y = Z theta``: estimate, parameter covariance, residual std."""
+    """Least squares ``y = Z theta``: estimate, parameter covariance, residual std.
+
+    Parameters
+    ----------
+    Z : array_like
+        Regressors (N, n), each column in its own unit.
+    y : array_like
+        Targets (N,) or (N, m); ``theta`` has the unit of ``y`` per unit of each regressor, the residual std the
+        unit of ``y``.
+    """
     Z = np.asarray(Z, float)
     y = np.asarray(y, float)
     theta, *_ = np.linalg.lstsq(Z, y, rcond=None)
@@ -73,6 +82,12 @@ def loo_least_squares(blocks):
 
     Uses the normal equations with per-block Gram matrices, so leaving one
     block out costs one small solve.  Returns ``(theta, residuals_per_block)``.
+
+    Parameters
+    ----------
+    blocks : list of (ndarray, ndarray)
+        One ``(Z_i, Y_i)`` per block (flight): regressors (N_i, n) and targets (N_i, m), each column in its
+        own unit; the residuals have the unit of ``Y_i``.
 
     Example
     -------
@@ -96,7 +111,15 @@ def loo_least_squares(blocks):
 
 def fault_free_mask(rec: FlightRecord, margin_s: float = 1.0):
     """Airborne samples known to be fault free (before onset - margin, or all if no failure; never the
-    mislabelled tail of :func:`~uav_fdi.alfa.reader.label_corrections`)."""
+    mislabelled tail of :func:`~uav_fdi.alfa.reader.label_corrections`).
+
+    Parameters
+    ----------
+    rec : FlightRecord
+        The flight (its time ``t_s`` and ``onset_s``, s, or None for a fault-free flight).
+    margin_s : float
+        Samples from this long before the onset on are left out, s.
+    """
     ok = airborne_mask(rec) & fault_free_time(rec)
     if rec.onset_s is not None:
         ok &= rec.t_s < rec.onset_s - margin_s
@@ -104,7 +127,17 @@ def fault_free_mask(rec: FlightRecord, margin_s: float = 1.0):
 
 
 def plant_regressors(S, u_f):
-    """``[x_f, u_f (4: throttle, aileron mean, elevator, rudder), 1]`` from the signals and filtered inputs."""
+    """``[x_f, u_f (4: throttle, aileron mean, elevator, rudder), 1]`` from the signals and filtered inputs.
+
+    Parameters
+    ----------
+    S : dict
+        :func:`~uav_fdi.alfa.signals.flight_signals` of the flight (its ``x_f``: V, m/s, roll, pitch, rad,
+        p, q, r, rad/s).
+    u_f : ndarray
+        Filtered normalised commands (K, 5), order :data:`~uav_fdi.alfa.reader.ACTUATORS` (throttle 0..1,
+        surfaces -1..1).
+    """
     u4 = np.column_stack([u_f[:, 0], 0.5 * (u_f[:, 1] + u_f[:, 2]), u_f[:, 3], u_f[:, 4]])
     return np.column_stack([S["x_f"], u4, np.ones(len(u4))])
 
@@ -129,6 +162,36 @@ class PlantModel:
 
     ``u`` has the five actuators of :data:`~uav_fdi.alfa.reader.ACTUATORS`
     (normalised PWM: throttle 0..1, surfaces -1..1).
+
+    Attributes
+    ----------
+    A : ndarray
+        State matrix (6, 6), states :data:`STATES` (m/s, rad, rad, rad/s, rad/s, rad/s): unit of the state
+        derivative per unit of the state.
+    B : ndarray
+        Input matrix (6, 5): state derivative (m/s^2, rad/s, rad/s^2) per unit normalised command; the two
+        aileron columns are each half of the identified aileron-mean column.
+    c : ndarray
+        Constant term of ``x'`` (6,), m/s^2, rad/s, rad/s^2.
+    C_f : ndarray
+        Specific force (FRD, m/s^2) per unit of each state (3, 6).
+    D_f : ndarray
+        Specific force (m/s^2) per unit normalised command (3, 5).
+    c_f : ndarray
+        Constant term of ``f`` (3,), m/s^2.
+    sigma : ndarray
+        Residual standard deviation (9,) of the six ``x'`` equations (their units) and the three ``f``
+        equations (m/s^2), on held-out flights (leave one flight out).
+    param_std : ndarray
+        Standard deviation (9, 11) of each coefficient: rows the equations (``x'``, then ``f``), columns the
+        regressors of :func:`plant_regressors` (6 states, throttle, aileron mean, elevator, rudder, 1).
+    flights : list of str
+        Names of the flights identified on.
+    n_samples : int
+        Number of samples in the fit.
+    tau_s : float
+        Time constant of the low-pass the signals were filtered with, s (default
+        :data:`~uav_fdi.alfa.signals.LP_TAU_S`).
     """
 
     A: np.ndarray
@@ -179,6 +242,11 @@ def _expand_inputs(theta4):
 def identify_plant(records) -> PlantModel:
     """Fit :class:`PlantModel` on the fault-free samples of ``records`` (logged outputs needed).
 
+    Parameters
+    ----------
+    records : iterable of FlightRecord
+        At least 2 flights, read with their logged outputs (``outputs=True``).
+
     Example
     -------
     >>> identify_plant([])
@@ -209,6 +277,14 @@ def held_out_fit(records, test_records):
 
     Returns ``{equation: {"r2": ..., "rmse": ..., "std": ...}}`` over the fault-free
     samples of the test flights (R^2 = 1 - var(error) / var(measured)).
+
+    Parameters
+    ----------
+    records : iterable of FlightRecord
+        Flights the model is identified on (:func:`identify_plant`: at least 2, with logged outputs).
+    test_records : list of FlightRecord
+        Flights it is tested on, with logged outputs; ``rmse`` and ``std`` are in the unit of each equation
+        (the state derivatives of :data:`STATES`, then m/s^2).
     """
     model = identify_plant(records)
     Zt, Yt, _ = _stack(test_records)
@@ -222,7 +298,15 @@ def held_out_fit(records, test_records):
 
 
 def save_model(payload: dict, path) -> Path:
-    """Write the identified models (JSON) atomically."""
+    """Write the identified models (JSON) atomically.
+
+    Parameters
+    ----------
+    payload : dict
+        The JSON-able models (the ``payload`` of :func:`uav_fdi.alfa.model.build`).
+    path : path
+        Destination file; written through a ``.tmp`` sibling that then replaces it.
+    """
     path = Path(path)
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps(payload, indent=1) + "\n")
@@ -231,7 +315,13 @@ def save_model(payload: dict, path) -> Path:
 
 
 def load_model(path=None) -> dict:
-    """Read the identified models written by :func:`save_model` (default :func:`model_path`)."""
+    """Read the identified models written by :func:`save_model` (default :func:`model_path`).
+
+    Parameters
+    ----------
+    path : path, optional
+        The model file (default :func:`model_path`).
+    """
     path = Path(path) if path else model_path()
     if not path.is_file():
         raise UserInputError(f"alfa: model file {path} does not exist; run benchmarks/alfa_eval.py --identify "
@@ -249,7 +339,17 @@ G0 = 9.80665
 
 
 def response_regressors(S, u_f):
-    """``[throttle, aileron_left, aileron_right, elevator, rudder, roll, |roll|, pitch, airspeed, 1]``."""
+    """``[throttle, aileron_left, aileron_right, elevator, rudder, roll, |roll|, pitch, airspeed, 1]``.
+
+    Parameters
+    ----------
+    S : dict
+        :func:`~uav_fdi.alfa.signals.flight_signals` of the flight (its ``x_f``: airspeed, m/s, roll and
+        pitch, rad).
+    u_f : ndarray
+        Filtered normalised commands (K, 5), order :data:`~uav_fdi.alfa.reader.ACTUATORS` (throttle 0..1,
+        surfaces -1..1).
+    """
     V, phi, th = S["x_f"][:, 0], S["x_f"][:, 1], S["x_f"][:, 2]
     return np.column_stack([u_f, phi, np.abs(phi), th, V, np.ones(len(V))])
 
@@ -262,6 +362,12 @@ def response_measured(S):
     airspeed, ``V' + g h' / V`` (m/s^2, from the airspeed and the GPS climb
     rate), and the IMU's specific force along the air path
     (:func:`~uav_fdi.alfa.signals.path_specific_force`).
+
+    Parameters
+    ----------
+    S : dict
+        :func:`~uav_fdi.alfa.signals.flight_signals` of the flight (its ``x_f``, ``xdot_f``, ``acc_f``,
+        m/s^2, ``climb_f``, m/s, and ``fpath_f``, m/s^2).
     """
     V = S["x_f"][:, 0]
     energy = S["xdot_f"][:, 0] + G0 * S["climb_f"] / np.where(V > 1.0, V, np.nan)
@@ -278,6 +384,20 @@ class ResponseModel:
     are modelled as the filtered steady response to the filtered commands.  In
     the fault-free flights the two aileron outputs are equal, so the fit uses
     their mean and each aileron gets half of its column.
+
+    Attributes
+    ----------
+    K : ndarray
+        Input gains (8, 5): rows :data:`RESPONSE_OUTPUTS` (rad/s for p, q, r; m/s^2 for the others), columns
+        :data:`~uav_fdi.alfa.reader.ACTUATORS`; output unit per unit normalised command.
+    E : ndarray
+        State-term gains (8, 5): output unit per rad of roll, of ``|roll|``, per rad of pitch, per m/s of
+        airspeed, and the constant term.
+    sigma : ndarray
+        Held-out (leave one flight out) residual standard deviation (8,) on the fault-free samples, rad/s and
+        m/s^2.
+    flights : list of str
+        Names of the flights identified on.
     """
 
     K: np.ndarray        # (8, 5) input columns, order ACTUATORS
@@ -343,6 +463,13 @@ def identify_response(records, post_fault_s=POST_FAULT_S) -> ResponseModel:
 
     The residual std ``sigma`` is that of leave-one-flight-out predictions on
     the fault-free samples.
+
+    Parameters
+    ----------
+    records : iterable of FlightRecord
+        At least 2 flights, read with their logged outputs (``outputs=True``).
+    post_fault_s : float
+        Samples up to this long after a failure onset enter the fit, s (default :data:`POST_FAULT_S`).
     """
     records = list(records)
     if len(records) < 2:
@@ -363,7 +490,16 @@ def identify_response(records, post_fault_s=POST_FAULT_S) -> ResponseModel:
 
 
 def response_fit(model: ResponseModel, test_records):
-    """Per-output fit of ``model`` on the fault-free samples of ``test_records`` (with their logged outputs)."""
+    """Per-output fit of ``model`` on the fault-free samples of ``test_records`` (with their logged outputs).
+
+    Parameters
+    ----------
+    model : ResponseModel
+        The model tested.
+    test_records : list of FlightRecord
+        Test flights, read with their logged outputs; ``rmse`` and ``std`` are in each output's unit (rad/s,
+        m/s^2).
+    """
     Z, Y, _ = _response_data(test_records, None)
     err = Y - (Z[:, :5] @ model.K.T + Z[:, 5:] @ model.E.T)
     return {n: {"r2": float(1 - err[:, j].var() / Y[:, j].var()), "rmse": float(np.sqrt((err[:, j] ** 2).mean())),

@@ -31,6 +31,12 @@ def build(records):
 
     The thresholds come from the fault-free flights and the failure flights' parts before their onsets; the
     flight envelope from the fault-free flights (:func:`~uav_fdi.alfa.evaluate.calibrate`).
+
+    Parameters
+    ----------
+    records : iterable of FlightRecord
+        Fault-free and failure flights read with their logged outputs (``outputs=True``), at least
+        :data:`~uav_fdi.alfa.evaluate.MIN_FAULT_FREE_FLIGHTS` of them fault-free.
     """
     records = list(records)
     fault_free = [r for r in records if r.failure is None]
@@ -139,7 +145,13 @@ def detector_from_file(path=None, *, glr=False) -> Detector:
 
 
 def plant_from_file(path=None) -> PlantModel:
-    """The identified T-28 plant model of a model file (default: the committed ``aircraft/carbonz-t28/model.json``)."""
+    """The identified T-28 plant model of a model file (default: the committed ``aircraft/carbonz-t28/model.json``).
+
+    Parameters
+    ----------
+    path : path, optional
+        The model file (default ``aircraft/carbonz-t28/model.json``).
+    """
     shown = path if path else model_path()
     return PlantModel.from_dict(_section(load_model(path), "plant_model", shown))
 

@@ -33,7 +33,23 @@ SENSOR_ROWS = (1, 2, 3, 4, 5)
 
 def uidfo_check(A, B, *, sensor_rows=SENSOR_ROWS, bandwidth_rad_s=defaults.ALFA_UIDFO_BANDWIDTH_RAD_S,
                 rate_hz=defaults.ALFA_RATE_HZ):
-    """Existence conditions and, if they hold, a design; returns a JSON-able dict."""
+    """Existence conditions and, if they hold, a design; returns a JSON-able dict.
+
+    Parameters
+    ----------
+    A : array_like
+        State matrix (6, 6) of the plant model (:class:`~uav_fdi.alfa.identify.PlantModel`; states V, roll,
+        pitch, p, q, r in m/s, rad, rad/s), SI per second.
+    B : array_like
+        Input matrix (6, 5), columns in the order of :data:`~uav_fdi.alfa.reader.ACTUATORS` (normalised
+        commands): column 0 (throttle) is the known input, columns 1 + 2 (ailerons), 3 and 4 the unknown ones.
+    sensor_rows : sequence of int
+        Measured states (rows of the identity that form ``C``; default :data:`SENSOR_ROWS`).
+    bandwidth_rad_s : float
+        Bandwidth passed to :func:`~uav_fdi.observers.design_uidfo`, rad/s.
+    rate_hz : float
+        Rate of the discrete observer whose spectral radius is reported, Hz.
+    """
     A = np.asarray(A, float)
     B = np.asarray(B, float)
     C = np.eye(A.shape[0])[list(sensor_rows)]
@@ -67,6 +83,17 @@ def run_uidfo(design, rec_x, u_throttle, rate_hz):
     ``rec_x`` are the measured states (K, 6: V, roll, pitch, p, q, r; V is not
     used), ``u_throttle`` the intended throttle (the known input).  Rows with a
     NaN restart the observer.
+
+    Parameters
+    ----------
+    design
+        UIDFO design from :func:`~uav_fdi.observers.design_uidfo` (``uidfo_check(...)["_design"]``).
+    rec_x : ndarray
+        Measured states (K, 6): V, m/s, roll, pitch, rad, and p, q, r, rad/s.
+    u_throttle : array_like
+        Intended throttle (K,), normalised 0..1.
+    rate_hz : float
+        Sample rate of ``rec_x``, Hz.
     """
     obs = DiscreteUIDFO(design, rate_hz)
     out = np.full((rec_x.shape[0], 3), np.nan)

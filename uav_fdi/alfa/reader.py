@@ -132,6 +132,13 @@ def pwm_to_unit(pwm, channel: str):
     Surfaces: ``(pwm - 1500) / 400`` (-1 .. 1 over 1100 .. 1900 µs).  Throttle:
     ``(pwm - 1100) / 600`` (0 off .. 1 at 1700 µs).
 
+    Parameters
+    ----------
+    pwm : array_like
+        Pulse widths, µs.
+    channel : str
+        Actuator name (:data:`ACTUATORS`): ``throttle`` is scaled as the throttle, any other name as a surface.
+
     Example
     -------
     >>> float(pwm_to_unit(1900.0, "rudder")), float(pwm_to_unit(1100.0, "throttle"))
@@ -456,6 +463,11 @@ def label_corrections(path=None) -> dict:
 
 def find_flights(root) -> list[Path]:
     """Sequence folders under ``root`` (a folder holding ALFA sequences, or one sequence).
+
+    Parameters
+    ----------
+    root : path
+        A folder of ALFA processed sequences (``<flight>/<flight>-<topic>.csv``), or one sequence folder.
 
     Example
     -------

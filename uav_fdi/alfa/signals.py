@@ -32,6 +32,16 @@ LP_TAU_S = 0.5
 def lowpass(x, dt, tau=LP_TAU_S):
     """Causal first-order low-pass of the columns of x (restarts after NaN rows).
 
+    Parameters
+    ----------
+    x : array_like
+        Samples, (K,) or (K, m), any unit (kept).  A row with a NaN is NaN in the output, and the filter
+        restarts at the next finite row from that row's value.
+    dt : float
+        Sample interval, s.
+    tau : float
+        Time constant, s (default :data:`LP_TAU_S`).
+
     Example
     -------
     >>> float(lowpass(np.array([[0.0], [1.0]]), 0.1, 0.1)[1, 0])  # 1 - exp(-1)
@@ -54,12 +64,30 @@ def lowpass(x, dt, tau=LP_TAU_S):
 
 
 def filtered_derivative(x, x_f, tau=LP_TAU_S):
-    """``d/dt x_f = (x - x_f) / tau`` (exact for the first-order filter)."""
+    """``d/dt x_f = (x - x_f) / tau`` (exact for the first-order filter).
+
+    Parameters
+    ----------
+    x : array_like
+        The raw signal, any unit (the result is that unit per second).
+    x_f : array_like
+        Its low-pass (:func:`lowpass` with the same ``tau``), same shape and unit.
+    tau : float
+        The filter's time constant, s (default :data:`LP_TAU_S`).
+    """
     return (np.asarray(x, float) - np.asarray(x_f, float)) / tau
 
 
 def airborne_mask(rec: FlightRecord, settle_s: float = 5.0):
-    """Samples in flight (ground speed > 9 m/s, height > 8 m) after the filters settled."""
+    """Samples in flight (ground speed > 9 m/s, height > 8 m) after the filters settled.
+
+    Parameters
+    ----------
+    rec : FlightRecord
+        The flight (its NED ground velocity, m/s, height above home, m, and time ``t_s``).
+    settle_s : float
+        Samples before this time from the record start are left out, s.
+    """
     gs = np.linalg.norm(rec.vel_ned_mps[:, :2], axis=1)
     ok = np.isfinite(gs) & (gs > 9.0) & np.isfinite(rec.height_m) & (rec.height_m > 8.0)
     ok &= rec.t_s >= settle_s
@@ -67,7 +95,13 @@ def airborne_mask(rec: FlightRecord, settle_s: float = 5.0):
 
 
 def fault_free_time(rec: FlightRecord):
-    """Samples not known to be faulty: all, minus the tail of a mislabelled flight (``rec.unlabelled_from_s``)."""
+    """Samples not known to be faulty: all, minus the tail of a mislabelled flight (``rec.unlabelled_from_s``).
+
+    Parameters
+    ----------
+    rec : FlightRecord
+        The flight (its time ``t_s`` and ``unlabelled_from_s``, s from the record start, or None).
+    """
     if rec.unlabelled_from_s is None:
         return np.ones(len(rec.t_s), dtype=bool)
     return rec.t_s < rec.unlabelled_from_s
@@ -75,6 +109,13 @@ def fault_free_time(rec: FlightRecord):
 
 def ned_to_body(v_ned, euler):
     """Rotate NED vectors (K, 3) into body FRD axes with the roll, pitch, yaw angles (K, 3), rad.
+
+    Parameters
+    ----------
+    v_ned : array_like
+        Vectors in NED axes (K, 3), any unit (kept).
+    euler : array_like
+        Roll, pitch and yaw (K, 3) of the body axes (yaw-pitch-roll sequence), rad.
 
     Example
     -------
@@ -98,6 +139,11 @@ def path_specific_force(rec: FlightRecord):
     drag per unit mass, ``(T - D)/m``, measured by the accelerometer instead of
     the GPS and airspeed (so it does not return to zero in a steady glide, as
     the body-x specific force does).
+
+    Parameters
+    ----------
+    rec : FlightRecord
+        The flight (its NED ground velocity and wind, m/s, attitude, rad, and accelerometer, m/s^2).
     """
     va = ned_to_body(air_velocity(rec.vel_ned_mps, rec.wind_ned_mps), rec.euler_rad)
     speed = np.linalg.norm(va, axis=1)
@@ -109,7 +155,17 @@ _CACHE: dict = {}
 
 
 def cached(rec: FlightRecord, key: str, fn):
-    """Memoise a per-flight computation that depends only on the record (not on any model)."""
+    """Memoise a per-flight computation that depends only on the record (not on any model).
+
+    Parameters
+    ----------
+    rec : FlightRecord
+        The flight; the cache is keyed on its identity, ``name`` and ``start_ns``.
+    key : str
+        Name of the computation (distinct per computation and per setting it depends on).
+    fn : callable
+        Computes the value, no arguments; called only when ``(rec, key)`` is not cached yet.
+    """
     k = (id(rec), rec.name, rec.start_ns, key)
     if k not in _CACHE:
         if len(_CACHE) > 2000:
@@ -119,7 +175,15 @@ def cached(rec: FlightRecord, key: str, fn):
 
 
 def flight_signals(rec: FlightRecord, tau=LP_TAU_S):
-    """Cached :func:`_flight_signals`."""
+    """Cached :func:`_flight_signals`.
+
+    Parameters
+    ----------
+    rec : FlightRecord
+        The flight (its measured states, references, velocity and accelerometer; no logged output).
+    tau : float
+        Time constant of the low-pass, s (default :data:`LP_TAU_S`).
+    """
     return cached(rec, f"signals{tau}", lambda: _flight_signals(rec, tau))
 
 
@@ -144,5 +208,12 @@ def _flight_signals(rec: FlightRecord, tau=LP_TAU_S):
 
 
 def logged_commands_f(rec: FlightRecord):
-    """Filtered logged servo outputs (K, 5) (identification only: reads rc-out)."""
+    """Filtered logged servo outputs (K, 5) (identification only: reads rc-out).
+
+    Parameters
+    ----------
+    rec : FlightRecord
+        The flight, read with its outputs (``pwm_us``, µs; normalised by
+        :func:`~uav_fdi.alfa.reader.pwm_to_unit`, throttle 0..1, surfaces -1..1).
+    """
     return cached(rec, "logged_commands_f", lambda: lowpass(rec.commands(), 1.0 / rec.rate_hz))

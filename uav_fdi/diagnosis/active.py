@@ -93,14 +93,40 @@ VERDICTS = ("no fault", "timeout", "saturated", "ended")
 class ActiveSettings:
     """Settings of active isolation (a scenario's ``[diagnosis.active]`` table; degrees at this boundary only).
 
-    ``amplitude_deg``: the largest excitation per surface; ``frequency_rad_s``:
-    the excitation frequency (rounded to a whole number of samples per period);
-    ``max_duration_s``: a probe without a verdict by then ends as "timeout";
-    ``error_probability``: the target probability of a wrong verdict;
-    ``max_nz_g`` and ``max_theta_deg``: the ride limits of the excitation's own
-    effect; ``min_loss``: the smallest loss of following (1 - effectiveness)
-    that counts as a fault; ``holdoff_s``: after a verdict other than an
-    isolation, no new probe of the same set for this long.
+    Attributes
+    ----------
+    enabled : bool
+        Whether the diagnosis may probe at all (with ``DiagnosisConfig.active_isolation``); default True.
+    amplitude_deg : float
+        The largest excitation per surface, deg (converted to rad where the probe is designed); default 6.
+    frequency_rad_s : float
+        The excitation frequency, rad/s (rounded to a whole number of samples per period,
+        :func:`segment_samples`); default 20.
+    max_duration_s : float
+        A probe without a verdict by then ends as "timeout", s; default 3.
+    error_probability : float
+        The target probability of a wrong verdict (dimensionless, in (0, 1)); default 1e-3.
+    max_nz_g : float
+        Ride limit on the excitation's own change of load factor ``|delta n_z|``, in g; default 0.05.
+    max_theta_deg : float
+        Ride limit on the excitation's own change of pitch angle ``|delta theta|``, deg; default 0.2.
+    min_loss : float
+        The smallest loss of following (1 - effectiveness, dimensionless) that counts as a fault; default 0.5.
+    holdoff_s : float
+        After a verdict other than an isolation, no new probe of the same set for this long, s; default 5.
+    trigger_fraction : float
+        A pre-alarm probe starts when the passive statistic passes this fraction of its threshold and its
+        likeliest hypothesis has a mirrored partner (dimensionless; 0: probes only on an alarm's candidate
+        set); default 0.5.
+    settle_s : float
+        How long the candidate set must stand before a probe starts, s (probes start at segment ends);
+        default 0.
+    model_error : float
+        Relative model error of the predicted responses (dimensionless); default 0.1.
+    noise_window_s : float
+        Time constant of the exponential window of the demodulated noise statistics, s; default 10.
+    learn_after_s : float
+        The noise statistics learn only after this time (the observers' start transient), s; default 2.
     """
 
     enabled: bool = True
@@ -137,6 +163,17 @@ _RANGES = {
 def parse_active_table(value, where: str = "[diagnosis.active]") -> dict:
     """Validate a scenario's ``[diagnosis.active]`` table; returns the fields it sets.
 
+    Parameters
+    ----------
+    value : dict
+        The table as read from the scenario file; the user's keys are ``amplitude_deg`` (deg),
+        ``frequency_rad_s`` (rad/s), ``max_duration_s`` (s) and ``error_probability`` (dimensionless), each a
+        number in its range.  Anything else is a :class:`~uav_fdi.errors.UserInputError`.
+    where : str, optional
+        The table's name in error messages; default ``"[diagnosis.active]"``.
+
+    Examples
+    --------
     >>> parse_active_table({"amplitude_deg": 3.0})
     {'amplitude_deg': 3.0}
     """
@@ -154,7 +191,15 @@ def parse_active_table(value, where: str = "[diagnosis.active]") -> dict:
 
 
 def segment_samples(frequency_rad_s: float, dt: float) -> int:
-    """Samples in one excitation period, rounded (at least 8)."""
+    """Samples in one excitation period, rounded (at least 8).
+
+    Parameters
+    ----------
+    frequency_rad_s : float
+        The excitation frequency, rad/s.
+    dt : float
+        Sample period, s.
+    """
     return max(8, int(round(2.0 * math.pi / (frequency_rad_s * dt))))
 
 
@@ -164,6 +209,13 @@ def demodulation_matrix(n: int) -> np.ndarray:
     Applied to a segment it gives the sine and cosine amplitudes, exactly blind to a constant, a ramp and a parabola
     (the fault's own slow part and the closed loop's reaction to it).
 
+    Parameters
+    ----------
+    n : int
+        Samples in one period (the segment length, :func:`segment_samples`).
+
+    Examples
+    --------
     >>> P = demodulation_matrix(32)
     >>> k = np.arange(32)
     >>> np.round(P @ (3.0 + 0.1 * k + 0.01 * k ** 2 + 2.0 * np.sin(2 * np.pi * k / 32)), 9) + 0.0
@@ -190,6 +242,25 @@ def probe_responses(lm, generator, dt: float, n_seg: int, n_segments: int, time_
     (sine amplitude the real part, cosine amplitude the imaginary part) once
     settled; ``F[0]`` is the same ratio over the first period of an
     excitation that starts from rest (the observers' transient).
+
+    Parameters
+    ----------
+    lm : LinearModel
+        The linear model the observers were designed on (``A``, ``B``, trim ``x0``, ``u0``; SI: rad, m/s,
+        rad/s, m, throttle fraction).
+    generator : ResidualGenerator
+        The residual generator (deep-copied and reset for each actuator, never stepped itself); its ``step``
+        takes the measured state and the expected positions and returns the residuals second.
+    dt : float
+        Sample period, s.
+    n_seg : int
+        Samples in one excitation period (:func:`segment_samples`).
+    n_segments : int
+        Periods simulated per actuator; the settled gain is taken over the last one.
+    time_constants_s : sequence of float
+        The actuators' first-order servo time constants (n_u,), s.
+    actuators : iterable of int
+        Indices of the actuators to drive; the other rows of the result stay zero.
     """
     from scipy.linalg import expm
 
@@ -222,12 +293,22 @@ def probe_responses(lm, generator, dt: float, n_seg: int, n_segments: int, time_
 class ProbePlan:
     """The designed probe of one candidate set.
 
-    ``members``: actuator indices; ``direction`` (n_u,): over the members,
-    largest entry 1 (so the amplitude is the largest surface's); ``channels``:
-    the residual channels tested; ``max_amplitude_rad``: the ride and user
-    limit; ``ride_per_rad``: (|delta n_z| g, |delta theta| rad) per rad of
-    amplitude under the worst hypothesis; ``separation``: the smallest distance
-    between two hypotheses' residual responses per rad (unit channel weights).
+    Attributes
+    ----------
+    members : tuple of int
+        The candidate set's actuator indices.
+    direction : numpy.ndarray
+        The excitation direction (n_u,): nonzero over the members only, largest entry 1 in magnitude
+        (so the amplitude is the largest surface's); dimensionless.
+    channels : tuple of int
+        The residual channels tested.
+    max_amplitude_rad : float
+        The largest amplitude the ride limits and the user's ``amplitude_deg`` allow, rad.
+    ride_per_rad : tuple of float
+        ``(|delta n_z|, |delta theta|)`` per rad of amplitude under the worst hypothesis: g/rad and rad/rad.
+    separation : float
+        The smallest distance between two hypotheses' residual responses per rad of amplitude (unit channel
+        weights; residuals in SI, throttle fraction or rad).
     """
 
     members: tuple
@@ -265,7 +346,26 @@ def design_probe(members, F, lm, w: float, time_constants_s, settings: ActiveSet
                  n_directions: int = 72) -> ProbePlan | None:
     """The probe of the candidate set ``members`` (see the module docstring), or None if no direction splits it.
 
-    ``F``: the settled residual gains of :func:`probe_responses` (n_u, channels).
+    Parameters
+    ----------
+    members : iterable of int
+        The candidate set's actuator indices (also the residual channels tested).
+    F : numpy.ndarray
+        The settled residual gains of :func:`probe_responses` (n_u, channels), complex: residual (throttle
+        fraction or rad) per unit of actuator position (throttle fraction or rad).
+    lm : LinearModel
+        The linear model (``A``, ``B``, ``x0``, ``state_names``) for the ride gains: open-loop frequency
+        response at ``w``.
+    w : float
+        The excitation frequency, rad/s.
+    time_constants_s : sequence of float
+        The actuators' first-order servo time constants (n_u,), s.
+    settings : ActiveSettings
+        The amplitude cap and ride limits (``amplitude_deg``, ``max_nz_g``, ``max_theta_deg``).
+    n_u : int
+        Number of actuators (the length of the direction).
+    n_directions : int, optional
+        How many candidate directions to try (for two members, evenly spaced over a half circle); default 72.
     """
     members = tuple(int(j) for j in members)
     channels = members

@@ -71,7 +71,22 @@ DEFAULT_RESIDUAL_LOWPASS_RAD_S = defaults.RESIDUAL_LOWPASS_RAD_S
 
 @dataclass(frozen=True)
 class HypothesisSettings:
-    """Settings of the hypothesis-testing logic (:mod:`uav_fdi.diagnosis.hypothesis`), fdi.toml ``[hypothesis]``."""
+    """Settings of the hypothesis-testing logic (:mod:`uav_fdi.diagnosis.hypothesis`), fdi.toml ``[hypothesis]``.
+
+    Attributes
+    ----------
+    window_s : float
+        Time constant of the exponential window mean of the hypothesis residuals, s.
+    consistent_chi2 : float
+        A hypothesis is consistent while its statistic ``J_h`` is below this (dimensionless, chi-squared).
+    margin : float
+        The best hypothesis must beat every other by this (twice the log-likelihood ratio, dimensionless);
+        the hypotheses within it of the best are the candidates.
+    isolate_hold_s : float
+        A unique consistent hypothesis held this long isolates its actuator, s.
+    beta : float
+        Relative model error of the leak filters (dimensionless; inflates each hypothesis' covariance).
+    """
 
     window_s: float = defaults.HYPOTHESIS_WINDOW_S
     consistent_chi2: float = defaults.CONSISTENT_CHI2
@@ -88,6 +103,23 @@ class NoiseModel:
     channel, SI (throttle fraction, rad), at ``airspeeds_mps[a]``; linear
     interpolation between airspeeds, the nearest one outside.  ``detect_chi2``:
     the detection threshold calibrated with these floors.
+
+    Attributes
+    ----------
+    airspeeds_mps : tuple of float
+        The trim airspeeds the floors were calibrated at, ascending, m/s.
+    floors : numpy.ndarray
+        (n_airspeeds, 7, 6, 6): per airspeed and hypothesis, the calm-air second-moment matrix of the six
+        residual channels' window means, in products of SI residual units (throttle fraction, rad).
+    detect_chi2 : float
+        The detection threshold calibrated with these floors (dimensionless, chi-squared); default inf.
+    source : str
+        Where the model was read from (a file path); default empty.
+    turbulence_prior : numpy.ndarray or None
+        (7, 6, 6): the mean second moment of the window means in the calibration flights' turbulence, same
+        units as one airspeed's ``floors``; None (default): no prior.
+    prior_weight : float
+        The prior's initial weight, as a fraction of a full learning window (dimensionless); default 0.
     """
 
     airspeeds_mps: tuple
@@ -111,7 +143,86 @@ class NoiseModel:
 
 @dataclass(frozen=True)
 class DiagnosisConfig:
-    """Everything the diagnosis needs (SI inside: thresholds in rad / throttle fraction)."""
+    """Everything the diagnosis needs (SI inside: thresholds in rad / throttle fraction).
+
+    Per-actuator tuples have six entries in input order (throttle, aileron_right, aileron_left,
+    elevator_right, elevator_left, rudder).
+
+    Attributes
+    ----------
+    bandwidths_rad_s : tuple of float
+        Observer bandwidth of each actuator's estimate, rad/s.
+    free_pole_rad_s : float
+        Eigenvalue of the free x_b block of both observers, rad/s (negative).
+    gust_decoupling : bool
+        Whether the estimates are decoupled from the gust directions.
+    gust_bandwidth_rad_s : float
+        Bandwidth of the gust-direction estimates, rad/s.
+    residual_lowpass_rad_s : tuple of float
+        Corner of the first-order low-pass on each residual, rad/s (0: none).
+    sigma : tuple of float
+        The thresholds' floors per residual channel, SI (throttle fraction, rad), before ``threshold_scale``.
+    persist_s : float
+        An alarm rises when a residual has stayed above its threshold this long (and falls likewise), s.
+    isolate_hold_s : float
+        One consistent signature held this long isolates its actuator (threshold logic), s.
+    kappa : tuple of float
+        Multiplier of the running RMS in each channel's adaptive threshold (dimensionless; 0: fixed).
+    rms_window_s : float
+        Time constant of the running RMS of the adaptive thresholds (and of the hypothesis tests' learned
+        second moments), s.
+    arm_after_s : float
+        The diagnosis raises no alarm before this time, s.
+    delta_ref : tuple of float
+        Reference fault size of each actuator for the derived signature table, SI (throttle fraction, rad).
+    enabled : bool
+        Whether the observers and the logic run.
+    correction : bool
+        Whether the isolated actuator's estimate is fed to the other observer.
+    table : str
+        The signature table: ``"derived"`` (from the DC signatures) or ``"paper"`` (Table I).
+    threshold_scale : float
+        Multiplier of every threshold (dimensionless, > 0; the hypothesis tests' chi-squared thresholds scale
+        with its square).
+    estimator : str
+        The residual generator: ``"uidfo"``, ``"smo"`` or ``"sosm"``.
+    throttle_channel : str
+        Where the throttle residual comes from: ``"uidfo"`` or ``"accelerometer"`` (the parity equation).
+    method : str
+        The detection and isolation logic: ``"thresholds"`` or ``"hypothesis"``.
+    method_after_reconfiguration : str
+        The logic of the diagnosis redesigned about a fault trim (``Diagnosis.hold``): ``"hypothesis"`` or
+        ``"thresholds"``.
+    hypothesis : HypothesisSettings
+        Settings of the hypothesis tests (fdi.toml ``[hypothesis]``).
+    sensors : SensorMonitorSettings or None
+        The sensor monitor's settings (fdi.toml ``[sensors]``, SI); None: none.
+    sensor_monitor : bool
+        Whether the sensor monitor runs (needs ``sensors``).
+    active_isolation : bool
+        Whether a candidate set is probed with a designed excitation (:mod:`uav_fdi.diagnosis.active`).
+    active : ActiveSettings
+        Settings of active isolation.
+    smo_sigma, smo_kappa : tuple of float or None
+        Thresholds (SI: throttle fraction, rad) and kappa (dimensionless) of the SMO residuals, fdi.toml
+        ``[smo]``; None: not calibrated.
+    sosm_sigma, sosm_kappa : tuple of float or None
+        The same for the super-twisting residuals, fdi.toml ``[sosm]``.
+    noise_model : dict or None
+        Back-end name -> :class:`NoiseModel` (``residual_noise.json``); None: none.
+    calibrated : bool
+        True when read from the aircraft's own ``fdi.toml``; False: the package's placeholders.
+    calibration_problem : str or None
+        Why an ``fdi.toml`` that exists does not count as this aircraft's calibration (None: it does, or
+        there is none).
+    uncalibrated : bool
+        The user's explicit consent to fly the diagnosis on placeholders (``[diagnosis] uncalibrated``,
+        ``--uncalibrated``).
+    source : str
+        Where the settings came from (a path, or ``"built-in defaults"``).
+    notes : dict
+        Notes of the calibration (``fdi.toml`` ``[calibration]``; not read by the diagnosis).
+    """
 
     bandwidths_rad_s: tuple = DEFAULT_BANDWIDTHS_RAD_S
     free_pole_rad_s: float = DEFAULT_FREE_POLE_RAD_S
@@ -163,12 +274,24 @@ class DiagnosisConfig:
 
 
 def fdi_file(aircraft: str = "aerosonde") -> Path:
-    """``aircraft/<name>/fdi.toml``: the aircraft's diagnosis defaults (written by ``uav-fdi calibrate``)."""
+    """``aircraft/<name>/fdi.toml``: the aircraft's diagnosis defaults (written by ``uav-fdi calibrate``).
+
+    Parameters
+    ----------
+    aircraft : str or Path, optional
+        The aircraft's name or folder; default ``"aerosonde"``.
+    """
     return aircraft_dir(aircraft) / "fdi.toml"
 
 
 def noise_model_file(aircraft: str = "aerosonde") -> Path:
-    """``aircraft/<name>/residual_noise.json``, beside fdi.toml (written by ``uav-fdi calibrate``)."""
+    """``aircraft/<name>/residual_noise.json``, beside fdi.toml (written by ``uav-fdi calibrate``).
+
+    Parameters
+    ----------
+    aircraft : str or Path, optional
+        The aircraft's name or folder; default ``"aerosonde"``.
+    """
     return aircraft_dir(aircraft) / "residual_noise.json"
 
 
@@ -183,6 +306,11 @@ def load_noise_model(path: Path) -> dict:
     """Read a residual noise model file: ``{back-end: NoiseModel}``; one clear line for a malformed one.
 
     Every key is checked against the schema (:mod:`uav_fdi.settings_schema`, ``docs/settings.md``).
+
+    Parameters
+    ----------
+    path : str or Path
+        The residual noise model file (JSON); a path that exists but is not a regular file is an error.
     """
     import json
 
@@ -252,6 +380,11 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
 
     Every key is checked against the schema (:mod:`uav_fdi.settings_schema`, ``docs/settings.md``) before
     anything is used; a path that exists but is not a regular file is an error.
+
+    Parameters
+    ----------
+    aircraft : str or Path, optional
+        The aircraft's name or folder; default ``"aerosonde"``.
     """
     from uav_fdi.aircraft.params import load_aircraft
 
@@ -344,7 +477,14 @@ def _user(values, scale) -> dict:
 
 
 def fdi_document(cfg: DiagnosisConfig) -> dict:
-    """The content of ``fdi.toml`` for ``cfg`` as plain tables (user units): what :func:`load_fdi_defaults` reads."""
+    """The content of ``fdi.toml`` for ``cfg`` as plain tables (user units): what :func:`load_fdi_defaults` reads.
+
+    Parameters
+    ----------
+    cfg : DiagnosisConfig
+        The settings (SI); the document shows thresholds and reference faults in user units (throttle
+        percent, surfaces deg).
+    """
     one, user = (1.0,) * 6, (100.0,) + (180.0 / math.pi,) * 5
     h, notes = cfg.hypothesis, dict(cfg.notes)
     doc = {
@@ -414,6 +554,13 @@ def write_fdi_toml(cfg: DiagnosisConfig, path) -> Path:
     significant digits the file shows).  The residual noise model is a file
     of its own (:func:`~uav_fdi.diagnosis.noise_model.write_noise_model`).
 
+    Parameters
+    ----------
+    cfg : DiagnosisConfig
+        The settings to write (SI; written in user units, throttle percent and surfaces deg).
+    path : str or Path
+        The file to write (replaced atomically; an existing one keeps its comments and layout).
+
     Example
     -------
     >>> import tempfile
@@ -445,7 +592,18 @@ def write_fdi_toml(cfg: DiagnosisConfig, path) -> Path:
 
 
 def parse_diagnosis_table(value, where: str = "[diagnosis]") -> dict:
-    """Validate a scenario's ``[diagnosis]`` table (switches only)."""
+    """Validate a scenario's ``[diagnosis]`` table (switches only).
+
+    Parameters
+    ----------
+    value : dict
+        The table as read from the scenario file: ``enabled``, ``correction``, ``sensor_monitor``,
+        ``active_isolation``, ``uncalibrated`` (booleans), ``table``, ``estimator``, ``throttle_channel``,
+        ``method``, ``method_after_reconfiguration`` (choices), ``threshold_scale`` (a positive number,
+        dimensionless) and the ``active`` sub-table (:func:`~uav_fdi.diagnosis.active.parse_active_table`).
+    where : str, optional
+        The table's name in error messages; default ``"[diagnosis]"``.
+    """
     known_keys(value, sorted(_SWITCHES), where.strip("[]"))
     out = {}
     for key in ("enabled", "correction", "sensor_monitor", "active_isolation", "uncalibrated"):
@@ -518,6 +676,15 @@ def with_estimator_thresholds(cfg: DiagnosisConfig, estimator: str, measured_by:
     method becomes ``"thresholds"``: the hypothesis tests need the UIDFOs'
     known-input paths.  ``measured_by`` is the command that calibrates them
     (named in the error when the table is missing).
+
+    Parameters
+    ----------
+    cfg : DiagnosisConfig
+        The settings to start from; must carry ``<estimator>_sigma`` and ``<estimator>_kappa``.
+    estimator : str
+        ``"smo"`` or ``"sosm"``.
+    measured_by : str
+        The command that calibrates the table, named in the error when it is missing.
 
     Example
     -------

@@ -86,7 +86,13 @@ HEALTHY = "healthy"
 
 
 def hypothesis_names(names=ACTUATOR_NAMES) -> tuple:
-    """``("healthy", *names)``: the hypotheses in order."""
+    """``("healthy", *names)``: the hypotheses in order.
+
+    Parameters
+    ----------
+    names : sequence of str, optional
+        The actuators' names, input order; default :data:`~uav_fdi.aircraft.params.ACTUATOR_NAMES`.
+    """
     return (HEALTHY, *names)
 
 
@@ -98,6 +104,15 @@ def chi2_exceedance_rate(threshold: float, dof: int, window_s: float) -> float:
     so the rate is ``P(chi2_dof > threshold) / (2 window_s)`` (a Rice-style
     estimate used to state the design false-alarm rate, checked against
     fault-free campaigns).
+
+    Parameters
+    ----------
+    threshold : float
+        The threshold on the statistic (dimensionless, chi-squared).
+    dof : int
+        Degrees of freedom of the statistic.
+    window_s : float
+        Time constant of the exponential window mean, s.
     """
     from scipy.stats import chi2
 
@@ -129,6 +144,21 @@ class HypothesisBank:
     Build with :meth:`from_generator` (a
     :class:`~uav_fdi.diagnosis.residuals.ResidualGenerator`) or
     :meth:`from_static` (a memoryless signature matrix, for tests).
+
+    Parameters
+    ----------
+    k_paths : sequence of tuple or None
+        Per actuator ``j`` (six, input order), the other observer's discrete known-input path ``K_j``
+        driven by ``r_j`` (the residual on ``j``'s own channel, SI): ``(channels, Phi, U0, U1, Oz, Ou0,
+        Ou1)`` with ``channels`` the residual channels it reaches, state update
+        ``s+ = Phi s + U0 r_j[k-1] + U1 r_j[k]`` and output ``Oz s + Ou0 r_j[k-1] + Ou1 r_j[k]`` per channel;
+        None: no leak.
+    h_filters : sequence of tuple or None
+        Per actuator ``j``, the SISO discrete filter ``H_jj`` applied to every channel:
+        ``(Phi, Gam, Oz, Ou)``, ``s+ = Phi s + Gam r_i``, output ``Oz s + Ou r_i``; None: identity.
+    parity_a : float, optional
+        Pole of the throttle parity equation's first-order discrete low-pass, ``exp(-lowpass dt)``
+        (dimensionless, in [0, 1)); 0 (default): no low-pass, or no parity channel.
     """
 
     def __init__(self, k_paths, h_filters, parity_a=0.0):
@@ -270,7 +300,53 @@ class HypothesisBank:
 
 
 class HypothesisLogic(FaultEvents):
-    """Whitened single-fault hypothesis tests (see the module docstring)."""
+    """Whitened single-fault hypothesis tests (see the module docstring).
+
+    Parameters
+    ----------
+    bank : HypothesisBank
+        The hypothesis residuals ``eps_h``.
+    floors : array_like
+        (7, 6, 6): the calm-air floor matrix ``F_h`` of each hypothesis (healthy, then each actuator), second
+        moments of the window means in products of SI residual units (throttle fraction, rad).
+    dt : float
+        Sample period, s.
+    window_s : float
+        Time constant of the exponential window mean ``ebar_h``, s.
+    detect_chi2 : float
+        Detection threshold on the detection statistic (dimensionless, chi-squared).
+    consistent_chi2 : float
+        The likeliest hypothesis is isolated only while its ``J_h`` is below this (dimensionless).
+    margin : float
+        Every other hypothesis must be worse by this (twice the log-likelihood ratio, dimensionless); the
+        hypotheses within it of the best are the candidates.
+    isolate_hold_s : float
+        How long one unique consistent hypothesis must hold to isolate, s.
+    persist_s : float
+        How long the detection statistic must stay above (or below) ``detect_chi2`` for the alarm to rise
+        (or fall), s.
+    rms_window_s : float
+        Time constant of the running average of the window means' second moments ``S_h``, s.
+    rms_delay_s : float
+        Delay of the window means that feed ``S_h``, s.
+    arm_after_s : float
+        The logic raises no alarm before this time, s.
+    beta : float
+        Relative model error of the predicted shifts (dimensionless; adds ``beta^2 diag(p_h^2)``).
+    update_every : int
+        The second moments and the weights are updated every this many samples.
+    names : sequence of str
+        The actuators' names, input order.
+    detector : {"glr", "chi2"}
+        The detection statistic: ``"glr"``, the largest share of ``J_0`` one actuator's hypothesis explains
+        (``max_h J_0 - J_h``); ``"chi2"``, ``J_0`` itself.
+    prior : array_like, optional
+        (7, 6, 6): the turbulence prior the learned second moments start from, same units as ``floors``;
+        None (default): none.
+    prior_weight : float
+        The prior's initial weight, as a fraction of a full learning window (dimensionless; ignored without
+        ``prior``).
+    """
 
     _ROWS = ("_ebar", "_ms", "_w", "_W", "_sig0", "_alarm", "_above", "_below", "_cand_count", "_cand",
              "_isolated_index", "_detected", "_J", "_mu", "_cands_mask", "_pred", "_D")

@@ -35,7 +35,15 @@ _TO_USER = np.array([100.0] + [180.0 / math.pi] * 5)
 
 
 def departure_time(t, deviation) -> float | None:
-    """First time any ``|deviation|`` reaches :data:`DEPARTURE` (None if never)."""
+    """First time any ``|deviation|`` reaches :data:`DEPARTURE` (None if never).
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times (n,), s.
+    deviation : numpy.ndarray
+        True minus healthy actuator positions (n, 6), SI: throttle fraction, rad.
+    """
     hit = np.any(np.abs(deviation) >= DEPARTURE - 1e-12, axis=1)
     return float(t[np.argmax(hit)]) if hit.any() else None
 
@@ -47,6 +55,29 @@ def flight_metrics(t, u_pos, u_expected, u_hat, logic, faults, table_name, onset
     ``onset_faults`` (the sensor faults) count for the first onset, not for the departure.  ``probes``: the
     active-isolation probes flown (:meth:`~uav_fdi.diagnosis.active.ActiveIsolation.probes_of`);
     ``candidates_time_s``: when the logic first reported candidates.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times (n,), s.
+    u_pos : numpy.ndarray
+        True actuator positions (n, 6), SI: throttle fraction, rad.
+    u_expected : numpy.ndarray
+        Where healthy actuators would be, the command through the nominal servo model (n, 6), same units.
+    u_hat : numpy.ndarray
+        Estimated actuator positions (n, 6), same units (the RMSE is reported in throttle percent and deg).
+    logic : IsolationLogic or HypothesisLogic
+        The flight's logic as it ended (its flags, events and candidates).
+    faults : sequence of Fault
+        The actuator faults injected (each with its onset ``t_s``, s).
+    table_name : str
+        The signature table used (``"derived"`` or ``"paper"``).
+    onset_faults : sequence, optional
+        Further faults (the sensor faults) that count for the first onset only; default none.
+    probes : sequence of dict, optional
+        The active-isolation probes flown; default none.
+    candidates_time_s : float, optional
+        When the logic first reported candidates, s; None (default): never, or not known.
     """
     onset = min((f.t_s for f in (*faults, *onset_faults)), default=None)
     t_dep = departure_time(t, u_pos - u_expected) if faults else None
@@ -110,6 +141,21 @@ def sensor_metrics(summary: dict, report: dict, t, x_true, x_used, sensor_faults
     is the flight's verdict: ``isolated`` (``sensor:<name>``), ``candidates``
     and ``isolation_time_s`` are the monitor's, ``actuator_isolated`` keeps the
     actuator logic's own (None when the sensor alarm held it back).
+
+    Parameters
+    ----------
+    summary : dict
+        The flight's summary so far (:func:`flight_metrics`' part included).
+    report : dict
+        The sensor monitor's report (:meth:`~uav_fdi.diagnosis.sensor_monitor.SensorMonitor.report`).
+    t : numpy.ndarray
+        Sample times (n,), s.
+    x_true : numpy.ndarray
+        The true state (n, 9), SI: rad, m/s, rad/s, m.
+    x_used : numpy.ndarray or None
+        The measurements the observers and the autopilot used (n, 9), same units; None: not recorded.
+    sensor_faults : sequence of SensorFault
+        The sensor faults injected (each with its onset ``t_s``, s).
     """
     from uav_fdi.dynamics.interface import SENSOR_NAMES, SENSOR_USER_UNITS
 

@@ -67,7 +67,25 @@ __all__ = ["Diagnosis"]
 
 
 class Diagnosis:
-    """Residuals, logic and correction for one flight, or a batch (see module docstring)."""
+    """Residuals, logic and correction for one flight, or a batch (see module docstring).
+
+    Parameters
+    ----------
+    lm : LinearModel
+        The linear model about the trim the observers are designed on.
+    ac : AircraftParams
+        The aircraft (servo model, limits; its folder names the default settings).
+    rate_hz : float, optional
+        Loop rate, Hz (the sample period is ``1 / rate_hz`` s).
+    config : DiagnosisConfig, optional
+        The diagnosis settings; default the aircraft's committed ones (:func:`load_fdi_defaults`).
+    generator : optional
+        A residual generator that replaces the two-UIDFO one (e.g. the SMO bank of
+        :func:`uav_fdi.diagnosis.smo_residuals.smo_diagnosis`); None (default): the two UIDFOs.
+    signatures : callable, optional
+        ``signatures(generator)`` gives the generator's DC signature matrix G (6, 6); default
+        :func:`~uav_fdi.diagnosis.incidence.dc_signatures`.
+    """
 
     corrected_at_s = per_flight("corrected_at_s", "time the correction was switched on (None: not)", settable=True)
     _single = True
