@@ -49,13 +49,17 @@ def stall_blend(alpha, M, alpha0):
 
 
 def _blend(a, shift, scale):
-    # exp(-M(a - a0)) and exp(M(a + a0)), in one array pass; they overflow only for |a| far beyond stall
-    x = a[..., None] + shift
-    x *= scale
-    # (only the upper bound matters: below -700 the exponential is 0 or subnormal, and 1 + it is 1 all the same)
-    np.exp(np.minimum(x, 700.0, out=x), out=x)
-    p = 1.0 + x
-    return (p[..., 0] + x[..., 1]) / (p[..., 0] * p[..., 1])
+    # exp(-M(a - a0)) and exp(M(a + a0)), each on the angles' own contiguous array (a trailing axis of two would
+    # be fast for one flight and slow for a thousand); they overflow only for |a| far beyond stall (only the upper
+    # bound matters: below -700 the exponential is 0 or subnormal, and 1 + it is 1 all the same)
+    e1 = a + shift[0]
+    e1 *= scale[0]
+    np.exp(np.minimum(e1, 700.0, out=e1), out=e1)
+    e2 = a + shift[1]
+    e2 *= scale[1]
+    np.exp(np.minimum(e2, 700.0, out=e2), out=e2)
+    p1 = 1.0 + e1
+    return (p1 + e2) / (p1 * (1.0 + e2))
 
 
 def _static(a, sa, ca, CL0, CL_alpha, CD_p, inv_induced, shift, scale, out):
@@ -179,19 +183,19 @@ class AeroModel:
         return out
 
     def _coefficients(self, V, alpha, beta, pqr, delta):
+        """(6, N) coefficients, sin and cos of alpha: the features laid out one row each (contiguous for any N)."""
         V, alpha, beta = (np.asarray(v, float).reshape(-1) for v in (V, alpha, beta))
         N = V.shape[0]
-        Y = np.empty((N, 9))
-        Y[:, 2], Y[:, 3], Y[:, 4] = V, alpha, beta
-        Y[:, 5:8] = np.asarray(pqr, float).reshape(N, 3)
-        phi = self.features(Y, np.asarray(delta, float).reshape(N, 6), np.ones((N, 12)))
-        C = phi @ self.W
-        a = alpha[:, None]
-        sa, ca = np.sin(a), np.cos(a)
-        st = self.static(a, sa, ca, np.empty((N, 2, 1)))[..., 0]
-        C[:, 0] += st[:, 0]
-        C[:, 1] += st[:, 1]
-        return C, sa[:, 0], ca[:, 0]
+        phi = np.empty((12, N))
+        phi[0] = 1.0
+        phi[1], phi[2] = alpha, beta
+        np.multiply(np.asarray(pqr, float).reshape(N, 3).T, (self.bcb[:, None] / (2.0 * V)), out=phi[3:6])
+        phi[6:] = np.asarray(delta, float).reshape(N, 6).T
+        C = self.W.T @ phi
+        sa, ca = np.sin(alpha), np.cos(alpha)
+        st = self.static(alpha[None], sa[None], ca[None], np.empty((1, 2, N)))[0]
+        C[:2] += st
+        return C, sa, ca
 
     def coefficients(self, V, alpha, beta, pqr, delta):
         """Dimensionless (CL, CD, CY, Cl, Cm, Cn), each of shape (N,).
@@ -206,7 +210,7 @@ class AeroModel:
             Actuator positions: throttle (0..1) and the five surfaces (rad).
         """
         C, _, _ = self._coefficients(V, alpha, beta, pqr, delta)
-        return tuple(C[:, k] for k in range(6))
+        return tuple(C)
 
     def forces_moments(self, V, alpha, beta, pqr, delta, rho):
         """Body-axis force (N) and moment (N m) about the CG, thrust included.
@@ -223,10 +227,10 @@ class AeroModel:
         C, sa, ca = self._coefficients(V, alpha, beta, pqr, delta)
         V = np.asarray(V, float).reshape(-1)
         qS = np.asarray(rho, float).reshape(-1) * V * V * self.half_S
-        CL, CD = C[:, 0], C[:, 1]
+        CL, CD = C[0], C[1]
         force = np.stack([qS * (CL * sa - CD * ca) + self.T_max * np.asarray(delta, float).reshape(-1, 6)[:, 0],
-                          qS * C[:, 2], -qS * (CD * sa + CL * ca)], axis=-1)
-        moment = (qS[:, None] * self.bcb) * C[:, 3:]
+                          qS * C[2], -qS * (CD * sa + CL * ca)], axis=-1)
+        moment = ((self.bcb[:, None] * qS) * C[3:]).T
         return force, moment
 
     def forces_moments_at(self, Y, delta, rho):
