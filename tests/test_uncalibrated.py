@@ -6,7 +6,6 @@ from __future__ import annotations
 import dataclasses
 import json
 
-import numpy as np
 import pytest
 
 from hostile import copy_aircraft
@@ -115,11 +114,10 @@ def test_summaries_are_consistent(seed):
                          "fault": [{"actuator": "elevator_left", "type": "stuck_at", "value_deg": 4.0,
                                     "t_s": 10.0}]})
     s = fly(sc, write_log=False).summary
-    if s["isolated"] is not None:
-        assert s["detected"] and s["detection_time_s"] <= s["isolation_time_s"]
-    if s["detection_delay_s"] is not None:
-        assert (s["detection_delay_s"] < 0) == s["detected_before_departure"]
-    assert np.isfinite(s["detection_time_s"] or 0.0)
+    # measured on these seeds: detected 0.25-0.28 s after the departure, the stuck half named 0.5-0.9 s after onset
+    assert s["isolated"] == "elevator_left" and s["detected"] and not s["detected_before_onset"]
+    assert 10.0 <= s["detection_time_s"] <= s["isolation_time_s"] <= 12.0
+    assert s["detection_delay_s"] is not None and (s["detection_delay_s"] < 0) == s["detected_before_departure"]
 
 
 def test_campaign_cli_uncalibrated(bare_aircraft, tmp_path):

@@ -29,14 +29,16 @@ _MARK = {"passive": "P", "active": "A", "weak": "w", "none": "-"}
 
 
 def _aircraft_facts(aircraft) -> tuple[dict, float | None]:
-    """(declared mirrors by name, wing span) of an aircraft in the package's format; ({}, None) if unreadable."""
-    from uav_fdi.aircraft.params import load_aircraft
+    """(declared mirrors by name, wing span or None) of an aircraft: the package's format or an imported model."""
+    from uav_fdi.aircraft.jsbsim_import import is_imported_aircraft, load_imported_aircraft
+    from uav_fdi.aircraft.params import aircraft_dir, load_aircraft
 
-    try:
+    if is_imported_aircraft(aircraft_dir(aircraft)):  # its span is the JSBSim model's, not read here
+        ac, span = load_imported_aircraft(aircraft), None
+    else:
         ac = load_aircraft(aircraft)
-    except UserInputError:
-        return {}, None
-    return {a.name: a.mirror for a in ac.actuators if a.mirror is not None}, float(ac.wing_span_m)
+        span = float(ac.wing_span_m)
+    return {a.name: a.mirror for a in ac.actuators if a.mirror is not None}, span
 
 
 def _source(args):

@@ -388,7 +388,7 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
     """
     from uav_fdi.aircraft.params import load_aircraft
 
-    load_aircraft(aircraft)  # an aircraft the diagnosis cannot run on is said so first (an imported JSBSim model)
+    ac = load_aircraft(aircraft)  # an aircraft the diagnosis cannot run on is said so first (an imported model)
     path = fdi_file(aircraft)
     if not (path.exists() or path.is_symlink()):
         return DiagnosisConfig()
@@ -430,7 +430,7 @@ def load_fdi_defaults(aircraft: str = "aerosonde") -> DiagnosisConfig:
     )
     recorded = cfg.notes.get("aircraft_digest")
     if recorded is not None:  # a file from before the fingerprint counts as the aircraft's own
-        now = load_aircraft(aircraft).digest
+        now = ac.digest
         if recorded != now:
             cfg = replace(cfg, calibrated=False, calibration_problem=(
                 f"{path} was calibrated on other aircraft data (aircraft_digest {recorded}, this aircraft.toml "

@@ -200,9 +200,9 @@ def diagnosis_lines(s: dict) -> list:
         return []
     out = []
     if s.get("calibrated") is False:
-        out.append(f"diagnosis: UNCALIBRATED aircraft {s.get('aircraft', '')}: the package's placeholder thresholds "
-                   "(--uncalibrated); detections and isolations below are not to be trusted "
-                   "(run uav-fdi calibrate)".replace("aircraft :", "aircraft:"))
+        name = f" {s['aircraft']}" if s.get("aircraft") else ""
+        out.append(f"diagnosis: UNCALIBRATED aircraft{name}: the package's placeholder thresholds (--uncalibrated); "
+                   "detections and isolations below are not to be trusted (run uav-fdi calibrate)")
     if s.get("detection_time_s") is None:
         head = "diagnosis: nothing detected"
     else:

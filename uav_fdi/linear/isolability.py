@@ -168,19 +168,15 @@ def gust_directions(A, airspeed_mps: float, altitude_m: float, turbulence: str =
 
 
 def _components(m: int, edges) -> list:
-    parent = list(range(m))
+    """The groups of ``range(m)`` that ``edges`` tie together (scipy's connected components), in index order."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
 
-    def root(i):
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    for i, j in edges:
-        parent[root(i)] = root(j)
+    i, j = (np.array([e[k] for e in edges], dtype=int) for k in (0, 1))
+    _, label = connected_components(coo_matrix((np.ones(len(edges)), (i, j)), shape=(m, m)), directed=False)
     groups = {}
-    for i in range(m):
-        groups.setdefault(root(i), []).append(i)
+    for k, c in enumerate(label):
+        groups.setdefault(int(c), []).append(k)
     return sorted(groups.values())
 
 

@@ -239,13 +239,11 @@ def _trim_reason(plant, v, h, bank_rad) -> str | None:
     except TrimError as exc:  # its reasons, without its advice (a speed to choose: the search's job)
         why = [w for w in str(exc).split(": ", 1)[-1].split("; ") if not w.startswith("choose")]
         return "; ".join(why)
-    lo, hi = plant.ac.u_min, plant.ac.u_max
-    if tp.u[0] > lo[0] + THROTTLE_MARGIN * (hi[0] - lo[0]):
-        return f"throttle {100 * tp.u[0]:.0f} %, above {100 * THROTTLE_MARGIN:.0f} % of its range"
-    for i in range(1, 6):
-        if not SURFACE_MARGIN * lo[i] <= tp.u[i] <= SURFACE_MARGIN * hi[i]:
-            return (f"{ACTUATOR_NAMES[i]} at {math.degrees(tp.u[i]):.1f} deg, beyond {100 * SURFACE_MARGIN:.0f} % "
-                    "of its travel")
+    for a, u in zip(plant.ac.actuators, tp.u):  # the aircraft's own actuators, engines and surfaces by kind
+        if a.kind == "engine" and u > a.min + THROTTLE_MARGIN * (a.max - a.min):
+            return f"{a.name} {100 * u:.0f} %, above {100 * THROTTLE_MARGIN:.0f} % of its range"
+        if a.kind == "surface" and not SURFACE_MARGIN * a.min <= u <= SURFACE_MARGIN * a.max:
+            return f"{a.name} at {math.degrees(u):.1f} deg, beyond {100 * SURFACE_MARGIN:.0f} % of its travel"
     return None
 
 
