@@ -26,10 +26,10 @@ limit_blas_threads()  # as the uav-fdi command and the tests: one BLAS thread
 import numpy as np  # noqa: E402
 from uav_fdi.diagnosis.smo_residuals import design_group_smos  # noqa: E402
 from uav_fdi.linear.linearize import load_linear_model  # noqa: E402
-from uav_fdi.observers.smo_design import design_smo, design_smo_robust  # noqa: E402
-from uav_fdi.observers.smo_examples import (AC_A, AC_B, AC_C, THESIS, V_49, VT_A, VT_B, VT_C,  # noqa: E402
+from uav_fdi.observers.sliding_mode import design_smo, design_smo_robust  # noqa: E402
+from uav_fdi.observers.sliding_mode.examples import (AC_A, AC_B, AC_C, THESIS, V_49, VT_A, VT_B, VT_C,  # noqa: E402
                                             VT_M, VT_Q)
-from uav_fdi.observers.smo_observer import DiscreteSMO, run_smo  # noqa: E402
+from uav_fdi.observers.sliding_mode.observer import DiscreteSMO, run_smo  # noqa: E402
 
 __all__ = ["main", "designs", "time_design"]
 

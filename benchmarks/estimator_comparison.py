@@ -261,7 +261,7 @@ def main(argv=None):
          "(`uav_fdi/diagnosis/smo_residuals.py`, docs/smo-vs-uidfo.md).  One flight at a time: campaigns fly it "
          "with `fly`, not batched.",
          "* **SOSM** (`\"sosm\"`): two super-twisting (second-order sliding mode) observers, the robot paper's "
-         "SOSM on the UAV (`uav_fdi/diagnosis/sosm_residuals.py`, `uav_fdi/observers/super_twisting.py`).  The "
+         "SOSM on the UAV (`uav_fdi/diagnosis/sosm_residuals.py`, `uav_fdi/observers/sliding_mode/super_twisting.py`).  The "
          "same two groups and gust directions; each observer runs on the exact ZOH discrete model of the "
          "aircraft with an implicit super-twisting step (closed form per state, no numerical chattering), the "
          "gains from Levant's rule on the actuators' rate limits; the reconstruction is the equivalent "

@@ -29,11 +29,11 @@ limit_blas_threads()
 
 import numpy as np  # noqa: E402
 from uav_fdi.errors import DesignError  # noqa: E402
-from uav_fdi.observers.smo_design import design_smo_robust  # noqa: E402
-from uav_fdi.observers.smo_examples import (VT_A, VT_B, VT_C, VT_F, VT_GAMMA, VT_GAMMA_A,  # noqa: E402
+from uav_fdi.observers.sliding_mode.robust_reconstruction import design_smo_robust  # noqa: E402
+from uav_fdi.observers.sliding_mode.examples import (VT_A, VT_B, VT_C, VT_F, VT_GAMMA, VT_GAMMA_A,  # noqa: E402
                                             VT_GAMMA_B, VT_GN_A, VT_GN_B, VT_M, VT_P0_A, VT_P0_B,
                                             VT_Q, VT_WSC, VT_WSC_A, VT_WSC_B)
-from uav_fdi.observers.smo_sensor import augment_secondary, design_sensor_smo_robust  # noqa: E402
+from uav_fdi.observers.sliding_mode.sensor import augment_secondary, design_sensor_smo_robust  # noqa: E402
 
 __all__ = ["cases", "main"]
 
@@ -120,9 +120,9 @@ def secondary_chain(tol_primary=1e-4, tol_secondary=1e-5, rho=2000.0, rho_a=2000
     keep sliding under the sensor fault; the designs here use looser tolerances (smaller
     gains), with rho chosen by hand as in the thesis.
     """
-    from uav_fdi.observers.smo_examples import vtol_sensor_fault_flight
-    from uav_fdi.observers.smo_observer import run_smo
-    from uav_fdi.observers.smo_sensor import filter_signals
+    from uav_fdi.observers.sliding_mode.examples import vtol_sensor_fault_flight
+    from uav_fdi.observers.sliding_mode.observer import run_smo
+    from uav_fdi.observers.sliding_mode.sensor import filter_signals
 
     def tol(t):
         return {"tol_gap_abs": t, "tol_gap_rel": t, "tol_feas": t}

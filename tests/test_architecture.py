@@ -43,11 +43,11 @@ def test_layers_and_no_circles_in_the_package():
 
 
 def test_an_upward_import_inside_a_function_breaks_the_layers(sandbox):
-    f = sandbox / "uav_fdi" / "observers" / "uidfo.py"
+    f = sandbox / "uav_fdi" / "observers" / "functional" / "uidfo.py"
     f.write_text(f.read_text() + "\n\ndef _fly_from_below():\n    from uav_fdi.runtime.loop import fly\n\n    return fly\n")
     p = _lint(sandbox, sandbox)
     assert p.returncode == 1, p.stdout + p.stderr
-    assert "BROKEN" in p.stdout and "uav_fdi.observers.uidfo -> uav_fdi.runtime.loop" in p.stdout, p.stdout
+    assert "BROKEN" in p.stdout and "uav_fdi.observers.functional.uidfo -> uav_fdi.runtime.loop" in p.stdout, p.stdout
 
 
 def test_a_circle_between_sibling_modules_breaks_the_acyclic_contract(sandbox):

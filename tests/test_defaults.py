@@ -172,7 +172,7 @@ def test_the_logics_take_the_module_values():
 
 def test_the_loop_rate_and_the_observer_aliases_are_the_module_values():
     from uav_fdi.diagnosis import config
-    from uav_fdi.observers.uidfo import DEFAULT_FREE_POLE, design_uidfo
+    from uav_fdi.observers.functional.uidfo import DEFAULT_FREE_POLE, design_uidfo
     from uav_fdi.runtime.scenario import DEFAULT_RATE_HZ, parse_scenario
 
     assert DEFAULT_RATE_HZ == defaults.RATE_HZ and defaults.DT_S == 1.0 / defaults.RATE_HZ

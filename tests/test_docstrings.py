@@ -133,6 +133,6 @@ def test_the_check_finds_a_wrong_name():
 
 
 def test_the_check_sees_the_numpydoc_sections():
-    from uav_fdi.observers.smo_design import design_smo
+    from uav_fdi.observers.sliding_mode.design import design_smo
 
     assert {"A", "M", "C", "w_coordinates"} <= set(_documented(design_smo))

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose, assert_array_equal
 
-from uav_fdi.observers.robot_observers import (DetectionObserver, NNObserver, NSOSMObserver,
+from uav_fdi.observers.robot.fault_observers import (DetectionObserver, NNObserver, NSOSMObserver,
                                                SuperTwistingObserver, detection_threshold, sosm_gain_condition,
                                                sosm_lyapunov, sosm_max_rate)
 

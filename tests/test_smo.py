@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from uav_fdi.errors import DesignError
-from uav_fdi.observers.smo_canonical import CanonicalForm, canonical_form
-from uav_fdi.observers.smo_design import (Disc, Sector, Strip, design_smo, design_smo_robust,
+from uav_fdi.observers.sliding_mode.canonical import CanonicalForm, canonical_form
+from uav_fdi.observers.sliding_mode import (Disc, Sector, Strip, design_smo, design_smo_robust,
                                           in_region)
-from uav_fdi.observers.smo_examples import (
+from uav_fdi.observers.sliding_mode.examples import (
     AC_A, AC_B, AC_C, AC_Ac, AC_Mc, AC_Cc, W_491, V_49, LO_491, P0_491, A11S_491, GL_491, GN_491,
     THESIS, VT_A, VT_B, VT_C, VT_M, VT_Q, VT_GN, VT_P0, VT_WSC, VT_GAMMA)
 

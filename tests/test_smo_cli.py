@@ -14,9 +14,9 @@ from uav_fdi.diagnosis.smo_residuals import SMOResidualGenerator
 from uav_fdi.errors import UserInputError
 from uav_fdi.linear.linearize import load_linear_model
 from uav_fdi.cli.design import register, run
-from uav_fdi.observers.system_file import SYSTEM_FORMAT, parse_region
-from uav_fdi.observers.smo_design import Disc, Sector, Strip, design_smo
-from uav_fdi.observers.smo_examples import AC_A, AC_B, AC_C, THESIS, V_49, W_491
+from uav_fdi.cli.system_file import SYSTEM_FORMAT, parse_region
+from uav_fdi.observers.sliding_mode import Disc, Sector, Strip, design_smo
+from uav_fdi.observers.sliding_mode.examples import AC_A, AC_B, AC_C, THESIS, V_49, W_491
 
 TRIM = "trim/builtin_25mps_100m.json"
 
@@ -243,7 +243,7 @@ def _design_in_child(_):
 
 
 def test_design_after_fork():
-    """A process forked after an SMO design can design again (Clarabel's thread pool, see smo_design)."""
+    """A process forked after an SMO design can design again (Clarabel's thread pool, see sliding_mode/lmi.py)."""
     import multiprocessing
 
     SMOResidualGenerator(load_linear_model(TRIM))          # a 9-state design in this process first

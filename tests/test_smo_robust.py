@@ -12,12 +12,12 @@ import scipy.signal as ss
 
 from uav_fdi.errors import DesignError
 from uav_fdi.linear.isolability import invariant_zeros
-from uav_fdi.observers.smo_design import design_smo, design_smo_robust
-from uav_fdi.observers.smo_examples import (
+from uav_fdi.observers.sliding_mode import design_smo, design_smo_robust
+from uav_fdi.observers.sliding_mode.examples import (
     VT_A, VT_B, VT_C, VT_F, VT_GAMMA, VT_GAMMA_A, VT_GAMMA_B, VT_GN_A, VT_GN_B,
     VT_M, VT_P0_A, VT_P0_B, VT_Q, VT_WSC, VT_WSC_A, VT_WSC_B, vtol_sensor_fault_flight)
-from uav_fdi.observers.smo_observer import run_smo
-from uav_fdi.observers.smo_sensor import (augment_filtered_once, augment_secondary, augment_single,
+from uav_fdi.observers.sliding_mode.observer import run_smo
+from uav_fdi.observers.sliding_mode.sensor import (augment_filtered_once, augment_secondary, augment_single,
                                           design_sensor_smo_robust, filter_signals,
                                           sensor_invariant_zeros, sliding_coordinates)
 

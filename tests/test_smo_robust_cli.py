@@ -8,10 +8,10 @@ import pytest
 from numpy.testing import assert_allclose
 
 from uav_fdi.cli import main
-from uav_fdi.observers.system_file import ROBUST_FORMAT
-from uav_fdi.observers.smo_design import design_smo_robust
-from uav_fdi.observers.smo_examples import VT_A, VT_B, VT_C, VT_F, VT_M, VT_Q, VT_WSC
-from uav_fdi.observers.smo_sensor import design_sensor_smo_robust
+from uav_fdi.cli.system_file import ROBUST_FORMAT
+from uav_fdi.observers.sliding_mode.robust_reconstruction import design_smo_robust
+from uav_fdi.observers.sliding_mode.examples import VT_A, VT_B, VT_C, VT_F, VT_M, VT_Q, VT_WSC
+from uav_fdi.observers.sliding_mode.sensor import design_sensor_smo_robust
 
 
 def arr(x):

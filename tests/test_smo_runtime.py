@@ -8,12 +8,12 @@ import types
 import numpy as np
 import pytest
 
-from uav_fdi.observers.smo_examples import (AC_A, AC_B, AC_C, V_49, VT_A, VT_B, VT_C, VT_GN, VT_M, VT_P0,
+from uav_fdi.observers.sliding_mode.examples import (AC_A, AC_B, AC_C, V_49, VT_A, VT_B, VT_C, VT_GN, VT_M, VT_P0,
                       W_491)
 from uav_fdi.errors import ArgumentError, DesignError, UserInputError
-from uav_fdi.observers.discrete import hold_matrices
-from uav_fdi.observers.smo_design import design_smo
-from uav_fdi.observers.smo_observer import (DiscreteSMO, ImplicitInjection, implicit_injection,
+from uav_fdi.observers.functional.discrete import hold_matrices
+from uav_fdi.observers.sliding_mode.design import design_smo
+from uav_fdi.observers.sliding_mode.observer import (DiscreteSMO, ImplicitInjection, implicit_injection,
                                             run_smo, smo_estimator)
 
 X0_492 = np.array([-0.1, 0, 0, 0.0843, 0.1, 0, 0])       # §4.9.2 initial perturbation

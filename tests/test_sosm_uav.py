@@ -17,7 +17,7 @@ from uav_fdi.diagnosis.smo_residuals import _discrete_plant, dc_signatures_smo
 from uav_fdi.diagnosis.sosm_residuals import SOSMResidualGenerator, dc_signatures_sosm, sosm_config
 from uav_fdi.errors import UserInputError
 from uav_fdi.linear.linearize import load_linear_model
-from uav_fdi.observers.super_twisting import DiscreteSuperTwisting, implicit_super_twisting, levant_gains
+from uav_fdi.observers.sliding_mode.super_twisting import DiscreteSuperTwisting, implicit_super_twisting, levant_gains
 
 
 @pytest.fixture(scope="module")

@@ -59,7 +59,7 @@ DT_S = 1.0 / RATE_HZ
 #: Observer bandwidth per actuator, rad/s: DiagnosisConfig, ResidualGenerator (placeholders; aerosonde fdi.toml: 3, 5).
 OBSERVER_BANDWIDTHS_RAD_S = (1.0, 10.0, 10.0, 10.0, 10.0, 10.0)
 #: Eigenvalue of the free x_b block of the observers, rad/s: DiagnosisConfig, ResidualGenerator, design_uidfo's
-#: ``free_poles`` (observers.uidfo.DEFAULT_FREE_POLE), ``uav-fdi design --free-poles`` (aerosonde fdi.toml: -1).
+#: ``free_poles`` (observers.functional.uidfo.DEFAULT_FREE_POLE), ``uav-fdi design --free-poles`` (aerosonde fdi.toml: -1).
 FREE_POLE_RAD_S = -5.0
 #: Bandwidth of the gust-direction estimates, rad/s: DiagnosisConfig, ResidualGenerator (aerosonde fdi.toml: 20).
 GUST_BANDWIDTH_RAD_S = 20.0

@@ -50,7 +50,7 @@ def _source(args):
         raise UserInputError("check: give exactly one model source: --trim FILE, --backend B --airspeed-mps V "
                              f"[--aircraft A], or --system FILE.json (got {len(given)})")
     if args.system:
-        from uav_fdi.observers.system_file import load_system, read_json_object
+        from uav_fdi.cli.system_file import load_system, read_json_object
 
         if args.aircraft:
             raise UserInputError("--aircraft: not used with --system (the system file is the model); drop it")

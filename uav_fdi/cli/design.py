@@ -2,7 +2,7 @@
 
 ``--method uidfo`` (default) designs UIDFOs (appendix steps 1-8 of the UAV
 paper); ``--method smo`` designs Edwards-Spurgeon sliding mode observers with
-the chapter 4 LMIs of Tan's thesis (:func:`uav_fdi.observers.smo_design.design_smo`).
+the chapter 4 LMIs of Tan's thesis (:func:`uav_fdi.observers.sliding_mode.design.design_smo`).
 
 Sources of the linear model (one of):
 
@@ -45,7 +45,7 @@ import numpy as np
 from uav_fdi import defaults
 from uav_fdi.cli.design_robust import fmt_eigs, run_robust
 from uav_fdi.errors import UserInputError
-from uav_fdi.observers.system_file import (MAX_DIM, REGION_FORMS, ROBUST_FORMAT, SYSTEM_FORMAT, load_system,
+from uav_fdi.cli.system_file import (MAX_DIM, REGION_FORMS, ROBUST_FORMAT, SYSTEM_FORMAT, load_system,
                                            parse_region)
 
 __all__ = ["register", "run"]
@@ -197,7 +197,7 @@ def _design_kwargs(args):
 
 def _groups(names):
     """The paper's two groups, by name if the model uses the standard input names."""
-    from uav_fdi.observers.two_observer import DEFAULT_GROUPS, INPUT_NAMES
+    from uav_fdi.observers.functional.two_observer import DEFAULT_GROUPS, INPUT_NAMES
 
     if all(g in names for grp in DEFAULT_GROUPS for g in grp):
         return DEFAULT_GROUPS
@@ -205,8 +205,8 @@ def _groups(names):
 
 
 def _designs(model, kw):
-    from uav_fdi.observers.two_observer import design_two_observers
-    from uav_fdi.observers.uidfo import design_uidfo
+    from uav_fdi.observers.functional.two_observer import design_two_observers
+    from uav_fdi.observers.functional.uidfo import design_uidfo
 
     if model["mode"] == "one":
         return [design_uidfo(model["A"], model["G"], model["C"], model["B_known"],
@@ -249,14 +249,14 @@ def _smo_kwargs(args, model):
 
 def _smo_designs(model, args):
     """[(SMODesign, reconstructed names, known names)] for the model."""
-    from uav_fdi.observers.smo_design import design_smo
+    from uav_fdi.observers.sliding_mode.design import design_smo
 
     kw = _smo_kwargs(args, model)
     if model["mode"] == "one":
         d = design_smo(model["A"], model["G"], model["C"], model["B_known"], **kw)
         return [(d, list(model["estimated"]), list(model["known"]))]
     from uav_fdi.diagnosis.smo_residuals import design_group_smos
-    from uav_fdi.observers.two_observer import STATE_NAMES
+    from uav_fdi.observers.functional.two_observer import STATE_NAMES
 
     gusts = not args.actuators_only
     if gusts and tuple(model["state_names"]) != STATE_NAMES:
@@ -380,7 +380,7 @@ def run(args, stdout=None):
 
     ``--method smo --json`` prints ``{"method": "smo", "observers": [...],
     "state_names", "input_names"}``, one record per observer as
-    :meth:`~uav_fdi.observers.smo_design.SMODesign.to_dict` plus
+    :meth:`~uav_fdi.observers.sliding_mode.design.SMODesign.to_dict` plus
     ``reconstructed_inputs`` and ``known_inputs``.
 
     Parameters

@@ -1,19 +1,19 @@
 """``uav-fdi design --method smo-robust``: the chapter 6 robust reconstruction observer.
 
 Designs the robust L2 fault reconstruction observer of Tan's thesis chapter 6
-(:func:`~uav_fdi.observers.smo_design.design_smo_robust`, cvxpy + Clarabel,
+(:func:`~uav_fdi.observers.sliding_mode.robust_reconstruction.design_smo_robust`, cvxpy + Clarabel,
 every LMI re-checked in numpy) for a user's system JSON, for actuator faults
 (``M``) or sensor faults (``F``, by the single-observer augmentation
-:func:`~uav_fdi.observers.smo_sensor.design_sensor_smo_robust`, (6.63)).
+:func:`~uav_fdi.observers.sliding_mode.sensor.design_sensor_smo_robust`, (6.63)).
 
-The JSON format is :data:`~uav_fdi.observers.system_file.ROBUST_FORMAT`; every key is checked at the
+The JSON format is :data:`~uav_fdi.cli.system_file.ROBUST_FORMAT`; every key is checked at the
 boundary (unknown keys, shapes, numeric non-boolean finite entries, gamma0,
 D1, A_f) and every problem is a :class:`~uav_fdi.errors.UserInputError`, so
 the CLI prints one line ``error: ...`` and exits with code 2.
 
 Example
 -------
->>> from uav_fdi.observers.system_file import ALLOWED_KEYS
+>>> from uav_fdi.cli.system_file import ALLOWED_KEYS
 >>> sorted(ALLOWED_KEYS)[:4]
 ['A', 'A_f', 'B', 'C']
 """
@@ -25,7 +25,7 @@ import json
 import numpy as np
 
 from uav_fdi.errors import UserInputError
-from uav_fdi.observers.system_file import load_robust_system
+from uav_fdi.cli.system_file import load_robust_system
 
 __all__ = ["run_robust", "fmt_eigs"]
 
@@ -63,8 +63,8 @@ _REFUSED = {"trim": "--trim", "backend": "--backend", "airspeed_mps": "--airspee
             "error_region": "--error-region", "actuators_only": "--actuators-only"}
 
 def _design(model, margin):
-    from uav_fdi.observers.smo_design import design_smo_robust
-    from uav_fdi.observers.smo_sensor import design_sensor_smo_robust
+    from uav_fdi.observers.sliding_mode.robust_reconstruction import design_smo_robust
+    from uav_fdi.observers.sliding_mode.sensor import design_sensor_smo_robust
 
     kw = {"D1": model["D1"], "gamma0": model["gamma0"], "margin": margin}
     if model["fault"] == "actuator":
@@ -120,7 +120,7 @@ def run_robust(args, stream):
 
     ``--json`` prints ``{"method": "smo-robust", "observers": [record],
     "state_names", "input_names"}`` where the record is
-    :meth:`~uav_fdi.observers.smo_design.SMODesign.to_dict` plus ``gamma``,
+    :meth:`~uav_fdi.observers.sliding_mode.design.SMODesign.to_dict` plus ``gamma``,
     ``gamma0``, ``D1``, ``Q``, ``fault``, ``reconstructed`` and, for sensor
     faults, ``augmented``.
 

@@ -57,7 +57,7 @@ def trim_file_aircraft(path, data: dict | None = None) -> str:
     from uav_fdi.aircraft.params import aircraft_root
 
     if data is None:
-        from uav_fdi.observers.system_file import read_json_object
+        from uav_fdi.cli.system_file import read_json_object
 
         data = read_json_object("--trim", path)
     folder = data.get("aircraft_folder")
@@ -100,7 +100,7 @@ def check_trim_aircraft(path, aircraft, data: dict | None = None) -> str:
     from uav_fdi.aircraft.params import aircraft_root, load_aircraft, resolve_aircraft
 
     if data is None:
-        from uav_fdi.observers.system_file import read_json_object
+        from uav_fdi.cli.system_file import read_json_object
 
         data = read_json_object("--trim", path)
     if aircraft is None:

@@ -195,10 +195,55 @@ def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
     n, m = B.shape
     if tol is None:
         tol = 1e-9 * _scale(A, B)
+    # 1. the requests: eigenvalues with their conjugate partners, desired vectors and masks
     lams, partner = _parse_eigenvalues(eigenvalues, n)
     D, Mk, given = _parse_vectors(desired_eigenvectors, masks, n)
+    # 2. uncontrollable modes stay in A - B K whatever K is (PBH): snap the requests onto them
+    _snap_to_uncontrollable_eigenvalues(A, B, lams, partner, tol)
+    # Representative index per mode: real eigenvalues and the +imag member.
+    reps = [i for i in range(n) if partner[i] < 0 or lams[i].imag > 0]
+    # 3. one desired vector per conjugate pair, on its representative
+    _fold_conjugate_requests(lams, partner, D, Mk, given, reps)
+    # 4. repeated eigenvalues made exactly equal; the allowable subspace of each mode
+    groups = _group_repeated_eigenvalues(lams, partner, reps)
+    subspaces = _real_allowable_subspaces(A, B, lams, partner, reps, tol)
+    _check_repetition_limit(groups, subspaces, lams, B)
+    # 5. the desired vectors projected onto their subspaces (masked least squares)
+    modal = _ModalMatrices(subspaces, reps, n, m)
+    _fit_desired_eigenvectors(modal, D, Mk, given, lams)
+    # 6. the free vectors, and the sweeps that keep V well conditioned
+    _choose_free_eigenvectors(modal, given, free_sweeps)
+    # 7. V nonsingular, K from K V = W
+    Vr, Wr = modal.Vr, modal.Wr
+    rcond = _check_independent_eigenvectors(Vr, modal.slots, reps, lams, partner, given, Mk)
+    K = np.linalg.solve(Vr.T, Wr.T).T
+    # 8. the result: complex eigenvectors, the verified closed loop, angles and subspace bases
+    Vc = _complex_eigenvectors(Vr, modal.slots, reps, partner, n)
+    cl_matched = _verify_closed_loop(A, B, K, lams, rcond)
+    angles, angles_full = _eigenvector_angles(Vc, D, Mk, given)
+    Nv_list, Nw_list = _complex_allowable_bases(subspaces, partner, lams, n, m)
 
-    # Uncontrollable modes stay in A - B K whatever K is (PBH).
+    return EigenstructureResult(
+        K=K,
+        eigenvalues=lams,
+        closed_loop_eigenvalues=cl_matched,
+        eigenvectors=Vc,
+        desired_eigenvectors=D,
+        masks=Mk,
+        specified=given.copy(),
+        angles_deg=angles,
+        angles_full_deg=angles_full,
+        V=Vr,
+        W=Wr,
+        allowable_v=Nv_list,
+        allowable_w=Nw_list,
+        condition_number=float(1 / rcond),
+    )
+
+
+def _snap_to_uncontrollable_eigenvalues(A, B, lams, partner, tol):
+    """Step 2: move each requested eigenvalue that matches an uncontrollable mode onto it (in place)."""
+    n = A.shape[0]
     unc = uncontrollable_eigenvalues(A, B, tol)
     used = np.zeros(n, dtype=bool)
     for lu in unc:
@@ -222,10 +267,10 @@ def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
             lams[partner[j]] = np.conj(lams[j])
             used[partner[j]] = True
 
-    # Representative index per mode: real eigenvalues and the +imag member.
-    reps = [i for i in range(n) if partner[i] < 0 or lams[i].imag > 0]
 
-    # Conjugate members: fold their desired vector onto the representative.
+def _fold_conjugate_requests(lams, partner, D, Mk, given, reps):
+    """Step 3: fold a conjugate member's desired vector onto its pair's representative (in place)."""
+    n = len(lams)
     for i in range(n):
         j = partner[i]
         if j >= 0 and lams[i].imag < 0 and given[i]:
@@ -247,6 +292,9 @@ def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
         if j >= 0 and given[i]:
             D[:, j], Mk[:, j], given[j] = np.conj(D[:, i]), Mk[:, i], True
 
+
+def _group_repeated_eigenvalues(lams, partner, reps):
+    """Step 4a: group the representatives of (nearly) equal eigenvalues and make them exactly equal."""
     groups = []
     for i in reps:
         for g in groups:
@@ -260,14 +308,22 @@ def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
             lams[j] = lams[g[0]]
             if partner[j] >= 0:
                 lams[partner[j]] = np.conj(lams[j])
+    return groups
 
+
+def _real_allowable_subspaces(A, B, lams, partner, reps, tol):
+    """Step 4b: per representative, the real allowable subspace ``(Sv, Sw)`` and its column count k (1 or 2)."""
     subspaces = {}
     for i in reps:
         Sv, Sw = _real_subspace(A, B, lams[i], tol)
         k = 1 if partner[i] < 0 else 2
         subspaces[i] = (Sv, Sw, k)
+    return subspaces
 
-    # Repetition limit: each copy needs its own independent eigenvector.
+
+def _check_repetition_limit(groups, subspaces, lams, B):
+    """Step 4c: each copy of a repeated eigenvalue needs its own independent eigenvector."""
+    m = B.shape[1]
     for g in groups:
         i = g[0]
         dim = subspaces[i][0].shape[1] // subspaces[i][2]
@@ -280,65 +336,36 @@ def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
                 "Fix: separate the repeated values slightly or add inputs."
             )
 
-    # Real column slots in V for each representative.
-    slots, c = {}, 0
-    for i in reps:
-        k = subspaces[i][2]
-        slots[i] = list(range(c, c + k))
-        c += k
-    Vr = np.zeros((n, n))
-    Wr = np.zeros((m, n))
-    Z = {}
-    flex = {}
-    Z0 = {}
 
-    for i in reps:
-        if not given[i]:
-            continue
-        Sv, Sw, k = subspaces[i]
-        d = D[:, i]
-        mk = Mk[:, i]
-        if k == 1:
-            target = d.real if np.all(np.abs(d[mk].imag) == 0) else None
-            if target is None:
-                raise DesignError(
-                    f"desired eigenvector #{i} for the real eigenvalue {lams[i]:.6g} "
-                    "has complex entries; give a real vector."
-                )
-            rows, tgt = np.flatnonzero(mk), target[mk]
-        else:
-            rows = np.concatenate([np.flatnonzero(mk), n + np.flatnonzero(mk)])
-            tgt = np.concatenate([d[mk].real, d[mk].imag])
-        L = Sv[rows]
-        z, _, rank, _ = np.linalg.lstsq(L, tgt, rcond=None)
-        if rank < L.shape[1]:
-            # Underdetermined: every z + Nf y fits equally well; the sweeps
-            # below use y to keep V well conditioned.
-            flex[i] = sla.null_space(L)
-        v = Sv @ z
-        if np.linalg.norm(v) <= 1e-12 * np.linalg.norm(tgt):
-            raise DesignError(
-                f"desired eigenvector #{i} ({lams[i]:.6g}) has no component in the "
-                "allowable subspace on its masked entries, so the closest "
-                "achievable vector is zero. Fix: change the desired entries or "
-                "the mask, or pass None."
-            )
-        Z[i] = Z0[i] = z
+class _ModalMatrices:
+    """The real modal matrices ``V``, ``W`` being built, with each mode's subspace coordinates ``z``."""
 
-    free = [i for i in reps if not given[i]]
+    def __init__(self, subspaces, reps, n, m):
+        self.subspaces, self.reps, self.n, self.m = subspaces, reps, n, m
+        # Real column slots in V for each representative.
+        self.slots, c = {}, 0
+        for i in reps:
+            k = subspaces[i][2]
+            self.slots[i] = list(range(c, c + k))
+            c += k
+        self.Vr = np.zeros((n, n))
+        self.Wr = np.zeros((m, n))
+        self.Z = {}
+        self.flex = {}
+        self.Z0 = {}
 
-    def fill(i):
-        Sv, Sw, k = subspaces[i]
-        z = Z[i]
+    def fill(self, i):
+        """Write mode i's vectors ``v = Sv z``, ``w = Sw z`` into its columns of V and W."""
+        Sv, Sw, k = self.subspaces[i]
+        z = self.Z[i]
         v, w = Sv @ z, Sw @ z
-        Vr[:, slots[i]] = v.reshape(k, n).T
-        Wr[:, slots[i]] = w.reshape(k, m).T
+        self.Vr[:, self.slots[i]] = v.reshape(k, self.n).T
+        self.Wr[:, self.slots[i]] = w.reshape(k, self.m).T
 
-    for i in Z:
-        fill(i)
-
-    def choose_free(i, placed):
-        Sv, Sw, k = subspaces[i]
+    def choose_free(self, i, placed):
+        """Free mode i: the direction of its subspace farthest from the span of the placed modes' vectors."""
+        n, Vr, slots, Z = self.n, self.Vr, self.slots, self.Z
+        Sv, Sw, k = self.subspaces[i]
         others = [s for j in placed if j != i for s in slots[j]]
         if others:
             Q = sla.orth(Vr[:, others])
@@ -354,11 +381,13 @@ def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
         if Z.get(i) is not None and z @ Z[i] < 0:
             z = -z
         Z[i] = z
-        fill(i)
+        self.fill(i)
 
-    def choose_flexible(i):
-        Sv, Sw, k = subspaces[i]
-        Q = sla.orth(Vr[:, [s for j in reps if j != i for s in slots[j]]])
+    def choose_flexible(self, i):
+        """Desired mode i with freedom left by its fit: use it to move away from the other vectors."""
+        n, Vr, slots, flex, Z0 = self.n, self.Vr, self.slots, self.flex, self.Z0
+        Sv, Sw, k = self.subspaces[i]
+        Q = sla.orth(Vr[:, [s for j in self.reps if j != i for s in slots[j]]])
         # Minimise the component of v inside the span of the others; the
         # ridge term stops the free entries from growing without bound.
         QS = np.vstack([Q.T @ Sv[b * n:(b + 1) * n] for b in range(k)])
@@ -382,22 +411,68 @@ def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
                 if k == 2:
                     zu = _rotate_pair(Sv, zu, n)
                 z = z + zu * (np.linalg.norm(Vi) / np.linalg.norm(Sv @ zu))
-        Z[i] = z
-        fill(i)
+        self.Z[i] = z
+        self.fill(i)
 
+
+def _fit_desired_eigenvectors(modal, D, Mk, given, lams):
+    """Step 5: each desired vector's closest achievable vector on its masked entries (least squares)."""
+    n = modal.n
+    for i in modal.reps:
+        if not given[i]:
+            continue
+        Sv, Sw, k = modal.subspaces[i]
+        d = D[:, i]
+        mk = Mk[:, i]
+        if k == 1:
+            target = d.real if np.all(np.abs(d[mk].imag) == 0) else None
+            if target is None:
+                raise DesignError(
+                    f"desired eigenvector #{i} for the real eigenvalue {lams[i]:.6g} "
+                    "has complex entries; give a real vector."
+                )
+            rows, tgt = np.flatnonzero(mk), target[mk]
+        else:
+            rows = np.concatenate([np.flatnonzero(mk), n + np.flatnonzero(mk)])
+            tgt = np.concatenate([d[mk].real, d[mk].imag])
+        L = Sv[rows]
+        z, _, rank, _ = np.linalg.lstsq(L, tgt, rcond=None)
+        if rank < L.shape[1]:
+            # Underdetermined: every z + Nf y fits equally well; the sweeps
+            # below use y to keep V well conditioned.
+            modal.flex[i] = sla.null_space(L)
+        v = Sv @ z
+        if np.linalg.norm(v) <= 1e-12 * np.linalg.norm(tgt):
+            raise DesignError(
+                f"desired eigenvector #{i} ({lams[i]:.6g}) has no component in the "
+                "allowable subspace on its masked entries, so the closest "
+                "achievable vector is zero. Fix: change the desired entries or "
+                "the mask, or pass None."
+            )
+        modal.Z[i] = modal.Z0[i] = z
+    for i in modal.Z:
+        modal.fill(i)
+
+
+def _choose_free_eigenvectors(modal, given, free_sweeps):
+    """Step 6: place the free vectors one by one, then sweep free and flexible vectors for conditioning."""
+    reps = modal.reps
+    free = [i for i in reps if not given[i]]
     placed = [i for i in reps if given[i]]
     for i in free:
-        choose_free(i, placed)
+        modal.choose_free(i, placed)
         placed.append(i)
-    if (free or flex) and len(reps) > 1:
+    if (free or modal.flex) and len(reps) > 1:
         for _ in range(int(free_sweeps)):
             for i in reps:
-                if i in flex:
-                    choose_flexible(i)
+                if i in modal.flex:
+                    modal.choose_flexible(i)
                 elif not given[i]:
-                    choose_free(i, placed)
+                    modal.choose_free(i, placed)
 
-    # Singularity check on unit-column V.
+
+def _check_independent_eigenvectors(Vr, slots, reps, lams, partner, given, Mk):
+    """Step 7: the reciprocal condition number of V with unit columns; a singular V names its eigenvectors."""
     colnorm = np.linalg.norm(Vr, axis=0)
     Vn = Vr / colnorm
     _, sv, Xh = np.linalg.svd(Vn)
@@ -418,10 +493,11 @@ def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
             "these eigenvalues different desired eigenvectors (or masks), leave one "
             "of them free (None), or move the eigenvalues apart."
         )
+    return rcond
 
-    K = np.linalg.solve(Vr.T, Wr.T).T
 
-    # Complex eigenvectors for every eigenvalue in the requested order.
+def _complex_eigenvectors(Vr, slots, reps, partner, n):
+    """Step 8a: complex eigenvectors for every eigenvalue in the requested order."""
     Vc = np.zeros((n, n), dtype=complex)
     for i in reps:
         s = slots[i]
@@ -431,7 +507,12 @@ def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
             v = Vr[:, s[0]] + 1j * Vr[:, s[1]]
             Vc[:, i] = v
             Vc[:, partner[i]] = np.conj(v)
+    return Vc
 
+
+def _verify_closed_loop(A, B, K, lams, rcond):
+    """Step 8b: the eigenvalues of A - B K, matched one-to-one to the requests and checked against them."""
+    n = A.shape[0]
     cl = np.linalg.eigvals(A - B @ K)
     r, cidx = so.linear_sum_assignment(np.abs(lams[:, None] - cl[None, :]))
     cl_matched = np.empty(n, dtype=complex)
@@ -445,7 +526,12 @@ def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
             "too ill-conditioned (or an uncontrollable mode is defective). Fix: "
             "relax the desired eigenvectors/masks or move eigenvalues apart."
         )
+    return cl_matched
 
+
+def _eigenvector_angles(Vc, D, Mk, given):
+    """Step 8c: angles between achieved and desired vectors, on the masked entries and on all entries."""
+    n = Vc.shape[0]
     angles = np.full(n, np.nan)
     angles_full = np.full(n, np.nan)
     for i in range(n):
@@ -453,7 +539,11 @@ def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
             angles[i] = eigenvector_angle_deg(Vc[:, i], D[:, i], Mk[:, i])
             dfull = np.where(np.isfinite(D[:, i]), D[:, i], 0.0)
             angles_full[i] = eigenvector_angle_deg(Vc[:, i], dfull)
+    return angles, angles_full
 
+
+def _complex_allowable_bases(subspaces, partner, lams, n, m):
+    """Step 8d: per eigenvalue, the complex bases ``N_v``, ``N_w`` of its allowable subspace."""
     Nv_list, Nw_list = [], []
     for i in range(n):
         rep = i if i in subspaces else partner[i]
@@ -463,23 +553,7 @@ def assign_eigenstructure(A, B, eigenvalues, desired_eigenvectors=None,
             Cv, Cw = Cv.conj(), Cw.conj()
         Nv_list.append(Cv)
         Nw_list.append(Cw)
-
-    return EigenstructureResult(
-        K=K,
-        eigenvalues=lams,
-        closed_loop_eigenvalues=cl_matched,
-        eigenvectors=Vc,
-        desired_eigenvectors=D,
-        masks=Mk,
-        specified=given.copy(),
-        angles_deg=angles,
-        angles_full_deg=angles_full,
-        V=Vr,
-        W=Wr,
-        allowable_v=Nv_list,
-        allowable_w=Nw_list,
-        condition_number=float(1 / rcond),
-    )
+    return Nv_list, Nw_list
 
 
 # ------------------------------------------------------ PI augmentation

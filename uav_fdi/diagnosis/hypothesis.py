@@ -136,7 +136,7 @@ class HypothesisBank:
     through ``j``'s own ``H_jj`` (the observer's exact discrete H filter, or
     the parity equation's low-pass for the throttle), and ``K_j`` is the
     other observer's discrete known-input recursion (the same arithmetic as
-    :meth:`~uav_fdi.observers.discrete.DiscreteUIDFO.step`, restricted to
+    :meth:`~uav_fdi.observers.functional.discrete.DiscreteUIDFO.step`, restricted to
     ``u``).  The throttle parity residual sees a surface fault through its
     drag: ``LP(parity_shift_j)``, from the aero model evaluated with the
     surface moved by ``r_j``.  Hypothesis 0 (healthy) is ``r`` itself.

@@ -28,7 +28,7 @@ fed-through noise.
 Batches: ``reset(n=N)`` gives the observer, filter and residual states a
 leading axis of N flights sharing one design; :meth:`ResidualGenerator.step`
 then takes ``y`` (N, 9) and ``u_expected`` (N, 6); the discrete observers'
-:meth:`~uav_fdi.observers.discrete.DiscreteUIDFO.step` takes the same batch axis.
+:meth:`~uav_fdi.observers.functional.discrete.DiscreteUIDFO.step` takes the same batch axis.
 
 Example
 -------
@@ -52,9 +52,9 @@ from uav_fdi.diagnosis.config import (DEFAULT_BANDWIDTHS_RAD_S, DEFAULT_FREE_POL
                                      DEFAULT_RESIDUAL_LOWPASS_RAD_S)
 from uav_fdi.dynamics.interface import STATE_NAMES
 from uav_fdi.errors import UserInputError
-from uav_fdi.observers.discrete import DiscreteUIDFO
-from uav_fdi.observers.two_observer import DEFAULT_GROUPS
-from uav_fdi.observers.uidfo import design_uidfo
+from uav_fdi.observers.functional.discrete import DiscreteUIDFO
+from uav_fdi.observers.functional.two_observer import DEFAULT_GROUPS
+from uav_fdi.observers.functional.uidfo import design_uidfo
 from uav_fdi.lazy import lazy_module
 
 scipy_linalg = lazy_module("scipy.linalg")
@@ -209,7 +209,7 @@ class ResidualGenerator(CorrectionInputs):
         Extra first-order low-pass on each residual (0: none); default 1 rad/s
         on the throttle only.
     tuning : {"closed-form", "fmincon"}
-        How the observers' free parameters are chosen (:mod:`uav_fdi.observers.tuning`).
+        How the observers' free parameters are chosen (:mod:`uav_fdi.observers.functional.tuning`).
     gust_decoupling : bool
         Add the gust directions to each observer's unknown inputs.
     gust_bandwidth_rad_s : float

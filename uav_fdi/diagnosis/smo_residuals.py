@@ -5,7 +5,7 @@ Same interface as :class:`uav_fdi.diagnosis.residuals.ResidualGenerator`
 ``corrected``) so that the isolation logic of :mod:`uav_fdi.diagnosis.monitor`
 runs unchanged on it.
 
-Two Edwards-Spurgeon observers (:class:`~uav_fdi.observers.smo_observer.DiscreteSMO`,
+Two Edwards-Spurgeon observers (:class:`~uav_fdi.observers.sliding_mode.observer.DiscreteSMO`,
 chapter 4 LMI design) in the paper's two-group configuration, in deviation
 coordinates about the trim, with all nine states measured (C = I):
 
@@ -64,9 +64,9 @@ from uav_fdi import defaults
 from uav_fdi.diagnosis.config import with_estimator_thresholds
 from uav_fdi.diagnosis.residuals import resolve_groups, unknown_input_matrix
 from uav_fdi.errors import ArgumentError
-from uav_fdi.observers.smo_design import design_smo
-from uav_fdi.observers.smo_observer import DiscreteSMO
-from uav_fdi.observers.two_observer import DEFAULT_GROUPS
+from uav_fdi.observers.sliding_mode.design import design_smo
+from uav_fdi.observers.sliding_mode.observer import DiscreteSMO
+from uav_fdi.observers.functional.two_observer import DEFAULT_GROUPS
 
 __all__ = ["SMOResidualGenerator", "design_group_smos", "GroupSMO", "dc_signatures_smo", "smo_diagnosis", "smo_config",
            "SMO_CALIBRATION", "DEFAULT_SMO_LOWPASS_RAD_S"]
@@ -222,7 +222,7 @@ def design_group_smos(A, B, input_names, groups=DEFAULT_GROUPS, gust_decoupling=
     C : (p, 9) array_like, optional
         Sensor matrix, default I (the flight's).
     **design_kwargs
-        Passed to :func:`~uav_fdi.observers.smo_design.design_smo` (W, V, ...).
+        Passed to :func:`~uav_fdi.observers.sliding_mode.design.design_smo` (W, V, ...).
 
     Returns
     -------

@@ -16,7 +16,7 @@ The two-group structure and the gust directions are the UIDFO's and the SMO's:
   beta only for the observer that reconstructs the throttle), so turbulence
   is reconstructed as its own input.
 
-Each observer is :class:`~uav_fdi.observers.super_twisting.DiscreteSuperTwisting`
+Each observer is :class:`~uav_fdi.observers.sliding_mode.super_twisting.DiscreteSuperTwisting`
 (the implicit super-twisting observer) on the deviation state ``dy = y - x0``
 (all nine states measured), written on the exact (zero-order-hold) discrete
 model of the step: the known part over a step is
@@ -83,9 +83,9 @@ from uav_fdi import defaults
 from uav_fdi.diagnosis.config import with_estimator_thresholds
 from uav_fdi.diagnosis.residuals import CorrectionInputs, resolve_groups, unknown_input_matrix
 from uav_fdi.dynamics.interface import STATE_NAMES
-from uav_fdi.observers.discrete import hold_matrices
-from uav_fdi.observers.super_twisting import DiscreteSuperTwisting
-from uav_fdi.observers.two_observer import DEFAULT_GROUPS
+from uav_fdi.observers.functional.discrete import hold_matrices
+from uav_fdi.observers.sliding_mode.super_twisting import DiscreteSuperTwisting
+from uav_fdi.observers.functional.two_observer import DEFAULT_GROUPS
 
 __all__ = ["SOSMResidualGenerator", "dc_signatures_sosm", "sosm_diagnosis", "sosm_config",
            "DEFAULT_SOSM_LOWPASS_RAD_S", "DEFAULT_RATE_BOUNDS", "DEFAULT_MEASUREMENT_SIGMA", "SOSM_CALIBRATION"]

@@ -1,29 +1,33 @@
-"""Observers, in three families: the UIDFO, sliding mode observers, and the robot paper's observers.
+"""Observers, in three families, one sub-package each.
 
-* the UIDFO in the special coordinate basis -- :mod:`.scb`, :mod:`.uidfo`, :mod:`.tuning`,
-  :mod:`.discrete`, :mod:`.two_observer` (re-exported below);
-* sliding mode observers -- :mod:`.smo_canonical` (canonical form), :mod:`.lmi` (the LMI regions and
-  the re-checked solve), :mod:`.smo_design` (:func:`~uav_fdi.observers.smo_design.design_smo` and the
-  robust reconstruction), :mod:`.smo_observer` (the discrete observer), :mod:`.smo_sensor`
-  (sensor-fault reconstruction), :mod:`.smo_examples` (the book's examples); imported from their
-  modules, so that the UIDFO's names do not load cvxpy;
-* super-twisting and the robot paper's observers -- :mod:`.super_twisting`, :mod:`.robot_observers`
-  (re-exported below);
-* :mod:`.system_file` -- the ``--system`` JSON files of ``uav-fdi design``.
+* :mod:`.functional` -- the unknown input decoupled functional observers (UIDFO) of the UAV
+  paper, in the special coordinate basis: :mod:`~.functional.scb` (the basis, invariant zeros),
+  :mod:`~.functional.uidfo` (the design), :mod:`~.functional.tuning` (its free parameters),
+  :mod:`~.functional.discrete` (the discrete observer a flight runs), :mod:`~.functional.two_observer`
+  (the two-observer bank);
+* :mod:`.sliding_mode` -- sliding mode observers after C. P. Tan's thesis:
+  :mod:`~.sliding_mode.canonical` (canonical form), :mod:`~.sliding_mode.lmi` (pole regions, the
+  re-checked LMI solve), :mod:`~.sliding_mode.design` (the chapter 4 design :func:`design_smo`),
+  :mod:`~.sliding_mode.robust_reconstruction` (the chapter 6 robust fault reconstruction),
+  :mod:`~.sliding_mode.observer` (the discrete observer), :mod:`~.sliding_mode.sensor` (sensor-fault
+  reconstruction), :mod:`~.sliding_mode.examples` (the thesis' examples), and
+  :mod:`~.sliding_mode.super_twisting` (the implicit super-twisting observer of the UAV's SOSM
+  estimator);
+* :mod:`.robot` -- the detection, neural-network, super-twisting and NSOSM observers of the robot
+  fault-diagnosis paper (PUMA560), in :mod:`~.robot.fault_observers`.
 
-Public names re-exported from the submodules (imported on first use):
+Public names re-exported here (imported on first use, so that importing one module, e.g. the
+discrete UIDFO in a flight, does not load the design tools; the sliding mode design names are
+imported from :mod:`.sliding_mode`, so that the UIDFO's names do not load cvxpy):
 
-* :mod:`.scb` -- :func:`special_coordinate_basis`, :class:`SCB`,
-  :func:`invariant_zeros_ab08nd`
-* :mod:`.uidfo` -- :func:`design_uidfo`, :class:`UIDFODesign`
-* :mod:`.tuning` -- :func:`closed_form_tuning`, :func:`fmincon_tuning`,
-  :class:`TuningResult`
-* :mod:`.discrete` -- :class:`DiscreteUIDFO`, :func:`run_discrete_uidfo`
-* :mod:`.two_observer` -- :func:`design_two_observers`,
-  :class:`TwoObserverDesign`, :class:`DiscreteTwoObserver`
-* :mod:`.robot_observers` -- the robot fault-diagnosis paper's :class:`DetectionObserver`,
-  :class:`NNObserver`, :class:`SuperTwistingObserver`, :class:`NSOSMObserver`
-* :mod:`.super_twisting` -- :class:`DiscreteSuperTwisting` (implicit discretisation,
+* from :mod:`.functional` -- :func:`special_coordinate_basis`, :class:`SCB`,
+  :func:`invariant_zeros_ab08nd`, :func:`design_uidfo`, :class:`UIDFODesign`,
+  :func:`closed_form_tuning`, :func:`fmincon_tuning`, :class:`TuningResult`,
+  :class:`DiscreteUIDFO`, :func:`run_discrete_uidfo`, :func:`design_two_observers`,
+  :class:`TwoObserverDesign`, :class:`DiscreteTwoObserver`, ...
+* from :mod:`.robot` -- :class:`DetectionObserver`, :class:`NNObserver`,
+  :class:`SuperTwistingObserver`, :class:`NSOSMObserver`
+* from :mod:`.sliding_mode` -- :class:`DiscreteSuperTwisting` (implicit discretisation,
   the UAV's SOSM estimator), :func:`implicit_super_twisting`, :func:`levant_gains`
 
 Example
@@ -38,42 +42,42 @@ Example
 import importlib
 
 #: Where each public name lives; imported on first use (PEP 562), so that importing one submodule, e.g.
-#: ``uav_fdi.observers.discrete`` in a flight, does not load the design tools (scipy.signal, cvxpy).
+#: ``uav_fdi.observers.functional.discrete`` in a flight, does not load the design tools (scipy.signal, cvxpy).
 _SOURCES = {
-    "SCB": "scb",
-    "invariant_zeros_ab08nd": "scb",
-    "match_eigenvalues": "scb",
-    "observability_staircase": "scb",
-    "special_coordinate_basis": "scb",
-    "TuningResult": "tuning",
-    "closed_form_tuning": "tuning",
-    "desired_eigenvalues": "tuning",
-    "fmincon_tuning": "tuning",
-    "tuning_cost": "tuning",
-    "DEFAULT_FREE_POLE": "uidfo",
-    "UIDFODesign": "uidfo",
-    "design_uidfo": "uidfo",
-    "free_pole_gain": "uidfo",
-    "DiscreteUIDFO": "discrete",
-    "discrete_uidfo_statespace": "discrete",
-    "hold_matrices": "discrete",
-    "run_discrete_uidfo": "discrete",
-    "DetectionObserver": "robot_observers",
-    "NNObserver": "robot_observers",
-    "NSOSMObserver": "robot_observers",
-    "SuperTwistingObserver": "robot_observers",
-    "DiscreteSuperTwisting": "super_twisting",
-    "implicit_super_twisting": "super_twisting",
-    "levant_gains": "super_twisting",
-    "DEFAULT_GROUPS": "two_observer",
-    "INPUT_NAMES": "two_observer",
-    "STATE_NAMES": "two_observer",
-    "DiscreteTwoObserver": "two_observer",
-    "TwoObserverDesign": "two_observer",
-    "aerosonde_like_linear_model": "two_observer",
-    "design_two_observers": "two_observer",
-    "resolve_inputs": "two_observer",
-    "sensor_matrix": "two_observer",
+    "SCB": "uav_fdi.observers.functional.scb",
+    "invariant_zeros_ab08nd": "uav_fdi.observers.functional.scb",
+    "match_eigenvalues": "uav_fdi.observers.functional.scb",
+    "observability_staircase": "uav_fdi.observers.functional.scb",
+    "special_coordinate_basis": "uav_fdi.observers.functional.scb",
+    "TuningResult": "uav_fdi.observers.functional.tuning",
+    "closed_form_tuning": "uav_fdi.observers.functional.tuning",
+    "desired_eigenvalues": "uav_fdi.observers.functional.tuning",
+    "fmincon_tuning": "uav_fdi.observers.functional.tuning",
+    "tuning_cost": "uav_fdi.observers.functional.tuning",
+    "DEFAULT_FREE_POLE": "uav_fdi.observers.functional.uidfo",
+    "UIDFODesign": "uav_fdi.observers.functional.uidfo",
+    "design_uidfo": "uav_fdi.observers.functional.uidfo",
+    "free_pole_gain": "uav_fdi.observers.functional.uidfo",
+    "DiscreteUIDFO": "uav_fdi.observers.functional.discrete",
+    "discrete_uidfo_statespace": "uav_fdi.observers.functional.discrete",
+    "hold_matrices": "uav_fdi.observers.functional.discrete",
+    "run_discrete_uidfo": "uav_fdi.observers.functional.discrete",
+    "DetectionObserver": "uav_fdi.observers.robot.fault_observers",
+    "NNObserver": "uav_fdi.observers.robot.fault_observers",
+    "NSOSMObserver": "uav_fdi.observers.robot.fault_observers",
+    "SuperTwistingObserver": "uav_fdi.observers.robot.fault_observers",
+    "DiscreteSuperTwisting": "uav_fdi.observers.sliding_mode.super_twisting",
+    "implicit_super_twisting": "uav_fdi.observers.sliding_mode.super_twisting",
+    "levant_gains": "uav_fdi.observers.sliding_mode.super_twisting",
+    "DEFAULT_GROUPS": "uav_fdi.observers.functional.two_observer",
+    "INPUT_NAMES": "uav_fdi.observers.functional.two_observer",
+    "STATE_NAMES": "uav_fdi.observers.functional.two_observer",
+    "DiscreteTwoObserver": "uav_fdi.observers.functional.two_observer",
+    "TwoObserverDesign": "uav_fdi.observers.functional.two_observer",
+    "aerosonde_like_linear_model": "uav_fdi.observers.functional.two_observer",
+    "design_two_observers": "uav_fdi.observers.functional.two_observer",
+    "resolve_inputs": "uav_fdi.observers.functional.two_observer",
+    "sensor_matrix": "uav_fdi.observers.functional.two_observer",
 }
 
 __all__ = [
@@ -91,7 +95,7 @@ __all__ = [
 
 def __getattr__(name):
     if name in _SOURCES:
-        value = getattr(importlib.import_module(f"uav_fdi.observers.{_SOURCES[name]}"), name)
+        value = getattr(importlib.import_module(_SOURCES[name]), name)
         globals()[name] = value
         return value
     raise AttributeError(f"module 'uav_fdi.observers' has no attribute {name!r}")

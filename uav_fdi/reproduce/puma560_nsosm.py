@@ -9,7 +9,7 @@ NSOSM's network are switched on.  The SOSM and NSOSM run throughout.
 Integration: fixed step ``dt = 1e-4 s`` (the paper's "sampling time"); the plant by explicit
 Euler (Simulink's fixed-step ``ode1``) with the torque held over the step; the controller and
 the observers run at the same 10 kHz, the observers as described in
-:mod:`uav_fdi.observers.robot_observers`.
+:mod:`uav_fdi.observers.robot.fault_observers`.
 Nothing is random except the network's initial hidden weights, drawn from a fixed seed.
 Several cases (fault-free, phi1, phi2) run together along a leading batch axis.
 
@@ -29,7 +29,7 @@ import math
 
 import numpy as np
 
-from uav_fdi.observers.robot_observers import (DetectionObserver, NNObserver, NSOSMObserver,
+from uav_fdi.observers.robot.fault_observers import (DetectionObserver, NNObserver, NSOSMObserver,
                                                SuperTwistingObserver, sosm_max_rate)
 from uav_fdi.robots.puma560 import FAULTS, Friction, Puma560, computed_torque, desired_trajectory
 

@@ -14,8 +14,8 @@ Example
 
 import numpy as np
 
-from uav_fdi.observers.discrete import hold_matrices
-from uav_fdi.observers.smo_design import Disc, Sector, Strip
+from uav_fdi.observers.functional.discrete import hold_matrices
+from uav_fdi.observers.sliding_mode.lmi import Disc, Sector, Strip
 
 __all__ = [
     'AC_A',

@@ -82,7 +82,7 @@ def parse_region(option, text):
     >>> parse_region("--sliding-region", "strip:-inf,-2")
     Strip(lower=-inf, upper=-2.0)
     """
-    from uav_fdi.observers.smo_design import Disc, Sector, Strip
+    from uav_fdi.observers.sliding_mode.lmi import Disc, Sector, Strip
 
     kind, _, rest = str(text).partition(":")
     kind = kind.strip().lower()
@@ -233,6 +233,43 @@ def load_system(*, trim=None, backend=None, system=None, airspeed_mps=None, alti
     args = SimpleNamespace(trim=trim, backend=backend, system=system, airspeed_mps=airspeed_mps, altitude_m=altitude_m,
                            unknown_inputs=unknown_inputs, G_columns=G_columns, measured_states=measured_states,
                            method=method)
+    # 1. exactly one model source
+    _check_model_source(args)
+    # 2. the model: A, B (C, G) and the names from the source
+    data, G, g_key = None, None, "G"
+    if args.system:
+        data, A, B, C, G, g_key, input_names, state_names = _read_system_json(args)
+    elif args.trim:
+        A, B, C, input_names, state_names = _read_trim_json(args.trim)
+    else:
+        A, B, C, input_names, state_names = _trim_on_backend(args)
+    # 3. shapes and names checked, default names; the measured outputs C
+    n = A.shape[0]
+    input_names, state_names = _check_shapes_and_names(A, B, input_names, state_names)
+    C = _output_matrix(args, C, state_names, n)
+    out = {"A": A, "B": B, "C": C, "state_names": state_names, "input_names": input_names}
+    if args.system and getattr(args, "method", "uidfo") == "smo":
+        out.update(_smo_weights(data, n, C.shape[0]))
+    # 4. the observers asked for: one (G given, or chosen among B's columns) or the two of the paper
+    if G is not None:
+        if G.shape[0] != n:
+            raise UserInputError(f"--system: {g_key!r} must have {n} rows like A, got shape {G.shape}")
+        out.update(mode="one", G=G, B_known=B, estimated=[f"d{i}" for i in range(G.shape[1])],
+                   known=input_names)
+        return out
+    if args.unknown_inputs or args.G_columns:
+        out.update(_one_observer_from_columns(args, B, input_names))
+        return out
+    if B.shape[1] != 6:
+        raise UserInputError(
+            f"the two-observer configuration needs the 6 aircraft inputs, B has {B.shape[1]} "
+            "columns; choose the estimated inputs with --unknown-inputs")
+    out["mode"] = "two"
+    return out
+
+
+def _check_model_source(args):
+    """Step 1: exactly one of --trim, --backend and --system, and not both ways of choosing the unknown inputs."""
     sources = [s for s in ("trim", "backend", "system") if getattr(args, s, None)]
     if len(sources) != 1:
         raise UserInputError(
@@ -240,54 +277,64 @@ def load_system(*, trim=None, backend=None, system=None, airspeed_mps=None, alti
             f"[--altitude-m H], or --system FILE.json (got {len(sources)})")
     if args.unknown_inputs and args.G_columns:
         raise UserInputError("design: give --unknown-inputs or --G-columns, not both")
-    G = None
-    if args.system:
-        data = read_json_object("--system", args.system)
-        extra = sorted(set(data) - set(SYSTEM_KEYS))
-        if extra:
-            raise UserInputError(f"--system: unknown key(s) {', '.join(map(repr, extra))}; allowed: "
-                                 f"{', '.join(SYSTEM_KEYS)} (see `uav-fdi design --help`)")
-        for k in ("input_names", "state_names"):
-            v = data.get(k)
-            if v is not None and not (isinstance(v, list) and all(isinstance(x, str) for x in v)
-                                      and len(v) <= MAX_DIM):
-                raise UserInputError(f"--system: {k!r} must be a list of at most {MAX_DIM} strings, got {v!r}"[:300])
-        A = json_matrix("--system", data, "A")
-        B = json_matrix("--system", data, "B", required=False)
-        C = json_matrix("--system", data, "C", required=False)
-        if "G" in data and "M" in data:
-            raise UserInputError("--system: the JSON gives both 'G' and 'M' (the same unknown-input "
-                                 "matrix); keep one of them")
-        g_key = "M" if "M" in data else "G"
-        G = json_matrix("--system", data, g_key, required=False)
-        n = A.shape[0]
-        if B is None:
-            B = np.zeros((n, 0))
-        input_names = list(data.get("input_names", [f"u{i}" for i in range(B.shape[1])]))
-        state_names = list(data.get("state_names", [f"x{i}" for i in range(n)]))
-        if G is None and not (args.unknown_inputs or args.G_columns):
-            raise UserInputError(
-                "--system: the JSON has no 'G' (or 'M'); add G or choose unknown inputs with "
-                "--unknown-inputs NAMES or --G-columns I,J")
-        if G is not None and (args.unknown_inputs or args.G_columns):
-            raise UserInputError("--system: the JSON gives G; drop --unknown-inputs/--G-columns "
-                                 "or remove G from the file")
-    elif args.trim:
-        data = read_json_object("--trim", args.trim)
-        A = json_matrix("--trim", data, "A")
-        B = json_matrix("--trim", data, "B")
-        C = None
-        input_names = list(data.get("input_names", []))
-        state_names = list(data.get("state_names", []))
-    else:
-        if args.airspeed_mps is None:
-            raise UserInputError("--backend needs --airspeed-mps V (and optionally --altitude-m H)")
-        from uav_fdi.linear.linearize import trim_and_linearize
 
-        res = trim_and_linearize(backend=args.backend, airspeed_mps=args.airspeed_mps,
-                                 altitude_m=100.0 if args.altitude_m is None else args.altitude_m)
-        A, B, C = res.A, res.B, None
-        input_names, state_names = list(res.input_names), list(res.state_names)
+
+def _read_system_json(args):
+    """Step 2, --system: the checked keys, names and matrices of a system JSON (``G`` or ``M`` optional)."""
+    data = read_json_object("--system", args.system)
+    extra = sorted(set(data) - set(SYSTEM_KEYS))
+    if extra:
+        raise UserInputError(f"--system: unknown key(s) {', '.join(map(repr, extra))}; allowed: "
+                             f"{', '.join(SYSTEM_KEYS)} (see `uav-fdi design --help`)")
+    for k in ("input_names", "state_names"):
+        v = data.get(k)
+        if v is not None and not (isinstance(v, list) and all(isinstance(x, str) for x in v)
+                                  and len(v) <= MAX_DIM):
+            raise UserInputError(f"--system: {k!r} must be a list of at most {MAX_DIM} strings, got {v!r}"[:300])
+    A = json_matrix("--system", data, "A")
+    B = json_matrix("--system", data, "B", required=False)
+    C = json_matrix("--system", data, "C", required=False)
+    if "G" in data and "M" in data:
+        raise UserInputError("--system: the JSON gives both 'G' and 'M' (the same unknown-input "
+                             "matrix); keep one of them")
+    g_key = "M" if "M" in data else "G"
+    G = json_matrix("--system", data, g_key, required=False)
+    n = A.shape[0]
+    if B is None:
+        B = np.zeros((n, 0))
+    input_names = list(data.get("input_names", [f"u{i}" for i in range(B.shape[1])]))
+    state_names = list(data.get("state_names", [f"x{i}" for i in range(n)]))
+    if G is None and not (args.unknown_inputs or args.G_columns):
+        raise UserInputError(
+            "--system: the JSON has no 'G' (or 'M'); add G or choose unknown inputs with "
+            "--unknown-inputs NAMES or --G-columns I,J")
+    if G is not None and (args.unknown_inputs or args.G_columns):
+        raise UserInputError("--system: the JSON gives G; drop --unknown-inputs/--G-columns "
+                             "or remove G from the file")
+    return data, A, B, C, G, g_key, input_names, state_names
+
+
+def _read_trim_json(path):
+    """Step 2, --trim: A, B and the names of a trim JSON."""
+    data = read_json_object("--trim", path)
+    A = json_matrix("--trim", data, "A")
+    B = json_matrix("--trim", data, "B")
+    return A, B, None, list(data.get("input_names", [])), list(data.get("state_names", []))
+
+
+def _trim_on_backend(args):
+    """Step 2, --backend: trim and linearise on the back-end at the flight condition."""
+    if args.airspeed_mps is None:
+        raise UserInputError("--backend needs --airspeed-mps V (and optionally --altitude-m H)")
+    from uav_fdi.linear.linearize import trim_and_linearize
+
+    res = trim_and_linearize(backend=args.backend, airspeed_mps=args.airspeed_mps,
+                             altitude_m=100.0 if args.altitude_m is None else args.altitude_m)
+    return res.A, res.B, None, list(res.input_names), list(res.state_names)
+
+
+def _check_shapes_and_names(A, B, input_names, state_names):
+    """Step 3: A square, B with A's rows, one name per input and state (default names if none)."""
     n = A.shape[0]
     if A.shape != (n, n):
         raise UserInputError(f"A must be square, got shape {A.shape}")
@@ -302,48 +349,41 @@ def load_system(*, trim=None, backend=None, system=None, airspeed_mps=None, alti
                              "columns of B")
     if len(state_names) != n:
         raise UserInputError(f"state_names has {len(state_names)} names for {n} states")
+    return input_names, state_names
+
+
+def _output_matrix(args, C, state_names, n):
+    """Step 3: C from the JSON, from --measured-states, or the identity."""
     if args.measured_states:
         if C is not None:
             raise UserInputError("--measured-states: the system JSON already gives C; "
                                  "drop one of them")
-        from uav_fdi.observers.two_observer import sensor_matrix
+        from uav_fdi.observers.functional.two_observer import sensor_matrix
 
         C = sensor_matrix(csv_names(args.measured_states), state_names)
     if C is None:
         C = np.eye(n)
     if C.shape[1] != n:
         raise UserInputError(f"C must have {n} columns like A, got shape {C.shape}")
-    out = {"A": A, "B": B, "C": C, "state_names": state_names, "input_names": input_names}
-    if args.system and getattr(args, "method", "uidfo") == "smo":
-        out.update(_smo_weights(data, n, C.shape[0]))
-    if G is not None:
-        if G.shape[0] != n:
-            raise UserInputError(f"--system: {g_key!r} must have {n} rows like A, got shape {G.shape}")
-        out.update(mode="one", G=G, B_known=B, estimated=[f"d{i}" for i in range(G.shape[1])],
-                   known=input_names)
-        return out
-    if args.unknown_inputs or args.G_columns:
-        from uav_fdi.observers.two_observer import resolve_inputs
+    return C
 
-        if args.unknown_inputs:
-            cols = resolve_inputs(csv_names(args.unknown_inputs), input_names)
-        else:
-            try:
-                cols = resolve_inputs([int(c) for c in csv_names(args.G_columns)], input_names)
-            except ValueError:
-                raise UserInputError(f"--G-columns: expected integers like 0,1,3, got "
-                                     f"{args.G_columns!r}") from None
-        known = [i for i in range(B.shape[1]) if i not in cols]
-        out.update(mode="one", G=B[:, cols], B_known=B[:, known],
-                   estimated=[input_names[i] for i in cols],
-                   known=[input_names[i] for i in known])
-        return out
-    if B.shape[1] != 6:
-        raise UserInputError(
-            f"the two-observer configuration needs the 6 aircraft inputs, B has {B.shape[1]} "
-            "columns; choose the estimated inputs with --unknown-inputs")
-    out["mode"] = "two"
-    return out
+
+def _one_observer_from_columns(args, B, input_names):
+    """Step 4: one observer whose unknown inputs are B's columns named by --unknown-inputs or --G-columns."""
+    from uav_fdi.observers.functional.two_observer import resolve_inputs
+
+    if args.unknown_inputs:
+        cols = resolve_inputs(csv_names(args.unknown_inputs), input_names)
+    else:
+        try:
+            cols = resolve_inputs([int(c) for c in csv_names(args.G_columns)], input_names)
+        except ValueError:
+            raise UserInputError(f"--G-columns: expected integers like 0,1,3, got "
+                                 f"{args.G_columns!r}") from None
+    known = [i for i in range(B.shape[1]) if i not in cols]
+    return dict(mode="one", G=B[:, cols], B_known=B[:, known],
+                estimated=[input_names[i] for i in cols],
+                known=[input_names[i] for i in known])
 
 
 #: The ``--system`` JSON of ``--method smo-robust``.

@@ -22,8 +22,8 @@ import numpy as np
 
 from uav_fdi import defaults
 from uav_fdi.errors import UserInputError
-from uav_fdi.observers.discrete import DiscreteUIDFO
-from uav_fdi.observers.uidfo import design_uidfo
+from uav_fdi.observers.functional.discrete import DiscreteUIDFO
+from uav_fdi.observers.functional.uidfo import design_uidfo
 
 __all__ = [
     "STATE_NAMES",

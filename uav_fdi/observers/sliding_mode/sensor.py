@@ -5,8 +5,8 @@ equation, so the observers of chapters 4 and 6 cannot reconstruct it directly.
 The thesis filters a signal so that ``f_o`` becomes the *actuator* fault of a
 fictitious (augmented) system ``(A_a, M_a, C_a)`` with a measurable output;
 any actuator-fault sliding mode observer of that system (chapter 4
-:func:`~uav_fdi.observers.smo_design.design_smo`, or the robust chapter 6
-:func:`~uav_fdi.observers.smo_design.design_smo_robust`) then reconstructs
+:func:`~uav_fdi.observers.sliding_mode.design.design_smo`, or the robust chapter 6
+:func:`~uav_fdi.observers.sliding_mode.robust_reconstruction.design_smo_robust`) then reconstructs
 ``f_o`` by its usual map ``f_hat = R P0^{-1} nu_eq``.
 
 Three augmentations (notes §1.7-§1.10):
@@ -56,8 +56,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from uav_fdi.errors import DesignError
-from uav_fdi.observers.discrete import hold_matrices
-from uav_fdi.observers.scb import as_matrix
+from uav_fdi.observers.functional.discrete import hold_matrices
+from uav_fdi.observers.functional.scb import as_matrix
 
 __all__ = ["AugmentedSystem", "SlidingCoordinates", "augment_single", "augment_secondary",
            "augment_filtered_once", "sliding_coordinates", "filter_matrix", "filter_signals",
@@ -276,7 +276,7 @@ def sliding_coordinates(design, Q=None):
 
     Example
     -------
-    >>> from uav_fdi.observers.smo_design import design_smo
+    >>> from uav_fdi.observers.sliding_mode.design import design_smo
     >>> A = np.array([[-1.0, 1.0, 0.0], [0.0, -2.0, 1.0], [0.0, 0.0, -3.0]])
     >>> C = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
     >>> d = design_smo(A, [[0.0], [0.0], [1.0]], C)
@@ -322,7 +322,7 @@ def augment_secondary(primary, F, A_f1, A_f2, Q=None):
 
     Example
     -------
-    >>> from uav_fdi.observers.smo_design import design_smo
+    >>> from uav_fdi.observers.sliding_mode.design import design_smo
     >>> A = np.array([[-1.0, 1.0, 0.0], [0.0, -2.0, 1.0], [0.0, 0.0, -3.0]])
     >>> C = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
     >>> aug = augment_secondary(design_smo(A, [[0.0], [0.0], [1.0]], C), np.eye(2), 2.0, 15.0)
@@ -367,7 +367,7 @@ def augment_filtered_once(primary, F, A_f4, Q=None):
 
     Example
     -------
-    >>> from uav_fdi.observers.smo_design import design_smo
+    >>> from uav_fdi.observers.sliding_mode.design import design_smo
     >>> A = np.array([[-1.0, 1.0, 0.0], [0.0, -2.0, 1.0], [0.0, 0.0, -3.0]])
     >>> C = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
     >>> aug = augment_filtered_once(design_smo(A, [[0.0], [0.0], [1.0]], C), np.eye(2), 5.0)
@@ -394,7 +394,7 @@ def filter_signals(S, A_f, h, z0=None):
     """Run the filter ``z' = -A_f z + A_f s`` over samples ``S`` (row k at t = k h).
 
     Discretised exactly with the matrix exponential, ``s`` linear between
-    samples (first-order hold, :func:`~uav_fdi.observers.discrete.hold_matrices`).
+    samples (first-order hold, :func:`~uav_fdi.observers.functional.discrete.hold_matrices`).
 
     Parameters
     ----------
@@ -432,7 +432,7 @@ def design_sensor_smo_robust(A, C, F, Q, B=None, *, A_f3=10.0, R=None, **kwargs)
     """Robust sensor fault reconstruction by the single observer (§6.5, (6.63)-(6.64)).
 
     Augments with :func:`augment_single` and designs the chapter 6 observer
-    of the augmented system (:func:`~uav_fdi.observers.smo_design.design_smo_robust`);
+    of the augmented system (:func:`~uav_fdi.observers.sliding_mode.robust_reconstruction.design_smo_robust`);
     its reconstruction map gives ``f_o`` from the augmented observer's
     ``P0^{-1} nu_eq`` when it is fed the filtered outputs ``z``
     (:func:`filter_signals`).
@@ -463,7 +463,7 @@ def design_sensor_smo_robust(A, C, F, Q, B=None, *, A_f3=10.0, R=None, **kwargs)
     >>> d.method, aug.A.shape
     ('ch6', (6, 6))
     """
-    from uav_fdi.observers.smo_design import design_smo_robust
+    from uav_fdi.observers.sliding_mode.robust_reconstruction import design_smo_robust
 
     aug = augment_single(A, C, F, A_f3, B=B, Q=Q, R=R)
     z = sensor_invariant_zeros(A, C, aug.F)

@@ -33,8 +33,8 @@ import numpy as np
 
 from uav_fdi import defaults
 from uav_fdi.errors import DesignError, UserInputError
-from uav_fdi.observers.scb import SCB, as_matrix, match_eigenvalues, special_coordinate_basis
-from uav_fdi.observers.tuning import TuningResult, closed_form_tuning, fmincon_tuning
+from uav_fdi.observers.functional.scb import SCB, as_matrix, match_eigenvalues, special_coordinate_basis
+from uav_fdi.observers.functional.tuning import TuningResult, closed_form_tuning, fmincon_tuning
 from uav_fdi.lazy import lazy_module
 
 sla = lazy_module("scipy.linalg")
@@ -311,7 +311,7 @@ def design_uidfo(A, G, C, B_known=None, *, bandwidth_rad_s=defaults.STANDALONE_U
         are placed at ``-bandwidth`` (default
         :data:`uav_fdi.defaults.STANDALONE_UIDFO_BANDWIDTH_RAD_S` = 1000 rad/s, the paper's anchor).
     tuning : {"closed-form", "fmincon"}
-        How F_d and P_d are chosen (see :mod:`uav_fdi.observers.tuning`).
+        How F_d and P_d are chosen (see :mod:`uav_fdi.observers.functional.tuning`).
         Ignored if both ``F_d`` and ``P_d`` are given.
     f : float, optional
         ``F_d = f I`` of the closed-form tuning (default ``max(lambda)/1000``).
@@ -351,21 +351,55 @@ def design_uidfo(A, G, C, B_known=None, *, bandwidth_rad_s=defaults.STANDALONE_U
     >>> np.round(d.error_eigenvalues.real, 6).tolist()
     [-50.0, -5.0]
     """
+    A, G, C, B_known = _check_system(A, G, C, B_known)
+    if not (np.isfinite(gamma) and gamma > 0):
+        raise UserInputError(f"gamma must be positive and finite, got {gamma}")
+    # step 1: the special coordinate basis, condition (i) checked there, condition (ii) here
+    scb = special_coordinate_basis(A, G, C, rtol=rtol, zero_margin=zero_margin)
+    q = scb.dims["d"]
+    normA = max(sla.norm(A, 2), 1e-300)
+    _check_condition_ii(scb, normA)
+    # step 2: free poles of x_b and the x_d gain
+    K_b, poles, Ab_hat = _free_pole_block(scb, K_b, free_poles)
+    # step 4 (the paper's modification): F_d and P_d from the tuning
+    tun, Q_d = _tune_x_d_block(scb, F_d, P_d, tuning, bandwidth_rad_s, f, gamma, fmincon_options)
+    F_d, P_d = tun.F_d, tun.P_d
+    # step 3 (real variant): the Sylvester equations, T_bar, F_bar, L_bar
+    T_bar, F_ab, F_bar, L_bar, V_dd = _sylvester_step(scb, F_d, K_b, Ab_hat, C.shape[0])
+    # steps 5-6: the Lyapunov matrix P_bar and its certificate
+    P_bar, Q_bar, alpha, cert = _lyapunov_step(F_ab, F_bar, F_d, P_d, Q_d, V_dd, alpha)
+    # steps 7-8: N and W, and every gain back in the original coordinates
+    F, T, L, N, W, W_scb, P, Q = _original_coordinates(scb, C, T_bar, F_bar, L_bar, P_bar, Q_bar)
+
+    TG = T @ G
+    residuals = _identity_residuals(A, C, scb, F, T, L, N, W, W_scb, P, Q, TG, normA)
+    err_eigs = sla.eigvals(F - gamma * TG @ N)
+    design = UIDFODesign(
+        A=A, G=G, C=C, B_known=B_known, scb=scb, F=F, T=T, L=L, N=N, W=W, P=P, Q=Q,
+        gamma=float(gamma), tuning=tun, K_b=K_b, free_poles=np.asarray(poles), alpha=alpha,
+        certificate=cert, error_eigenvalues=err_eigs, H0=np.zeros((q, q)), J=0.0,
+        residuals=residuals,
+        estimated_names=list(estimated_names) if estimated_names else [f"d{i}" for i in range(q)],
+        known_names=(list(known_names) if known_names is not None
+                     else [f"u{i}" for i in range(B_known.shape[1])]))
+    _dc_gain_and_cost(design, tun, q)
+    return design
+
+
+def _check_system(A, G, C, B_known):
+    """The matrices of ``x' = A x + B_known u + G d, y = C x`` as float arrays of consistent shapes."""
     A = as_matrix("A", A)
     n = A.shape[0]
     G = as_matrix("G", G, rows=n, cols=None if np.ndim(G) == 2 else 1)
     C = as_matrix("C", C, cols=n)
     B_known = (np.zeros((n, 0)) if B_known is None
                else as_matrix("B_known", B_known, rows=n, cols=None if np.ndim(B_known) == 2 else 1))
-    if not (np.isfinite(gamma) and gamma > 0):
-        raise UserInputError(f"gamma must be positive and finite, got {gamma}")
-    scb = special_coordinate_basis(A, G, C, rtol=rtol, zero_margin=zero_margin)
-    dims = scb.dims
-    q = dims["d"]
-    b = scb.blocks
-    normA = max(sla.norm(A, 2), 1e-300)
+    return A, G, C, B_known
 
-    # condition (ii): non-stable zeros must not reach the outputs
+
+def _check_condition_ii(scb, normA):
+    """Condition (ii): the invariant zeros that are not stable must not reach the outputs."""
+    b, dims = scb.blocks, scb.dims
     E_np = np.hstack([b["E_da_zero"], b["E_da_plus"]])
     if E_np.size and sla.norm(E_np, 2) > 1e-7 * normA:
         bad = scb.invariant_zeros[dims["a_minus"]:]
@@ -376,7 +410,10 @@ def design_uidfo(A, G, C, B_known=None, *, bandwidth_rad_s=defaults.STANDALONE_U
             f"(||E_da^+|| = {sla.norm(E_np, 2):.3g}); they would be eigenvalues of F. "
             "Measure other outputs, estimate other inputs, or move the zero")
 
-    # step 2: free poles of x_b and the x_d gain
+
+def _free_pole_block(scb, K_b, free_poles):
+    """Step 2: the x_b output-injection gain ``K_b``, its poles and ``A_bb - K_b C_b``."""
+    b, dims = scb.blocks, scb.dims
     A_bb, C_b = b["A_bb"], b["C_b"]
     if K_b is None:
         K_b, poles = free_pole_gain(A_bb, C_b, free_poles)
@@ -385,15 +422,18 @@ def design_uidfo(A, G, C, B_known=None, *, bandwidth_rad_s=defaults.STANDALONE_U
         poles = sla.eigvals(A_bb - K_b @ C_b)
         if np.any(poles.real >= 0):
             raise DesignError(f"K_b: A_bb - K_b C_b must be Hurwitz, eigenvalues {poles.tolist()}")
-    Ab_hat = A_bb - K_b @ C_b
+    return K_b, poles, A_bb - K_b @ C_b
 
-    # step 4 (the paper's modification): F_d and P_d from the tuning
+
+def _tune_x_d_block(scb, F_d, P_d, tuning, bandwidth_rad_s, f, gamma, fmincon_options):
+    """Step 4: the tuning of the x_d block (``F_d``, ``P_d``) and ``Q_d``, with the Lyapunov checks."""
+    q = scb.dims["d"]
     if (F_d is None) != (P_d is None):
         raise UserInputError("F_d and P_d must be given together (or neither)")
     if F_d is not None:
         F_d = as_matrix("F_d", F_d, rows=q, cols=q)
         P_d = as_matrix("P_d", P_d, rows=q, cols=q)
-        from uav_fdi.observers.tuning import _result, desired_eigenvalues
+        from uav_fdi.observers.functional.tuning import _result, desired_eigenvalues
         tun = _result("given", F_d, P_d, scb.Gamma3, desired_eigenvalues(bandwidth_rad_s, q),
                       gamma, {})
     elif tuning == "closed-form":
@@ -412,8 +452,13 @@ def design_uidfo(A, G, C, B_known=None, *, bandwidth_rad_s=defaults.STANDALONE_U
     if np.min(sla.eigvalsh(Q_d)) <= 0:
         raise DesignError("Q_d = -(P_d F_d + F_d^T P_d) must be positive definite (Lyapunov, "
                           "step 4); choose F_d = f I or a P_d that commutes better with F_d")
+    return tun, Q_d
 
-    # step 3 (real variant): F_ab = blkdiag(A_aa^-, A_b_hat), V_a = V_b = V_d = I
+
+def _sylvester_step(scb, F_d, K_b, Ab_hat, p):
+    """Step 3: ``F_ab = blkdiag(A_aa^-, A_b_hat)``, the Sylvester solutions ``V_dd`` and ``T_bar, F_bar, L_bar``."""
+    b, dims, s = scb.blocks, scb.dims, scb.slices
+    n, q = scb.A_bar.shape[0], dims["d"]
     nam, nb = dims["a_minus"], dims["b"]
     A_m = b["A_aa_minus"]
     F_ab = sla.block_diag(A_m, Ab_hat) if (nam + nb) else np.zeros((0, 0))
@@ -428,7 +473,6 @@ def design_uidfo(A, G, C, B_known=None, *, bandwidth_rad_s=defaults.STANDALONE_U
                 "equations are singular: change f or free_poles")
     V_ad = sla.solve_sylvester(F_d, -A_m, b["E_da_minus"]) if nam else np.zeros((q, 0))
     V_bd = sla.solve_sylvester(F_d, -Ab_hat, b["E_db"]) if nb else np.zeros((q, 0))
-    s = scb.slices
     r = nam + nb + q
     T_bar = np.zeros((r, n))
     T_bar[:nam, s["a_minus"]] = np.eye(nam)
@@ -438,7 +482,6 @@ def design_uidfo(A, G, C, B_known=None, *, bandwidth_rad_s=defaults.STANDALONE_U
     T_bar[nam + nb:, s["d"]] = np.eye(q)
     F_bar = sla.block_diag(F_ab, F_d)
     # K_bar: columns act on [y_d; y_b]
-    p = C.shape[0]
     K_bar = np.zeros((n, p))
     K_bar[s["a"], :q] = b["L_ad"]
     K_bar[s["a"], q:] = b["L_ab"]
@@ -446,13 +489,16 @@ def design_uidfo(A, G, C, B_known=None, *, bandwidth_rad_s=defaults.STANDALONE_U
     K_bar[s["b"], q:] = K_b
     K_bar[s["d"], :q] = b["A_d"] - F_d
     L_bar = T_bar @ K_bar
+    return T_bar, F_ab, F_bar, L_bar, np.hstack([V_ad, V_bd])
 
+
+def _lyapunov_step(F_ab, F_bar, F_d, P_d, Q_d, V_dd, alpha):
+    """Steps 5-6: ``P_bd``, ``P_ab = alpha P_0``, the Schur certificate, ``P_bar`` and ``Q_bar``."""
     # step 5
-    V_dd = np.hstack([V_ad, V_bd])
     P_bd = -P_d @ V_dd
     Q_bd = -(P_bd @ F_ab + F_d.T @ P_bd)
     # step 6: P_ab = alpha P_0 with P_0 F_ab + F_ab^T P_0 = -I
-    nab = nam + nb
+    nab = F_ab.shape[0]
     if nab:
         P_0 = sla.solve_continuous_lyapunov(F_ab.T, -np.eye(nab))
         P_0 = 0.5 * (P_0 + P_0.T)
@@ -474,7 +520,11 @@ def design_uidfo(A, G, C, B_known=None, *, bandwidth_rad_s=defaults.STANDALONE_U
             f"step 6 certificate fails with alpha = {alpha:.3g} (Schur tests "
             f"{cert['schur_Q']:.3g}, {cert['schur_P']:.3g} must be < 1): increase alpha")
     Q_bar = -(P_bar @ F_bar + F_bar.T @ P_bar)
+    return P_bar, Q_bar, alpha, cert
 
+
+def _original_coordinates(scb, C, T_bar, F_bar, L_bar, P_bar, Q_bar):
+    """Steps 7-8: ``N_bar``, ``W_bar`` in the basis, then ``F T L N W P Q`` in the original coordinates."""
     # step 7
     TG_bar = T_bar @ scb.G_bar
     N_bar = TG_bar.T @ P_bar
@@ -492,10 +542,13 @@ def design_uidfo(A, G, C, B_known=None, *, bandwidth_rad_s=defaults.STANDALONE_U
     L = L_bar @ scb.Gamma2.T
     P = 0.5 * (P_bar + P_bar.T)
     Q = 0.5 * (Q_bar + Q_bar.T)
+    return F, T, L, N, W, W_scb, P, Q
 
-    TG = T @ G
+
+def _identity_residuals(A, C, scb, F, T, L, N, W, W_scb, P, Q, TG, normA):
+    """The defining conditions (5a)-(5e) recomputed from the gains, relative to their matrices' norms."""
     normN = max(sla.norm(N, 2), 1e-300)
-    residuals = {
+    return {
         "FT-TA+LC": float(sla.norm(F @ T - T @ A + L @ C, 2) / normA),
         "NT-WC": float(sla.norm(N @ T - W @ C, 2) / normN),
         "N-(TG)^T P": float(sla.norm(N - TG.T @ P, 2) / normN),
@@ -506,18 +559,12 @@ def design_uidfo(A, G, C, B_known=None, *, bandwidth_rad_s=defaults.STANDALONE_U
         "scb_structure": float(scb.structure_residual),
         "W_step7_vs_lstsq": float(sla.norm(W - W_scb, 2) / max(sla.norm(W, 2), 1e-300)),
     }
-    err_eigs = sla.eigvals(F - gamma * TG @ N)
-    design = UIDFODesign(
-        A=A, G=G, C=C, B_known=B_known, scb=scb, F=F, T=T, L=L, N=N, W=W, P=P, Q=Q,
-        gamma=float(gamma), tuning=tun, K_b=K_b, free_poles=np.asarray(poles), alpha=alpha,
-        certificate=cert, error_eigenvalues=err_eigs, H0=np.zeros((q, q)), J=0.0,
-        residuals=residuals,
-        estimated_names=list(estimated_names) if estimated_names else [f"d{i}" for i in range(q)],
-        known_names=(list(known_names) if known_names is not None
-                     else [f"u{i}" for i in range(B_known.shape[1])]))
+
+
+def _dc_gain_and_cost(design, tun, q):
+    """The DC gain ``H(0)`` and the tuning cost J of the finished design (set on it)."""
     H0 = np.real(design.H(0.0))
     design.H0 = H0
     desired = tun.desired
     _, lam = match_eigenvalues(desired, tun.eigenvalues)
     design.J = float(np.sum((H0 - np.eye(q)) ** 2) + np.sum(np.abs(desired - lam) ** 2))
-    return design

@@ -121,7 +121,7 @@ class DiscreteUIDFO:
 
     Example
     -------
-    >>> from uav_fdi.observers.uidfo import design_uidfo
+    >>> from uav_fdi.observers.functional.uidfo import design_uidfo
     >>> A = np.array([[0.0, 1.0], [-2.0, -3.0]])
     >>> obs = DiscreteUIDFO(design_uidfo(A, np.array([[0.0], [1.0]]), np.eye(2)), 100.0)
     >>> obs.step(np.zeros(2)).shape
@@ -255,7 +255,7 @@ def discrete_uidfo_statespace(obs):
 
     Example
     -------
-    >>> from uav_fdi.observers.uidfo import design_uidfo
+    >>> from uav_fdi.observers.functional.uidfo import design_uidfo
     >>> A = np.array([[0.0, 1.0], [-2.0, -3.0]])
     >>> obs = DiscreteUIDFO(design_uidfo(A, np.array([[0.0], [1.0]]), np.eye(2)), 100.0)
     >>> discrete_uidfo_statespace(obs).dt
@@ -302,7 +302,7 @@ def run_discrete_uidfo(design, Y, U_known=None, *, rate_hz=defaults.RATE_HZ, y_h
 
     Example
     -------
-    >>> from uav_fdi.observers.uidfo import design_uidfo
+    >>> from uav_fdi.observers.functional.uidfo import design_uidfo
     >>> A = np.array([[0.0, 1.0], [-2.0, -3.0]])
     >>> d = design_uidfo(A, np.array([[0.0], [1.0]]), np.eye(2))
     >>> run_discrete_uidfo(d, np.zeros((5, 2))).shape

@@ -44,7 +44,7 @@ import scipy.linalg as sla
 
 from uav_fdi.errors import DesignError
 from uav_fdi.linear.isolability import invariant_zeros
-from uav_fdi.observers.scb import as_matrix, observability_staircase
+from uav_fdi.observers.functional.scb import as_matrix, observability_staircase
 
 __all__ = ["CanonicalForm", "canonical_form", "check_smo_conditions"]
 

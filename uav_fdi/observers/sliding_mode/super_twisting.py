@@ -5,7 +5,7 @@ For a system whose whole state is measured,
     x' = f(t) + M d(t),      f known (e.g. ``A y + B_known u_known``), d unknown,
 
 the super-twisting observer of the robot paper (its eqs. 35-38,
-:class:`~uav_fdi.observers.robot_observers.SuperTwistingObserver`) is
+:class:`~uav_fdi.observers.robot.fault_observers.SuperTwistingObserver`) is
 
     x_hat' = f + nu,   nu = k1 |e|^{1/2} sign(e) + z,   z' = k2 sign(e),   e = x - x_hat,
 

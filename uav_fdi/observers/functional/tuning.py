@@ -134,7 +134,7 @@ def tuning_cost(F_d, P_d, Gamma3, desired, gamma=1.0):
     >>> round(J, 12)
     1e-06
     """
-    from uav_fdi.observers.scb import match_eigenvalues
+    from uav_fdi.observers.functional.scb import match_eigenvalues
 
     H0 = H0_from_tuning(F_d, P_d, Gamma3, gamma)
     lam = error_block_eigenvalues(F_d, P_d, Gamma3, gamma)

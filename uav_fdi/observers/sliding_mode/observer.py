@@ -12,7 +12,7 @@ method needs steps of about 1e-6 s.
 Integration scheme (one sample interval ``h``)
 ----------------------------------------------
 * **Linear part exact.** ``A - G_l C``, ``B`` and ``G_l`` are discretised
-  exactly with the matrix exponential (:func:`~uav_fdi.observers.discrete.hold_matrices`):
+  exactly with the matrix exponential (:func:`~uav_fdi.observers.functional.discrete.hold_matrices`):
   ``u`` held over the interval, ``y`` linearly interpolated between samples
   (first-order hold, as for the discrete UIDFO), so the linear error dynamics
   are reproduced exactly at any rate.
@@ -50,7 +50,7 @@ Fault reconstruction (5.18)/(6.31): ``f_hat = R P0^{-1} nu_eq`` with
 Example
 -------
 >>> import numpy as np
->>> from uav_fdi.observers.smo_design import design_smo
+>>> from uav_fdi.observers.sliding_mode.design import design_smo
 >>> A = np.array([[-1.0, 1.0, 0.0], [0.0, -2.0, 1.0], [0.0, 0.0, -3.0]])
 >>> M = np.array([[0.0], [0.0], [1.0]])
 >>> C = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
@@ -67,7 +67,7 @@ import numpy as np
 
 from uav_fdi import defaults
 from uav_fdi.errors import ArgumentError, DesignError, UserInputError
-from uav_fdi.observers.discrete import hold_matrices
+from uav_fdi.observers.functional.discrete import hold_matrices
 
 __all__ = ["DiscreteSMO", "SMORun", "run_smo", "smo_estimator", "continuous_smo_rhs",
            "implicit_injection", "ImplicitInjection"]
@@ -215,7 +215,7 @@ def continuous_smo_rhs(design, rho, delta):
     Parameters
     ----------
     design : SMODesign
-        The design (:func:`~uav_fdi.observers.smo_design.design_smo`).
+        The design (:func:`~uav_fdi.observers.sliding_mode.design.design_smo`).
     rho : float
         Injection gain.
     delta : float
@@ -223,7 +223,7 @@ def continuous_smo_rhs(design, rho, delta):
 
     Example
     -------
-    >>> from uav_fdi.observers.smo_design import design_smo
+    >>> from uav_fdi.observers.sliding_mode.design import design_smo
     >>> d = design_smo(np.diag([-1.0, -2.0]), [[1.0], [0.0]], np.eye(2))
     >>> continuous_smo_rhs(d, 1.0, 1e-3)(np.zeros(2), np.zeros(2), np.zeros(0)).tolist()
     [0.0, 0.0]
@@ -245,8 +245,8 @@ class DiscreteSMO:
     Parameters
     ----------
     design : SMODesign
-        From :func:`~uav_fdi.observers.smo_design.design_smo` or
-        :func:`~uav_fdi.observers.smo_design.design_smo_robust`.
+        From :func:`~uav_fdi.observers.sliding_mode.design.design_smo` or
+        :func:`~uav_fdi.observers.sliding_mode.robust_reconstruction.design_smo_robust`.
     rate_hz : float
         Sample rate (Hz).
     rho : float
@@ -277,7 +277,7 @@ class DiscreteSMO:
 
     Example
     -------
-    >>> from uav_fdi.observers.smo_design import design_smo
+    >>> from uav_fdi.observers.sliding_mode.design import design_smo
     >>> d = design_smo(np.diag([-1.0, -2.0]), [[1.0], [0.0]], np.eye(2))
     >>> obs = DiscreteSMO(d, 100.0, rho=1.0, delta=1e-4)
     >>> float(obs.step([0.0, 0.0])[0])
@@ -344,7 +344,7 @@ class DiscreteSMO:
         >>> obs.step(np.zeros(2)).shape
         (1,)
         """
-        from uav_fdi.observers.smo_design import design_smo
+        from uav_fdi.observers.sliding_mode.design import design_smo
 
         d = design_smo(A, G_unknown, C, B_known, **design_kwargs)
         return cls(d, rate_hz, rho=rho, delta=delta, x0=x0, filter_tau=filter_tau)
@@ -446,7 +446,7 @@ def run_smo(design, Y, U_known=None, *, rate_hz=defaults.RATE_HZ, rho, delta=1e-
 
     Example
     -------
-    >>> from uav_fdi.observers.smo_design import design_smo
+    >>> from uav_fdi.observers.sliding_mode.design import design_smo
     >>> d = design_smo(np.diag([-1.0, -2.0]), [[1.0], [0.0]], np.eye(2))
     >>> run_smo(d, np.zeros((5, 2)), rho=1.0).f_hat.shape
     (5, 1)

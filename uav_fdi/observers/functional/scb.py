@@ -423,6 +423,45 @@ def special_coordinate_basis(A, G, C, *, rtol=1e-9, zero_margin=None):
     >>> scb.dims
     {'a_minus': 0, 'a_zero': 0, 'a_plus': 0, 'b': 2, 'c': 0, 'd': 1}
     """
+    # 1. shapes, ranks and condition (i); the SVD of CG
+    A, G, C, sC, U, s, Vt = _check_scb_input(A, G, C, rtol)
+    n, q = A.shape[0], G.shape[1]
+    normA = max(sla.norm(A, 2), 1e-300)
+    if zero_margin is None:
+        zero_margin = 1e-8 * max(1.0, normA)
+    # 2. the output and input bases; x_d split off, leaving the (n - q)-state system (A00, C20)
+    Gamma2, Gamma3, Gamma3_inv, C1, Gt, M0, X, A00, C20 = _input_output_bases(A, G, C, U, s, Vt)
+    n0 = n - q
+    # 3. the observability staircase of (A00, C20): x_a (the zero dynamics) and x_b
+    Z, n_a, n_b, A_uo, K, R, sep_ab = _observable_split(A00, C20, rtol, normA)
+    # 4. the zero dynamics split into stable | imaginary axis | unstable
+    Ua, Uai, Am, A0z, Ap, sep1, sep2 = _split_zero_dynamics(A_uo, zero_margin)
+    na_m, na_0 = Am.shape[0], A0z.shape[0]
+    na_p = n_a - na_m - na_0
+    # 5. Gamma1 and the SCB matrices
+    Gamma1, Gamma1_inv = _state_basis(X, Gt, M0, C1, Z, R, Ua, Uai, n_a, n_b, n0)
+    A_bar = Gamma1_inv @ A @ Gamma1
+    G_bar = Gamma1_inv @ G @ Gamma3
+    C_bar = Gamma2.T @ C @ Gamma1
+    dims = {"a_minus": na_m, "a_zero": na_0, "a_plus": na_p, "b": n_b, "c": 0, "d": q}
+    blocks = _named_blocks(A_bar, C_bar, Uai, R, K, dims)
+    # 6. the invariant zeros, cross-checked with ab08nd
+    zeros, z_ab, ab = _invariant_zeros_checked(A, G, C, Am, A0z, Ap)
+    scb = SCB(A=A, G=G, C=C, Gamma1=Gamma1, Gamma1_inv=Gamma1_inv, Gamma2=Gamma2,
+              Gamma3=Gamma3, Gamma3_inv=Gamma3_inv, A_bar=A_bar, G_bar=G_bar, C_bar=C_bar,
+              dims=dims, blocks=blocks, invariant_zeros=zeros, zeros_ab08nd=z_ab,
+              zero_margin=float(zero_margin), structure_residual=0.0,
+              conditioning={"cond_Gamma1": float(np.linalg.cond(Gamma1)),
+                            "cond_Gamma3": float(s[0] / s[q - 1]),
+                            "sep_a_b": sep_ab, "sep_minus_rest": sep1,
+                            "sep_zero_plus": sep2, "ab08nd": ab})
+    # 7. how far the computed matrices are from the structure they should have
+    scb.structure_residual = _structure_residual(scb, normA, sC[0])
+    return scb
+
+
+def _check_scb_input(A, G, C, rtol):
+    """Step 1: the matrices' shapes and ranks and condition (i) rank(CG) = rank(G); the SVD of CG."""
     A = as_matrix("A", A)
     n = A.shape[0]
     if A.shape != (n, n) or n == 0:
@@ -455,10 +494,12 @@ def special_coordinate_basis(A, G, C, *, rtol=1e-9, zero_margin=None):
             "the supported SCB/UIDFO case needs every unknown input to act directly on a "
             "measured output (infinite zeros of order one, no x_c block): add sensors or "
             "estimate fewer inputs")
-    normA = max(sla.norm(A, 2), 1e-300)
-    if zero_margin is None:
-        zero_margin = 1e-8 * max(1.0, normA)
+    return A, G, C, sC, U, s, Vt
 
+
+def _input_output_bases(A, G, C, U, s, Vt):
+    """Step 2: ``Gamma2``, ``Gamma3`` from the SVD of CG, and the system ``(A00, C20)`` left once x_d is split off."""
+    n, q = G.shape
     Gamma2 = U
     Gamma3 = Vt.T / s[None, :q]
     Gamma3_inv = s[:q, None] * Vt
@@ -471,6 +512,12 @@ def special_coordinate_basis(A, G, C, *, rtol=1e-9, zero_margin=None):
     A0 = np.vstack([M0, C1]) @ A @ np.hstack([X, Gt])
     A00 = A0[:n0, :n0]
     C20 = C2 @ X
+    return Gamma2, Gamma3, Gamma3_inv, C1, Gt, M0, X, A00, C20
+
+
+def _observable_split(A00, C20, rtol, normA):
+    """Step 3: the staircase ``Z`` of (A00, C20) into unobservable x_a and observable x_b, and the injection ``K``, ``R``."""
+    n0 = A00.shape[0]
     scale = max(normA, sla.norm(C20, 2) if C20.size else 0.0, 1.0)
     Z, n_b = observability_staircase(A00, C20, rtol * scale)
     n_a = n0 - n_b
@@ -482,14 +529,21 @@ def special_coordinate_basis(A, G, C, *, rtol=1e-9, zero_margin=None):
     if n_a and n_b:
         Acl = A_o - K @ C_o
         sep_ab = float(np.min(np.abs(sla.eigvals(A_uo)[:, None] - sla.eigvals(Acl)[None, :])))
-    # split the zero dynamics: stable | imaginary axis | unstable
+    return Z, n_a, n_b, A_uo, K, R, sep_ab
+
+
+def _split_zero_dynamics(A_uo, zero_margin):
+    """Step 4: the Schur basis ``Ua`` splitting the zero dynamics into stable, imaginary-axis and unstable parts."""
     U1, U1i, Am, Arest, sep1 = _split_schur(A_uo, lambda x, m: x < -m, zero_margin)
     U2, U2i, A0z, Ap, sep2 = _split_schur(Arest, lambda x, m: abs(x) <= m, zero_margin)
-    na_m, na_0 = Am.shape[0], A0z.shape[0]
-    na_p = n_a - na_m - na_0
+    na_m = Am.shape[0]
     Ua = U1 @ sla.block_diag(np.eye(na_m), U2)
     Uai = sla.block_diag(np.eye(na_m), U2i) @ U1i
+    return Ua, Uai, Am, A0z, Ap, sep1, sep2
 
+
+def _state_basis(X, Gt, M0, C1, Z, R, Ua, Uai, n_a, n_b, n0):
+    """Step 5: the state transformation ``Gamma1`` and its inverse."""
     # x = Gam0 blkdiag(Z, I) blkdiag([[I, R], [0, I]], I) blkdiag(Ua, I, I) x_bar
     Rm = np.eye(n0)
     Rm[:n_a, n_a:] = R
@@ -499,11 +553,15 @@ def special_coordinate_basis(A, G, C, *, rtol=1e-9, zero_margin=None):
     Si = sla.block_diag(Uai, np.eye(n_b)) @ Rmi @ Z.T
     Gamma1 = np.hstack([X @ S, Gt])
     Gamma1_inv = np.vstack([Si @ M0, C1])
+    return Gamma1, Gamma1_inv
 
-    A_bar = Gamma1_inv @ A @ Gamma1
-    G_bar = Gamma1_inv @ G @ Gamma3
-    C_bar = Gamma2.T @ C @ Gamma1
-    dims = {"a_minus": na_m, "a_zero": na_0, "a_plus": na_p, "b": n_b, "c": 0, "d": q}
+
+def _named_blocks(A_bar, C_bar, Uai, R, K, dims):
+    """Step 5: the named blocks of the SCB matrices (``A_aa_minus``, ``A_bb``, ``E_da``, ...)."""
+    na_m, na_0, n_b, q = dims["a_minus"], dims["a_zero"], dims["b"], dims["d"]
+    n_a = na_m + na_0 + dims["a_plus"]
+    n0 = n_a + n_b
+    n = n0 + q
     ia = slice(0, n_a)
     ib = slice(n_a, n0)
     idd = slice(n0, n)
@@ -512,7 +570,7 @@ def special_coordinate_basis(A, G, C, *, rtol=1e-9, zero_margin=None):
     sl_p = slice(na_m + na_0, n_a)
     C_b = C_bar[q:, ib]
     L_ab = Uai @ (-R @ K)
-    blocks = {
+    return {
         "A_aa_minus": A_bar[sl_m, sl_m], "A_aa_zero": A_bar[sl_0, sl_0],
         "A_aa_plus": A_bar[sl_p, sl_p], "A_aa": A_bar[ia, ia],
         "L_ab": L_ab, "L_ad": A_bar[ia, idd],
@@ -521,6 +579,10 @@ def special_coordinate_basis(A, G, C, *, rtol=1e-9, zero_margin=None):
         "E_da_minus": A_bar[idd, sl_m], "E_da_zero": A_bar[idd, sl_0],
         "E_da_plus": A_bar[idd, sl_p], "K_scb": K,
     }
+
+
+def _invariant_zeros_checked(A, G, C, Am, A0z, Ap):
+    """Step 6: the invariant zeros of the x_a blocks, and ab08nd's, matched to them (a warning if they differ in number)."""
     zeros = np.concatenate([sla.eigvals(M) if M.size else np.zeros(0, complex)
                             for M in (Am, A0z, Ap)]).astype(complex)
     ab = invariant_zeros_ab08nd(A, G, C)
@@ -531,20 +593,19 @@ def special_coordinate_basis(A, G, C, *, rtol=1e-9, zero_margin=None):
         warnings.warn(
             f"SCB found {zeros.size} invariant zeros but ab08nd {z_ab.size}; the system "
             "is numerically close to a structural change: scale the model or adjust rtol",
-            RuntimeWarning, stacklevel=2)
-    scb = SCB(A=A, G=G, C=C, Gamma1=Gamma1, Gamma1_inv=Gamma1_inv, Gamma2=Gamma2,
-              Gamma3=Gamma3, Gamma3_inv=Gamma3_inv, A_bar=A_bar, G_bar=G_bar, C_bar=C_bar,
-              dims=dims, blocks=blocks, invariant_zeros=zeros, zeros_ab08nd=z_ab,
-              zero_margin=float(zero_margin), structure_residual=0.0,
-              conditioning={"cond_Gamma1": float(np.linalg.cond(Gamma1)),
-                            "cond_Gamma3": float(s[0] / s[q - 1]),
-                            "sep_a_b": sep_ab, "sep_minus_rest": sep1,
-                            "sep_zero_plus": sep2, "ab08nd": ab})
+            RuntimeWarning, stacklevel=3)
+    return zeros, z_ab, ab
+
+
+def _structure_residual(scb, normA, sC_max):
+    """Step 7: the largest deviation of the SCB matrices from their structured form (relative)."""
+    dims = scb.dims
+    n_a = dims["a_minus"] + dims["a_zero"] + dims["a_plus"]
+    n0 = n_a + dims["b"]
     Ab, Gb, Cb = scb.structured()
-    mask = np.ones_like(A_bar, dtype=bool)
-    mask[idd, na_m:n_a] = False           # E_da^{0,+}: condition (ii), not structure
-    res_A = np.max(np.abs((A_bar - Ab)[mask]), initial=0.0) / normA
-    res_G = np.max(np.abs(G_bar - Gb), initial=0.0)
-    res_C = np.max(np.abs(C_bar - Cb), initial=0.0) / max(sC[0], 1e-300)
-    scb.structure_residual = float(max(res_A, res_G, res_C))
-    return scb
+    mask = np.ones_like(scb.A_bar, dtype=bool)
+    mask[n0:, dims["a_minus"]:n_a] = False           # E_da^{0,+}: condition (ii), not structure
+    res_A = np.max(np.abs((scb.A_bar - Ab)[mask]), initial=0.0) / normA
+    res_G = np.max(np.abs(scb.G_bar - Gb), initial=0.0)
+    res_C = np.max(np.abs(scb.C_bar - Cb), initial=0.0) / max(sC_max, 1e-300)
+    return float(max(res_A, res_G, res_C))

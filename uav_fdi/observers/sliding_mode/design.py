@@ -1,4 +1,4 @@
-"""LMI design of the Edwards-Spurgeon sliding mode observer (Tan's thesis, ch. 4 and 6).
+"""LMI design of the Edwards-Spurgeon sliding mode observer (Tan's thesis, ch. 4).
 
 Observer (notes §0)::
 
@@ -6,7 +6,7 @@ Observer (notes §0)::
     nu    = -rho P0 e_y / (||P0 e_y|| + delta)
 
 :func:`design_smo` is the chapter 4 design (Tan & Edwards 2001): in the
-canonical coordinates of :mod:`.smo_canonical` find a Lyapunov matrix with the
+canonical coordinates of :mod:`.canonical` find a Lyapunov matrix with the
 structure (4.41) ``P = [P11 [P121 0]; [P121 0]^T P22] > 0`` and ``X`` that
 
 * minimise ``trace(X)`` subject to ``X > P^{-1}`` (4.40) and
@@ -17,9 +17,10 @@ structure (4.41) ``P = [P11 [P121 0]; [P121 0]^T P22] > 0`` and ``X`` that
 
 optionally with pole regions (Chilali-Gahinet LMIs (4.57)-(4.59) on the
 sliding motion ``A11 + L^o A211`` and (4.62)-(4.64) on ``A - G_l C``).
-:func:`design_smo_robust` is the chapter 6 design (robust actuator fault
-reconstruction, L2 gain gamma from an uncertainty ``Q xi`` to the
-reconstruction error, LMIs (6.41) and (6.46)).
+The chapter 6 design (robust actuator fault reconstruction) is
+:func:`~uav_fdi.observers.sliding_mode.robust_reconstruction.design_smo_robust`;
+both return an :class:`SMODesign`, recovered from the LMI variables by the
+same steps (:func:`_finish`).
 
 The strict LMIs are imposed as ``<= -margin I``.  After solving, every LMI is
 rebuilt in numpy from the returned variables and its largest eigenvalue
@@ -47,11 +48,10 @@ import cvxpy as cp
 import numpy as np
 
 from uav_fdi.errors import DesignError
-from uav_fdi.observers.lmi import Disc, Sector, Strip, _bmat, _is_num, _solve_verified, _sym, in_region, region_lmis
-from uav_fdi.observers.smo_canonical import CanonicalForm, canonical_form
+from uav_fdi.observers.sliding_mode.canonical import CanonicalForm, canonical_form
+from uav_fdi.observers.sliding_mode.lmi import _bmat, _is_num, _solve_verified, _sym, in_region, region_lmis
 
-__all__ = ["Disc", "Strip", "Sector", "SMODesign", "design_smo", "design_smo_robust",
-           "region_lmis", "in_region"]
+__all__ = ["SMODesign", "design_smo"]
 
 
 @dataclass
@@ -106,7 +106,8 @@ class SMODesign:
         Strictness margin finally used (larger than requested only when the
         numerical re-check forced a re-solve).
     method : str
-        ``"ch4"`` or ``"ch4-modified"`` (:func:`design_smo`), ``"ch6"`` (:func:`design_smo_robust`).
+        ``"ch4"`` or ``"ch4-modified"`` (:func:`design_smo`), ``"ch6"``
+        (:func:`~uav_fdi.observers.sliding_mode.robust_reconstruction.design_smo_robust`).
     regions : dict
         The pole regions asked for: ``{"sliding": (...), "error": (...)}``.
     W_sc : ndarray or None
@@ -352,8 +353,32 @@ def design_smo(A, M, C, B=None, *, W=None, V=None, w_coordinates="canonical", mo
     [-2.0]
     """
     A, M, C, B, cf = _prepare(A, M, C, B, canonical)
-    n, p, q = cf.n, cf.p, cf.q
-    k, pq = n - p, p - q
+    # 1. the weights W (canonical coordinates) and V
+    W, V = _ch4_weights(cf, W, V, w_coordinates)
+    if error_regions and not modified:
+        raise DesignError("error_regions need the §4.8 modification: pass modified=True")
+    # 2. the LMIs (4.39)/(4.60), (4.40) and the pole regions, in the structured P of (4.41)
+    problem = _Ch4Problem(cf, W, V, modified, sliding_regions, error_regions)
+    # 3. minimise trace(X); every LMI rebuilt in numpy from the solution and re-checked
+    prob, lmi_eigs, wall, solver_time, used = _solve_verified(
+        problem.build, problem.values, "chapter 4 sliding mode observer", margin)
+    vals, Pn = problem.vals, problem.P
+    # 4. the gains in the original coordinates (4.42)-(4.44), and the pole regions checked
+    inj = vals[4] if modified else cf.C_c.T @ problem.Vinv
+    rec = _finish(A, M, C, B, cf, Pn, inj)
+    _check_pole_regions(rec, sliding_regions, error_regions)
+    return SMODesign(A=A, B=B, M=M, C=C, canonical=cf, W=W, V=V, P_c=Pn, X_c=vals[3],
+                     Y_c=vals[4], reconstruction=np.linalg.pinv(C @ M),
+                     objective=float(np.trace(vals[3])), status=prob.status, solve_time=wall,
+                     solver_time=solver_time, lmi_max_eig=lmi_eigs,
+                     method="ch4-modified" if modified else "ch4", margin=used,
+                     regions={"sliding": tuple(sliding_regions), "error": tuple(error_regions)},
+                     **rec)
+
+
+def _ch4_weights(cf, W, V, w_coordinates):
+    """Step 1: the checked weights, W mapped to the canonical coordinates when given in the original ones."""
+    n, p = cf.n, cf.p
     W = 0.08 * np.eye(n) if W is None else _check_weight("W", W, n)
     V = 0.2 * np.eye(p) if V is None else _check_weight("V", V, p)
     if w_coordinates == "original":
@@ -361,20 +386,33 @@ def design_smo(A, M, C, B=None, *, W=None, V=None, w_coordinates="canonical", mo
         W = 0.5 * (W + W.T)
     elif w_coordinates != "canonical":
         raise DesignError(f"w_coordinates must be 'canonical' or 'original', got {w_coordinates!r}")
-    if error_regions and not modified:
-        raise DesignError("error_regions need the §4.8 modification: pass modified=True")
-    Ac, Cc = cf.A_c, cf.C_c
-    Vinv, Winv = np.linalg.inv(V), np.linalg.inv(W)
-    Winv = 0.5 * (Winv + Winv.T)
-    I = np.eye(n)
+    return W, V
 
-    P11 = cp.Variable((k, k), symmetric=True) if k else None
-    P121 = cp.Variable((k, pq)) if k and pq else None
-    P22 = cp.Variable((p, p), symmetric=True)
-    X = cp.Variable((n, n), symmetric=True)
-    Y = cp.Variable((n, p)) if modified else None
 
-    def lmis(P11v, P121v, P22v, Xv, Yv):
+class _Ch4Problem:
+    """Step 2: the chapter 4 LMI problem; its ``build`` and ``values`` are the callbacks of the verified solve."""
+
+    def __init__(self, cf, W, V, modified, sliding_regions, error_regions):
+        n, p, q = cf.n, cf.p, cf.q
+        k, pq = n - p, p - q
+        self.cf, self.modified = cf, modified
+        self.sliding_regions, self.error_regions = sliding_regions, error_regions
+        self.Vinv, Winv = np.linalg.inv(V), np.linalg.inv(W)
+        self.Winv = 0.5 * (Winv + Winv.T)
+        self.P11 = cp.Variable((k, k), symmetric=True) if k else None
+        self.P121 = cp.Variable((k, pq)) if k and pq else None
+        self.P22 = cp.Variable((p, p), symmetric=True)
+        self.X = cp.Variable((n, n), symmetric=True)
+        self.Y = cp.Variable((n, p)) if modified else None
+        self.vals = self.P = None
+
+    def lmis(self, P11v, P121v, P22v, Xv, Yv):
+        """The structured P (4.41) and the named LMI matrices, for cvxpy variables or numpy values alike."""
+        cf, Vinv, Winv = self.cf, self.Vinv, self.Winv
+        n, p, q = cf.n, cf.p, cf.q
+        k, pq = n - p, p - q
+        Ac, Cc = cf.A_c, cf.C_c
+        I = np.eye(n)
         num = _is_num(P22v)
         if k:
             if pq:
@@ -387,7 +425,7 @@ def design_smo(A, M, C, B=None, *, W=None, V=None, w_coordinates="canonical", mo
             P = P22v
         PA = P @ Ac
         named = [("P>0", -P)]
-        if modified:
+        if self.modified:
             YC = Yv @ Cc
             named.append(("(4.60)", _bmat([[PA + PA.T - YC - YC.T, P, Yv],
                                            [P, -Winv, np.zeros((n, p))],
@@ -397,30 +435,33 @@ def design_smo(A, M, C, B=None, *, W=None, V=None, w_coordinates="canonical", mo
             named.append(("(4.39)", _bmat([[PA + PA.T - Cc.T @ Vinv @ Cc, P], [P, -Winv]])))
             PA0 = None
         named.append(("(4.40)", _bmat([[-P, I], [I, -Xv]])))
-        for j, reg in enumerate(sliding_regions):
+        for j, reg in enumerate(self.sliding_regions):
             if not k:
                 raise DesignError("sliding_regions need n > p (there is no sliding motion design)")
             P1A11 = P11v @ cf.A11 + (P121v @ cf.A211 if pq else 0.0)
             for i, Lm in enumerate(region_lmis(reg, P11v, P1A11)):
                 named.append((f"sliding {type(reg).__name__} {j}.{i}", Lm))
-        for j, reg in enumerate(error_regions):
+        for j, reg in enumerate(self.error_regions):
             for i, Lm in enumerate(region_lmis(reg, P, PA0)):
                 named.append((f"error {type(reg).__name__} {j}.{i}", Lm))
         return P, named
 
-    def build(margins):
-        _, named = lmis(P11, P121, P22, X, Y)
+    def build(self, margins):
+        """The cvxpy problem min trace(X) with each LMI imposed as ``<= -margin I``."""
+        _, named = self.lmis(self.P11, self.P121, self.P22, self.X, self.Y)
         ms = margins(len(named)) if callable(margins) else margins
         cons = [0.5 * (Lm + Lm.T) << -m * np.eye(Lm.shape[0]) for m, (_, Lm) in zip(ms, named)]
-        return cp.Problem(cp.Minimize(cp.trace(X)), cons), named
+        return cp.Problem(cp.Minimize(cp.trace(self.X)), cons), named
 
-    def values(_named):
+    def values(self, _named):
+        """The solved variables (symmetrised, X lifted onto P^{-1} if short of it) and the LMIs rebuilt from them."""
+        n = self.cf.n
         vals = [None if v is None else np.asarray(v.value, dtype=float)
-                for v in (P11, P121, P22, X, Y)]
+                for v in (self.P11, self.P121, self.P22, self.X, self.Y)]
         for i in (0, 2, 3):
             if vals[i] is not None:
                 vals[i] = 0.5 * (vals[i] + vals[i].T)
-        Pn, _ = lmis(*vals)
+        Pn, _ = self.lmis(*vals)
         # X is only the epigraph of trace(P^{-1}); when the solver's X falls short of
         # P^{-1} by rounding (large traces), lift it to P^{-1} + eps I so that (4.40) holds
         # verifiably; trace(X) changes by a relative 1e-6 at most.
@@ -429,164 +470,16 @@ def design_smo(A, M, C, B=None, *, W=None, V=None, w_coordinates="canonical", mo
         eps = 1e-6 * np.linalg.norm(Pinv, 2)
         if gap < eps:
             vals[3] = vals[3] + (eps - gap) * np.eye(n)
-        values.vals = vals
-        values.P, named_num = lmis(*vals)
+        self.vals = vals
+        self.P, named_num = self.lmis(*vals)
         return named_num
 
-    prob, lmi_eigs, wall, solver_time, used = _solve_verified(
-        build, values, "chapter 4 sliding mode observer", margin)
-    vals, Pn = values.vals, values.P
-    inj = vals[4] if modified else Cc.T @ Vinv
-    rec = _finish(A, M, C, B, cf, Pn, inj)
+
+def _check_pole_regions(rec, sliding_regions, error_regions):
+    """Step 4: the sliding and error poles of the recovered gains lie in their requested regions."""
     for reg in sliding_regions:
         if not in_region(rec["sliding_poles"], reg, 1e-6):
             raise DesignError(f"numerical check failed: sliding poles outside {reg}")
     for reg in error_regions:
         if not in_region(rec["error_poles"], reg, 1e-6):
             raise DesignError(f"numerical check failed: error poles outside {reg}")
-    return SMODesign(A=A, B=B, M=M, C=C, canonical=cf, W=W, V=V, P_c=Pn, X_c=vals[3],
-                     Y_c=vals[4], reconstruction=np.linalg.pinv(C @ M),
-                     objective=float(np.trace(vals[3])), status=prob.status, solve_time=wall,
-                     solver_time=solver_time, lmi_max_eig=lmi_eigs,
-                     method="ch4-modified" if modified else "ch4", margin=used,
-                     regions={"sliding": tuple(sliding_regions), "error": tuple(error_regions)},
-                     **rec)
-
-
-def design_smo_robust(A, M, C, Q, B=None, *, D1=None, gamma0=1.0, margin=1e-8, canonical=None,
-                      solver=None, solver_opts=None):
-    """Chapter 6 design: robust actuator fault reconstruction (notes §1.10).
-
-    Minimises the L2 gain gamma from the uncertainty ``xi`` (entering as
-    ``Q xi``) to the reconstruction error ``f_hat - f`` over
-    ``(P11, P121, P22, W_1, gamma)`` subject to (6.37) ``P > 0``, (6.46) with
-    ``gamma0`` fixed and ``E_2 = 0`` (the choice that reproduces the thesis),
-    and the bounded real lemma (6.41).  Then ``G_l = gamma0 P^{-1} C^T
-    (D1 D1^T)^{-1}`` (6.47), ``W_sc = [W_1  M0^{-1}]`` and
-    ``f_hat = W_sc T^T P0^{-1} nu_eq`` (:attr:`SMODesign.reconstruction`).
-
-    Needs p > q.  The problem is often unbounded towards gamma = 0 (the VTOL
-    example: gains grow without bound as gamma falls), so the returned point is
-    where the interior-point solver stops, like the thesis' ``mincx``.
-
-    Parameters
-    ----------
-    A, M, C, B
-        As for :func:`design_smo`.
-    Q : (n, k) array_like
-        Uncertainty distribution.
-    D1 : (p, p) array_like, optional
-        Nonsingular tuning matrix, default identity.
-    gamma0 : float
-        The fixed gain of (6.42).
-    margin : float
-        Strictness margin.
-    canonical : CanonicalForm, optional
-    solver : str, optional
-        cvxpy solver name, default Clarabel (e.g. ``"SCS"`` to compare solvers).
-    solver_opts : dict, optional
-        Options passed to ``problem.solve`` (e.g. Clarabel's ``tol_gap_rel``).
-
-    Returns
-    -------
-    SMODesign
-        With ``objective = gamma`` and ``W_sc`` set.
-
-    Raises
-    ------
-    DesignError
-        p = q, a Q or D1 of the wrong shape, a singular D1, gamma0 not a
-        positive number, a failed existence condition, infeasible LMIs (e.g.
-        gamma0 below the matched part ``||W_sc Q_2||`` of the uncertainty) or
-        a solution that fails the numerical re-check.
-
-    Example
-    -------
-    >>> A = np.array([[-1.0, 0.0, 0.0], [1.0, -2.0, 0.0], [0.0, 1.0, -3.0]])
-    >>> d = design_smo_robust(A, [[0.0], [0.0], [1.0]], [[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-    ...                       [[1.0], [0.0], [0.0]])
-    >>> d.method, d.W_sc.shape
-    ('ch6', (1, 2))
-    """
-    A, M, C, B, cf = _prepare(A, M, C, B, canonical)
-    n, p, q = cf.n, cf.p, cf.q
-    k, pq = n - p, p - q
-    if pq == 0 or k == 0:
-        raise DesignError("the robust (chapter 6) design needs n > p > q: with p = q there is "
-                          "no freedom in W_sc. Fix: use design_smo.")
-    Qm = np.atleast_2d(np.asarray(Q, dtype=float))
-    if Qm.shape[0] != n and Qm.size == n:
-        Qm = Qm.reshape(n, 1)
-    if Qm.ndim != 2 or Qm.shape[0] != n or Qm.shape[1] == 0:
-        raise DesignError(f"Q must be an {n} x k matrix (k >= 1 uncertainty channels), got shape "
-                          f"{Qm.shape}")
-    kk = Qm.shape[1]
-    Qc = cf.T0 @ Qm
-    Q1, Q2 = Qc[:k], Qc[k:]
-    D1 = np.eye(p) if D1 is None else np.atleast_2d(np.asarray(D1, dtype=float))
-    if D1.shape != (p, p):
-        raise DesignError(f"D1 must be a {p}x{p} matrix, got shape {D1.shape}")
-    if np.linalg.cond(D1) > 1e12:
-        raise DesignError(f"D1 must be nonsingular (condition number {np.linalg.cond(D1):.3g}); "
-                          "the default is the identity")
-    if isinstance(gamma0, bool) or not (np.isfinite(gamma0) and gamma0 > 0):
-        raise DesignError(f"gamma0 must be a positive number, got {gamma0!r}")
-    gamma0 = float(gamma0)
-    DDinv = np.linalg.inv(D1 @ D1.T)
-    Ac, Cc = cf.A_c, cf.C_c
-    A11, A21 = cf.A11, cf.A21
-    M0inv = np.linalg.inv(cf.M0)
-
-    P11 = cp.Variable((k, k), symmetric=True)
-    P121 = cp.Variable((k, pq))
-    P22 = cp.Variable((p, p), symmetric=True)
-    W1 = cp.Variable((q, pq))
-    gam = cp.Variable()
-
-    def lmis(P11v, P121v, P22v, W1v, gv):
-        num = _is_num(P22v)
-        hs = np.hstack if num else cp.hstack
-        P12 = hs([P121v, np.zeros((k, q))])
-        P = _bmat([[P11v, P12], [P12.T, P22v]])
-        Wsc = hs([W1v, M0inv])
-        E = hs([-Wsc @ A21, np.zeros((q, p))])
-        H = hs([np.zeros((q, p)), Wsc @ Q2])
-        Bd = np.hstack([np.zeros((n, p)), Qc])
-        PA = P @ Ac
-        L646 = _bmat([[PA + PA.T - gamma0 * Cc.T @ DDinv @ Cc, -P @ Bd, E.T],
-                      [-(P @ Bd).T, -gamma0 * np.eye(p + kk), H.T],
-                      [E, H, -gamma0 * np.eye(q)]])
-        S = P11v @ A11 + P12 @ A21
-        R = P11v @ Q1 + P12 @ Q2
-        gI = (gv * np.eye(kk), gv * np.eye(q))
-        L641 = _bmat([[S + S.T, -R, -(Wsc @ A21).T],
-                      [-R.T, -gI[0], (Wsc @ Q2).T],
-                      [-Wsc @ A21, Wsc @ Q2, -gI[1]]])
-        return P, Wsc, [("P>0", -P), ("(6.46)", L646), ("(6.41)", L641)]
-
-    def build(margins):
-        _, _, named = lmis(P11, P121, P22, W1, gam)
-        ms = margins(len(named)) if callable(margins) else margins
-        cons = [0.5 * (Lm + Lm.T) << -m * np.eye(Lm.shape[0]) for m, (_, Lm) in zip(ms, named)]
-        return cp.Problem(cp.Minimize(gam), cons), named
-
-    def values(_named):
-        vals = [np.asarray(v.value, dtype=float) for v in (P11, P121, P22, W1)]
-        vals[0] = 0.5 * (vals[0] + vals[0].T)
-        vals[2] = 0.5 * (vals[2] + vals[2].T)
-        values.g = float(gam.value)
-        values.P, values.Wsc, named_num = lmis(*vals, values.g)
-        return named_num
-
-    prob, lmi_eigs, wall, solver_time, used = _solve_verified(
-        build, values, "chapter 6 robust reconstruction", margin, solver=solver,
-        solver_opts=solver_opts,
-        fix="increase gamma0 (it must exceed the part ||W_sc Q_2|| of the uncertainty that acts "
-            "like the fault, which no observer can reject), change D1, or check Q: an "
-            "uncertainty matched to the faults (Q = M X) cannot be decoupled.")
-    Pn, Wsc, g = values.P, values.Wsc, values.g
-    rec = _finish(A, M, C, B, cf, Pn, gamma0 * Cc.T @ DDinv)
-    return SMODesign(A=A, B=B, M=M, C=C, canonical=cf, W=np.zeros((n, n)), V=D1 @ D1.T,
-                     P_c=Pn, X_c=None, Y_c=None, reconstruction=Wsc @ cf.T.T, objective=g,
-                     status=prob.status, solve_time=wall, solver_time=solver_time,
-                     lmi_max_eig=lmi_eigs, method="ch6", W_sc=Wsc, margin=used, **rec)
