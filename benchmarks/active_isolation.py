@@ -203,10 +203,13 @@ def ride_study(recs, out: Path, limit: int | None = None) -> dict:
             dnz = -(on.accel_meas[:n, 2] - off.accel_meas[:n, 2])[m] / 9.80665
             dth = np.degrees(on.x_true[:n, 1] - off.x_true[:n, 1])[m]
             dh = -(on.x_true[:n, 8] - off.x_true[:n, 8])[m]
+            dv = (on.x_true[:n, 2] - off.x_true[:n, 2])[m]  # what the probe costs the tracking: airspeed, bank
+            dphi = np.degrees(on.x_true[:n, 0] - off.x_true[:n, 0])[m]
             rows.append({"flight": r["name"], "turbulence": r["axes"]["turbulence"], "verdict": p["verdict"],
                          "amplitude_deg": p["amplitude_deg"], "duration_s": end - p["start_s"],
                          "nz_g": float(np.abs(dnz).max()), "theta_deg": float(np.abs(dth).max()),
-                         "height_m": float(np.abs(dh).max()), "predicted_nz_g": p["predicted_nz_g"],
+                         "height_m": float(np.abs(dh).max()), "airspeed_mps": float(np.abs(dv).max()),
+                         "bank_deg": float(np.abs(dphi).max()), "predicted_nz_g": p["predicted_nz_g"],
                          "predicted_theta_deg": p["predicted_theta_deg"]})
     (out / "ride.json").write_text(json.dumps(rows, indent=1) + "\n")
     return {"probes": len(rows), "rows": rows}
@@ -261,6 +264,12 @@ linear model at the probe frequency with the servo lag).
   the alarm is retracted and the logic re-arms), or, after `max_duration_s`, **timeout** (the set stays).
   A member whose command reaches its limit during the probe ends it as **saturated**: a surface at its stop
   cannot follow, and its silence says nothing.
+* **The excitation.**  `a d cos(w t)`: a sine started from rest has a mean in its first integral (the pitch or
+  roll rate it drives), and the attitude drifts for as long as the probe lasts; a cosine's is zero-mean.  Near a stop it is clipped symmetrically, to the command's distance from that stop, so that it adds no
+  steady moment.
+* **On request.**  `ActiveIsolation.request(members)` probes a set at the next period's end (a built-in test at a
+  chosen moment); `benchmarks/probe_ceiling.py` uses it to measure what a probe can tell once started
+  (`docs/probe-ceiling.md`).
 * **When.**  On an alarm's candidate set of two or more, and on a *pre-alarm*: the passive statistic past half
   its threshold with a member of a mirrored pair the likeliest hypothesis; then the probe, not the alarm,
   decides whether there is a fault (its verdict is the detection).  Not on a saturated member, not while a
@@ -272,11 +281,11 @@ linear model at the probe frequency with the servo lag).
   excite an engine (too slow), and the telemetry monitor (`uav-fdi monitor`), which only listens, runs without it.
   It needs a passive statistic that rises first: stuck and weakened surfaces in moderate turbulence often raise
   none within seconds (the tables below count them as not detected).
-* **The ride limits are a design figure, not a guarantee.**  The amplitude is chosen so that the open-loop linear
-  model at the probe frequency predicts at most 0.05 g and 0.2 deg; flown again without the probe (the Ride table
-  below), the measured difference is larger in a third to half of the probes (up to 0.08 g and 0.7 deg), most of
-  all where a member's command is near its stop and the clipped excitation shifts its mean.  A closed-loop
-  prediction, or a margin on the open-loop one, is what it needs.""".split("\n")
+* **The ride limits are a design figure.**  The amplitude is chosen so that the open-loop linear model at the
+  probe frequency predicts at most 0.05 g and 0.2 deg.  Flown again without the probe (the Ride table below), the
+  measured difference passes 0.05 g in 1 of 40 probes (0.067 g) and 0.2 deg of pitch in a quarter of them (0.30
+  deg at most; `docs/probe-ceiling.md`).  The earlier sine start drifted the attitude during the probe (0.68 deg,
+  0.08 g).  The tables below are from that earlier version.""".split("\n")
 
 
 def _pct(x):

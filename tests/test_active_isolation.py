@@ -16,7 +16,7 @@ import pytest
 
 from uav_fdi.aircraft.params import ACTUATOR_NAMES, load_aircraft
 from uav_fdi.diagnosis.active import (ActiveIsolation, ActiveSettings, demodulation_matrix, design_probe,
-                                      parse_active_table, probe_responses, segment_samples)
+                                      parse_active_table, probe_responses, segment_samples, waveform)
 from uav_fdi.diagnosis.config import load_fdi_defaults, parse_diagnosis_table
 from uav_fdi.diagnosis.monitor import Diagnosis
 from uav_fdi.errors import UserInputError
@@ -49,6 +49,17 @@ def test_demodulation_is_exact_and_blind_to_a_parabola(n):
         a, b, c0, c1, c2 = rng.normal(size=5)
         x = c0 + c1 * k + c2 * k ** 2 + a * np.sin(ph) + b * np.cos(ph)
         np.testing.assert_allclose(P @ x, [a, b], atol=1e-9)
+
+
+def test_waveform_drives_no_drift():
+    """The excitation's first integral (the rate it drives) has zero mean: a sine started from rest has a mean of
+    one over w, and the attitude drifts while the probe lasts."""
+    n = 31
+    k = np.arange(10 * n)
+    rate = np.cumsum(waveform(k, n))
+    rate_sine = np.cumsum(np.sin(2 * np.pi * k / n))
+    assert abs(rate.mean()) < 0.15 * abs(rate_sine.mean())  # 10 % here: the half sample of a discrete sum
+    np.testing.assert_allclose(waveform(k, n), np.cos(2 * np.pi * k / n), atol=1e-12)
 
 
 def test_segment_samples_rounds_the_period():
@@ -136,6 +147,67 @@ def test_no_probe_on_a_saturated_surface(diagnosis):
     assert a._amplitude(0, plan, u) is None
     u[EL] = a.u_max[EL] - math.radians(0.4)
     assert a._amplitude(0, plan, u) is None
+
+
+def test_excitation_near_a_stop_is_clipped_symmetrically(diagnosis):
+    """Within a degree of a stop the excitation is cut to that degree on both sides: no steady moment is added."""
+    a = ActiveIsolation(diagnosis.lm, diagnosis.gen, diagnosis.ac, diagnosis.dt, ActiveSettings(),
+                        range(1, 6), ACTUATOR_NAMES)
+    u = np.array(diagnosis.lm.u0, float)
+    u[ER] = a.u_max[ER] - math.radians(1.0)  # one degree below the right half's upper stop
+    a._probing[0] = a.any_probing = True
+    sent = []
+    for k in range(a.n_seg):  # one excitation period of a 4 deg antisymmetric elevator probe
+        a.offset[0] = 0.0
+        a.offset[0, [ER, EL]] = math.radians(4.0) * np.sin(2 * np.pi * k / a.n_seg) * np.array([1.0, -1.0])
+        sent.append(a.excite(u) - u)
+    sent = np.degrees(np.array(sent))
+    assert np.abs(sent[:, ER]).max() == pytest.approx(1.0)  # cut to the headroom, both ways
+    assert abs(sent[:, ER].mean()) < 1e-9  # zero mean: no steady moment
+    assert np.abs(sent[:, EL]).max() == pytest.approx(4.0, rel=0.02)  # the other half keeps its amplitude
+    assert np.all(u + np.radians(sent) <= a.u_max + 1e-12) and np.all(u + np.radians(sent) >= a.u_min - 1e-12)
+    u[ER] = a.u_max[ER]  # at the stop: that member is not excited at all
+    assert a.excite(u)[ER] == a.u_max[ER]
+
+
+def test_request_refuses_a_set_no_probe_splits(diagnosis):
+    a = ActiveIsolation(diagnosis.lm, diagnosis.gen, diagnosis.ac, diagnosis.dt, ActiveSettings(),
+                        range(1, 6), ACTUATOR_NAMES)
+    with pytest.raises(ValueError, match=r"no probe splits \['throttle', 'rudder'\]"):
+        a.request(["throttle", "rudder"])
+
+
+class AskForProbe:
+    """Asks for a probe of the elevator pair at ``t_s`` (the public request)."""
+
+    def __init__(self, t_s=12.0):
+        self.t_s = t_s
+
+    def on_start(self, s):
+        self.d, self.done = s.diagnosis, False
+
+    def on_step(self, s):
+        if not self.done and s.t >= self.t_s:
+            self.d.active.request(["elevator_right", "elevator_left"])
+            self.done = True
+
+
+@pytest.mark.parametrize("stuck", ["elevator_right", "elevator_left", None])
+def test_requested_probe_names_the_stuck_half_or_clears(stuck):
+    doc = {"name": "ask", "duration_s": 16.0, "seed": 5, "trim": {"airspeed_mps": 25.0, "altitude_m": 100.0},
+           "environment": {"turbulence": "light", "sensor_noise": True},
+           "diagnosis": {"active": {"max_duration_s": 3.0}}}
+    if stuck:
+        doc["fault"] = [{"actuator": stuck, "type": "stuck", "t_s": 11.9}]  # the passive tests have no time
+    res = fly(parse_scenario(doc), write_log=False, hooks=[AskForProbe()])
+    asked = [p for p in res.summary["probes"] if p["trigger"] == "request"]
+    assert len(asked) == 1
+    p = asked[0]
+    assert 12.0 <= p["start_s"] <= 12.0 + 0.32  # at the next segment end
+    assert p["verdict"] == (stuck or "no fault")
+    if stuck:  # the request's verdict is also the detection
+        assert res.summary["detected"] and res.summary["isolated"] == stuck
+        assert res.summary["detection_time_s"] == pytest.approx(p["end_s"])
 
 
 # -- settings ---------------------------------------------------------------------------------------------

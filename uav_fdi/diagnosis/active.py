@@ -4,7 +4,7 @@ Passive residual tests cannot tell the two halves of a split surface apart in
 turbulence in useful time: on this kind of aircraft the elevator halves differ
 only by a small rolling moment, which gusts mask.  When the logic reports a
 candidate set (an ambiguity such as ``{elevator_right, elevator_left}``), this
-module asks the aircraft instead.  It adds a small sinusoid ``a d sin(w t)`` to
+module asks the aircraft instead.  It adds a small sinusoid ``a d cos(w t)`` to
 the autopilot's command (after the control law, before the actuators), in a
 direction ``d`` over the candidates that makes the hypotheses' responses as
 different as possible.  A stuck, floating or weakened actuator does not follow
@@ -14,7 +14,7 @@ its share of it; the observers see the difference.
 the observers.  For the linear model the residuals depend only on the fault,
 ``r = R(z) (u_true - u_expected)``, not on the control law or the flight path:
 under "actuator ``j`` is faulty and follows the excitation with gain ``1 - s``"
-the residuals respond to ``-s d_j a sin(w t)`` on ``j`` through ``j``'s residual
+the residuals respond to ``-s d_j a cos(w t)`` on ``j`` through ``j``'s residual
 paths; under "healthy" they do not respond at all.  :func:`probe_responses`
 computes those paths once at design time, by driving the exact discrete plant
 model and a copy of the residual generator with a unit sinusoid on each
@@ -77,8 +77,8 @@ import numpy as np
 from uav_fdi.errors import UserInputError
 from uav_fdi.validation import known_keys, number
 
-__all__ = ["MIN_SERVO_GAIN", "ActiveSettings", "parse_active_table", "segment_samples", "demodulation_matrix", "probe_responses",
-           "ProbePlan", "design_probe", "ActiveIsolation", "VERDICTS", "G0"]
+__all__ = ["MIN_SERVO_GAIN", "ActiveSettings", "parse_active_table", "segment_samples", "waveform",
+           "demodulation_matrix", "probe_responses", "ProbePlan", "design_probe", "ActiveIsolation", "VERDICTS", "G0"]
 
 #: Standard gravity, m/s^2.
 G0 = 9.80665
@@ -203,6 +203,30 @@ def segment_samples(frequency_rad_s: float, dt: float) -> int:
     return max(8, int(round(2.0 * math.pi / (frequency_rad_s * dt))))
 
 
+def waveform(k, n: int) -> np.ndarray:
+    """The unit excitation at samples ``k`` (>= 0) of a probe: ``cos(2 pi k / n)``.
+
+    A sine started from rest has a mean: its first integral, the pitch or roll rate it drives, is
+    ``(1 - cos) / w`` and never returns, so the attitude drifts for as long as the probe lasts (a 6 deg
+    elevator probe moved the pitch 0.4 deg in flight, three times the steady response).  A cosine's
+    integral is ``sin / w``, zero-mean; its step at the start is smoothed by the servo lag.  A probe ends
+    at a period's end, where the rate the excitation drove is back to zero.
+
+    Parameters
+    ----------
+    k : array_like of int
+        Samples since the probe's start.
+    n : int
+        Samples per period (:func:`segment_samples`).
+
+    Examples
+    --------
+    >>> np.round(waveform(np.arange(0, 8, 2), 8), 3) + 0.0
+    array([ 1.,  0., -1.,  0.])
+    """
+    return np.cos(2.0 * np.pi * np.asarray(k, float) / n)
+
+
 def demodulation_matrix(n: int) -> np.ndarray:
     """(2, n): the sine and cosine rows of the least-squares fit of ``[1, k, k^2, sin, cos]`` over one period of n samples.
 
@@ -231,8 +255,8 @@ def probe_responses(lm, generator, dt: float, n_seg: int, n_segments: int, time_
     """The residuals' complex gain at the excitation frequency for a fault on each actuator.
 
     The exact discrete model of the plant (``lm``: ``A``, ``B`` about its trim;
-    matrix exponential, zero-order hold) is driven by ``sin(2 pi k / n_seg)``
-    through a first-order servo lag on one actuator at a time (expected
+    matrix exponential, zero-order hold) is driven by the probe's own
+    :func:`waveform` through a first-order servo lag on one actuator at a time (expected
     positions unchanged: the residuals see it as a fault on that actuator), and
     a copy of the residual generator is stepped on its measurements.  Both the
     servo position and the residuals are demodulated over the last of
@@ -269,7 +293,7 @@ def probe_responses(lm, generator, dt: float, n_seg: int, n_segments: int, time_
     Ad, Bd = M[:nx, :nx], M[:nx, nx:]
     P = demodulation_matrix(n_seg)
     steps = n_seg * n_segments + 1  # the residual of a sample goes with the position of the sample before
-    ph = 2.0 * np.pi * np.arange(steps) / n_seg
+    wave = waveform(np.arange(steps), n_seg)
     lag = np.exp(-dt / np.asarray(time_constants_s, float))
     n_ch = np.asarray(generator.r).shape[-1]
     out = np.zeros((2, nu, n_ch), complex)
@@ -280,7 +304,7 @@ def probe_responses(lm, generator, dt: float, n_seg: int, n_segments: int, time_
         rs, ps = np.empty((steps, n_ch)), np.empty(steps)
         for k in range(steps):
             rs[k] = gen.step(lm.x0 + x, lm.u0)[1]
-            pos = lag[j] * pos + (1.0 - lag[j]) * math.sin(ph[k])
+            pos = lag[j] * pos + (1.0 - lag[j]) * wave[k]
             ps[k] = pos
             x = Ad @ x + Bd[:, j] * pos
         for a, (r_seg, p_seg) in enumerate(((rs[1:n_seg + 1], ps[:n_seg]), (rs[-n_seg:], ps[-n_seg - 1:-1]))):
@@ -498,6 +522,7 @@ class ActiveIsolation:
         self._holdoff = [{} for _ in range(N)]  # set -> time until which it is not probed again
         self.probes = [[] for _ in range(N)]  # per flight: the finished probes (dicts)
         self.retractions = [[] for _ in range(N)]
+        self._requests = {}  # flight -> candidate set asked for by :meth:`request`, started at the next segment end
 
     def flight(self, i: int) -> "ActiveIsolation":
         """Flight ``i`` of a batch as a one-flight object (its state copied)."""
@@ -510,6 +535,7 @@ class ActiveIsolation:
             out.autopilot_command = np.asarray(self.autopilot_command, float).reshape(len(self._w), -1)[i:i + 1].copy()
         out.any_probing = bool(out._probing.any())
         out._since, out._holdoff = ({0: self._since[i]} if i in self._since else {}), [dict(self._holdoff[i])]
+        out._requests = {0: self._requests[i]} if i in self._requests else {}
         out.probes, out.retractions = [list(self.probes[i])], [list(self.retractions[i])]
         return out
 
@@ -520,19 +546,50 @@ class ActiveIsolation:
             out.append(self._report(self._runs[i], None, None))
         return out
 
+    def request(self, members, flight: int = 0) -> None:
+        """Probe the set ``members`` (actuator names or indices) of ``flight`` at the next segment end.
+
+        A probe asked for, not started by the logic: a built-in test at a chosen moment (before a landing, or
+        on a ground station's command), or a measurement of what a probe can tell once started.  It starts only
+        when the flight is not already probing, no actuator is isolated and no member is at a stop (else the
+        request stands); its verdict counts like a pre-alarm's: an actuator named is also the detection, and
+        "no fault" retracts nothing.
+
+        Parameters
+        ----------
+        members : sequence of str or int
+            The candidate set: two or more of the probed actuators, by name or input index.
+        flight : int, optional
+            The flight of a batch (default 0, the only flight of one).
+
+        Examples
+        --------
+        >>> # diagnosis.active.request(["elevator_right", "elevator_left"])  # from a hook's on_step
+        """
+        idx = tuple(sorted(self.names.index(m) if isinstance(m, str) else int(m) for m in members))
+        if self.plan(idx) is None:
+            raise ValueError(f"no probe splits {[self.names[j] for j in idx]}: the set needs two or more of the "
+                             f"probed actuators {[self.names[j] for j in self.probe_actuators]}")
+        self._requests[int(flight)] = idx
+
     @property
     def probing(self):
         return bool(self._probing[0]) if self._single else self._probing.copy()
 
     # -- step ------------------------------------------------------------------------------------------
     def excite(self, u_bar):
-        """The command to send while a probe runs: the autopilot's ``u_bar`` plus the excitation, clipped at the
-        travel limits (``u_bar`` itself when no probe runs).  The autopilot's own command is kept: a member it holds
-        at a stop ends the probe as "saturated"."""
+        """The command to send while a probe runs: the autopilot's ``u_bar`` plus the excitation (``u_bar`` itself
+        when no probe runs).  The autopilot's own command is kept: a member it holds at a stop ends the probe as
+        "saturated".
+
+        Near a stop the excitation is clipped symmetrically, to the command's distance from its nearer stop: it
+        keeps zero mean, so it adds no steady moment (clipping one side at the travel limit would, and the
+        aircraft's pitch and height would drift during the probe)."""
         if not self.any_probing:
             return u_bar
         self.autopilot_command = u_bar
-        return np.clip(u_bar + self.command_offset(), self.u_min, self.u_max)
+        head = np.maximum(np.minimum(self.u_max - u_bar, u_bar - self.u_min), 0.0)
+        return u_bar + np.clip(self.command_offset(), -head, head)
 
     def command_offset(self):
         """The excitation to add to the command about to be sent: (n_u,) or (N, n_u)."""
@@ -552,8 +609,8 @@ class ActiveIsolation:
         if self.any_probing:
             self._acc_u += p * np.asarray(u_expected, float).reshape(N, -1)[:, None, :]
             if self.autopilot_command is not None:
-                # the law's own command at a stop: that surface is saturated (the excitation's own clipping at the
-                # travel limit is not: the expected positions, and so the predictions, are clipped alike)
+                # the law's own command at a stop: that surface is saturated (the excitation's own symmetric clipping
+                # near a stop is not: the expected positions, and so the predictions, are clipped alike)
                 rows = np.flatnonzero(self._probing)
                 ub = np.asarray(self.autopilot_command, float).reshape(N, -1)[rows]
                 at_limit = (ub >= self.u_max - 1e-9) | (ub <= self.u_min + 1e-9)
@@ -561,8 +618,8 @@ class ActiveIsolation:
         self._k += 1
         if self.any_probing:
             rows = np.flatnonzero(self._probing)
-            ph = 2.0 * np.pi * (self._k - self._k0[rows]) / self.n_seg  # the command of the next sample
-            self.offset[rows] = (self._amp[rows] * np.sin(ph))[:, None] * self._dir[rows]
+            wave = waveform(self._k - self._k0[rows], self.n_seg)  # the command of the next sample
+            self.offset[rows] = (self._amp[rows] * wave)[:, None] * self._dir[rows]
         if self._k % self.n_seg:
             return
         z, zu = self._acc.copy(), self._acc_u.copy()
@@ -603,13 +660,16 @@ class ActiveIsolation:
                 best = int(np.argmin(logic._J[i, 1:]))
                 if best in self.partners:
                     sets[int(i)] = tuple(sorted((best, self.partners[best])))
+        asked = {}
+        for i in [i for i in self._requests if idle[i]]:
+            asked[i] = sets[i] = self._requests.pop(i)
         self._since = {i: s for i, s in self._since.items() if i in sets}
         for i, members in sets.items():
             if i not in self._since or self._since[i][0] != members:
                 self._since[i] = (members, t)
-            if t - self._since[i][1] < self.settings.settle_s - 1e-9:
+            if i not in asked and t - self._since[i][1] < self.settings.settle_s - 1e-9:
                 continue
-            if t < self._holdoff[i].get(members, -np.inf):
+            if i not in asked and t < self._holdoff[i].get(members, -np.inf):
                 continue
             if logic._inhibit is not None and logic._inhibit[i]:
                 continue
@@ -619,7 +679,10 @@ class ActiveIsolation:
             amp = self._amplitude(i, plan, u_bar[i])
             if amp is None:
                 continue
-            self._start(i, plan, amp, t, trigger="alarm" if alarm[i] else "pre-alarm")
+            self._start(i, plan, amp, t, trigger="request" if i in asked else "alarm" if alarm[i] else "pre-alarm")
+        for i, members in asked.items():  # not started (a member at a stop, the logic inhibited): the request waits
+            if not self._probing[i]:
+                self._requests.setdefault(i, members)
 
     def _responses(self, plan, c, first=False):
         """Each member hypothesis' residual response (features) to the members' demodulated positions ``c``.
@@ -644,16 +707,16 @@ class ActiveIsolation:
 
         The smallest amplitude whose expected statistic reaches the decision threshold in half of
         ``max_duration_s`` between the two closest hypotheses (a member at the smallest loss that counts against
-        "healthy", or two members), capped by the ride limits and ``amplitude_deg``; the command is clipped at the
-        travel limits in the loop.
+        "healthy", or two members), capped by the ride limits and ``amplitude_deg``; near a stop the loop clips the
+        excitation symmetrically (:meth:`excite`).
         """
         d = plan.direction
         members = list(plan.members)
         head = np.minimum(self.u_max - u_bar, u_bar - self.u_min)[members]
         if np.any(head <= math.radians(0.5)):  # a member at (or within half a degree of) its stop
             return None
-        # near a stop the excitation is clipped at the travel limit, as the expected positions that predict the
-        # responses are: the amplitude is not cut to the headroom
+        # near a stop the loop clips the excitation symmetrically, and so are the expected positions that predict
+        # the responses: the amplitude is not cut to the headroom here
         cap = plan.max_amplitude_rad
         unit = [np.zeros(2 * len(plan.channels))] + list(
             self.settings.min_loss * self._responses(plan, d * self._servo))
@@ -675,7 +738,7 @@ class ActiveIsolation:
         self._clipped[i] = False
         self.any_probing = True
         self._amp[i], self._dir[i], self._k0[i] = amp, plan.direction, self._k
-        self.offset[i] = 0.0  # sin(0): the first sample of the excitation
+        self.offset[i] = 0.0  # the excitation starts with the next sample
 
     def _test(self, i, t, z_seg, zu_seg, logic):
         run = self._runs[i]
@@ -728,7 +791,7 @@ class ActiveIsolation:
             if not logic._detected[i]:  # a pre-alarm's probe: the verdict is the detection
                 logic.assign_detection(i, float(t), "+".join(self.names[j] for j in members))
             logic.assign_isolation(i, self.names.index(verdict), float(t))
-        elif verdict == "no fault" and run.trigger == "pre-alarm":
+        elif verdict == "no fault" and run.trigger in ("pre-alarm", "request"):
             self._holdoff[i][members] = float(t) + self.settings.holdoff_s
         elif verdict == "no fault":
             logic.retract(i, float(t), relearn_after_s=getattr(logic, "rms_delay_s", 0.0))
