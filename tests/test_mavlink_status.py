@@ -116,12 +116,14 @@ def test_statustext_names_the_isolated_actuator(live):
     t_det, t_iso = res.summary["detection_time_s"], res.summary["isolation_time_s"]
     probes = res.summary["probes"]
     assert len(texts) == 2 + 2 * len(probes)
-    assert (mavlink2.MAV_SEVERITY_CRITICAL, f"FDI elevator_right fault isolated t={t_iso:.2f}s") == texts[-1]
+    # the isolation, whether a probe named it or the passive tests did first (the probe then ends "ended" after it)
+    assert (mavlink2.MAV_SEVERITY_CRITICAL, f"FDI elevator_right fault isolated t={t_iso:.2f}s") in texts
     det = [t for sev, t in texts if t.startswith("FDI fault detected")]
     assert det == [t for t in det if t.startswith(f"FDI fault detected t={t_det:.2f}s")] and len(det) == 1
     for p in probes:  # each probe announced at its start and at its verdict
         assert any(t.startswith(f"FDI probe t={p['start_s']:.2f}s elev_r|elev_l") for _, t in texts)
-        assert (mavlink2.MAV_SEVERITY_WARNING, f"FDI probe verdict t={p['end_s']:.2f}s elevator_right") in texts
+        assert p["verdict"] in ("elevator_right", "ended")  # never the other half
+        assert any(t == f"FDI probe verdict t={p['end_s']:.2f}s {p['verdict']}" for _, t in texts)
     others = [n for n in ACTUATOR_NAMES if n != "elevator_right"]
     assert not any(n in t for _, t in texts for n in others), texts
     assert all(len(t) <= 50 for _, t in texts)
