@@ -28,10 +28,11 @@ import sys
 import tomllib
 from pathlib import Path
 
+import active_isolation  # benchmarks/: the campaign's scenario builder, its ride study, its definitions
+from active_isolation import DEPARTING, NAMED_WITHIN_S
+
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "scenarios" / "campaigns" / "split-surfaces-jsbsim.toml"
-DEPARTING = ("stuck", "stuck_at", "hardover", "loss_of_effectiveness")
-NAMED_WITHIN_S = 2.5
 
 
 DOC_HEAD = """# What a probe can tell once started
@@ -76,20 +77,12 @@ class _AskAtOnset:
 
 
 def _scenario(spec: dict, actuator: str, fault_type: str, v: float, turbulence: str, seed: int) -> dict:
-    import copy
-
-    doc = copy.deepcopy(spec["base"])
+    """One flight of the grid: the campaign's base with these axes (active_isolation's own scenario builder)."""
     sw = spec["sweep"]
-    doc.update(name=f"ceiling-V{v:g}-{turbulence}-s{seed}-{actuator}-{fault_type}", seed=seed)
-    doc["trim"]["airspeed_mps"] = v
-    doc["environment"]["turbulence"] = turbulence
-    f = {"actuator": actuator, "type": fault_type, "t_s": sw["onset_s"][0]}
-    if fault_type == "stuck_at":
-        f["value_deg"] = sw["value_deg"][0]
-    if fault_type == "loss_of_effectiveness":
-        f["effectiveness"] = sw["effectiveness"][0]
-    doc["fault"] = [f]
-    return doc
+    axes = {"airspeed_mps": v, "turbulence": turbulence, "seed": seed, "actuator": actuator, "fault_type": fault_type,
+            "onset_s": sw["onset_s"][0], "value_deg": sw["value_deg"][0], "effectiveness": sw["effectiveness"][0]}
+    return active_isolation._flight_doc(spec, {"name": f"ceiling-V{v:g}-{turbulence}-s{seed}-{actuator}-{fault_type}",
+                                               "axes": axes})
 
 
 def _fly(args) -> dict:
@@ -221,9 +214,6 @@ def main(argv=None) -> int:
               + markdown([r for r in rows if not r["asked"]], limits, partners,
                          "The default diagnosis: probes started by its alarms and pre-alarms"))
     if a.ride:
-        sys.path.insert(0, str(ROOT / "benchmarks"))
-        import active_isolation
-
         folder = a.out.parent / (a.out.stem + "-ride")
         folder.mkdir(parents=True, exist_ok=True)
         default = sorted((r for r in rows if not r["asked"]), key=lambda r: r["name"])

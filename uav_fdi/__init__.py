@@ -89,6 +89,8 @@ _SOURCES = {
 __all__ = ["__version__", *_SOURCES]
 
 
+# uav_fdi.lazy.lazy_names does this for the sub-packages; the package root writes it out, so that `import uav_fdi`
+# loads no module of its own (tests/test_public_api.py)
 def __getattr__(name):
     if name in _SOURCES:
         value = getattr(importlib.import_module(_SOURCES[name]), name)

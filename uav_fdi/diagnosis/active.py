@@ -562,9 +562,8 @@ class ActiveIsolation:
         flight : int, optional
             The flight of a batch (default 0, the only flight of one).
 
-        Examples
-        --------
-        >>> # diagnosis.active.request(["elevator_right", "elevator_left"])  # from a hook's on_step
+        A hook asks for it from its ``on_step`` (``flight.diagnosis.active.request(pair)``):
+        ``benchmarks/probe_ceiling.py`` and ``tests/test_active_isolation.py`` do.
         """
         idx = tuple(sorted(self.names.index(m) if isinstance(m, str) else int(m) for m in members))
         if self.plan(idx) is None:

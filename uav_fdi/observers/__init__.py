@@ -39,7 +39,7 @@ Example
 [0.9999, 0.9999, 0.9999]
 """
 
-import importlib
+from uav_fdi.lazy import lazy_names as _lazy_names
 
 #: Where each public name lives; imported on first use (PEP 562), so that importing one submodule, e.g.
 #: ``uav_fdi.observers.functional.discrete`` in a flight, does not load the design tools (scipy.signal, cvxpy).
@@ -93,13 +93,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name):
-    if name in _SOURCES:
-        value = getattr(importlib.import_module(_SOURCES[name]), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module 'uav_fdi.observers' has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_SOURCES))
+__getattr__, __dir__ = _lazy_names(__name__, _SOURCES, globals())

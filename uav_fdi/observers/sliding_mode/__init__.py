@@ -43,7 +43,7 @@ Example
 (1,)
 """
 
-import importlib
+from uav_fdi.lazy import lazy_names as _lazy_names
 
 #: Where each public name lives (a module of this package); imported on first use (PEP 562).
 _SOURCES = {
@@ -83,13 +83,4 @@ _SOURCES = {
 __all__ = list(_SOURCES)
 
 
-def __getattr__(name):
-    if name in _SOURCES:
-        value = getattr(importlib.import_module(f"{__name__}.{_SOURCES[name]}"), name)
-        globals()[name] = value
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def __dir__():
-    return sorted(set(globals()) | set(_SOURCES))
+__getattr__, __dir__ = _lazy_names(__name__, {n: f"{__name__}.{m}" for n, m in _SOURCES.items()}, globals())
